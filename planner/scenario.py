@@ -1,0 +1,486 @@
+"""Scenario files: one TOML file describes a whole planning problem.
+
+Every key carries its unit in its name. Loading validates every key against a schema (type, range,
+required or default) and then checks the geometry (start and target clear of the terrain and of the
+wind zones, targets reachable within the maximal flight length). Any problem raises `ScenarioError`
+with one line that names the file, the key and the allowed range.
+
+Local frame (used everywhere in the project): x east, y north, z height above the scenario's base
+altitude `origin.base_altitude_msl_m`, all in metres.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed or describes an impossible problem."""
+
+
+# ---------------------------------------------------------------- data classes (immutable)
+
+
+@dataclass(frozen=True)
+class Origin:
+    lat_deg: float
+    lon_deg: float
+    base_altitude_msl_m: float
+
+
+@dataclass(frozen=True)
+class Space:
+    x_max_m: float
+    y_max_m: float
+    z_max_m: float
+
+
+@dataclass(frozen=True)
+class Peak:
+    x_m: float
+    y_m: float
+    height_m: float
+    x_scale_m: float
+    y_scale_m: float
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """Eq 6-8. Eq 6 is written for x, y in `datum_unit_m` (km in the paper) and returns about ±3.4
+    units; `datum_scale_m` turns that unit into metres and `datum_offset_m` shifts it."""
+
+    a: float
+    b: float
+    c: float
+    d: float
+    e: float
+    f: float
+    g: float
+    datum_unit_m: float
+    datum_scale_m: float
+    datum_offset_m: float
+    z0_m: float
+    peaks: tuple[Peak, ...]
+
+
+@dataclass(frozen=True)
+class WindZone:
+    """Eq 9: a sphere. The wind fields are for the flight simulation; the planner avoids the sphere."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    radius_m: float
+    wind_east_mps: float
+    wind_north_mps: float
+    wind_up_mps: float
+    turbulence_severity: int
+    taper_m: float
+
+    @property
+    def centre_m(self) -> np.ndarray:
+        return np.array([self.x_m, self.y_m, self.z_m])
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Table 1: the limits of one kind of UAV. `ceiling_m` is measured in the local frame (above the
+    base altitude), like every z."""
+
+    name: str
+    max_length_m: float
+    min_leg_m: float
+    max_turn_deg: float
+    max_climb_deg: float
+    max_dive_deg: float
+    ceiling_m: float
+    cruise_mps: float
+    min_mps: float
+    max_mps: float
+    min_clearance_m: float
+    aircraft: str
+    max_bank_deg: float
+
+
+@dataclass(frozen=True)
+class Uav:
+    name: str
+    profile: Profile
+    start_m: tuple[float, float, float]
+    target_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Eq 12 and 16: weights and threat constants."""
+
+    k1: float
+    k2: float
+    k3: float
+    threat_k_m2: float
+    threat_epsilon: float
+
+
+@dataclass(frozen=True)
+class Cooperation:
+    """Eq 33-38."""
+
+    early_separation_m: float  # D
+    late_separation_m: float  # d
+    early_phase_fraction: float  # 0.8 in the paper
+    time_coefficient_s: float  # N in eq 38
+    leader_candidates: int  # m in Step 4
+    time_step_s: float  # separation sampling step
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """Table 4 and the choices the paper leaves open."""
+
+    population: int  # M
+    map_compass_iterations: int  # Nc1max
+    landmark_iterations: int  # Nc2max
+    map_compass_factor: float  # R
+    velocity_limit_m: float  # (vmin, vmax) = ±1.2 km per iteration
+    waypoints: int  # including start and target
+    lateral_limit_m: float
+    c2_max: float
+    min_landmark_flock: int
+
+
+@dataclass(frozen=True)
+class FlightChecks:
+    """Pass thresholds for the flight validation."""
+
+    max_arrival_spread_s: float
+    min_clearance_m: float
+    max_time_in_wind_zone_s: float
+    background_wind_east_mps: float
+    background_wind_north_mps: float
+    monte_carlo_wind_scale_min: float
+    monte_carlo_wind_scale_max: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    source: str
+    origin: Origin
+    space: Space
+    terrain: Terrain
+    wind_zones: tuple[WindZone, ...]
+    profiles: tuple[Profile, ...]
+    uavs: tuple[Uav, ...]
+    cost: Cost
+    cooperation: Cooperation
+    algorithm: Algorithm
+    flight: FlightChecks = field(compare=False)
+
+
+# ---------------------------------------------------------------- schema
+
+INF = math.inf
+# key: (kind, low, high, default); default None = required. kind: "float", "int", "str", "vec3".
+_REQ = None
+
+ORIGIN = {
+    "lat_deg": ("float", -89.0, 89.0, _REQ),
+    "lon_deg": ("float", -180.0, 180.0, _REQ),
+    "base_altitude_msl_m": ("float", -500.0, 8000.0, _REQ),
+}
+SPACE = {
+    "x_max_m": ("float", 1000.0, 200_000.0, _REQ),
+    "y_max_m": ("float", 1000.0, 200_000.0, _REQ),
+    "z_max_m": ("float", 100.0, 20_000.0, _REQ),
+}
+TERRAIN = {
+    **{k: ("float", -1000.0, 1000.0, _REQ) for k in "abcdefg"},
+    "datum_unit_m": ("float", 1.0, 100_000.0, 1000.0),
+    "datum_scale_m": ("float", 0.0, 10_000.0, _REQ),
+    "datum_offset_m": ("float", -10_000.0, 10_000.0, 0.0),
+    "z0_m": ("float", -10_000.0, 10_000.0, 0.0),
+    "peaks": ("table_list", 0, 1000, ()),
+}
+PEAK = {
+    "x_m": ("float", -INF, INF, _REQ),
+    "y_m": ("float", -INF, INF, _REQ),
+    "height_m": ("float", 0.0, 20_000.0, _REQ),
+    "x_scale_m": ("float", 1.0, 1e6, _REQ),
+    "y_scale_m": ("float", 1.0, 1e6, _REQ),
+}
+WIND_ZONE = {
+    "x_m": ("float", -INF, INF, _REQ),
+    "y_m": ("float", -INF, INF, _REQ),
+    "z_m": ("float", -INF, INF, _REQ),
+    "radius_m": ("float", 1.0, 1e5, _REQ),
+    "wind_east_mps": ("float", -50.0, 50.0, 0.0),
+    "wind_north_mps": ("float", -50.0, 50.0, 0.0),
+    "wind_up_mps": ("float", -20.0, 20.0, 0.0),
+    "turbulence_severity": ("int", 0, 7, 0),
+    "taper_m": ("float", 0.0, 5000.0, 300.0),
+}
+PROFILE = {
+    "max_length_m": ("float", 100.0, 1e7, _REQ),
+    "min_leg_m": ("float", 0.0, 1e5, _REQ),
+    "max_turn_deg": ("float", 1.0, 180.0, _REQ),
+    "max_climb_deg": ("float", 0.1, 89.0, _REQ),
+    "max_dive_deg": ("float", 0.1, 89.0, _REQ),
+    "ceiling_m": ("float", 10.0, 20_000.0, _REQ),
+    "cruise_mps": ("float", 1.0, 400.0, _REQ),
+    "min_mps": ("float", 1.0, 400.0, _REQ),
+    "max_mps": ("float", 1.0, 400.0, _REQ),
+    "min_clearance_m": ("float", 0.0, 5000.0, 50.0),
+    "aircraft": ("str", None, None, "cmpio_uav"),
+    "max_bank_deg": ("float", 5.0, 60.0, 30.0),
+}
+UAV = {
+    "name": ("str", None, None, _REQ),
+    "profile": ("str", None, None, _REQ),
+    "start_m": ("vec3", -INF, INF, _REQ),
+    "target_m": ("vec3", -INF, INF, _REQ),
+}
+COST = {
+    "k1": ("float", 0.0, 1e6, 0.4),
+    "k2": ("float", 0.0, 1e6, 0.2),
+    "k3": ("float", 0.0, 1e6, 0.4),
+    "threat_k_m2": ("float", 0.0, 1e12, 2.0e5),
+    "threat_epsilon": ("float", 0.0, 1e12, 1.0e5),
+}
+COOPERATION = {
+    "early_separation_m": ("float", 0.0, 1e5, 500.0),
+    "late_separation_m": ("float", 0.0, 1e5, 100.0),
+    "early_phase_fraction": ("float", 0.0, 1.0, 0.8),
+    "time_coefficient_s": ("float", 0.0, 1e9, 300.0),
+    "leader_candidates": ("int", 1, 10_000, 5),
+    "time_step_s": ("float", 0.01, 10.0, 0.25),
+}
+ALGORITHM = {
+    "population": ("int", 4, 100_000, 50),
+    "map_compass_iterations": ("int", 1, 100_000, 100),
+    "landmark_iterations": ("int", 0, 100_000, 50),
+    "map_compass_factor": ("float", 0.0, 10.0, 0.3),
+    "velocity_limit_m": ("float", 1.0, 1e6, 1200.0),
+    "waypoints": ("int", 3, 1000, 11),
+    "lateral_limit_m": ("float", 0.0, 1e6, 10_000.0),
+    "c2_max": ("float", 0.01, 10.0, 1.0),
+    "min_landmark_flock": ("int", 1, 100_000, 2),
+}
+FLIGHT = {
+    "max_arrival_spread_s": ("float", 0.0, 1e4, 3.0),
+    "min_clearance_m": ("float", 0.0, 1e4, 50.0),
+    "max_time_in_wind_zone_s": ("float", 0.0, 1e5, 0.0),
+    "background_wind_east_mps": ("float", -50.0, 50.0, 0.0),
+    "background_wind_north_mps": ("float", -50.0, 50.0, 0.0),
+    "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
+    "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
+}
+TOP = {
+    "name": ("str", None, None, _REQ),
+    "description": ("str", None, None, ""),
+    "source": ("str", None, None, ""),
+    "origin": ("table", ORIGIN, None, _REQ),
+    "space": ("table", SPACE, None, _REQ),
+    "terrain": ("table", TERRAIN, None, _REQ),
+    "wind_zones": ("table_list", 0, 1000, ()),
+    "profiles": ("table_map", PROFILE, None, _REQ),
+    "uavs": ("table_list", 1, 1000, _REQ),
+    "cost": ("table", COST, None, {}),
+    "cooperation": ("table", COOPERATION, None, {}),
+    "algorithm": ("table", ALGORITHM, None, {}),
+    "flight": ("table", FLIGHT, None, {}),
+}
+_LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV}
+
+
+def _fmt_range(lo: Any, hi: Any) -> str:
+    return f"[{lo:g}, {hi:g}]"
+
+
+class _Checker:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, key: str, why: str) -> None:
+        raise ScenarioError(f"{self.path}: {key}: {why}")
+
+    def value(self, key: str, raw: Any, kind: str, lo: Any, hi: Any) -> Any:
+        if kind == "str":
+            if not isinstance(raw, str) or not raw.strip():
+                self.fail(key, f"must be a non-empty string, got {raw!r}")
+            return raw
+        if kind == "vec3":
+            if not isinstance(raw, list) or len(raw) != 3:
+                self.fail(key, f"must be a list of 3 numbers [x, y, z] in metres, got {raw!r}")
+            return tuple(self.value(f"{key}[{i}]", v, "float", lo, hi) for i, v in enumerate(raw))
+        if kind == "int":
+            if isinstance(raw, bool) or not isinstance(raw, int):
+                self.fail(key, f"must be an integer in {_fmt_range(lo, hi)}, got {raw!r}")
+        elif kind == "float":
+            if isinstance(raw, bool) or not isinstance(raw, int | float):
+                self.fail(key, f"must be a number in {_fmt_range(lo, hi)}, got {raw!r}")
+            raw = float(raw)
+            if not math.isfinite(raw):
+                self.fail(key, f"must be a finite number in {_fmt_range(lo, hi)}, got {raw!r}")
+        if not lo <= raw <= hi:
+            self.fail(key, f"{raw!r} is out of range; allowed {_fmt_range(lo, hi)}")
+        return raw
+
+    def table(self, prefix: str, raw: Any, schema: dict) -> dict:
+        if not isinstance(raw, dict):
+            self.fail(prefix or "(top level)", f"must be a table, got {type(raw).__name__}")
+        unknown = sorted(set(raw) - set(schema))
+        if unknown:
+            self.fail(_join(prefix, unknown[0]), f"unknown key; allowed keys: {', '.join(sorted(schema))}")
+        out = {}
+        for key, (kind, lo, hi, default) in schema.items():
+            full = _join(prefix, key)
+            if key not in raw:
+                if default is None:
+                    self.fail(full, "missing required key")
+                raw_value = default
+            else:
+                raw_value = raw[key]
+            if kind == "table":
+                out[key] = self.table(full, raw_value, lo)
+            elif kind == "table_map":
+                if not isinstance(raw_value, dict) or not raw_value:
+                    self.fail(full, "must be a table of named sub-tables, e.g. [profiles.fixed_wing]")
+                out[key] = {name: self.table(f"{full}.{name}", sub, lo) for name, sub in raw_value.items()}
+            elif kind == "table_list":
+                if not isinstance(raw_value, list | tuple):
+                    self.fail(full, f"must be an array of tables ([[{full}]]), got {type(raw_value).__name__}")
+                if not lo <= len(raw_value) <= hi:
+                    self.fail(full, f"has {len(raw_value)} entries; allowed {lo} to {hi}")
+                item_schema = _LIST_ITEMS[key]
+                out[key] = [self.table(f"{full}[{i}]", sub, item_schema) for i, sub in enumerate(raw_value)]
+            else:
+                out[key] = self.value(full, raw_value, kind, lo, hi)
+        return out
+
+
+def _join(prefix: str, key: str) -> str:
+    return f"{prefix}.{key}" if prefix else key
+
+
+# ---------------------------------------------------------------- loading
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read, validate and check a scenario file. Raises `ScenarioError` with a one-line message."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a folder, not a scenario file") from None
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    return scenario_from_dict(raw, path)
+
+
+def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
+    path = Path(path)
+    chk = _Checker(path)
+    v = chk.table("", raw, TOP)
+
+    t = v["terrain"]
+    terrain = Terrain(
+        **{k: t[k] for k in "abcdefg"},
+        datum_unit_m=t["datum_unit_m"],
+        datum_scale_m=t["datum_scale_m"],
+        datum_offset_m=t["datum_offset_m"],
+        z0_m=t["z0_m"],
+        peaks=tuple(Peak(**p) for p in t["peaks"]),
+    )
+    profiles = {}
+    for name, p in v["profiles"].items():
+        key = f"profiles.{name}"
+        if not p["min_mps"] <= p["cruise_mps"] <= p["max_mps"]:
+            chk.fail(f"{key}.cruise_mps", f"{p['cruise_mps']:g} must lie in [min_mps, max_mps] = "
+                     f"[{p['min_mps']:g}, {p['max_mps']:g}]")
+        if p["min_mps"] >= p["max_mps"]:
+            chk.fail(f"{key}.min_mps", f"{p['min_mps']:g} must be below max_mps = {p['max_mps']:g}")
+        if p["ceiling_m"] > v["space"]["z_max_m"]:
+            chk.fail(f"{key}.ceiling_m", f"{p['ceiling_m']:g} is above space.z_max_m = "
+                     f"{v['space']['z_max_m']:g}; allowed [10, {v['space']['z_max_m']:g}]")
+        profiles[name] = Profile(name=name, **p)
+
+    space = Space(**v["space"])
+    wind_zones = tuple(WindZone(**w) for w in v["wind_zones"])
+    fl = v["flight"]
+    if fl["monte_carlo_wind_scale_min"] > fl["monte_carlo_wind_scale_max"]:
+        chk.fail("flight.monte_carlo_wind_scale_min", "must not exceed flight.monte_carlo_wind_scale_max")
+    alg = Algorithm(**v["algorithm"])
+    coop = Cooperation(**v["cooperation"])
+    if coop.leader_candidates > alg.population:
+        chk.fail("cooperation.leader_candidates", f"{coop.leader_candidates} exceeds algorithm.population = "
+                 f"{alg.population}; allowed [1, {alg.population}]")
+
+    uavs = []
+    names = set()
+    for i, u in enumerate(v["uavs"]):
+        key = f"uavs[{i}]"
+        if u["name"] in names:
+            chk.fail(f"{key}.name", f"duplicate UAV name {u['name']!r}")
+        if not all(c.isalnum() or c in "-_" for c in u["name"]):
+            chk.fail(f"{key}.name", f"{u['name']!r} may hold only letters, digits, '-' and '_' (it names files)")
+        names.add(u["name"])
+        if u["profile"] not in profiles:
+            chk.fail(f"{key}.profile", f"unknown profile {u['profile']!r}; defined: {', '.join(sorted(profiles))}")
+        uavs.append(Uav(name=u["name"], profile=profiles[u["profile"]], start_m=u["start_m"],
+                        target_m=u["target_m"]))
+
+    scenario = Scenario(
+        name=v["name"], description=v["description"], source=v["source"],
+        origin=Origin(**v["origin"]), space=space, terrain=terrain, wind_zones=wind_zones,
+        profiles=tuple(profiles.values()), uavs=tuple(uavs), cost=Cost(**v["cost"]),
+        cooperation=coop, algorithm=alg, flight=FlightChecks(**fl),
+    )
+    _check_geometry(scenario, chk)
+    return scenario
+
+
+def _check_geometry(s: Scenario, chk: _Checker) -> None:
+    # Imported here: terrain depends on the data classes above.
+    from planner.terrain import terrain_height_m
+
+    for i, u in enumerate(s.uavs):
+        p = u.profile
+        for which in ("start_m", "target_m"):
+            x, y, z = getattr(u, which)
+            key = f"uavs[{i}].{which}"
+            if not (0.0 <= x <= s.space.x_max_m and 0.0 <= y <= s.space.y_max_m):
+                chk.fail(key, f"({x:g}, {y:g}) lies outside the flight space; allowed x in "
+                         f"[0, {s.space.x_max_m:g}], y in [0, {s.space.y_max_m:g}]")
+            ground = float(terrain_height_m(s.terrain, np.array([x]), np.array([y]))[0])
+            low = ground + p.min_clearance_m
+            if z < low:
+                chk.fail(key, f"z = {z:g} m lies inside the terrain or below its clearance "
+                         f"(ground {ground:.1f} m + min_clearance_m {p.min_clearance_m:g}); "
+                         f"allowed [{low:.1f}, {p.ceiling_m:g}]")
+            if z > p.ceiling_m:
+                chk.fail(key, f"z = {z:g} m is above the ceiling of profile {p.name!r}; "
+                         f"allowed [{low:.1f}, {p.ceiling_m:g}]")
+            for k, w in enumerate(s.wind_zones):
+                dist = math.dist((x, y, z), (w.x_m, w.y_m, w.z_m))
+                if dist <= w.radius_m:
+                    chk.fail(key, f"({x:g}, {y:g}, {z:g}) lies inside wind_zones[{k}] "
+                             f"({dist:.0f} m from its centre, radius {w.radius_m:g} m)")
+        direct = math.dist(u.start_m, u.target_m)
+        if direct > p.max_length_m:
+            chk.fail(f"uavs[{i}].target_m", f"is {direct:.0f} m from the start, farther than "
+                     f"profiles.{p.name}.max_length_m = {p.max_length_m:g} allows")

@@ -1,0 +1,104 @@
+"""Plateau terrain, eq 6-8, and a conservative height grid for fast clearance checks.
+
+Heights are in the local frame: metres above the scenario's base altitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.scenario import Space, Terrain
+
+
+def datum_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """Eq 6, the datum terrain Z1. Written for x, y in `datum_unit_m` (km in the paper); its value
+    (about ±3.4 units for the paper's constants) is scaled by `datum_scale_m` and shifted by
+    `datum_offset_m` to metres. Note eq 6 uses f twice (amplitude and frequency), as printed."""
+    x = np.asarray(x_m, dtype=float) / t.datum_unit_m
+    y = np.asarray(y_m, dtype=float) / t.datum_unit_m
+    r = np.sqrt(x * x + y * y)
+    z1 = (
+        np.sin(y + t.a)
+        + t.b * np.sin(x)
+        + t.c * np.cos(t.d * r)
+        + t.e * np.cos(x)
+        + t.f * np.sin(t.f * r)
+        + t.g * np.cos(y)
+    )
+    return z1 * t.datum_scale_m + t.datum_offset_m
+
+
+def peak_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """Eq 7, the peak terrain Z2 = sum of Gaussian peaks + Z0."""
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    z2 = np.full(np.broadcast_shapes(x.shape, y.shape), t.z0_m, dtype=float)
+    for p in t.peaks:
+        z2 += p.height_m * np.exp(-(((x - p.x_m) / p.x_scale_m) ** 2) - ((y - p.y_m) / p.y_scale_m) ** 2)
+    return z2
+
+
+def terrain_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """Eq 8: Z = max(Z1, Z2)."""
+    return np.maximum(datum_height_m(t, x_m, y_m), peak_height_m(t, x_m, y_m))
+
+
+def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
+    """An upper estimate of |grad Z| (m/m) over the flight space.
+
+    The largest central-difference gradient on a grid of `step_m`, plus an allowance for the gradient
+    growing between grid points (second derivative bound times step), times a 10 % safety factor.
+    The closed-form bound (sum of every term's maximal gradient) is valid but about four times too
+    loose for the paper's terrain, because the peaks' steepest flanks are kilometres apart."""
+    xs = np.arange(0.0, space.x_max_m + step_m, step_m)
+    ys = np.arange(0.0, space.y_max_m + step_m, step_m)
+    gx, gy = np.meshgrid(xs, ys)
+    z = terrain_height_m(t, gx, gy)
+    dzdy, dzdx = np.gradient(z, step_m)
+    grad = float(np.sqrt(dzdx**2 + dzdy**2).max())
+    u = t.datum_unit_m
+    curv_datum = abs(t.datum_scale_m) / u**2 * (1 + abs(t.b) + abs(t.c) * t.d**2 + abs(t.e) + t.f**3 + abs(t.g))
+    curv_peak = max((2 * p.height_m / min(p.x_scale_m, p.y_scale_m) ** 2 for p in t.peaks), default=0.0)
+    return 1.1 * (grad + max(curv_datum, curv_peak) * step_m)
+
+
+@dataclass(frozen=True)
+class TerrainGrid:
+    """Upper envelope of the terrain on a regular grid, so that a grid lookup never under-estimates.
+
+    `upper_m[j, i]` bounds Z over the square of side `cell_m` centred on (i*cell_m, j*cell_m) and its
+    eight neighbours: the exact height at the centre plus slope_bound * (distance to the far corner of
+    the 3x3 block). A point is looked up by its nearest node, so any point within cell_m/2 (per axis)
+    of a sample falls in the block of that sample's node; sampling a leg every `cell_m` therefore
+    bounds the terrain everywhere along the leg (every point of the leg lies within cell_m/2 of a
+    sample along the leg direction, so within the 3x3 block of that sample's nearest node).
+    """
+
+    cell_m: float
+    upper_m: np.ndarray  # (ny, nx)
+    margin_m: float  # how much the envelope can over-estimate the true height
+
+    @classmethod
+    def build(cls, t: Terrain, space: Space, cell_m: float = 50.0) -> TerrainGrid:
+        nx = int(np.ceil(space.x_max_m / cell_m)) + 1
+        ny = int(np.ceil(space.y_max_m / cell_m)) + 1
+        xs = np.arange(nx) * cell_m
+        ys = np.arange(ny) * cell_m
+        gx, gy = np.meshgrid(xs, ys)
+        exact = terrain_height_m(t, gx, gy)
+        # 3x3 max filter of node heights, then add the worst-case rise within the block.
+        padded = np.pad(exact, 1, mode="edge")
+        block = np.max(
+            [padded[dj : dj + ny, di : di + nx] for dj in range(3) for di in range(3)], axis=0
+        )
+        margin = slope_bound(t, space) * cell_m * np.sqrt(2.0) * 0.5
+        return cls(cell_m=cell_m, upper_m=block + margin, margin_m=float(margin))
+
+    def lookup(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Upper bound of the terrain height near (x, y); points outside the grid are clamped."""
+        ny, nx = self.upper_m.shape
+        i = np.clip(np.rint(x_m / self.cell_m).astype(np.intp), 0, nx - 1)
+        j = np.clip(np.rint(y_m / self.cell_m).astype(np.intp), 0, ny - 1)
+        return self.upper_m[j, i]
