@@ -12,10 +12,41 @@ NAV_LOITER_TIME = 19
 NAV_TAKEOFF = 22
 DO_CHANGE_SPEED = 178
 
+# MAV_AUTOPILOT numbers (the `.plan` firmwareType) and MAV_TYPE for a fixed wing (`vehicleType`).
+AUTOPILOT_ARDUPILOTMEGA = 3
+AUTOPILOT_PX4 = 12
+VEHICLE_FIXED_WING = 1
+
+# DO_CHANGE_SPEED param1 (SPEED_TYPE): airspeed; param3 -1 = leave the throttle unchanged.
+SPEED_TYPE_AIRSPEED = 0
+
+# ArduPlane stores WP acceptance radius (param2) and pass-by distance (param3) in one byte each.
+ARDUPLANE_MAX_RADIUS_M = 255.0
+
+NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_TAKEOFF})
+
 # MAV_FRAME numbers.
 FRAME_GLOBAL = 0  # altitude AMSL
 FRAME_MISSION = 2  # no position (DO commands)
 FRAME_GLOBAL_RELATIVE_ALT = 3  # altitude above home
+
+
+# The 12 columns of a QGC WPL 110 line, in order; the reader names them in its messages.
+WPL_FIELDS = (
+    "seq",
+    "current",
+    "frame",
+    "command",
+    "param1",
+    "param2",
+    "param3",
+    "param4",
+    "lat_deg",
+    "lon_deg",
+    "alt_m",
+    "autocontinue",
+)
+WPL_INT_FIELDS = frozenset({"seq", "current", "frame", "command", "autocontinue"})
 
 
 @dataclass(frozen=True)
@@ -44,6 +75,10 @@ class Mission:
 
     items: tuple[MissionItem, ...]
     home_alt_amsl_m: float
+
+    @property
+    def home(self) -> MissionItem:
+        return self.items[0]
 
 
 class MissionError(ValueError):
