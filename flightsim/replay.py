@@ -1,0 +1,494 @@
+"""Rerun replay of a plan folder: `write_replay(DIR)` writes `DIR/replay.rrd`.
+
+The recording holds the static scene (terrain mesh, wind spheres, planned paths, start and target
+markers), each UAV's flown trajectory on the `sim_time` timeline (a moving labelled marker with a
+heading arrow and a trail of the last `TRAIL_S` seconds), time series (airspeed, altitude, height
+above the terrain, the separation of every pair against the D and d thresholds) and a log of events
+(waypoints reached, separation below its threshold, arrivals, failed flight checks). A default
+blueprint puts the 3D view beside the plots and the events.
+
+This is the only module that imports `rerun`. It also reads the plan folder for the figures
+(`read_plan_folder`, `pair_separations`, `flight_events`), so both show the same numbers.
+
+A plan folder holds `scenario.toml` and `plan.json` (required), and optionally `convergence.json`,
+`<name>.trajectory.csv` per UAV and `flight.json`; whatever is missing is left out of the replay.
+Local frame: x east, y north, z above the scenario's base altitude, metres; times in seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from flightsim.errors import FlightError
+from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.terrain import terrain_height_m
+
+TRAJECTORY_COLUMNS = (
+    "t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_msl_m", "roll_deg", "pitch_deg", "yaw_deg",
+    "airspeed_mps", "groundspeed_mps", "wind_east_mps", "wind_north_mps", "wind_up_mps", "wp_seq",
+    "height_above_terrain_m",
+)
+TIMELINE = "sim_time"
+TRAIL_S = 60.0
+TERRAIN_CELL_M = 100.0
+# One colour per UAV (RGB), reused by the figures; cycles beyond six UAVs.
+UAV_COLORS = ((230, 75, 60), (40, 120, 230), (250, 190, 30), (150, 80, 200), (30, 170, 110), (240, 120, 200))
+THRESHOLD_COLORS = {"D": (255, 255, 255), "d": (160, 160, 160)}
+
+
+def uav_color(index: int) -> tuple[int, int, int]:
+    return UAV_COLORS[index % len(UAV_COLORS)]
+
+
+# ---------------------------------------------------------------- reading a plan folder
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One flown trajectory as written by the flight step. `cols[name]` has shape (n,) for every
+    name in TRAJECTORY_COLUMNS; `xyz_m` is (n, 3) in the local frame."""
+
+    name: str
+    path: Path
+    cols: dict[str, np.ndarray]
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.cols["t_s"]
+
+    @property
+    def xyz_m(self) -> np.ndarray:
+        return np.column_stack([self.cols["x_m"], self.cols["y_m"], self.cols["z_m"]])
+
+
+@dataclass(frozen=True)
+class PlanFolder:
+    """Everything in a plan folder, read and checked. Optional files are None or absent from the dicts."""
+
+    path: Path
+    scenario: Scenario
+    plan: dict[str, Any]
+    waypoints_m: dict[str, np.ndarray]  # planned path per UAV, (n_wp, 3)
+    trajectories: dict[str, Trajectory]  # flown paths, only the UAVs that have a trajectory file
+    flight: dict[str, Any] | None
+    convergence: dict[str, Any] | None
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.waypoints_m)
+
+    def color(self, name: str) -> tuple[int, int, int]:
+        return uav_color(self.names.index(name))
+
+    @property
+    def phase_switch_s(self) -> float:
+        """Time at which the required separation drops from D to d: `early_phase_fraction` of the
+        planned arrival time (of the longest trajectory when the plan gives none)."""
+        arrival = self.plan.get("arrival_time_s")
+        if not isinstance(arrival, int | float) or not np.isfinite(arrival) or arrival <= 0:
+            ends = [float(tr.t_s[-1]) for tr in self.trajectories.values()]
+            arrival = max(ends, default=0.0)
+        return float(arrival) * self.scenario.cooperation.early_phase_fraction
+
+    def required_separation_m(self, t_s: np.ndarray) -> np.ndarray:
+        """D before the phase switch, d after it; shape of `t_s`."""
+        c = self.scenario.cooperation
+        return np.where(np.asarray(t_s) < self.phase_switch_s, c.early_separation_m, c.late_separation_m)
+
+
+def _read_json(path: Path, required: bool) -> dict[str, Any] | None:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        if required:
+            raise FlightError(f"{path}: no such file (is {path.parent} a plan folder?)") from None
+        return None
+    except OSError as err:
+        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise FlightError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise FlightError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+    if not isinstance(obj, dict):
+        raise FlightError(f"{path}: must hold a JSON object, got {type(obj).__name__}")
+    return obj
+
+
+def _read_waypoints(path: Path, plan: dict[str, Any]) -> dict[str, np.ndarray]:
+    uavs = plan.get("uavs")
+    if not isinstance(uavs, list) or not uavs:
+        raise FlightError(f"{path}: uavs: must be a non-empty list of UAV plans")
+    out = {}
+    for i, u in enumerate(uavs):
+        if not isinstance(u, dict) or not isinstance(u.get("name"), str):
+            raise FlightError(f"{path}: uavs[{i}].name: missing or not a string")
+        try:
+            wps = np.asarray(u.get("waypoints_m"), dtype=float)
+        except (TypeError, ValueError):
+            wps = np.empty((0,))
+        if wps.ndim != 2 or wps.shape[1] != 3 or len(wps) < 2 or not np.isfinite(wps).all():
+            raise FlightError(f"{path}: uavs[{i}].waypoints_m: must be a list of at least 2 finite [x, y, z]")
+        out[u["name"]] = wps
+    return out
+
+
+def read_trajectory(path: Path, name: str) -> Trajectory:
+    """Read `<name>.trajectory.csv`; raise FlightError naming the file on any problem."""
+    try:
+        with path.open(encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+            if tuple(header) != TRAJECTORY_COLUMNS:
+                raise FlightError(f"{path}: header must be exactly {','.join(TRAJECTORY_COLUMNS)}")
+            table = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except OSError as err:
+        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
+    except ValueError as err:
+        raise FlightError(f"{path}: not a numeric CSV table ({err})") from None
+    if table.shape[0] < 2 or table.shape[1] != len(TRAJECTORY_COLUMNS):
+        raise FlightError(f"{path}: needs at least 2 rows of {len(TRAJECTORY_COLUMNS)} columns")
+    if not np.isfinite(table).all():
+        raise FlightError(f"{path}: holds NaN or infinite values")
+    if np.any(np.diff(table[:, 0]) <= 0):
+        raise FlightError(f"{path}: t_s must increase strictly from row to row")
+    return Trajectory(name=name, path=path, cols={c: table[:, k] for k, c in enumerate(TRAJECTORY_COLUMNS)})
+
+
+def read_plan_folder(plan_dir: Path) -> PlanFolder:
+    """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable."""
+    plan_dir = Path(plan_dir)
+    if not plan_dir.is_dir():
+        raise FlightError(f"{plan_dir}: no such folder")
+    plan = _read_json(plan_dir / "plan.json", required=True)
+    assert plan is not None
+    try:
+        scenario = load_scenario(plan_dir / "scenario.toml")
+    except ScenarioError as err:
+        raise FlightError(str(err)) from None
+    waypoints = _read_waypoints(plan_dir / "plan.json", plan)
+    trajectories = {}
+    for name in waypoints:
+        path = plan_dir / f"{name}.trajectory.csv"
+        if path.exists():
+            trajectories[name] = read_trajectory(path, name)
+    return PlanFolder(
+        path=plan_dir, scenario=scenario, plan=plan, waypoints_m=waypoints, trajectories=trajectories,
+        flight=_read_json(plan_dir / "flight.json", required=False),
+        convergence=_read_json(plan_dir / "convergence.json", required=False),
+    )
+
+
+# ---------------------------------------------------------------- derived quantities
+
+
+@dataclass(frozen=True)
+class PairSeparation:
+    """Distance between two flown trajectories, sampled at `a`'s times where both are flying."""
+
+    a: str
+    b: str
+    t_s: np.ndarray  # (n,)
+    distance_m: np.ndarray  # (n,)
+
+    @property
+    def label(self) -> str:
+        return f"{self.a}-{self.b}"
+
+
+def pair_separations(folder: PlanFolder) -> list[PairSeparation]:
+    """Every pair of flown trajectories; b is interpolated linearly onto a's sample times."""
+    out = []
+    names = [n for n in folder.names if n in folder.trajectories]
+    for i, a in enumerate(names):
+        ta, pa = folder.trajectories[a].t_s, folder.trajectories[a].xyz_m
+        for b in names[i + 1 :]:
+            tb, pb = folder.trajectories[b].t_s, folder.trajectories[b].xyz_m
+            keep = (ta >= tb[0]) & (ta <= tb[-1])
+            t = ta[keep]
+            pb_at = np.column_stack([np.interp(t, tb, pb[:, k]) for k in range(3)])
+            out.append(PairSeparation(a, b, t, np.linalg.norm(pa[keep] - pb_at, axis=1)))
+    return out
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    level: str  # a Rerun TextLog level: "INFO", "WARN" or "ERROR"
+    text: str
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open index ranges [i, j) where `mask` (n,) is True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list[Event]:
+    """Waypoints reached (wp_seq changes), separation below D or d, arrivals and failed checks, by time."""
+    events = []
+    for name, tr in folder.trajectories.items():
+        seq = tr.cols["wp_seq"]
+        for k in np.flatnonzero(np.diff(seq) != 0) + 1:
+            events.append(Event(float(tr.t_s[k]), "INFO",
+                                f"{name} reached waypoint {int(seq[k - 1])}, now heading for {int(seq[k])}"))
+    c = folder.scenario.cooperation
+    for sep in separations:
+        need = folder.required_separation_m(sep.t_s)
+        for i, j in _runs(sep.distance_m < need):
+            k = i + int(np.argmin(sep.distance_m[i:j]))
+            symbol = "D" if need[i] == c.early_separation_m else "d"
+            events.append(Event(float(sep.t_s[i]), "WARN",
+                                f"{sep.label} separation below {symbol} = {need[i]:g} m for "
+                                f"{sep.t_s[j - 1] - sep.t_s[i]:.1f} s (minimum {sep.distance_m[k]:.0f} m "
+                                f"at t = {sep.t_s[k]:.1f} s)"))
+    reports = {u.get("name"): u for u in (folder.flight or {}).get("uavs", []) if isinstance(u, dict)}
+    for name, tr in folder.trajectories.items():
+        rep = reports.get(name, {})
+        t_arr = rep.get("arrival_time_s")
+        if rep.get("reached_target") is False:
+            events.append(Event(float(tr.t_s[-1]), "ERROR", f"{name} did not reach its target"))
+        elif isinstance(t_arr, int | float) and np.isfinite(t_arr):
+            events.append(Event(float(t_arr), "INFO", f"{name} arrived at its target at t = {t_arr:.1f} s"))
+        else:
+            events.append(Event(float(tr.t_s[-1]), "INFO",
+                                f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s"))
+    if folder.flight is not None:
+        t_end = max((float(tr.t_s[-1]) for tr in folder.trajectories.values()), default=0.0)
+        for text in folder.flight.get("failures", []):
+            events.append(Event(t_end, "ERROR", f"flight check failed: {text}"))
+        verdict = folder.flight.get("passed")
+        if isinstance(verdict, bool):
+            spread = folder.flight.get("arrival_spread_s")
+            spread_text = f", arrival spread {spread:.2f} s" if isinstance(spread, int | float) else ""
+            events.append(Event(t_end, "INFO" if verdict else "ERROR",
+                                f"flight checks {'passed' if verdict else 'FAILED'}{spread_text}"))
+    events.sort(key=lambda e: e.t_s)
+    return events
+
+
+# ---------------------------------------------------------------- the recording
+
+
+def _height_colors(z: np.ndarray) -> np.ndarray:
+    """(n, 3) uint8 colours for heights (n,): green lowlands, brown slopes, white peaks."""
+    stops = np.array([0.0, 0.35, 0.7, 1.0])
+    rgb = np.array([[60, 120, 60], [150, 150, 80], [130, 95, 60], [240, 240, 240]], dtype=float)
+    span = float(z.max() - z.min()) or 1.0
+    s = (z - z.min()) / span
+    return np.column_stack([np.interp(s, stops, rgb[:, k]) for k in range(3)]).astype(np.uint8)
+
+
+def _terrain_mesh(folder: PlanFolder) -> rr.Mesh3D:
+    sp = folder.scenario.space
+    xs = np.linspace(0.0, sp.x_max_m, int(np.ceil(sp.x_max_m / TERRAIN_CELL_M)) + 1)
+    ys = np.linspace(0.0, sp.y_max_m, int(np.ceil(sp.y_max_m / TERRAIN_CELL_M)) + 1)
+    gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
+    gz = terrain_height_m(folder.scenario.terrain, gx, gy)
+    dzdy, dzdx = np.gradient(gz, ys, xs)
+    normals = np.stack([-dzdx, -dzdy, np.ones_like(gz)], axis=-1).reshape(-1, 3)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    ny, nx = gz.shape
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    tris = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    return rr.Mesh3D(
+        vertex_positions=np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]),
+        triangle_indices=tris.astype(np.uint32), vertex_normals=normals,
+        vertex_colors=_height_colors(gz.ravel()),
+    )
+
+
+def _quaternions_xyzw(cols: dict[str, np.ndarray]) -> np.ndarray:
+    """(n, 4) body-to-local rotations from roll, pitch and yaw (heading from north, clockwise).
+
+    The local frame is x east, y north, z up, the body frame x forward, y left, z up, so the
+    rotation is Rz(90 deg - yaw) Ry(-pitch) Rx(roll)."""
+    half_z = np.radians(90.0 - cols["yaw_deg"]) / 2
+    half_y = -np.radians(cols["pitch_deg"]) / 2
+    half_x = np.radians(cols["roll_deg"]) / 2
+    cz, sz = np.cos(half_z), np.sin(half_z)
+    cy, sy = np.cos(half_y), np.sin(half_y)
+    cx, sx = np.cos(half_x), np.sin(half_x)
+    w = cz * cy * cx + sz * sy * sx
+    x = cz * cy * sx - sz * sy * cx
+    y = cz * sy * cx + sz * cy * sx
+    z = sz * cy * cx - cz * sy * sx
+    return np.column_stack([x, y, z, w])
+
+
+def _series_style(rec: rr.RecordingStream, entity: str, name: str, rgb: tuple[int, int, int],
+                  width: float = 2.0) -> None:
+    rec.log(entity, rr.SeriesLines(colors=[rgb], names=[name], widths=[width]), static=True)
+
+
+def _send_series(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray) -> None:
+    rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t_s)],
+                     columns=rr.Scalars.columns(scalars=values))
+
+
+def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+    s = folder.scenario
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log("world/terrain", _terrain_mesh(folder), static=True)
+    if s.wind_zones:
+        rec.log("world/wind_zones", rr.Ellipsoids3D(
+            centers=[w.centre_m for w in s.wind_zones],
+            half_sizes=[[w.radius_m] * 3 for w in s.wind_zones],
+            colors=[(70, 150, 255, 70)] * len(s.wind_zones), fill_mode="solid",
+            labels=[f"wind zone {k + 1}: ({w.wind_east_mps:g}, {w.wind_north_mps:g}, {w.wind_up_mps:g}) m/s"
+                    for k, w in enumerate(s.wind_zones)],
+        ), static=True)
+    by_name = {u.name: u for u in s.uavs}
+    for name, wps in folder.waypoints_m.items():
+        rgb = folder.color(name)
+        # The plan is drawn thin and translucent so the flown trail (opaque, thicker) stands out.
+        rec.log(f"world/plan/{name}", rr.LineStrips3D([wps], colors=[(*rgb, 140)], radii=[-1.0]), static=True)
+        rec.log(f"world/plan/{name}/waypoints", rr.Points3D(wps, colors=[(*rgb, 170)], radii=[-2.5]),
+                static=True)
+        u = by_name.get(name)
+        ends = [u.start_m, u.target_m] if u is not None else [wps[0], wps[-1]]
+        rec.log(f"world/plan/{name}/start_target", rr.Points3D(
+            ends, colors=[rgb], radii=[-6.0], labels=[f"{name} start", f"{name} target"], show_labels=False,
+        ), static=True)
+
+
+def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+    for name, tr in folder.trajectories.items():
+        rgb = folder.color(name)
+        time = [rr.TimeColumn(TIMELINE, duration=tr.t_s)]
+        xyz = tr.xyz_m
+        rec.send_columns(f"world/uavs/{name}", indexes=time, columns=rr.Transform3D.columns(
+            translation=xyz, quaternion=_quaternions_xyzw(tr.cols)))
+        rec.log(f"world/uavs/{name}/marker", rr.Points3D(
+            [[0.0, 0.0, 0.0]], colors=[rgb], radii=[-7.0], labels=[name], show_labels=True), static=True)
+        rec.log(f"world/uavs/{name}/heading", rr.Arrows3D(
+            vectors=[[600.0, 0.0, 0.0]], colors=[rgb], radii=[-2.0]), static=True)
+        rec.send_columns(f"world/trails/{name}", indexes=time,
+                         columns=rr.Points3D.columns(positions=xyz))
+        rec.log(f"world/trails/{name}", rr.Points3D.from_fields(colors=[rgb], radii=[-2.5]), static=True)
+        for key, col in (("airspeed", "airspeed_mps"), ("altitude", "alt_msl_m"),
+                         ("height_above_terrain", "height_above_terrain_m")):
+            _series_style(rec, f"plots/{key}/{name}", name, rgb)
+            _send_series(rec, f"plots/{key}/{name}", tr.t_s, tr.cols[col])
+    if folder.trajectories:
+        t0 = min(float(tr.t_s[0]) for tr in folder.trajectories.values())
+        t1 = max(float(tr.t_s[-1]) for tr in folder.trajectories.values())
+        clearance = folder.scenario.flight.min_clearance_m
+        _series_style(rec, "plots/height_above_terrain/min_clearance", f"min clearance {clearance:g} m",
+                      (255, 255, 255), 1.0)
+        _send_series(rec, "plots/height_above_terrain/min_clearance", np.array([t0, t1]),
+                     np.array([clearance, clearance]))
+
+
+def _log_separation(rec: rr.RecordingStream, folder: PlanFolder, separations: list[PairSeparation]) -> None:
+    if not separations:
+        return
+    for k, sep in enumerate(separations):
+        rgb = uav_color(len(folder.names) + k)
+        _series_style(rec, f"plots/separation/{sep.label}", sep.label, rgb)
+        _send_series(rec, f"plots/separation/{sep.label}", sep.t_s, sep.distance_m)
+    c = folder.scenario.cooperation
+    t0 = min(float(s.t_s[0]) for s in separations)
+    t1 = max(float(s.t_s[-1]) for s in separations)
+    t_switch = min(max(folder.phase_switch_s, t0), t1)
+    for symbol, value, span in (("D", c.early_separation_m, (t0, t_switch)),
+                                ("d", c.late_separation_m, (t_switch, t1))):
+        entity = f"plots/separation/{symbol}_threshold"
+        phase = "early" if symbol == "D" else "late"
+        _series_style(rec, entity, f"{symbol} = {value:g} m ({phase} phase)", THRESHOLD_COLORS[symbol], 1.5)
+        _send_series(rec, entity, np.array(span), np.array([value, value]))
+
+
+def _log_events(rec: rr.RecordingStream, events: list[Event]) -> None:
+    if not events:
+        return
+    rec.send_columns(
+        "events", indexes=[rr.TimeColumn(TIMELINE, duration=[e.t_s for e in events])],
+        columns=rr.TextLog.columns(text=[e.text for e in events], level=[e.level for e in events]),
+    )
+
+
+def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blueprint:
+    full_range = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
+                                                        end=rrb.TimeRangeBoundary.infinite()))
+    trail = rrb.VisibleTimeRanges(timeline=TIMELINE,
+                                  start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
+                                  end=rrb.TimeRangeBoundary.cursor_relative())
+    sp = folder.scenario.space
+    centre = np.array([sp.x_max_m / 2, sp.y_max_m / 2, 300.0])
+    view3d = rrb.Spatial3DView(
+        origin="/world", name="Terrain, wind zones, plans and flights",
+        overrides={f"/world/trails/{name}": trail for name in folder.trajectories},
+        eye_controls=rrb.EyeControls3D(position=centre + np.array([-0.35, -1.1, 0.7]) * sp.x_max_m,
+                                       look_target=centre, eye_up=[0.0, 0.0, 1.0]),
+    )
+    legend = rrb.PlotLegend(corner="RightTop")
+    plots = []
+    if separations:
+        plots.append(rrb.TimeSeriesView(origin="/plots/separation", name="Separation (m)", axis_x=full_range,
+                                        plot_legend=legend))
+    if folder.trajectories:
+        plots += [
+            rrb.TimeSeriesView(origin=f"/plots/{key}", name=title, axis_x=full_range, plot_legend=legend)
+            for key, title in (("airspeed", "Airspeed (m/s)"), ("altitude", "Altitude MSL (m)"),
+                               ("height_above_terrain", "Height above terrain (m)"))
+        ]
+    kind = rrb.encodings.TextLogColumnKind
+    events = rrb.TextLogView(origin="/events", name="Events", columns=rrb.archetypes.TextLogColumns(
+        timeline_columns=[rrb.encodings.TimelineColumn(TIMELINE)],
+        text_log_columns=[rrb.encodings.TextLogColumn(kind.EntityPath, visible=False),
+                          rrb.encodings.TextLogColumn(kind.LogLevel), rrb.encodings.TextLogColumn(kind.Body)],
+    ))
+    # The events go under the 3D view, where their sentences have room; the plots share the right column.
+    left = rrb.Vertical(view3d, events, row_shares=[3, 1])
+    layout = rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]) if plots else left
+    return rrb.Blueprint(
+        layout,
+        rrb.TimePanel(timeline=TIMELINE, playback_speed=10.0, state="collapsed"),
+        collapse_panels=True,
+    )
+
+
+def write_replay(plan_dir: Path) -> Path:
+    """Write `plan_dir/replay.rrd` (atomically) and return its path.
+
+    Raises FlightError (one line) when the folder holds no readable plan, or when Rerun logging is
+    switched off in the environment (the file would be empty)."""
+    folder = read_plan_folder(Path(plan_dir))
+    if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
+        raise FlightError(f"RERUN={os.environ['RERUN']} in the environment disables Rerun logging; unset it "
+                          f"to write {folder.path / 'replay.rrd'}")
+    separations = pair_separations(folder)
+    events = flight_events(folder, separations)
+    out = folder.path / "replay.rrd"
+    # Rerun creates the file itself (so it gets the usual permissions); the name only has to be unique.
+    tmp = folder.path / f".replay.rrd.{uuid.uuid4().hex}.tmp"
+    plan = folder.plan
+    rec_id = "-".join(str(plan.get(k, d)) for k, d in
+                      (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0)))
+    rec = rr.RecordingStream("cmpio", recording_id=rec_id, send_properties=False)
+    try:
+        rec.save(tmp, default_blueprint=_blueprint(folder, separations))
+        _log_static_scene(rec, folder)
+        _log_flights(rec, folder)
+        _log_separation(rec, folder, separations)
+        _log_events(rec, events)
+        rec.flush()
+        rec.disconnect()  # writes the footer
+        os.replace(tmp, out)
+    except OSError as err:
+        raise FlightError(f"{out}: cannot write ({err.strerror})") from None
+    finally:
+        rec.disconnect()
+        tmp.unlink(missing_ok=True)
+    return out
