@@ -162,13 +162,15 @@ def make_plan_folder(
     return folder
 
 
-@pytest.fixture(scope="session")
-def plan_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+# Named fixtures, so that a test module can import them (`from ... import plan_folder_fixture`) without
+# its test arguments shadowing the imported names.
+@pytest.fixture(scope="session", name="plan_folder")
+def plan_folder_fixture(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A complete synthetic folder: plan, convergence, trajectories and flight report (10-minute flight)."""
     return make_plan_folder(tmp_path_factory.mktemp("plan_full"))
 
 
-@pytest.fixture(scope="session")
-def plan_only_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+@pytest.fixture(scope="session", name="plan_only_folder")
+def plan_only_folder_fixture(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with scenario.toml and plan.json only, as left by `cmpio plan`."""
     return make_plan_folder(tmp_path_factory.mktemp("plan_only"), flight=False, convergence=False)
