@@ -1,0 +1,105 @@
+"""Test helpers: synthetic plan.json folders (the planner's schema) over the bundled scenarios."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
+
+from planner.scenario import Scenario, load_scenario  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
+PAPER_TOML = REPO / "scenarios" / "plateau_3uav_paper.toml"
+
+
+def paper() -> Scenario:
+    return load_scenario(PAPER_TOML)
+
+
+def dogleg_paths(scenario: Scenario, n_wp: int = 5) -> dict[str, list[list[float]]]:
+    """For each UAV: start, a bent line of interior points (pushed sideways off the straight line,
+    climbing linearly, under the ceiling), target. Not terrain-clear: missions only check the ceiling."""
+    out = {}
+    for i, u in enumerate(scenario.uavs):
+        s, t = np.array(u.start_m), np.array(u.target_m)
+        d = t[:2] - s[:2]
+        side = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+        pts = []
+        for k in range(n_wp):
+            f = k / (n_wp - 1)
+            p = s + f * (t - s)
+            bump = np.sin(np.pi * f) * (1500.0 if i % 2 == 0 else -1200.0) * (1 + 0.3 * np.sin(5 * f))
+            p[:2] += side * bump
+            p[2] = min(p[2], u.profile.ceiling_m - 1.0)
+            pts.append([round(float(c), 3) for c in p])
+        pts[0], pts[-1] = list(map(float, u.start_m)), list(map(float, u.target_m))
+        out[u.name] = pts
+    return out
+
+
+def polyline_length_m(pts: list[list[float]]) -> float:
+    return float(np.linalg.norm(np.diff(np.array(pts), axis=0), axis=1).sum())
+
+
+def write_plan_dir(
+    folder: Path,
+    scenario_toml: Path,
+    paths: dict[str, list[list[float]]],
+    mode: str = "cooperative",
+    arrival_time_s: float | None = None,
+    feasible: bool = True,
+    speeds: dict[str, float] | None = None,
+    scenario: Scenario | None = None,
+) -> Path:
+    """Write folder/plan.json (the planner's schema) and folder/scenario.toml; returns folder.
+    Cooperative default T: the longest polyline at cruise speed; speed_mps = L / T per UAV."""
+    scenario = scenario or load_scenario(scenario_toml)
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(scenario_toml, folder / "scenario.toml")
+    prof = {u.name: u.profile for u in scenario.uavs}
+    if mode == "cooperative" and arrival_time_s is None:
+        arrival_time_s = max(polyline_length_m(p) / prof[n].cruise_mps for n, p in paths.items())
+    uavs = []
+    for name, pts in paths.items():
+        length = polyline_length_m(pts)
+        speed = (length / arrival_time_s) if mode == "cooperative" else prof[name].cruise_mps
+        if speeds and name in speeds:
+            speed = speeds[name]
+        uavs.append(
+            {
+                "name": name,
+                "profile": prof[name].name,
+                "waypoints_m": pts,
+                "length_m": length,
+                "cost": {"distance_m": length, "altitude_m": 0.0, "threat": 0.0},
+                "fitness": 1.0,
+                "feasible": feasible,
+                "violations": {},
+                "speed_mps": speed,
+                "window_s": [length / prof[name].max_mps, length / prof[name].min_mps],
+                "best_fitness_per_iteration": [1.0],
+                "coordination_per_iteration": [1.0],
+            }
+        )
+    plan = {
+        "format": "cmpio-plan",
+        "version": 1,
+        "scenario": scenario.name,
+        "algorithm": "cm-pio",
+        "seed": 1,
+        "mode": mode,
+        "feasible": feasible,
+        "reasons": [] if feasible else ["separation UAV1/UAV2"],
+        "evaluations": 100,
+        "arrival_time_s": arrival_time_s if mode == "cooperative" else None,
+        "separation": [],
+        "uavs": uavs,
+    }
+    (folder / "plan.json").write_text(json.dumps(plan, indent=2))
+    return folder

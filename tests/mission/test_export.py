@@ -1,0 +1,305 @@
+"""export_missions end to end: files per UAV, read back by pymavlink, timing, refusals."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavwp  # noqa: E402
+
+from mission.export import export_missions  # noqa: E402
+from mission.geodesy import geodetic_to_local  # noqa: E402
+from mission.items import (  # noqa: E402
+    DO_CHANGE_SPEED,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    NAV_LOITER_UNLIM,
+    NAV_TAKEOFF,
+    NAV_WAYPOINT,
+    MissionError,
+)
+from mission.reader import read_mission, read_schedule  # noqa: E402
+from planner.scenario import load_scenario  # noqa: E402
+from planner.terrain import terrain_height_m  # noqa: E402
+from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir  # noqa: E402
+
+
+def _plan(tmp_path: Path, toml: Path = PAPER_TOML, **kw) -> Path:
+    scenario = load_scenario(toml)
+    paths = kw.pop("paths", None) or dogleg_paths(scenario)
+    return write_plan_dir(tmp_path / "run", toml, paths, scenario=scenario, **kw)
+
+
+def _local_waypoints(path: Path, origin) -> np.ndarray:
+    """Takeoff + NAV_WAYPOINT positions of a .waypoints file, via pymavlink, in the local frame."""
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(path))
+    home = loader.wp(0)
+    rows = []
+    for i in range(loader.count()):
+        m = loader.wp(i)
+        if i > 0 and m.command in (NAV_TAKEOFF, NAV_WAYPOINT):
+            alt = m.z + (home.z if m.frame == FRAME_GLOBAL_RELATIVE_ALT else 0.0)
+            rows.append([m.x, m.y, alt])
+    return geodetic_to_local(origin, np.array(rows))
+
+
+@pytest.mark.parametrize("toml", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+@pytest.mark.parametrize("alt_frame", ["relative", "amsl"])
+def test_bundled_scenarios_load_in_pymavlink_and_reproduce_the_plan(tmp_path, toml, alt_frame) -> None:
+    folder = _plan(tmp_path, toml)
+    written = export_missions(folder, alt_frame=alt_frame)
+    plan = json.loads((folder / "plan.json").read_text())
+    scenario = load_scenario(toml)
+    assert [p.name for p in written] == [
+        f"{u['name']}{ext}" for u in plan["uavs"] for ext in (".waypoints", ".plan", ".schedule.json")
+    ]
+    for u in plan["uavs"]:
+        wpl = folder / f"{u['name']}.waypoints"
+        intended = read_mission(wpl)
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(wpl)) == len(intended.items)
+        for item in intended.items:
+            m = loader.wp(item.seq)
+            got = (
+                m.seq,
+                m.current,
+                m.frame,
+                m.command,
+                m.param1,
+                m.param2,
+                m.param3,
+                m.param4,
+                m.x,
+                m.y,
+                m.z,
+                m.autocontinue,
+            )
+            assert got == pytest.approx(tuple(item.__dict__.values()), abs=1e-9)
+        back = _local_waypoints(wpl, scenario.origin)
+        assert np.max(np.linalg.norm(back - np.array(u["waypoints_m"]), axis=1)) < 0.05
+        assert read_mission(folder / f"{u['name']}.plan") == intended
+        frames = {it.frame for it in intended.items[1:] if it.command != DO_CHANGE_SPEED}
+        assert frames == {FRAME_GLOBAL_RELATIVE_ALT if alt_frame == "relative" else FRAME_GLOBAL}
+
+
+@pytest.mark.parametrize("toml", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_schedules_predict_arrival_within_half_a_second(tmp_path, toml) -> None:
+    folder = _plan(tmp_path, toml)
+    export_missions(folder)
+    plan = json.loads((folder / "plan.json").read_text())
+    scenario = load_scenario(toml)
+    profiles = {u.name: u.profile for u in scenario.uavs}
+    for u in plan["uavs"]:
+        s = read_schedule(folder / f"{u['name']}.schedule.json")
+        p = profiles[u["name"]]
+        assert s["feasible"] is True
+        assert s["arrival_time_s"] == pytest.approx(plan["arrival_time_s"], abs=1e-3)
+        assert abs(s["predicted_arrival_s"] - plan["arrival_time_s"]) < 0.5
+        assert all(p.min_mps <= leg["speed_mps"] <= p.max_mps for leg in s["legs"])
+        # Fly-by turns cut the corners: the flown path is shorter than the polyline.
+        assert s["flown_length_m"] < s["polyline_length_m"]
+        etas = [w["eta_s"] for w in s["waypoints"]]
+        assert etas == sorted(etas) and etas[0] == 0.0
+        assert etas[-1] == s["predicted_arrival_s"]
+        # The mission's speed items say what the schedule says.
+        mission = read_mission(folder / f"{u['name']}.waypoints")
+        speeds = [it.param2 for it in mission.items if it.command == DO_CHANGE_SPEED]
+        assert speeds and all(sp == s["legs"][0]["speed_mps"] for sp in speeds)
+
+
+def test_independent_mode_uses_cruise_and_own_arrival(tmp_path) -> None:
+    folder = _plan(tmp_path, mode="independent")
+    export_missions(folder)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    assert s["mode"] == "independent"
+    assert {leg["speed_mps"] for leg in s["legs"]} == {50.0}
+    assert s["predicted_arrival_s"] == pytest.approx(s["arrival_time_s"], abs=1e-3)
+
+
+def test_mission_layout_home_takeoff_speed_waypoints_loiter(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    scenario = load_scenario(PAPER_TOML)
+    u = scenario.uavs[0]
+    m = read_mission(folder / "UAV1.waypoints")
+    cmds = [it.command for it in m.items]
+    n_interior = len(dogleg_paths(scenario)["UAV1"]) - 2
+    assert cmds == [NAV_WAYPOINT, NAV_TAKEOFF, DO_CHANGE_SPEED] + [NAV_WAYPOINT] * (n_interior + 1) + [
+        NAV_LOITER_UNLIM
+    ]
+    home = m.items[0]
+    ground = float(terrain_height_m(scenario.terrain, np.array([0.0]), np.array([0.0]))[0])
+    assert home.frame == FRAME_GLOBAL and home.current == 1
+    assert home.alt_m == pytest.approx(scenario.origin.base_altitude_msl_m + ground, abs=1e-6)
+    takeoff = m.items[1]
+    assert takeoff.alt_m + m.home_alt_amsl_m == pytest.approx(4000.0 + u.start_m[2], abs=1e-5)
+    speed = m.items[2]
+    assert (speed.frame, speed.param1, speed.param3) == (2, 0.0, -1.0)
+    radii = [it.param2 for it in m.items if it.command == NAV_WAYPOINT][1:]
+    assert all(20.0 <= r <= 255.0 for r in radii)
+    loiter = m.items[-1]
+    assert (loiter.lat_deg, loiter.lon_deg, loiter.alt_m) == (
+        m.items[-2].lat_deg,
+        m.items[-2].lon_deg,
+        m.items[-2].alt_m,
+    )
+    assert loiter.param3 > 0
+
+
+def test_px4_sets_firmware_type_and_keeps_waypoints_layout(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    ardu = (folder / "UAV1.waypoints").read_bytes()
+    export_missions(folder, firmware="px4")
+    plan = json.loads((folder / "UAV1.plan").read_text())
+    assert plan["mission"]["firmwareType"] == 12
+    assert (folder / "UAV1.waypoints").read_bytes() == ardu
+
+
+def test_plan_file_has_every_key_qgc_requires(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    plan = json.loads((folder / "UAV2.plan").read_text())
+    assert plan["fileType"] == "Plan" and plan["version"] == 1 and plan["groundStation"]
+    assert plan["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+    assert plan["rallyPoints"] == {"points": [], "version": 2}
+    m = plan["mission"]
+    assert m["version"] == 2 and m["firmwareType"] == 3 and m["vehicleType"] == 1
+    assert 40 <= m["cruiseSpeed"] <= 60 and len(m["plannedHomePosition"]) == 3
+    for it in m["items"]:
+        assert set(it) == {"autoContinue", "command", "doJumpId", "frame", "params", "type"}
+        assert it["type"] == "SimpleItem" and len(it["params"]) == 7
+
+
+def test_output_is_deterministic(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    first = {p.name: p.read_bytes() for p in export_missions(folder)}
+    second = {p.name: p.read_bytes() for p in export_missions(folder)}
+    assert first == second
+
+
+# ---------------------------------------------------------------- refusals: one line, nothing written
+
+
+def _written(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name not in ("plan.json", "scenario.toml"))
+
+
+def _refused(folder: Path, match: str, **kw) -> str:
+    with pytest.raises(MissionError, match=match) as err:
+        export_missions(folder, **kw)
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert _written(folder) == []
+    return msg
+
+
+def test_missing_plan_json(tmp_path) -> None:
+    (tmp_path / "empty").mkdir()
+    _refused(tmp_path / "empty", r"plan\.json: no such file")
+
+
+def test_garbled_plan_json(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    (folder / "plan.json").write_text('{"format": "cmpio-plan", "uavs": [')
+    _refused(folder, r"plan\.json: line 1 column \d+: not valid JSON")
+
+
+def test_plan_json_with_nan(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    text = (folder / "plan.json").read_text().replace('"arrival_time_s": ', '"arrival_time_s": NaN, "x": ', 1)
+    (folder / "plan.json").write_text(text)
+    _refused(folder, "NaN is not allowed")
+
+
+def test_wrong_format_and_bad_waypoint(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    plan = json.loads((folder / "plan.json").read_text())
+    plan["uavs"][1]["waypoints_m"][2] = [1.0, "two", 3.0]
+    (folder / "plan.json").write_text(json.dumps(plan))
+    _refused(folder, r"uavs\[1\]\.waypoints_m\[2\]\[1\]: must be a finite number")
+
+
+def test_infeasible_plan_needs_allow_infeasible(tmp_path) -> None:
+    folder = _plan(tmp_path, feasible=False)
+    msg = _refused(folder, "infeasible")
+    assert "--allow-infeasible" in msg
+    export_missions(folder, allow_infeasible=True)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    assert s["feasible"] is False and s["reasons"]
+
+
+def test_plan_speed_outside_profile_is_refused(tmp_path) -> None:
+    folder = _plan(tmp_path, speeds={"UAV2": 70.0})
+    msg = _refused(folder, r"uavs\[1\]\.speed_mps: 70 m/s is outside profile 'paper'")
+    assert "[40, 60]" in msg
+
+
+def test_arrival_time_needing_too_fast_a_speed_is_refused(tmp_path) -> None:
+    folder = _plan(tmp_path, arrival_time_s=300.0, speeds={"UAV1": 50.0, "UAV2": 50.0, "UAV3": 50.0})
+    msg = _refused(folder, "needs more than max_mps")
+    assert "--allow-infeasible" in msg and "[40, 60]" in msg
+    export_missions(folder, allow_infeasible=True)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    assert s["feasible"] is False
+    assert {leg["speed_mps"] for leg in s["legs"]} == {60.0}  # clamped, never outside the profile
+    assert s["predicted_arrival_s"] > 300.0
+
+
+def test_waypoint_above_ceiling_is_refused_and_nothing_written(tmp_path) -> None:
+    scenario = load_scenario(PAPER_TOML)
+    paths = dogleg_paths(scenario)
+    paths["UAV3"][2][2] = 1300.0  # ceiling 1200 m above the base altitude
+    folder = _plan(tmp_path, paths=paths)
+    _refused(
+        folder, r"UAV3\.waypoints: item \d+: alt_m: 1300\.0 m above the base altitude is above the ceiling"
+    )
+
+
+def test_plan_not_starting_at_the_scenario_start(tmp_path) -> None:
+    scenario = load_scenario(PAPER_TOML)
+    paths = dogleg_paths(scenario)
+    paths["UAV1"][0] = [5.0, 0.0, 300.0]
+    _refused(_plan(tmp_path, paths=paths), r"uavs\[0\]\.waypoints_m\[0\]: .* is not the scenario's start")
+
+
+def test_vertical_leg_is_refused(tmp_path) -> None:
+    scenario = load_scenario(PAPER_TOML)
+    paths = dogleg_paths(scenario)
+    paths["UAV1"].insert(2, [paths["UAV1"][1][0], paths["UAV1"][1][1], 700.0])
+    _refused(_plan(tmp_path, paths=paths), r"uavs\[0\]\.waypoints_m: UAV1: leg 1 .* horizontally")
+
+
+def test_bad_options(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    _refused(folder, "alt_frame: 'agl' is not allowed", alt_frame="agl")
+    _refused(folder, "firmware: 'inav' is not allowed", firmware="inav")
+
+
+def test_missing_scenario_is_a_mission_error(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    (folder / "scenario.toml").unlink()
+    _refused(folder, "no such scenario file")
+
+
+def test_turn_angles_match_the_geometry(tmp_path) -> None:
+    # A right-angle dog leg: the schedule reports a 90 degree turn and the fly-by switch distance r.
+    scenario = load_scenario(PAPER_TOML)
+    paths = {"UAV1": [[0.0, 0.0, 300.0], [0.0, 19800.0, 1000.0], [20000.0, 19800.0, 1000.0]]}
+    folder = _plan(tmp_path, paths=paths, arrival_time_s=39800.0 / 50.0)
+    export_missions(folder)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    wp = s["waypoints"][1]
+    v = s["legs"][1]["speed_mps"]
+    r = v**2 / (9.80665 * math.tan(math.radians(scenario.uavs[0].profile.max_bank_deg)))
+    assert wp["turn_deg"] == pytest.approx(90.0, abs=1e-6)
+    assert wp["switch_distance_m"] == pytest.approx(r, abs=2e-3)
+    assert wp["acceptance_radius_m"] == pytest.approx(min(r, 255.0), abs=1e-6)
