@@ -10,13 +10,14 @@ tuples (seq, frame, command, current, autocontinue, p1..p4, x (degE7), y (degE7)
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
 REQUEST_TIMEOUT_S = 1.0
 MAX_RETRIES = 5
@@ -30,12 +31,12 @@ class FakeVehicle(threading.Thread):
         self.received: list[tuple] | None = None
         self.uploads = 0
         self.done = threading.Event()
-        self._stop = threading.Event()
+        self._halt = threading.Event()
         self._stored: list[tuple] = []
         self.error: str | None = None
 
-    def stop(self) -> None:
-        self._stop.set()
+    def halt(self) -> None:
+        self._halt.set()
 
     def run(self) -> None:
         conn = mavutil.mavlink_connection(
@@ -49,10 +50,10 @@ class FakeVehicle(threading.Thread):
         last_request = 0.0
         retries = 0
         try:
-            while not self._stop.is_set():
+            while not self._halt.is_set():
                 now = time.monotonic()
                 if now - last_hb > 1.0:
-                    try:
+                    with contextlib.suppress(OSError):  # no client connected yet
                         mav.heartbeat_send(
                             mavutil.mavlink.MAV_TYPE_FIXED_WING,
                             mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -60,8 +61,6 @@ class FakeVehicle(threading.Thread):
                             10,
                             mavutil.mavlink.MAV_STATE_STANDBY,
                         )
-                    except OSError:
-                        pass  # no client connected yet
                     last_hb = now
                 if count is not None and now - last_request > REQUEST_TIMEOUT_S:
                     retries += 1
@@ -121,25 +120,24 @@ class FakeVehicle(threading.Thread):
                 elif kind == "MISSION_REQUEST_LIST":
                     peer = (msg.get_srcSystem(), msg.get_srcComponent())
                     mav.mission_count_send(peer[0], peer[1], len(self._stored))
-                elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
-                    if 0 <= msg.seq < len(self._stored):
-                        s = self._stored[msg.seq]
-                        mav.mission_item_int_send(
-                            msg.get_srcSystem(),
-                            msg.get_srcComponent(),
-                            s[0],
-                            s[1],
-                            s[2],
-                            s[3],
-                            s[4],
-                            s[5],
-                            s[6],
-                            s[7],
-                            s[8],
-                            s[9],
-                            s[10],
-                            s[11],
-                        )
+                elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and 0 <= msg.seq < len(self._stored):
+                    s = self._stored[msg.seq]
+                    mav.mission_item_int_send(
+                        msg.get_srcSystem(),
+                        msg.get_srcComponent(),
+                        s[0],
+                        s[1],
+                        s[2],
+                        s[3],
+                        s[4],
+                        s[5],
+                        s[6],
+                        s[7],
+                        s[8],
+                        s[9],
+                        s[10],
+                        s[11],
+                    )
         finally:
             conn.close()
 

@@ -11,7 +11,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
 
-from planner.scenario import Scenario, load_scenario  # noqa: E402
+from planner.scenario import Scenario, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))

@@ -12,11 +12,11 @@ import pytest
 
 os.environ["MAVLINK20"] = "1"
 
-from pymavlink import mavwp  # noqa: E402
+from pymavlink import mavwp
 
-from mission.export import export_missions  # noqa: E402
-from mission.geodesy import geodetic_to_local  # noqa: E402
-from mission.items import (  # noqa: E402
+from mission.export import export_missions
+from mission.geodesy import geodetic_to_local
+from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
@@ -25,10 +25,10 @@ from mission.items import (  # noqa: E402
     NAV_WAYPOINT,
     MissionError,
 )
-from mission.reader import read_mission, read_schedule  # noqa: E402
-from planner.scenario import load_scenario  # noqa: E402
-from planner.terrain import terrain_height_m  # noqa: E402
-from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir  # noqa: E402
+from mission.reader import read_mission, read_schedule
+from planner.scenario import load_scenario
+from planner.terrain import terrain_height_m
+from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir
 
 
 def _plan(tmp_path: Path, toml: Path = PAPER_TOML, **kw) -> Path:
