@@ -1,0 +1,67 @@
+"""The scenario's wind: spheres with their own wind vector, plus an optional background wind.
+
+Inside a sphere of radius R the wind is the zone's vector times a cosine taper over the outermost
+`taper_m` of the sphere: factor 0.5 (1 - cos(pi min(1, (R - r) / taper))), 0 on the surface and
+1 from `taper_m` inside it on. The taper lies inside the sphere so the wind exists exactly where the
+planner's threat sphere is (time "inside a wind zone" is time with r < R). Zones add up where they
+overlap. Turbulence: the largest `turbulence_severity` of the zones the aircraft is inside (Dryden,
+JSBSim's milspec model, seeded per aircraft by the simulation).
+
+Positions are (n, 3) local [x, y, z] in metres; wind vectors are (n, 3) [east, north, up] m/s
+(where the air moves towards).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class WindField:
+    centres_m: np.ndarray  # (n_zone, 3)
+    radii_m: np.ndarray  # (n_zone,)
+    tapers_m: np.ndarray  # (n_zone,)
+    vectors_mps: np.ndarray  # (n_zone, 3) east, north, up, already scaled
+    severities: np.ndarray  # (n_zone,) int 0-7
+    background_mps: np.ndarray  # (3,)
+    turbulence: bool
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, wind_scale: float = 1.0, turbulence: bool = True,
+                      background: bool = True) -> WindField:
+        zones = scenario.wind_zones
+        fl = scenario.flight
+        bg = np.array([fl.background_wind_east_mps, fl.background_wind_north_mps, 0.0]) if background \
+            else np.zeros(3)
+        return cls(
+            centres_m=np.array([[z.x_m, z.y_m, z.z_m] for z in zones], dtype=float).reshape(-1, 3),
+            radii_m=np.array([z.radius_m for z in zones], dtype=float),
+            tapers_m=np.array([z.taper_m for z in zones], dtype=float),
+            vectors_mps=wind_scale * np.array([[z.wind_east_mps, z.wind_north_mps, z.wind_up_mps]
+                                               for z in zones], dtype=float).reshape(-1, 3),
+            severities=np.array([z.turbulence_severity for z in zones], dtype=int),
+            background_mps=wind_scale * bg,
+            turbulence=turbulence,
+        )
+
+    def inside(self, xyz_m: np.ndarray) -> np.ndarray:
+        """(n, n_zone) bool: the point lies strictly inside the sphere."""
+        d = np.linalg.norm(xyz_m[:, None, :] - self.centres_m[None, :, :], axis=2)
+        return d < self.radii_m[None, :]
+
+    def sample(self, xyz_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wind (n, 3), turbulence severity (n,) and inside flags (n, n_zone) at the points (n, 3)."""
+        d = np.linalg.norm(xyz_m[:, None, :] - self.centres_m[None, :, :], axis=2)
+        depth = self.radii_m[None, :] - d
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(self.tapers_m[None, :] > 0, depth / self.tapers_m[None, :], np.inf)
+        factor = np.where(depth > 0, 0.5 * (1.0 - np.cos(np.pi * np.clip(frac, 0.0, 1.0))), 0.0)
+        wind = self.background_mps[None, :] + factor @ self.vectors_mps
+        inside = depth > 0
+        sev = (np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=0)
+               if self.turbulence else np.zeros(len(xyz_m), dtype=int))
+        return wind, sev, inside

@@ -1,0 +1,53 @@
+"""Small builders for flight tests: missions from local points, without the planner."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mission.geodesy import local_to_geodetic
+from mission.items import (
+    DO_CHANGE_SPEED,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_MISSION,
+    NAV_LOITER_UNLIM,
+    NAV_TAKEOFF,
+    NAV_WAYPOINT,
+    Mission,
+    MissionItem,
+)
+from planner.scenario import Origin, Scenario, load_scenario
+
+PAPER = "scenarios/plateau_3uav_paper.toml"
+
+
+def make_mission(origin: Origin, points_m: list[tuple[float, float, float]], speeds_mps: list[float],
+                 radius_m: float = 30.0, loiter_radius_m: float = 200.0,
+                 home_ground_m: float = 0.0) -> Mission:
+    """Mission in the layout of mission.build: home, takeoff at points[0], then per leg a
+    DO_CHANGE_SPEED and the NAV_WAYPOINT, then a loiter at the last point. Frame 3 altitudes."""
+    lla = local_to_geodetic(origin, np.array(points_m, dtype=float))
+    home_amsl = origin.base_altitude_msl_m + home_ground_m
+    items = [MissionItem(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0, 0, 0, 0, lla[0, 0], lla[0, 1], home_amsl, 1)]
+
+    def add(frame, cmd, p1, p2, p3, lat, lon, alt):
+        items.append(MissionItem(len(items), 0, frame, cmd, p1, p2, p3, 0.0, lat, lon, alt, 1))
+
+    add(FRAME_GLOBAL_RELATIVE_ALT, NAV_TAKEOFF, 15.0, 0, 0, lla[0, 0], lla[0, 1], lla[0, 2] - home_amsl)
+    for k in range(1, len(points_m)):
+        add(FRAME_MISSION, DO_CHANGE_SPEED, 0, speeds_mps[k - 1], -1, 0.0, 0.0, 0.0)
+        add(FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, 0, radius_m, 0, lla[k, 0], lla[k, 1],
+            lla[k, 2] - home_amsl)
+    add(FRAME_GLOBAL_RELATIVE_ALT, NAV_LOITER_UNLIM, 0, 0, loiter_radius_m, lla[-1, 0], lla[-1, 1],
+        lla[-1, 2] - home_amsl)
+    return Mission(items=tuple(items), home_alt_amsl_m=home_amsl)
+
+
+def flat_scenario(**flight) -> Scenario:
+    """The paper scenario with its terrain flattened to z = 0 and without wind zones."""
+    s = load_scenario(PAPER)
+    t = dataclasses.replace(s.terrain, a=0.0, b=0.0, c=0.0, d=0.0, e=0.0, f=0.0, g=0.0, peaks=())
+    fl = dataclasses.replace(s.flight, **flight)
+    return dataclasses.replace(s, terrain=t, wind_zones=(), flight=fl)
