@@ -1,0 +1,56 @@
+"""PNG figures of a plan folder: which files appear for which inputs, and that they are real pictures."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import pytest
+
+from flightsim.errors import FlightError
+from flightsim.figures import write_figures
+from tests.flightsim.replay_fixtures import (  # noqa: F401 (the *_fixture names register pytest fixtures)
+    plan_folder_fixture,
+    plan_only_folder_fixture,
+)
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+ALL = {"map.png", "view3d.png", "convergence.png", "cooperative_fitness.png", "coordination.png",
+       "separation.png", "flight_profile.png"}
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    assert head[:8] == PNG_MAGIC, f"{path} is not a PNG"
+    return struct.unpack(">II", head[16:24])
+
+
+@pytest.fixture(scope="module")
+def figures(plan_folder: Path) -> list[Path]:
+    return write_figures(plan_folder)
+
+
+def test_every_figure_for_a_complete_folder(figures: list[Path], plan_folder: Path) -> None:
+    assert {p.name for p in figures} == ALL
+    assert all(p.parent == plan_folder / "figures" for p in figures)
+    assert not list((plan_folder / "figures").glob(".*.tmp"))  # written atomically
+
+
+def test_figures_are_non_trivial_pngs(figures: list[Path]) -> None:
+    for path in figures:
+        width, height = png_size(path)
+        assert width >= 800 and height >= 400, (path.name, width, height)
+        assert path.stat().st_size > 30_000, path.name  # a blank canvas compresses to a few kB
+
+
+def test_plan_only_folder_gets_the_plan_figures(plan_only_folder: Path) -> None:
+    names = {p.name for p in write_figures(plan_only_folder)}
+    # No trajectories: no separation or flight profile; no convergence.json: no Figure 6.
+    assert names == {"map.png", "view3d.png", "cooperative_fitness.png", "coordination.png"}
+
+
+def test_folder_without_plan_is_a_one_line_error(tmp_path: Path) -> None:
+    with pytest.raises(FlightError, match=r"plan\.json: no such file") as err:
+        write_figures(tmp_path)
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "figures").exists()
