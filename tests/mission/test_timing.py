@@ -1,0 +1,82 @@
+"""The fly-by timing model against closed-form geometry, and the airspeed solver."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mission.timing import G_MPS2, fly_by_path, solve_common_airspeed, turn_radius_m
+
+
+def test_turn_radius() -> None:
+    assert float(turn_radius_m(50.0, 30.0)) == pytest.approx(2500.0 / (G_MPS2 * math.tan(math.pi / 6)))
+
+
+def test_straight_line_flown_length_is_the_line_minus_the_target_circle() -> None:
+    wp = np.array([[0.0, 0.0, 0.0], [3000.0, 4000.0, 0.0]])
+    f = fly_by_path(wp, np.array([50.0]), 30.0, 20.0)
+    assert f.flown_length_m == pytest.approx(4980.0)
+    assert f.arrival_s == pytest.approx(4980.0 / 50.0)
+
+
+def test_right_angle_turn_cuts_2r_minus_quarter_circle() -> None:
+    wp = np.array([[0.0, 0.0, 0.0], [0.0, 5000.0, 0.0], [5000.0, 5000.0, 0.0]])
+    v = 50.0
+    r = float(turn_radius_m(v, 30.0))
+    f = fly_by_path(wp, np.array([v]), 30.0, 0.0)
+    assert f.turn_deg[1] == pytest.approx(90.0)
+    assert f.switch_m[1] == pytest.approx(r)
+    assert f.flown_length_m == pytest.approx(10000.0 - 2 * r + r * math.pi / 2)
+    assert f.eta_s[1] == pytest.approx((5000.0 - r) / v)
+
+
+def test_climb_counts_in_the_length() -> None:
+    wp = np.array([[0.0, 0.0, 0.0], [4000.0, 0.0, 3000.0]])
+    f = fly_by_path(wp, np.array([50.0]), 30.0, 0.0)
+    assert f.flown_length_m == pytest.approx(5000.0)
+
+
+def test_tight_turns_are_scaled_to_fit_and_report_more_bank() -> None:
+    # Two 90 degree turns 300 m apart: r ~ 441 m does not fit, both switch distances shrink to 150 m.
+    wp = np.array([[0.0, 0.0, 0.0], [0.0, 3000.0, 0.0], [300.0, 3000.0, 0.0], [300.0, 0.0, 0.0]])
+    f = fly_by_path(wp, np.array([50.0]), 30.0, 20.0)
+    assert f.switch_m[1] == pytest.approx(150.0) and f.switch_m[2] == pytest.approx(150.0)
+    assert f.bank_required_deg[1] > 30.0
+
+
+def test_vertical_leg_is_rejected() -> None:
+    with pytest.raises(ValueError, match="leg 0"):
+        fly_by_path(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 100.0]]), np.array([50.0]), 30.0, 20.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(st.floats(-2e4, 2e4), st.floats(-2e4, 2e4), st.floats(0, 1200)), min_size=3, max_size=10
+    ),
+    st.floats(0.0, 1.0),
+)
+def test_solver_hits_the_arrival_time(pts, frac) -> None:
+    wp = np.array(pts)
+    if np.min(np.hypot(*np.diff(wp[:, :2], axis=0).T)) < 50.0:
+        return
+    slow = fly_by_path(wp, np.array([40.0]), 30.0, 20.0).arrival_s
+    fast = fly_by_path(wp, np.array([60.0]), 30.0, 20.0).arrival_s
+    assert fast < slow  # arrival time decreases with speed
+    target = fast + frac * (slow - fast)
+    sol = solve_common_airspeed(wp, target, 40.0, 60.0, 30.0, 20.0)
+    assert sol.feasible and 40.0 <= sol.speed_mps <= 60.0
+    got = fly_by_path(wp, np.array([sol.speed_mps]), 30.0, 20.0).arrival_s
+    assert abs(got - target) < 0.01
+
+
+def test_solver_reports_infeasible_and_clamps() -> None:
+    wp = np.array([[0.0, 0.0, 0.0], [10000.0, 0.0, 0.0]])
+    too_soon = solve_common_airspeed(wp, 100.0, 40.0, 60.0, 30.0, 20.0)
+    assert not too_soon.feasible and too_soon.speed_mps == 60.0 and "max_mps" in too_soon.reason
+    too_late = solve_common_airspeed(wp, 1000.0, 40.0, 60.0, 30.0, 20.0)
+    assert not too_late.feasible and too_late.speed_mps == 40.0 and "min_mps" in too_late.reason
