@@ -136,7 +136,6 @@ class Cooperation:
     early_phase_fraction: float  # 0.8 in the paper
     time_coefficient_s: float  # N in eq 38
     leader_candidates: int  # m in Step 4
-    time_step_s: float  # separation sampling step
 
 
 @dataclass(frozen=True)
@@ -259,7 +258,6 @@ COOPERATION = {
     "early_phase_fraction": ("float", 0.0, 1.0, 0.8),
     "time_coefficient_s": ("float", 0.0, 1e9, 300.0),
     "leader_candidates": ("int", 1, 10_000, 5),
-    "time_step_s": ("float", 0.01, 10.0, 0.25),
 }
 ALGORITHM = {
     "population": ("int", 4, 100_000, 50),

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter
 
 from planner.scenario import Space, Terrain
 
@@ -79,9 +80,15 @@ class TerrainGrid:
     cell_m: float
     upper_m: np.ndarray  # (ny, nx)
     margin_m: float  # how much the envelope can over-estimate the true height
+    # A coarser envelope for culling: `coarse_upper_m[J, I]` bounds `upper_m` at the nearest fine node
+    # of every point within coarse_cell_m (per axis) of the coarse node (I, J), so a leg sampled every
+    # coarse_cell_m that clears the coarse envelope clears the fine one. Legs that do not are sampled
+    # again on the fine grid.
+    coarse_cell_m: float = 0.0
+    coarse_upper_m: np.ndarray | None = None
 
     @classmethod
-    def build(cls, t: Terrain, space: Space, cell_m: float = 50.0) -> TerrainGrid:
+    def build(cls, t: Terrain, space: Space, cell_m: float = 50.0, coarse_factor: int = 8) -> TerrainGrid:
         nx = int(np.ceil(space.x_max_m / cell_m)) + 1
         ny = int(np.ceil(space.y_max_m / cell_m)) + 1
         xs = np.arange(nx) * cell_m
@@ -94,11 +101,17 @@ class TerrainGrid:
             [padded[dj : dj + ny, di : di + nx] for dj in range(3) for di in range(3)], axis=0
         )
         margin = slope_bound(t, space) * cell_m * np.sqrt(2.0) * 0.5
-        return cls(cell_m=cell_m, upper_m=block + margin, margin_m=float(margin))
+        upper = block + margin
+        k = coarse_factor
+        coarse = maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k]
+        return cls(cell_m=cell_m, upper_m=upper, margin_m=float(margin), coarse_cell_m=cell_m * k,
+                   coarse_upper_m=np.ascontiguousarray(coarse))
 
-    def lookup(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    def lookup(self, x_m: np.ndarray, y_m: np.ndarray, coarse: bool = False) -> np.ndarray:
         """Upper bound of the terrain height near (x, y); points outside the grid are clamped."""
-        ny, nx = self.upper_m.shape
-        i = np.clip(np.rint(x_m / self.cell_m).astype(np.intp), 0, nx - 1)
-        j = np.clip(np.rint(y_m / self.cell_m).astype(np.intp), 0, ny - 1)
-        return self.upper_m[j, i]
+        grid, cell = (self.coarse_upper_m, self.coarse_cell_m) if coarse else (self.upper_m, self.cell_m)
+        ny, nx = grid.shape
+        inv = 1.0 / cell
+        i = np.clip((np.asarray(x_m) * inv + 0.5).astype(np.intp), 0, nx - 1)  # round half up
+        j = np.clip((np.asarray(y_m) * inv + 0.5).astype(np.intp), 0, ny - 1)
+        return grid.ravel()[j * nx + i]

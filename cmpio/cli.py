@@ -1,0 +1,315 @@
+"""The `cmpio` command line: thin commands over the library functions.
+
+Exit statuses: 0 success; 2 bad input (scenario, mission file, option, folder); 3 no feasible plan;
+4 a flight check failed. Domain errors print one line `cmpio: error: ...`, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from planner.atomic import write_bytes_atomic, write_json_atomic
+from planner.scenario import ScenarioError, load_scenario
+
+EXIT_BAD_INPUT = 2
+EXIT_INFEASIBLE = 3
+EXIT_FLIGHT_FAILED = 4
+
+
+class CliError(Exception):
+    """A problem with the command's input, reported as one line with exit status 2."""
+
+
+def _domain_errors() -> tuple[type[Exception], ...]:
+    errors: list[type[Exception]] = [ScenarioError, CliError]
+    try:
+        from mission.items import MissionError
+
+        errors.append(MissionError)
+    except ImportError:  # pragma: no cover - mission package is part of the distribution
+        pass
+    try:
+        from flightsim.errors import FlightError
+
+        errors.append(FlightError)
+    except ImportError:  # pragma: no cover
+        pass
+    return tuple(errors)
+
+
+def _fail(message: str, status: int = EXIT_BAD_INPUT) -> None:
+    click.echo(f"cmpio: error: {message}", err=True)
+    sys.exit(status)
+
+
+def _out_dir(path: Path) -> Path:
+    if path.exists() and not path.is_dir():
+        raise CliError(f"{path}: exists and is not a folder; choose another --out")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CliError(f"{path}: cannot create the output folder ({err.strerror})") from None
+    probe = path / ".cmpio-write-test"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise CliError(f"{path}: output folder is not writable ({err.strerror})") from None
+    return path
+
+
+def _plan_dir(path: Path) -> Path:
+    if not path.is_dir():
+        raise CliError(f"{path}: no such plan folder (run `cmpio plan SCENARIO --out {path}` first)")
+    for name in ("plan.json", "scenario.toml"):
+        if not (path / name).is_file():
+            raise CliError(f"{path}: not a plan folder, {name} is missing "
+                           f"(run `cmpio plan SCENARIO --out {path}` first)")
+    return path
+
+
+def _progress(desc: str):
+    """A tqdm bar on a terminal (tqdm hides itself when stderr is not a TTY)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=desc, unit="it", leave=False, disable=None, file=sys.stderr)
+
+    def callback(i: int, total: int) -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.n = i
+        bar.refresh()
+
+    return bar, callback
+
+
+# ---------------------------------------------------------------------------- steps
+
+
+def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool) -> dict:
+    """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
+    from planner.plan import plan_scenario
+
+    scenario = load_scenario(scenario_path)
+    out = _out_dir(out)
+    bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
+    t0 = time.perf_counter()
+    try:
+        result = plan_scenario(scenario, algorithm=algorithm, seed=seed, cooperative=not independent,
+                               callback=callback)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    plan = result.to_dict()
+    plan["scenario_file"] = scenario_path.name
+    write_bytes_atomic(out / "scenario.toml", scenario_path.read_bytes())
+    write_json_atomic(out / "plan.json", plan)
+    write_json_atomic(out / "timing.json", {"planning_wall_s": round(wall, 3),
+                                            "evaluations_per_s": round(result.evaluations / wall, 1)})
+    return plan
+
+
+def _print_plan(plan: dict, out: Path) -> None:
+    click.echo(f"plan {plan['scenario']} ({plan['algorithm']}, {plan['mode']}, seed {plan['seed']}): "
+               f"{'feasible' if plan['feasible'] else 'INFEASIBLE'}"
+               + (f", common arrival T = {plan['arrival_time_s']:.1f} s" if plan["arrival_time_s"] else ""))
+    click.echo(f"  {'UAV':<8} {'length km':>9} {'speed m/s':>9} {'window s':>17} {'fitness':>10} feasible")
+    for u in plan["uavs"]:
+        w = u["window_s"]
+        click.echo(f"  {u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
+                   f"{w[0]:>8.1f}-{w[1]:<8.1f} {u['fitness']:>10.1f} {'yes' if u['feasible'] else 'NO'}")
+    for r in plan["reasons"]:
+        click.echo(f"  reason: {r}")
+    click.echo(f"  written: {out / 'plan.json'}")
+
+
+def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool) -> list[Path]:
+    from mission.export import export_missions
+
+    return export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
+                           allow_infeasible=allow_infeasible)
+
+
+# ---------------------------------------------------------------------------- commands
+
+ALT_FRAMES = click.Choice(["relative", "amsl"])
+FIRMWARES = click.Choice(["ardupilot", "px4"])
+ALGORITHMS = click.Choice(["cm-pio", "pio"])
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="cmpio")
+def cli() -> None:
+    """Plan cooperative multi-UAV missions with CM-PIO, export them as MAVLink missions and prove
+    them in JSBSim flight."""
+
+
+@cli.command()
+@click.argument("scenario", type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
+@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
+@click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
+@click.option("--independent", is_flag=True, help="Plan each UAV on its own (no cooperation).")
+@click.option("--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan.")
+@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
+@click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
+def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware) -> None:
+    """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
+    p = do_plan(scenario, out, seed, algorithm, independent)
+    _print_plan(p, out)
+    if p["feasible"] or allow_infeasible:
+        files = do_missions(out, alt_frame, firmware, allow_infeasible)
+        click.echo(f"  missions: {len(files)} files in {out}")
+    if not p["feasible"]:
+        if not allow_infeasible:
+            click.echo("  no mission files written (pass --allow-infeasible to write them anyway)")
+        sys.exit(EXIT_INFEASIBLE)
+
+
+@cli.command()
+@click.argument("plan_dir", type=click.Path(path_type=Path))
+@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
+@click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
+@click.option("--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan.")
+def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
+    """Regenerate the mission files of PLAN_DIR from its plan.json."""
+    files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible)
+    for f in files:
+        click.echo(str(f))
+
+
+@cli.command()
+@click.argument("plan_dir", type=click.Path(path_type=Path))
+@click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
+@click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0))
+@click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
+              help="Monte Carlo flights with varied turbulence seeds and wind.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
+def fly(plan_dir, aircraft, wind_scale, runs, seed) -> None:
+    """Fly every mission of PLAN_DIR in JSBSim and check separation, arrival spread and clearance."""
+    from flightsim.validate import fly_plan_dir
+
+    report = fly_plan_dir(_plan_dir(plan_dir), aircraft=aircraft, wind_scale=wind_scale, runs=runs,
+                          seed=seed, progress=True)
+    click.echo(report.table())
+    if not report.passed:
+        sys.exit(EXIT_FLIGHT_FAILED)
+
+
+@cli.command()
+@click.argument("plan_dir", type=click.Path(path_type=Path))
+def replay(plan_dir) -> None:
+    """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
+    from flightsim.figures import write_figures
+    from flightsim.replay import write_replay
+
+    d = _plan_dir(plan_dir)
+    click.echo(str(write_replay(d)))
+    for f in write_figures(d):
+        click.echo(str(f))
+
+
+def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
+    """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
+    from planner.plan import plan_scenario
+
+    scenario = load_scenario(scenario_path)
+    curves: dict[str, dict[str, list[float]]] = {u.name: {} for u in scenario.uavs}
+    for alg in ("pio", "cm-pio"):
+        r = plan_scenario(scenario, algorithm=alg, seed=seed, cooperative=False)
+        for u in r.uavs:
+            curves[u.name][alg] = [round(v, 3) for v in u.best_fitness_per_iteration]
+    return write_json_atomic(out / "convergence.json", {"seed": seed, "uavs": curves})
+
+
+@cli.command()
+@click.argument("scenario", type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
+@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
+@click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
+@click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
+@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
+def run(scenario, out, seed, algorithm, aircraft, alt_frame) -> None:
+    """Plan, write missions, fly them, and write the replay and figures, in one go."""
+    from flightsim.validate import fly_plan_dir
+
+    from flightsim.figures import write_figures
+    from flightsim.replay import write_replay
+
+    click.echo(f"[1/5] planning {scenario} ...")
+    p = do_plan(scenario, out, seed, algorithm, independent=False)
+    _print_plan(p, out)
+    if not p["feasible"]:
+        click.echo("stopping: the plan is infeasible (see the reasons above); no missions written")
+        sys.exit(EXIT_INFEASIBLE)
+    click.echo("[2/5] writing missions ...")
+    missions = do_missions(out, alt_frame, "ardupilot", allow_infeasible=False)
+    click.echo("[3/5] flying the missions in JSBSim ...")
+    report = fly_plan_dir(out, aircraft=aircraft, progress=True)
+    click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
+    write_convergence(scenario, out, seed)
+    click.echo("[5/5] replay and figures ...")
+    rrd = write_replay(out)
+    figures = write_figures(out)
+    click.echo("")
+    click.echo(_summary(out, p, report))
+    click.echo("")
+    click.echo("outputs:")
+    click.echo(f"  plan:     {out / 'plan.json'}")
+    click.echo(f"  missions: {', '.join(sorted(str(m) for m in missions if m.suffix == '.waypoints'))}")
+    click.echo(f"  flight:   {out / 'flight.json'}")
+    click.echo(f"  replay:   {rrd}   (open with: rerun {rrd})")
+    click.echo(f"  figures:  {', '.join(str(f) for f in figures)}")
+    if not report.passed:
+        sys.exit(EXIT_FLIGHT_FAILED)
+
+
+def _summary(out: Path, plan: dict, report) -> str:
+    flight = json.loads((out / "flight.json").read_text())
+    by_name = {u["name"]: u for u in flight["uavs"]}
+    min_sep: dict[str, float] = {}
+    for pair in flight.get("pairs", []):
+        m = min(pair["min_early_m"], pair["min_late_m"])
+        for n in (pair["a"], pair["b"]):
+            min_sep[n] = min(min_sep.get(n, float("inf")), m)
+    lines = [f"{'UAV':<8} {'length km':>9} {'speed m/s':>9} {'arrival s':>9} {'min sep m':>9} "
+             f"{'clearance m':>11}"]
+    for u in plan["uavs"]:
+        f = by_name.get(u["name"], {})
+        arr = f.get("arrival_time_s")
+        lines.append(f"{u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
+                     f"{(f'{arr:.1f}' if arr is not None else '-'):>9} "
+                     f"{min_sep.get(u['name'], float('nan')):>9.0f} {f.get('min_clearance_m', float('nan')):>11.0f}")
+    lines.append(f"arrival spread {flight['arrival_spread_s']:.2f} s; flight checks "
+                 f"{'PASSED' if report.passed else 'FAILED'}")
+    lines.extend(f"  failure: {s}" for s in flight.get("failures", []))
+    return "\n".join(lines)
+
+
+def main() -> None:
+    errors = _domain_errors()
+    try:
+        cli.main(standalone_mode=False)
+    except click.exceptions.Exit as err:
+        sys.exit(err.exit_code)
+    except click.exceptions.Abort:
+        _fail("aborted", 130)
+    except click.ClickException as err:
+        _fail(err.format_message())
+    except errors as err:
+        _fail(str(err))
+    except KeyboardInterrupt:
+        _fail("interrupted", 130)
+    except SystemExit:
+        raise
+    except OSError as err:
+        _fail(f"{getattr(err, 'filename', '') or ''}: {err.strerror or err}")
+
+
+if __name__ == "__main__":
+    main()

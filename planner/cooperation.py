@@ -1,0 +1,132 @@
+"""Cooperation in time and space, the paper's eq 32-38.
+
+Timing model: every UAV is released at t = 0 and flies its path at one constant speed
+V_i = L_i / T, so that all reach their targets at the common arrival time T. Then at any time t
+every UAV is at the same *fraction* tau = t / T of its own path length: separation in time can be
+checked in tau, with T = 1, whatever the common T turns out to be.
+
+Shapes: waypoints (..., n_wp, 3), tau (..., n_t), positions (..., n_t, 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# The planner keeps the planned speed this fraction of the speed range inside [Vmin, Vmax], so that
+# the mission step (which shortens the path by flying turns as fly-by arcs) can still honour T.
+SPEED_MARGIN_FRACTION = 0.05
+
+
+def planning_speed_range(vmin: np.ndarray, vmax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    m = SPEED_MARGIN_FRACTION * (vmax - vmin)
+    return vmin + m, vmax - m
+
+
+def arrival_window(length_m: np.ndarray, vmin: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    """Eq 34: [L / Vmax, L / Vmin] per UAV, shape (..., 2)."""
+    return np.stack([length_m / vmax, length_m / vmin], axis=-1)
+
+
+@dataclass(frozen=True)
+class ArrivalTime:
+    time_s: float  # common arrival time T (the best compromise when the windows do not overlap)
+    overlap_s: tuple[float, float]  # [max Tmin, min Tmax]; empty when lo > hi
+    feasible: bool  # eq 35
+    gap_s: float  # how far apart the windows are (0 when they overlap)
+    late_uav: int  # the UAV whose earliest arrival is latest (the one "out" when infeasible)
+    early_uav: int  # the UAV whose latest arrival is earliest
+
+
+def common_arrival_time(windows: np.ndarray, cruise_times_s: np.ndarray) -> ArrivalTime:
+    """Eq 35 and the choice of T.
+
+    windows (U, 2); cruise_times_s (U,) = L / V_cruise. T is the point of the overlap closest (least
+    squares) to the cruise-speed times, i.e. their mean clipped into the overlap: the UAVs fly as
+    close to their cruise speed as the common arrival allows."""
+    lo_i = int(np.argmax(windows[:, 0]))
+    hi_i = int(np.argmin(windows[:, 1]))
+    lo, hi = float(windows[lo_i, 0]), float(windows[hi_i, 1])
+    feasible = lo <= hi
+    target = float(np.mean(cruise_times_s))
+    T = float(np.clip(target, lo, hi)) if feasible else 0.5 * (lo + hi)
+    return ArrivalTime(time_s=T, overlap_s=(lo, hi), feasible=feasible, gap_s=max(0.0, lo - hi),
+                       late_uav=lo_i, early_uav=hi_i)
+
+
+def _fractions(wp: np.ndarray) -> np.ndarray:
+    """Cumulative arc-length fraction at each waypoint, (..., n_wp), from 0 to 1."""
+    seg = np.linalg.norm(np.diff(wp, axis=-2), axis=-1)
+    cum = np.concatenate([np.zeros((*seg.shape[:-1], 1)), np.cumsum(seg, axis=-1)], axis=-1)
+    total = cum[..., -1:]
+    return cum / np.where(total > 0, total, 1.0)
+
+
+def positions_at_fractions(wp: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Points at arc-length fractions tau in [0, 1] of each path.
+
+    wp (..., n_wp, 3); tau (n_t,) or (..., n_t) with the same leading shape -> (..., n_t, 3)."""
+    frac = _fractions(wp)  # (..., n_wp)
+    tau = np.broadcast_to(tau, (*frac.shape[:-1], np.shape(tau)[-1]))
+    # Leg index of each tau: number of interior breakpoints at or below tau.
+    k = (frac[..., None, 1:-1] <= tau[..., None]).sum(-1)  # (..., n_t)
+    f0 = np.take_along_axis(frac, k, axis=-1)
+    f1 = np.take_along_axis(frac, k + 1, axis=-1)
+    span = f1 - f0
+    w = np.where(span > 0, (tau - f0) / np.where(span > 0, span, 1.0), 0.0)
+    p0 = np.take_along_axis(wp, k[..., None], axis=-2)
+    p1 = np.take_along_axis(wp, (k + 1)[..., None], axis=-2)
+    return p0 + w[..., None] * (p1 - p0)
+
+
+def min_separation(
+    wp_a: np.ndarray, time_a_s: np.ndarray, wp_b: np.ndarray, time_b_s: np.ndarray, split_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact minimum distance between two UAVs before and after `split_s` (eq 33: D until 80 % of the
+    flight time, d after), each flying its path at constant speed from t = 0 and arriving at its
+    own time, then holding at its target.
+
+    No sampling: between consecutive breakpoints (every waypoint passage of either UAV, each arrival,
+    the split) both UAVs move on straight lines at constant velocity, so their relative position is
+    linear in t and its smallest norm on the interval has a closed form. Two UAVs therefore cannot
+    "pass each other between samples".
+
+    wp_a, wp_b (..., n_wp, 3) broadcastable; time_a_s, time_b_s, split_s (...). Returns
+    (min_early_m, min_late_m), each (...); inf where a phase is empty."""
+    wp_a, wp_b = np.broadcast_arrays(wp_a, wp_b)
+    lead = wp_a.shape[:-2]
+    ta = np.broadcast_to(np.asarray(time_a_s, dtype=float), lead)
+    tb = np.broadcast_to(np.asarray(time_b_s, dtype=float), lead)
+    ts = np.broadcast_to(np.asarray(split_s, dtype=float), lead)
+    t_end = np.maximum(ta, tb)
+    bps = np.concatenate(
+        [_fractions(wp_a) * ta[..., None], _fractions(wp_b) * tb[..., None],
+         ts[..., None], t_end[..., None]], axis=-1)
+    bps = np.sort(np.clip(bps, 0.0, t_end[..., None]), axis=-1)  # (..., K)
+    tau_a = np.clip(bps / np.where(ta > 0, ta, 1.0)[..., None], 0.0, 1.0)
+    tau_b = np.clip(bps / np.where(tb > 0, tb, 1.0)[..., None], 0.0, 1.0)
+    rel = positions_at_fractions(wp_a, tau_a) - positions_at_fractions(wp_b, tau_b)  # (..., K, 3)
+    r0, r1 = rel[..., :-1, :], rel[..., 1:, :]
+    dr = r1 - r0
+    dd = np.einsum("...i,...i->...", dr, dr)
+    s = np.clip(-np.einsum("...i,...i->...", r0, dr) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    dmin = np.linalg.norm(r0 + s[..., None] * dr, axis=-1)  # (..., K-1)
+    t0, t1 = bps[..., :-1], bps[..., 1:]
+    early = t1 <= ts[..., None]
+    late = t0 >= ts[..., None]
+    min_early = np.where(early, dmin, np.inf).min(-1)
+    min_late = np.where(late, dmin, np.inf).min(-1)
+    return min_early, min_late
+
+
+def time_coefficient(t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float,
+                     overlap: np.ndarray, floor_s: float = 1.0) -> np.ndarray:
+    """Eq 38, as we read it: f_time = N / |T1 - T2| when the arrival windows overlap (the printed
+    condition says "spatial" but this is the temporal requirement), else 0. |T1 - T2| is the gap
+    between the cruise-speed arrival times; it is floored at floor_s so that equal times give the
+    largest finite value N / floor_s instead of a division by zero, and taken as a magnitude (the
+    printed T1 - T2 turns negative when UAV 2 is slower). With several other UAVs the largest gap
+    counts (the least coordinated pair)."""
+    gap = np.abs(t_self_s[..., None] - t_others_s).max(-1) if t_others_s.size else np.zeros_like(t_self_s)
+    return np.where(overlap, n_s / np.maximum(gap, floor_s), 0.0)

@@ -1,0 +1,104 @@
+"""What a pigeon's position encodes: the free waypoints of one path.
+
+The paper's "dimension 9" with 11 waypoints: start and target are fixed, the 9 waypoints between
+them are free. Each free waypoint k (k = 1..n-2) sits at the fraction k/(n-1) of the horizontal
+start->target line and carries two coordinates: a lateral offset from that line (metres, positive to
+the left of the direction of flight) and a height coordinate u in [0, ceiling] (metres). A position
+is therefore a vector of 2 * (n - 2) numbers, laid out as [lat_1, u_1, lat_2, u_2, ...].
+
+The height is terrain-following: u = 0 is the lowest allowed height at the waypoint (terrain
+envelope + clearance), u = ceiling is the ceiling, linear in between; where the terrain rises above
+the ceiling the waypoint sits at the floor and the path is infeasible (ceiling). Without this, most
+random heights lie inside the terrain; with it, every waypoint clears the ground and only the legs
+between waypoints can cut a hill. On the paper scenario (10 seeds, CM-PIO, independent) it shortened
+the median paths from 30.6/27.7/24.8 km to 28.6/26.8/24.6 km.
+
+Why not free (x, y, z) per waypoint: with a fixed along-track spacing the waypoints stay ordered, so
+the path never folds back on itself, every leg is about (distance / (n-1)) long (well above l_min),
+and the optimizer searches a 18-dimensional box instead of a 27-dimensional one. Paths that leave the
+flight space horizontally are not repaired but reported as a `bounds` violation.
+
+Array shapes: positions `(..., n_dim)`, waypoints `(..., n_wp, 3)`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Encoding:
+    start_m: np.ndarray  # (3,)
+    target_m: np.ndarray  # (3,)
+    n_wp: int
+    lateral_limit_m: float
+    z_min_m: float
+    z_max_m: float
+    # Optional terrain-following height coordinate: floor_m(x, y) is the lowest allowed height at
+    # (x, y) (terrain envelope + clearance). The encoded coordinate u in [z_min, z_max] then maps to
+    # z = floor + (u - z_min) / (z_max - z_min) * (z_max - floor), so every waypoint clears the ground.
+    floor_m: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+
+    @property
+    def n_free(self) -> int:
+        return self.n_wp - 2
+
+    @property
+    def n_dim(self) -> int:
+        return 2 * self.n_free
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.tile([-self.lateral_limit_m, self.z_min_m], self.n_free)
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.tile([self.lateral_limit_m, self.z_max_m], self.n_free)
+
+    def _frame(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.target_m[:2] - self.start_m[:2]
+        norm = float(np.hypot(*d))
+        along = d / norm if norm > 0 else np.array([1.0, 0.0])
+        left = np.array([-along[1], along[0]])
+        return along, left
+
+    def decode(self, positions: np.ndarray) -> np.ndarray:
+        """positions (..., n_dim) -> waypoints (..., n_wp, 3), start and target included."""
+        positions = np.asarray(positions, dtype=float)
+        lead = positions.shape[:-1]
+        pairs = positions.reshape(*lead, self.n_free, 2)
+        frac = np.arange(1, self.n_wp - 1) / (self.n_wp - 1)  # (n_free,)
+        _, left = self._frame()
+        base_xy = self.start_m[:2] + frac[:, None] * (self.target_m[:2] - self.start_m[:2])
+        xy = base_xy + pairs[..., 0:1] * left
+        z = pairs[..., 1:2]
+        if self.floor_m is not None:
+            floor = np.minimum(self.floor_m(xy[..., 0], xy[..., 1])[..., None], self.z_max_m)
+            z = floor + (z - self.z_min_m) / (self.z_max_m - self.z_min_m) * (self.z_max_m - floor)
+        free = np.concatenate([xy, z], axis=-1)
+        start = np.broadcast_to(self.start_m, (*lead, 1, 3))
+        target = np.broadcast_to(self.target_m, (*lead, 1, 3))
+        return np.concatenate([start, free, target], axis=-2)
+
+    def encode(self, waypoints: np.ndarray) -> np.ndarray:
+        """Inverse of decode for waypoints that lie on their along-track stations."""
+        waypoints = np.asarray(waypoints, dtype=float)
+        _, left = self._frame()
+        free = waypoints[..., 1:-1, :]
+        lateral = (free[..., :2] - self.start_m[:2]) @ left
+        z = free[..., 2]
+        if self.floor_m is not None:
+            floor = np.minimum(self.floor_m(free[..., 0], free[..., 1]), self.z_max_m)
+            room = np.where(self.z_max_m > floor, self.z_max_m - floor, 1.0)
+            z = self.z_min_m + np.clip((z - floor) / room, 0.0, 1.0) * (self.z_max_m - self.z_min_m)
+        pairs = np.stack([lateral, z], axis=-1)
+        return pairs.reshape(*waypoints.shape[:-2], self.n_dim)
+
+    def straight(self) -> np.ndarray:
+        """The position of the straight start->target path (heights interpolated)."""
+        frac = np.arange(1, self.n_wp - 1) / (self.n_wp - 1)
+        z = self.start_m[2] + frac * (self.target_m[2] - self.start_m[2])
+        return np.stack([np.zeros_like(z), z], axis=-1).reshape(-1)

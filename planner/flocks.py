@@ -1,0 +1,109 @@
+"""Flock problems: how the pigeons of every UAV's sub-population are scored and led.
+
+`IndependentFlocks` plans each UAV on its own (the paper's "plan without cooperation").
+`CooperativeFlocks` is the co-evolution of Figure 3: each flock evolves on its own and meets the
+others only when fitness is evaluated, through their current best paths (the reference set).
+
+Cooperative objective (how eq 36-38 combine with the fitness): the hard cooperative requirements
+(separation D / d against every other UAV's best path, overlapping arrival windows) are treated like
+the hard path constraints: a pigeon that misses them gets `objective += epsilon * (1 + shortfall)`.
+The coordination coefficient f_co = f_space + f_time does not change the objective; it decides
+Step 4: among the m best pigeons (by objective) the one with the largest f_co leads its flock.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner import cooperation as co
+from planner.encoding import Encoding
+from planner.problem import PathProblem
+from planner.scenario import Scenario
+
+
+class IndependentFlocks:
+    def __init__(self, problems: list[PathProblem], encodings: list[Encoding]) -> None:
+        self.problems = problems
+        self.encodings = encodings
+        self.lower = np.stack([e.lower for e in encodings])
+        self.upper = np.stack([e.upper for e in encodings])
+
+    def set_reference(self, elite_X: np.ndarray) -> None:
+        pass
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        obj = np.stack([p.evaluate(e.decode(x)).objective
+                        for p, e, x in zip(self.problems, self.encodings, X, strict=True)])
+        return obj, np.zeros_like(obj)
+
+    def leaders(self, objective: np.ndarray, coordination: np.ndarray) -> np.ndarray:
+        return np.argmin(objective, axis=1)
+
+
+class CooperativeFlocks(IndependentFlocks):
+    def __init__(self, scenario: Scenario, problems: list[PathProblem], encodings: list[Encoding]) -> None:
+        super().__init__(problems, encodings)
+        c = scenario.cooperation
+        self.D_m = c.early_separation_m
+        self.d_m = c.late_separation_m
+        self.early_fraction = c.early_phase_fraction
+        self.n_s = c.time_coefficient_s
+        self.m = c.leader_candidates
+        self.epsilon = scenario.cost.threat_epsilon
+        prof = [u.profile for u in scenario.uavs]
+        self.vmin, self.vmax = co.planning_speed_range(
+            np.array([p.min_mps for p in prof]), np.array([p.max_mps for p in prof])
+        )
+        self.vcruise = np.array([p.cruise_mps for p in prof])
+        self.ref_X: np.ndarray | None = None
+        self.set_reference(np.stack([e.straight() for e in encodings]))
+
+    def set_reference(self, elite_X: np.ndarray) -> None:
+        if self.ref_X is not None and np.array_equal(elite_X, self.ref_X):
+            return
+        self.ref_X = elite_X.copy()
+        self.ref_wp = np.stack([e.decode(x) for e, x in zip(self.encodings, elite_X, strict=True)])
+        self.ref_len = np.linalg.norm(np.diff(self.ref_wp, axis=-2), axis=-1).sum(-1)
+        self.ref_win = co.arrival_window(self.ref_len, self.vmin, self.vmax)
+        self.ref_cruise = self.ref_len / self.vcruise
+
+    def score(self, f: int, wp: np.ndarray) -> dict[str, np.ndarray]:
+        """Cooperative terms of candidate paths wp (M, n_wp, 3) of flock f against the others' bests."""
+        others = [j for j in range(len(self.problems)) if j != f]
+        length = np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1)  # (M,)
+        t_min, t_max = length / self.vmax[f], length / self.vmin[f]
+        o_win = self.ref_win[others]
+        lo = np.maximum(t_min, o_win[:, 0].max(initial=-np.inf))
+        hi = np.minimum(t_max, o_win[:, 1].min(initial=np.inf))
+        gap = np.maximum(0.0, lo - hi)
+        cruise_self = length / self.vcruise[f]
+        if others:
+            # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
+            e_min, l_min = co.min_separation(wp[:, None], 1.0, self.ref_wp[others][None], 1.0,
+                                             self.early_fraction)  # (M, U-1)
+            short = (np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
+                     + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0)).sum(-1)
+            closest = np.minimum(e_min, l_min).min(-1)
+        else:
+            short = np.zeros_like(length)
+            closest = np.zeros_like(length)
+        f_space = np.where(short == 0, closest, 0.0)  # eq 37
+        f_time = co.time_coefficient(cruise_self, self.ref_cruise[others], self.n_s, gap == 0)  # eq 38
+        return {"shortfall": short + gap / 10.0, "f_co": f_space + f_time, "gap_s": gap}
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        objs, fcos = [], []
+        for f, (p, e, x) in enumerate(zip(self.problems, self.encodings, X, strict=True)):
+            wp = e.decode(x)
+            base = p.evaluate(wp).objective
+            s = self.score(f, wp)
+            bad = s["shortfall"]
+            objs.append(np.where(bad > 0, base + self.epsilon * (1.0 + bad), base))
+            fcos.append(s["f_co"])  # eq 36
+        return np.stack(objs), np.stack(fcos)
+
+    def leaders(self, objective: np.ndarray, coordination: np.ndarray) -> np.ndarray:
+        """Step 4: of the m best pigeons, the one with the largest coordination coefficient."""
+        order = np.argsort(objective, axis=1, kind="stable")[:, : self.m]
+        fco = np.take_along_axis(coordination, order, axis=1)
+        return order[np.arange(len(order)), np.argmax(fco, axis=1)]

@@ -1,0 +1,201 @@
+"""Plan a whole scenario: build the problems, run the optimizer, judge the result as a set.
+
+`plan_scenario()` is the planner's public entry point; `PlanResult.to_dict()` is the content of
+`plan.json` (no wall-clock time in it, so the same seed gives the same bytes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+
+from planner import cooperation as co
+from planner.encoding import Encoding
+from planner.flocks import CooperativeFlocks, IndependentFlocks
+from planner.optimizer import ALGORITHMS, minimize
+from planner.problem import PathProblem
+from planner.scenario import Scenario
+from planner.terrain import TerrainGrid
+
+PLAN_FORMAT = "cmpio-plan"
+PLAN_VERSION = 1
+
+
+@dataclass
+class UavPlan:
+    name: str
+    profile: str
+    waypoints_m: np.ndarray  # (n_wp, 3)
+    length_m: float
+    cost: dict[str, float]
+    fitness: float
+    feasible: bool
+    violations: dict[str, float]
+    speed_mps: float
+    window_s: tuple[float, float]
+    best_fitness_per_iteration: list[float]
+    coordination_per_iteration: list[float]
+
+
+@dataclass
+class PlanResult:
+    scenario: str
+    algorithm: str
+    seed: int
+    mode: str
+    evaluations: int
+    feasible: bool
+    reasons: list[str]
+    arrival_time_s: float | None
+    separation: list[dict]
+    uavs: list[UavPlan]
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        def r(x: float, nd: int = 3) -> float:
+            return round(float(x), nd)
+
+        return {
+            "format": PLAN_FORMAT,
+            "version": PLAN_VERSION,
+            "scenario": self.scenario,
+            "algorithm": self.algorithm,
+            "seed": self.seed,
+            "mode": self.mode,
+            "evaluations": self.evaluations,
+            "feasible": self.feasible,
+            "reasons": self.reasons,
+            "arrival_time_s": None if self.arrival_time_s is None else r(self.arrival_time_s),
+            "separation": [
+                {"a": s["a"], "b": s["b"], "min_early_m": r(s["min_early_m"], 2),
+                 "min_late_m": r(s["min_late_m"], 2)} for s in self.separation
+            ],
+            "uavs": [
+                {
+                    "name": u.name,
+                    "profile": u.profile,
+                    "waypoints_m": [[r(v, 4) for v in p] for p in u.waypoints_m],
+                    "length_m": r(u.length_m),
+                    "cost": {k: r(v, 4) for k, v in u.cost.items()},
+                    "fitness": r(u.fitness, 4),
+                    "feasible": u.feasible,
+                    "violations": {k: r(v, 4) for k, v in u.violations.items()},
+                    "speed_mps": r(u.speed_mps, 4),
+                    "window_s": [r(u.window_s[0]), r(u.window_s[1])],
+                    "best_fitness_per_iteration": [r(v, 3) for v in u.best_fitness_per_iteration],
+                    "coordination_per_iteration": [r(v, 4) for v in u.coordination_per_iteration],
+                }
+                for u in self.uavs
+            ],
+        }
+
+
+def build_problems(scenario: Scenario) -> tuple[list[PathProblem], list[Encoding]]:
+    grid = TerrainGrid.build(scenario.terrain, scenario.space)
+    a = scenario.algorithm
+    problems, encodings = [], []
+    for i, u in enumerate(scenario.uavs):
+        problem = PathProblem(scenario, i, grid)
+        problems.append(problem)
+        encodings.append(Encoding(
+            start_m=np.array(u.start_m, dtype=float), target_m=np.array(u.target_m, dtype=float),
+            n_wp=a.waypoints, lateral_limit_m=a.lateral_limit_m, z_min_m=0.0,
+            z_max_m=u.profile.ceiling_m, floor_m=problem.floor_m,
+        ))
+    return problems, encodings
+
+
+def seed_generator(seed: int, stream: int = 0) -> np.random.Generator:
+    """All randomness of a run flows from one seed through SeedSequence."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
+
+
+def plan_scenario(
+    scenario: Scenario,
+    algorithm: str = "cm-pio",
+    seed: int = 0,
+    cooperative: bool = True,
+    callback: Callable[[int, int], None] | None = None,
+) -> PlanResult:
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+    problems, encodings = build_problems(scenario)
+    flocks = (CooperativeFlocks(scenario, problems, encodings) if cooperative
+              else IndependentFlocks(problems, encodings))
+    result = minimize(flocks, algorithm, scenario.algorithm, seed_generator(seed), callback)
+    waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
+    return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
+
+
+def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=None) -> PlanResult:
+    """Evaluate a set of paths: each path's cost and constraints, then timing and separation."""
+    uavs = scenario.uavs
+    prof = [u.profile for u in uavs]
+    reasons: list[str] = []
+    evals = [p.evaluate(w) for p, w in zip(problems, waypoints, strict=True)]
+    lengths = np.array([float(e.length_m) for e in evals])
+    vmin, vmax = co.planning_speed_range(np.array([p.min_mps for p in prof]),
+                                         np.array([p.max_mps for p in prof]))
+    vcruise = np.array([p.cruise_mps for p in prof])
+    windows = co.arrival_window(lengths, vmin, vmax)
+    for u, e in zip(uavs, evals, strict=True):
+        if not bool(e.feasible):
+            bad = ", ".join(f"{k} = {float(v):.3g}" for k, v in e.violations.items() if float(v) > 0)
+            reasons.append(f"{u.name}: path violates its constraints ({bad})")
+
+    if cooperative:
+        arr = co.common_arrival_time(windows, lengths / vcruise)
+        T = arr.time_s
+        if not arr.feasible:
+            reasons.append(
+                f"arrival windows do not overlap (eq 35): {uavs[arr.late_uav].name} cannot arrive before "
+                f"{arr.overlap_s[0]:.1f} s but {uavs[arr.early_uav].name} must arrive by "
+                f"{arr.overlap_s[1]:.1f} s (gap {arr.gap_s:.1f} s)"
+            )
+        speeds = lengths / T
+        times = np.full(len(uavs), T)
+    else:
+        T = None
+        speeds = vcruise.copy()
+        times = lengths / vcruise
+
+    # Separation on a common clock (exact, see cooperation.min_separation). Cooperative: everyone
+    # arrives at T. Independent: each at its cruise speed, holding at its target once arrived.
+    c = scenario.cooperation
+    split = c.early_phase_fraction * float(times.max())
+    separation = []
+    for a, b in combinations(range(len(uavs)), 2):
+        e_min, l_min = (float(v) for v in co.min_separation(
+            waypoints[a], times[a], waypoints[b], times[b], split))
+        separation.append({"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min})
+        if cooperative:
+            if e_min < c.early_separation_m:
+                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "
+                               f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m")
+            if l_min < c.late_separation_m:
+                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {l_min:.0f} m close after "
+                               f"{c.early_phase_fraction:.0%} of the flight time; d = {c.late_separation_m:g} m")
+
+    n_iter = result.best_objective_per_iteration.shape[1] if result is not None else 0
+    plans = []
+    for i, (u, e) in enumerate(zip(uavs, evals, strict=True)):
+        plans.append(UavPlan(
+            name=u.name, profile=u.profile.name, waypoints_m=waypoints[i], length_m=float(e.length_m),
+            cost={"distance_m": float(e.distance_m), "altitude_m": float(e.altitude_m),
+                  "threat": float(e.threat)},
+            fitness=float(e.fitness), feasible=bool(e.feasible),
+            violations={k: float(v) for k, v in e.violations.items() if float(v) > 0},
+            speed_mps=float(speeds[i]), window_s=(float(windows[i, 0]), float(windows[i, 1])),
+            best_fitness_per_iteration=(result.best_objective_per_iteration[i].tolist() if n_iter else []),
+            coordination_per_iteration=(result.coordination_per_iteration[i].tolist()
+                                        if n_iter and cooperative else []),
+        ))
+    return PlanResult(
+        scenario=scenario.name, algorithm=algorithm, seed=seed,
+        mode="cooperative" if cooperative else "independent",
+        evaluations=int(result.evaluations) if result is not None else 0,
+        feasible=not reasons, reasons=reasons, arrival_time_s=T, separation=separation, uavs=plans,
+    )

@@ -1,0 +1,196 @@
+"""One UAV's path-planning problem: constraints (eq 1-5, 15, terrain and wind zones) and cost
+(eq 10-13, 16), evaluated for a whole population of paths at once.
+
+Shapes: waypoints `(..., n_wp, 3)` -> every per-path output `(...)`.
+
+Constraint handling (a feasibility rule written as a penalty): a path that violates any hard
+constraint gets `objective = fitness + epsilon * (1 + sum_k v_k / s_k)`, where v_k is the amount of
+violation k and s_k its scale (`VIOLATION_SCALES`). Epsilon (the paper's eq 12 penalty) is chosen
+larger than any feasible fitness, so every infeasible path ranks behind every feasible one, and
+among infeasible paths the one that violates less ranks first, which guides the search back into
+the feasible region. Feasible paths have objective == fitness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.scenario import Cost, Profile, Scenario, Space, WindZone
+from planner.terrain import TerrainGrid
+
+# Scales that turn each violation amount into "one unit of badness".
+VIOLATION_SCALES = {
+    "length_m": 1000.0,
+    "min_leg_m": 100.0,
+    "turn_rad": 0.1,
+    "climb_rad": 0.05,
+    "ceiling_m": 100.0,
+    "bounds_m": 100.0,
+    "terrain_m": 50.0,
+    "wind_zone_m": 100.0,
+}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Per-path results, each of shape (...)."""
+
+    objective: np.ndarray  # what the optimizer minimizes
+    fitness: np.ndarray  # eq 16
+    distance_m: np.ndarray  # f_L, eq 10
+    altitude_m: np.ndarray  # f_H, eq 11
+    threat: np.ndarray  # f_safe, eq 12
+    feasible: np.ndarray  # bool
+    violations: dict[str, np.ndarray]  # name -> amount (unit in the name)
+    length_m: np.ndarray
+
+
+def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from segments p0->p1 (..., k) to point c (k,); zero-length segments are points."""
+    d = p1 - p0
+    dd = np.einsum("...i,...i->...", d, d)
+    t = np.einsum("...i,...i->...", c - p0, d) / np.where(dd > 0, dd, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    closest = p0 + t[..., None] * d
+    return np.linalg.norm(closest - c, axis=-1)
+
+
+def _sample_depth(grid: TerrainGrid, p0: np.ndarray, d: np.ndarray, counts: np.ndarray,
+                  coarse: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Per leg (p0 + s d, s in [0, 1], `counts` evenly spaced samples laid out in one flat array):
+    the largest and the summed depth of the samples below the envelope (p0 z already lowered by the
+    clearance)."""
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    s = (np.arange(int(counts.sum()), dtype=np.float64) - np.repeat(starts, counts)) * np.repeat(
+        1.0 / (counts - 1), counts)
+    x = np.repeat(p0[:, 0], counts) + s * np.repeat(d[:, 0], counts)
+    y = np.repeat(p0[:, 1], counts) + s * np.repeat(d[:, 1], counts)
+    z = np.repeat(p0[:, 2], counts) + s * np.repeat(d[:, 2], counts)
+    depth = grid.lookup(x, y, coarse=coarse) - z
+    np.maximum(depth, 0.0, out=depth)
+    return np.maximum.reduceat(depth, starts), np.add.reduceat(depth, starts)
+
+
+class PathProblem:
+    """The constraints and cost of one UAV in one scenario."""
+
+    def __init__(self, scenario: Scenario, uav_index: int, grid: TerrainGrid | None = None) -> None:
+        uav = scenario.uavs[uav_index]
+        self.profile: Profile = uav.profile
+        self.space: Space = scenario.space
+        self.cost: Cost = scenario.cost
+        self.wind_zones: tuple[WindZone, ...] = scenario.wind_zones
+        self.grid = grid if grid is not None else TerrainGrid.build(scenario.terrain, scenario.space)
+        self.peaks_xy_m = np.array([[p.x_m, p.y_m] for p in scenario.terrain.peaks]).reshape(-1, 2)
+        self.zone_centres_m = np.array([w.centre_m for w in scenario.wind_zones]).reshape(-1, 3)
+        self.zone_radii_m = np.array([w.radius_m for w in scenario.wind_zones])
+
+    def floor_m(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Lowest height a waypoint at (x, y) may have: terrain envelope + min clearance."""
+        return self.grid.lookup(x_m, y_m) + self.profile.min_clearance_m
+
+    # ------------------------------------------------------------------ constraints
+
+    def violations(self, wp: np.ndarray) -> dict[str, np.ndarray]:
+        """Amount of each hard-constraint violation per path (0 where satisfied)."""
+        p = self.profile
+        leg = np.diff(wp, axis=-2)  # (..., n_leg, 3)
+        leg_len = np.linalg.norm(leg, axis=-1)
+        horiz = np.linalg.norm(leg[..., :2], axis=-1)
+        out: dict[str, np.ndarray] = {}
+        out["length_m"] = np.maximum(0.0, leg_len.sum(-1) - p.max_length_m)  # eq 1
+        out["min_leg_m"] = np.maximum(0.0, p.min_leg_m - leg_len).sum(-1)  # eq 2
+        # eq 3: angle between consecutive horizontal projections.
+        a0, a1 = leg[..., :-1, :2], leg[..., 1:, :2]
+        n0, n1 = horiz[..., :-1], horiz[..., 1:]
+        cosang = np.einsum("...i,...i->...", a0, a1) / np.maximum(n0 * n1, 1e-9)
+        turn = np.arccos(np.clip(cosang, -1.0, 1.0))
+        turn = np.where((n0 > 1e-6) & (n1 > 1e-6), turn, 0.0)
+        out["turn_rad"] = np.maximum(0.0, turn - np.radians(p.max_turn_deg)).sum(-1)
+        # eq 4, with separate climb and dive limits (the paper's single angle is both).
+        gamma = np.arctan2(leg[..., 2], horiz)
+        out["climb_rad"] = (
+            np.maximum(0.0, gamma - np.radians(p.max_climb_deg))
+            + np.maximum(0.0, -gamma - np.radians(p.max_dive_deg))
+        ).sum(-1)
+        out["ceiling_m"] = np.maximum(0.0, wp[..., 2] - p.ceiling_m).sum(-1)  # eq 5
+        sx, sy = self.space.x_max_m, self.space.y_max_m
+        out["bounds_m"] = (
+            np.maximum(0.0, -wp[..., 0]) + np.maximum(0.0, wp[..., 0] - sx)
+            + np.maximum(0.0, -wp[..., 1]) + np.maximum(0.0, wp[..., 1] - sy)
+            + np.maximum(0.0, -wp[..., 2])
+        ).sum(-1)
+        out["terrain_m"] = self._terrain_violation(wp, horiz)
+        out["wind_zone_m"] = self._wind_violation(wp)
+        return out
+
+    def _terrain_violation(self, wp: np.ndarray, horiz: np.ndarray) -> np.ndarray:
+        """Deepest penetration below (terrain upper envelope + min clearance) along the path, plus the
+        mean penetration so that a path that is less deep *and* shorter inside ranks better.
+
+        Sampling rule: leg i is sampled at ceil(h_i / cell) + 1 evenly spaced points (h_i its
+        horizontal length), a spacing <= the grid cell; with the grid's upper envelope (see
+        TerrainGrid) no terrain can hide between samples. The samples of all legs of all paths are
+        laid out in one flat (ragged) array, so a long leg does not make every leg expensive."""
+        lead = wp.shape[:-2]
+        n_leg = wp.shape[-2] - 1
+        p0 = wp[..., :-1, :].reshape(-1, 3).copy()
+        p0[:, 2] -= self.profile.min_clearance_m
+        d = (wp[..., 1:, :] - wp[..., :-1, :]).reshape(-1, 3)
+        h = horiz.reshape(-1)
+        fine_counts = np.ceil(h / self.grid.cell_m).astype(np.intp) + 1
+        # Pass 1, coarse envelope: legs that clear it clear the terrain.
+        leg_max_c, _ = _sample_depth(self.grid, p0, d, np.ceil(h / self.grid.coarse_cell_m).astype(np.intp) + 1,
+                                     coarse=True)
+        leg_max = np.zeros(len(h))
+        leg_sum = np.zeros(len(h))
+        todo = np.flatnonzero(leg_max_c > 0)
+        if todo.size:  # Pass 2, fine envelope, only where the coarse one could not clear the leg.
+            leg_max[todo], leg_sum[todo] = _sample_depth(self.grid, p0[todo], d[todo], fine_counts[todo])
+        path_max = leg_max.reshape(*lead, n_leg).max(-1)
+        path_mean = leg_sum.reshape(*lead, n_leg).sum(-1) / fine_counts.reshape(*lead, n_leg).sum(-1)
+        return path_max + path_mean
+
+    def _wind_violation(self, wp: np.ndarray) -> np.ndarray:
+        total = np.zeros(wp.shape[:-2])
+        for c, r in zip(self.zone_centres_m, self.zone_radii_m, strict=True):
+            dist = segment_point_distance(wp[..., :-1, :], wp[..., 1:, :], c)
+            total = total + np.maximum(0.0, r - dist).sum(-1)
+        return total
+
+    # ------------------------------------------------------------------ cost
+
+    def threat_distance_m(self, wp: np.ndarray) -> np.ndarray:
+        """avgR of eq 13: mean over legs of r_i, the distance from leg i to the nearest threat centre.
+        Threats are the peaks (distance from the leg's ground projection to the peak's centre) and the
+        wind zones (3D distance from the leg to the sphere's centre)."""
+        n_leg = wp.shape[-2] - 1
+        nearest = np.full((*wp.shape[:-2], n_leg), np.inf)
+        for c in self.peaks_xy_m:
+            nearest = np.minimum(nearest, segment_point_distance(wp[..., :-1, :2], wp[..., 1:, :2], c))
+        for c in self.zone_centres_m:
+            nearest = np.minimum(nearest, segment_point_distance(wp[..., :-1, :], wp[..., 1:, :], c))
+        if not np.isfinite(nearest).all():  # no threats at all
+            nearest = np.where(np.isfinite(nearest), nearest, 1e9)
+        return nearest.mean(-1)
+
+    def evaluate(self, wp: np.ndarray) -> Evaluation:
+        wp = np.asarray(wp, dtype=float)
+        viol = self.violations(wp)
+        leg_len = np.linalg.norm(np.diff(wp, axis=-2), axis=-1)
+        f_l = leg_len.sum(-1)  # eq 10
+        n = wp.shape[-2] - 1  # number of legs
+        z = wp[..., 2]
+        f_h = np.sqrt(((z - z.mean(-1, keepdims=True)) ** 2).sum(-1) / n)  # eq 11, 1/n as printed
+        through = (viol["terrain_m"] > 0) | (viol["wind_zone_m"] > 0)
+        avg_r = np.maximum(self.threat_distance_m(wp), 1.0)
+        c = self.cost
+        f_safe = np.where(through, c.threat_epsilon, c.threat_k_m2 / avg_r)  # eq 12-13
+        fitness = c.k1 * f_l + c.k2 * f_h + c.k3 * f_safe  # eq 16
+        badness = sum(viol[k] / VIOLATION_SCALES[k] for k in VIOLATION_SCALES)
+        feasible = badness == 0
+        objective = np.where(feasible, fitness, fitness + c.threat_epsilon * (1.0 + badness))
+        return Evaluation(objective=objective, fitness=fitness, distance_m=f_l, altitude_m=f_h,
+                          threat=f_safe, feasible=feasible, violations=viol, length_m=f_l)
