@@ -39,9 +39,7 @@ class FakeVehicle(threading.Thread):
         self._halt.set()
 
     def run(self) -> None:
-        conn = mavutil.mavlink_connection(
-            f"tcpin:127.0.0.1:{self.port}", source_system=self.sysid, source_component=1
-        )
+        conn = mavutil.mavlink_connection(f"tcpin:127.0.0.1:{self.port}", source_system=self.sysid, source_component=1)
         mav = conn.mav
         last_hb = 0.0
         count = None

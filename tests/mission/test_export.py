@@ -120,7 +120,7 @@ def test_independent_mode_uses_cruise_and_own_arrival(tmp_path) -> None:
     export_missions(folder)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert s["mode"] == "independent"
-    assert {leg["speed_mps"] for leg in s["legs"]} == {50.0}
+    assert {leg["speed_mps"] for leg in s["legs"]} == {load_scenario(PAPER_TOML).uavs[0].profile.cruise_mps}
     assert s["predicted_arrival_s"] == pytest.approx(s["arrival_time_s"], abs=1e-3)
 
 
@@ -132,9 +132,7 @@ def test_mission_layout_home_takeoff_speed_waypoints_loiter(tmp_path) -> None:
     m = read_mission(folder / "UAV1.waypoints")
     cmds = [it.command for it in m.items]
     n_interior = len(dogleg_paths(scenario)["UAV1"]) - 2
-    assert cmds == [NAV_WAYPOINT, NAV_TAKEOFF, DO_CHANGE_SPEED] + [NAV_WAYPOINT] * (n_interior + 1) + [
-        NAV_LOITER_UNLIM
-    ]
+    assert cmds == [NAV_WAYPOINT, NAV_TAKEOFF, DO_CHANGE_SPEED] + [NAV_WAYPOINT] * (n_interior + 1) + [NAV_LOITER_UNLIM]
     home = m.items[0]
     ground = float(terrain_height_m(scenario.terrain, np.array([0.0]), np.array([0.0]))[0])
     assert home.frame == FRAME_GLOBAL and home.current == 1
@@ -238,19 +236,21 @@ def test_infeasible_plan_needs_allow_infeasible(tmp_path) -> None:
 
 
 def test_plan_speed_outside_profile_is_refused(tmp_path) -> None:
-    folder = _plan(tmp_path, speeds={"UAV2": 70.0})
-    msg = _refused(folder, r"uavs\[1\]\.speed_mps: 70 m/s is outside profile 'paper'")
-    assert "[40, 60]" in msg
+    p = load_scenario(PAPER_TOML).uavs[1].profile
+    folder = _plan(tmp_path, speeds={"UAV2": p.max_mps + 10.0})
+    msg = _refused(folder, rf"uavs\[1\]\.speed_mps: {p.max_mps + 10.0:g} m/s is outside profile '{p.name}'")
+    assert f"[{p.min_mps:g}, {p.max_mps:g}]" in msg
 
 
 def test_arrival_time_needing_too_fast_a_speed_is_refused(tmp_path) -> None:
-    folder = _plan(tmp_path, arrival_time_s=300.0, speeds={"UAV1": 50.0, "UAV2": 50.0, "UAV3": 50.0})
+    p = load_scenario(PAPER_TOML).uavs[0].profile
+    folder = _plan(tmp_path, arrival_time_s=300.0, speeds={n: p.cruise_mps for n in ("UAV1", "UAV2", "UAV3")})
     msg = _refused(folder, "needs more than max_mps")
-    assert "--allow-infeasible" in msg and "[40, 60]" in msg
+    assert "--allow-infeasible" in msg and f"[{p.min_mps:g}, {p.max_mps:g}]" in msg
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert s["feasible"] is False
-    assert {leg["speed_mps"] for leg in s["legs"]} == {60.0}  # clamped, never outside the profile
+    assert {leg["speed_mps"] for leg in s["legs"]} == {p.max_mps}  # clamped, never outside the profile
     assert s["predicted_arrival_s"] > 300.0
 
 
@@ -259,9 +259,7 @@ def test_waypoint_above_ceiling_is_refused_and_nothing_written(tmp_path) -> None
     paths = dogleg_paths(scenario)
     paths["UAV3"][2][2] = 1300.0  # ceiling 1200 m above the base altitude
     folder = _plan(tmp_path, paths=paths)
-    _refused(
-        folder, r"UAV3\.waypoints: item \d+: alt_m: 1300\.0 m above the base altitude is above the ceiling"
-    )
+    _refused(folder, r"UAV3\.waypoints: item \d+: alt_m: 1300\.0 m above the base altitude is above the ceiling")
 
 
 def test_plan_not_starting_at_the_scenario_start(tmp_path) -> None:

@@ -2,30 +2,55 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mission.build import TARGET_ACCEPTANCE_RADIUS_M, build_mission
 from mission.export import export_missions
 from mission.items import Mission, MissionError, MissionItem
 from mission.qgc_plan import format_plan, parse_plan
 from mission.reader import read_mission, read_schedule
+from mission.timing import solve_common_airspeed
+from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
-from tests.mission.plans import PAPER_TOML, write_plan_dir
+from planner.scenario import Origin
+from tests.mission.plans import PAPER_TOML, paper, write_plan_dir
 
 GOLDEN = Path(__file__).parent / "golden"
-# A small hand-made path for UAV1 of the paper scenario: start, two bends, target; T = 600 s.
+# A small hand-made path over a hand-made world, independent of the bundled scenario files: origin
+# 34 N 92 E at 4000 m, flat ground 50 m above the base altitude, a 40-60 m/s profile with 30 deg bank.
+# Start, two bends, target; T = 600 s.
 HAND_MADE = {"UAV1": [[0.0, 0.0, 300.0], [6000.0, 3000.0, 600.0], [12000.0, 14000.0, 900.0],
                       [20000.0, 19800.0, 1000.0]]}  # fmt: skip
+GOLDEN_ORIGIN = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)
 
 
-def test_golden_waypoints_byte_exact(tmp_path: Path) -> None:
-    folder = write_plan_dir(tmp_path / "run", PAPER_TOML, HAND_MADE, arrival_time_s=600.0)
-    export_missions(folder)
-    got = (folder / "UAV1.waypoints").read_bytes()
+def _golden_world():
+    s = paper()
+    flat = dataclasses.replace(s.terrain, datum_scale_m=0.0, datum_offset_m=50.0, z0_m=0.0, peaks=())
+    prof = dataclasses.replace(s.uavs[0].profile, min_mps=40.0, max_mps=60.0, max_bank_deg=30.0, ceiling_m=1200.0)
+    return flat, prof
+
+
+def build_golden_mission(alt_frame: str = "relative") -> Mission:
+    terrain, prof = _golden_world()
+    wps = np.array(HAND_MADE["UAV1"])
+    sol = solve_common_airspeed(wps, 600.0, prof.min_mps, prof.max_mps, prof.max_bank_deg,
+                                TARGET_ACCEPTANCE_RADIUS_M)  # fmt: skip
+    assert sol.feasible
+    built = build_mission(GOLDEN_ORIGIN, terrain, prof, wps, np.full(len(wps) - 1, sol.speed_mps), alt_frame)
+    validate_mission(built.mission, prof, GOLDEN_ORIGIN.base_altitude_msl_m, "golden")
+    return built.mission
+
+
+def test_golden_waypoints_byte_exact() -> None:
+    got = format_waypoints(build_golden_mission())
     assert got == (GOLDEN / "UAV1.waypoints").read_bytes()
     # The format's invariants, spelled out.
     lines = got.split(b"\n")
@@ -35,6 +60,8 @@ def test_golden_waypoints_byte_exact(tmp_path: Path) -> None:
         assert len(fields) == 12
         assert all(f.lstrip(b"-").isdigit() for f in (fields[i] for i in (0, 1, 2, 3, 11)))
         assert len(fields[8].split(b".")[1]) == 8 and len(fields[9].split(b".")[1]) == 8
+    # Home on the flat ground (4050 m AMSL), takeoff to 300 m above the base = 250 m above home.
+    assert lines[1].split(b"\t")[10] == b"4050.000000" and lines[2].split(b"\t")[10] == b"250.000000"
 
 
 # ---------------------------------------------------------------- round trips (Hypothesis)
@@ -154,9 +181,7 @@ def test_nan(tmp_path: Path) -> None:
 
 
 def test_inf_latitude(tmp_path: Path) -> None:
-    _bad(
-        tmp_path, _replace_field(5, 9, b"inf"), r"line 5: field 'lat_deg' \(column 9\): 'inf' is not a finite"
-    )
+    _bad(tmp_path, _replace_field(5, 9, b"inf"), r"line 5: field 'lat_deg' \(column 9\): 'inf' is not a finite")
 
 
 def test_float_in_integer_column(tmp_path: Path) -> None:
@@ -236,9 +261,7 @@ def test_plan_bad_items(tmp_path: Path) -> None:
 
 
 def test_plan_not_json_and_nan(tmp_path: Path) -> None:
-    _bad(
-        tmp_path, b'{"fileType": "Plan",\n "version": }', r"line 2 column \d+: not valid JSON", name="x.plan"
-    )
+    _bad(tmp_path, b'{"fileType": "Plan",\n "version": }', r"line 2 column \d+: not valid JSON", name="x.plan")
     text = json.dumps(_plan_obj()).replace('"cruiseSpeed": 50.0', '"cruiseSpeed": NaN')
     _bad(tmp_path, text.encode(), r"NaN is not allowed", name="x.plan")
 

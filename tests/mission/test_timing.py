@@ -55,9 +55,7 @@ def test_vertical_leg_is_rejected() -> None:
 
 @settings(max_examples=100, deadline=None)
 @given(
-    st.lists(
-        st.tuples(st.floats(-2e4, 2e4), st.floats(-2e4, 2e4), st.floats(0, 1200)), min_size=3, max_size=10
-    ),
+    st.lists(st.tuples(st.floats(-2e4, 2e4), st.floats(-2e4, 2e4), st.floats(0, 1200)), min_size=3, max_size=10),
     st.floats(0.0, 1.0),
 )
 def test_solver_hits_the_arrival_time(pts, frac) -> None:

@@ -10,10 +10,9 @@ import pytest
 from mission.items import DO_CHANGE_SPEED, NAV_TAKEOFF, NAV_WAYPOINT, Mission, MissionError
 from mission.validate import validate_mission
 from mission.wpl import parse_waypoints
-from tests.mission.plans import paper
-from tests.mission.test_formats import GOOD
+from tests.mission.test_formats import GOOD, _golden_world
 
-PROFILE = paper().uavs[0].profile
+PROFILE = _golden_world()[1]  # the world the golden file was built for
 BASE = 4000.0
 
 
@@ -42,8 +41,8 @@ def test_good_mission_passes() -> None:
         (lambda m: _with(m, 4, lon_deg=math.inf), r"item 4: lon_deg: inf is not a finite number"),
         (lambda m: _with(m, 3, lat_deg=95.0), r"item 3: lat_deg: 95 is out of range"),
         (lambda m: _with(m, 3, param2=300.0), r"item 3: param2: radius 300 m is out of range"),
-        (lambda m: _with(m, _seq_of(m, DO_CHANGE_SPEED), param2=65.0),
-         r"param2: airspeed 65 m/s is outside profile 'paper'.*\[40, 60\]"),
+        (lambda m: _with(m, _seq_of(m, DO_CHANGE_SPEED), param2=PROFILE.max_mps + 5.0),
+         rf"param2: airspeed {PROFILE.max_mps + 5.0:g} m/s is outside profile '{PROFILE.name}'"),
         (lambda m: _with(m, _seq_of(m, DO_CHANGE_SPEED), param1=1.0), r"param1: speed type 1"),
         (lambda m: _with(m, 4, alt_m=2000.0), r"item 4: alt_m: .* above the ceiling of profile 'paper'"),
         (lambda m: _with(m, 0, frame=3), r"item 0: command/frame: home must be NAV_WAYPOINT"),
