@@ -79,13 +79,17 @@ class Gains:
     speed_filter_radps: float = 0.5
     climb_ref_mps: float = 12.0  # climb rate at full throttle, scales the throttle feed-forward
     throttle_speed_exp: float = 2.7  # trim throttle ~ V^exp (cmpio_uav: 0.20, 0.36, 0.60 at 40, 50, 60)
+    # What the airframe can hold whatever the profile says (benchmarks/aircraft_check.py, 4.3-5 km MSL:
+    # steepest steady climb 7.8 deg at 60 m/s, steepest idle glide 6.8 deg at 40 m/s).
+    max_climb_deg: float = 7.5
+    max_dive_deg: float = 6.5
 
 
 GAINS = {
     "cmpio_uav": Gains(),
     # c172p: a heavier, slower-responding airframe with a piston engine that lapses at altitude.
     "c172p": Gains(roll_kp=1.5, roll_ki=0.3, pitch_kp=2.0, pitch_kq=0.5, yaw_kbeta=1.0, climb_ref_mps=3.0,
-                   throttle_speed_exp=1.0, ste_ki=0.3),
+                   throttle_speed_exp=1.0, ste_ki=0.3, max_climb_deg=2.5, max_dive_deg=5.0),
 }
 
 
@@ -129,7 +133,9 @@ class Autopilot:
     def __init__(self, route: Route, limits: Limits, gains: Gains, dt_s: float,
                  trim_throttle: float, trim_pitch_rad: float) -> None:
         self.route = route
-        self.lim = limits
+        self.lim = Limits(limits.max_bank_rad, min(limits.max_climb_rad, math.radians(gains.max_climb_deg)),
+                          min(limits.max_dive_rad, math.radians(gains.max_dive_deg)), limits.min_mps,
+                          limits.max_mps)
         self.g = gains
         self.dt = dt_s
         self.thr_trim0 = trim_throttle

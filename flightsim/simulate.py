@@ -61,6 +61,8 @@ class Trace:
     wind_mps: np.ndarray  # east, north, up
     wp_seq: np.ndarray
     terrain_m: np.ndarray  # terrain height under the aircraft (local z)
+    v_ne_mps: np.ndarray  # (k, 2) ground velocity north, east
+    rates_radps: np.ndarray  # (k, 3) body rates p, q, r
     inside: np.ndarray  # (k, n_zone) bool
     xtrack_m: np.ndarray  # NaN while loitering
     alt_err_m: np.ndarray
@@ -134,6 +136,7 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
                 np.nan if ap.xtrack_m is None else ap.xtrack_m,
                 np.nan if ap.alt_err_m is None else ap.alt_err_m,
                 np.nan if ap.speed_err_mps is None else ap.speed_err_mps,
+                s.v_north_mps, s.v_east_mps, s.p_radps, s.q_radps, s.r_radps,
                 *inside[i],
             ))
             f.failure = _check(f, t, x, y, z, float(ground[i]), s, ok, dt)
@@ -188,14 +191,15 @@ def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s,
 
 
 def _trace(f: _Flight, n_zone: int) -> Trace:
-    cols = 22 + n_zone
+    cols = 27 + n_zone
     a = np.array(f.rows, dtype=float).reshape(-1, cols)
     ap = f.ap
     return Trace(
         name=f.setup.name, sysid=f.setup.sysid, t_s=a[:, 0], lla=a[:, 1:4], xyz_m=a[:, 4:7],
         att_rad=a[:, 7:10], tas_mps=a[:, 10], gs_mps=a[:, 11], vz_mps=a[:, 12], throttle=a[:, 13],
         wind_mps=a[:, 14:17], wp_seq=a[:, 17].astype(int), terrain_m=a[:, 18], xtrack_m=a[:, 19],
-        alt_err_m=a[:, 20], speed_err_mps=a[:, 21], inside=a[:, 22:].astype(bool),
+        alt_err_m=a[:, 20], speed_err_mps=a[:, 21], v_ne_mps=a[:, 22:24], rates_radps=a[:, 24:27],
+        inside=a[:, 27:].astype(bool),
         arrival_time_s=None if ap is None else ap.arrived_t_s,
         closest_target_m=math.inf if ap is None else ap.closest_target_m,
         failure=f.failure,

@@ -1,0 +1,146 @@
+"""Checks on the flown trajectories: arrival, spread, separation (eq 33), clearance, wind zones, errors.
+
+All traces share one clock (the simulation's control rate), so pairwise separation is evaluated at
+every control instant both UAVs are in the air. The phase switch of eq 33 is at
+`early_phase_fraction` x T, with T the planned common arrival time from the schedules (their
+largest `arrival_time_s`), or the last flown arrival when no schedule gives one: separation >= D
+(`early_separation_m`) before, >= d (`late_separation_m`) after.
+
+Pass thresholds come from `scenario.flight` (spread, clearance, time in a wind zone) and
+`scenario.cooperation` (D, d). Every violated threshold and every in-flight failure becomes one
+readable sentence in `failures`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightsim.simulate import Trace
+from planner.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    mean_abs: float | None
+    rms: float | None
+    max_abs: float | None
+
+    @classmethod
+    def of(cls, values: np.ndarray) -> ErrorStats:
+        v = values[np.isfinite(values)]
+        if v.size == 0:
+            return cls(None, None, None)
+        return cls(float(np.mean(np.abs(v))), float(np.sqrt(np.mean(v * v))), float(np.max(np.abs(v))))
+
+    def as_dict(self) -> dict:
+        return {"mean_abs": _r(self.mean_abs), "rms": _r(self.rms), "max_abs": _r(self.max_abs)}
+
+
+@dataclass(frozen=True)
+class UavResult:
+    name: str
+    arrival_time_s: float | None
+    reached_target: bool
+    min_clearance_m: float
+    time_in_wind_zones_s: tuple[float, ...]  # per scenario wind zone
+    xtrack: ErrorStats
+    altitude: ErrorStats
+    airspeed: ErrorStats
+    failure: str | None
+
+
+@dataclass(frozen=True)
+class PairResult:
+    a: str
+    b: str
+    min_early_m: float | None  # None: no common instant in that phase
+    min_late_m: float | None
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    uavs: tuple[UavResult, ...]
+    pairs: tuple[PairResult, ...]
+    arrival_spread_s: float | None
+    phase_switch_s: float
+    reference_time_s: float
+    reference_source: str  # "schedule" or "last arrival"
+    failures: tuple[str, ...]
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+    @property
+    def min_separation_m(self) -> float | None:
+        vals = [v for p in self.pairs for v in (p.min_early_m, p.min_late_m) if v is not None]
+        return min(vals) if vals else None
+
+
+def _r(x: float | None, nd: int = 3) -> float | None:
+    return None if x is None or not math.isfinite(x) else round(float(x), nd)
+
+
+def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: float | None) -> FlightResult:
+    fl, coop = scenario.flight, scenario.cooperation
+    failures: list[str] = []
+    uavs = []
+    for tr in traces:
+        dt = float(np.median(np.diff(tr.t_s))) if tr.t_s.size > 1 else 0.0
+        clearance = tr.xyz_m[:, 2] - tr.terrain_m
+        min_clear = float(clearance.min()) if clearance.size else math.nan
+        t_zone = tuple(float(v) for v in tr.inside.sum(axis=0) * dt) if tr.inside.size else \
+            tuple(0.0 for _ in scenario.wind_zones)
+        res = UavResult(
+            name=tr.name, arrival_time_s=tr.arrival_time_s, reached_target=tr.reached_target,
+            min_clearance_m=min_clear, time_in_wind_zones_s=t_zone,
+            xtrack=ErrorStats.of(tr.xtrack_m), altitude=ErrorStats.of(tr.alt_err_m),
+            airspeed=ErrorStats.of(tr.speed_err_mps), failure=tr.failure,
+        )
+        uavs.append(res)
+        if tr.failure:
+            failures.append(tr.failure)
+        elif not tr.reached_target:
+            failures.append(f"{tr.name}: did not reach its target")
+        if math.isfinite(min_clear) and min_clear < fl.min_clearance_m:
+            failures.append(f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required "
+                            f"{fl.min_clearance_m:g} m")
+        for k, t in enumerate(t_zone):
+            if t > fl.max_time_in_wind_zone_s:
+                failures.append(f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed "
+                                f"{fl.max_time_in_wind_zone_s:g} s)")
+
+    arrivals = [u.arrival_time_s for u in uavs if u.arrival_time_s is not None]
+    spread = max(arrivals) - min(arrivals) if len(arrivals) == len(uavs) and arrivals else None
+    if spread is not None and spread > fl.max_arrival_spread_s:
+        failures.append(f"arrival spread {spread:.2f} s exceeds the allowed {fl.max_arrival_spread_s:g} s "
+                        f"(" + ", ".join(f"{u.name} {u.arrival_time_s:.1f} s" for u in uavs) + ")")
+
+    if planned_arrival_s is not None:
+        t_ref, source = planned_arrival_s, "schedule"
+    else:
+        t_ref = max(arrivals) if arrivals else max(float(tr.t_s[-1]) for tr in traces if tr.t_s.size)
+        source = "last arrival"
+    t_switch = coop.early_phase_fraction * t_ref
+
+    pairs = []
+    for ta, tb in itertools.combinations(traces, 2):
+        n = min(ta.t_s.size, tb.t_s.size)
+        d = np.linalg.norm(ta.xyz_m[:n] - tb.xyz_m[:n], axis=1)
+        early = ta.t_s[:n] < t_switch
+        min_e = float(d[early].min()) if early.any() else None
+        min_l = float(d[~early].min()) if (~early).any() else None
+        pairs.append(PairResult(ta.name, tb.name, min_e, min_l))
+        if min_e is not None and min_e < coop.early_separation_m:
+            k = int(np.argmin(np.where(early, d, np.inf)))
+            failures.append(f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {ta.t_s[k]:.1f} s, "
+                            f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)")
+        if min_l is not None and min_l < coop.late_separation_m:
+            k = int(np.argmin(np.where(~early, d, np.inf)))
+            failures.append(f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {ta.t_s[k]:.1f} s, "
+                            f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)")
+    return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures))

@@ -1,0 +1,106 @@
+"""Files written into the plan folder after a flight: `flight.json`, `<name>.trajectory.csv`, `<name>.tlog`.
+
+The trajectory CSV has exactly the columns of `TRAJECTORY_COLUMNS` (the Rerun replay reads them), at
+10 Hz: time, local position, geodetic position, attitude (deg), airspeed, ground speed, the wind the
+aircraft flew in, the mission item being flown to (MISSION_CURRENT), and the height above the terrain.
+All files of one flight are written together atomically (planner.atomic.write_many_atomic).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.checks import FlightResult
+from flightsim.simulate import Trace
+from flightsim.tlog import tlog_bytes
+from planner.atomic import write_many_atomic
+
+TRAJECTORY_COLUMNS = (
+    "t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_msl_m", "roll_deg", "pitch_deg", "yaw_deg",
+    "airspeed_mps", "groundspeed_mps", "wind_east_mps", "wind_north_mps", "wind_up_mps", "wp_seq",
+    "height_above_terrain_m",
+)
+TRAJECTORY_HZ = 10.0
+
+
+def trajectory_csv(trace: Trace) -> bytes:
+    t = trace.t_s
+    if t.size > 1:
+        dt = float(np.median(np.diff(t)))
+        every = max(1, round(1.0 / (TRAJECTORY_HZ * dt)))
+    else:
+        every = 1
+    lines = [",".join(TRAJECTORY_COLUMNS)]
+    deg = np.degrees(trace.att_rad)
+    yaw = deg[:, 2] % 360.0
+    hat = trace.xyz_m[:, 2] - trace.terrain_m
+    for k in range(0, t.size, every):
+        x, y, z = trace.xyz_m[k]
+        lat, lon, alt = trace.lla[k]
+        we, wn, wu = trace.wind_mps[k]
+        lines.append(
+            f"{t[k]:.2f},{x:.3f},{y:.3f},{z:.3f},{lat:.8f},{lon:.8f},{alt:.3f},"
+            f"{deg[k, 0]:.3f},{deg[k, 1]:.3f},{yaw[k]:.3f},{trace.tas_mps[k]:.3f},{trace.gs_mps[k]:.3f},"
+            f"{we:.3f},{wn:.3f},{wu:.3f},{int(trace.wp_seq[k])},{hat[k]:.3f}"
+        )
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+def _r(x: float | None, nd: int = 3) -> float | None:
+    return None if x is None or not math.isfinite(x) else round(float(x), nd)
+
+
+def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, str], wind_scale: float,
+                seed: int, monte_carlo: dict | None = None) -> dict:
+    """The content of flight.json (see flightsim/validate.py for the meaning of every key)."""
+    out = {
+        "format": "cmpio-flight",
+        "version": 1,
+        "scenario": scenario_name,
+        "passed": result.passed,
+        "arrival_spread_s": _r(result.arrival_spread_s),
+        "min_separation_m": _r(result.min_separation_m),
+        "reference_time_s": _r(result.reference_time_s),
+        "reference_time_source": result.reference_source,
+        "phase_switch_s": _r(result.phase_switch_s),
+        "wind_scale": wind_scale,
+        "seed": seed,
+        "failures": list(result.failures),
+        "uavs": [
+            {
+                "name": u.name,
+                "aircraft": aircraft[u.name],
+                "arrival_time_s": _r(u.arrival_time_s),
+                "reached_target": u.reached_target,
+                "min_clearance_m": _r(u.min_clearance_m),
+                "time_in_wind_zones_s": [_r(v) for v in u.time_in_wind_zones_s],
+                "cross_track_error_m": u.xtrack.as_dict(),
+                "altitude_error_m": u.altitude.as_dict(),
+                "airspeed_error_mps": u.airspeed.as_dict(),
+                "failure": u.failure,
+            }
+            for u in result.uavs
+        ],
+        "pairs": [
+            {"a": p.a, "b": p.b, "min_early_m": _r(p.min_early_m), "min_late_m": _r(p.min_late_m)}
+            for p in result.pairs
+        ],
+    }
+    if monte_carlo is not None:
+        out["monte_carlo"] = monte_carlo
+    return out
+
+
+def write_outputs(plan_dir: Path, traces: list[Trace], flight: dict, home_alt_amsl_m: dict[str, float],
+                  n_items: dict[str, int]) -> list[Path]:
+    files: list[tuple[Path, bytes]] = [
+        (plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode("utf-8"))
+    ]
+    for tr in traces:
+        files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
+        files.append((plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name])))
+    return write_many_atomic(files)

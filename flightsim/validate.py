@@ -1,0 +1,245 @@
+"""Flight validation of a plan folder: fly every UAV's mission file in JSBSim, check, write the outputs.
+
+    report = fly_plan_dir(Path("plans/plateau"), runs=1, seed=0)
+    print(report.table()); exit(0 if report.passed else 4)
+
+The plan folder holds `scenario.toml` and per UAV `<name>.waypoints` (or `<name>.plan`) and
+`<name>.schedule.json`. Each UAV flies the aircraft of its profile (`aircraft=` overrides it for all),
+released airborne at its start at t = 0, through the scenario's wind zones scaled by `wind_scale`.
+
+Written into the folder (atomically): `flight.json`, `<name>.trajectory.csv`, `<name>.tlog` of the
+nominal flight (run 0: the given wind scale, turbulence seeded from `seed`).
+
+Monte Carlo (`runs` > 1): run 0 is the nominal flight; runs 1..N-1 draw the wind scale uniformly from
+[monte_carlo_wind_scale_min, monte_carlo_wind_scale_max] of `scenario.flight` and new turbulence seeds
+(one `np.random.SeedSequence(seed)` spawns every run's generator), flown on a local pool of 2
+processes. The report then gives the median and worst arrival spread, the smallest separation and the
+failure count; `passed` requires every run to pass.
+
+Setup problems (a missing folder or mission file, an unknown aircraft, a bad wind scale, a malformed
+mission or schedule file) raise `FlightError` with one line. Everything that happens in flight is a
+failed check.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.checks import FlightResult, check_flight
+from flightsim.errors import FlightError
+from flightsim.jsbsim_model import check_aircraft
+from flightsim.outputs import flight_dict, write_outputs
+from flightsim.route import RouteError, route_from_mission
+from flightsim.simulate import Trace, UavSetup, simulate
+from flightsim.wind import WindField
+from mission.items import Mission, MissionError
+from mission.reader import read_mission, read_schedule
+from planner.scenario import Scenario, ScenarioError, load_scenario
+
+MAX_WIND_SCALE = 10.0
+MC_WORKERS = 2
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    run: int
+    wind_scale: float
+    passed: bool
+    arrival_spread_s: float | None
+    min_separation_m: float | None
+    failures: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class FlightReport:
+    plan_dir: Path
+    result: FlightResult  # the nominal flight (run 0)
+    runs: tuple[RunSummary, ...]
+    written: tuple[Path, ...]
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.runs)
+
+    @property
+    def monte_carlo(self) -> dict | None:
+        if len(self.runs) < 2:
+            return None
+        spreads = [r.arrival_spread_s for r in self.runs]
+        known = [s for s in spreads if s is not None]
+        seps = [r.min_separation_m for r in self.runs if r.min_separation_m is not None]
+        return {
+            "runs": len(self.runs),
+            "median_spread_s": None if not known else round(statistics.median(known), 3),
+            "worst_spread_s": None if None in spreads or not known else round(max(known), 3),
+            "min_separation_m": None if not seps else round(min(seps), 3),
+            "failed_runs": sum(not r.passed for r in self.runs),
+            "wind_scales": [round(r.wind_scale, 4) for r in self.runs],
+        }
+
+    def table(self) -> str:
+        res = self.result
+        lines = [f"{'UAV':<10} {'arrival s':>9} {'target':>6} {'clear m':>8} {'wind s':>7} "
+                 f"{'xtrack rms m':>12} {'alt rms m':>9} {'spd rms m/s':>11}"]
+        for u in res.uavs:
+            lines.append(
+                f"{u.name:<10} {_f(u.arrival_time_s, 1):>9} {'yes' if u.reached_target else 'NO':>6} "
+                f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7} "
+                f"{_f(u.xtrack.rms, 1):>12} {_f(u.altitude.rms, 1):>9} {_f(u.airspeed.rms, 2):>11}")
+        for p in res.pairs:
+            lines.append(f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
+                         f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after")
+        lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s")
+        mc = self.monte_carlo
+        if mc:
+            lines.append(f"Monte Carlo {mc['runs']} runs: median spread {_f(mc['median_spread_s'], 2)} s, "
+                         f"worst {_f(mc['worst_spread_s'], 2)} s, min separation {_f(mc['min_separation_m'], 0)} m, "
+                         f"{mc['failed_runs']} failed")
+        lines.extend(f"FAIL: {f}" for f in res.failures)
+        lines.append("PASSED" if self.passed else "FAILED")
+        return "\n".join(lines)
+
+
+def _f(x: float | None, nd: int) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
+
+
+# ---------------------------------------------------------------- setup
+
+
+@dataclass(frozen=True)
+class _Plan:
+    scenario: Scenario
+    setups: tuple[UavSetup, ...]  # seeds 0; filled per run
+    planned_arrival_s: float | None
+    home_alt_amsl_m: dict[str, float]
+    n_items: dict[str, int]
+    max_time_s: float
+
+
+def _load_plan(plan_dir: Path, aircraft: str | None) -> _Plan:
+    plan_dir = Path(plan_dir)
+    if not plan_dir.is_dir():
+        raise FlightError(f"{plan_dir}: no such plan folder")
+    try:
+        scenario = load_scenario(plan_dir / "scenario.toml")
+    except ScenarioError as err:
+        raise FlightError(str(err)) from None
+    setups, homes, n_items, arrivals, leg_times = [], {}, {}, [], []
+    for i, uav in enumerate(scenario.uavs):
+        name = uav.name
+        ac = aircraft or uav.profile.aircraft
+        check_aircraft(ac)
+        mission_path = next((plan_dir / f"{name}{ext}" for ext in (".waypoints", ".plan")
+                             if (plan_dir / f"{name}{ext}").is_file()), None)
+        if mission_path is None:
+            raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
+        try:
+            mission: Mission = read_mission(mission_path)
+        except MissionError as err:
+            raise FlightError(str(err)) from None
+        sched_path = plan_dir / f"{name}.schedule.json"
+        if sched_path.is_file():
+            try:
+                arrivals.append(float(read_schedule(sched_path)["arrival_time_s"]))
+            except MissionError as err:
+                raise FlightError(str(err)) from None
+        route, why = None, ""
+        try:
+            route = route_from_mission(mission, scenario.origin, uav.profile.cruise_mps)
+            slowest = min(w.speed_mps for w in route.waypoints)
+            leg_times.append(route.planned_length_m() / max(slowest, 1.0))
+        except RouteError as err:
+            why = str(err)
+        setups.append(UavSetup(name=name, sysid=i + 1, aircraft=ac, profile=uav.profile, route=route, seed=0,
+                               route_error=why))
+        homes[name] = mission.home_alt_amsl_m
+        n_items[name] = len(mission.items)
+    planned = max(arrivals) if arrivals else None
+    horizon = max([planned or 0.0, *leg_times])
+    return _Plan(scenario, tuple(setups), planned, homes, n_items, 1.5 * horizon + 120.0)
+
+
+def _check_wind_scale(wind_scale: float) -> float:
+    try:
+        ws = float(wind_scale)
+    except (TypeError, ValueError):
+        raise FlightError(f"wind_scale: {wind_scale!r} is not a number; allowed [0, {MAX_WIND_SCALE:g}]") from None
+    if not math.isfinite(ws) or not 0.0 <= ws <= MAX_WIND_SCALE:
+        raise FlightError(f"wind_scale: {wind_scale!r} is out of range; allowed [0, {MAX_WIND_SCALE:g}]")
+    return ws
+
+
+# ---------------------------------------------------------------- flying
+
+
+def _fly(plan: _Plan, wind_scale: float, rng: np.random.Generator, progress=None) -> tuple[list[Trace],
+                                                                                          FlightResult]:
+    seeds = rng.integers(1, 2**31 - 1, size=len(plan.setups))
+    setups = [UavSetup(s.name, s.sysid, s.aircraft, s.profile, s.route, int(seeds[i]), s.route_error)
+              for i, s in enumerate(plan.setups)]
+    wind = WindField.from_scenario(plan.scenario, wind_scale)
+    traces = simulate(setups, plan.scenario, wind, plan.max_time_s, progress=progress)
+    return traces, check_flight(traces, plan.scenario, plan.planned_arrival_s)
+
+
+def _summary(run: int, wind_scale: float, res: FlightResult) -> RunSummary:
+    return RunSummary(run, wind_scale, res.passed, res.arrival_spread_s, res.min_separation_m, res.failures)
+
+
+def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence]) -> RunSummary:
+    plan_dir, aircraft, run, wind_scale, seq = args
+    plan = _load_plan(Path(plan_dir), aircraft)
+    _, res = _fly(plan, wind_scale, np.random.default_rng(seq))
+    return _summary(run, wind_scale, res)
+
+
+def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
+                 seed: int = 0, progress: bool = True) -> FlightReport:
+    """Fly, check and write the outputs of a plan folder (see the module docstring)."""
+    plan_dir = Path(plan_dir)
+    ws = _check_wind_scale(wind_scale)
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise FlightError(f"runs: {runs!r} must be an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise FlightError(f"seed: {seed!r} must be an integer >= 0")
+    plan = _load_plan(plan_dir, aircraft)
+    seqs = np.random.SeedSequence(seed).spawn(runs)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(plan.max_time_s), unit="sim s", desc=f"flying {plan_dir.name}", leave=False)
+
+    def tick(t_s: float) -> None:
+        bar.update(max(0, round(t_s) - bar.n))
+
+    traces, res = _fly(plan, ws, np.random.default_rng(seqs[0]), tick if bar is not None else None)
+    if bar is not None:
+        bar.close()
+    summaries = [_summary(0, ws, res)]
+    if runs > 1:
+        fl = plan.scenario.flight
+        draws = np.random.default_rng(seqs[0].spawn(1)[0]).uniform(
+            fl.monte_carlo_wind_scale_min, fl.monte_carlo_wind_scale_max, size=runs - 1)
+        jobs = [(str(plan_dir), aircraft, k, float(draws[k - 1]), seqs[k]) for k in range(1, runs)]
+        with ProcessPoolExecutor(max_workers=MC_WORKERS) as pool:
+            it = pool.map(_mc_run, jobs)
+            if progress:
+                from tqdm import tqdm
+
+                it = tqdm(it, total=len(jobs), unit="run", desc="Monte Carlo", leave=False)
+            summaries.extend(it)
+    report = FlightReport(plan_dir, res, tuple(summaries), ())
+    aircraft_names = {s.name: s.aircraft for s in plan.setups}
+    flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo)
+    flight["passed"] = report.passed
+    written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items)
+    return FlightReport(plan_dir, res, tuple(summaries), tuple(written))
