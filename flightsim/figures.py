@@ -162,6 +162,16 @@ def _iterations_axes(folder: PlanFolder, ax) -> None:
     ax.set_xlabel("iteration")
 
 
+def _log_if_wide(ax, curves: list[np.ndarray], label: str) -> None:
+    """Log y axis when positive values span more than 30x (early penalised, infeasible iterations
+    would otherwise flatten the converged part into a line on the x axis)."""
+    values = np.concatenate([c[np.isfinite(c)] for c in curves]) if curves else np.empty(0)
+    wide = values.size > 0 and values.min() > 0 and values.max() / values.min() > 30.0
+    if wide:
+        ax.set_yscale("log")
+    ax.set_ylabel(f"{label} (log scale)" if wide else label)
+
+
 def convergence_figure(folder: PlanFolder) -> Figure | None:
     """Figure 6: best fitness per iteration, PIO against CM-PIO, one panel per UAV."""
     uavs = (folder.convergence or {}).get("uavs")
@@ -170,22 +180,24 @@ def convergence_figure(folder: PlanFolder) -> Figure | None:
     names = [n for n in folder.names if n in uavs] + [n for n in uavs if n not in folder.names]
     fig = Figure(figsize=(4.0 * len(names), 3.6), layout="constrained")
     axes = fig.subplots(1, len(names), squeeze=False)[0]
-    for ax, name in zip(axes, names, strict=True):
+    for k, (ax, name) in enumerate(zip(axes, names, strict=True)):
         curves = uavs[name] if isinstance(uavs[name], dict) else {}
+        drawn = []
         for key, style, label in (("pio", "--", "PIO"), ("cm-pio", "-", "CM-PIO")):
             y = np.asarray(curves.get(key, []), dtype=float)
             if y.size:
                 ax.plot(np.arange(y.size), y, style, lw=1.6, label=label,
                         color="0.35" if key == "pio" else "tab:red")
+                drawn.append(y)
         _iterations_axes(folder, ax)
+        _log_if_wide(ax, drawn, "best fitness" if k == 0 else "")
         ax.set_title(name, fontsize=10)
         ax.legend(fontsize=8)
-    axes[0].set_ylabel("best fitness")
     fig.suptitle("Best fitness per iteration: PIO vs CM-PIO (paper Fig. 6)", fontsize=11)
     return fig
 
 
-def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str) -> Figure | None:
+def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool) -> Figure | None:
     curves = {u.get("name"): u.get(key) for u in folder.plan.get("uavs", []) if isinstance(u, dict)}
     curves = {n: np.asarray(v, dtype=float) for n, v in curves.items() if isinstance(v, list) and v}
     if not curves:
@@ -196,7 +208,10 @@ def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str)
         color = _rgb(folder, name) if name in folder.names else None
         ax.plot(np.arange(y.size), y, lw=1.8, color=color, label=name)
     _iterations_axes(folder, ax)
-    ax.set_ylabel(ylabel)
+    if log_ok:
+        _log_if_wide(ax, list(curves.values()), ylabel)
+    else:
+        ax.set_ylabel(ylabel)
     ax.legend(fontsize=8)
     ax.set_title(_title(folder, title), fontsize=10)
     return fig
@@ -269,10 +284,10 @@ def write_figures(plan_dir: Path) -> list[Path]:
         "convergence.png": lambda: convergence_figure(folder),
         "cooperative_fitness.png": lambda: _per_uav_curve_figure(
             folder, "best_fitness_per_iteration", "cooperative fitness",
-            "Cooperative fitness of the best path per iteration (paper Fig. 8)"),
+            "Cooperative fitness of the best path per iteration (paper Fig. 8)", log_ok=True),
         "coordination.png": lambda: _per_uav_curve_figure(
             folder, "coordination_per_iteration", "coordination coefficient",
-            "Coordination coefficient per iteration (paper Fig. 9)"),
+            "Coordination coefficient per iteration (paper Fig. 9)", log_ok=False),
         "separation.png": lambda: separation_figure(folder),
         "flight_profile.png": lambda: flight_profile_figure(folder),
     }

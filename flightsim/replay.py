@@ -425,11 +425,11 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
                                   start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
                                   end=rrb.TimeRangeBoundary.cursor_relative())
     sp = folder.scenario.space
-    centre = np.array([sp.x_max_m / 2, sp.y_max_m / 2, 300.0])
+    centre = np.array([sp.x_max_m / 2, 0.42 * sp.y_max_m, 0.0])
     view3d = rrb.Spatial3DView(
         origin="/world", name="Terrain, wind zones, plans and flights",
         overrides={f"/world/trails/{name}": trail for name in folder.trajectories},
-        eye_controls=rrb.EyeControls3D(position=centre + np.array([-0.35, -1.1, 0.7]) * sp.x_max_m,
+        eye_controls=rrb.EyeControls3D(position=centre + np.array([0.42, -0.8, 0.62]) * sp.x_max_m,
                                        look_target=centre, eye_up=[0.0, 0.0, 1.0]),
     )
     legend = rrb.PlotLegend(corner="RightTop")
