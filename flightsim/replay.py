@@ -91,8 +91,12 @@ class PlanFolder:
 
     @property
     def phase_switch_s(self) -> float:
-        """Time at which the required separation drops from D to d: `early_phase_fraction` of the
-        planned arrival time (of the longest trajectory when the plan gives none)."""
+        """Time at which the required separation drops from D to d: the flight report's
+        `phase_switch_s` when there is one (so the replay agrees with the flight checks), otherwise
+        `early_phase_fraction` of the planned arrival time (of the longest trajectory if none)."""
+        switch = (self.flight or {}).get("phase_switch_s")
+        if isinstance(switch, int | float) and np.isfinite(switch) and switch >= 0:
+            return float(switch)
         arrival = self.plan.get("arrival_time_s")
         if not isinstance(arrival, int | float) or not np.isfinite(arrival) or arrival <= 0:
             ends = [float(tr.t_s[-1]) for tr in self.trajectories.values()]
@@ -239,8 +243,9 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
     for name, tr in folder.trajectories.items():
         seq = tr.cols["wp_seq"]
         for k in np.flatnonzero(np.diff(seq) != 0) + 1:
+            # wp_seq is MISSION_CURRENT: the mission item flown to; a change means the previous was reached.
             events.append(Event(float(tr.t_s[k]), "INFO",
-                                f"{name} reached waypoint {int(seq[k - 1])}, now heading for {int(seq[k])}"))
+                                f"{name} reached mission item {int(seq[k - 1])}, now heading for {int(seq[k])}"))
     c = folder.scenario.cooperation
     for sep in separations:
         need = folder.required_separation_m(sep.t_s)
@@ -256,7 +261,8 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
         rep = reports.get(name, {})
         t_arr = rep.get("arrival_time_s")
         if rep.get("reached_target") is False:
-            events.append(Event(float(tr.t_s[-1]), "ERROR", f"{name} did not reach its target"))
+            why = f": {rep['failure']}" if isinstance(rep.get("failure"), str) and rep["failure"] else ""
+            events.append(Event(float(tr.t_s[-1]), "ERROR", f"{name} did not reach its target{why}"))
         elif isinstance(t_arr, int | float) and np.isfinite(t_arr):
             events.append(Event(float(t_arr), "INFO", f"{name} arrived at its target at t = {t_arr:.1f} s"))
         else:

@@ -137,7 +137,7 @@ def test_separation_series_and_thresholds(store, plan_folder: Path) -> None:
 def test_events(store) -> None:
     events = texts(store)
     for name in NAMES:
-        reached = [e for e in events if e[2].startswith(f"{name} reached waypoint")]
+        reached = [e for e in events if e[2].startswith(f"{name} reached mission item")]
         assert len(reached) == 9  # 11 waypoints: seq 1 -> 10, nine changes
         assert any(e[2].startswith(f"{name} arrived at its target") for e in events)
     assert [e[0] for e in events] == sorted(e[0] for e in events)
@@ -149,6 +149,22 @@ def test_separation_below_threshold_is_an_event(tmp_path: Path) -> None:
     events = texts(RrdReader(write_replay(folder)).store())
     warns = [text for _, level, text in events if level == "WARN"]
     assert any(t.startswith("UAV1-UAV2 separation below D = 5000 m") for t in warns), warns
+
+
+def test_flight_report_sets_the_phase_switch_and_failures(tmp_path: Path, plan_folder: Path) -> None:
+    folder = tmp_path / "failed"
+    shutil.copytree(plan_folder, folder)
+    report = json.loads((folder / "flight.json").read_text())
+    report.update(passed=False, phase_switch_s=100.0, failures=["UAV2 stalled at t = 300.0 s"])
+    report["uavs"][1].update(reached_target=False, arrival_time_s=None, failure="stall")
+    (folder / "flight.json").write_text(json.dumps(report))
+    store = RrdReader(write_replay(folder)).store()
+    _, t_late = rows(store, "/plots/separation/d_threshold", "Scalars:scalars", static=False)
+    assert t_late[0] == 100.0
+    errors = [text for _, level, text in texts(store) if level == "ERROR"]
+    assert "UAV2 did not reach its target: stall" in errors
+    assert "flight check failed: UAV2 stalled at t = 300.0 s" in errors
+    assert "flight checks FAILED, arrival spread 0.00 s" in errors
 
 
 def test_plan_only_folder(plan_only_folder: Path) -> None:
