@@ -83,7 +83,7 @@ def build_mission(
     p = np.asarray(waypoints_m, dtype=float)
     v = np.asarray(speeds_mps, dtype=float)
     frame = ALT_FRAMES[alt_frame]
-    path = fly_by_path(p, v, profile.max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M)
+    path = fly_by_path(p, v, profile.max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
 
     ground_m = float(terrain_height_m(terrain, p[:1, 0], p[:1, 1])[0])
     home_amsl = round(origin.base_altitude_msl_m + ground_m, OTHER_DECIMALS)
@@ -132,7 +132,7 @@ def build_mission(
         speed = round(float(v[k - 1]), OTHER_DECIMALS)
         if k == 1 or speed != round(float(v[k - 2]), OTHER_DECIMALS):
             add(0, FRAME_MISSION, DO_CHANGE_SPEED, SPEED_TYPE_AIRSPEED, speed, -1, 0, 0, 0, 0)
-        radius = acceptance_radius_m(float(path.switch_m[k]))
+        radius = acceptance_radius_m(float(path.fly_by_switch_m[k]))
         if k == len(p) - 1:
             radius = TARGET_ACCEPTANCE_RADIUS_M
         acceptance.append(radius)

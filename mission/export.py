@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from mission.build import ALT_FRAMES, TARGET_ACCEPTANCE_RADIUS_M, BuiltMission, build_mission
-from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
+from mission.items import ARDUPLANE_MAX_RADIUS_M, AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.qgc_plan import format_plan, parse_plan
 from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION
-from mission.timing import fly_by_path, solve_common_airspeed
+from mission.timing import solve_common_airspeed
 from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
@@ -53,9 +53,7 @@ def export_missions(
 
     files: list[tuple[Path, bytes]] = []
     for i, (raw, uav) in enumerate(uavs):
-        files.extend(
-            _export_uav(plan, plan_path, i, raw, uav, scenario, alt_frame, firmware, allow_infeasible)
-        )
+        files.extend(_export_uav(plan, plan_path, i, raw, uav, scenario, alt_frame, firmware, allow_infeasible))
     return write_many_atomic(files)
 
 
@@ -76,9 +74,7 @@ def _load_plan(path: Path) -> dict[str, Any]:
     except UnicodeDecodeError as err:
         raise MissionError(f"{path}: not UTF-8 text (byte {err.start})") from None
     except json.JSONDecodeError as err:
-        raise MissionError(
-            f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})"
-        ) from None
+        raise MissionError(f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
     except ValueError as err:
         raise MissionError(f"{path}: {err}") from None
     if not isinstance(plan, dict):
@@ -146,9 +142,7 @@ def _check_plan(plan: dict, path: Path, scenario: Scenario, allow_infeasible: bo
         uav = by_name[name]
         wps = raw.get("waypoints_m")
         if not isinstance(wps, list) or len(wps) < 2:
-            raise _fail(
-                path, f"{key}.waypoints_m", "must be a list of at least 2 points [x, y, z] (start ... target)"
-            )
+            raise _fail(path, f"{key}.waypoints_m", "must be a list of at least 2 points [x, y, z] (start ... target)")
         for j, w in enumerate(wps):
             if not isinstance(w, list) or len(w) != 3:
                 raise _fail(path, f"{key}.waypoints_m[{j}]", f"must be [x, y, z] in metres, got {w!r}")
@@ -209,7 +203,13 @@ def _export_uav(
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
             sol = solve_common_airspeed(
-                wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M
+                wps,
+                arrival,
+                prof.min_mps,
+                prof.max_mps,
+                prof.max_bank_deg,
+                TARGET_ACCEPTANCE_RADIUS_M,
+                ARDUPLANE_MAX_RADIUS_M,
             )
             speed, feasible = sol.speed_mps, sol.feasible
             if not feasible:
@@ -225,11 +225,11 @@ def _export_uav(
         else:
             speed = round(min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps), 6)
             feasible = True
-            arrival = fly_by_path(
-                wps, np.array([speed]), prof.max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M
-            ).arrival_s
+            arrival = None
         speeds = np.full(len(wps) - 1, speed)
         built = build_mission(scenario.origin, scenario.terrain, prof, wps, speeds, alt_frame)
+        if arrival is None:  # independent: the UAV's own arrival at its speed
+            arrival = built.path.arrival_s
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
         if isinstance(err, MissionError):
             raise
@@ -297,11 +297,26 @@ def schedule_dict(
                 "acceptance_radius_m": built.acceptance_m[k],
                 "turn_deg": _r(path.turn_deg[k]),
                 "turn_radius_m": _r(path.turn_radius_m[k]),
+                "fly_by_switch_m": _r(path.fly_by_switch_m[k]),
                 "switch_distance_m": _r(path.switch_m[k]),
+                "late_turn_extra_m": _r(path.late_turn_extra_m[k]),
                 "bank_required_deg": _r(path.bank_required_deg[k]),
             }
         )
     predicted = path.arrival_s
+    warnings = []
+    for k, seq in enumerate(seqs[1:-1], start=1):
+        if path.late_turn_extra_m[k] > 0:
+            warnings.append(
+                f"seq {seq}: the {path.turn_deg[k]:.0f} deg turn needs a {path.fly_by_switch_m[k]:.0f} m fly-by "
+                f"switch distance, more than ArduPlane's {ARDUPLANE_MAX_RADIUS_M:g} m acceptance radius; "
+                f"scheduled as a late turn, {path.late_turn_extra_m[k]:.0f} m longer"
+            )
+        if path.bank_required_deg[k] > uav.profile.max_bank_deg + 1e-6:
+            warnings.append(
+                f"seq {seq}: the legs around this {path.turn_deg[k]:.0f} deg turn are too short for a fly-by at "
+                f"max_bank_deg; it needs {path.bank_required_deg[k]:.0f} deg of bank"
+            )
     return {
         "format": SCHEDULE_FORMAT,
         "version": SCHEDULE_VERSION,
@@ -311,6 +326,7 @@ def schedule_dict(
         "arrival_time_s": _r(arrival_s),
         "feasible": feasible,
         "reasons": reasons,
+        "warnings": warnings,
         "alt_frame": alt_frame,
         "firmware": firmware,
         "home": {"lat_deg": built.home_lla[0], "lon_deg": built.home_lla[1], "alt_amsl_m": built.home_lla[2]},

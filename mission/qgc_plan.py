@@ -121,9 +121,7 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
     except UnicodeDecodeError as err:
         raise MissionError(f"{source}: not UTF-8 text (byte {err.start})") from None
     except json.JSONDecodeError as err:
-        raise MissionError(
-            f"{source}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})"
-        ) from None
+        raise MissionError(f"{source}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
     except ValueError as err:
         raise MissionError(f"{source}: {err}") from None
     if not isinstance(root, dict):
@@ -146,9 +144,7 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
     )
     home_raw = r.get(m, "plannedHomePosition", "mission", (list,), "[lat, lon, alt]")
     if len(home_raw) != 3:
-        raise r.fail(
-            "mission.plannedHomePosition", f"must hold 3 numbers [lat, lon, alt], got {len(home_raw)}"
-        )
+        raise r.fail("mission.plannedHomePosition", f"must hold 3 numbers [lat, lon, alt], got {len(home_raw)}")
     lat = r.number(home_raw[0], "mission.plannedHomePosition[0]", -90.0, 90.0)
     lon = r.number(home_raw[1], "mission.plannedHomePosition[1]", -180.0, 180.0)
     alt = r.number(home_raw[2], "mission.plannedHomePosition[2]", -1e6, 1e6)
@@ -164,9 +160,7 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
         command = r.integer(
             r.get(raw, "command", key, (int, float), "an integer (MAV_CMD)"), f"{key}.command", 0, 65535
         )
-        frame = r.integer(
-            r.get(raw, "frame", key, (int, float), "an integer (MAV_FRAME)"), f"{key}.frame", 0, 255
-        )
+        frame = r.integer(r.get(raw, "frame", key, (int, float), "an integer (MAV_FRAME)"), f"{key}.frame", 0, 255)
         auto = r.get(raw, "autoContinue", key, (bool,), "true or false")
         params = r.get(raw, "params", key, (list,), "a list of 7 numbers")
         if len(params) != 7:

@@ -63,9 +63,7 @@ def read_schedule(path: str | Path) -> dict[str, Any]:
     except UnicodeDecodeError as err:
         raise MissionError(f"{path}: not UTF-8 text (byte {err.start})") from None
     except json.JSONDecodeError as err:
-        raise MissionError(
-            f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})"
-        ) from None
+        raise MissionError(f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
     except ValueError as err:
         raise MissionError(f"{path}: {err}") from None
     if not isinstance(obj, dict):

@@ -18,8 +18,12 @@ Model (also in MODEL.md):
 - A speed for leg k (waypoint k -> k+1) applies from the moment waypoint k is reached (the start of
   its arc; that is where ArduPlane runs a DO_CHANGE_SPEED placed just before waypoint k+1), so the arc
   at k is flown at leg k's speed and with leg k's turn radius.
-- A waypoint is *reached* at the start of its arc; the target is reached (arrival) when the aircraft
-  enters its acceptance circle, `target_radius_m` before it along the last leg.
+- ArduPlane caps the acceptance radius at 255 m (`max_switch_m`). Where the fly-by distance is larger,
+  the aircraft switches later: it flies the same arc shifted along the incoming leg, ends outside
+  the outgoing track and rejoins it with an S-turn of two arcs of the same radius (a late turn).
+- A waypoint is *reached* at the start of its arc (where the autopilot switches); the target is
+  reached (arrival) when the aircraft enters its acceptance circle, `target_radius_m` before it
+  along the last leg.
 
 Arrays: `waypoints_m` is (n_wp, 3) local [x, y, z], start first and target last; per-leg arrays are
 (n_wp - 1,); per-waypoint arrays are (n_wp,) with 0 at the start and the target where a turn has no
@@ -49,7 +53,9 @@ class FlownPath:
     speeds_mps: np.ndarray  # (n_leg,)
     turn_deg: np.ndarray  # (n_wp,) horizontal heading change at each waypoint
     turn_radius_m: np.ndarray  # (n_wp,) radius actually flown (smaller than r_turn if the turn is tight)
-    switch_m: np.ndarray  # (n_wp,) distance before the waypoint where the turn starts; target: its radius
+    fly_by_switch_m: np.ndarray  # (n_wp,) where an ideal fly-by would start turning, before the waypoint
+    switch_m: np.ndarray  # (n_wp,) where the turn starts: fly-by distance capped at max_switch_m; target: radius
+    late_turn_extra_m: np.ndarray  # (n_wp,) horizontal length a capped (late) turn adds to the ideal fly-by
     bank_required_deg: np.ndarray  # (n_wp,) bank needed for the flown radius at the leg speed
     leg_flown_m: np.ndarray  # (n_leg,) 3D length flown from reaching wp k to reaching wp k+1
     eta_s: np.ndarray  # (n_wp,) time each waypoint is reached (start: 0; target: arrival)
@@ -66,9 +72,14 @@ class FlownPath:
 
 
 def fly_by_path(
-    waypoints_m: np.ndarray, speeds_mps: np.ndarray, max_bank_deg: float, target_radius_m: float
+    waypoints_m: np.ndarray,
+    speeds_mps: np.ndarray,
+    max_bank_deg: float,
+    target_radius_m: float,
+    max_switch_m: float = math.inf,
 ) -> FlownPath:
-    """The flown path and its timing for per-leg airspeeds `speeds_mps` (n_leg,)."""
+    """The flown path and its timing for per-leg airspeeds `speeds_mps` (n_leg,). `max_switch_m` caps the
+    distance at which the autopilot switches to the next leg (ArduPlane: 255 m)."""
     p = np.asarray(waypoints_m, dtype=float)
     v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
     d = np.diff(p, axis=0)  # (n_leg, 3)
@@ -93,26 +104,43 @@ def fly_by_path(
     scale = np.ones(n_wp)
     scale[1:-1] = np.minimum(fit[:-1], fit[1:])
     scale[-1] = fit[-1]
-    switch = ideal * scale
-    flown_radius = np.where(turn > 0, switch / np.tan(np.maximum(turn, 1e-300) / 2.0), 0.0)
+    fly_by = ideal * scale
+    flown_radius = np.where(turn > 0, fly_by / np.tan(np.maximum(turn, 1e-300) / 2.0), 0.0)
     flown_radius[[0, -1]] = 0.0
     bank = np.zeros(n_wp)
     inner = flown_radius[1:-1]
-    bank[1:-1] = np.where(
-        inner > 0, np.degrees(np.arctan(v[1:] ** 2 / (G_MPS2 * np.maximum(inner, 1e-300)))), 0.0
-    )
+    tan_bank = v[1:] ** 2 / (G_MPS2 * np.maximum(inner, 1e-300))
+    bank[1:-1] = np.where(inner > 0, np.degrees(np.arctan(tan_bank)), 0.0)
+    # The autopilot switches at the acceptance radius; capped below the fly-by distance, the turn starts
+    # `late` metres later. The same arc, shifted by `late` along the incoming leg, ends late*sin(turn)
+    # outside the outgoing track and late*cos(turn) further along it; an S-turn of two arcs of the same
+    # radius, each through phi with 1 - cos(phi) = offset / 2r, brings the aircraft back onto the track.
+    switch = np.minimum(fly_by, max_switch_m)
+    switch[-1] = fly_by[-1]
+    late = fly_by - switch
+    offset = late * np.sin(turn)
+    r_safe = np.maximum(flown_radius, 1e-300)
+    phi = np.where(late > 0, np.arccos(np.clip(1.0 - offset / (2.0 * r_safe), -1.0, 1.0)), 0.0)
+    s_turn = 2.0 * flown_radius * phi  # length of the S-turn
+    s_along = 2.0 * flown_radius * np.sin(phi)  # along-track distance it covers
+    rejoin = fly_by + late * np.cos(turn) + s_along  # where the outgoing track is rejoined, from the wp
+    late_extra = late * (1.0 - np.cos(turn)) + s_turn - s_along
     half_arc = flown_radius * turn / 2.0
-    straight = h - switch[:-1] - switch[1:]  # horizontal straight part of each leg, >= 0
-    # Time leg k: the whole arc at k (first half on leg k-1's grade, second on leg k's) + straight k.
+    # Horizontal straight part of each leg; 0 only when the legs are too short for the turns (reported).
+    straight = np.maximum(h - rejoin[:-1] - switch[1:], 0.0)
+    # Time leg k: the whole arc at k (first half on leg k-1's grade, second on leg k's), the S-turn of a
+    # late turn at k, and the straight part of leg k.
     arc_3d = np.zeros(n_wp)
     arc_3d[1:-1] = half_arc[1:-1] * (slope[:-1] + slope[1:])
-    leg_flown = arc_3d[:-1] + straight * slope
+    leg_flown = arc_3d[:-1] + (s_turn[:-1] + straight) * slope
     eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
     return FlownPath(
         speeds_mps=v,
         turn_deg=np.degrees(turn),
         turn_radius_m=flown_radius,
+        fly_by_switch_m=fly_by,
         switch_m=switch,
+        late_turn_extra_m=late_extra,
         bank_required_deg=bank,
         leg_flown_m=leg_flown,
         eta_s=eta,
@@ -134,31 +162,32 @@ def solve_common_airspeed(
     max_mps: float,
     max_bank_deg: float,
     target_radius_m: float,
+    max_switch_m: float = math.inf,
     decimals: int = 6,
 ) -> SpeedSolution:
     """The common airspeed V that makes the fly-by path arrive at `arrival_s`.
 
-    arrival(V) = flown_length(V) / V strictly decreases with V (a faster aircraft also turns wider and
-    cuts more), so bisection on [min, max] finds the unique root. V is rounded to `decimals` (the
+    arrival(V) = flown_length(V) / V decreases with V: the flown length changes by metres per m/s (wider
+    turns cut more; capped turns get later), the time by flown_length / V² (about 12 s per m/s for a
+    30 km path at 50 m/s); bisection on [min, max] finds the root. V is rounded to `decimals` (the
     precision written to the mission files) so the schedule predicts the flight of the file."""
 
     def arrival(speed: float) -> float:
-        return fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m).arrival_s
+        path = fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m)
+        return path.arrival_s
 
     slowest, fastest = arrival(min_mps), arrival(max_mps)
     if arrival_s > slowest:
         return SpeedSolution(
             min_mps,
             False,
-            f"arrival at {arrival_s:.1f} s needs less than min_mps "
-            f"({min_mps:g} m/s arrives at {slowest:.1f} s)",
+            f"arrival at {arrival_s:.1f} s needs less than min_mps ({min_mps:g} m/s arrives at {slowest:.1f} s)",
         )
     if arrival_s < fastest:
         return SpeedSolution(
             max_mps,
             False,
-            f"arrival at {arrival_s:.1f} s needs more than max_mps "
-            f"({max_mps:g} m/s arrives at {fastest:.1f} s)",
+            f"arrival at {arrival_s:.1f} s needs more than max_mps ({max_mps:g} m/s arrives at {fastest:.1f} s)",
         )
     lo, hi = min_mps, max_mps
     for _ in range(200):

@@ -54,9 +54,7 @@ def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: fl
         if not -180.0 <= it.lon_deg <= 180.0:
             raise fail(i, "lon_deg", f"{it.lon_deg:g} is out of range; allowed [-180, 180]")
         if it.frame not in (FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT):
-            raise fail(
-                i, "frame", f"{it.frame} is not supported; allowed 0 (AMSL), 2 (mission), 3 (relative)"
-            )
+            raise fail(i, "frame", f"{it.frame} is not supported; allowed 0 (AMSL), 2 (mission), 3 (relative)")
 
     home = items[0]
     if home.command != NAV_WAYPOINT or home.frame != FRAME_GLOBAL:
@@ -70,15 +68,12 @@ def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: fl
         raise fail(
             0,
             "alt_m",
-            f"home altitude {home.alt_m:g} differs from the mission's home altitude "
-            f"{mission.home_alt_amsl_m:g}",
+            f"home altitude {home.alt_m:g} differs from the mission's home altitude {mission.home_alt_amsl_m:g}",
         )
     nav = [it for it in items[1:] if it.command in NAV_COMMANDS]
     if not nav or nav[0].command != NAV_TAKEOFF:
         seq = nav[0].seq if nav else 1
-        raise fail(
-            seq, "command", f"the first navigation item after home must be NAV_TAKEOFF ({NAV_TAKEOFF})"
-        )
+        raise fail(seq, "command", f"the first navigation item after home must be NAV_TAKEOFF ({NAV_TAKEOFF})")
     if not any(it.command == NAV_WAYPOINT for it in nav):
         raise MissionError(f"{source}: mission has no NAV_WAYPOINT after the takeoff")
 

@@ -72,16 +72,12 @@ def parse_waypoints(data: bytes, source: str | Path = "<waypoints>") -> Mission:
         return MissionError(f"{where}: {why}")
 
     if data.startswith(b"\xef\xbb\xbf"):
-        raise fail(
-            1, "starts with a UTF-8 byte-order mark (BOM); QGC WPL files must begin with 'QGC WPL 110'"
-        )
+        raise fail(1, "starts with a UTF-8 byte-order mark (BOM); QGC WPL files must begin with 'QGC WPL 110'")
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError as err:
         line_no = data[: err.start].count(b"\n") + 1
-        raise fail(
-            line_no, f"non-ASCII byte 0x{data[err.start]:02x}; QGC WPL files are plain ASCII"
-        ) from None
+        raise fail(line_no, f"non-ASCII byte 0x{data[err.start]:02x}; QGC WPL files are plain ASCII") from None
     if not text:
         raise fail(None, f"is empty; expected the header '{HEADER}'")
     lines = text.split("\n")
@@ -136,9 +132,7 @@ def _parse_item(ln: str, line_no: int, expected_seq: int, fail) -> MissionItem:
     if values["seq"] != expected_seq:
         raise fail(line_no, f"field 'seq' (column 1): expected {expected_seq}, got {values['seq']}")
     if not -90.0 <= values["lat_deg"] <= 90.0:
-        raise fail(
-            line_no, f"field 'lat_deg' (column 9): {values['lat_deg']:g} is out of range; allowed [-90, 90]"
-        )
+        raise fail(line_no, f"field 'lat_deg' (column 9): {values['lat_deg']:g} is out of range; allowed [-90, 90]")
     if not -180.0 <= values["lon_deg"] <= 180.0:
         raise fail(
             line_no,

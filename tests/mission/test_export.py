@@ -299,5 +299,9 @@ def test_turn_angles_match_the_geometry(tmp_path) -> None:
     v = s["legs"][1]["speed_mps"]
     r = v**2 / (9.80665 * math.tan(math.radians(scenario.uavs[0].profile.max_bank_deg)))
     assert wp["turn_deg"] == pytest.approx(90.0, abs=1e-6)
-    assert wp["switch_distance_m"] == pytest.approx(r, abs=2e-3)
-    assert wp["acceptance_radius_m"] == pytest.approx(min(r, 255.0), abs=1e-6)
+    assert wp["fly_by_switch_m"] == pytest.approx(r, abs=2e-3)
+    # r > 255 m: ArduPlane's cap; the turn is scheduled as a late turn and reported.
+    assert wp["acceptance_radius_m"] == wp["switch_distance_m"] == 255.0
+    assert wp["late_turn_extra_m"] > 0
+    assert any("late turn" in w for w in s["warnings"])
+    assert abs(s["predicted_arrival_s"] - s["arrival_time_s"]) < 0.5

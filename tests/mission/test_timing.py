@@ -34,6 +34,27 @@ def test_right_angle_turn_cuts_2r_minus_quarter_circle() -> None:
     assert f.eta_s[1] == pytest.approx((5000.0 - r) / v)
 
 
+def test_capped_switch_distance_makes_a_late_turn() -> None:
+    # 90 degrees at r ~ 441 m with the switch capped at 255 m: the arc starts 186 m late, ends 186 m
+    # outside the outgoing track and 0 m further along; an S-turn (two arcs of r) brings it back.
+    wp = np.array([[0.0, 0.0, 0.0], [0.0, 5000.0, 0.0], [5000.0, 5000.0, 0.0]])
+    r = float(turn_radius_m(50.0, 30.0))
+    ideal = fly_by_path(wp, np.array([50.0]), 30.0, 0.0)
+    capped = fly_by_path(wp, np.array([50.0]), 30.0, 0.0, max_switch_m=255.0)
+    late = r - 255.0
+    phi = math.acos(1.0 - late / (2.0 * r))
+    extra = late + 2 * r * phi - 2 * r * math.sin(phi)
+    assert capped.switch_m[1] == pytest.approx(255.0) and capped.fly_by_switch_m[1] == pytest.approx(r)
+    assert capped.late_turn_extra_m[1] == pytest.approx(extra)
+    assert capped.flown_length_m == pytest.approx(ideal.flown_length_m + extra)
+    assert capped.eta_s[1] == pytest.approx((5000.0 - 255.0) / 50.0)
+    # Below the cap nothing changes.
+    small = np.array([[0.0, 0.0, 0.0], [0.0, 5000.0, 0.0], [1000.0, 10000.0, 0.0]])
+    assert fly_by_path(small, np.array([50.0]), 30.0, 20.0, max_switch_m=255.0).flown_length_m == pytest.approx(
+        fly_by_path(small, np.array([50.0]), 30.0, 20.0).flown_length_m
+    )
+
+
 def test_climb_counts_in_the_length() -> None:
     wp = np.array([[0.0, 0.0, 0.0], [4000.0, 0.0, 3000.0]])
     f = fly_by_path(wp, np.array([50.0]), 30.0, 0.0)
