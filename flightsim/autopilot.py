@@ -16,8 +16,9 @@ Loops, outer to inner (all published algorithms, written for cmpio):
   yaw damper around the coordinated-turn yaw rate), pitch -> elevator (PI plus pitch-rate damping).
   Gains are scheduled with (V_ref / TAS)^2, the inverse of the dynamic pressure at constant density.
 
-Mission logic: fly-by waypoint switching when the aircraft enters the waypoint's acceptance radius or
-passes the end of the leg (crosses the line through the waypoint perpendicular to the leg), the leg's
+Mission logic: fly-by waypoint switching when the aircraft enters the waypoint's acceptance radius (or
+the start of the fly-by arc, if that lies farther out) or passes the end of the leg (crosses the line
+through the waypoint perpendicular to the leg), then the fly-by arc tangent to both legs, the leg's
 airspeed from the mission's DO_CHANGE_SPEED taking effect on switching onto the leg, takeoff complete at
 once (released airborne), an unlimited loiter after the target.
 
@@ -68,6 +69,7 @@ class Gains:
     pitch_ki: float = 0.5
     pitch_kq: float = 0.25  # elevator per rad/s of pitch rate
     orbit_k: float = 2.0  # orbit field gain
+    roll_lead_s: float = 0.5  # start a fly-by arc this early: the time to roll into the turn
     orbit_kchi: float = 1.0  # bank per rad of course error
     height_k: float = 0.25  # 1/s: climb-rate demand per m of height error
     speed_k: float = 0.3  # 1/s: acceleration demand per m/s of speed error
@@ -160,8 +162,55 @@ class Autopilot:
         self._i_pitch = 0.0
         self._i_ste = 0.0
         self._i_seb = 0.0
+        self.arc: tuple | None = None  # the fly-by arc being flown (see _start_arc)
+        self._switch_m = [self._switch_distance_m(k) for k in range(len(route.waypoints))]
 
     # ------------------------------------------------------------------ mission logic
+
+    def _course(self, k: int) -> float:
+        """Course of the leg into waypoint k (rad from north, clockwise)."""
+        b = self.route.waypoints[k].xyz_m
+        a = self.route.start_xyz_m if k == 0 else self.route.waypoints[k - 1].xyz_m
+        return math.atan2(b[0] - a[0], b[1] - a[1])
+
+    def _turn_rad(self, k: int) -> float:
+        """Signed heading change at waypoint k (> 0: right turn); 0 at the target."""
+        if k >= len(self.route.waypoints) - 1:
+            return 0.0
+        return _wrap(self._course(k + 1) - self._course(k))
+
+    def _switch_distance_m(self, k: int) -> float:
+        """Where waypoint k counts as reached: its acceptance radius, or the start of a fly-by arc of the
+        tightest radius the next leg's airspeed allows at the bank limit, r = V^2 / (g tan(bank_max)),
+        at r tan(|turn| / 2) before the waypoint, whichever is farther (turn anticipation; the same
+        geometry as the mission timing model, so a radius capped at 255 m does not make the aircraft
+        overshoot a sharp turn). The target is reached at its acceptance radius only."""
+        wp = self.route.waypoints[k]
+        turn = abs(self._turn_rad(k))
+        if turn < math.radians(1.0):
+            return wp.radius_m
+        v = self.route.waypoints[k + 1].speed_mps
+        r_min = v * v / (G_MPS2 * math.tan(self.lim.max_bank_rad))
+        return max(wp.radius_m, r_min * math.tan(0.5 * turn))
+
+    def _start_arc(self, k: int) -> None:
+        """Fly-by arc around waypoint k: tangent to the leg into k at the switch point and to the leg
+        out of k, radius switch / tan(|turn| / 2), flown until the aircraft passes the exit tangent
+        point (the switch distance beyond the waypoint along the new leg)."""
+        turn = self._turn_rad(k)
+        if abs(turn) < math.radians(2.0):
+            self.arc = None
+            return
+        d = self._switch_m[k]
+        wx, wy, _ = self.route.waypoints[k].xyz_m
+        c_in, c_out = self._course(k), self._course(k + 1)
+        ux, uy = math.sin(c_in), math.cos(c_in)
+        lam = 1.0 if turn > 0 else -1.0
+        r = d / math.tan(0.5 * abs(turn))
+        # Centre: from the entry tangent point, r to the side of the turn (right of (ux, uy) is (uy, -ux)).
+        cx = wx - ux * d + lam * uy * r
+        cy = wy - uy * d - lam * ux * r
+        self.arc = (cx, cy, r, lam, wx, wy, math.sin(c_out), math.cos(c_out), d)
 
     def _leg(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         b = self.route.waypoints[self.idx].xyz_m
@@ -171,6 +220,10 @@ class Autopilot:
     def _advance(self, t_s: float, x: float, y: float) -> None:
         a, b = self._leg()
         wp = self.route.waypoints[self.idx]
+        if self.arc is not None:
+            wx, wy, ox, oy, d = self.arc[4:]
+            if (x - wx) * ox + (y - wy) * oy >= d:
+                self.arc = None
         dist = math.hypot(b[0] - x, b[1] - y)
         lx, ly = b[0] - a[0], b[1] - a[1]
         leg = math.hypot(lx, ly)
@@ -178,7 +231,8 @@ class Autopilot:
         last = self.idx == len(self.route.waypoints) - 1
         if last:
             self.closest_target_m = min(self.closest_target_m, dist)
-        if dist <= wp.radius_m or passed:
+        lead = 0.0 if last else self.g.roll_lead_s * self.route.waypoints[self.idx + 1].speed_mps
+        if dist <= self._switch_m[self.idx] + lead or passed:
             if last:
                 if dist <= wp.radius_m:
                     self.arrived_t_s = t_s
@@ -187,6 +241,7 @@ class Autopilot:
                 self.loiter = True
                 self.wp_seq = self.route.loiter_seq
                 return
+            self._start_arc(self.idx)
             self.idx += 1
             self.leg_t0_s = t_s
             self.v_dem = self.route.waypoints[self.idx].speed_mps  # DO_CHANGE_SPEED of the new leg
@@ -217,16 +272,17 @@ class Autopilot:
         a_lat = 4.0 * g.l1_damping**2 * vg * vg / l1 * math.sin(eta)
         return math.atan(a_lat / G_MPS2)
 
-    def _orbit_bank(self, x: float, y: float, ve: float, vn: float) -> float:
-        c = self.route.loiter_xyz_m
-        r = self.route.loiter_radius_m
-        dx, dy = x - c[0], y - c[1]
+    def _orbit_bank(self, x: float, y: float, ve: float, vn: float, cx: float, cy: float, r: float,
+                    lam: float = 1.0) -> float:
+        """Orbit of radius r around (cx, cy); lam = +1 clockwise, -1 counter-clockwise."""
+        dx, dy = x - cx, y - cy
         d = math.hypot(dx, dy)
         ang = math.atan2(dx, dy)
-        chi_c = ang + 0.5 * math.pi + math.atan(self.g.orbit_k * (d - r) / r)  # clockwise orbit
+        chi_c = ang + lam * (0.5 * math.pi + math.atan(self.g.orbit_k * (d - r) / r))
         chi = math.atan2(ve, vn)
         vg = max(math.hypot(ve, vn), 1.0)
-        ff = math.atan(vg * vg / (G_MPS2 * r)) if d < 2.0 * r else 0.0
+        ff = lam * math.atan(vg * vg / (G_MPS2 * r)) if d < 2.0 * r else 0.0
+        self.xtrack_m = d - r
         return ff + self.g.orbit_kchi * _wrap(chi_c - chi)
 
     # ------------------------------------------------------------------ the step
@@ -240,12 +296,17 @@ class Autopilot:
 
         # --- lateral guidance and height demand
         if self.loiter:
-            bank_c = self._orbit_bank(x_m, y_m, ve, vn)
+            c = self.route.loiter_xyz_m
+            bank_c = self._orbit_bank(x_m, y_m, ve, vn, c[0], c[1], self.route.loiter_radius_m)
             h_dem = self.route.loiter_xyz_m[2]
             hdot_ff = 0.0
             self.xtrack_m = None
         else:
-            bank_c = self._l1_bank(x_m, y_m, ve, vn)
+            if self.arc is not None:
+                cx, cy, r, lam = self.arc[:4]
+                bank_c = self._orbit_bank(x_m, y_m, ve, vn, cx, cy, r, lam)
+            else:
+                bank_c = self._l1_bank(x_m, y_m, ve, vn)
             a, b = self._leg()
             leg = math.hypot(b[0] - a[0], b[1] - a[1])
             frac = ((x_m - a[0]) * (b[0] - a[0]) + (y_m - a[1]) * (b[1] - a[1])) / (leg * leg)
