@@ -15,8 +15,10 @@ the median paths from 30.6/27.7/24.8 km to 28.6/26.8/24.6 km.
 
 Why not free (x, y, z) per waypoint: with a fixed along-track spacing the waypoints stay ordered, so
 the path never folds back on itself, every leg is about (distance / (n-1)) long (well above l_min),
-and the optimizer searches a 18-dimensional box instead of a 27-dimensional one. Paths that leave the
-flight space horizontally are not repaired but reported as a `bounds` violation.
+and the optimizer searches a 18-dimensional box instead of a 27-dimensional one. The lateral range
+of each waypoint is the part of its lateral line that lies inside the flight space (and within
+±lateral_limit_m), so the search box maps into the flight space and clipping to the box is the
+repair for pigeons that leave it.
 
 Array shapes: positions `(..., n_dim)`, waypoints `(..., n_wp, 3)`.
 """
@@ -41,6 +43,24 @@ class Encoding:
     # (x, y) (terrain envelope + clearance). The encoded coordinate u in [z_min, z_max] then maps to
     # z = floor + (u - z_min) / (z_max - z_min) * (z_max - floor), so every waypoint clears the ground.
     floor_m: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    space_xy_m: tuple[float, float] | None = None  # (x_max, y_max) of the flight space
+
+    def _lateral_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per free waypoint, the lateral offsets that keep it inside [0, x_max] x [0, y_max]."""
+        frac = np.arange(1, self.n_wp - 1) / (self.n_wp - 1)
+        base = self.start_m[:2] + frac[:, None] * (self.target_m[:2] - self.start_m[:2])
+        lo = np.full(len(frac), -self.lateral_limit_m)
+        hi = np.full(len(frac), self.lateral_limit_m)
+        if self.space_xy_m is not None:
+            _, left = self._frame()
+            for axis, top in enumerate(self.space_xy_m):
+                if abs(left[axis]) < 1e-12:
+                    continue
+                a = (0.0 - base[:, axis]) / left[axis]
+                b = (top - base[:, axis]) / left[axis]
+                lo = np.maximum(lo, np.minimum(a, b))
+                hi = np.minimum(hi, np.maximum(a, b))
+        return lo, np.maximum(hi, lo)
 
     @property
     def n_free(self) -> int:
@@ -52,11 +72,13 @@ class Encoding:
 
     @property
     def lower(self) -> np.ndarray:
-        return np.tile([-self.lateral_limit_m, self.z_min_m], self.n_free)
+        lo, _ = self._lateral_range()
+        return np.stack([lo, np.full_like(lo, self.z_min_m)], axis=-1).reshape(-1)
 
     @property
     def upper(self) -> np.ndarray:
-        return np.tile([self.lateral_limit_m, self.z_max_m], self.n_free)
+        _, hi = self._lateral_range()
+        return np.stack([hi, np.full_like(hi, self.z_max_m)], axis=-1).reshape(-1)
 
     def _frame(self) -> tuple[np.ndarray, np.ndarray]:
         d = self.target_m[:2] - self.start_m[:2]
@@ -96,6 +118,26 @@ class Encoding:
             z = self.z_min_m + np.clip((z - floor) / room, 0.0, 1.0) * (self.z_max_m - self.z_min_m)
         pairs = np.stack([lateral, z], axis=-1)
         return pairs.reshape(*waypoints.shape[:-2], self.n_dim)
+
+    def random_positions(self, rng: np.random.Generator, n: int, n_modes: int = 3) -> np.ndarray:
+        """Step 3: n random positions inside the box, drawn as smooth curves.
+
+        The lateral offset and the height coordinate of each path are sums of the first n_modes
+        half-sine modes sin(k pi s) along the path (s the along-track fraction) with random
+        amplitudes (the k-th at most 1/k of the range), clipped into the box. Independent uniform
+        draws per waypoint make zig-zags that break the turn and climb limits almost always, and a
+        flock that starts with no feasible pigeon converges on the least bad one; smooth curves start
+        most pigeons near feasibility and still span the whole box."""
+        frac = np.arange(1, self.n_wp - 1) / (self.n_wp - 1)
+        k = np.arange(1, n_modes + 1)
+        modes = np.sin(np.pi * k[:, None] * frac[None, :])  # (K, n_free)
+        lo, hi = self.lower.reshape(-1, 2).T, self.upper.reshape(-1, 2).T  # (2, n_free) each
+        width = float(np.max(hi[0] - lo[0])) / 2
+        lat = (rng.uniform(-1, 1, (n, n_modes)) * (width / k)) @ modes
+        zr = self.z_max_m - self.z_min_m
+        z = rng.uniform(self.z_min_m, self.z_max_m, (n, 1)) + (rng.uniform(-0.5, 0.5, (n, n_modes)) * (zr / k)) @ modes
+        pos = np.stack([lat, z], axis=-1).reshape(n, -1)
+        return np.clip(pos, self.lower, self.upper)
 
     def straight(self) -> np.ndarray:
         """The position of the straight start->target path (heights interpolated)."""

@@ -31,6 +31,10 @@ class IndependentFlocks:
     def set_reference(self, elite_X: np.ndarray) -> None:
         pass
 
+    def initial(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Step 3: (F, n, D) random starting positions."""
+        return np.stack([e.random_positions(rng, n) for e in self.encodings])
+
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         obj = np.stack([p.evaluate(e.decode(x)).objective
                         for p, e, x in zip(self.problems, self.encodings, X, strict=True)])

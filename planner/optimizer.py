@@ -26,6 +26,9 @@ class FlockProblem(Protocol):
     lower: np.ndarray  # (F, D)
     upper: np.ndarray  # (F, D)
 
+    def initial(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Step 3: (F, n, D) random starting positions inside the box."""
+
     def set_reference(self, elite_X: np.ndarray) -> None:
         """Tell the problem each flock's current best (cooperation refers to the others' bests)."""
 
@@ -63,7 +66,7 @@ def minimize(
     vlim = params.velocity_limit_m
 
     # Step 3: random positions in the search box and random velocities in the speed range.
-    X = lower[:, None, :] + rng.random((F, M, D)) * (upper - lower)[:, None, :]
+    X = problem.initial(rng, M)
     V = rng.uniform(-vlim, vlim, size=(F, M, D))
     obj, fco = problem.evaluate(X)
     evaluations = F * M

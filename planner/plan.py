@@ -104,6 +104,7 @@ def build_problems(scenario: Scenario) -> tuple[list[PathProblem], list[Encoding
             start_m=np.array(u.start_m, dtype=float), target_m=np.array(u.target_m, dtype=float),
             n_wp=a.waypoints, lateral_limit_m=a.lateral_limit_m, z_min_m=0.0,
             z_max_m=u.profile.ceiling_m, floor_m=problem.floor_m,
+            space_xy_m=(scenario.space.x_max_m, scenario.space.y_max_m),
         ))
     return problems, encodings
 

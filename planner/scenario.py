@@ -281,8 +281,8 @@ FLIGHT = {
 }
 TOP = {
     "name": ("str", None, None, _REQ),
-    "description": ("str", None, None, ""),
-    "source": ("str", None, None, ""),
+    "description": ("text", None, None, ""),
+    "source": ("text", None, None, ""),
     "origin": ("table", ORIGIN, None, _REQ),
     "space": ("table", SPACE, None, _REQ),
     "terrain": ("table", TERRAIN, None, _REQ),
@@ -309,6 +309,10 @@ class _Checker:
         raise ScenarioError(f"{self.path}: {key}: {why}")
 
     def value(self, key: str, raw: Any, kind: str, lo: Any, hi: Any) -> Any:
+        if kind == "text":
+            if not isinstance(raw, str):
+                self.fail(key, f"must be a string, got {raw!r}")
+            return raw
         if kind == "str":
             if not isinstance(raw, str) or not raw.strip():
                 self.fail(key, f"must be a non-empty string, got {raw!r}")

@@ -1,0 +1,106 @@
+"""`cmpio plan` from the command line: exit statuses, one-line errors, byte-identical output."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / "scenarios" / "plateau_3uav_paper.toml"
+
+
+def cmpio(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cmpio.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
+
+
+def small(tmp_path: Path, **replace) -> Path:
+    text = PAPER.read_text()
+    text = text.replace("population = 50", "population = 12").replace(
+        "map_compass_iterations = 100", "map_compass_iterations = 10").replace(
+        "landmark_iterations = 50", "landmark_iterations = 5")
+    for old, new in replace.items():
+        assert old in text
+        text = text.replace(old, new)
+    p = tmp_path / "small.toml"
+    p.write_text(text)
+    return p
+
+
+def one_line_error(res, status=2):
+    assert res.returncode == status, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("cmpio: error: ")
+    return lines[0]
+
+
+def test_missing_scenario(tmp_path):
+    line = one_line_error(cmpio("plan", tmp_path / "none.toml", "--out", tmp_path / "o"))
+    assert "none.toml: no such scenario file" in line
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "fragment"),
+    [
+        ("population = 12", "population = 2", "algorithm.population: 2 is out of range; allowed [4, 100000]"),
+        ("k1 = 0.4", "k1 = 'a lot'", "cost.k1: must be a number"),
+        ("start_m = [0.0, 0.0, 300.0]", "start_m = [0.0, 0.0, 0.0]",
+         "uavs[0].start_m: z = 0 m lies inside the terrain"),
+        ("ceiling_m = 1200.0", "ceiling_m = 1200.0\nwingspan_m = 3.0", "profiles.paper.wingspan_m: unknown key"),
+        ("name = \"UAV2\"", "", "uavs[1].name: missing required key"),
+    ],
+)
+def test_bad_scenarios_exit_2_with_their_message(tmp_path, old, new, fragment):
+    path = small(tmp_path)
+    text = path.read_text().replace(old, new, 1)
+    path.write_text(text)
+    line = one_line_error(cmpio("plan", path, "--out", tmp_path / "o"))
+    assert fragment in line
+    assert str(path) in line
+    assert not (tmp_path / "o" / "plan.json").exists()
+
+
+def test_bad_option_values(tmp_path):
+    line = one_line_error(cmpio("plan", PAPER, "--out", tmp_path / "o", "--algorithm", "ga"))
+    assert "--algorithm" in line
+    one_line_error(cmpio("plan", PAPER, "--out", tmp_path / "o", "--seed", "minus"))
+
+
+def test_out_is_a_file(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    line = one_line_error(cmpio("plan", small(tmp_path), "--out", f))
+    assert "is not a folder" in line
+
+
+def test_same_seed_gives_byte_identical_plan(tmp_path):
+    path = small(tmp_path)
+    for d in ("a", "b"):
+        res = cmpio("plan", path, "--out", tmp_path / d, "--independent", "--seed", "4", "--allow-infeasible")
+        assert res.returncode in (0, 3), res.stderr
+    a = (tmp_path / "a" / "plan.json").read_bytes()
+    assert a == (tmp_path / "b" / "plan.json").read_bytes()
+    plan = json.loads(a)
+    assert plan["mode"] == "independent" and plan["seed"] == 4 and plan["algorithm"] == "cm-pio"
+    assert plan["evaluations"] > 0
+    u = plan["uavs"][0]
+    assert set(u) >= {"name", "waypoints_m", "length_m", "cost", "fitness", "feasible", "violations",
+                      "best_fitness_per_iteration"}
+    assert u["waypoints_m"][0] == [0.0, 0.0, 300.0]
+    assert (tmp_path / "a" / "timing.json").exists()
+
+
+def test_impossible_scenario_exits_3_and_records_reasons(tmp_path):
+    # UAV2's target 50 m from UAV1's, with d = 100 m
+    path = small(tmp_path, **{"target_m = [19800.0, 19800.0, 1000.0]": "target_m = [19950.0, 19800.0, 1000.0]"})
+    res = cmpio("plan", path, "--out", tmp_path / "o")
+    assert res.returncode == 3, res.stderr
+    plan = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert plan["feasible"] is False
+    assert any("UAV1 and UAV2" in r and "d = 100 m" in r for r in plan["reasons"])
+    assert not list((tmp_path / "o").glob("*.waypoints"))
+    assert "no mission files written" in res.stdout

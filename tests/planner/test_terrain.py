@@ -1,0 +1,62 @@
+"""Eq 6-8 against values worked by hand, and the grid envelope never under-estimating."""
+
+import math
+
+import numpy as np
+import pytest
+
+from planner.scenario import Peak, Space, Terrain
+from planner.terrain import TerrainGrid, datum_height_m, peak_height_m, terrain_height_m
+
+
+def terrain(**kw) -> Terrain:
+    base = dict(a=10.0, b=0.2, c=0.1, d=0.6, e=1.0, f=1.0, g=0.1, datum_unit_m=1000.0, datum_scale_m=100.0,
+                datum_offset_m=0.0, z0_m=0.0, peaks=())
+    base.update(kw)
+    return Terrain(**base)
+
+
+def test_eq6_by_hand_at_origin_and_a_point():
+    t = terrain()
+    # x = y = 0 (km): sin(10) + 0 + 0.1 cos 0 + 1 cos 0 + 1 sin 0 + 0.1 cos 0 = sin(10) + 1.2
+    assert datum_height_m(t, np.array(0.0), np.array(0.0)) == pytest.approx(100 * (math.sin(10) + 1.2))
+    # x = 3 km, y = 4 km: r = 5
+    x, y, r = 3.0, 4.0, 5.0
+    want = (math.sin(y + 10) + 0.2 * math.sin(x) + 0.1 * math.cos(0.6 * r) + math.cos(x) + math.sin(r)
+            + 0.1 * math.cos(y))
+    assert datum_height_m(t, np.array(3000.0), np.array(4000.0)) == pytest.approx(100 * want)
+
+
+def test_eq7_peak_height_at_centre_and_one_scale_away():
+    t = terrain(z0_m=20.0, peaks=(Peak(x_m=5000, y_m=4000, height_m=800, x_scale_m=2000, y_scale_m=1000),))
+    assert peak_height_m(t, np.array(5000.0), np.array(4000.0)) == pytest.approx(820.0)
+    assert peak_height_m(t, np.array(7000.0), np.array(4000.0)) == pytest.approx(20 + 800 / math.e)
+    assert peak_height_m(t, np.array(5000.0), np.array(5000.0)) == pytest.approx(20 + 800 / math.e)
+
+
+def test_eq8_is_the_max_of_datum_and_peaks():
+    t = terrain(peaks=(Peak(x_m=5000, y_m=4000, height_m=800, x_scale_m=2000, y_scale_m=2000),))
+    x = np.array([0.0, 5000.0, 19000.0])
+    y = np.array([0.0, 4000.0, 19000.0])
+    want = np.maximum(datum_height_m(t, x, y), peak_height_m(t, x, y))
+    np.testing.assert_allclose(terrain_height_m(t, x, y), want)
+    assert terrain_height_m(t, x, y)[1] == pytest.approx(800.0, abs=1e-6)
+
+
+def test_grid_envelope_bounds_terrain_between_nodes(paper):
+    grid = TerrainGrid.build(paper.terrain, paper.space)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0, 20000, 200_000)
+    y = rng.uniform(0, 20000, 200_000)
+    true = terrain_height_m(paper.terrain, x, y)
+    assert (grid.lookup(x, y) >= true).all()
+    assert (grid.lookup(x, y, coarse=True) >= grid.lookup(x, y)).all()
+    # and it is not uselessly loose
+    assert float(np.median(grid.lookup(x, y) - true)) < 80.0
+    assert grid.margin_m < 40.0
+
+
+def test_flat_terrain_grid_is_flat():
+    t = terrain(a=0, b=0, c=0, d=0, e=0, f=0, g=0, datum_scale_m=0.0)
+    grid = TerrainGrid.build(t, Space(5000, 5000, 1000))
+    assert np.allclose(grid.upper_m, 0.0)
