@@ -31,6 +31,8 @@ DEFAULT_STALL_ALPHA_RAD = math.radians(15.0)
 UPSET_ROLL_RAD = math.radians(80.0)
 UPSET_PITCH_RAD = math.radians(50.0)
 PERSIST_S = 1.0  # a stall or upset must last this long to count
+FIX_EVERY = 20  # control steps between exact geodetic fixes (see _LocalFix)
+GROUND_EVERY = 4  # control steps between terrain-contact checks (5 Hz)
 
 
 @dataclass(frozen=True)
@@ -115,38 +117,41 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
     flights = [_Flight(s, dt) for s in setups]
     active = [f for f in flights if f.failure is None]
     n_steps = math.ceil(max_time_s / dt)
+    fix = _LocalFix(scenario)
     for k in range(n_steps + 1):
         t = k * dt
         if not active or all(f.done for f in flights):
             break
         states = [f.ac.state() for f in active]
-        lla = np.array([[s.lat_deg, s.lon_deg, s.alt_msl_m] for s in states])
-        xyz = geodetic_to_local(scenario.origin, lla)
-        ground = terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1])
-        w, sev, inside = wind.sample(xyz)
+        if k % FIX_EVERY == 0:
+            fix.refresh(active, states)
+        fresh_ground = k % GROUND_EVERY == 0
+        if fresh_ground:
+            xy = np.array([fix.local(f, s)[:2] for f, s in zip(active, states, strict=True)])
+            ground = terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
-            x, y, z = (float(v) for v in xyz[i])
+            x, y, z = fix.local(f, s)
             ap = f.ap
             ok = all(math.isfinite(v) for v in (x, y, z, s.roll_rad, s.pitch_rad, s.tas_mps))
             ctl = ap.update(t, x, y, z, s) if ok else None
+            we, wn, wu, sev = wind.sample_point(x, y, z) if ok else (0.0, 0.0, 0.0, 0)
             f.rows.append((
-                t, *lla[i], x, y, z, s.roll_rad, s.pitch_rad, s.yaw_rad, s.tas_mps, s.groundspeed_mps,
-                -s.v_down_mps, s.throttle, *w[i], ap.wp_seq, float(ground[i]),
-                np.nan if ap.xtrack_m is None else ap.xtrack_m,
-                np.nan if ap.alt_err_m is None else ap.alt_err_m,
-                np.nan if ap.speed_err_mps is None else ap.speed_err_mps,
+                t, s.lat_deg, s.lon_deg, s.alt_msl_m, s.roll_rad, s.pitch_rad, s.yaw_rad, s.tas_mps,
+                s.groundspeed_mps, -s.v_down_mps, s.throttle, we, wn, wu, ap.wp_seq,
+                math.nan if ap.xtrack_m is None else ap.xtrack_m,
+                math.nan if ap.alt_err_m is None else ap.alt_err_m,
+                math.nan if ap.speed_err_mps is None else ap.speed_err_mps,
                 s.v_north_mps, s.v_east_mps, s.p_radps, s.q_radps, s.r_radps,
-                *inside[i],
             ))
-            f.failure = _check(f, t, x, y, z, float(ground[i]), s, ok, dt)
+            f.failure = _check(f, t, x, y, z, float(ground[i]) if fresh_ground else -math.inf, s, ok, dt)
             if f.failure is not None:
                 continue
             still.append(f)
-            if int(sev[i]) != f.severity:
-                f.severity = int(sev[i])
-                f.ac.set_turbulence(f.severity)
-            f.ac.set_wind(float(w[i, 0]), float(w[i, 1]), float(w[i, 2]))
+            if sev != f.severity:
+                f.severity = sev
+                f.ac.set_turbulence(sev)
+            f.ac.set_wind(we, wn, wu)
             f.ac.set_controls(ctl.aileron, ctl.elevator, ctl.rudder, ctl.throttle)
             f.ac.step(STEPS_PER_CONTROL)
         active = still
@@ -161,7 +166,7 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
     for f in flights:
         if f.failure is None and f.ap is not None and not f.ap.loiter:
             f.failure = f"{f.setup.name}: did not reach the target within {max_time_s:.0f} s"
-    return [_trace(f, len(wind.radii_m)) for f in flights]
+    return [_trace(f, scenario, wind) for f in flights]
 
 
 def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s, ok: bool,
@@ -190,17 +195,50 @@ def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s,
     return None
 
 
-def _trace(f: _Flight, n_zone: int) -> Trace:
-    cols = 27 + n_zone
-    a = np.array(f.rows, dtype=float).reshape(-1, cols)
+def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
+    """Arrays of the recorded rows; the local position, the terrain under it and the wind-zone flags
+    are recomputed here with the exact WGS84 conversion for every sample."""
+    a = np.array(f.rows, dtype=float).reshape(-1, 23)
+    lla = a[:, 1:4]
+    xyz = geodetic_to_local(scenario.origin, lla) if len(a) else np.zeros((0, 3))
     ap = f.ap
     return Trace(
-        name=f.setup.name, sysid=f.setup.sysid, t_s=a[:, 0], lla=a[:, 1:4], xyz_m=a[:, 4:7],
-        att_rad=a[:, 7:10], tas_mps=a[:, 10], gs_mps=a[:, 11], vz_mps=a[:, 12], throttle=a[:, 13],
-        wind_mps=a[:, 14:17], wp_seq=a[:, 17].astype(int), terrain_m=a[:, 18], xtrack_m=a[:, 19],
-        alt_err_m=a[:, 20], speed_err_mps=a[:, 21], v_ne_mps=a[:, 22:24], rates_radps=a[:, 24:27],
-        inside=a[:, 27:].astype(bool),
+        name=f.setup.name, sysid=f.setup.sysid, t_s=a[:, 0], lla=lla, xyz_m=xyz,
+        att_rad=a[:, 4:7], tas_mps=a[:, 7], gs_mps=a[:, 8], vz_mps=a[:, 9], throttle=a[:, 10],
+        wind_mps=a[:, 11:14], wp_seq=a[:, 14].astype(int),
+        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]), xtrack_m=a[:, 15],
+        alt_err_m=a[:, 16], speed_err_mps=a[:, 17], v_ne_mps=a[:, 18:20], rates_radps=a[:, 20:23],
+        inside=wind.inside(xyz),
         arrival_time_s=None if ap is None else ap.arrived_t_s,
         closest_target_m=math.inf if ap is None else ap.closest_target_m,
         failure=f.failure,
     )
+
+
+class _LocalFix:
+    """Local position of each aircraft in the loop: the exact WGS84 conversion at a fix, refreshed
+    every FIX_EVERY control steps for all aircraft in one call, and its Jacobian (by differences of
+    1e-4 deg) in between. Over 1 s (50 m) the linearisation error is below 1 mm."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.origin = scenario.origin
+        self.base_m = scenario.origin.base_altitude_msl_m
+        self.fix: dict[int, tuple[float, ...]] = {}
+
+    def refresh(self, flights: list[_Flight], states: list) -> None:
+        d = 1e-4
+        rows = []
+        for s in states:
+            rows += [(s.lat_deg, s.lon_deg, self.base_m), (s.lat_deg + d, s.lon_deg, self.base_m),
+                     (s.lat_deg, s.lon_deg + d, self.base_m)]
+        xyz = geodetic_to_local(self.origin, np.array(rows))
+        for i, (f, s) in enumerate(zip(flights, states, strict=True)):
+            p0, pl, po = xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]
+            self.fix[id(f)] = (s.lat_deg, s.lon_deg, float(p0[0]), float(p0[1]),
+                               float(pl[0] - p0[0]) / d, float(po[0] - p0[0]) / d,
+                               float(pl[1] - p0[1]) / d, float(po[1] - p0[1]) / d)
+
+    def local(self, f: _Flight, s) -> tuple[float, float, float]:
+        lat0, lon0, x0, y0, xl, xo, yl, yo = self.fix[id(f)]
+        dl, do = s.lat_deg - lat0, s.lon_deg - lon0
+        return x0 + xl * dl + xo * do, y0 + yl * dl + yo * do, s.alt_msl_m - self.base_m

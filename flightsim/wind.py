@@ -13,7 +13,8 @@ Positions are (n, 3) local [x, y, z] in metres; wind vectors are (n, 3) [east, n
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +30,15 @@ class WindField:
     severities: np.ndarray  # (n_zone,) int 0-7
     background_mps: np.ndarray  # (3,)
     turbulence: bool
+    _zones: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        zones = tuple(
+            (*(float(v) for v in c), float(r), float(t), *(float(v) for v in w), int(sv))
+            for c, r, t, w, sv in zip(self.centres_m, self.radii_m, self.tapers_m, self.vectors_mps,
+                                      self.severities, strict=True)
+        )
+        object.__setattr__(self, "_zones", zones)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, wind_scale: float = 1.0, turbulence: bool = True,
@@ -52,6 +62,22 @@ class WindField:
         """(n, n_zone) bool: the point lies strictly inside the sphere."""
         d = np.linalg.norm(xyz_m[:, None, :] - self.centres_m[None, :, :], axis=2)
         return d < self.radii_m[None, :]
+
+    def sample_point(self, x_m: float, y_m: float, z_m: float) -> tuple[float, float, float, int]:
+        """`sample` for one point in plain Python (the simulation loop calls it per UAV and step):
+        wind east, north, up (m/s) and turbulence severity."""
+        we, wn, wu = (float(v) for v in self.background_mps)
+        sev = 0
+        for cx, cy, cz, r, taper, ve, vn, vu, zs in self._zones:
+            depth = r - math.sqrt((x_m - cx) ** 2 + (y_m - cy) ** 2 + (z_m - cz) ** 2)
+            if depth <= 0.0:
+                continue
+            f = 1.0 if taper <= 0.0 else 0.5 * (1.0 - math.cos(math.pi * min(1.0, depth / taper)))
+            we += f * ve
+            wn += f * vn
+            wu += f * vu
+            sev = max(sev, zs)
+        return we, wn, wu, (sev if self.turbulence else 0)
 
     def sample(self, xyz_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Wind (n, 3), turbulence severity (n,) and inside flags (n, n_zone) at the points (n, 3)."""
