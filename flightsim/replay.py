@@ -494,6 +494,8 @@ def write_replay(plan_dir: Path) -> Path:
         os.replace(tmp, out)
     except OSError as err:
         raise FlightError(f"{out}: cannot write ({err.strerror})") from None
+    except RuntimeError as err:  # rerun reports file-creation failures as RuntimeError
+        raise FlightError(f"{out}: cannot write ({str(err).splitlines()[0]})") from None
     finally:
         rec.disconnect()
         tmp.unlink(missing_ok=True)

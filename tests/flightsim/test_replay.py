@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 from flightsim.errors import FlightError
@@ -206,3 +207,15 @@ def test_rerun_switched_off_is_an_error_not_an_empty_file(plan_only_folder: Path
     monkeypatch.setenv("RERUN", "off")
     with pytest.raises(FlightError, match="RERUN=off"):
         write_replay(plan_only_folder)
+
+
+def test_unwritable_folder_is_a_one_line_error(plan_only_folder: Path, monkeypatch) -> None:
+    # Running as root defeats chmod, so the failure rerun reports for an unwritable path is injected.
+    def refuse(self, path, **kwargs):
+        raise RuntimeError(f"Failed to create file: Permission denied (os error 13), path: {path}\nmore")
+
+    monkeypatch.setattr(rr.RecordingStream, "save", refuse)
+    with pytest.raises(FlightError, match=r"replay\.rrd: cannot write \(Failed to create file") as err:
+        write_replay(plan_only_folder)
+    assert "\n" not in str(err.value)
+    assert not list(plan_only_folder.glob(".replay.rrd.*"))
