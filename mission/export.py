@@ -54,7 +54,10 @@ def export_missions(
     files: list[tuple[Path, bytes]] = []
     for i, (raw, uav) in enumerate(uavs):
         files.extend(_export_uav(plan, plan_path, i, raw, uav, scenario, alt_frame, firmware, allow_infeasible))
-    return write_many_atomic(files)
+    try:
+        return write_many_atomic(files)
+    except OSError as err:
+        raise MissionError(f"{err.filename or plan_dir}: cannot write ({err.strerror}); nothing was written") from None
 
 
 # ---------------------------------------------------------------- plan.json

@@ -74,22 +74,32 @@ def test_vertical_leg_is_rejected() -> None:
         fly_by_path(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 100.0]]), np.array([50.0]), 30.0, 20.0)
 
 
+@st.composite
+def planner_like_paths(draw) -> np.ndarray:
+    """Polylines a planner can return: legs of 50 m to 8 km, turns within the profile's max_turn_deg
+    (120 in the paper), climbs within the ceiling. (A reversal between short legs has no fly-by.)"""
+    n_leg = draw(st.integers(2, 9))
+    heading = draw(st.floats(-math.pi, math.pi))
+    pts = [np.array([0.0, 0.0, draw(st.floats(0.0, 1200.0))])]
+    for k in range(n_leg):
+        if k:
+            heading += math.radians(draw(st.floats(-120.0, 120.0)))
+        length = draw(st.floats(50.0, 8000.0))
+        z = draw(st.floats(0.0, 1200.0))
+        pts.append(pts[-1] + np.array([length * math.sin(heading), length * math.cos(heading), z - pts[-1][2]]))
+    return np.array(pts)
+
+
 @settings(max_examples=100, deadline=None)
-@given(
-    st.lists(st.tuples(st.floats(-2e4, 2e4), st.floats(-2e4, 2e4), st.floats(0, 1200)), min_size=3, max_size=10),
-    st.floats(0.0, 1.0),
-)
-def test_solver_hits_the_arrival_time(pts, frac) -> None:
-    wp = np.array(pts)
-    if np.min(np.hypot(*np.diff(wp[:, :2], axis=0).T)) < 50.0:
-        return
-    slow = fly_by_path(wp, np.array([40.0]), 30.0, 20.0).arrival_s
-    fast = fly_by_path(wp, np.array([60.0]), 30.0, 20.0).arrival_s
+@given(planner_like_paths(), st.floats(0.0, 1.0), st.sampled_from([math.inf, 255.0]))
+def test_solver_hits_the_arrival_time(wp, frac, cap) -> None:
+    slow = fly_by_path(wp, np.array([40.0]), 30.0, 20.0, cap).arrival_s
+    fast = fly_by_path(wp, np.array([60.0]), 30.0, 20.0, cap).arrival_s
     assert fast < slow  # arrival time decreases with speed
     target = fast + frac * (slow - fast)
-    sol = solve_common_airspeed(wp, target, 40.0, 60.0, 30.0, 20.0)
+    sol = solve_common_airspeed(wp, target, 40.0, 60.0, 30.0, 20.0, cap)
     assert sol.feasible and 40.0 <= sol.speed_mps <= 60.0
-    got = fly_by_path(wp, np.array([sol.speed_mps]), 30.0, 20.0).arrival_s
+    got = fly_by_path(wp, np.array([sol.speed_mps]), 30.0, 20.0, cap).arrival_s
     assert abs(got - target) < 0.01
 
 
