@@ -42,10 +42,14 @@ def main() -> None:
             read_s.append(t1 - t0)
             write_s.append(t2 - t1)
         size_mb = out.stat().st_size / 1e6
-    print(f"{'flight':>8} {'UAVs':>5} {'rows':>7} {'read folder (s)':>16} {'write_replay median (s)':>24} "
-          f"{'min (s)':>8} {'replay.rrd (MB)':>16}")
-    print(f"{args.minutes:>6g} m {len(trajectories):>5} {rows:>7} {statistics.median(read_s):>16.3f} "
-          f"{statistics.median(write_s):>24.3f} {min(write_s):>8.3f} {size_mb:>16.2f}")
+    print(
+        f"{'flight':>8} {'UAVs':>5} {'rows':>7} {'read folder (s)':>16} {'write_replay median (s)':>24} "
+        f"{'min (s)':>8} {'replay.rrd (MB)':>16}"
+    )
+    print(
+        f"{args.minutes:>6g} m {len(trajectories):>5} {rows:>7} {statistics.median(read_s):>16.3f} "
+        f"{statistics.median(write_s):>24.3f} {min(write_s):>8.3f} {size_mb:>16.2f}"
+    )
 
 
 if __name__ == "__main__":

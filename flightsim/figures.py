@@ -63,8 +63,11 @@ def _terrain_grid(folder: PlanFolder, cell_m: float) -> tuple[np.ndarray, np.nda
 def _title(folder: PlanFolder, what: str) -> str:
     plan = folder.plan
     algo = plan.get("algorithm", "")
-    return f"{what}\n{folder.scenario.name}" + (f", {algo}" if algo else "") + (
-        f", seed {plan['seed']}" if "seed" in plan else "")
+    return (
+        f"{what}\n{folder.scenario.name}"
+        + (f", {algo}" if algo else "")
+        + (f", seed {plan['seed']}" if "seed" in plan else "")
+    )
 
 
 def map_figure(folder: PlanFolder) -> Figure:
@@ -79,11 +82,24 @@ def map_figure(folder: PlanFolder) -> Figure:
     fig.colorbar(filled, ax=ax, shrink=0.8, label="terrain height above base altitude (m)")
     for p in s.terrain.peaks:
         ax.plot(p.x_m / KM, p.y_m / KM, "k^", ms=7)
-        ax.annotate(f"{p.height_m:.0f} m", (p.x_m / KM, p.y_m / KM), xytext=(5, 5),
-                    textcoords="offset points", fontsize=8)
+        ax.annotate(
+            f"{p.height_m:.0f} m",
+            (p.x_m / KM, p.y_m / KM),
+            xytext=(5, 5),
+            textcoords="offset points",
+            fontsize=8,
+        )
     for w in s.wind_zones:
-        ax.add_patch(Circle((w.x_m / KM, w.y_m / KM), w.radius_m / KM, facecolor=(0.2, 0.45, 1.0, 0.25),
-                            edgecolor=(0.1, 0.25, 0.8), hatch="//", lw=1.2))
+        ax.add_patch(
+            Circle(
+                (w.x_m / KM, w.y_m / KM),
+                w.radius_m / KM,
+                facecolor=(0.2, 0.45, 1.0, 0.25),
+                edgecolor=(0.1, 0.25, 0.8),
+                hatch="//",
+                lw=1.2,
+            )
+        )
     by_name = {u.name: u for u in s.uavs}
     for name, wps in folder.waypoints_m.items():
         c = _rgb(folder, name)
@@ -108,17 +124,27 @@ def map_figure(folder: PlanFolder) -> Figure:
     ]
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
     pad_x, pad_y = 0.02 * s.space.x_max_m / KM, 0.02 * s.space.y_max_m / KM  # starts and targets sit on edges
-    ax.set(xlim=(-pad_x, s.space.x_max_m / KM + pad_x), ylim=(-pad_y, s.space.y_max_m / KM + pad_y),
-           xlabel="x east (km)", ylabel="y north (km)", aspect="equal")
+    ax.set(
+        xlim=(-pad_x, s.space.x_max_m / KM + pad_x),
+        ylim=(-pad_y, s.space.y_max_m / KM + pad_y),
+        xlabel="x east (km)",
+        ylabel="y north (km)",
+        aspect="equal",
+    )
     ax.set_title(_title(folder, "Planned (dashed) and flown (solid) paths"), fontsize=10)
     return fig
 
 
 def _sphere(ax, w, color) -> None:
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
-    ax.plot_wireframe((w.x_m + w.radius_m * np.cos(u) * np.sin(v)) / KM,
-                      (w.y_m + w.radius_m * np.sin(u) * np.sin(v)) / KM,
-                      w.z_m + w.radius_m * np.cos(v), color=color, lw=0.5, alpha=0.6)
+    ax.plot_wireframe(
+        (w.x_m + w.radius_m * np.cos(u) * np.sin(v)) / KM,
+        (w.y_m + w.radius_m * np.sin(u) * np.sin(v)) / KM,
+        w.z_m + w.radius_m * np.cos(v),
+        color=color,
+        lw=0.5,
+        alpha=0.6,
+    )
 
 
 def view3d_figure(folder: PlanFolder) -> Figure:
@@ -127,8 +153,18 @@ def view3d_figure(folder: PlanFolder) -> Figure:
     fig = Figure(figsize=(10.0, 7.5), layout="constrained")
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
     gx, gy, gz = _terrain_grid(folder, 250.0)
-    ax.plot_surface(gx / KM, gy / KM, gz, cmap=TERRAIN_CMAP, alpha=0.55, linewidth=0, antialiased=True,
-                    rcount=gz.shape[0], ccount=gz.shape[1], zorder=1)
+    ax.plot_surface(
+        gx / KM,
+        gy / KM,
+        gz,
+        cmap=TERRAIN_CMAP,
+        alpha=0.55,
+        linewidth=0,
+        antialiased=True,
+        rcount=gz.shape[0],
+        ccount=gz.shape[1],
+        zorder=1,
+    )
     for w in s.wind_zones:
         _sphere(ax, w, (0.1, 0.3, 0.9))
     for name, wps in folder.waypoints_m.items():
@@ -139,12 +175,24 @@ def view3d_figure(folder: PlanFolder) -> Figure:
             ax.plot(xyz[:, 0] / KM, xyz[:, 1] / KM, xyz[:, 2], "-", color=c, lw=2.0, zorder=6, label=name)
         else:
             ax.plot([], [], "-", color=c, label=name)
-        ax.scatter(*(np.array([wps[0, :2] / KM, wps[-1, :2] / KM]).T), [wps[0, 2], wps[-1, 2]], color=c,
-                   edgecolor="k", s=40, zorder=7, depthshade=False)
+        ax.scatter(
+            *(np.array([wps[0, :2] / KM, wps[-1, :2] / KM]).T),
+            [wps[0, 2], wps[-1, 2]],
+            color=c,
+            edgecolor="k",
+            s=40,
+            zorder=7,
+            depthshade=False,
+        )
     z_top = max(float(gz.max()), max(float(w[:, 2].max()) for w in folder.waypoints_m.values()))
-    ax.set(xlim=(0, s.space.x_max_m / KM), ylim=(0, s.space.y_max_m / KM),
-           zlim=(min(0.0, float(gz.min())), z_top), xlabel="x east (km)", ylabel="y north (km)",
-           zlabel="z (m)")
+    ax.set(
+        xlim=(0, s.space.x_max_m / KM),
+        ylim=(0, s.space.y_max_m / KM),
+        zlim=(min(0.0, float(gz.min())), z_top),
+        xlabel="x east (km)",
+        ylabel="y north (km)",
+        zlabel="z (m)",
+    )
     ax.set_box_aspect((1.0, s.space.y_max_m / s.space.x_max_m, 0.35))
     ax.view_init(elev=28, azim=-115)
     ax.legend(loc="upper left", fontsize=8)
@@ -156,8 +204,15 @@ def _iterations_axes(folder: PlanFolder, ax) -> None:
     """Mark the switch from the map-and-compass to the landmark operator."""
     n1 = folder.scenario.algorithm.map_compass_iterations
     ax.axvline(n1, color="0.5", ls=":", lw=1)
-    ax.annotate("landmark operator", (n1, 1.0), xycoords=("data", "axes fraction"), xytext=(4, -12),
-                textcoords="offset points", fontsize=7, color="0.35")
+    ax.annotate(
+        "landmark operator",
+        (n1, 1.0),
+        xycoords=("data", "axes fraction"),
+        xytext=(4, -12),
+        textcoords="offset points",
+        fontsize=7,
+        color="0.35",
+    )
     ax.grid(alpha=0.3)
     ax.set_xlabel("iteration")
 
@@ -186,8 +241,14 @@ def convergence_figure(folder: PlanFolder) -> Figure | None:
         for key, style, label in (("pio", "--", "PIO"), ("cm-pio", "-", "CM-PIO")):
             y = np.asarray(curves.get(key, []), dtype=float)
             if y.size:
-                ax.plot(np.arange(y.size), y, style, lw=1.6, label=label,
-                        color="0.35" if key == "pio" else "tab:red")
+                ax.plot(
+                    np.arange(y.size),
+                    y,
+                    style,
+                    lw=1.6,
+                    label=label,
+                    color="0.35" if key == "pio" else "tab:red",
+                )
                 drawn.append(y)
         _iterations_axes(folder, ax)
         _log_if_wide(ax, drawn, "best fitness" if k == 0 else "")
@@ -197,7 +258,9 @@ def convergence_figure(folder: PlanFolder) -> Figure | None:
     return fig
 
 
-def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool) -> Figure | None:
+def _per_uav_curve_figure(
+    folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool
+) -> Figure | None:
     curves = {u.get("name"): u.get(key) for u in folder.plan.get("uavs", []) if isinstance(u, dict)}
     curves = {n: np.asarray(v, dtype=float) for n, v in curves.items() if isinstance(v, list) and v}
     if not curves:
@@ -233,14 +296,28 @@ def separation_figure(folder: PlanFolder) -> Figure | None:
         ax.plot(sep.t_s, sep.distance_m, color=color, lw=1.6, label=sep.label)
         i = int(np.argmin(sep.distance_m))
         ax.plot(sep.t_s[i], sep.distance_m[i], "o", color=color, ms=5)
-        ax.annotate(f"min {sep.distance_m[i]:.0f} m", (sep.t_s[i], sep.distance_m[i]),
-                    xytext=(-10, 8 + 11 * k), textcoords="offset points", fontsize=7, color=color, ha="right")
+        ax.annotate(
+            f"min {sep.distance_m[i]:.0f} m",
+            (sep.t_s[i], sep.distance_m[i]),
+            xytext=(-10, 8 + 11 * k),
+            textcoords="offset points",
+            fontsize=7,
+            color=color,
+            ha="right",
+        )
     ax.axvspan(t_switch, t_end, color="0.85", alpha=0.6, lw=0)
     D, d = c.early_separation_m, c.late_separation_m
     ax.plot([0, t_switch], [D, D], "k--", lw=1.3, label=f"D = {D:g} m (early phase)")
     ax.plot([t_switch, t_end], [d, d], "k:", lw=1.5, label=f"d = {d:g} m (late phase)")
-    ax.annotate("late phase", (t_switch, 1.0), xycoords=("data", "axes fraction"), xytext=(4, -12),
-                textcoords="offset points", fontsize=8, color="0.3")
+    ax.annotate(
+        "late phase",
+        (t_switch, 1.0),
+        xycoords=("data", "axes fraction"),
+        xytext=(4, -12),
+        textcoords="offset points",
+        fontsize=8,
+        color="0.3",
+    )
     ax.set_yscale("log")
     ax.set(xlim=(0, t_end), xlabel="time (s)", ylabel="separation (m, log scale)")
     ax.grid(alpha=0.3, which="both")
@@ -283,11 +360,19 @@ def write_figures(plan_dir: Path) -> list[Path]:
         "view3d.png": lambda: view3d_figure(folder),
         "convergence.png": lambda: convergence_figure(folder),
         "cooperative_fitness.png": lambda: _per_uav_curve_figure(
-            folder, "best_fitness_per_iteration", "cooperative fitness",
-            "Cooperative fitness of the best path per iteration (paper Fig. 8)", log_ok=True),
+            folder,
+            "best_fitness_per_iteration",
+            "cooperative fitness",
+            "Cooperative fitness of the best path per iteration (paper Fig. 8)",
+            log_ok=True,
+        ),
         "coordination.png": lambda: _per_uav_curve_figure(
-            folder, "coordination_per_iteration", "coordination coefficient",
-            "Coordination coefficient per iteration (paper Fig. 9)", log_ok=False),
+            folder,
+            "coordination_per_iteration",
+            "coordination coefficient",
+            "Coordination coefficient per iteration (paper Fig. 9)",
+            log_ok=False,
+        ),
         "separation.png": lambda: separation_figure(folder),
         "flight_profile.png": lambda: flight_profile_figure(folder),
     }

@@ -33,8 +33,22 @@ from planner.scenario import Scenario, ScenarioError, load_scenario
 from planner.terrain import terrain_height_m
 
 TRAJECTORY_COLUMNS = (
-    "t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_msl_m", "roll_deg", "pitch_deg", "yaw_deg",
-    "airspeed_mps", "groundspeed_mps", "wind_east_mps", "wind_north_mps", "wind_up_mps", "wp_seq",
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "lat_deg",
+    "lon_deg",
+    "alt_msl_m",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "airspeed_mps",
+    "groundspeed_mps",
+    "wind_east_mps",
+    "wind_north_mps",
+    "wind_up_mps",
+    "wp_seq",
     "height_above_terrain_m",
 )
 TIMELINE = "sim_time"
@@ -186,7 +200,11 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
         if path.exists():
             trajectories[name] = read_trajectory(path, name)
     return PlanFolder(
-        path=plan_dir, scenario=scenario, plan=plan, waypoints_m=waypoints, trajectories=trajectories,
+        path=plan_dir,
+        scenario=scenario,
+        plan=plan,
+        waypoints_m=waypoints,
+        trajectories=trajectories,
         flight=_read_json(plan_dir / "flight.json", required=False),
         convergence=_read_json(plan_dir / "convergence.json", required=False),
     )
@@ -244,18 +262,23 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
         seq = tr.cols["wp_seq"]
         for k in np.flatnonzero(np.diff(seq) != 0) + 1:
             # wp_seq is MISSION_CURRENT: the mission item flown to; a change means the previous was reached.
-            events.append(Event(float(tr.t_s[k]), "INFO",
-                                f"{name} reached mission item {int(seq[k - 1])}, now heading for {int(seq[k])}"))
+            text = f"{name} reached mission item {int(seq[k - 1])}, now heading for {int(seq[k])}"
+            events.append(Event(float(tr.t_s[k]), "INFO", text))
     c = folder.scenario.cooperation
     for sep in separations:
         need = folder.required_separation_m(sep.t_s)
         for i, j in _runs(sep.distance_m < need):
             k = i + int(np.argmin(sep.distance_m[i:j]))
             symbol = "D" if need[i] == c.early_separation_m else "d"
-            events.append(Event(float(sep.t_s[i]), "WARN",
-                                f"{sep.label} separation below {symbol} = {need[i]:g} m for "
-                                f"{sep.t_s[j - 1] - sep.t_s[i]:.1f} s (minimum {sep.distance_m[k]:.0f} m "
-                                f"at t = {sep.t_s[k]:.1f} s)"))
+            events.append(
+                Event(
+                    float(sep.t_s[i]),
+                    "WARN",
+                    f"{sep.label} separation below {symbol} = {need[i]:g} m for "
+                    f"{sep.t_s[j - 1] - sep.t_s[i]:.1f} s (minimum {sep.distance_m[k]:.0f} m "
+                    f"at t = {sep.t_s[k]:.1f} s)",
+                )
+            )
     reports = {u.get("name"): u for u in (folder.flight or {}).get("uavs", []) if isinstance(u, dict)}
     for name, tr in folder.trajectories.items():
         rep = reports.get(name, {})
@@ -266,8 +289,9 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
         elif isinstance(t_arr, int | float) and np.isfinite(t_arr):
             events.append(Event(float(t_arr), "INFO", f"{name} arrived at its target at t = {t_arr:.1f} s"))
         else:
-            events.append(Event(float(tr.t_s[-1]), "INFO",
-                                f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s"))
+            events.append(
+                Event(float(tr.t_s[-1]), "INFO", f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s")
+            )
     if folder.flight is not None:
         t_end = max((float(tr.t_s[-1]) for tr in folder.trajectories.values()), default=0.0)
         for text in folder.flight.get("failures", []):
@@ -276,8 +300,13 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
         if isinstance(verdict, bool):
             spread = folder.flight.get("arrival_spread_s")
             spread_text = f", arrival spread {spread:.2f} s" if isinstance(spread, int | float) else ""
-            events.append(Event(t_end, "INFO" if verdict else "ERROR",
-                                f"flight checks {'passed' if verdict else 'FAILED'}{spread_text}"))
+            events.append(
+                Event(
+                    t_end,
+                    "INFO" if verdict else "ERROR",
+                    f"flight checks {'passed' if verdict else 'FAILED'}{spread_text}",
+                )
+            )
     events.sort(key=lambda e: e.t_s)
     return events
 
@@ -309,7 +338,8 @@ def _terrain_mesh(folder: PlanFolder) -> rr.Mesh3D:
     tris = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
     return rr.Mesh3D(
         vertex_positions=np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]),
-        triangle_indices=tris.astype(np.uint32), vertex_normals=normals,
+        triangle_indices=tris.astype(np.uint32),
+        vertex_normals=normals,
         vertex_colors=_height_colors(gz.ravel()),
     )
 
@@ -332,14 +362,16 @@ def _quaternions_xyzw(cols: dict[str, np.ndarray]) -> np.ndarray:
     return np.column_stack([x, y, z, w])
 
 
-def _series_style(rec: rr.RecordingStream, entity: str, name: str, rgb: tuple[int, int, int],
-                  width: float = 2.0) -> None:
+def _series_style(
+    rec: rr.RecordingStream, entity: str, name: str, rgb: tuple[int, int, int], width: float = 2.0
+) -> None:
     rec.log(entity, rr.SeriesLines(colors=[rgb], names=[name], widths=[width]), static=True)
 
 
 def _send_series(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: np.ndarray) -> None:
-    rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=t_s)],
-                     columns=rr.Scalars.columns(scalars=values))
+    rec.send_columns(
+        entity, indexes=[rr.TimeColumn(TIMELINE, duration=t_s)], columns=rr.Scalars.columns(scalars=values)
+    )
 
 
 def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
@@ -347,25 +379,41 @@ def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("world/terrain", _terrain_mesh(folder), static=True)
     if s.wind_zones:
-        rec.log("world/wind_zones", rr.Ellipsoids3D(
-            centers=[w.centre_m for w in s.wind_zones],
-            half_sizes=[[w.radius_m] * 3 for w in s.wind_zones],
-            colors=[(70, 150, 255, 70)] * len(s.wind_zones), fill_mode="solid",
-            labels=[f"wind zone {k + 1}: ({w.wind_east_mps:g}, {w.wind_north_mps:g}, {w.wind_up_mps:g}) m/s"
-                    for k, w in enumerate(s.wind_zones)],
-        ), static=True)
+        rec.log(
+            "world/wind_zones",
+            rr.Ellipsoids3D(
+                centers=[w.centre_m for w in s.wind_zones],
+                half_sizes=[[w.radius_m] * 3 for w in s.wind_zones],
+                colors=[(70, 150, 255, 70)] * len(s.wind_zones),
+                fill_mode="solid",
+                labels=[
+                    f"wind zone {k + 1}: ({w.wind_east_mps:g}, {w.wind_north_mps:g}, {w.wind_up_mps:g}) m/s"
+                    for k, w in enumerate(s.wind_zones)
+                ],
+            ),
+            static=True,
+        )
     by_name = {u.name: u for u in s.uavs}
     for name, wps in folder.waypoints_m.items():
         rgb = folder.color(name)
         # The plan is drawn thin and translucent so the flown trail (opaque, thicker) stands out.
         rec.log(f"world/plan/{name}", rr.LineStrips3D([wps], colors=[(*rgb, 140)], radii=[-1.0]), static=True)
-        rec.log(f"world/plan/{name}/waypoints", rr.Points3D(wps, colors=[(*rgb, 170)], radii=[-2.5]),
-                static=True)
+        rec.log(
+            f"world/plan/{name}/waypoints", rr.Points3D(wps, colors=[(*rgb, 170)], radii=[-2.5]), static=True
+        )
         u = by_name.get(name)
         ends = [u.start_m, u.target_m] if u is not None else [wps[0], wps[-1]]
-        rec.log(f"world/plan/{name}/start_target", rr.Points3D(
-            ends, colors=[rgb], radii=[-6.0], labels=[f"{name} start", f"{name} target"], show_labels=False,
-        ), static=True)
+        rec.log(
+            f"world/plan/{name}/start_target",
+            rr.Points3D(
+                ends,
+                colors=[rgb],
+                radii=[-6.0],
+                labels=[f"{name} start", f"{name} target"],
+                show_labels=False,
+            ),
+            static=True,
+        )
 
 
 def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
@@ -373,27 +421,47 @@ def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
         rgb = folder.color(name)
         time = [rr.TimeColumn(TIMELINE, duration=tr.t_s)]
         xyz = tr.xyz_m
-        rec.send_columns(f"world/uavs/{name}", indexes=time, columns=rr.Transform3D.columns(
-            translation=xyz, quaternion=_quaternions_xyzw(tr.cols)))
-        rec.log(f"world/uavs/{name}/marker", rr.Points3D(
-            [[0.0, 0.0, 0.0]], colors=[rgb], radii=[-7.0], labels=[name], show_labels=True), static=True)
-        rec.log(f"world/uavs/{name}/heading", rr.Arrows3D(
-            vectors=[[600.0, 0.0, 0.0]], colors=[rgb], radii=[-2.0]), static=True)
-        rec.send_columns(f"world/trails/{name}", indexes=time,
-                         columns=rr.Points3D.columns(positions=xyz))
+        rec.send_columns(
+            f"world/uavs/{name}",
+            indexes=time,
+            columns=rr.Transform3D.columns(translation=xyz, quaternion=_quaternions_xyzw(tr.cols)),
+        )
+        rec.log(
+            f"world/uavs/{name}/marker",
+            rr.Points3D([[0.0, 0.0, 0.0]], colors=[rgb], radii=[-7.0], labels=[name], show_labels=True),
+            static=True,
+        )
+        rec.log(
+            f"world/uavs/{name}/heading",
+            rr.Arrows3D(vectors=[[600.0, 0.0, 0.0]], colors=[rgb], radii=[-2.0]),
+            static=True,
+        )
+        rec.send_columns(f"world/trails/{name}", indexes=time, columns=rr.Points3D.columns(positions=xyz))
         rec.log(f"world/trails/{name}", rr.Points3D.from_fields(colors=[rgb], radii=[-2.5]), static=True)
-        for key, col in (("airspeed", "airspeed_mps"), ("altitude", "alt_msl_m"),
-                         ("height_above_terrain", "height_above_terrain_m")):
+        for key, col in (
+            ("airspeed", "airspeed_mps"),
+            ("altitude", "alt_msl_m"),
+            ("height_above_terrain", "height_above_terrain_m"),
+        ):
             _series_style(rec, f"plots/{key}/{name}", name, rgb)
             _send_series(rec, f"plots/{key}/{name}", tr.t_s, tr.cols[col])
     if folder.trajectories:
         t0 = min(float(tr.t_s[0]) for tr in folder.trajectories.values())
         t1 = max(float(tr.t_s[-1]) for tr in folder.trajectories.values())
         clearance = folder.scenario.flight.min_clearance_m
-        _series_style(rec, "plots/height_above_terrain/min_clearance", f"min clearance {clearance:g} m",
-                      (255, 255, 255), 1.0)
-        _send_series(rec, "plots/height_above_terrain/min_clearance", np.array([t0, t1]),
-                     np.array([clearance, clearance]))
+        _series_style(
+            rec,
+            "plots/height_above_terrain/min_clearance",
+            f"min clearance {clearance:g} m",
+            (255, 255, 255),
+            1.0,
+        )
+        _send_series(
+            rec,
+            "plots/height_above_terrain/min_clearance",
+            np.array([t0, t1]),
+            np.array([clearance, clearance]),
+        )
 
 
 def _log_separation(rec: rr.RecordingStream, folder: PlanFolder, separations: list[PairSeparation]) -> None:
@@ -407,8 +475,10 @@ def _log_separation(rec: rr.RecordingStream, folder: PlanFolder, separations: li
     t0 = min(float(s.t_s[0]) for s in separations)
     t1 = max(float(s.t_s[-1]) for s in separations)
     t_switch = min(max(folder.phase_switch_s, t0), t1)
-    for symbol, value, span in (("D", c.early_separation_m, (t0, t_switch)),
-                                ("d", c.late_separation_m, (t_switch, t1))):
+    for symbol, value, span in (
+        ("D", c.early_separation_m, (t0, t_switch)),
+        ("d", c.late_separation_m, (t_switch, t1)),
+    ):
         entity = f"plots/separation/{symbol}_threshold"
         phase = "early" if symbol == "D" else "late"
         _series_style(rec, entity, f"{symbol} = {value:g} m ({phase} phase)", THRESHOLD_COLORS[symbol], 1.5)
@@ -419,42 +489,63 @@ def _log_events(rec: rr.RecordingStream, events: list[Event]) -> None:
     if not events:
         return
     rec.send_columns(
-        "events", indexes=[rr.TimeColumn(TIMELINE, duration=[e.t_s for e in events])],
+        "events",
+        indexes=[rr.TimeColumn(TIMELINE, duration=[e.t_s for e in events])],
         columns=rr.TextLog.columns(text=[e.text for e in events], level=[e.level for e in events]),
     )
 
 
 def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blueprint:
-    full_range = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
-                                                        end=rrb.TimeRangeBoundary.infinite()))
-    trail = rrb.VisibleTimeRanges(timeline=TIMELINE,
-                                  start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
-                                  end=rrb.TimeRangeBoundary.cursor_relative())
+    full_range = rrb.TimeAxis(
+        view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+    )
+    trail = rrb.VisibleTimeRanges(
+        timeline=TIMELINE,
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRAIL_S),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
     sp = folder.scenario.space
     centre = np.array([sp.x_max_m / 2, 0.42 * sp.y_max_m, 0.0])
     view3d = rrb.Spatial3DView(
-        origin="/world", name="Terrain, wind zones, plans and flights",
+        origin="/world",
+        name="Terrain, wind zones, plans and flights",
         overrides={f"/world/trails/{name}": trail for name in folder.trajectories},
-        eye_controls=rrb.EyeControls3D(position=centre + np.array([0.42, -0.8, 0.62]) * sp.x_max_m,
-                                       look_target=centre, eye_up=[0.0, 0.0, 1.0]),
+        eye_controls=rrb.EyeControls3D(
+            position=centre + np.array([0.42, -0.8, 0.62]) * sp.x_max_m,
+            look_target=centre,
+            eye_up=[0.0, 0.0, 1.0],
+        ),
     )
     legend = rrb.PlotLegend(corner="RightTop")
     plots = []
     if separations:
-        plots.append(rrb.TimeSeriesView(origin="/plots/separation", name="Separation (m)", axis_x=full_range,
-                                        plot_legend=legend))
+        plots.append(
+            rrb.TimeSeriesView(
+                origin="/plots/separation", name="Separation (m)", axis_x=full_range, plot_legend=legend
+            )
+        )
     if folder.trajectories:
         plots += [
             rrb.TimeSeriesView(origin=f"/plots/{key}", name=title, axis_x=full_range, plot_legend=legend)
-            for key, title in (("airspeed", "Airspeed (m/s)"), ("altitude", "Altitude MSL (m)"),
-                               ("height_above_terrain", "Height above terrain (m)"))
+            for key, title in (
+                ("airspeed", "Airspeed (m/s)"),
+                ("altitude", "Altitude MSL (m)"),
+                ("height_above_terrain", "Height above terrain (m)"),
+            )
         ]
     kind = rrb.encodings.TextLogColumnKind
-    events = rrb.TextLogView(origin="/events", name="Events", columns=rrb.archetypes.TextLogColumns(
-        timeline_columns=[rrb.encodings.TimelineColumn(TIMELINE)],
-        text_log_columns=[rrb.encodings.TextLogColumn(kind.EntityPath, visible=False),
-                          rrb.encodings.TextLogColumn(kind.LogLevel), rrb.encodings.TextLogColumn(kind.Body)],
-    ))
+    events = rrb.TextLogView(
+        origin="/events",
+        name="Events",
+        columns=rrb.archetypes.TextLogColumns(
+            timeline_columns=[rrb.encodings.TimelineColumn(TIMELINE)],
+            text_log_columns=[
+                rrb.encodings.TextLogColumn(kind.EntityPath, visible=False),
+                rrb.encodings.TextLogColumn(kind.LogLevel),
+                rrb.encodings.TextLogColumn(kind.Body),
+            ],
+        ),
+    )
     # The events go under the 3D view, where their sentences have room; the plots share the right column.
     left = rrb.Vertical(view3d, events, row_shares=[3, 1])
     layout = rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]) if plots else left
@@ -472,16 +563,20 @@ def write_replay(plan_dir: Path) -> Path:
     switched off in the environment (the file would be empty)."""
     folder = read_plan_folder(Path(plan_dir))
     if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
-        raise FlightError(f"RERUN={os.environ['RERUN']} in the environment disables Rerun logging; unset it "
-                          f"to write {folder.path / 'replay.rrd'}")
+        raise FlightError(
+            f"RERUN={os.environ['RERUN']} in the environment disables Rerun logging; unset it "
+            f"to write {folder.path / 'replay.rrd'}"
+        )
     separations = pair_separations(folder)
     events = flight_events(folder, separations)
     out = folder.path / "replay.rrd"
     # Rerun creates the file itself (so it gets the usual permissions); the name only has to be unique.
     tmp = folder.path / f".replay.rrd.{uuid.uuid4().hex}.tmp"
     plan = folder.plan
-    rec_id = "-".join(str(plan.get(k, d)) for k, d in
-                      (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0)))
+    rec_id = "-".join(
+        str(plan.get(k, d))
+        for k, d in (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0))
+    )
     rec = rr.RecordingStream("cmpio", recording_id=rec_id, send_properties=False)
     try:
         rec.save(tmp, default_blueprint=_blueprint(folder, separations))

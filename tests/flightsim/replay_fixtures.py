@@ -21,8 +21,22 @@ from planner.terrain import terrain_height_m
 REPO = Path(__file__).resolve().parents[2]
 PAPER_SCENARIO = REPO / "scenarios" / "plateau_3uav_paper.toml"
 COLUMNS = (
-    "t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_msl_m", "roll_deg", "pitch_deg", "yaw_deg",
-    "airspeed_mps", "groundspeed_mps", "wind_east_mps", "wind_north_mps", "wind_up_mps", "wp_seq",
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "lat_deg",
+    "lon_deg",
+    "alt_msl_m",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "airspeed_mps",
+    "groundspeed_mps",
+    "wind_east_mps",
+    "wind_north_mps",
+    "wind_up_mps",
+    "wp_seq",
     "height_above_terrain_m",
 )
 EARTH_RADIUS_M = 6_371_000.0
@@ -79,11 +93,22 @@ def synthetic_trajectory(scenario: Scenario, wps: np.ndarray, duration_s: float)
     # A small airspeed ripple so the airspeed plot is not a flat line.
     airspeed = speed + 0.8 * np.sin(t / 40.0)
     return {
-        "t_s": t, "x_m": xyz[:, 0], "y_m": xyz[:, 1], "z_m": xyz[:, 2], "lat_deg": lat, "lon_deg": lon,
-        "alt_msl_m": xyz[:, 2] + o.base_altitude_msl_m, "roll_deg": roll_deg, "pitch_deg": pitch_deg,
-        "yaw_deg": np.degrees(heading_rad) % 360.0, "airspeed_mps": airspeed,
-        "groundspeed_mps": np.linalg.norm(vel[:, :2], axis=1), "wind_east_mps": wind[:, 0],
-        "wind_north_mps": wind[:, 1], "wind_up_mps": wind[:, 2], "wp_seq": next_wp.astype(float),
+        "t_s": t,
+        "x_m": xyz[:, 0],
+        "y_m": xyz[:, 1],
+        "z_m": xyz[:, 2],
+        "lat_deg": lat,
+        "lon_deg": lon,
+        "alt_msl_m": xyz[:, 2] + o.base_altitude_msl_m,
+        "roll_deg": roll_deg,
+        "pitch_deg": pitch_deg,
+        "yaw_deg": np.degrees(heading_rad) % 360.0,
+        "airspeed_mps": airspeed,
+        "groundspeed_mps": np.linalg.norm(vel[:, :2], axis=1),
+        "wind_east_mps": wind[:, 0],
+        "wind_north_mps": wind[:, 1],
+        "wind_up_mps": wind[:, 2],
+        "wp_seq": next_wp.astype(float),
         "height_above_terrain_m": xyz[:, 2] - ground,
     }
 
@@ -123,39 +148,69 @@ def make_plan_folder(
     for i, u in enumerate(scenario.uavs):
         wps = synthetic_waypoints(scenario, i)
         length = float(np.linalg.norm(np.diff(wps, axis=0), axis=1).sum())
-        uavs.append({
-            "name": u.name, "waypoints_m": np.round(wps, 3).tolist(), "length_m": round(length, 3),
-            "fitness": round(length / 1000.0, 6), "feasible": True,
-            "speed_mps": round(length / duration_s, 4), "window_s": [duration_s - 20.0, duration_s + 20.0],
-            "best_fitness_per_iteration": _convergence(n_iter, 60.0 + 5 * i, length / 1000.0, 0.05),
-            "coordination_per_iteration": _convergence(n_iter, 0.9 - 0.1 * i, 0.02, 0.04),
-        })
+        uavs.append(
+            {
+                "name": u.name,
+                "waypoints_m": np.round(wps, 3).tolist(),
+                "length_m": round(length, 3),
+                "fitness": round(length / 1000.0, 6),
+                "feasible": True,
+                "speed_mps": round(length / duration_s, 4),
+                "window_s": [duration_s - 20.0, duration_s + 20.0],
+                "best_fitness_per_iteration": _convergence(n_iter, 60.0 + 5 * i, length / 1000.0, 0.05),
+                "coordination_per_iteration": _convergence(n_iter, 0.9 - 0.1 * i, 0.02, 0.04),
+            }
+        )
         if flight:
             trajectories[u.name] = synthetic_trajectory(scenario, wps, duration_s)
 
     separation = []
     for a in range(len(uavs)):
         for b in range(a + 1, len(uavs)):
-            separation.append({"a": uavs[a]["name"], "b": uavs[b]["name"], "min_early_m": 900.0,
-                               "min_late_m": 180.0})
-    plan = {"scenario": scenario.name, "algorithm": "cm-pio", "seed": 7, "mode": "cooperative",
-            "feasible": True, "arrival_time_s": duration_s, "separation": separation, "uavs": uavs}
+            separation.append(
+                {"a": uavs[a]["name"], "b": uavs[b]["name"], "min_early_m": 900.0, "min_late_m": 180.0}
+            )
+    plan = {
+        "scenario": scenario.name,
+        "algorithm": "cm-pio",
+        "seed": 7,
+        "mode": "cooperative",
+        "feasible": True,
+        "arrival_time_s": duration_s,
+        "separation": separation,
+        "uavs": uavs,
+    }
     (folder / "plan.json").write_text(json.dumps(plan, indent=2))
 
     if convergence:
-        conv = {"uavs": {u["name"]: {"pio": _convergence(n_iter, 70.0, u["fitness"] * 1.08, 0.03),
-                                     "cm-pio": _convergence(n_iter, 70.0, u["fitness"], 0.06)}
-                         for u in uavs}}
+        conv = {
+            "uavs": {
+                u["name"]: {
+                    "pio": _convergence(n_iter, 70.0, u["fitness"] * 1.08, 0.03),
+                    "cm-pio": _convergence(n_iter, 70.0, u["fitness"], 0.06),
+                }
+                for u in uavs
+            }
+        }
         (folder / "convergence.json").write_text(json.dumps(conv))
 
     if flight:
         for name, cols in trajectories.items():
             write_trajectory_csv(folder / f"{name}.trajectory.csv", cols)
         report = {
-            "arrival_spread_s": 0.0, "passed": True, "failures": [],
-            "uavs": [{"name": name, "arrival_time_s": float(cols["t_s"][-1]), "reached_target": True,
-                      "min_clearance_m": float(cols["height_above_terrain_m"].min()),
-                      "time_in_wind_zones_s": 0.0} for name, cols in trajectories.items()],
+            "arrival_spread_s": 0.0,
+            "passed": True,
+            "failures": [],
+            "uavs": [
+                {
+                    "name": name,
+                    "arrival_time_s": float(cols["t_s"][-1]),
+                    "reached_target": True,
+                    "min_clearance_m": float(cols["height_above_terrain_m"].min()),
+                    "time_in_wind_zones_s": 0.0,
+                }
+                for name, cols in trajectories.items()
+            ],
             "pairs": separation,
         }
         (folder / "flight.json").write_text(json.dumps(report, indent=2))

@@ -15,8 +15,15 @@ from tests.flightsim.replay_fixtures import (  # noqa: F401 (the *_fixture names
 )
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-ALL = {"map.png", "view3d.png", "convergence.png", "cooperative_fitness.png", "coordination.png",
-       "separation.png", "flight_profile.png"}
+ALL = {
+    "map.png",
+    "view3d.png",
+    "convergence.png",
+    "cooperative_fitness.png",
+    "coordination.png",
+    "separation.png",
+    "flight_profile.png",
+}
 
 
 def png_size(path: Path) -> tuple[int, int]:

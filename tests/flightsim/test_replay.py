@@ -108,8 +108,11 @@ def test_trajectory_on_sim_time_equals_the_csv(store, plan_folder: Path, name: s
     np.testing.assert_array_equal(np.asarray([p[0] for p in translation], dtype=np.float32), want)
     (labels,), _ = rows(store, f"/world/uavs/{name}/marker", "Points3D:labels", static=True)
     assert labels == [name]
-    for key, col in (("airspeed", "airspeed_mps"), ("altitude", "alt_msl_m"),
-                     ("height_above_terrain", "height_above_terrain_m")):
+    for key, col in (
+        ("airspeed", "airspeed_mps"),
+        ("altitude", "alt_msl_m"),
+        ("height_above_terrain", "height_above_terrain_m"),
+    ):
         values, _ = rows(store, f"/plots/{key}/{name}", "Scalars:scalars", static=False)
         np.testing.assert_allclose(np.ravel(values), traj[col])
 
