@@ -4,8 +4,8 @@
 
 The plan folder is the one the tests use (tests/flightsim/replay_fixtures.py): the paper scenario,
 3 UAVs, trajectories at 10 Hz. `write_replay` is timed end to end (reading the folder, the terrain
-mesh, every send_columns call, the file's footer and the rename); the table gives the median and the
-fastest of the repeats.
+mesh, every send_columns call, the file's footer and the rename); the table gives the first call (which
+pays Rerun's one-off start-up in the process), the median and the fastest of the repeats.
 """
 
 from __future__ import annotations
@@ -43,12 +43,12 @@ def main() -> None:
             write_s.append(t2 - t1)
         size_mb = out.stat().st_size / 1e6
     print(
-        f"{'flight':>8} {'UAVs':>5} {'rows':>7} {'read folder (s)':>16} {'write_replay median (s)':>24} "
-        f"{'min (s)':>8} {'replay.rrd (MB)':>16}"
+        f"{'flight':>8} {'UAVs':>5} {'rows':>7} {'read folder (s)':>16} {'write_replay first (s)':>23} "
+        f"{'median (s)':>11} {'min (s)':>8} {'replay.rrd (MB)':>16}"
     )
     print(
         f"{args.minutes:>6g} m {len(trajectories):>5} {rows:>7} {statistics.median(read_s):>16.3f} "
-        f"{statistics.median(write_s):>24.3f} {min(write_s):>8.3f} {size_mb:>16.2f}"
+        f"{write_s[0]:>23.3f} {statistics.median(write_s):>11.3f} {min(write_s):>8.3f} {size_mb:>16.2f}"
     )
 
 
