@@ -34,9 +34,10 @@ def read_mission(path: str | Path) -> Mission:
 
     Item 0 of the result is home (AMSL); `home_alt_amsl_m` is the reference of frame-3 altitudes."""
     path = Path(path)
-    if path.suffix == ".waypoints":
+    suffix = path.suffix.lower()
+    if suffix == ".waypoints":
         return parse_waypoints(_read_bytes(path, "mission"), path)
-    if path.suffix == ".plan":
+    if suffix == ".plan":
         return parse_plan(_read_bytes(path, "mission"), path)
     raise MissionError(f"{path}: unknown mission file type {path.suffix!r}; allowed .waypoints, .plan")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -11,7 +12,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
 
-from planner.scenario import Scenario, load_scenario
+from planner.scenario import Origin, Profile, Scenario, Terrain, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
@@ -103,3 +104,15 @@ def write_plan_dir(
     }
     (folder / "plan.json").write_text(json.dumps(plan, indent=2))
     return folder
+
+
+# A hand-made world for the golden file, independent of edits to the bundled scenario files.
+GOLDEN_ORIGIN = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)
+
+
+def golden_world() -> tuple[Terrain, Profile]:
+    """Flat ground 50 m above the base altitude; a 40-60 m/s profile with 30 deg bank, ceiling 1200 m."""
+    s = paper()
+    flat = dataclasses.replace(s.terrain, datum_scale_m=0.0, datum_offset_m=50.0, z0_m=0.0, peaks=())
+    prof = dataclasses.replace(s.uavs[0].profile, min_mps=40.0, max_mps=60.0, max_bank_deg=30.0, ceiling_m=1200.0)
+    return flat, prof

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -19,8 +18,7 @@ from mission.reader import read_mission, read_schedule
 from mission.timing import solve_common_airspeed
 from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
-from planner.scenario import Origin
-from tests.mission.plans import PAPER_TOML, paper, write_plan_dir
+from tests.mission.plans import GOLDEN_ORIGIN, PAPER_TOML, golden_world, write_plan_dir
 
 GOLDEN = Path(__file__).parent / "golden"
 # A small hand-made path over a hand-made world, independent of the bundled scenario files: origin
@@ -28,18 +26,10 @@ GOLDEN = Path(__file__).parent / "golden"
 # Start, two bends, target; T = 600 s.
 HAND_MADE = {"UAV1": [[0.0, 0.0, 300.0], [6000.0, 3000.0, 600.0], [12000.0, 14000.0, 900.0],
                       [20000.0, 19800.0, 1000.0]]}  # fmt: skip
-GOLDEN_ORIGIN = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)
-
-
-def _golden_world():
-    s = paper()
-    flat = dataclasses.replace(s.terrain, datum_scale_m=0.0, datum_offset_m=50.0, z0_m=0.0, peaks=())
-    prof = dataclasses.replace(s.uavs[0].profile, min_mps=40.0, max_mps=60.0, max_bank_deg=30.0, ceiling_m=1200.0)
-    return flat, prof
 
 
 def build_golden_mission(alt_frame: str = "relative") -> Mission:
-    terrain, prof = _golden_world()
+    terrain, prof = golden_world()
     wps = np.array(HAND_MADE["UAV1"])
     sol = solve_common_airspeed(wps, 600.0, prof.min_mps, prof.max_mps, prof.max_bank_deg,
                                 TARGET_ACCEPTANCE_RADIUS_M)  # fmt: skip

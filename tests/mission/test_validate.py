@@ -10,9 +10,10 @@ import pytest
 from mission.items import DO_CHANGE_SPEED, NAV_TAKEOFF, NAV_WAYPOINT, Mission, MissionError
 from mission.validate import validate_mission
 from mission.wpl import parse_waypoints
-from tests.mission.test_formats import GOOD, _golden_world
+from tests.mission.plans import golden_world
+from tests.mission.test_formats import GOOD
 
-PROFILE = _golden_world()[1]  # the world the golden file was built for
+PROFILE = golden_world()[1]  # the world the golden file was built for
 BASE = 4000.0
 
 
