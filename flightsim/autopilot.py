@@ -83,8 +83,10 @@ class Gains:
     throttle_speed_exp: float = 2.7  # trim throttle ~ V^exp (cmpio_uav: 0.20, 0.36, 0.60 at 40, 50, 60)
     # What the airframe can hold whatever the profile says (benchmarks/aircraft_check.py, 4.3-5 km MSL:
     # steepest steady climb 7.8 deg at 60 m/s, steepest idle glide 6.8 deg at 40 m/s).
-    max_climb_deg: float = 7.5
-    max_dive_deg: float = 6.5
+    max_climb_deg: float = 8.0
+    max_dive_deg: float = 7.0
+    # Room above the profile's climb and dive angles to catch up with a path that steepens.
+    catch_up_deg: float = 1.5
 
 
 GAINS = {
@@ -135,9 +137,11 @@ class Autopilot:
     def __init__(self, route: Route, limits: Limits, gains: Gains, dt_s: float,
                  trim_throttle: float, trim_pitch_rad: float) -> None:
         self.route = route
-        self.lim = Limits(limits.max_bank_rad, min(limits.max_climb_rad, math.radians(gains.max_climb_deg)),
-                          min(limits.max_dive_rad, math.radians(gains.max_dive_deg)), limits.min_mps,
-                          limits.max_mps)
+        extra = math.radians(gains.catch_up_deg)
+        self.lim = Limits(limits.max_bank_rad,
+                          min(limits.max_climb_rad + extra, math.radians(gains.max_climb_deg)),
+                          min(limits.max_dive_rad + extra, math.radians(gains.max_dive_deg)),
+                          limits.min_mps, limits.max_mps)
         self.g = gains
         self.dt = dt_s
         self.thr_trim0 = trim_throttle

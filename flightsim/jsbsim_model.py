@@ -9,7 +9,10 @@ from cmpio's own model folder, everything else from JSBSim's bundled aircraft (e
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +28,27 @@ PHYSICS_HZ = 120.0
 # per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C, fig. 11). Above ~2000 ft AGL
 # JSBSim uses the severity's exceedance table alone.
 _WIND_20FT_KT = (0.0, 15.0, 15.0, 30.0, 30.0, 45.0, 45.0, 45.0)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence JSBSim's own console output (its banner, trim reports), which it writes to the C
+    stdout whatever the debug level, so it does not break into the CLI's table and progress bar."""
+    sys.stdout.flush()
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured by pytest)
+        yield
+        return
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
 
 
 def _aircraft_root(name: str) -> Path:
@@ -95,9 +119,11 @@ class JsbsimAircraft:
     def __init__(self, aircraft: str, seed: int = 0) -> None:
         root = _aircraft_root(aircraft)
         self.name = aircraft
-        self.fdm = jsbsim.FGFDMExec(str(root), None)
-        self.fdm.set_debug_level(0)
-        if not self.fdm.load_model(aircraft):
+        with _quiet_stdout():
+            self.fdm = jsbsim.FGFDMExec(str(root), None)
+            self.fdm.set_debug_level(0)
+            loaded = self.fdm.load_model(aircraft)
+        if not loaded:
             raise FlightError(f"aircraft {aircraft!r}: JSBSim could not load {root}/aircraft/{aircraft}")
         self.fdm.set_dt(1.0 / PHYSICS_HZ)
         seed32 = int(seed) % 2_147_483_647
@@ -149,10 +175,11 @@ class JsbsimAircraft:
         self._set_ic(lat_deg, lon_deg, alt_msl_m, heading_rad, tas_mps, gamma_rad)
         self._lean()
         ok = True
-        try:
-            f["simulation/do_simple_trim"] = 1
-        except jsbsim.TrimFailureError:
-            ok = False
+        with _quiet_stdout():
+            try:
+                f["simulation/do_simple_trim"] = 1
+            except jsbsim.TrimFailureError:
+                ok = False
         self._t0_s = f["simulation/sim-time-sec"]
         return TrimResult(ok=ok, throttle=float(f["fcs/throttle-cmd-norm"]),
                           pitch_rad=float(f["attitude/theta-rad"]),
