@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import sys
 import tempfile
@@ -27,10 +26,8 @@ from flightsim.route import route_from_mission  # noqa: E402
 from flightsim.simulate import UavSetup, simulate  # noqa: E402
 from flightsim.validate import fly_plan_dir  # noqa: E402
 from flightsim.wind import WindField  # noqa: E402
-from mission.export import export_missions  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
-from tests.flightsim.helpers import flat_scenario, make_mission  # noqa: E402
-from tests.mission.plans import dogleg_paths, write_plan_dir  # noqa: E402
+from tests.flightsim.helpers import flat_scenario, flat_toml, make_mission, write_plan  # noqa: E402
 
 PAPER = REPO / "scenarios" / "plateau_3uav_paper.toml"
 
@@ -45,32 +42,6 @@ def realtime_factor(aircraft: str) -> tuple[float, float]:
     (tr,) = simulate([setup], s, WindField.from_scenario(s), 1200.0)
     wall = time.perf_counter() - t0
     return float(tr.t_s[-1]), wall
-
-
-def flat_toml(n_uav: int) -> str:
-    """The paper scenario, flat (no datum relief, no peaks, no wind zones), with n UAVs."""
-    keep, header = [], ""
-    for line in PAPER.read_text().splitlines():
-        if line.startswith("["):
-            header = line.strip()
-        if header not in ("[[terrain.peaks]]", "[[wind_zones]]", "[[uavs]]"):
-            keep.append(line)
-    text = re.sub(r"^datum_scale_m = .*$", "datum_scale_m = 0.0", "\n".join(keep) + "\n", flags=re.M)
-    uavs = []
-    for i in range(n_uav):
-        y0 = 1500.0 * i
-        uavs.append(f'[[uavs]]\nname = "UAV{i + 1}"\nprofile = "paper"\nstart_m = [0.0, {y0}, 300.0]\n'
-                    f'target_m = [19000.0, {min(19800.0, 3000.0 + 1400.0 * i)}, 600.0]\n')
-    return text.replace("[cost]", "\n".join(uavs) + "\n[cost]")
-
-
-def plan_dir_from_toml(root: Path, name: str, toml_text: str) -> Path:
-    src = root / f"{name}.toml"
-    src.write_text(toml_text)
-    s = load_scenario(src)
-    d = write_plan_dir(root / name, src, dogleg_paths(s))
-    export_missions(d, allow_infeasible=True)
-    return d
 
 
 def timed_validation(d: Path) -> tuple[float, float, int, bool]:
@@ -107,9 +78,9 @@ def main() -> None:
             rows.append(("plateau_3uav_paper, planner (seed 0)", d))
         except Exception as err:  # the planner is optional here
             print(f"(planner not usable: {err})")
-        rows.append(("plateau_3uav_paper, dog-leg missions", plan_dir_from_toml(root, "paper3", PAPER.read_text())))
+        rows.append(("plateau_3uav_paper, dog-leg missions", write_plan(root, "paper3", PAPER.read_text())))
         for n in (3, 6, 12):
-            rows.append(("flat plateau, dog-leg missions", plan_dir_from_toml(root, f"flat{n}", flat_toml(n))))
+            rows.append(("flat plateau, dog-leg missions", write_plan(root, f"flat{n}", flat_toml(n))))
         for label, d in rows:
             wall, sim_s, n, passed = timed_validation(d)
             print(f"{label:<34} {n:>4} {sim_s:7.1f} {wall:7.2f} {n * sim_s / wall:16.0f} {passed!s:>6}")

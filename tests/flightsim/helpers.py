@@ -51,3 +51,36 @@ def flat_scenario(**flight) -> Scenario:
     t = dataclasses.replace(s.terrain, a=0.0, b=0.0, c=0.0, d=0.0, e=0.0, f=0.0, g=0.0, peaks=())
     fl = dataclasses.replace(s.flight, **flight)
     return dataclasses.replace(s, terrain=t, wind_zones=(), flight=fl)
+
+
+def flat_toml(n_uav: int, spacing_m: float = 1500.0) -> str:
+    """The paper scenario's text, made flat (no datum relief, no peaks, no wind zones), with n UAVs
+    started spacing_m apart along the west edge and flying east."""
+    import re
+    from pathlib import Path
+
+    keep, header = [], ""
+    for line in (Path(__file__).resolve().parents[2] / PAPER).read_text().splitlines():
+        if line.startswith("["):
+            header = line.strip()
+        if header not in ("[[terrain.peaks]]", "[[wind_zones]]", "[[uavs]]"):
+            keep.append(line)
+    text = re.sub(r"^datum_scale_m = .*$", "datum_scale_m = 0.0", "\n".join(keep) + "\n", flags=re.M)
+    uavs = []
+    for i in range(n_uav):
+        y0 = spacing_m * i
+        uavs.append(f'[[uavs]]\nname = "UAV{i + 1}"\nprofile = "paper"\nstart_m = [0.0, {y0}, 300.0]\n'
+                    f'target_m = [19000.0, {min(19800.0, y0 + 1000.0)}, 600.0]\n')
+    return text.replace("[cost]", "\n".join(uavs) + "\n[cost]")
+
+
+def write_plan(root, name: str, toml_text: str):
+    """A plan folder from a scenario text: dog-leg paths (tests/mission/plans.py) exported as missions."""
+    from mission.export import export_missions
+    from tests.mission.plans import dogleg_paths, write_plan_dir
+
+    src = root / f"{name}.toml"
+    src.write_text(toml_text)
+    d = write_plan_dir(root / name, src, dogleg_paths(load_scenario(src)))
+    export_missions(d, allow_infeasible=True)
+    return d
