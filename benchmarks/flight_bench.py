@@ -63,7 +63,7 @@ def main() -> None:
     root = Path(tempfile.mkdtemp(prefix="cmpio_flight_bench_"))
     try:
         print("\nvalidation wall time (fly_plan_dir: fly, check, write outputs)")
-        print(f"{'plan':<34} {'UAVs':>4} {'sim s':>7} {'wall s':>7} {'UAV-s per wall s':>16} {'passed':>6}")
+        print(f"{'plan':<38} {'UAVs':>4} {'sim s':>7} {'wall s':>7} {'UAV-s per wall s':>16} {'passed':>6}")
         rows = []
         try:
             from mission.export import export_missions as _export
@@ -83,7 +83,7 @@ def main() -> None:
             rows.append(("flat plateau, dog-leg missions", write_plan(root, f"flat{n}", flat_toml(n))))
         for label, d in rows:
             wall, sim_s, n, passed = timed_validation(d)
-            print(f"{label:<34} {n:>4} {sim_s:7.1f} {wall:7.2f} {n * sim_s / wall:16.0f} {passed!s:>6}")
+            print(f"{label:<38} {n:>4} {sim_s:7.1f} {wall:7.2f} {n * sim_s / wall:16.0f} {passed!s:>6}")
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
