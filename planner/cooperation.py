@@ -107,17 +107,53 @@ def min_separation(
     tau_a = np.clip(bps / np.where(ta > 0, ta, 1.0)[..., None], 0.0, 1.0)
     tau_b = np.clip(bps / np.where(tb > 0, tb, 1.0)[..., None], 0.0, 1.0)
     rel = positions_at_fractions(wp_a, tau_a) - positions_at_fractions(wp_b, tau_b)  # (..., K, 3)
-    r0, r1 = rel[..., :-1, :], rel[..., 1:, :]
-    dr = r1 - r0
-    dd = np.einsum("...i,...i->...", dr, dr)
-    s = np.clip(-np.einsum("...i,...i->...", r0, dr) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    dmin = np.linalg.norm(r0 + s[..., None] * dr, axis=-1)  # (..., K-1)
+    dmin = _segment_minima(rel)  # (..., K-1)
     t0, t1 = bps[..., :-1], bps[..., 1:]
     early = t1 <= ts[..., None]
     late = t0 >= ts[..., None]
     min_early = np.where(early, dmin, np.inf).min(-1)
     min_late = np.where(late, dmin, np.inf).min(-1)
     return min_early, min_late
+
+
+def _segment_minima(rel: np.ndarray) -> np.ndarray:
+    """Smallest norm of a piecewise-linear relative position on each interval between breakpoints.
+    rel (..., K, 3) -> (..., K - 1)."""
+    r0, r1 = rel[..., :-1, :], rel[..., 1:, :]
+    dr = r1 - r0
+    dd = np.einsum("...i,...i->...", dr, dr)
+    s = np.clip(-np.einsum("...i,...i->...", r0, dr) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return np.linalg.norm(r0 + s[..., None] * dr, axis=-1)
+
+
+def min_separation_common(cand: np.ndarray, ref: np.ndarray, split: float) -> tuple[np.ndarray, np.ndarray]:
+    """`min_separation` for the cooperative case, all UAVs arriving together (T = 1, split = 0.8),
+    of every flock's candidates against every reference path, without broadcasting copies.
+
+    cand (F, M, n_wp, 3), ref (R, n_wp, 3) -> (min_early, min_late), each (F, M, R)."""
+    F, M, n, _ = cand.shape
+    R = ref.shape[0]
+    fc = _fractions(cand)  # (F, M, n)
+    fr = _fractions(ref)  # (R, n)
+    bps = np.concatenate([
+        np.broadcast_to(fc[:, :, None, :], (F, M, R, n)),
+        np.broadcast_to(fr[None, None, :, :], (F, M, R, n)),
+        np.full((F, M, R, 1), split)], axis=-1)
+    bps = np.sort(bps, axis=-1)  # (F, M, R, K)
+    K = bps.shape[-1]
+    pos_c = positions_at_fractions(cand.reshape(F * M, n, 3), bps.reshape(F * M, R * K)).reshape(F, M, R, K, 3)
+    pos_r = positions_at_fractions(ref, bps.transpose(2, 0, 1, 3).reshape(R, F * M * K))
+    pos_r = pos_r.reshape(R, F, M, K, 3).transpose(1, 2, 0, 3, 4)
+    dmin = _segment_minima(pos_c - pos_r)  # (F, M, R, K - 1)
+    early = bps[..., 1:] <= split
+    late = bps[..., :-1] >= split
+    return np.where(early, dmin, np.inf).min(-1), np.where(late, dmin, np.inf).min(-1)
+
+
+def time_coefficient_from_gap(gap_s: np.ndarray, n_s: float, overlap: np.ndarray,
+                              floor_s: float = 1.0) -> np.ndarray:
+    """Eq 38 given the largest cruise-time gap to the other UAVs (see time_coefficient)."""
+    return np.where(overlap, n_s / np.maximum(gap_s, floor_s), 0.0)
 
 
 def time_coefficient(t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float,
@@ -129,4 +165,4 @@ def time_coefficient(t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float,
     printed T1 - T2 turns negative when UAV 2 is slower). With several other UAVs the largest gap
     counts (the least coordinated pair)."""
     gap = np.abs(t_self_s[..., None] - t_others_s).max(-1) if t_others_s.size else np.zeros_like(t_self_s)
-    return np.where(overlap, n_s / np.maximum(gap, floor_s), 0.0)
+    return time_coefficient_from_gap(gap, n_s, overlap, floor_s)

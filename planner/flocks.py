@@ -27,6 +27,12 @@ class IndependentFlocks:
         self.encodings = encodings
         self.lower = np.stack([e.lower for e in encodings])
         self.upper = np.stack([e.upper for e in encodings])
+        # Flocks whose UAVs share a profile are evaluated in one call (a path problem depends on the
+        # UAV only through its profile; start and target are in the waypoints).
+        groups: dict[int, list[int]] = {}
+        for f, p in enumerate(problems):
+            groups.setdefault(id(p.profile), []).append(f)
+        self.groups = [np.array(g) for g in groups.values()]
 
     def set_reference(self, elite_X: np.ndarray) -> None:
         pass
@@ -35,9 +41,19 @@ class IndependentFlocks:
         """Step 3: (F, n, D) random starting positions."""
         return np.stack([e.random_positions(rng, n) for e in self.encodings])
 
+    def decode(self, X: np.ndarray) -> np.ndarray:
+        """(F, M, D) -> waypoints (F, M, n_wp, 3)."""
+        return np.stack([e.decode(x) for e, x in zip(self.encodings, X, strict=True)])
+
+    def base_objective(self, wp: np.ndarray) -> np.ndarray:
+        """Each path's own objective, (F, M)."""
+        obj = np.empty(wp.shape[:2])
+        for g in self.groups:
+            obj[g] = self.problems[g[0]].evaluate(wp[g]).objective
+        return obj
+
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        obj = np.stack([p.evaluate(e.decode(x)).objective
-                        for p, e, x in zip(self.problems, self.encodings, X, strict=True)])
+        obj = self.base_objective(self.decode(X))
         return obj, np.zeros_like(obj)
 
     def leaders(self, objective: np.ndarray, coordination: np.ndarray) -> np.ndarray:
@@ -66,45 +82,46 @@ class CooperativeFlocks(IndependentFlocks):
         if self.ref_X is not None and np.array_equal(elite_X, self.ref_X):
             return
         self.ref_X = elite_X.copy()
-        self.ref_wp = np.stack([e.decode(x) for e, x in zip(self.encodings, elite_X, strict=True)])
+        self.ref_wp = self.decode(elite_X[:, None, :])[:, 0]  # (F, n_wp, 3)
         self.ref_len = np.linalg.norm(np.diff(self.ref_wp, axis=-2), axis=-1).sum(-1)
         self.ref_win = co.arrival_window(self.ref_len, self.vmin, self.vmax)
         self.ref_cruise = self.ref_len / self.vcruise
 
-    def score(self, f: int, wp: np.ndarray) -> dict[str, np.ndarray]:
-        """Cooperative terms of candidate paths wp (M, n_wp, 3) of flock f against the others' bests."""
-        others = [j for j in range(len(self.problems)) if j != f]
-        length = np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1)  # (M,)
-        t_min, t_max = length / self.vmax[f], length / self.vmin[f]
-        o_win = self.ref_win[others]
-        lo = np.maximum(t_min, o_win[:, 0].max(initial=-np.inf))
-        hi = np.minimum(t_max, o_win[:, 1].min(initial=np.inf))
-        gap = np.maximum(0.0, lo - hi)
-        cruise_self = length / self.vcruise[f]
-        if others:
+    def score(self, wp: np.ndarray) -> dict[str, np.ndarray]:
+        """Cooperative terms of every flock's candidate paths wp (F, M, n_wp, 3) against the other
+        flocks' current best paths. Returns arrays of shape (F, M)."""
+        F = wp.shape[0]
+        other = ~np.eye(F, dtype=bool)  # other[f, j]: j is another UAV than f
+        length = np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1)  # (F, M)
+        t_min = length / self.vmax[:, None]
+        t_max = length / self.vmin[:, None]
+        lo_o = np.where(other, self.ref_win[None, :, 0], -np.inf).max(-1)  # (F,)
+        hi_o = np.where(other, self.ref_win[None, :, 1], np.inf).min(-1)
+        gap = np.maximum(0.0, np.maximum(t_min, lo_o[:, None]) - np.minimum(t_max, hi_o[:, None]))  # eq 35
+        cruise_self = length / self.vcruise[:, None]
+        if F > 1:
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
-            e_min, l_min = co.min_separation(wp[:, None], 1.0, self.ref_wp[others][None], 1.0,
-                                             self.early_fraction)  # (M, U-1)
-            short = (np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
-                     + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0)).sum(-1)
-            closest = np.minimum(e_min, l_min).min(-1)
+            e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
+            short_pair = (np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
+                          + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0))
+            short = np.where(other[:, None, :], short_pair, 0.0).sum(-1)
+            closest = np.where(other[:, None, :], np.minimum(e_min, l_min), np.inf).min(-1)
+            gaps = np.where(other[:, None, :], np.abs(cruise_self[:, :, None] - self.ref_cruise[None, None, :]),
+                            0.0).max(-1)
         else:
             short = np.zeros_like(length)
             closest = np.zeros_like(length)
+            gaps = np.zeros_like(length)
         f_space = np.where(short == 0, closest, 0.0)  # eq 37
-        f_time = co.time_coefficient(cruise_self, self.ref_cruise[others], self.n_s, gap == 0)  # eq 38
+        f_time = co.time_coefficient_from_gap(gaps, self.n_s, gap == 0)  # eq 38
         return {"shortfall": short + gap / 10.0, "f_co": f_space + f_time, "gap_s": gap}
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        objs, fcos = [], []
-        for f, (p, e, x) in enumerate(zip(self.problems, self.encodings, X, strict=True)):
-            wp = e.decode(x)
-            base = p.evaluate(wp).objective
-            s = self.score(f, wp)
-            bad = s["shortfall"]
-            objs.append(np.where(bad > 0, base + self.epsilon * (1.0 + bad), base))
-            fcos.append(s["f_co"])  # eq 36
-        return np.stack(objs), np.stack(fcos)
+        wp = self.decode(X)
+        base = self.base_objective(wp)
+        s = self.score(wp)
+        bad = s["shortfall"]
+        return np.where(bad > 0, base + self.epsilon * (1.0 + bad), base), s["f_co"]  # f_co: eq 36
 
     def leaders(self, objective: np.ndarray, coordination: np.ndarray) -> np.ndarray:
         """Step 4: of the m best pigeons, the one with the largest coordination coefficient."""

@@ -57,22 +57,6 @@ def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.
     return np.linalg.norm(closest - c, axis=-1)
 
 
-def _sample_depth(grid: TerrainGrid, p0: np.ndarray, d: np.ndarray, counts: np.ndarray,
-                  coarse: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Per leg (p0 + s d, s in [0, 1], `counts` evenly spaced samples laid out in one flat array):
-    the largest and the summed depth of the samples below the envelope (p0 z already lowered by the
-    clearance)."""
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    s = (np.arange(int(counts.sum()), dtype=np.float64) - np.repeat(starts, counts)) * np.repeat(
-        1.0 / (counts - 1), counts)
-    x = np.repeat(p0[:, 0], counts) + s * np.repeat(d[:, 0], counts)
-    y = np.repeat(p0[:, 1], counts) + s * np.repeat(d[:, 1], counts)
-    z = np.repeat(p0[:, 2], counts) + s * np.repeat(d[:, 2], counts)
-    depth = grid.lookup(x, y, coarse=coarse) - z
-    np.maximum(depth, 0.0, out=depth)
-    return np.maximum.reduceat(depth, starts), np.add.reduceat(depth, starts)
-
-
 class PathProblem:
     """The constraints and cost of one UAV in one scenario."""
 
@@ -128,29 +112,51 @@ class PathProblem:
 
     def _terrain_violation(self, wp: np.ndarray, horiz: np.ndarray) -> np.ndarray:
         """Deepest penetration below (terrain upper envelope + min clearance) along the path, plus the
-        mean penetration so that a path that is less deep *and* shorter inside ranks better.
+        length-weighted mean penetration, so that a path that is less deep *and* shorter inside ranks
+        better.
 
-        Sampling rule: leg i is sampled at ceil(h_i / cell) + 1 evenly spaced points (h_i its
-        horizontal length), a spacing <= the grid cell; with the grid's upper envelope (see
-        TerrainGrid) no terrain can hide between samples. The samples of all legs of all paths are
-        laid out in one flat (ragged) array, so a long leg does not make every leg expensive."""
+        Sampling rule, in two levels. Each leg is sampled every <= coarse_cell (400 m) against the
+        coarse envelope, which bounds the fine envelope within coarse_cell of the sample: where a
+        coarse sample clears, the whole stretch of leg nearest to it clears. Only the stretches of
+        coarse samples that do not clear are sampled again every <= cell (50 m) against the fine
+        envelope, which in turn bounds the true terrain within cell/2 of a sample (TerrainGrid). So
+        no terrain can hide between samples, and legs high above the ground cost one sample per
+        400 m."""
+        g = self.grid
         lead = wp.shape[:-2]
         n_leg = wp.shape[-2] - 1
-        p0 = wp[..., :-1, :].reshape(-1, 3).copy()
-        p0[:, 2] -= self.profile.min_clearance_m
+        p0 = wp[..., :-1, :].reshape(-1, 3)
         d = (wp[..., 1:, :] - wp[..., :-1, :]).reshape(-1, 3)
         h = horiz.reshape(-1)
-        fine_counts = np.ceil(h / self.grid.cell_m).astype(np.intp) + 1
-        # Pass 1, coarse envelope: legs that clear it clear the terrain.
-        leg_max_c, _ = _sample_depth(self.grid, p0, d, np.ceil(h / self.grid.coarse_cell_m).astype(np.intp) + 1,
-                                     coarse=True)
+        clear_z = p0[:, 2] - self.profile.min_clearance_m
+        # Level 1: ragged coarse samples of every leg, flat.
+        counts = np.ceil(h / g.coarse_cell_m).astype(np.intp) + 1
+        starts = np.cumsum(counts) - counts
+        leg_of = np.repeat(np.arange(len(h)), counts)
+        step = 1.0 / (counts - 1)  # in leg-parameter units
+        sc = (np.arange(int(counts.sum())) - starts[leg_of]) * step[leg_of]
+        xc = p0[leg_of, 0] + sc * d[leg_of, 0]
+        yc = p0[leg_of, 1] + sc * d[leg_of, 1]
+        zc = clear_z[leg_of] + sc * d[leg_of, 2]
+        fail = np.flatnonzero(g.lookup(xc, yc, coarse=True) > zc)
         leg_max = np.zeros(len(h))
-        leg_sum = np.zeros(len(h))
-        todo = np.flatnonzero(leg_max_c > 0)
-        if todo.size:  # Pass 2, fine envelope, only where the coarse one could not clear the leg.
-            leg_max[todo], leg_sum[todo] = _sample_depth(self.grid, p0[todo], d[todo], fine_counts[todo])
+        leg_int = np.zeros(len(h))
+        if fail.size:
+            # Level 2: K fine samples across the stretch [s - step/2, s + step/2] of each failed sample.
+            k = int(np.ceil(g.coarse_cell_m / g.cell_m)) + 1
+            legs = leg_of[fail]
+            offs = (np.arange(k) / (k - 1) - 0.5)[None, :] * step[legs, None]
+            sf = np.clip(sc[fail, None] + offs, 0.0, 1.0)  # (n_fail, k)
+            xf = p0[legs, 0, None] + sf * d[legs, 0, None]
+            yf = p0[legs, 1, None] + sf * d[legs, 1, None]
+            zf = clear_z[legs, None] + sf * d[legs, 2, None]
+            depth = np.maximum(g.lookup(xf, yf) - zf, 0.0)
+            np.maximum.at(leg_max, legs, depth.max(-1))
+            # integral of depth over horizontal distance (trapezoid-free: sample * spacing)
+            np.add.at(leg_int, legs, depth.sum(-1) * (step[legs] * h[legs] / (k - 1)))
         path_max = leg_max.reshape(*lead, n_leg).max(-1)
-        path_mean = leg_sum.reshape(*lead, n_leg).sum(-1) / fine_counts.reshape(*lead, n_leg).sum(-1)
+        path_len = np.maximum(h.reshape(*lead, n_leg).sum(-1), 1.0)
+        path_mean = leg_int.reshape(*lead, n_leg).sum(-1) / path_len
         return path_max + path_mean
 
     def _wind_violation(self, wp: np.ndarray) -> np.ndarray:

@@ -306,7 +306,9 @@ class _Checker:
         self.path = path
 
     def fail(self, key: str, why: str) -> None:
-        raise ScenarioError(f"{self.path}: {key}: {why}")
+        msg = f"{self.path}: {key}: {why}"
+        # One line, whatever the file holds: control characters in keys or values are escaped.
+        raise ScenarioError("".join(c if c.isprintable() else repr(c)[1:-1] for c in msg))
 
     def value(self, key: str, raw: Any, kind: str, lo: Any, hi: Any) -> Any:
         if kind == "text":

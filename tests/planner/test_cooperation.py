@@ -110,3 +110,13 @@ def test_impossible_targets_are_reported_infeasible():
     r = plan_scenario(s, "cm-pio", seed=0, cooperative=True)
     assert not r.feasible
     assert any("d = 100 m" in x for x in r.reasons)
+
+
+def test_batched_common_time_separation_equals_the_general_one():
+    rng = np.random.default_rng(2)
+    cand = rng.uniform(0, 5000, (3, 7, 6, 3))
+    ref = rng.uniform(0, 5000, (3, 6, 3))
+    e1, l1 = co.min_separation_common(cand, ref, 0.8)
+    e2, l2 = co.min_separation(cand[:, :, None], 1.0, ref[None, None], 1.0, 0.8)
+    np.testing.assert_allclose(e1, e2, rtol=1e-12)
+    np.testing.assert_allclose(l1, l2, rtol=1e-12)
