@@ -25,7 +25,7 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 PHYSICS_HZ = 120.0
 
 # Dryden (MIL-F-8785C) wind speed at 20 ft used for the low-altitude part of JSBSim's milspec model,
-# per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C, fig. 11). Above ~2000 ft AGL
+# per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C W20). Above ~2000 ft AGL
 # JSBSim uses the severity's exceedance table alone.
 _WIND_20FT_KT = (0.0, 15.0, 15.0, 30.0, 30.0, 45.0, 45.0, 45.0)
 

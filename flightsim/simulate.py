@@ -157,12 +157,6 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
         active = still
         if progress is not None and k % 200 == 0:
             progress(t)
-    else:
-        for f in flights:
-            if f.failure is None and not f.done:
-                r = f.setup.route
-                f.failure = (f"{f.setup.name}: did not reach the target (seq {r.target.seq}) within "
-                             f"{max_time_s:.0f} s")
     for f in flights:
         if f.failure is None and f.ap is not None and not f.ap.loiter:
             f.failure = f"{f.setup.name}: did not reach the target within {max_time_s:.0f} s"

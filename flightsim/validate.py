@@ -216,10 +216,11 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=round(plan.max_time_s), unit="sim s", desc=f"flying {plan_dir.name}", leave=False)
+        total = round(plan.planned_arrival_s or plan.max_time_s)
+        bar = tqdm(total=total, unit="sim s", desc=f"flying {plan_dir.name}", leave=False)
 
     def tick(t_s: float) -> None:
-        bar.update(max(0, round(t_s) - bar.n))
+        bar.update(max(0, min(round(t_s), bar.total) - bar.n))
 
     traces, res = _fly(plan, ws, np.random.default_rng(seqs[0]), tick if bar is not None else None)
     if bar is not None:
