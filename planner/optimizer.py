@@ -20,6 +20,10 @@ from planner import cmpio, pio
 from planner.scenario import Algorithm
 
 ALGORITHMS = ("cm-pio", "pio")
+# Ablations of CM-PIO: the Cauchy mutation in one stage only (the other stage as in plain PIO).
+ABLATIONS = ("cm-pio-mc", "cm-pio-lm")
+_CAUCHY_MAP_COMPASS = {"cm-pio", "cm-pio-mc"}
+_CAUCHY_LANDMARK = {"cm-pio", "cm-pio-lm"}
 
 
 class FlockProblem(Protocol):
@@ -57,8 +61,8 @@ def minimize(
     callback: Callable[[int, int], None] | None = None,
 ) -> OptimizeResult:
     """Run PIO or CM-PIO on every flock; `callback(iteration, total)` after each iteration."""
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+    if algorithm not in ALGORITHMS + ABLATIONS:
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS + ABLATIONS)}")
     lower, upper = problem.lower, problem.upper
     F, D = lower.shape
     M = params.population
@@ -98,7 +102,7 @@ def minimize(
         X, V = pio.map_compass_update(X, V, X_g, Nc, params.map_compass_factor, vlim, lower, upper, rng)
         obj, fco = problem.evaluate(X)
         evaluations += F * M
-        if algorithm == "cm-pio":
+        if algorithm in _CAUCHY_MAP_COMPASS:
             c1 = cmpio.cauchy_c1(rng, (F, M))
             X1 = cmpio.cauchy_map_compass(X, X_g, c1, lower, upper)
             obj1, fco1 = problem.evaluate(X1)
@@ -113,7 +117,7 @@ def minimize(
 
     n_flock = M
     for _ in range(params.landmark_iterations):
-        if algorithm == "pio":
+        if algorithm not in _CAUCHY_LANDMARK:
             n_flock = pio.landmark_keep(n_flock, params.min_landmark_flock)
             X = pio.landmark_update(X, obj, n_flock, rng)
         else:

@@ -15,7 +15,7 @@ import numpy as np
 from planner import cooperation as co
 from planner.encoding import Encoding
 from planner.flocks import CooperativeFlocks, IndependentFlocks
-from planner.optimizer import ALGORITHMS, minimize
+from planner.optimizer import ABLATIONS, ALGORITHMS, minimize
 from planner.problem import PathProblem
 from planner.scenario import Scenario
 from planner.terrain import TerrainGrid
@@ -121,7 +121,7 @@ def plan_scenario(
     cooperative: bool = True,
     callback: Callable[[int, int], None] | None = None,
 ) -> PlanResult:
-    if algorithm not in ALGORITHMS:
+    if algorithm not in ALGORITHMS + ABLATIONS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
     problems, encodings = build_problems(scenario)
     flocks = (CooperativeFlocks(scenario, problems, encodings) if cooperative
