@@ -16,9 +16,9 @@ Loops, outer to inner (all published algorithms, written for cmpio):
   yaw damper around the coordinated-turn yaw rate), pitch -> elevator (PI plus pitch-rate damping).
   Gains are scheduled with (V_ref / TAS)^2, the inverse of the dynamic pressure at constant density.
 
-Mission logic: fly-by waypoint switching when the aircraft enters the waypoint's acceptance radius (or
-the start of the fly-by arc, if that lies farther out) or passes the end of the leg (crosses the line
-through the waypoint perpendicular to the leg), then the fly-by arc tangent to both legs, the leg's
+Mission logic: fly-by waypoint switching when the aircraft enters the waypoint's acceptance radius
+(0.5 s early: the time to roll in) or passes the end of the leg (crosses the line through the waypoint
+perpendicular to the leg), then a fly-by arc (see `_start_arc`), the leg's
 airspeed from the mission's DO_CHANGE_SPEED taking effect on switching onto the leg, takeoff complete at
 once (released airborne), an unlimited loiter after the target.
 
@@ -167,7 +167,6 @@ class Autopilot:
         self._i_ste = 0.0
         self._i_seb = 0.0
         self.arc: tuple | None = None  # the fly-by arc being flown (see _start_arc)
-        self._switch_m = [self._switch_distance_m(k) for k in range(len(route.waypoints))]
 
     # ------------------------------------------------------------------ mission logic
 
@@ -183,38 +182,36 @@ class Autopilot:
             return 0.0
         return _wrap(self._course(k + 1) - self._course(k))
 
-    def _switch_distance_m(self, k: int) -> float:
-        """Where waypoint k counts as reached: its acceptance radius, or the start of a fly-by arc of the
-        tightest radius the next leg's airspeed allows at the bank limit, r = V^2 / (g tan(bank_max)),
-        at r tan(|turn| / 2) before the waypoint, whichever is farther (turn anticipation; the same
-        geometry as the mission timing model, so a radius capped at 255 m does not make the aircraft
-        overshoot a sharp turn). The target is reached at its acceptance radius only."""
-        wp = self.route.waypoints[k]
-        turn = abs(self._turn_rad(k))
-        if turn < math.radians(1.0):
-            return wp.radius_m
+    def _r_min_m(self, k: int) -> float:
+        """Tightest turn radius after waypoint k at the bank limit, r = V^2 / (g tan(bank_max)), with
+        the airspeed of the leg out of k (the mission timing model flies the arc at that speed)."""
         v = self.route.waypoints[k + 1].speed_mps
-        r_min = v * v / (G_MPS2 * math.tan(self.lim.max_bank_rad))
-        return max(wp.radius_m, r_min * math.tan(0.5 * turn))
+        return v * v / (G_MPS2 * math.tan(self.lim.max_bank_rad))
 
     def _start_arc(self, k: int) -> None:
-        """Fly-by arc around waypoint k: tangent to the leg into k at the switch point and to the leg
-        out of k, radius switch / tan(|turn| / 2), flown until the aircraft passes the exit tangent
-        point (the switch distance beyond the waypoint along the new leg)."""
+        """Fly-by arc at waypoint k, tangent to the incoming leg where the aircraft switched (the
+        acceptance radius d before the waypoint), of radius max(d / tan(|turn| / 2), r_min).
+
+        With the first radius (d is the fly-by distance, as mission.build writes it) the arc is also
+        tangent to the outgoing leg. Where the acceptance radius was capped (ArduPlane: 255 m) below the
+        fly-by distance, the arc at r_min ends outside the outgoing track and L1 brings the aircraft back
+        (the late turn with an S-turn of mission.timing). The arc ends when the course has turned by
+        |turn|."""
         turn = self._turn_rad(k)
         if abs(turn) < math.radians(2.0):
             self.arc = None
             return
-        d = self._switch_m[k]
+        d = self.route.waypoints[k].radius_m
         wx, wy, _ = self.route.waypoints[k].xyz_m
-        c_in, c_out = self._course(k), self._course(k + 1)
+        c_in = self._course(k)
         ux, uy = math.sin(c_in), math.cos(c_in)
         lam = 1.0 if turn > 0 else -1.0
-        r = d / math.tan(0.5 * abs(turn))
+        r = max(d / math.tan(0.5 * abs(turn)), self._r_min_m(k))
         # Centre: from the entry tangent point, r to the side of the turn (right of (ux, uy) is (uy, -ux)).
         cx = wx - ux * d + lam * uy * r
         cy = wy - uy * d - lam * ux * r
-        self.arc = (cx, cy, r, lam, wx, wy, math.sin(c_out), math.cos(c_out), d)
+        start = math.atan2(wx - ux * d - cx, wy - uy * d - cy)
+        self.arc = (cx, cy, r, lam, start, abs(turn))
 
     def _leg(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         b = self.route.waypoints[self.idx].xyz_m
@@ -225,8 +222,8 @@ class Autopilot:
         a, b = self._leg()
         wp = self.route.waypoints[self.idx]
         if self.arc is not None:
-            wx, wy, ox, oy, d = self.arc[4:]
-            if (x - wx) * ox + (y - wy) * oy >= d:
+            cx, cy, _, lam, start, turn = self.arc
+            if lam * _wrap(math.atan2(x - cx, y - cy) - start) >= turn:
                 self.arc = None
         dist = math.hypot(b[0] - x, b[1] - y)
         lx, ly = b[0] - a[0], b[1] - a[1]
@@ -236,7 +233,7 @@ class Autopilot:
         if last:
             self.closest_target_m = min(self.closest_target_m, dist)
         lead = 0.0 if last else self.g.roll_lead_s * self.route.waypoints[self.idx + 1].speed_mps
-        if dist <= self._switch_m[self.idx] + lead or passed:
+        if dist <= wp.radius_m + lead or passed:
             if last:
                 if dist <= wp.radius_m:
                     self.arrived_t_s = t_s
