@@ -33,6 +33,9 @@ VIOLATION_SCALES = {
 }
 
 
+BOUNDS_TOLERANCE_M = 1e-6
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Per-path results, each of shape (...)."""
@@ -101,10 +104,13 @@ class PathProblem:
         ).sum(-1)
         out["ceiling_m"] = np.maximum(0.0, wp[..., 2] - p.ceiling_m).sum(-1)  # eq 5
         sx, sy = self.space.x_max_m, self.space.y_max_m
+        # Waypoints decoded on the edge of the box land within rounding error of the space's edge:
+        # BOUNDS_TOLERANCE_M absorbs that, nothing more.
+        tol = BOUNDS_TOLERANCE_M
         out["bounds_m"] = (
-            np.maximum(0.0, -wp[..., 0]) + np.maximum(0.0, wp[..., 0] - sx)
-            + np.maximum(0.0, -wp[..., 1]) + np.maximum(0.0, wp[..., 1] - sy)
-            + np.maximum(0.0, -wp[..., 2])
+            np.maximum(0.0, -wp[..., 0] - tol) + np.maximum(0.0, wp[..., 0] - sx - tol)
+            + np.maximum(0.0, -wp[..., 1] - tol) + np.maximum(0.0, wp[..., 1] - sy - tol)
+            + np.maximum(0.0, -wp[..., 2] - tol)
         ).sum(-1)
         out["terrain_m"] = self._terrain_violation(wp, horiz)
         out["wind_zone_m"] = self._wind_violation(wp)

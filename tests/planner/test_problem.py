@@ -143,3 +143,12 @@ def test_segment_point_distance():
     assert segment_point_distance(p0, p1, np.array([5.0, 3, 4]))[0] == pytest.approx(5.0)
     assert segment_point_distance(p0, p1, np.array([-3.0, 4, 0]))[0] == pytest.approx(5.0)
     assert segment_point_distance(p0, p0, np.array([3.0, 4, 0]))[0] == pytest.approx(5.0)
+
+
+def test_waypoints_on_the_edge_of_the_space_are_inside(flat):
+    p = PathProblem(flat, 0)
+    wp = straight([0, 1000, 300], [9000, 1000, 300])
+    wp[5, 1] = -2.3e-13  # what decoding a lateral offset at the box edge can give
+    assert float(p.evaluate(wp).violations["bounds_m"]) == 0.0
+    wp[5, 1] = -0.5
+    assert float(p.evaluate(wp).violations["bounds_m"]) > 0.0
