@@ -217,7 +217,7 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         from tqdm import tqdm
 
         total = round(plan.planned_arrival_s or plan.max_time_s)
-        bar = tqdm(total=total, unit="sim s", desc=f"flying {plan_dir.name}", leave=False)
+        bar = tqdm(total=total, unit="sim s", desc=f"flying {plan_dir.name}", leave=False, disable=None)
 
     def tick(t_s: float) -> None:
         bar.update(max(0, min(round(t_s), bar.total) - bar.n))
@@ -236,7 +236,7 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
             if progress:
                 from tqdm import tqdm
 
-                it = tqdm(it, total=len(jobs), unit="run", desc="Monte Carlo", leave=False)
+                it = tqdm(it, total=len(jobs), unit="run", desc="Monte Carlo", leave=False, disable=None)
             summaries.extend(it)
     report = FlightReport(plan_dir, res, tuple(summaries), ())
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
