@@ -4,8 +4,9 @@ Inside a sphere of radius R the wind is the zone's vector times a cosine taper o
 `taper_m` of the sphere: factor 0.5 (1 - cos(pi min(1, (R - r) / taper))), 0 on the surface and
 1 from `taper_m` inside it on. The taper lies inside the sphere so the wind exists exactly where the
 planner's threat sphere is (time "inside a wind zone" is time with r < R). Zones add up where they
-overlap. Turbulence: the largest `turbulence_severity` of the zones the aircraft is inside (Dryden,
-JSBSim's milspec model, seeded per aircraft by the simulation).
+overlap. Turbulence: the largest `turbulence_severity` of the zones the aircraft is inside, and at
+least the scenario's `flight.background_turbulence_severity` everywhere (Dryden, JSBSim's milspec
+model, seeded per aircraft by the simulation).
 
 Positions are (n, 3) local [x, y, z] in metres; wind vectors are (n, 3) [east, north, up] m/s
 (where the air moves towards).
@@ -30,6 +31,7 @@ class WindField:
     severities: np.ndarray  # (n_zone,) int 0-7
     background_mps: np.ndarray  # (3,)
     turbulence: bool
+    background_severity: int = 0
     _zones: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -56,6 +58,7 @@ class WindField:
             severities=np.array([z.turbulence_severity for z in zones], dtype=int),
             background_mps=wind_scale * bg,
             turbulence=turbulence,
+            background_severity=int(fl.background_turbulence_severity) if background else 0,
         )
 
     def inside(self, xyz_m: np.ndarray) -> np.ndarray:
@@ -67,7 +70,7 @@ class WindField:
         """`sample` for one point in plain Python (the simulation loop calls it per UAV and step):
         wind east, north, up (m/s) and turbulence severity."""
         we, wn, wu = (float(v) for v in self.background_mps)
-        sev = 0
+        sev = self.background_severity
         for cx, cy, cz, r, taper, ve, vn, vu, zs in self._zones:
             depth = r - math.sqrt((x_m - cx) ** 2 + (y_m - cy) ** 2 + (z_m - cz) ** 2)
             if depth <= 0.0:
@@ -88,6 +91,6 @@ class WindField:
         factor = np.where(depth > 0, 0.5 * (1.0 - np.cos(np.pi * np.clip(frac, 0.0, 1.0))), 0.0)
         wind = self.background_mps[None, :] + factor @ self.vectors_mps
         inside = depth > 0
-        sev = (np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=0)
+        sev = (np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=self.background_severity)
                if self.turbulence else np.zeros(len(xyz_m), dtype=int))
         return wind, sev, inside

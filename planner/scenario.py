@@ -162,6 +162,7 @@ class FlightChecks:
     max_time_in_wind_zone_s: float
     background_wind_east_mps: float
     background_wind_north_mps: float
+    background_turbulence_severity: int
     monte_carlo_wind_scale_min: float
     monte_carlo_wind_scale_max: float
 
@@ -276,6 +277,7 @@ FLIGHT = {
     "max_time_in_wind_zone_s": ("float", 0.0, 1e5, 0.0),
     "background_wind_east_mps": ("float", -50.0, 50.0, 0.0),
     "background_wind_north_mps": ("float", -50.0, 50.0, 0.0),
+    "background_turbulence_severity": ("int", 0, 7, 0),
     "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
     "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
 }
