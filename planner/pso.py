@@ -58,7 +58,7 @@ def minimize_pso(
     """Run PSO on every flock for at most `budget_per_flock` evaluations per flock."""
     p = params or PsoParams()
     lower, upper = problem.lower, problem.upper
-    F, D = lower.shape
+    F = lower.shape[0]
     M = p.particles
     n_iter = iterations_for_budget(budget_per_flock, M)
     lo, hi = lower[:, None, :], upper[:, None, :]
@@ -84,7 +84,7 @@ def minimize_pso(
         V = w * V + p.c1 * r1 * (P - X) + p.c2 * r2 * (G[:, None, :] - X)
         V = np.clip(V, -vmax, vmax)
         X = X + V
-        out = (X < lo) | (X > hi)
+        out = (lo > X) | (hi < X)
         X = np.clip(X, lo, hi)
         V = np.where(out, 0.0, V)
         obj, fco = problem.evaluate(X)
