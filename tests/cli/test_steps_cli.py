@@ -1,0 +1,66 @@
+"""The other commands from the command line: folders without a plan, unwritable outputs, and one
+whole `cmpio run` (slow)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.cli.test_plan_cli import PAPER, ROOT, cmpio, one_line_error
+
+
+@pytest.mark.parametrize("command", ["mission", "fly", "replay"])
+def test_folder_without_a_plan(tmp_path, command):
+    line = one_line_error(cmpio(command, tmp_path))
+    assert "not a plan folder, plan.json is missing" in line
+    line = one_line_error(cmpio(command, tmp_path / "nowhere"))
+    assert "no such plan folder" in line
+
+
+def test_run_with_missing_scenario(tmp_path):
+    line = one_line_error(cmpio("run", tmp_path / "none.toml", "--out", tmp_path / "o"))
+    assert "no such scenario file" in line
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    line = one_line_error(cmpio("plan", PAPER, "--out", blocker / "sub"))
+    assert "cannot create the output folder" in line
+
+
+def test_fly_rejects_bad_wind_scale(tmp_path):
+    line = one_line_error(cmpio("fly", tmp_path, "--wind-scale", "9"))
+    assert "--wind-scale" in line
+
+
+def test_help_lists_the_commands():
+    res = cmpio("--help")
+    assert res.returncode == 0
+    for c in ("plan", "mission", "fly", "replay", "run"):
+        assert c in res.stdout
+
+
+@pytest.mark.slow
+def test_run_end_to_end_on_the_default_scenario(tmp_path):
+    out = tmp_path / "plateau"
+    res = cmpio("run", ROOT / "scenarios" / "plateau_3uav.toml", "--out", out)
+    assert res.returncode == 0, res.stdout + res.stderr
+    plan = json.loads((out / "plan.json").read_text())
+    flight = json.loads((out / "flight.json").read_text())
+    assert plan["feasible"] and flight["passed"]
+    names = [u["name"] for u in plan["uavs"]]
+    for n in names:
+        for suffix in (".waypoints", ".plan", ".schedule.json", ".trajectory.csv", ".tlog"):
+            assert (out / f"{n}{suffix}").stat().st_size > 0
+    assert (out / "replay.rrd").stat().st_size > 100_000
+    for fig in ("map.png", "view3d.png", "convergence.png", "cooperative_fitness.png", "coordination.png",
+                "separation.png"):
+        assert (out / "figures" / fig).stat().st_size > 10_000
+    assert flight["arrival_spread_s"] <= 3.0
+    assert "flight checks PASSED" in res.stdout
+    rerun = Path(sys.executable).with_name("rerun")
+    if rerun.exists():
+        assert subprocess.run([rerun, "rrd", "verify", out / "replay.rrd"], capture_output=True).returncode == 0
