@@ -66,18 +66,30 @@ def _fractions(wp: np.ndarray) -> np.ndarray:
 def positions_at_fractions(wp: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Points at arc-length fractions tau in [0, 1] of each path.
 
-    wp (..., n_wp, 3); tau (n_t,) or (..., n_t) with the same leading shape -> (..., n_t, 3)."""
+    wp (..., n_wp, 3); tau (n_t,) or (..., n_t) with the same leading shape -> (..., n_t, 3).
+    All rows are searched at once: row r's fractions are shifted by 2 r (they lie in [0, 1]), which
+    makes one sorted 1-D array for np.searchsorted."""
     frac = _fractions(wp)  # (..., n_wp)
-    tau = np.broadcast_to(tau, (*frac.shape[:-1], np.shape(tau)[-1]))
-    # Leg index of each tau: number of interior breakpoints at or below tau.
-    k = (frac[..., None, 1:-1] <= tau[..., None]).sum(-1)  # (..., n_t)
-    f0 = np.take_along_axis(frac, k, axis=-1)
-    f1 = np.take_along_axis(frac, k + 1, axis=-1)
+    lead, n_wp = frac.shape[:-1], frac.shape[-1]
+    tau = np.broadcast_to(tau, (*lead, np.shape(tau)[-1]))
+    n_t = tau.shape[-1]
+    rows = int(np.prod(lead, dtype=np.int64))
+    shift = 2.0 * np.arange(rows)[:, None]
+    flat_frac = (frac.reshape(rows, n_wp)[:, 1:-1] + shift).reshape(-1)  # interior breakpoints
+    # Leg index = number of the row's interior breakpoints at or below tau.
+    k = np.searchsorted(flat_frac, (tau.reshape(rows, n_t) + shift).reshape(-1), side="right")
+    k = k.reshape(rows, n_t) - np.arange(rows)[:, None] * (n_wp - 2)
+    base = np.arange(rows)[:, None] * n_wp
+    f_flat = frac.reshape(-1)
+    f0 = f_flat[base + k]
+    f1 = f_flat[base + k + 1]
     span = f1 - f0
-    w = np.where(span > 0, (tau - f0) / np.where(span > 0, span, 1.0), 0.0)
-    p0 = np.take_along_axis(wp, k[..., None], axis=-2)
-    p1 = np.take_along_axis(wp, (k + 1)[..., None], axis=-2)
-    return p0 + w[..., None] * (p1 - p0)
+    t = tau.reshape(rows, n_t)
+    w = np.where(span > 0, (t - f0) / np.where(span > 0, span, 1.0), 0.0)
+    wp_flat = wp.reshape(rows * n_wp, 3)
+    p0 = wp_flat[base + k]
+    p1 = wp_flat[base + k + 1]
+    return (p0 + w[..., None] * (p1 - p0)).reshape(*lead, n_t, 3)
 
 
 def min_separation(

@@ -79,12 +79,17 @@ def minimize(
     best_hist = np.empty((F, total))
     coop_hist = np.empty((F, total))
 
-    def step_bookkeeping(it: int, X, obj, fco):
-        """Rescore the elites against the current reference, adopt better pigeons, pick leaders."""
-        nonlocal elite_X, evaluations
-        problem.set_reference(elite_X)
-        e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
-        evaluations += F
+    def evaluate_with_elites(X):
+        """Evaluate the pigeons and rescore the elites against the current reference in one call
+        (the elites are that reference, so their scores change as the other flocks improve)."""
+        nonlocal evaluations
+        o, c = problem.evaluate(np.concatenate([X, elite_X[:, None, :]], axis=1))
+        evaluations += F * (X.shape[1] + 1)
+        return o[:, :-1], c[:, :-1], o[:, -1:], c[:, -1:]
+
+    def step_bookkeeping(it: int, X, obj, fco, e_obj, e_fco):
+        """Adopt pigeons better than the elites, record the history, pick the leaders (Step 4)."""
+        nonlocal elite_X
         cand_X = np.concatenate([X, elite_X[:, None, :]], axis=1)
         cand_obj = np.concatenate([obj, e_obj], axis=1)
         cand_fco = np.concatenate([fco, e_fco], axis=1)
@@ -96,12 +101,14 @@ def minimize(
         lead = problem.leaders(cand_obj, cand_fco)
         return cand_X[np.arange(F), lead]
 
-    X_g = step_bookkeeping(0, X, obj, fco) if total else elite_X
+    problem.set_reference(elite_X)
+    e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
+    evaluations += F
+    X_g = step_bookkeeping(0, X, obj, fco, e_obj, e_fco) if total else elite_X
     it = 0
     for Nc in range(1, params.map_compass_iterations + 1):
         X, V = pio.map_compass_update(X, V, X_g, Nc, params.map_compass_factor, vlim, lower, upper, rng)
-        obj, fco = problem.evaluate(X)
-        evaluations += F * M
+        obj, fco, e_obj, e_fco = evaluate_with_elites(X)
         if algorithm in _CAUCHY_MAP_COMPASS:
             c1 = cmpio.cauchy_c1(rng, (F, M))
             X1 = cmpio.cauchy_map_compass(X, X_g, c1, lower, upper)
@@ -110,7 +117,7 @@ def minimize(
             take = obj1 < obj
             X, obj = cmpio.keep_better(X, obj, X1, obj1)
             fco = np.where(take, fco1, fco)
-        X_g = step_bookkeeping(it, X, obj, fco)
+        X_g = step_bookkeeping(it, X, obj, fco, e_obj, e_fco)
         it += 1
         if callback:
             callback(it, total)
@@ -123,9 +130,8 @@ def minimize(
         else:
             c2 = cmpio.cauchy_c2(rng, X.shape[:2], params.c2_max)
             X = cmpio.cauchy_landmark(X, X_g, c2)
-        obj, fco = problem.evaluate(X)
-        evaluations += F * X.shape[1]
-        X_g = step_bookkeeping(it, X, obj, fco)
+        obj, fco, e_obj, e_fco = evaluate_with_elites(X)
+        X_g = step_bookkeeping(it, X, obj, fco, e_obj, e_fco)
         it += 1
         if callback:
             callback(it, total)
