@@ -51,7 +51,7 @@ class Evaluation:
 
 
 def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Distance from segments p0->p1 (..., k) to point c (k,); zero-length segments are points."""
+    """Distance from segments p0->p1 (..., k) to points c (..., k), broadcast; zero-length segments are points."""
     d = p1 - p0
     dd = np.einsum("...i,...i->...", d, d)
     t = np.einsum("...i,...i->...", c - p0, d) / np.where(dd > 0, dd, 1.0)
@@ -80,7 +80,7 @@ class PathProblem:
 
     # ------------------------------------------------------------------ constraints
 
-    def violations(self, wp: np.ndarray) -> dict[str, np.ndarray]:
+    def violations(self, wp: np.ndarray, zone_dist: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Amount of each hard-constraint violation per path (0 where satisfied)."""
         p = self.profile
         leg = np.diff(wp, axis=-2)  # (..., n_leg, 3)
@@ -113,7 +113,7 @@ class PathProblem:
             + np.maximum(0.0, -wp[..., 2] - tol)
         ).sum(-1)
         out["terrain_m"] = self._terrain_violation(wp, horiz)
-        out["wind_zone_m"] = self._wind_violation(wp)
+        out["wind_zone_m"] = self._wind_violation(self.zone_distances_m(wp) if zone_dist is None else zone_dist)
         return out
 
     def _terrain_violation(self, wp: np.ndarray, horiz: np.ndarray) -> np.ndarray:
@@ -165,39 +165,41 @@ class PathProblem:
         path_mean = leg_int.reshape(*lead, n_leg).sum(-1) / path_len
         return path_max + path_mean
 
-    def _wind_violation(self, wp: np.ndarray) -> np.ndarray:
-        total = np.zeros(wp.shape[:-2])
-        for c, r in zip(self.zone_centres_m, self.zone_radii_m, strict=True):
-            dist = segment_point_distance(wp[..., :-1, :], wp[..., 1:, :], c)
-            total = total + np.maximum(0.0, r - dist).sum(-1)
-        return total
+    def zone_distances_m(self, wp: np.ndarray) -> np.ndarray:
+        """3D distance from every leg to every wind-zone centre, (..., n_leg, n_zone)."""
+        return segment_point_distance(wp[..., :-1, None, :], wp[..., 1:, None, :], self.zone_centres_m)
+
+    def peak_distances_m(self, wp: np.ndarray) -> np.ndarray:
+        """Distance from every leg's ground projection to every peak centre, (..., n_leg, n_peak)."""
+        return segment_point_distance(wp[..., :-1, None, :2], wp[..., 1:, None, :2], self.peaks_xy_m)
+
+    def _wind_violation(self, zone_dist: np.ndarray) -> np.ndarray:
+        """Summed depth of every leg's deepest point inside every sphere (eq 9)."""
+        return np.maximum(0.0, self.zone_radii_m - zone_dist).sum((-2, -1))
 
     # ------------------------------------------------------------------ cost
 
-    def threat_distance_m(self, wp: np.ndarray) -> np.ndarray:
+    def threat_distance_m(self, wp: np.ndarray, zone_dist: np.ndarray | None = None) -> np.ndarray:
         """avgR of eq 13: mean over legs of r_i, the distance from leg i to the nearest threat centre.
         Threats are the peaks (distance from the leg's ground projection to the peak's centre) and the
-        wind zones (3D distance from the leg to the sphere's centre)."""
-        n_leg = wp.shape[-2] - 1
-        nearest = np.full((*wp.shape[:-2], n_leg), np.inf)
-        for c in self.peaks_xy_m:
-            nearest = np.minimum(nearest, segment_point_distance(wp[..., :-1, :2], wp[..., 1:, :2], c))
-        for c in self.zone_centres_m:
-            nearest = np.minimum(nearest, segment_point_distance(wp[..., :-1, :], wp[..., 1:, :], c))
-        if not np.isfinite(nearest).all():  # no threats at all
-            nearest = np.where(np.isfinite(nearest), nearest, 1e9)
+        wind zones (3D distance from the leg to the sphere's centre). Without threats: 1e9 m."""
+        if zone_dist is None:
+            zone_dist = self.zone_distances_m(wp)
+        both = np.concatenate([self.peak_distances_m(wp), zone_dist], axis=-1)
+        nearest = both.min(-1, initial=1e9)
         return nearest.mean(-1)
 
     def evaluate(self, wp: np.ndarray) -> Evaluation:
         wp = np.asarray(wp, dtype=float)
-        viol = self.violations(wp)
+        zone_dist = self.zone_distances_m(wp)
+        viol = self.violations(wp, zone_dist)
         leg_len = np.linalg.norm(np.diff(wp, axis=-2), axis=-1)
         f_l = leg_len.sum(-1)  # eq 10
         n = wp.shape[-2] - 1  # number of legs
         z = wp[..., 2]
         f_h = np.sqrt(((z - z.mean(-1, keepdims=True)) ** 2).sum(-1) / n)  # eq 11, 1/n as printed
         through = (viol["terrain_m"] > 0) | (viol["wind_zone_m"] > 0)
-        avg_r = np.maximum(self.threat_distance_m(wp), 1.0)
+        avg_r = np.maximum(self.threat_distance_m(wp, zone_dist), 1.0)
         c = self.cost
         f_safe = np.where(through, c.threat_epsilon, c.threat_k_m2 / avg_r)  # eq 12-13
         fitness = c.k1 * f_l + c.k2 * f_h + c.k3 * f_safe  # eq 16
