@@ -152,3 +152,17 @@ def test_waypoints_on_the_edge_of_the_space_are_inside(flat):
     assert float(p.evaluate(wp).violations["bounds_m"]) == 0.0
     wp[5, 1] = -0.5
     assert float(p.evaluate(wp).violations["bounds_m"]) > 0.0
+
+
+def test_vertical_leg_gives_finite_numbers_and_no_warning(flat):
+    import warnings
+
+    p = PathProblem(flat, 0)
+    wp = straight([0, 1000, 300], [9000, 1000, 300])
+    wp[6, :2] = wp[5, :2]  # leg 5 -> 6 is vertical
+    wp[6, 2] += 100.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ev = p.evaluate(wp)
+    assert np.isfinite(float(ev.objective))
+    assert float(ev.violations["climb_rad"]) > 0
