@@ -19,7 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from flightsim.replay import read_plan_folder, write_replay
+from flightsim.plan_folder import read_plan_folder
+from flightsim.replay import write_replay
 from tests.flightsim.replay_fixtures import make_plan_folder
 
 

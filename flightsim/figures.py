@@ -28,7 +28,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
 
 from flightsim.errors import FlightError
-from flightsim.replay import PlanFolder, pair_separations, read_plan_folder
+from flightsim.plan_folder import PlanFolder, pair_separations, read_plan_folder
 from planner.atomic import write_bytes_atomic
 from planner.terrain import terrain_height_m
 

@@ -1,0 +1,276 @@
+"""A plan folder as the replay and the figures read it: scenario, plan, schedules, trajectories and
+flight report, with the pairwise separations and the flight events derived from them.
+
+No Rerun and no matplotlib here, so that the figures do not load the viewer's SDK and the replay does
+not load matplotlib.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flightsim.errors import FlightError
+from flightsim.outputs import TRAJECTORY_COLUMNS
+from planner.scenario import Scenario, ScenarioError, load_scenario
+
+UAV_COLORS = ((230, 75, 60), (40, 120, 230), (250, 190, 30), (150, 80, 200), (30, 170, 110), (240, 120, 200))
+
+
+def uav_color(index: int) -> tuple[int, int, int]:
+    return UAV_COLORS[index % len(UAV_COLORS)]
+
+
+# ---------------------------------------------------------------- reading a plan folder
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One flown trajectory as written by the flight step. `cols[name]` has shape (n,) for every
+    name in TRAJECTORY_COLUMNS; `xyz_m` is (n, 3) in the local frame."""
+
+    name: str
+    path: Path
+    cols: dict[str, np.ndarray]
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.cols["t_s"]
+
+    @property
+    def xyz_m(self) -> np.ndarray:
+        return np.column_stack([self.cols["x_m"], self.cols["y_m"], self.cols["z_m"]])
+
+
+@dataclass(frozen=True)
+class PlanFolder:
+    """Everything in a plan folder, read and checked. Optional files are None or absent from the dicts."""
+
+    path: Path
+    scenario: Scenario
+    plan: dict[str, Any]
+    waypoints_m: dict[str, np.ndarray]  # planned path per UAV, (n_wp, 3)
+    trajectories: dict[str, Trajectory]  # flown paths, only the UAVs that have a trajectory file
+    flight: dict[str, Any] | None
+    convergence: dict[str, Any] | None
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.waypoints_m)
+
+    def color(self, name: str) -> tuple[int, int, int]:
+        return uav_color(self.names.index(name))
+
+    @property
+    def phase_switch_s(self) -> float:
+        """Time at which the required separation drops from D to d: the flight report's
+        `phase_switch_s` when there is one (so the replay agrees with the flight checks), otherwise
+        `early_phase_fraction` of the planned arrival time (of the longest trajectory if none)."""
+        switch = (self.flight or {}).get("phase_switch_s")
+        if isinstance(switch, int | float) and np.isfinite(switch) and switch >= 0:
+            return float(switch)
+        arrival = self.plan.get("arrival_time_s")
+        if not isinstance(arrival, int | float) or not np.isfinite(arrival) or arrival <= 0:
+            ends = [float(tr.t_s[-1]) for tr in self.trajectories.values()]
+            arrival = max(ends, default=0.0)
+        return float(arrival) * self.scenario.cooperation.early_phase_fraction
+
+    def required_separation_m(self, t_s: np.ndarray) -> np.ndarray:
+        """D before the phase switch, d after it; shape of `t_s`."""
+        c = self.scenario.cooperation
+        return np.where(np.asarray(t_s) < self.phase_switch_s, c.early_separation_m, c.late_separation_m)
+
+
+def _read_json(path: Path, required: bool) -> dict[str, Any] | None:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        if required:
+            raise FlightError(f"{path}: no such file (is {path.parent} a plan folder?)") from None
+        return None
+    except OSError as err:
+        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise FlightError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise FlightError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+    if not isinstance(obj, dict):
+        raise FlightError(f"{path}: must hold a JSON object, got {type(obj).__name__}")
+    return obj
+
+
+def _read_waypoints(path: Path, plan: dict[str, Any]) -> dict[str, np.ndarray]:
+    uavs = plan.get("uavs")
+    if not isinstance(uavs, list) or not uavs:
+        raise FlightError(f"{path}: uavs: must be a non-empty list of UAV plans")
+    out = {}
+    for i, u in enumerate(uavs):
+        if not isinstance(u, dict) or not isinstance(u.get("name"), str):
+            raise FlightError(f"{path}: uavs[{i}].name: missing or not a string")
+        try:
+            wps = np.asarray(u.get("waypoints_m"), dtype=float)
+        except (TypeError, ValueError):
+            wps = np.empty((0,))
+        if wps.ndim != 2 or wps.shape[1] != 3 or len(wps) < 2 or not np.isfinite(wps).all():
+            raise FlightError(f"{path}: uavs[{i}].waypoints_m: must be a list of at least 2 finite [x, y, z]")
+        out[u["name"]] = wps
+    return out
+
+
+def read_trajectory(path: Path, name: str) -> Trajectory:
+    """Read `<name>.trajectory.csv`; raise FlightError naming the file on any problem."""
+    try:
+        with path.open(encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+            if tuple(header) != TRAJECTORY_COLUMNS:
+                raise FlightError(f"{path}: header must be exactly {','.join(TRAJECTORY_COLUMNS)}")
+            table = np.loadtxt(fh, delimiter=",", ndmin=2)
+    except OSError as err:
+        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
+    except ValueError as err:
+        raise FlightError(f"{path}: not a numeric CSV table ({err})") from None
+    if table.shape[0] < 2 or table.shape[1] != len(TRAJECTORY_COLUMNS):
+        raise FlightError(f"{path}: needs at least 2 rows of {len(TRAJECTORY_COLUMNS)} columns")
+    if not np.isfinite(table).all():
+        raise FlightError(f"{path}: holds NaN or infinite values")
+    if np.any(np.diff(table[:, 0]) <= 0):
+        raise FlightError(f"{path}: t_s must increase strictly from row to row")
+    return Trajectory(name=name, path=path, cols={c: table[:, k] for k, c in enumerate(TRAJECTORY_COLUMNS)})
+
+
+def read_plan_folder(plan_dir: Path) -> PlanFolder:
+    """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable."""
+    plan_dir = Path(plan_dir)
+    if not plan_dir.is_dir():
+        raise FlightError(f"{plan_dir}: no such folder")
+    plan = _read_json(plan_dir / "plan.json", required=True)
+    assert plan is not None
+    try:
+        scenario = load_scenario(plan_dir / "scenario.toml")
+    except ScenarioError as err:
+        raise FlightError(str(err)) from None
+    waypoints = _read_waypoints(plan_dir / "plan.json", plan)
+    trajectories = {}
+    for name in waypoints:
+        path = plan_dir / f"{name}.trajectory.csv"
+        if path.exists():
+            trajectories[name] = read_trajectory(path, name)
+    return PlanFolder(
+        path=plan_dir,
+        scenario=scenario,
+        plan=plan,
+        waypoints_m=waypoints,
+        trajectories=trajectories,
+        flight=_read_json(plan_dir / "flight.json", required=False),
+        convergence=_read_json(plan_dir / "convergence.json", required=False),
+    )
+
+
+# ---------------------------------------------------------------- derived quantities
+
+
+@dataclass(frozen=True)
+class PairSeparation:
+    """Distance between two flown trajectories, sampled at `a`'s times where both are flying."""
+
+    a: str
+    b: str
+    t_s: np.ndarray  # (n,)
+    distance_m: np.ndarray  # (n,)
+
+    @property
+    def label(self) -> str:
+        return f"{self.a}-{self.b}"
+
+
+def pair_separations(folder: PlanFolder) -> list[PairSeparation]:
+    """Every pair of flown trajectories; b is interpolated linearly onto a's sample times."""
+    out = []
+    names = [n for n in folder.names if n in folder.trajectories]
+    for i, a in enumerate(names):
+        ta, pa = folder.trajectories[a].t_s, folder.trajectories[a].xyz_m
+        for b in names[i + 1 :]:
+            tb, pb = folder.trajectories[b].t_s, folder.trajectories[b].xyz_m
+            keep = (ta >= tb[0]) & (ta <= tb[-1])
+            t = ta[keep]
+            pb_at = np.column_stack([np.interp(t, tb, pb[:, k]) for k in range(3)])
+            out.append(PairSeparation(a, b, t, np.linalg.norm(pa[keep] - pb_at, axis=1)))
+    return out
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    level: str  # a Rerun TextLog level: "INFO", "WARN" or "ERROR"
+    text: str
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open index ranges [i, j) where `mask` (n,) is True."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list[Event]:
+    """Waypoints reached (wp_seq changes), separation below D or d, arrivals and failed checks, by time."""
+    events = []
+    for name, tr in folder.trajectories.items():
+        seq = tr.cols["wp_seq"]
+        for k in np.flatnonzero(np.diff(seq) != 0) + 1:
+            # wp_seq is MISSION_CURRENT: the mission item flown to; a change means the previous was reached.
+            text = f"{name} reached mission item {int(seq[k - 1])}, now heading for {int(seq[k])}"
+            events.append(Event(float(tr.t_s[k]), "INFO", text))
+    c = folder.scenario.cooperation
+    for sep in separations:
+        need = folder.required_separation_m(sep.t_s)
+        for i, j in _runs(sep.distance_m < need):
+            k = i + int(np.argmin(sep.distance_m[i:j]))
+            symbol = "D" if need[i] == c.early_separation_m else "d"
+            events.append(
+                Event(
+                    float(sep.t_s[i]),
+                    "WARN",
+                    f"{sep.label} separation below {symbol} = {need[i]:g} m for "
+                    f"{sep.t_s[j - 1] - sep.t_s[i]:.1f} s (minimum {sep.distance_m[k]:.0f} m "
+                    f"at t = {sep.t_s[k]:.1f} s)",
+                )
+            )
+    reports = {u.get("name"): u for u in (folder.flight or {}).get("uavs", []) if isinstance(u, dict)}
+    for name, tr in folder.trajectories.items():
+        rep = reports.get(name, {})
+        t_arr = rep.get("arrival_time_s")
+        if rep.get("reached_target") is False:
+            why = f": {rep['failure']}" if isinstance(rep.get("failure"), str) and rep["failure"] else ""
+            events.append(Event(float(tr.t_s[-1]), "ERROR", f"{name} did not reach its target{why}"))
+        elif isinstance(t_arr, int | float) and np.isfinite(t_arr):
+            events.append(Event(float(t_arr), "INFO", f"{name} arrived at its target at t = {t_arr:.1f} s"))
+        else:
+            events.append(
+                Event(float(tr.t_s[-1]), "INFO", f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s")
+            )
+    if folder.flight is not None:
+        t_end = max((float(tr.t_s[-1]) for tr in folder.trajectories.values()), default=0.0)
+        for text in folder.flight.get("failures", []):
+            events.append(Event(t_end, "ERROR", f"flight check failed: {text}"))
+        verdict = folder.flight.get("passed")
+        if isinstance(verdict, bool):
+            spread = folder.flight.get("arrival_spread_s")
+            spread_text = f", arrival spread {spread:.2f} s" if isinstance(spread, int | float) else ""
+            events.append(
+                Event(
+                    t_end,
+                    "INFO" if verdict else "ERROR",
+                    f"flight checks {'passed' if verdict else 'FAILED'}{spread_text}",
+                )
+            )
+    events.sort(key=lambda e: e.t_s)
+    return events
+
+
+# ---------------------------------------------------------------- the recording
