@@ -236,10 +236,9 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
 def run(scenario, out, seed, algorithm, aircraft, alt_frame) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
-    from flightsim.validate import fly_plan_dir
-
     from flightsim.figures import write_figures
     from flightsim.replay import write_replay
+    from flightsim.validate import fly_plan_dir
 
     click.echo(f"[1/5] planning {scenario} ...")
     p = do_plan(scenario, out, seed, algorithm, independent=False)
