@@ -19,7 +19,7 @@ import numpy as np
 from mission.build import ALT_FRAMES, TARGET_ACCEPTANCE_RADIUS_M, BuiltMission, build_mission
 from mission.items import ARDUPLANE_MAX_RADIUS_M, AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.qgc_plan import format_plan, parse_plan
-from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION
+from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION, read_json_object
 from mission.timing import solve_common_airspeed
 from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
@@ -64,29 +64,9 @@ def export_missions(
 
 
 def _load_plan(path: Path) -> dict[str, Any]:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such file; run `cmpio plan` first to write it") from None
-    except IsADirectoryError:
-        raise MissionError(f"{path}: is a folder, not a plan file") from None
-    except OSError as err:
-        raise MissionError(f"{path}: cannot read ({err.strerror})") from None
-    try:
-        plan = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError as err:
-        raise MissionError(f"{path}: not UTF-8 text (byte {err.start})") from None
-    except json.JSONDecodeError as err:
-        raise MissionError(f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
-    except ValueError as err:
-        raise MissionError(f"{path}: {err}") from None
-    if not isinstance(plan, dict):
-        raise MissionError(f"{path}: (root): must be a JSON object")
-    return plan
-
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not allowed (JSON has no {name})")
+    if not path.exists():
+        raise MissionError(f"{path}: no such file; run `cmpio plan` first to write it")
+    return read_json_object(path, "plan")
 
 
 def _fail(path: Path, key: str, why: str) -> MissionError:

@@ -55,10 +55,10 @@ _SCHEDULE_KEYS = {
 }
 
 
-def read_schedule(path: str | Path) -> dict[str, Any]:
-    """A `<name>.schedule.json` written by `mission.export` (schema in MODEL.md), checked for its keys."""
-    path = Path(path)
-    data = _read_bytes(path, "schedule")
+def read_json_object(path: Path, what: str) -> dict[str, Any]:
+    """A JSON file whose root is an object; every problem is one MissionError naming the file (and the
+    line and column for bad JSON). NaN and Infinity are refused (JSON has neither)."""
+    data = _read_bytes(path, what)
     try:
         obj = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
     except UnicodeDecodeError as err:
@@ -69,6 +69,13 @@ def read_schedule(path: str | Path) -> dict[str, Any]:
         raise MissionError(f"{path}: {err}") from None
     if not isinstance(obj, dict):
         raise MissionError(f"{path}: (root): must be a JSON object")
+    return obj
+
+
+def read_schedule(path: str | Path) -> dict[str, Any]:
+    """A `<name>.schedule.json` written by `mission.export` (schema in MODEL.md), checked for its keys."""
+    path = Path(path)
+    obj = read_json_object(path, "schedule")
     if obj.get("format") != SCHEDULE_FORMAT or obj.get("version") != SCHEDULE_VERSION:
         raise MissionError(
             f"{path}: format/version: expected {SCHEDULE_FORMAT!r} version {SCHEDULE_VERSION}, "
