@@ -82,12 +82,18 @@ class PathProblem:
 
     # ------------------------------------------------------------------ constraints
 
-    def violations(self, wp: np.ndarray, zone_dist: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    @staticmethod
+    def legs(wp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Leg vectors (..., n_leg, 3), their 3D lengths and horizontal lengths (..., n_leg)."""
+        leg = np.diff(wp, axis=-2)
+        h2 = leg[..., 0] ** 2 + leg[..., 1] ** 2
+        return leg, np.sqrt(h2 + leg[..., 2] ** 2), np.sqrt(h2)
+
+    def violations(self, wp: np.ndarray, zone_dist: np.ndarray | None = None,
+                   legs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """Amount of each hard-constraint violation per path (0 where satisfied)."""
         p = self.profile
-        leg = np.diff(wp, axis=-2)  # (..., n_leg, 3)
-        leg_len = np.linalg.norm(leg, axis=-1)
-        horiz = np.linalg.norm(leg[..., :2], axis=-1)
+        leg, leg_len, horiz = self.legs(wp) if legs is None else legs
         out: dict[str, np.ndarray] = {}
         out["length_m"] = np.maximum(0.0, leg_len.sum(-1) - p.max_length_m)  # eq 1
         out["min_leg_m"] = np.maximum(0.0, p.min_leg_m - leg_len).sum(-1)  # eq 2
@@ -215,9 +221,9 @@ class PathProblem:
 
     def _evaluate(self, wp: np.ndarray) -> Evaluation:
         zone_dist = self.zone_distances_m(wp)
-        viol = self.violations(wp, zone_dist)
-        leg_len = np.linalg.norm(np.diff(wp, axis=-2), axis=-1)
-        f_l = leg_len.sum(-1)  # eq 10
+        legs = self.legs(wp)
+        viol = self.violations(wp, zone_dist, legs)
+        f_l = legs[1].sum(-1)  # eq 10
         n = wp.shape[-2] - 1  # number of legs
         z = wp[..., 2]
         f_h = np.sqrt(((z - z.mean(-1, keepdims=True)) ** 2).sum(-1) / n)  # eq 11, 1/n as printed
