@@ -116,16 +116,7 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
     r = _Reader(source)
     if data.startswith(b"\xef\xbb\xbf"):
         raise MissionError(f"{source}: line 1: starts with a UTF-8 byte-order mark (BOM); expected JSON")
-    try:
-        root = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError as err:
-        raise MissionError(f"{source}: not UTF-8 text (byte {err.start})") from None
-    except json.JSONDecodeError as err:
-        raise MissionError(f"{source}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
-    except ValueError as err:
-        raise MissionError(f"{source}: {err}") from None
-    if not isinstance(root, dict):
-        raise r.fail("(root)", "must be a JSON object")
+    root = parse_json_object(data, source, "in a .plan", "; use null for an unused param")
     if r.get(root, "fileType", "", (str,), 'the string "Plan"') != "Plan":
         raise r.fail("fileType", f'must be "Plan", got {_short(root["fileType"])}')
     if r.get(root, "version", "", (int,), "the integer 1") != 1:
@@ -173,5 +164,22 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
     return Mission(items=tuple(items), home_alt_amsl_m=alt)
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not allowed in a .plan (JSON has no {name}; use null for an unused param)")
+def parse_json_object(data: bytes, source: str | Path, where: str = "", hint: str = "") -> dict[str, Any]:
+    """JSON bytes whose root is an object; every problem is one MissionError naming `source` (and the
+    line and column for bad JSON). NaN and Infinity are refused: JSON has neither. `where` and `hint`
+    complete that refusal's message."""
+
+    def reject(name: str) -> float:
+        raise ValueError(f"{name} is not allowed{' ' + where if where else ''} (JSON has no {name}{hint})")
+
+    try:
+        obj = json.loads(data.decode("utf-8"), parse_constant=reject)
+    except UnicodeDecodeError as err:
+        raise MissionError(f"{source}: not UTF-8 text (byte {err.start})") from None
+    except json.JSONDecodeError as err:
+        raise MissionError(f"{source}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
+    except ValueError as err:
+        raise MissionError(f"{source}: {err}") from None
+    if not isinstance(obj, dict):
+        raise MissionError(f"{source}: (root): must be a JSON object")
+    return obj

@@ -5,13 +5,12 @@ Every problem is one `MissionError` line naming the file, the line or key and th
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 from mission.items import Mission, MissionError
-from mission.qgc_plan import parse_plan
+from mission.qgc_plan import parse_json_object, parse_plan
 from mission.wpl import parse_waypoints
 
 SCHEDULE_FORMAT = "cmpio-schedule"
@@ -58,18 +57,7 @@ _SCHEDULE_KEYS = {
 def read_json_object(path: Path, what: str) -> dict[str, Any]:
     """A JSON file whose root is an object; every problem is one MissionError naming the file (and the
     line and column for bad JSON). NaN and Infinity are refused (JSON has neither)."""
-    data = _read_bytes(path, what)
-    try:
-        obj = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError as err:
-        raise MissionError(f"{path}: not UTF-8 text (byte {err.start})") from None
-    except json.JSONDecodeError as err:
-        raise MissionError(f"{path}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
-    except ValueError as err:
-        raise MissionError(f"{path}: {err}") from None
-    if not isinstance(obj, dict):
-        raise MissionError(f"{path}: (root): must be a JSON object")
-    return obj
+    return parse_json_object(_read_bytes(path, what), path)
 
 
 def read_schedule(path: str | Path) -> dict[str, Any]:
@@ -98,6 +86,3 @@ def read_schedule(path: str | Path) -> dict[str, Any]:
             raise MissionError(f"{path}: waypoints[{i}]: must be an object with integer seq and number eta_s")
     return obj
 
-
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not allowed (JSON has no {name})")
