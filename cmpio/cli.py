@@ -13,6 +13,8 @@ from pathlib import Path
 
 import click
 
+from flightsim.errors import FlightError
+from mission.items import MissionError
 from planner.atomic import write_bytes_atomic, write_json_atomic
 from planner.scenario import ScenarioError, load_scenario
 
@@ -23,23 +25,6 @@ EXIT_FLIGHT_FAILED = 4
 
 class CliError(Exception):
     """A problem with the command's input, reported as one line with exit status 2."""
-
-
-def _domain_errors() -> tuple[type[Exception], ...]:
-    errors: list[type[Exception]] = [ScenarioError, CliError]
-    try:
-        from mission.items import MissionError
-
-        errors.append(MissionError)
-    except ImportError:  # pragma: no cover - mission package is part of the distribution
-        pass
-    try:
-        from flightsim.errors import FlightError
-
-        errors.append(FlightError)
-    except ImportError:  # pragma: no cover
-        pass
-    return tuple(errors)
 
 
 def _fail(message: str, status: int = EXIT_BAD_INPUT) -> None:
@@ -141,6 +126,18 @@ ALT_FRAMES = click.Choice(["relative", "amsl"])
 FIRMWARES = click.Choice(["ardupilot", "px4"])
 ALGORITHMS = click.Choice(["cm-pio", "pio"])
 
+# Options shared by several commands.
+SCENARIO_ARG = click.argument("scenario", type=click.Path(path_type=Path))
+OUT_OPT = click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
+SEED_PLAN_OPT = click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
+ALGORITHM_OPT = click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
+ALLOW_INFEASIBLE_OPT = click.option("--allow-infeasible", is_flag=True,
+                                    help="Write mission files even for an infeasible plan.")
+ALT_FRAME_OPT = click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
+FIRMWARE_OPT = click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
+AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
+PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
+
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cmpio")
@@ -150,14 +147,14 @@ def cli() -> None:
 
 
 @cli.command()
-@click.argument("scenario", type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
-@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
-@click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
+@SCENARIO_ARG
+@OUT_OPT
+@SEED_PLAN_OPT
+@ALGORITHM_OPT
 @click.option("--independent", is_flag=True, help="Plan each UAV on its own (no cooperation).")
-@click.option("--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan.")
-@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
-@click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
+@ALLOW_INFEASIBLE_OPT
+@ALT_FRAME_OPT
+@FIRMWARE_OPT
 def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
     p = do_plan(scenario, out, seed, algorithm, independent)
@@ -172,10 +169,10 @@ def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_fram
 
 
 @cli.command()
-@click.argument("plan_dir", type=click.Path(path_type=Path))
-@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
-@click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
-@click.option("--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan.")
+@PLAN_DIR_ARG
+@ALT_FRAME_OPT
+@FIRMWARE_OPT
+@ALLOW_INFEASIBLE_OPT
 def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
     """Regenerate the mission files of PLAN_DIR from its plan.json."""
     files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible)
@@ -184,8 +181,8 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
 
 
 @cli.command()
-@click.argument("plan_dir", type=click.Path(path_type=Path))
-@click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
+@PLAN_DIR_ARG
+@AIRCRAFT_OPT
 @click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0))
 @click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
               help="Monte Carlo flights with varied turbulence seeds and wind.")
@@ -202,7 +199,7 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed) -> None:
 
 
 @cli.command()
-@click.argument("plan_dir", type=click.Path(path_type=Path))
+@PLAN_DIR_ARG
 def replay(plan_dir) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
@@ -228,12 +225,12 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 
 
 @cli.command()
-@click.argument("scenario", type=click.Path(path_type=Path))
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
-@click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
-@click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
-@click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
-@click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
+@SCENARIO_ARG
+@OUT_OPT
+@SEED_PLAN_OPT
+@ALGORITHM_OPT
+@AIRCRAFT_OPT
+@ALT_FRAME_OPT
 def run(scenario, out, seed, algorithm, aircraft, alt_frame) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
@@ -291,7 +288,6 @@ def _summary(out: Path, plan: dict, report) -> str:
 
 
 def main() -> None:
-    errors = _domain_errors()
     try:
         cli.main(standalone_mode=False)
     except click.exceptions.Exit as err:
@@ -300,12 +296,10 @@ def main() -> None:
         _fail("aborted", 130)
     except click.ClickException as err:
         _fail(err.format_message())
-    except errors as err:
+    except (ScenarioError, MissionError, FlightError, CliError) as err:
         _fail(str(err))
     except KeyboardInterrupt:
         _fail("interrupted", 130)
-    except SystemExit:
-        raise
     except OSError as err:
         _fail(f"{getattr(err, 'filename', '') or ''}: {err.strerror or err}")
 
