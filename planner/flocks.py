@@ -114,7 +114,7 @@ class CooperativeFlocks(IndependentFlocks):
             gaps = np.zeros_like(length)
         f_space = np.where(short == 0, closest, 0.0)  # eq 37
         f_time = co.time_coefficient_from_gap(gaps, self.n_s, gap == 0)  # eq 38
-        return {"shortfall": short + gap / 10.0, "f_co": f_space + f_time, "gap_s": gap}
+        return {"shortfall": short + gap / 10.0, "f_co": f_space + f_time}
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wp = self.decode(X)

@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
@@ -52,7 +52,6 @@ class PlanResult:
     arrival_time_s: float | None
     separation: list[dict]
     uavs: list[UavPlan]
-    extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         def r(x: float, nd: int = 3) -> float:
