@@ -1,0 +1,371 @@
+"""`cmpio fly DIR --engine ardupilot`: every UAV flies its mission file in ArduPlane SITL, all at once.
+
+    report = fly_sitl(Path("runs/plateau"), binary=find_binary(None))
+
+Steps:
+1. Read the plan folder: scenario, each UAV's mission file (`.waypoints` or `.plan`), its schedule
+   (the `start` block: hold, gate, release item) and its `.parm`.
+2. Write a job into `DIR/ardupilot/` and run `flightsim.ardupilot.worker` inside a private network
+   namespace that has only loopback (`unshare -n`, or `unshare -rn` for a user without the right to
+   make one): SITL binds its ports to all interfaces, so it must never see a real one.
+3. Turn the vehicles' telemetry into traces on one clock (route time: t = 0 is the common route
+   start t0 at which every UAV should reach its start point S; the hold and the takeoff before it
+   have negative times) at 10 Hz, and compute the same checks and `flight.json` as the JSBSim engine.
+
+The binary comes from `binary=` (the `--ardupilot` option) or the `CMPIO_ARDUPLANE` environment
+variable; ArduPilot's default parameter files for the simulated airframe are looked up next to it
+(`params/` beside the binary, or an ArduPilot source tree's `Tools/autotest/default_params/`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.checks import FlightResult, check_flight
+from flightsim.errors import FlightError
+from flightsim.outputs import flight_dict, trajectory_csv
+from flightsim.simulate import Trace
+from flightsim.wind import WindField
+from mission.geodesy import geodetic_to_local
+from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
+from mission.reader import read_mission, read_schedule
+from planner.atomic import write_many_atomic
+from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.terrain import terrain_height_m
+
+ENV_BINARY = "CMPIO_ARDUPLANE"
+SITL_MODEL = "plane-jet"  # ArduPilot's built-in jet: the 40-80 m/s class of cmpio's profiles
+TRACE_HZ = 10.0
+LOITER_CHECK_S = 120.0
+SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boots at the same simulated UTC
+# SITL-only parameters (not for a real vehicle, hence not in the UAV's .parm): telemetry at 10 Hz of
+# simulated time, no terrain database (the simulated world is flat; clearance is checked against the
+# scenario's terrain here), no automatic landing after RTL.
+SITL_PARAMS = {
+    "MAV1_POSITION": 10, "MAV1_EXTRA1": 10, "MAV1_EXTRA2": 10, "MAV1_EXT_STAT": 2, "MAV1_EXTRA3": 2,
+    "TERRAIN_ENABLE": 0, "RTL_AUTOLAND": 0, "SIM_WIND_SPD": 0, "SIM_WIND_TURB": 0,
+}
+HOW_TO_GET = (
+    "give the ArduPlane SITL binary with --ardupilot PATH or the CMPIO_ARDUPLANE environment variable "
+    "(build it from ArduPilot: ./waf configure --board sitl && ./waf plane, then use build/sitl/bin/arduplane)"
+)
+
+
+def find_binary(path: str | os.PathLike | None) -> Path:
+    """The arduplane binary from the option, else from CMPIO_ARDUPLANE; FlightError if neither works."""
+    given = path if path is not None else os.environ.get(ENV_BINARY)
+    if not given:
+        raise FlightError(f"--engine ardupilot: no ArduPlane SITL binary; {HOW_TO_GET}")
+    p = Path(given).expanduser()
+    if not p.is_file() or not os.access(p, os.X_OK):
+        src = "--ardupilot" if path is not None else ENV_BINARY
+        raise FlightError(f"{src}: {p} is not an executable file; {HOW_TO_GET}")
+    return p.resolve()
+
+
+def default_params(binary: Path, model: str = SITL_MODEL) -> list[Path]:
+    """ArduPilot's default parameter files for `model` (plane.parm, then <model>.parm)."""
+    names = ["plane.parm", f"{model}.parm"] if model != "plane" else ["plane.parm"]
+    for folder in (binary.parent / "params", binary.parent.parent.parent.parent / "Tools/autotest/default_params"):
+        files = [folder / n for n in names]
+        if all(f.is_file() for f in files):
+            return files
+    raise FlightError(f"{binary}: ArduPilot's default parameter files {', '.join(names)} were not found in "
+                      f"{binary.parent / 'params'} (copy them there from ArduPilot's "
+                      "Tools/autotest/default_params/)")
+
+
+@dataclass(frozen=True)
+class SitlUav:
+    name: str
+    mission: Mission
+    schedule: dict
+    parm: Path
+
+
+@dataclass(frozen=True)
+class SitlReport:
+    plan_dir: Path
+    result: FlightResult
+    written: tuple[Path, ...]
+    t0_s: float | None
+    waypoint_times: dict  # name -> [(seq, predicted_s, flown_s | None)]
+
+    @property
+    def passed(self) -> bool:
+        return self.result.passed
+
+
+def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
+    if not plan_dir.is_dir():
+        raise FlightError(f"{plan_dir}: no such plan folder")
+    try:
+        scenario = load_scenario(plan_dir / "scenario.toml")
+    except ScenarioError as err:
+        raise FlightError(str(err)) from None
+    uavs = []
+    for uav in scenario.uavs:
+        name = uav.name
+        mission_path = next((plan_dir / f"{name}{ext}" for ext in (".waypoints", ".plan")
+                             if (plan_dir / f"{name}{ext}").is_file()), None)
+        if mission_path is None:
+            raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
+        for need in (f"{name}.schedule.json", f"{name}.parm"):
+            if not (plan_dir / need).is_file():
+                raise FlightError(f"{plan_dir / need}: missing; run `cmpio mission {plan_dir}` to write it")
+        try:
+            mission = read_mission(mission_path)
+            schedule = read_schedule(plan_dir / f"{name}.schedule.json")
+        except MissionError as err:
+            raise FlightError(str(err)) from None
+        if not isinstance(schedule.get("start"), dict):
+            raise FlightError(f"{plan_dir / (name + '.schedule.json')}: start: missing; the mission has no "
+                              f"hold to start from (run `cmpio mission {plan_dir}` again)")
+        uavs.append(SitlUav(name, mission, schedule, plan_dir / f"{name}.parm"))
+    return scenario, uavs
+
+
+def _item_local(scenario: Scenario, mission: Mission, seq: int) -> np.ndarray:
+    """Local [x, y, z] of mission item `seq` (its lat/lon; z from its altitude frame)."""
+    it = mission.items[seq]
+    alt = it.alt_m + mission.home_alt_amsl_m if it.frame == FRAME_GLOBAL_RELATIVE_ALT else it.alt_m
+    return geodetic_to_local(scenario.origin, np.array([[it.lat_deg, it.lon_deg, alt]]))[0]
+
+
+def _first_heading_deg(scenario: Scenario, u: SitlUav) -> float:
+    """The simulated runway points along the first leg (gate -> route start); a real launch may point
+    anywhere: the hold absorbs it."""
+    st = u.schedule["start"]
+    gx, gy = st["gate_m"][:2]
+    sx, sy = _item_local(scenario, u.mission, st["route_start_seq"])[:2]
+    return math.degrees(math.atan2(sx - gx, sy - gy)) % 360.0
+
+
+def _last_leg(scenario: Scenario, u: SitlUav) -> tuple[np.ndarray, np.ndarray]:
+    """Local positions of the waypoint before the target and of the target (the last two NAV_WAYPOINTs)."""
+    seqs = [it.seq for it in u.mission.items[1:] if it.command == NAV_WAYPOINT]
+    return _item_local(scenario, u.mission, seqs[-2]), _item_local(scenario, u.mission, seqs[-1])
+
+
+def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, speedup: int,
+         loiter_check_s: float) -> dict:
+    from mission.atmosphere import eas2tas
+
+    o = scenario.origin
+    dt_off = scenario.atmosphere.temperature_offset_k if hasattr(scenario, "atmosphere") else 0.0
+    job_uavs, horizon = [], 0.0
+    for i, u in enumerate(uavs):
+        st, sch = u.schedule["start"], u.schedule
+        prof = next(x.profile for x in scenario.uavs if x.name == u.name)
+        hold_alt = o.base_altitude_msl_m + st["hold_centre_m"][2]
+        k = eas2tas(hold_alt, dt_off)
+        items = [[it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
+                  it.param4, it.lat_deg, it.lon_deg, it.alt_m] for it in u.mission.items]
+        home = u.mission.items[0]
+        target = _last_leg(scenario, u)[1]
+        nominal = float(sch["legs"][0]["speed_tas_mps"])
+        job_uavs.append({
+            "name": u.name, "instance": i, "sysid": i + 1,
+            "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, _first_heading_deg(scenario, u)],
+            "parm": str(u.parm.resolve()), "items": items,
+            "hold": {"centre_xy_m": st["hold_centre_m"][:2], "radius_m": st["hold_radius_m"],
+                     "direction": 1 if st["hold_direction"] == "cw" else -1, "gate_xy_m": st["gate_m"][:2]},
+            "hold_seq": st["hold_seq"], "release_seq": st["release_seq"],
+            "nominal_tas_mps": nominal, "min_tas_mps": prof.min_mps, "max_tas_mps": prof.max_mps,
+            "eas2tas_hold": k, "run_in_s": st["run_in_s"],
+            "target_xy_m": [float(target[0]), float(target[1])], "target_radius_m": sch["target_acceptance_radius_m"],
+        })
+        horizon = max(horizon, float(sch["arrival_time_s"]))
+    return {
+        "binary": str(binary), "defaults": [str(p) for p in default_params(binary)], "model": SITL_MODEL,
+        "speedup": speedup, "start_time_unix": SITL_START_TIME_UNIX,
+        "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
+        "sitl_params": SITL_PARAMS, "loiter_check_s": loiter_check_s,
+        # takeoff + hold (a few minutes) + the route + the loiter check, with room for a slow start
+        "max_time_s": 1200.0 + 1.5 * horizon + loiter_check_s,
+        "max_wall_s": 3000.0, "uavs": job_uavs,
+    }
+
+
+def _namespace_command(job_path: Path) -> list[str]:
+    inner = f"ip link set lo up && exec {sys.executable} -m flightsim.ardupilot.worker {job_path}"
+    flag = "-n" if os.geteuid() == 0 else "-rn"
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        raise FlightError("--engine ardupilot needs `unshare` and `ip` (util-linux, iproute2) to run SITL in a "
+                          "private loopback-only network namespace")
+    return ["unshare", flag, "sh", "-c", inner]
+
+
+def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_check_s: float = LOITER_CHECK_S,
+             progress: bool = True) -> SitlReport:
+    plan_dir = Path(plan_dir)
+    scenario, uavs = _load(plan_dir)
+    if speedup is None:
+        speedup = max(5, min(40, 100 // len(uavs)))
+    work = plan_dir / "ardupilot"
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir(parents=True)
+    job = _job(scenario, uavs, binary, work, speedup, loiter_check_s)
+    job_path = work / "job.json"
+    job_path.write_text(json.dumps(job, indent=1))
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[2]), env.get("PYTHONPATH", "")])
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(job["max_time_s"]), unit="sim s", desc=f"ArduPlane SITL {plan_dir.name}",
+                   leave=False, disable=None)
+    proc = subprocess.Popen(_namespace_command(job_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=env, text=True)
+    log = []
+    for line in proc.stdout:
+        if line.startswith("progress ") and bar is not None:
+            bar.update(max(0, min(round(float(line.split()[1])), bar.total) - bar.n))
+        else:
+            log.append(line)
+    proc.wait()
+    if bar is not None:
+        bar.close()
+    (work / "worker.log").write_text("".join(log))
+    result_path = work / "result.json"
+    if not result_path.is_file():
+        tail = "".join(log[-3:]).strip().replace("\n", " | ")
+        raise FlightError(f"{work}: the SITL run ended without a result (exit {proc.returncode}): {tail}")
+    result = json.loads(result_path.read_text())
+    if "error" in result:
+        raise FlightError(f"{work}: SITL: {result['error']}")
+    return _report(plan_dir, scenario, uavs, work, result)
+
+
+def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, res: dict,
+           grid: np.ndarray, wind: WindField) -> Trace:
+    t = data["t_boot_s"] - t0
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t = t[keep]
+
+    def on_grid(a: np.ndarray) -> np.ndarray:
+        a = a[keep]
+        if a.ndim == 1:
+            return np.interp(grid, t, a, left=np.nan, right=np.nan)
+        return np.stack([np.interp(grid, t, a[:, j], left=np.nan, right=np.nan) for j in range(a.shape[1])], 1)
+
+    lla = on_grid(data["lla"])
+    ok = np.isfinite(lla[:, 0])
+    lla_ok = lla[ok]
+    xyz = np.full((grid.size, 3), np.nan)
+    xyz[ok] = geodetic_to_local(scenario.origin, lla_ok)
+    # Outside a vehicle's telemetry (before its boot, after its stop) there is nothing to check.
+    gi = grid[ok]
+    att = on_grid(data["att_rad"])[ok]
+    v_ned = on_grid(data["v_ned_mps"])[ok]
+    seq = np.round(np.interp(gi, t, data["wp_seq"][keep].astype(float))).astype(int)
+    xyz = xyz[ok]
+    prev, target = _last_leg(scenario, u)
+    arrival = _arrival_s(xyz, gi, prev, target, float(u.schedule["target_acceptance_radius_m"]))
+    failure = res.get("failure")
+    return Trace(
+        name=u.name, sysid=sysid, t_s=gi, lla=lla_ok, xyz_m=xyz, att_rad=att,
+        tas_mps=on_grid(data["airspeed_mps"])[ok], gs_mps=on_grid(data["groundspeed_mps"])[ok],
+        vz_mps=-v_ned[:, 2], throttle=on_grid(data["throttle"])[ok], wind_mps=np.zeros((gi.size, 3)),
+        wp_seq=seq, terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]),
+        v_ne_mps=v_ned[:, :2], rates_radps=np.zeros((gi.size, 3)), inside=wind.inside(xyz),
+        xtrack_m=np.full(gi.size, np.nan), alt_err_m=np.full(gi.size, np.nan),
+        speed_err_mps=np.full(gi.size, np.nan), arrival_time_s=arrival,
+        closest_target_m=float(np.min(np.hypot(xyz[:, 0] - target[0], xyz[:, 1] - target[1]))) if xyz.size else
+        math.inf, failure=failure,
+    )
+
+
+def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndarray,
+               radius: float) -> float | None:
+    """First time after the route start that the aircraft is within the target's acceptance radius
+    of it along the last leg (the remaining along-track distance), as the schedule predicts it."""
+    d = target[:2] - prev[:2]
+    unit = d / np.hypot(*d)
+    rel = target[:2] - xyz[:, :2]
+    along = rel @ unit
+    lateral = np.abs(rel[:, 0] * unit[1] - rel[:, 1] * unit[0])
+    hit = (t >= 0) & (along <= radius) & (lateral < 500.0) & (np.hypot(rel[:, 0], rel[:, 1]) < 2000.0)
+    if not hit.any():
+        return None
+    k = int(np.argmax(hit))
+    if k == 0:
+        return float(t[0])
+    a0, a1 = along[k - 1] - radius, along[k] - radius
+    f = a0 / (a0 - a1) if a0 != a1 else 1.0
+    return float(t[k - 1] + f * (t[k] - t[k - 1]))
+
+
+def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict) -> SitlReport:
+    t0 = result.get("t0_s")
+    wind = WindField.from_scenario(scenario, 0.0)
+    datas = {u.name: dict(np.load(work / f"{u.name}.samples.npz")) for u in uavs}
+    if t0 is None:
+        t0 = max(float(d["t_boot_s"][-1]) for d in datas.values() if d["t_boot_s"].size)
+    lo = min(float(d["t_boot_s"][0]) for d in datas.values() if d["t_boot_s"].size) - t0
+    hi = max(float(d["t_boot_s"][-1]) for d in datas.values() if d["t_boot_s"].size) - t0
+    grid = np.round(np.arange(math.ceil(lo * TRACE_HZ), math.floor(hi * TRACE_HZ) + 1) / TRACE_HZ, 3)
+    traces = [_trace(scenario, u, i + 1, datas[u.name], t0, result["uavs"][u.name], grid, wind)
+              for i, u in enumerate(uavs)]
+    traces = _common_span(traces)
+    planned = max(float(u.schedule["arrival_time_s"]) for u in uavs)
+    res = check_flight(traces, scenario, planned)
+    wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
+    flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
+    flight["engine"] = "ardupilot"
+    flight["route_start_t0_s"] = round(t0, 3)
+    flight["releases"] = {u.name: {k: result["uavs"][u.name][k] for k in ("captured_s", "released_s",
+                                                                           "release_error_s")}
+                          for u in uavs}
+    flight["waypoint_times"] = {n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v]
+                                for n, v in wp_times.items()}
+    files = [(plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode())]
+    for tr in traces:
+        files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
+        tlog = work / tr.name / f"{tr.name}.tlog"
+        if tlog.is_file():
+            files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
+    written = write_many_atomic(files)
+    return SitlReport(plan_dir, res, tuple(written), t0, wp_times)
+
+
+def _common_span(traces: list[Trace]) -> list[Trace]:
+    """Cut every trace to the times all of them have, so the checks compare the same instants."""
+    if not traces:
+        return traces
+    lo = max(float(tr.t_s[0]) for tr in traces if tr.t_s.size)
+    hi = min(float(tr.t_s[-1]) for tr in traces if tr.t_s.size)
+    out = []
+    for tr in traces:
+        m = (tr.t_s >= lo - 1e-9) & (tr.t_s <= hi + 1e-9)
+        fields = {}
+        for f in tr.__dataclass_fields__:
+            v = getattr(tr, f)
+            fields[f] = v[m] if isinstance(v, np.ndarray) and v.shape[:1] == tr.t_s.shape else v
+        out.append(Trace(**fields))
+    return out
+
+
+def _waypoint_times(u: SitlUav, res: dict, t0: float) -> list[tuple[int, float, float | None]]:
+    """Per planned waypoint: the schedule's time and when ArduPlane reported it reached (route time)."""
+    reached: dict[int, float] = {}
+    for t, text in res["events"]:
+        if text.startswith("reached item "):
+            seq = int(text.split()[-1])
+            reached.setdefault(seq, t - t0)
+    out = []
+    for w in u.schedule["waypoints"]:
+        seq = int(w["seq"])
+        out.append((seq, float(w["eta_s"]), None if seq not in reached else round(reached[seq], 3)))
+    return out

@@ -1,0 +1,250 @@
+"""Fly every UAV of a job in ArduPlane SITL at the same time (run inside the network namespace).
+
+    python -m flightsim.ardupilot.worker JOB.json
+
+One `arduplane` process per UAV (`-I n`: its own ports, its own working folder, `--home` from the
+mission's home, ArduPilot's default parameters for the model, then the UAV's `.parm`, then the
+SITL-only overrides), all started with the same `--start-time`. Per vehicle: wait for a GPS fix,
+upload the mission with the MISSION protocol and read it back (it must be the file's items), AUTO,
+arm: the takeoff item and the hold follow by themselves.
+
+**One clock.** Every instance simulates its own world on its own clock, which starts at 0 at boot
+and runs at `--speedup` times the wall clock as far as the CPU allows. The instances never interact,
+so their clocks need not run in lockstep: each sample, command and event is stamped with the
+vehicle's own simulated time since boot (`time_boot_ms`), and every vehicle booted with the same
+simulated UTC, so equal stamps mean the same simulated instant. The ground-station actions (the
+release) are also timed on each vehicle's own clock.
+
+**The start.** When every vehicle circles its hold, the common route start t0 (simulated time
+since boot) is fixed `HOLD_LAPS` laps after the latest capture; from then on each vehicle's
+`ReleaseController` locks its phase and releases it at its gate (MISSION_SET_CURRENT to the release
+item). The run ends `loiter_check_s` after the last arrival (or at `max_time_s`).
+
+Output into the job folder: `result.json` (t0, per vehicle: releases, events, failures) and per
+vehicle `<name>.samples.npz` (10 Hz telemetry), `<name>.tlog` and its dataflash logs.
+Progress: one line `progress <sim s>` on stdout every few wall seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.ardupilot.link import LinkError, VehicleLink, WireItem
+from flightsim.release import HoldGeometry, ReleaseController
+from mission.geodesy import geodetic_to_local
+from planner.scenario import Origin
+
+HOLD_LAPS = 3.5  # laps between the last capture and t0: enough to shift any phase by half a lap
+BASE_PORT = 5760
+
+
+def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
+    folder.mkdir(parents=True, exist_ok=True)
+    overrides = folder / "sitl-overrides.parm"
+    overrides.write_text("".join(f"{k} {v}\n" for k, v in job["sitl_params"].items()))
+    defaults = [*job["defaults"], uav["parm"], str(overrides)]
+    lat, lon, alt, hdg = uav["home"]
+    cmd = [job["binary"], "-w", "--model", job["model"], "--speedup", str(job["speedup"]),
+           "-I", str(uav["instance"]), "--sysid", str(uav["sysid"]),
+           "--home", f"{lat:.8f},{lon:.8f},{alt:.3f},{hdg:.1f}",
+           "--defaults", ",".join(defaults)]
+    if job.get("start_time_unix") is not None:
+        cmd += ["--start-time", str(job["start_time_unix"])]
+    return subprocess.Popen(cmd, cwd=folder, stdout=open(folder / "sitl.out", "wb"), stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL)
+
+
+class _Vehicle:
+    def __init__(self, job: dict, uav: dict, folder: Path) -> None:
+        self.uav = uav
+        self.name = uav["name"]
+        self.folder = folder
+        self.origin = Origin(**job["origin"])
+        self.rows: list[tuple] = []
+        self.events: list[tuple[float, str]] = []
+        self.failure: str | None = None
+        self.t_s = 0.0
+        self.seq = 0
+        self.att = (math.nan, math.nan, math.nan)
+        self.hud = (math.nan, math.nan, math.nan)  # airspeed, groundspeed, throttle
+        self.captured_at: float | None = None
+        self.arrived_at: float | None = None
+        self.controller: ReleaseController | None = None
+        h = uav["hold"]
+        self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]))
+        self.link: VehicleLink | None = None
+        self.armed = False
+
+    def connect(self) -> None:
+        self.link = VehicleLink(self.name, BASE_PORT + 10 * self.uav["instance"], self.uav["sysid"],
+                                str(self.folder / f"{self.name}.tlog"))
+
+    def prepare(self) -> list:
+        link = self.link
+        link.wait_gps_fix()
+        items = [WireItem(*it) for it in self.uav["items"]]
+        link.upload(items)
+        back = link.download()
+        link.set_auto()
+        link.arm()
+        self.events.append((self.t_s, "armed in AUTO"))
+        return back
+
+    def handle(self, msg) -> None:
+        typ = msg.get_type()
+        if typ == "GLOBAL_POSITION_INT":
+            self.t_s = msg.time_boot_ms / 1000.0
+            self.rows.append((self.t_s, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0, *self.att, *self.hud,
+                              msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0, self.seq))
+            self._navigate(msg)
+        elif typ == "ATTITUDE":
+            self.att = (msg.roll, msg.pitch, msg.yaw)
+        elif typ == "VFR_HUD":
+            self.hud = (msg.airspeed, msg.groundspeed, msg.throttle / 100.0)
+        elif typ == "MISSION_CURRENT":
+            if msg.seq != self.seq:
+                self.events.append((self.t_s, f"mission item {msg.seq}"))
+            self.seq = msg.seq
+        elif typ == "MISSION_ITEM_REACHED":
+            self.events.append((self.t_s, f"reached item {msg.seq}"))
+        elif typ == "STATUSTEXT":
+            self.events.append((self.t_s, f"statustext: {msg.text}"))
+        elif (typ == "HEARTBEAT" and msg.get_srcSystem() == self.uav["sysid"] and self.arrived_at is None
+              and self.armed and msg.custom_mode != 10 and self.failure is None):
+            self.failure = f"{self.name}: the autopilot left AUTO (mode {msg.custom_mode}) at t_boot = {self.t_s:.1f} s"
+
+    def _navigate(self, msg) -> None:
+        x, y, _z = geodetic_to_local(self.origin, np.array([[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0]]))[0]
+        gs = math.hypot(msg.vx, msg.vy) / 100.0
+        if self.seq == self.uav["hold_seq"] and self.captured_at is None:
+            cx, cy = self.hold.centre_xy_m
+            if abs(math.hypot(x - cx, y - cy) - self.hold.radius_m) < 0.2 * self.hold.radius_m:
+                self.captured_at = self.t_s
+                self.events.append((self.t_s, "hold captured"))
+        if self.controller is not None and self.seq == self.uav["hold_seq"]:
+            cmd = self.controller.update(self.t_s, x, y, gs)
+            if cmd.speed_tas_mps is not None:
+                self.link.command_airspeed(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2))
+            if cmd.release:
+                self.link.set_current(self.uav["release_seq"])
+                self.events.append((self.t_s, f"released (predicted gate error "
+                                              f"{self.controller.release_error_s:+.2f} s)"))
+        tx, ty = self.uav["target_xy_m"]
+        if (self.arrived_at is None and self.controller is not None and self.controller.released_at_s is not None
+                and math.hypot(x - tx, y - ty) <= self.uav["target_radius_m"]):
+            self.arrived_at = self.t_s
+            self.events.append((self.t_s, "arrived at the target"))
+
+    def samples(self) -> dict[str, np.ndarray]:
+        a = np.array(self.rows, dtype=float).reshape(-1, 14)
+        return {"t_boot_s": a[:, 0], "lla": a[:, 1:4], "att_rad": a[:, 4:7], "airspeed_mps": a[:, 7],
+                "groundspeed_mps": a[:, 8], "throttle": a[:, 9], "v_ned_mps": a[:, 10:13],
+                "wp_seq": a[:, 13].astype(int)}
+
+
+def run(job_path: Path) -> int:
+    job = json.loads(job_path.read_text())
+    out = job_path.parent
+    procs, vehicles = [], []
+    status = 0
+    try:
+        for uav in job["uavs"]:
+            folder = out / uav["name"]
+            procs.append(_launch(job, uav, folder))
+            vehicles.append(_Vehicle(job, uav, folder))
+        for v in vehicles:
+            v.connect()
+        readback = {}
+        for v in vehicles:
+            back = v.prepare()
+            readback[v.name] = [[m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4,
+                                 m.x / 1e7, m.y / 1e7, m.z] for m in back]
+        t0 = None
+        last_progress = time.monotonic()
+        wall_deadline = time.monotonic() + job["max_wall_s"]
+        while True:
+            busy = False
+            for v in vehicles:
+                while (msg := v.link.poll()) is not None:
+                    busy = True
+                    if msg.get_type() == "BAD_DATA":
+                        continue
+                    v.handle(msg)
+            if t0 is None and all(v.captured_at is not None for v in vehicles):
+                lap_s = max(2 * math.pi * v.hold.radius_m / v.uav["nominal_tas_mps"] for v in vehicles)
+                t0 = max(v.t_s for v in vehicles) + HOLD_LAPS * lap_s
+                for v in vehicles:
+                    u = v.uav
+                    v.controller = ReleaseController(v.hold, t0 - u["run_in_s"], u["nominal_tas_mps"],
+                                                     u["min_tas_mps"], u["max_tas_mps"])
+                    v.events.append((v.t_s, f"route start t0 = {t0:.2f} s (simulated time since boot)"))
+            now_sim = min(v.t_s for v in vehicles)
+            if t0 is not None:
+                done = [v.failure is not None or v.arrived_at is not None for v in vehicles]
+                if all(done):
+                    last = max((v.arrived_at for v in vehicles if v.arrived_at is not None), default=now_sim)
+                    if now_sim >= last + job["loiter_check_s"]:
+                        break
+            if now_sim > job["max_time_s"] or any(v.t_s > job["max_time_s"] + 60 for v in vehicles):
+                for v in vehicles:
+                    if v.failure is None and v.arrived_at is None:
+                        v.failure = f"{v.name}: did not reach the target within {job['max_time_s']:.0f} s"
+                break
+            if time.monotonic() > wall_deadline:
+                for v in vehicles:
+                    if v.failure is None and v.arrived_at is None:
+                        v.failure = f"{v.name}: SITL run stopped after {job['max_wall_s']:.0f} s of wall time"
+                break
+            for p, v in zip(procs, vehicles, strict=True):
+                if p.poll() is not None and v.failure is None:
+                    v.failure = f"{v.name}: the arduplane process exited (status {p.returncode})"
+            if all(p.poll() is not None for p in procs):
+                break
+            if time.monotonic() - last_progress > 2.0:
+                print(f"progress {now_sim:.1f}", flush=True)
+                last_progress = time.monotonic()
+            if not busy:
+                time.sleep(0.001)
+        result = {"t0_s": t0, "readback": readback, "uavs": {}}
+        for v in vehicles:
+            np.savez(out / f"{v.name}.samples.npz", **v.samples())
+            c = v.controller
+            result["uavs"][v.name] = {
+                "failure": v.failure, "events": v.events, "captured_s": v.captured_at,
+                "released_s": None if c is None else c.released_at_s,
+                "release_error_s": None if c is None else c.release_error_s,
+                "arrived_s": v.arrived_at,
+            }
+        (out / "result.json").write_text(json.dumps(result, indent=1))
+    except LinkError as err:
+        (out / "result.json").write_text(json.dumps({"error": str(err)}))
+        status = 1
+    finally:
+        for v in vehicles:
+            if v.link is not None:
+                v.link.close()
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        for v in vehicles:
+            logs = v.folder / "logs"
+            for f in sorted(logs.glob("*.BIN")) if logs.is_dir() else []:
+                shutil.copy2(f, v.folder / f"{v.name}-{f.name}")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(run(Path(sys.argv[1])))
