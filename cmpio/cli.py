@@ -187,12 +187,26 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
 @click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
               help="Monte Carlo flights with varied turbulence seeds and wind.")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
-def fly(plan_dir, aircraft, wind_scale, runs, seed) -> None:
-    """Fly every mission of PLAN_DIR in JSBSim and check separation, arrival spread and clearance."""
-    from flightsim.validate import fly_plan_dir
+@click.option("--engine", default="jsbsim", show_default=True, type=click.Choice(["jsbsim", "ardupilot"]),
+              help="Flight engine: our JSBSim model and autopilot, or the real ArduPlane flight code (SITL).")
+@click.option("--ardupilot", "ardupilot", default=None, type=click.Path(path_type=Path),
+              help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).")
+@click.option("--speedup", default=None, type=click.IntRange(1, 200),
+              help="SITL simulation speed-up over the wall clock (default: 100 / number of UAVs, 5-40).")
+def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup) -> None:
+    """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
+    d = _plan_dir(plan_dir)
+    if engine == "ardupilot":
+        from flightsim.ardupilot.engine import find_binary, fly_sitl
 
-    report = fly_plan_dir(_plan_dir(plan_dir), aircraft=aircraft, wind_scale=wind_scale, runs=runs,
-                          seed=seed, progress=True)
+        if runs != 1 or wind_scale != 1.0 or aircraft is not None:
+            raise CliError("--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
+                           "--runs, --wind-scale and --aircraft are for the JSBSim engine")
+        report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True)
+    else:
+        from flightsim.validate import fly_plan_dir
+
+        report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)

@@ -53,6 +53,10 @@ SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boot
 SITL_PARAMS = {
     "MAV1_POSITION": 10, "MAV1_EXTRA1": 10, "MAV1_EXTRA2": 10, "MAV1_EXT_STAT": 2, "MAV1_EXTRA3": 2,
     "TERRAIN_ENABLE": 0, "RTL_AUTOLAND": 0, "SIM_WIND_SPD": 0, "SIM_WIND_TURB": 0,
+    # SITL gives its simulated pitot SIM_ARSPD_RATIO 1.99 against the vehicle's ARSPD_RATIO 2: a 0.25 %
+    # miscalibrated airspeed sensor (measured: 0.33 % slow, 2 s late over 550 s). A real airframe is
+    # calibrated (ARSPD_AUTOCAL); give the simulated sensor the vehicle's ratio.
+    "SIM_ARSPD_RATIO": 2.0,
 }
 HOW_TO_GET = (
     "give the ArduPlane SITL binary with --ardupilot PATH or the CMPIO_ARDUPLANE environment variable "
@@ -99,10 +103,38 @@ class SitlReport:
     written: tuple[Path, ...]
     t0_s: float | None
     waypoint_times: dict  # name -> [(seq, predicted_s, flown_s | None)]
+    planned_s: dict  # name -> the schedule's arrival_time_s
 
     @property
     def passed(self) -> bool:
         return self.result.passed
+
+    def table(self) -> str:
+        """Per UAV: arrival vs plan, clearance, wind-zone time; per pair: separation; per waypoint: the
+        schedule's time beside ArduPlane's; then the failures."""
+        res = self.result
+        lines = [f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'clear m':>8} {'wind s':>7}"]
+        for u in res.uavs:
+            planned = self.planned_s.get(u.name)
+            err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
+            lines.append(f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
+                         f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7}")
+        for p in res.pairs:
+            lines.append(f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
+                         f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)")
+        lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s "
+                     "of simulated time")
+        lines.append("waypoint times (route clock, s): planned / ArduPlane / difference")
+        for name, rows in self.waypoint_times.items():
+            cells = [f"{seq}: {p:.1f}/{_f(f, 1)}/{_f(None if f is None else f - p, 2)}" for seq, p, f in rows]
+            lines.append(f"  {name}: " + ", ".join(cells))
+        lines.extend(f"FAIL: {f}" for f in res.failures)
+        lines.append("PASSED" if self.passed else "FAILED")
+        return "\n".join(lines)
+
+
+def _f(x: float | None, nd: int) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
 def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
@@ -337,7 +369,8 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
         if tlog.is_file():
             files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
     written = write_many_atomic(files)
-    return SitlReport(plan_dir, res, tuple(written), t0, wp_times)
+    planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
+    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by)
 
 
 def _common_span(traces: list[Trace]) -> list[Trace]:
