@@ -168,6 +168,26 @@ class FlightChecks:
 
 
 @dataclass(frozen=True)
+class Atmosphere:
+    """The ISA atmosphere the missions are written for (mission.atmosphere): ISA + ΔT."""
+
+    temperature_offset_k: float = 0.0
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """How the mission files start and end (mission.hold, mission.end_loiter)."""
+
+    run_in_m: float = 1500.0  # straight run from the hold's gate to the route start
+    end_loiter: str = "stacked"  # "stacked" (levels loiter_stack_m apart) or "spread" (same altitude)
+    loiter_stack_m: float = 150.0
+    hold_radius_factor: float = 1.25  # hold and end-loiter radius over the minimum turn radius
+
+
+END_LOITER_MODES = ("stacked", "spread")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     description: str
@@ -182,6 +202,8 @@ class Scenario:
     cooperation: Cooperation
     algorithm: Algorithm
     flight: FlightChecks = field(compare=False)
+    atmosphere: Atmosphere = field(default_factory=Atmosphere)
+    mission: MissionSettings = field(default_factory=MissionSettings)
 
 
 # ---------------------------------------------------------------- schema
@@ -281,6 +303,15 @@ FLIGHT = {
     "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
     "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
 }
+ATMOSPHERE = {
+    "temperature_offset_k": ("float", -60.0, 60.0, 0.0),
+}
+MISSION = {
+    "run_in_m": ("float", 300.0, 20_000.0, 1500.0),
+    "end_loiter": ("str", None, None, "stacked"),
+    "loiter_stack_m": ("float", 0.0, 2000.0, 150.0),
+    "hold_radius_factor": ("float", 1.05, 5.0, 1.25),
+}
 TOP = {
     "name": ("str", None, None, _REQ),
     "description": ("text", None, None, ""),
@@ -295,6 +326,8 @@ TOP = {
     "cooperation": ("table", COOPERATION, None, {}),
     "algorithm": ("table", ALGORITHM, None, {}),
     "flight": ("table", FLIGHT, None, {}),
+    "atmosphere": ("table", ATMOSPHERE, None, {}),
+    "mission": ("table", MISSION, None, {}),
 }
 _LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV}
 
@@ -436,6 +469,10 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         chk.fail("cooperation.leader_candidates", f"{coop.leader_candidates} exceeds algorithm.population = "
                  f"{alg.population}; allowed [1, {alg.population}]")
 
+    ms = v["mission"]
+    if ms["end_loiter"] not in END_LOITER_MODES:
+        chk.fail("mission.end_loiter", f"{ms['end_loiter']!r} is not allowed; allowed {', '.join(END_LOITER_MODES)}")
+
     uavs = []
     names = set()
     for i, u in enumerate(v["uavs"]):
@@ -455,6 +492,7 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         origin=Origin(**v["origin"]), space=space, terrain=terrain, wind_zones=wind_zones,
         profiles=tuple(profiles.values()), uavs=tuple(uavs), cost=Cost(**v["cost"]),
         cooperation=coop, algorithm=alg, flight=FlightChecks(**fl),
+        atmosphere=Atmosphere(**v["atmosphere"]), mission=MissionSettings(**ms),
     )
     _check_geometry(scenario, chk)
     return scenario

@@ -167,3 +167,30 @@ def test_random_malformed_scenarios_only_raise_scenario_error(raw):
     except ScenarioError as err:
         assert "\n" not in str(err)
         assert str(err).startswith("fuzz.toml: ")
+
+
+def test_atmosphere_and_mission_tables_default_and_load():
+    s = scenario_from_dict(flat_dict(), "ok.toml")
+    assert s.atmosphere.temperature_offset_k == 0.0
+    assert (s.mission.run_in_m, s.mission.end_loiter, s.mission.loiter_stack_m, s.mission.hold_radius_factor) == (
+        1500.0, "stacked", 150.0, 1.25)
+    raw = flat_dict()
+    raw["atmosphere"] = {"temperature_offset_k": 15}
+    raw["mission"] = {"run_in_m": 2500.0, "end_loiter": "spread", "loiter_stack_m": 0, "hold_radius_factor": 2}
+    s = scenario_from_dict(raw, "ok.toml")
+    assert s.atmosphere.temperature_offset_k == 15.0 and s.mission.end_loiter == "spread"
+    assert (s.mission.run_in_m, s.mission.hold_radius_factor) == (2500.0, 2.0)
+
+
+@pytest.mark.parametrize(("table", "key", "value", "fragment"), [
+    ("atmosphere", "temperature_offset_k", 61.0, "temperature_offset_k: 61.0 is out of range; allowed [-60, 60]"),
+    ("mission", "run_in_m", 200.0, "mission.run_in_m: 200.0 is out of range; allowed [300, 20000]"),
+    ("mission", "end_loiter", "circle", "mission.end_loiter: 'circle' is not allowed; allowed stacked, spread"),
+    ("mission", "loiter_stack_m", -1.0, "mission.loiter_stack_m: -1.0 is out of range; allowed [0, 2000]"),
+    ("mission", "hold_radius_factor", 1.0, "mission.hold_radius_factor: 1.0 is out of range; allowed [1.05, 5]"),
+    ("mission", "hold_m", 1.0, "mission.hold_m: unknown key"),
+])  # fmt: skip
+def test_atmosphere_and_mission_keys_are_checked(table, key, value, fragment):
+    raw = flat_dict()
+    raw[table] = {key: value}
+    bad(raw, fragment)
