@@ -76,10 +76,11 @@ def fly_by_path(
     speeds_mps: np.ndarray,
     max_bank_deg: float,
     target_radius_m: float,
-    max_switch_m: float = math.inf,
+    max_switch_m: float | np.ndarray = math.inf,
 ) -> FlownPath:
-    """The flown path and its timing for per-leg airspeeds `speeds_mps` (n_leg,). `max_switch_m` caps the
-    distance at which the autopilot switches to the next leg (ArduPlane: 255 m)."""
+    """The flown path and its timing for per-leg true airspeeds `speeds_mps` (n_leg,). `max_switch_m` caps
+    the distance at which the autopilot switches to the next leg (ArduPlane: 255 m), one number or one per
+    waypoint (n_wp,): the acceptance radii written."""
     p = np.asarray(waypoints_m, dtype=float)
     v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
     d = np.diff(p, axis=0)  # (n_leg, 3)
