@@ -1,0 +1,80 @@
+"""Horizontal loiter circles (the hold and the end loiter): geometry, sampling, clearance and distance.
+
+Local frame x east, y north, z up. A circle is flown at one altitude `centre_m[2]`, clockwise ("cw",
+seen from above) or counter-clockwise ("ccw"). right(u) = (u_y, -u_x) is the horizontal unit vector
+to the right of the heading u; a clockwise circle whose centre is r·right(u) from a point P passes P
+heading exactly along u (a counter-clockwise one with the centre at -r·right(u) does too).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.scenario import Profile, Terrain
+from planner.terrain import terrain_height_m
+
+SAMPLE_STEP_M = 10.0  # circles and run-ins are checked at points this far apart
+DIRECTIONS = ("cw", "ccw")
+
+
+@dataclass(frozen=True)
+class Circle:
+    centre_m: tuple[float, float, float]
+    radius_m: float  # intended (= flown) radius
+    direction: str  # "cw" or "ccw"
+
+    def samples_m(self, step_m: float = SAMPLE_STEP_M) -> np.ndarray:
+        """(n, 3) points on the circle at most `step_m` apart along it."""
+        n = max(8, math.ceil(2.0 * math.pi * self.radius_m / step_m))
+        a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+        cx, cy, cz = self.centre_m
+        return np.column_stack([cx + self.radius_m * np.cos(a), cy + self.radius_m * np.sin(a), np.full(n, cz)])
+
+
+def right_of(u: np.ndarray) -> np.ndarray:
+    """Horizontal unit vector to the right of the horizontal unit heading u (x east, y north)."""
+    return np.array([u[1], -u[0]])
+
+
+def tangent_circle(
+    point_m: np.ndarray, u: np.ndarray, radius_m: float, direction: str, offset_m: float = 0.0
+) -> Circle:
+    """The circle through `point_m` (pushed `offset_m` further out) that passes it heading along u."""
+    side = 1.0 if direction == "cw" else -1.0
+    c = np.asarray(point_m[:2], dtype=float) + side * (radius_m + offset_m) * right_of(u)
+    return Circle((float(c[0]), float(c[1]), float(point_m[2])), float(radius_m), direction)
+
+
+def segment_samples_m(a_m: np.ndarray, b_m: np.ndarray, step_m: float = SAMPLE_STEP_M) -> np.ndarray:
+    """(n, 3) points from a to b inclusive, at most `step_m` apart."""
+    a, b = np.asarray(a_m, dtype=float), np.asarray(b_m, dtype=float)
+    n = max(2, math.ceil(float(np.linalg.norm(b - a)) / step_m) + 1)
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def clearance_problem(points_m: np.ndarray, terrain: Terrain, profile: Profile) -> str:
+    """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not."""
+    ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1])
+    margin = points_m[:, 2] - ground - profile.min_clearance_m
+    k = int(np.argmin(margin))
+    if margin[k] < 0.0:
+        return (
+            f"({points_m[k, 0]:.0f}, {points_m[k, 1]:.0f}) at z = {points_m[k, 2]:.0f} m is below the terrain "
+            f"({ground[k]:.0f} m) + min_clearance_m {profile.min_clearance_m:g}"
+        )
+    if float(points_m[:, 2].max()) > profile.ceiling_m + 1e-6:
+        top = float(points_m[:, 2].max())
+        return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({profile.ceiling_m:g} m)"
+    return ""
+
+
+def min_distance_m(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest distance between two sets of points (n, k) and (m, k), in chunks to bound the memory."""
+    best = math.inf
+    for i in range(0, len(a), 512):
+        d = np.linalg.norm(a[i : i + 512, None, :] - b[None, :, :], axis=2)
+        best = min(best, float(d.min()))
+    return best

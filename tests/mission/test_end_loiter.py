@@ -1,0 +1,67 @@
+"""End loiters: tangent to the last leg, stacked levels, spread centres, and the pairwise check."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
+from tests.mission.plans import golden_world
+
+TERRAIN, PROFILE = golden_world()  # flat ground at 50 m, ceiling 1200 m, clearance 50 m
+EAST = np.array([1.0, 0.0])
+
+
+def _req(name: str, target, radius_m: float = 500.0, profile=PROFILE) -> EndRequest:
+    return EndRequest(name, np.array(target, dtype=float), EAST, radius_m, profile)
+
+
+def test_stack_offsets() -> None:
+    assert stack_offsets_m(150.0, 5) == [0.0, 150.0, -150.0, 300.0, -300.0]
+
+
+def test_circle_is_tangent_to_the_last_leg_at_the_target() -> None:
+    (c,), problems = place_end_loiters([_req("A", [5000.0, 5000.0, 600.0])], "stacked", 150.0, 100.0, TERRAIN)
+    assert problems == []
+    assert c.direction == "cw" and c.centre_m == pytest.approx((5000.0, 4500.0, 600.0))  # right of east = south
+
+
+def test_stacked_levels_in_uav_order_skipping_the_ceiling() -> None:
+    reqs = [_req(n, [5000.0, 5000.0, 1000.0]) for n in ("A", "B", "C", "D")]
+    circles, problems = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
+    assert problems == []
+    # 0, +150 (1150 m), +300 would break the 1200 m ceiling: skipped for -150; then -300.
+    assert [c.centre_m[2] for c in circles] == [1000.0, 1150.0, 850.0, 700.0]
+
+
+def test_stacked_levels_skip_the_terrain() -> None:
+    prof = dataclasses.replace(PROFILE, min_clearance_m=200.0)  # 250 m is the lowest allowed level
+    reqs = [_req(n, [5000.0, 5000.0, 300.0], profile=prof) for n in ("A", "B", "C")]
+    circles, problems = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
+    assert problems == []
+    assert [c.centre_m[2] for c in circles] == [300.0, 450.0, 600.0]
+
+
+def test_spread_keeps_one_altitude_and_the_horizontal_separation() -> None:
+    reqs = [_req(n, [5000.0, 5000.0 + 30.0 * i, 600.0]) for i, n in enumerate(("A", "B", "C"))]
+    circles, problems = place_end_loiters(reqs, "spread", 150.0, 100.0, TERRAIN)
+    assert problems == []
+    assert {c.centre_m[2] for c in circles} == {600.0}
+    assert [c.direction for c in circles] == ["cw", "ccw", "cw"]
+    for i in range(3):
+        for j in range(i + 1, 3):
+            a, b = circles[i], circles[j]
+            centre = np.hypot(a.centre_m[0] - b.centre_m[0], a.centre_m[1] - b.centre_m[1])
+            # Circles of 500 m keep 150 m apart: centres at least 1150 m apart.
+            assert centre >= 1150.0 - 10.0
+
+
+def test_pairwise_check_fails_for_one_level_without_stack() -> None:
+    reqs = [_req(n, [5000.0, 5000.0, 600.0]) for n in ("A", "B")]
+    _, problems = place_end_loiters(reqs, "stacked", 0.0, 100.0, TERRAIN)
+    assert problems and problems[-1][0] == ["A", "B"] and "end loiters of A and B" in problems[-1][1]
+    # A stack of 120 m is less than d + 50 = 150 m: still a problem.
+    _, problems = place_end_loiters(reqs, "stacked", 120.0, 100.0, TERRAIN)
+    assert problems and "150 m" in problems[-1][1]

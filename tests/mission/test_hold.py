@@ -1,0 +1,75 @@
+"""The hold: gate on the circle, tangent along the first leg, circling direction, side choice, checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mission.circles import right_of
+from mission.hold import HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+from mission.timing import turn_radius_m
+from tests.mission.plans import golden_world
+
+TERRAIN, PROFILE = golden_world()  # flat ground at 50 m, ceiling 1200 m, clearance 50 m
+
+
+def _req(name: str, start, heading_deg: float, radius_m: float = 552.0) -> HoldRequest:
+    a = math.radians(heading_deg)
+    return HoldRequest(name, np.array(start, dtype=float), np.array([math.sin(a), math.cos(a)]), radius_m, PROFILE)
+
+
+def test_radius_is_the_factor_times_the_turn_radius_rounded_up() -> None:
+    r = float(turn_radius_m(50.0, 30.0))
+    assert loiter_radius_m(50.0, 30.0, 1.25) == math.ceil(1.25 * r) == 552.0
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 37.0, 135.0, 260.0])
+def test_gate_lies_on_the_circle_and_the_circling_direction_passes_it_along_u(heading_deg) -> None:
+    req = _req("A", [1000.0, 2000.0, 300.0], heading_deg)
+    (hold,), problems = place_holds([req], 1500.0, 500.0, TERRAIN)
+    assert problems == []
+    u = req.heading
+    g = np.array(hold.gate_m)
+    assert g == pytest.approx(req.start_m - 1500.0 * np.array([u[0], u[1], 0.0]))
+    c = np.array(hold.circle.centre_m)
+    rel = g[:2] - c[:2]
+    assert np.linalg.norm(rel) == pytest.approx(hold.circle.radius_m)
+    assert c[2] == g[2] == 300.0
+    # Velocity of a circling aircraft at G: clockwise (rel_y, -rel_x), counter-clockwise the opposite.
+    tangent = np.array([rel[1], -rel[0]]) if hold.circle.direction == "cw" else np.array([-rel[1], rel[0]])
+    assert tangent / np.linalg.norm(tangent) == pytest.approx(u, abs=1e-12)
+    # Default (no other hold): clockwise, centre to the right of u.
+    assert hold.circle.direction == "cw"
+    assert c[:2] == pytest.approx(g[:2] + hold.circle.radius_m * right_of(u))
+
+
+def test_the_second_uav_takes_the_side_away_from_the_first() -> None:
+    # Two UAVs 2.5 km apart, both heading north: B's clockwise hold would lie towards A's.
+    a, b = _req("A", [2500.0, 0.0, 300.0], 0.0), _req("B", [0.0, 0.0, 300.0], 0.0)
+    holds, problems = place_holds([a, b], 1500.0, 500.0, TERRAIN)
+    assert problems == []
+    assert [h.circle.direction for h in holds] == ["cw", "ccw"]
+    assert holds[1].circle.centre_m[0] < 0.0  # mirrored to the west, outside the box: allowed
+
+
+def test_hold_circles_too_close_are_a_problem() -> None:
+    # 1.5 km apart, parallel: either side leaves less than D = 500 m between some pair of circles.
+    reqs = [_req(n, [x, 0.0, 300.0], 0.0) for n, x in (("A", 0.0), ("B", 1200.0), ("C", 2400.0))]
+    _, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN)
+    assert any("hold circles of" in why and "early_separation_m = 500" in why for _, why in problems)
+
+
+def test_hold_below_the_terrain_clearance_or_above_the_ceiling_is_a_problem() -> None:
+    low = _req("A", [0.0, 0.0, 80.0], 90.0)  # ground 50 m + 50 m clearance > 80 m
+    _, problems = place_holds([low], 1500.0, 500.0, TERRAIN)
+    assert [names for names, _ in problems] == [["A"], ["A"]]
+    assert "hold circle" in problems[0][1] and "run-in" in problems[1][1]
+    high = _req("A", [0.0, 0.0, 1300.0], 90.0)
+    _, problems = place_holds([high], 1500.0, 500.0, TERRAIN)
+    assert problems and "above the ceiling" in problems[0][1]
+
+
+def test_first_leg_heading() -> None:
+    assert first_leg_heading(np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 10.0]])) == pytest.approx([0.6, 0.8])
