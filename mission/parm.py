@@ -1,0 +1,78 @@
+"""`<UAV>.parm`: the ArduPlane parameters a mission file relies on (Mission Planner / MAVProxy format).
+
+One `NAME VALUE` per line after `#` comment lines. Why each value:
+- SYSID_THISMAV: UAV index + 1, so the vehicles of one plan are told apart on a shared link.
+- AIRSPEED_MIN = floor(smallest commanded EAS - 2), but at least floor(min_mps / eas2tas(highest
+  altitude of the mission)): the profile's slowest TAS as EAS where that EAS is smallest, so the floor
+  never rises above a commanded speed. AIRSPEED_MAX = ceil(largest commanded EAS + 2). ArduPlane
+  silently ignores a DO_CHANGE_SPEED outside [AIRSPEED_MIN, AIRSPEED_MAX]: every item must lie inside.
+- AIRSPEED_CRUISE: the first leg's EAS (what AUTO flies before the first speed item runs).
+- ROLL_LIMIT_DEG: the profile's max_bank_deg (the timing's turns assume it).
+- NAVL1_LIM_BANK 0: then ArduPlane scales loiter radii by EAS2TAS², which the written radii undo.
+- WP_LOITER_RAD, RTL_RADIUS: the end loiter's written radius (the RTL after the mission circles alike).
+- WP_RADIUS 20 (the default acceptance radius), TKOFF_THR_MAX 100 (full-throttle takeoff climb),
+  MIS_RESTART 0 (AUTO resumes the mission instead of restarting it).
+"""
+
+from __future__ import annotations
+
+import math
+
+from mission.items import MissionError
+
+AIRSPEED_MARGIN_MPS = 2.0
+WP_RADIUS_M = 20
+
+
+def vehicle_parameters(
+    uav_index: int,
+    eas_items_mps: list[float],
+    first_leg_eas_mps: float,
+    min_eas_floor_mps: float,
+    max_bank_deg: float,
+    end_loiter_written_m: int,
+) -> dict[str, float]:
+    """The parameters in file order. `min_eas_floor_mps` = min_mps / eas2tas(highest mission altitude)."""
+    lo = max(math.floor(min(eas_items_mps) - AIRSPEED_MARGIN_MPS), math.floor(min_eas_floor_mps))
+    return {
+        "SYSID_THISMAV": uav_index + 1,
+        "AIRSPEED_MIN": lo,
+        "AIRSPEED_MAX": math.ceil(max(eas_items_mps) + AIRSPEED_MARGIN_MPS),
+        "AIRSPEED_CRUISE": round(first_leg_eas_mps, 2),
+        "ROLL_LIMIT_DEG": max_bank_deg,
+        "NAVL1_LIM_BANK": 0,
+        "WP_LOITER_RAD": end_loiter_written_m,
+        "RTL_RADIUS": end_loiter_written_m,
+        "WP_RADIUS": WP_RADIUS_M,
+        "TKOFF_THR_MAX": 100,
+        "MIS_RESTART": 0,
+    }
+
+
+def format_parm(name: str, params: dict[str, float]) -> bytes:
+    header = [
+        f"# {name}.parm: ArduPlane parameters for the cmpio mission {name}.waypoints / {name}.plan",
+        "# (airspeed range of its EAS speed items, bank limit, loiter radius scaling, system id).",
+        "# Load before flying: MAVProxy `param load " + f"{name}.parm`; Mission Planner: Config ->",
+        "# Full Parameter List -> Load from file, then Write Params.",
+    ]
+    lines = [f"{k} {_number(v)}" for k, v in params.items()]
+    return ("\n".join(header + lines) + "\n").encode("utf-8")
+
+
+def _number(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else f"{v:.6g}"
+
+
+def parse_parm(data: bytes, source: str) -> dict[str, float]:
+    """Read a `.parm` back (comment lines, then `NAME VALUE` lines)."""
+    out: dict[str, float] = {}
+    for n, line in enumerate(data.decode("utf-8").splitlines(), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split()
+        try:
+            out[parts[0]] = float(parts[1])
+        except (IndexError, ValueError):
+            raise MissionError(f"{source}: line {n}: expected `NAME VALUE`, got {line!r}") from None
+    return out
