@@ -1,15 +1,26 @@
-"""Turn one UAV's planned polyline and its leg airspeeds into a MAVLink mission.
+"""Turn one UAV's route (EAS items, radii), its hold and its end loiter into a MAVLink mission.
 
-Item layout (see MODEL.md):
+Item layout (README, "Item layout"):
 
-    seq 0   home: NAV_WAYPOINT, frame 0 (AMSL), at the start's lat/lon, altitude = terrain under the
-            start (AMSL): where a real aircraft is launched from; current = 1 (Mission Planner's way)
-    seq 1   NAV_TAKEOFF to the start altitude (pitch param1 = 15 deg), at the start's lat/lon
-    then    for each planned waypoint after the start (interior ones and the target):
-              DO_CHANGE_SPEED (airspeed, frame 2) immediately before it when its leg's speed differs
-              from the previous leg's (always before the first waypoint), then
-              NAV_WAYPOINT with param2 = acceptance radius (the fly-by switch distance)
-    last    NAV_LOITER_UNLIM at the target, param3 = loiter radius (clockwise)
+    seq 0   home: NAV_WAYPOINT, frame 0 (AMSL), under the route start S (x, y), altitude = terrain there
+            (AMSL): where a real aircraft is launched from; current = 1 (Mission Planner's way)
+    seq 1   NAV_TAKEOFF to the hold altitude (S's z), pitch param1 = 15 deg. ArduPlane ignores its
+            lat/lon (written as home's): it climbs along the runway heading at full throttle, then flies
+            direct to the next navigation item.
+    seq 2   DO_CHANGE_SPEED: the first leg's TAS as EAS at the hold altitude (the speed in the hold)
+    seq 3   NAV_LOITER_UNLIM at the hold centre H, S's altitude: the hold. param3 = the radius written so
+            that ArduPlane (NAVL1_LIM_BANK = 0 scales it by EAS2TAS²) flies the intended R_h:
+            round(R_h / eas2tas(h)²); negative = counter-clockwise. It never completes by itself.
+    seq 4   DO_CHANGE_SPEED = the first leg's EAS: the release item. The ground station releases the
+            UAV with MISSION_SET_CURRENT 4 when it crosses the gate G heading along the first leg.
+    seq 5   NAV_WAYPOINT at S (acceptance 20 m): the run-in G -> S; the route clock starts at S (t = 0)
+    then    for each planned waypoint after S (interior ones and the target):
+              DO_CHANGE_SPEED (EAS, frame 2) immediately before it when the leg's rounded EAS differs
+              from the one in force (ArduPlane runs it when the leg into the waypoint starts), then
+              NAV_WAYPOINT, param2 = acceptance radius in whole metres (target: 20 m)
+    last    NAV_LOITER_UNLIM at the end-loiter centre (tangent to the last leg at the target), at its
+            level; param3 as for the hold. ArduPlane switches to RTL only after the last item, which an
+            unlimited loiter never completes.
 
 Altitudes are relative to home (frame 3) by default or AMSL (frame 0) with alt_frame="amsl".
 Numbers are rounded to what the `.waypoints` writer prints (lat/lon 8 decimals, the rest 6), so a
@@ -18,14 +29,14 @@ mission read back from either file equals the one built.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from mission.atmosphere import eas2tas
+from mission.circles import Circle
 from mission.geodesy import local_to_geodetic
 from mission.items import (
-    ARDUPLANE_MAX_RADIUS_M,
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
@@ -37,113 +48,125 @@ from mission.items import (
     Mission,
     MissionItem,
 )
-from mission.timing import FlownPath, fly_by_path, turn_radius_m
-from planner.scenario import Origin, Profile, Terrain
+from mission.route_timing import (
+    MIN_ACCEPTANCE_RADIUS_M,
+    TARGET_ACCEPTANCE_RADIUS_M,
+    RouteTiming,
+    acceptance_radius_m,
+)
+from planner.scenario import Origin, Terrain
 from planner.terrain import terrain_height_m
 
+__all__ = [
+    "ALT_FRAMES",
+    "MIN_ACCEPTANCE_RADIUS_M",
+    "TARGET_ACCEPTANCE_RADIUS_M",
+    "BuiltMission",
+    "acceptance_radius_m",
+    "build_mission",
+    "written_loiter_radius_m",
+]
+
 ALT_FRAMES = {"relative": FRAME_GLOBAL_RELATIVE_ALT, "amsl": FRAME_GLOBAL}
-# Acceptance radius floor: below ~20 m GPS noise and navigation latency (0.4 s at 50 m/s) dominate.
-# ArduPlane also completes a waypoint when it crosses the line through it perpendicular to the track,
-# so a small radius never makes the aircraft miss a waypoint.
-MIN_ACCEPTANCE_RADIUS_M = 20.0
-# The target is reached (the planned arrival) when the aircraft enters this circle around it.
-TARGET_ACCEPTANCE_RADIUS_M = MIN_ACCEPTANCE_RADIUS_M
 TAKEOFF_PITCH_DEG = 15.0
-# The loiter at the target is flown at a radius 25 % above the minimum turn radius, i.e. below the
-# maximum bank, so the autopilot keeps a margin for gusts.
-LOITER_RADIUS_FACTOR = 1.25
+ROUTE_START_RADIUS_M = 20.0
 LATLON_DECIMALS = 8
 OTHER_DECIMALS = 6
+HOLD_SEQ = 3
+RELEASE_SEQ = 4
+ROUTE_START_SEQ = 5
 
 
 @dataclass(frozen=True)
 class BuiltMission:
     mission: Mission
-    path: FlownPath  # timing of the polyline at the mission's speeds
-    waypoint_seq: tuple[int, ...]  # (n_wp,) mission seq of each polyline point (start: the takeoff item)
-    acceptance_m: tuple[float, ...]  # (n_wp,) param2 written for each polyline point (start: 0)
-    loiter_radius_m: float
+    route: RouteTiming
+    waypoint_seq: tuple[int, ...]  # (n_wp,) mission seq of each route point (S: ROUTE_START_SEQ)
+    hold_seq: int
+    release_seq: int
+    hold_eas_mps: float
+    hold_radius_written_m: int  # magnitude of param3
+    loiter_seq: int
+    loiter_radius_written_m: int
     home_lla: tuple[float, float, float]  # lat_deg, lon_deg, alt_amsl_m
 
+    @property
+    def acceptance_m(self) -> tuple[float, ...]:
+        return tuple(float(r) for r in self.route.acceptance_m)
 
-def acceptance_radius_m(switch_m: float) -> float:
-    """The fly-by switch distance clamped to [MIN_ACCEPTANCE_RADIUS_M, 255 m] (ArduPlane's cap)."""
-    return round(min(max(switch_m, MIN_ACCEPTANCE_RADIUS_M), ARDUPLANE_MAX_RADIUS_M), OTHER_DECIMALS)
+
+def written_loiter_radius_m(radius_m: float, alt_amsl_m: float, temperature_offset_k: float) -> int:
+    """The NAV_LOITER_UNLIM radius that makes ArduPlane (NAVL1_LIM_BANK = 0) fly `radius_m`."""
+    return round(radius_m / float(eas2tas(alt_amsl_m, temperature_offset_k)) ** 2)
 
 
 def build_mission(
     origin: Origin,
     terrain: Terrain,
-    profile: Profile,
-    waypoints_m: np.ndarray,
-    speeds_mps: np.ndarray,
+    route: RouteTiming,
+    hold: Circle,
+    hold_eas_mps: float,
+    end_loiter: Circle,
+    temperature_offset_k: float = 0.0,
     alt_frame: str = "relative",
 ) -> BuiltMission:
-    """waypoints_m: (n_wp, 3) local, start first, target last; speeds_mps: (n_wp - 1,) leg airspeeds."""
-    p = np.asarray(waypoints_m, dtype=float)
-    v = np.asarray(speeds_mps, dtype=float)
+    """The mission items of the layout above (module docstring)."""
+    p = route.waypoints_m
     frame = ALT_FRAMES[alt_frame]
-    path = fly_by_path(p, v, profile.max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
-
+    base = origin.base_altitude_msl_m
     ground_m = float(terrain_height_m(terrain, p[:1, 0], p[:1, 1])[0])
-    home_amsl = round(origin.base_altitude_msl_m + ground_m, OTHER_DECIMALS)
-    lla = local_to_geodetic(origin, p)
+    home_amsl = round(base + ground_m, OTHER_DECIMALS)
+    points = np.vstack([p, [hold.centre_m, end_loiter.centre_m]])
+    lla = local_to_geodetic(origin, points)
     lat = np.round(lla[:, 0], LATLON_DECIMALS)
     lon = np.round(lla[:, 1], LATLON_DECIMALS)
-    alt_amsl = lla[:, 2]
-    alt = np.round(alt_amsl - home_amsl if frame == FRAME_GLOBAL_RELATIVE_ALT else alt_amsl, OTHER_DECIMALS)
+    alt = np.round(lla[:, 2] - home_amsl if frame == FRAME_GLOBAL_RELATIVE_ALT else lla[:, 2], OTHER_DECIMALS)
+    i_hold, i_end = len(p), len(p) + 1
 
     items: list[MissionItem] = []
 
-    def add(
-        current: int,
-        frm: int,
-        cmd: int,
-        p1: float,
-        p2: float,
-        p3: float,
-        p4: float,
-        la: float,
-        lo: float,
-        al: float,
-    ) -> int:
-        items.append(
-            MissionItem(
-                len(items),
-                current,
-                frm,
-                cmd,
-                float(p1),
-                float(p2),
-                float(p3),
-                float(p4),
-                float(la),
-                float(lo),
-                float(al),
-                1,
-            )
-        )
+    def add(current: int, frm: int, cmd: int, p1: float, p2: float, p3: float, i: int | None = None) -> int:
+        la, lo, al = (0.0, 0.0, 0.0) if i is None else (lat[i], lon[i], alt[i])
+        items.append(MissionItem(len(items), current, frm, cmd, float(p1), float(p2), float(p3), 0.0,
+                                 float(la), float(lo), float(al), 1))  # fmt: skip
         return len(items) - 1
 
-    add(1, FRAME_GLOBAL, NAV_WAYPOINT, 0, 0, 0, 0, lat[0], lon[0], home_amsl)
-    seqs = [add(0, frame, NAV_TAKEOFF, TAKEOFF_PITCH_DEG, 0, 0, 0, lat[0], lon[0], alt[0])]
-    acceptance = [0.0]
+    def speed(eas: float) -> None:
+        add(0, FRAME_MISSION, DO_CHANGE_SPEED, SPEED_TYPE_AIRSPEED, round(eas, OTHER_DECIMALS), -1)
+
+    def signed(radius: int, c: Circle) -> int:
+        return radius if c.direction == "cw" else -radius
+
+    items.append(MissionItem(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, float(lat[0]), float(lon[0]),
+                             home_amsl, 1))  # fmt: skip
+    takeoff_alt = alt[0]
+    items.append(MissionItem(1, 0, frame, NAV_TAKEOFF, TAKEOFF_PITCH_DEG, 0.0, 0.0, 0.0, float(lat[0]),
+                             float(lon[0]), float(takeoff_alt), 1))  # fmt: skip
+    speed(hold_eas_mps)
+    hold_written = written_loiter_radius_m(hold.radius_m, base + hold.centre_m[2], temperature_offset_k)
+    hold_seq = add(0, frame, NAV_LOITER_UNLIM, 0, 0, signed(hold_written, hold), i_hold)
+    release_seq = len(items)
+    speed(float(route.eas_mps[0]))
+    seqs = [add(0, frame, NAV_WAYPOINT, 0, ROUTE_START_RADIUS_M, 0, 0)]
+    in_force = float(route.eas_mps[0])
     for k in range(1, len(p)):
-        speed = round(float(v[k - 1]), OTHER_DECIMALS)
-        if k == 1 or speed != round(float(v[k - 2]), OTHER_DECIMALS):
-            add(0, FRAME_MISSION, DO_CHANGE_SPEED, SPEED_TYPE_AIRSPEED, speed, -1, 0, 0, 0, 0)
-        radius = acceptance_radius_m(float(path.fly_by_switch_m[k]))
-        if k == len(p) - 1:
-            radius = TARGET_ACCEPTANCE_RADIUS_M
-        acceptance.append(radius)
-        seqs.append(add(0, frame, NAV_WAYPOINT, 0, radius, 0, 0, lat[k], lon[k], alt[k]))
-    loiter = float(math.ceil(LOITER_RADIUS_FACTOR * float(turn_radius_m(v[-1], profile.max_bank_deg))))
-    add(0, frame, NAV_LOITER_UNLIM, 0, 0, loiter, 0, lat[-1], lon[-1], alt[-1])
+        eas = float(route.eas_mps[k - 1])
+        if eas != in_force:
+            speed(eas)
+            in_force = eas
+        seqs.append(add(0, frame, NAV_WAYPOINT, 0, float(route.acceptance_m[k]), 0, k))
+    end_written = written_loiter_radius_m(end_loiter.radius_m, base + end_loiter.centre_m[2], temperature_offset_k)
+    loiter_seq = add(0, frame, NAV_LOITER_UNLIM, 0, 0, signed(end_written, end_loiter), i_end)
+    assert (hold_seq, release_seq, seqs[0]) == (HOLD_SEQ, RELEASE_SEQ, ROUTE_START_SEQ)
     return BuiltMission(
         mission=Mission(items=tuple(items), home_alt_amsl_m=home_amsl),
-        path=path,
+        route=route,
         waypoint_seq=tuple(seqs),
-        acceptance_m=tuple(acceptance),
-        loiter_radius_m=loiter,
+        hold_seq=hold_seq,
+        release_seq=release_seq,
+        hold_eas_mps=round(hold_eas_mps, OTHER_DECIMALS),
+        hold_radius_written_m=hold_written,
+        loiter_seq=loiter_seq,
+        loiter_radius_written_m=end_written,
         home_lla=(float(lat[0]), float(lon[0]), home_amsl),
     )

@@ -1,27 +1,37 @@
-"""`plan.json` + `scenario.toml` -> per UAV `<name>.waypoints`, `<name>.plan`, `<name>.schedule.json`.
+"""`plan.json` + `scenario.toml` -> per UAV `<name>.waypoints`, `<name>.plan`, `<name>.schedule.json` and
+(ArduPilot) `<name>.parm`.
 
 `export_missions` is what `cmpio plan` and `cmpio mission DIR` call. It reads and checks the plan,
-chooses each UAV's airspeed so that its fly-by path reaches the target at the plan's common arrival
-time T (independent mode: at the plan's cruise speed, the UAV's own arrival time), builds, validates,
-reads back and only then writes every file of every UAV at once (all or nothing). Every problem is
-a `MissionError` with one line naming the file, the key and the allowed range.
+chooses each UAV's common true airspeed so that its fly-by path reaches the target at the plan's common
+arrival time T (independent mode: the plan's cruise speed, the UAV's own arrival time) and writes it as
+EAS items per leg (`mission.route_timing`); places every UAV's hold and end loiter apart from the
+others' (`mission.hold`, `mission.end_loiter`); then builds, validates, reads back and only then writes
+every file of every UAV at once (all or nothing). Every problem is a `MissionError` with one line
+naming the file, the key and the allowed range.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mission.build import ALT_FRAMES, TARGET_ACCEPTANCE_RADIUS_M, BuiltMission, build_mission
-from mission.items import ARDUPLANE_MAX_RADIUS_M, AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
+from mission.atmosphere import eas2tas
+from mission.build import ALT_FRAMES, build_mission
+from mission.circles import Circle
+from mission.end_loiter import EndRequest, place_end_loiters
+from mission.hold import Hold, HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
+from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.qgc_plan import format_plan, parse_plan
-from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION, read_json_object
-from mission.timing import solve_common_airspeed
-from mission.validate import validate_mission
+from mission.reader import read_json_object
+from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
+from mission.schedule import StartTiming, schedule_dict
+from mission.validate import validate_mission, validate_start_time
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
@@ -33,27 +43,50 @@ MODES = ("cooperative", "independent")
 START_TARGET_TOLERANCE_M = 0.01  # the plan's first/last waypoint must be the scenario's start/target
 
 
+@dataclass(frozen=True)
+class _UavRoute:
+    raw: dict
+    uav: Uav
+    route: RouteTiming
+    arrival_s: float
+    feasible: bool
+    reasons: list[str]
+
+
 def export_missions(
-    plan_dir: Path, alt_frame: str = "relative", firmware: str = "ardupilot", allow_infeasible: bool = False
+    plan_dir: Path,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    allow_infeasible: bool = False,
+    start_time_utc: str | None = None,
 ) -> list[Path]:
-    """Write `<name>.waypoints`, `<name>.plan` and `<name>.schedule.json` for every UAV of
-    `plan_dir/plan.json` into `plan_dir`; returns the paths written (per UAV in plan order)."""
+    """Write `<name>.waypoints`, `<name>.plan`, `<name>.schedule.json` and, for ArduPilot, `<name>.parm`
+    for every UAV of `plan_dir/plan.json` into `plan_dir`; returns the paths written (per UAV in plan
+    order). `start_time_utc`: ISO-8601 UTC time of the common route start (t = 0), written in every
+    schedule; it must lie in the future."""
     plan_dir = Path(plan_dir)
     if alt_frame not in ALT_FRAMES:
         raise MissionError(f"alt_frame: {alt_frame!r} is not allowed; allowed {', '.join(ALT_FRAMES)}")
     if firmware not in FIRMWARES:
         raise MissionError(f"firmware: {firmware!r} is not allowed; allowed {', '.join(FIRMWARES)}")
+    start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
     plan = _load_plan(plan_path)
+    scenario_path = plan_dir / "scenario.toml"
     try:
-        scenario = load_scenario(plan_dir / "scenario.toml")
+        scenario = load_scenario(scenario_path)
     except ScenarioError as err:
         raise MissionError(str(err)) from None
     uavs = _check_plan(plan, plan_path, scenario, allow_infeasible)
+    routes = [_route(plan, plan_path, i, raw, uav, scenario, allow_infeasible) for i, (raw, uav) in enumerate(uavs)]
+    holds, ends, warnings = _start_and_end(routes, scenario, scenario_path, allow_infeasible)
 
     files: list[tuple[Path, bytes]] = []
-    for i, (raw, uav) in enumerate(uavs):
-        files.extend(_export_uav(plan, plan_path, i, raw, uav, scenario, alt_frame, firmware, allow_infeasible))
+    for i, r in enumerate(routes):
+        start = StartTiming(holds[i], _run_in_s(r.route, holds[i], scenario), start_utc,
+                            f"{r.uav.name}.parm" if firmware == "ardupilot" else None)  # fmt: skip
+        files.extend(_files(plan, plan_path, i, r, start, ends[i], warnings[r.uav.name], scenario, alt_frame,
+                            firmware))  # fmt: skip
     try:
         return write_many_atomic(files)
     except OSError as err:
@@ -164,37 +197,24 @@ def _check_plan(plan: dict, path: Path, scenario: Scenario, allow_infeasible: bo
     return out
 
 
-# ---------------------------------------------------------------- one UAV
+# ---------------------------------------------------------------- one UAV's route
 
 
-def _export_uav(
-    plan: dict,
-    plan_path: Path,
-    index: int,
-    raw: dict,
-    uav: Uav,
-    scenario: Scenario,
-    alt_frame: str,
-    firmware: str,
-    allow_infeasible: bool,
-) -> list[tuple[Path, bytes]]:
+def _route(
+    plan: dict, plan_path: Path, index: int, raw: dict, uav: Uav, scenario: Scenario, allow_infeasible: bool
+) -> _UavRoute:
+    """The common TAS, its EAS items and their timing (see mission.route_timing)."""
     prof = uav.profile
     key = f"uavs[{index}]"
     wps = np.array(raw["waypoints_m"], dtype=float)
+    base = scenario.origin.base_altitude_msl_m
+    dt_k = scenario.atmosphere.temperature_offset_k
     reasons: list[str] = []
     try:
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
-            sol = solve_common_airspeed(
-                wps,
-                arrival,
-                prof.min_mps,
-                prof.max_mps,
-                prof.max_bank_deg,
-                TARGET_ACCEPTANCE_RADIUS_M,
-                ARDUPLANE_MAX_RADIUS_M,
-            )
-            speed, feasible = sol.speed_mps, sol.feasible
+            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k)
+            feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
                     raise _fail(
@@ -206,13 +226,10 @@ def _export_uav(
                     )
                 reasons.append(sol.reason)
         else:
-            speed = round(min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps), 6)
+            speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
+            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k)
             feasible = True
-            arrival = None
-        speeds = np.full(len(wps) - 1, speed)
-        built = build_mission(scenario.origin, scenario.terrain, prof, wps, speeds, alt_frame)
-        if arrival is None:  # independent: the UAV's own arrival at its speed
-            arrival = built.path.arrival_s
+            arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
         if isinstance(err, MissionError):
             raise
@@ -226,105 +243,94 @@ def _export_uav(
     if raw.get("feasible") is False:
         feasible = False
         reasons.append(f"{uav.name}'s path is infeasible: {raw.get('violations')}")
+    return _UavRoute(raw, uav, route, arrival, feasible, reasons)
 
+
+# ---------------------------------------------------------------- holds and end loiters of all UAVs
+
+
+def _start_and_end(
+    routes: list[_UavRoute], scenario: Scenario, scenario_path: Path, allow_infeasible: bool
+) -> tuple[list[Hold], list[Circle], dict[str, list[str]]]:
+    ms = scenario.mission
+    holds_req, ends_req = [], []
+    for r in routes:
+        p, prof = r.route.waypoints_m, r.uav.profile
+        holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
+                                     loiter_radius_m(float(r.route.tas_mps[0]), prof.max_bank_deg,
+                                                     ms.hold_radius_factor), prof))  # fmt: skip
+        last = p[-1, :2] - p[-2, :2]
+        ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
+                                   loiter_radius_m(float(r.route.tas_mps[-1]), prof.max_bank_deg,
+                                                   ms.hold_radius_factor), prof))  # fmt: skip
+    holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
+                                       scenario.terrain)  # fmt: skip
+    ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,
+                                           scenario.cooperation.late_separation_m, scenario.terrain)  # fmt: skip
+    warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
+    for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
+        for names, why in problems:
+            if not allow_infeasible:
+                raise MissionError(f"{scenario_path}: {key}: {why}; pass --allow-infeasible to write the "
+                                   "missions anyway (the schedules then warn)")  # fmt: skip
+            for n in names:
+                warnings[n].append(why)
+    return holds, ends, warnings
+
+
+def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
+    """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude."""
+    alt = scenario.origin.base_altitude_msl_m + hold.gate_m[2]
+    tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
+    return hold.run_in_m / tas
+
+
+# ---------------------------------------------------------------- one UAV's files
+
+
+def _files(
+    plan: dict,
+    plan_path: Path,
+    index: int,
+    r: _UavRoute,
+    start: StartTiming,
+    end_loiter: Circle,
+    warnings: list[str],
+    scenario: Scenario,
+    alt_frame: str,
+    firmware: str,
+) -> list[tuple[Path, bytes]]:
+    uav, prof, route = r.uav, r.uav.profile, r.route
+    base = scenario.origin.base_altitude_msl_m
+    dt_k = scenario.atmosphere.temperature_offset_k
+    hold = start.hold.circle
+    hold_eas = float(eas_for_tas_mps(float(route.tas_mps[0]), np.array([base + hold.centre_m[2]]), dt_k,
+                                     prof.min_mps, prof.max_mps)[0])  # fmt: skip
+    built = build_mission(scenario.origin, scenario.terrain, route, hold, hold_eas, end_loiter, dt_k, alt_frame)
+
+    highest = base + max(float(route.waypoints_m[:, 2].max()), hold.centre_m[2], end_loiter.centre_m[2])
+    eas_items = [hold_eas, *(float(v) for v in route.eas_mps)]
+    params = vehicle_parameters(index, eas_items, float(route.eas_mps[0]),
+                                prof.min_mps / float(eas2tas(highest, dt_k)), prof.max_bank_deg,
+                                built.loiter_radius_written_m)  # fmt: skip
     out_dir = plan_path.parent
     wpl_path = out_dir / f"{uav.name}.waypoints"
     plan_file = out_dir / f"{uav.name}.plan"
-    validate_mission(built.mission, prof, scenario.origin.base_altitude_msl_m, str(wpl_path))
+    validate_mission(built.mission, prof, base, str(wpl_path), (params["AIRSPEED_MIN"], params["AIRSPEED_MAX"]))
     wpl_bytes = format_waypoints(built.mission)
-    plan_bytes = format_plan(built.mission, FIRMWARES[firmware], float(speeds[0]))
+    plan_bytes = format_plan(built.mission, FIRMWARES[firmware], float(route.eas_mps[0]))
     # Read what we are about to write: the files must say exactly what was built and validated.
     for data, parse, where in ((wpl_bytes, parse_waypoints, wpl_path), (plan_bytes, parse_plan, plan_file)):
         if parse(data, where) != built.mission:
             raise MissionError(f"{where}: internal error: the written file does not read back as built")
-    schedule = schedule_dict(plan, uav, built, arrival, feasible, reasons, alt_frame, firmware)
+    schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
+                             alt_frame, firmware, base, dt_k)  # fmt: skip
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
-    return [
-        (wpl_path, wpl_bytes),
-        (plan_file, plan_bytes),
-        (out_dir / f"{uav.name}.schedule.json", sched_bytes),
-    ]
-
-
-def schedule_dict(
-    plan: dict,
-    uav: Uav,
-    built: BuiltMission,
-    arrival_s: float,
-    feasible: bool,
-    reasons: list[str],
-    alt_frame: str,
-    firmware: str,
-) -> dict[str, Any]:
-    """The `<name>.schedule.json` content; schema in MODEL.md. Times are seconds after the release."""
-    path = built.path
-    seqs = built.waypoint_seq
-    legs = []
-    for k in range(len(seqs) - 1):
-        legs.append(
-            {
-                "from_seq": seqs[k],
-                "to_seq": seqs[k + 1],
-                "speed_mps": float(path.speeds_mps[k]),
-                "flown_length_m": _r(path.leg_flown_m[k]),
-                "start_s": _r(path.eta_s[k]),
-                "end_s": _r(path.eta_s[k + 1]),
-            }
-        )
-    waypoints = []
-    for k, seq in enumerate(seqs):
-        waypoints.append(
-            {
-                "seq": seq,
-                "eta_s": _r(path.eta_s[k]),
-                "acceptance_radius_m": built.acceptance_m[k],
-                "turn_deg": _r(path.turn_deg[k]),
-                "turn_radius_m": _r(path.turn_radius_m[k]),
-                "fly_by_switch_m": _r(path.fly_by_switch_m[k]),
-                "switch_distance_m": _r(path.switch_m[k]),
-                "late_turn_extra_m": _r(path.late_turn_extra_m[k]),
-                "bank_required_deg": _r(path.bank_required_deg[k]),
-            }
-        )
-    predicted = path.arrival_s
-    warnings = []
-    for k, seq in enumerate(seqs[1:-1], start=1):
-        if path.late_turn_extra_m[k] > 0:
-            warnings.append(
-                f"seq {seq}: the {path.turn_deg[k]:.0f} deg turn needs a {path.fly_by_switch_m[k]:.0f} m fly-by "
-                f"switch distance, more than ArduPlane's {ARDUPLANE_MAX_RADIUS_M:g} m acceptance radius; "
-                f"scheduled as a late turn, {path.late_turn_extra_m[k]:.0f} m longer"
-            )
-        if path.bank_required_deg[k] > uav.profile.max_bank_deg + 1e-6:
-            warnings.append(
-                f"seq {seq}: the legs around this {path.turn_deg[k]:.0f} deg turn are too short for a fly-by at "
-                f"max_bank_deg; it needs {path.bank_required_deg[k]:.0f} deg of bank"
-            )
-    return {
-        "format": SCHEDULE_FORMAT,
-        "version": SCHEDULE_VERSION,
-        "name": uav.name,
-        "scenario": plan.get("scenario"),
-        "mode": plan["mode"],
-        "arrival_time_s": _r(arrival_s),
-        "feasible": feasible,
-        "reasons": reasons,
-        "warnings": warnings,
-        "alt_frame": alt_frame,
-        "firmware": firmware,
-        "home": {"lat_deg": built.home_lla[0], "lon_deg": built.home_lla[1], "alt_amsl_m": built.home_lla[2]},
-        "release": {"seq": seqs[0], "t_s": 0.0, "position_m": [float(c) for c in uav.start_m]},
-        "target_acceptance_radius_m": TARGET_ACCEPTANCE_RADIUS_M,
-        "loiter": {"seq": len(built.mission.items) - 1, "radius_m": built.loiter_radius_m},
-        "legs": legs,
-        "waypoints": waypoints,
-        "polyline_length_m": _r(path.polyline_length_m),
-        "flown_length_m": _r(path.flown_length_m),
-        "predicted_arrival_s": _r(predicted),
-        "arrival_error_s": _r(predicted - arrival_s),
-    }
-
-
-def _r(x: float) -> float:
-    """Schedule numbers at 1 mm / 1 ms: readable, and deterministic across platforms."""
-    return round(float(x), 3)
+    files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]
+    if start.parm_file:
+        parm_path = out_dir / start.parm_file
+        parm_bytes = format_parm(uav.name, params)
+        if parse_parm(parm_bytes, str(parm_path)) != {k: float(v) for k, v in params.items()}:
+            raise MissionError(f"{parm_path}: internal error: the written file does not read back as built")
+        files.append((parm_path, parm_bytes))
+    return files

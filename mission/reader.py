@@ -14,7 +14,7 @@ from mission.qgc_plan import parse_json_object, parse_plan
 from mission.wpl import parse_waypoints
 
 SCHEDULE_FORMAT = "cmpio-schedule"
-SCHEDULE_VERSION = 1
+SCHEDULE_VERSION = 2
 
 
 def _read_bytes(path: Path, what: str) -> bytes:
@@ -47,11 +47,54 @@ _SCHEDULE_KEYS = {
     "feasible": bool,
     "alt_frame": str,
     "home": dict,
+    "start": dict,
+    "loiter": dict,
     "legs": list,
     "waypoints": list,
     "flown_length_m": (int, float),
     "predicted_arrival_s": (int, float),
 }
+
+
+_NUMBER = (int, float)
+_START_KEYS = {
+    "hold_seq": int,
+    "release_seq": int,
+    "route_start_seq": int,
+    "hold_centre_m": list,
+    "hold_radius_m": _NUMBER,
+    "hold_radius_written_m": int,
+    "hold_direction": str,
+    "gate_m": list,
+    "run_in_m": _NUMBER,
+    "run_in_s": _NUMBER,
+    "release_time_s": _NUMBER,
+    "hold_speed_eas_mps": _NUMBER,
+    "start_time_utc": (str, type(None)),
+    "operator": str,
+}
+_LOITER_KEYS = {"seq": int, "centre_m": list, "radius_m": _NUMBER, "radius_written_m": int, "direction": str}
+_LEG_KEYS = {"from_seq": int, "to_seq": int, "speed_tas_mps": _NUMBER, "speed_eas_mps": _NUMBER,
+             "start_s": _NUMBER, "end_s": _NUMBER}  # fmt: skip
+
+
+def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
+    for key, kind in keys.items():
+        full = f"{prefix}{key}"
+        if key not in obj:
+            raise MissionError(f"{path}: {full}: missing required key")
+        val = obj[key]
+        if (isinstance(val, bool) and kind is not bool) or not isinstance(val, kind):
+            raise MissionError(f"{path}: {full}: wrong type {type(val).__name__}")
+        if isinstance(val, float) and not math.isfinite(val):
+            raise MissionError(f"{path}: {full}: must be finite")
+        if key.endswith("_m") and isinstance(val, list) and (
+            len(val) != 3 or not all(isinstance(c, _NUMBER) and not isinstance(c, bool) for c in val)
+        ):
+            raise MissionError(f"{path}: {full}: must be [x, y, z] in metres")
+    for key in ("hold_direction", "direction"):
+        if key in keys and obj[key] not in ("cw", "ccw"):
+            raise MissionError(f"{path}: {prefix}{key}: {obj[key]!r} is not allowed; allowed cw, ccw")
 
 
 def read_json_object(path: Path, what: str) -> dict[str, Any]:
@@ -61,22 +104,24 @@ def read_json_object(path: Path, what: str) -> dict[str, Any]:
 
 
 def read_schedule(path: str | Path) -> dict[str, Any]:
-    """A `<name>.schedule.json` written by `mission.export` (schema in MODEL.md), checked for its keys."""
+    """A `<name>.schedule.json` written by `mission.export` (version 2, schema in the README), checked for
+    its keys; version 1 files (before the hold-and-release layout) are refused."""
     path = Path(path)
     obj = read_json_object(path, "schedule")
-    if obj.get("format") != SCHEDULE_FORMAT or obj.get("version") != SCHEDULE_VERSION:
+    if obj.get("format") != SCHEDULE_FORMAT:
+        raise MissionError(f"{path}: format: expected {SCHEDULE_FORMAT!r}, got {obj.get('format')!r}")
+    if obj.get("version") != SCHEDULE_VERSION:
         raise MissionError(
-            f"{path}: format/version: expected {SCHEDULE_FORMAT!r} version {SCHEDULE_VERSION}, "
-            f"got {obj.get('format')!r} version {obj.get('version')!r}"
+            f"{path}: version: expected {SCHEDULE_VERSION}, got {obj.get('version')!r}; a schedule older than the "
+            f"hold-and-release layout: run `cmpio mission {path.parent}` again to rewrite the missions"
         )
-    for key, kind in _SCHEDULE_KEYS.items():
-        if key not in obj:
-            raise MissionError(f"{path}: {key}: missing required key")
-        val = obj[key]
-        if (isinstance(val, bool) and kind is not bool) or not isinstance(val, kind):
-            raise MissionError(f"{path}: {key}: wrong type {type(val).__name__}")
-        if isinstance(val, float) and not math.isfinite(val):
-            raise MissionError(f"{path}: {key}: must be finite")
+    _check_keys(path, "", obj, _SCHEDULE_KEYS)
+    _check_keys(path, "start.", obj["start"], _START_KEYS)
+    _check_keys(path, "loiter.", obj["loiter"], _LOITER_KEYS)
+    for i, leg in enumerate(obj["legs"]):
+        if not isinstance(leg, dict):
+            raise MissionError(f"{path}: legs[{i}]: must be an object")
+        _check_keys(path, f"legs[{i}].", leg, _LEG_KEYS)
     for i, wp in enumerate(obj["waypoints"]):
         if (
             not isinstance(wp, dict)

@@ -2,15 +2,18 @@
 
 Checks (each failure is one `MissionError` line naming the file, the item seq and the field):
 finite numbers, lat/lon in range, home first (seq 0, NAV_WAYPOINT, frame 0), sequence numbers
-0..n-1, a takeoff before the first NAV_WAYPOINT, airspeeds of DO_CHANGE_SPEED within the profile's
-[min_mps, max_mps] (ArduPlane silently ignores one outside its limits), acceptance and pass-by radii in
-[0, 255 m] (ArduPlane's one-byte limit), known frames, and every altitude under the profile's ceiling
-(ceiling_m is above the base altitude, like every local z).
+0..n-1, a takeoff before the first NAV_WAYPOINT, airspeeds (EAS) of DO_CHANGE_SPEED within the `.parm`'s
+[AIRSPEED_MIN, AIRSPEED_MAX] (ArduPlane silently ignores one outside), acceptance and pass-by radii in
+[0, 255 m] (ArduPlane's one-byte limit) and the acceptance radius in whole metres (ArduPlane truncates
+it), loiter radii whole metres with 1 <= |radius| <= 65535 (uint16), known frames, and every altitude
+under the profile's ceiling (ceiling_m is above the base altitude, like every local z).
+`validate_start_time` refuses a common start time that is not an ISO-8601 UTC time in the future.
 """
 
 from __future__ import annotations
 
 import math
+from datetime import UTC, datetime
 
 from mission.items import (
     ARDUPLANE_MAX_RADIUS_M,
@@ -19,6 +22,7 @@ from mission.items import (
     FRAME_GLOBAL_RELATIVE_ALT,
     FRAME_MISSION,
     NAV_COMMANDS,
+    NAV_LOITER_UNLIM,
     NAV_TAKEOFF,
     NAV_WAYPOINT,
     SPEED_TYPE_AIRSPEED,
@@ -29,10 +33,18 @@ from mission.items import (
 from planner.scenario import Profile
 
 _ALT_TOLERANCE_M = 1e-3  # the files round altitudes to 1e-6 m; allow for that and the geodesy
+MAX_LOITER_RADIUS_M = 65535.0  # ArduPlane stores the loiter radius as uint16 metres
 
 
-def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: float, source: str) -> None:
-    """Raise MissionError for the first problem found; `source` names the file the mission is for."""
+def validate_mission(
+    mission: Mission,
+    profile: Profile,
+    base_altitude_msl_m: float,
+    source: str,
+    airspeed_range_mps: tuple[float, float],
+) -> None:
+    """Raise MissionError for the first problem found; `source` names the file the mission is for;
+    `airspeed_range_mps` is the `.parm`'s [AIRSPEED_MIN, AIRSPEED_MAX] (EAS)."""
 
     def fail(seq: int, field: str, why: str) -> MissionError:
         return MissionError(f"{source}: item {seq}: {field}: {why}")
@@ -82,12 +94,13 @@ def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: fl
         if it.command == DO_CHANGE_SPEED:
             if it.param1 != SPEED_TYPE_AIRSPEED:
                 raise fail(it.seq, "param1", f"speed type {it.param1:g}; cmpio writes airspeeds (0) only")
-            if not profile.min_mps <= it.param2 <= profile.max_mps:
+            lo, hi = airspeed_range_mps
+            if not lo <= it.param2 <= hi:
                 raise fail(
                     it.seq,
                     "param2",
-                    f"airspeed {it.param2:g} m/s is outside profile "
-                    f"{profile.name!r}'s [min_mps, max_mps] = [{profile.min_mps:g}, {profile.max_mps:g}]",
+                    f"airspeed {it.param2:g} m/s (EAS) is outside the vehicle's [AIRSPEED_MIN, AIRSPEED_MAX] = "
+                    f"[{lo:g}, {hi:g}]; ArduPlane would ignore it",
                 )
             continue
         if it.command == NAV_WAYPOINT:
@@ -99,6 +112,14 @@ def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: fl
                         name,
                         f"radius {r:g} m is out of range; allowed [0, {ARDUPLANE_MAX_RADIUS_M:g}]",
                     )
+            if not float(it.param2).is_integer():
+                raise fail(it.seq, "param2", f"acceptance radius {it.param2:g} m must be whole metres "
+                           "(ArduPlane truncates it)")  # fmt: skip
+        if it.command == NAV_LOITER_UNLIM:
+            r = abs(it.param3)
+            if not (r.is_integer() and 1.0 <= r <= MAX_LOITER_RADIUS_M):
+                raise fail(it.seq, "param3", f"loiter radius {it.param3:g} m must be whole metres with "
+                           f"1 <= |radius| <= {MAX_LOITER_RADIUS_M:g}")  # fmt: skip
         if it.frame == FRAME_MISSION:
             continue
         amsl = it.alt_m + (mission.home_alt_amsl_m if it.frame == FRAME_GLOBAL_RELATIVE_ALT else 0.0)
@@ -109,3 +130,24 @@ def validate_mission(mission: Mission, profile: Profile, base_altitude_msl_m: fl
                 f"{amsl - base_altitude_msl_m:.1f} m above the base altitude is above "
                 f"the ceiling of profile {profile.name!r}; allowed up to {profile.ceiling_m:g} m",
             )
+
+
+def validate_start_time(text: str, now: datetime | None = None) -> str:
+    """The common route start as 'YYYY-MM-DDTHH:MM:SS[.ffffff]Z' (UTC); refuses a time that is not
+    ISO 8601 with a UTC offset, or that is not after `now` (default: the clock)."""
+    try:
+        t = datetime.fromisoformat(text)
+    except (TypeError, ValueError):
+        raise MissionError(
+            f"--start-time: {text!r} is not an ISO-8601 time; allowed e.g. 2030-05-01T06:30:00Z"
+        ) from None
+    if t.tzinfo is None:
+        raise MissionError(f"--start-time: {text!r} has no time zone; give it in UTC, e.g. 2030-05-01T06:30:00Z")
+    t = t.astimezone(UTC)
+    now = now or datetime.now(UTC)
+    if t <= now:
+        raise MissionError(
+            f"--start-time: {text!r} must be in the future (it is {(now - t).total_seconds():.0f} s before "
+            f"now, {now.strftime('%Y-%m-%dT%H:%M:%SZ')})"
+        )
+    return t.isoformat().replace("+00:00", "Z")

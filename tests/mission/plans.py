@@ -25,7 +25,9 @@ def paper() -> Scenario:
 
 def dogleg_paths(scenario: Scenario, n_wp: int = 5) -> dict[str, list[list[float]]]:
     """For each UAV: start, a bent line of interior points (pushed sideways off the straight line,
-    climbing linearly, under the ceiling), target. Not terrain-clear: missions only check the ceiling."""
+    climbing linearly, under the ceiling), target. Not terrain-clear: missions only check the ceiling
+    (and the terrain under the holds and end loiters). The first leg runs along the start-target line,
+    as a planner's does, so that the holds behind the starts stay clear of each other and the hills."""
     out = {}
     for i, u in enumerate(scenario.uavs):
         s, t = np.array(u.start_m), np.array(u.target_m)
@@ -35,7 +37,8 @@ def dogleg_paths(scenario: Scenario, n_wp: int = 5) -> dict[str, list[list[float
         for k in range(n_wp):
             f = k / (n_wp - 1)
             p = s + f * (t - s)
-            bump = np.sin(np.pi * f) * (1500.0 if i % 2 == 0 else -1200.0) * (1 + 0.3 * np.sin(5 * f))
+            g = max(0.0, (k - 1) / (n_wp - 2))  # 0 at the first interior point: the first leg is straight
+            bump = np.sin(np.pi * g) * (1500.0 if i % 2 == 0 else -1200.0) * (1 + 0.3 * np.sin(5 * f))
             p[:2] += side * bump
             p[2] = min(p[2], u.profile.ceiling_m - 1.0)
             pts.append([round(float(c), 3) for c in p])
@@ -116,3 +119,32 @@ def golden_world() -> tuple[Terrain, Profile]:
     flat = dataclasses.replace(s.terrain, datum_scale_m=0.0, datum_offset_m=50.0, z0_m=0.0, peaks=())
     prof = dataclasses.replace(s.uavs[0].profile, min_mps=40.0, max_mps=60.0, max_bank_deg=30.0, ceiling_m=1200.0)
     return flat, prof
+
+
+def build_one(wps: np.ndarray, arrival_s: float, alt_frame: str = "relative", terrain=None, prof=None):
+    """One UAV's mission over the golden world the way export_missions builds it (route speed for T, hold,
+    stacked end loiter); returns (BuiltMission, hold Circle, end Circle)."""
+    from mission.build import build_mission
+    from mission.end_loiter import EndRequest, place_end_loiters
+    from mission.hold import HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+    from mission.route_timing import eas_for_tas_mps, solve_route_speed
+
+    g_terrain, g_prof = golden_world()
+    terrain, prof = terrain or g_terrain, prof or g_prof
+    base = GOLDEN_ORIGIN.base_altitude_msl_m
+    wps = np.asarray(wps, dtype=float)
+    sol, route = solve_route_speed(wps, arrival_s, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, 0.0)
+    assert sol.feasible
+    r_h = loiter_radius_m(float(route.tas_mps[0]), prof.max_bank_deg, 1.25)
+    (hold,), problems = place_holds([HoldRequest("UAV1", wps[0], first_leg_heading(wps), r_h, prof)], 1500.0,
+                                    500.0, terrain)  # fmt: skip
+    assert not problems
+    last = (wps[-1] - wps[-2])[:2]
+    r_e = loiter_radius_m(float(route.tas_mps[-1]), prof.max_bank_deg, 1.25)
+    (end,), problems = place_end_loiters([EndRequest("UAV1", wps[-1], last / np.linalg.norm(last), r_e, prof)],
+                                         "stacked", 150.0, 100.0, terrain)  # fmt: skip
+    assert not problems
+    hold_eas = float(eas_for_tas_mps(float(route.tas_mps[0]), np.array([base + wps[0, 2]]), 0.0, prof.min_mps,
+                                     prof.max_mps)[0])  # fmt: skip
+    built = build_mission(GOLDEN_ORIGIN, terrain, route, hold.circle, hold_eas, end, 0.0, alt_frame)
+    return built, hold, end

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavwp
 
+from mission.atmosphere import eas2tas
 from mission.export import export_missions
 from mission.geodesy import geodetic_to_local
 from mission.items import (
@@ -25,6 +28,7 @@ from mission.items import (
     NAV_WAYPOINT,
     MissionError,
 )
+from mission.parm import parse_parm
 from mission.reader import read_mission, read_schedule
 from planner.scenario import load_scenario
 from planner.terrain import terrain_height_m
@@ -38,14 +42,15 @@ def _plan(tmp_path: Path, toml: Path = PAPER_TOML, **kw) -> Path:
 
 
 def _local_waypoints(path: Path, origin) -> np.ndarray:
-    """Takeoff + NAV_WAYPOINT positions of a .waypoints file, via pymavlink, in the local frame."""
+    """NAV_WAYPOINT positions after home (route start S, interior, target) of a .waypoints file, via
+    pymavlink, in the local frame."""
     loader = mavwp.MAVWPLoader()
     loader.load(str(path))
     home = loader.wp(0)
     rows = []
     for i in range(loader.count()):
         m = loader.wp(i)
-        if i > 0 and m.command in (NAV_TAKEOFF, NAV_WAYPOINT):
+        if i > 0 and m.command == NAV_WAYPOINT:
             alt = m.z + (home.z if m.frame == FRAME_GLOBAL_RELATIVE_ALT else 0.0)
             rows.append([m.x, m.y, alt])
     return geodetic_to_local(origin, np.array(rows))
@@ -59,7 +64,7 @@ def test_bundled_scenarios_load_in_pymavlink_and_reproduce_the_plan(tmp_path, to
     plan = json.loads((folder / "plan.json").read_text())
     scenario = load_scenario(toml)
     assert [p.name for p in written] == [
-        f"{u['name']}{ext}" for u in plan["uavs"] for ext in (".waypoints", ".plan", ".schedule.json")
+        f"{u['name']}{ext}" for u in plan["uavs"] for ext in (".waypoints", ".plan", ".schedule.json", ".parm")
     ]
     for u in plan["uavs"]:
         wpl = folder / f"{u['name']}.waypoints"
@@ -91,7 +96,7 @@ def test_bundled_scenarios_load_in_pymavlink_and_reproduce_the_plan(tmp_path, to
 
 
 @pytest.mark.parametrize("toml", SCENARIOS, ids=[p.stem for p in SCENARIOS])
-def test_schedules_predict_arrival_within_half_a_second(tmp_path, toml) -> None:
+def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
     folder = _plan(tmp_path, toml)
     export_missions(folder)
     plan = json.loads((folder / "plan.json").read_text())
@@ -100,19 +105,33 @@ def test_schedules_predict_arrival_within_half_a_second(tmp_path, toml) -> None:
     for u in plan["uavs"]:
         s = read_schedule(folder / f"{u['name']}.schedule.json")
         p = profiles[u["name"]]
-        assert s["feasible"] is True
+        assert s["feasible"] is True and s["warnings"] == []
         assert s["arrival_time_s"] == pytest.approx(plan["arrival_time_s"], abs=1e-3)
-        assert abs(s["predicted_arrival_s"] - plan["arrival_time_s"]) < 0.5
-        assert all(p.min_mps <= leg["speed_mps"] <= p.max_mps for leg in s["legs"])
+        assert abs(s["predicted_arrival_s"] - plan["arrival_time_s"]) < 0.05
+        assert all(p.min_mps <= leg["speed_tas_mps"] <= p.max_mps for leg in s["legs"])
+        # TAS = EAS * eas2tas at the leg's mean altitude (ISA, the scenario's offset).
+        for leg in s["legs"]:
+            ratio = float(eas2tas(leg["mean_alt_amsl_m"], scenario.atmosphere.temperature_offset_k))
+            assert leg["speed_tas_mps"] == pytest.approx(leg["speed_eas_mps"] * ratio, abs=1e-3)
         # Fly-by turns cut the corners: the flown path is shorter than the polyline.
         assert s["flown_length_m"] < s["polyline_length_m"]
         etas = [w["eta_s"] for w in s["waypoints"]]
         assert etas == sorted(etas) and etas[0] == 0.0
         assert etas[-1] == s["predicted_arrival_s"]
-        # The mission's speed items say what the schedule says.
+        # The mission's route speed items are the legs' EAS where it changes, the release item the first.
         mission = read_mission(folder / f"{u['name']}.waypoints")
+        st = s["start"]
+        assert mission.items[st["release_seq"]].param2 == s["legs"][0]["speed_eas_mps"]
+        route_items = [it.param2 for it in mission.items[st["route_start_seq"]:] if it.command == DO_CHANGE_SPEED]
+        eas = [leg["speed_eas_mps"] for leg in s["legs"]]
+        changes = [b for a, b in itertools.pairwise(eas) if a != b]
+        assert route_items == changes
+        # Every commanded EAS inside the .parm's airspeed range.
+        parm = parse_parm((folder / f"{u['name']}.parm").read_bytes(), "parm")
         speeds = [it.param2 for it in mission.items if it.command == DO_CHANGE_SPEED]
-        assert speeds and all(sp == s["legs"][0]["speed_mps"] for sp in speeds)
+        assert all(parm["AIRSPEED_MIN"] <= v <= parm["AIRSPEED_MAX"] for v in speeds)
+        assert parm["AIRSPEED_MIN"] == math.floor(parm["AIRSPEED_MIN"]) and parm["NAVL1_LIM_BANK"] == 0
+        assert parm["WP_LOITER_RAD"] == s["loiter"]["radius_written_m"] == abs(mission.items[-1].param3)
 
 
 def test_independent_mode_uses_cruise_and_own_arrival(tmp_path) -> None:
@@ -120,36 +139,112 @@ def test_independent_mode_uses_cruise_and_own_arrival(tmp_path) -> None:
     export_missions(folder)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert s["mode"] == "independent"
-    assert {leg["speed_mps"] for leg in s["legs"]} == {load_scenario(PAPER_TOML).uavs[0].profile.cruise_mps}
+    cruise = load_scenario(PAPER_TOML).uavs[0].profile.cruise_mps
+    assert all(abs(leg["speed_tas_mps"] - cruise) < 0.01 for leg in s["legs"])
     assert s["predicted_arrival_s"] == pytest.approx(s["arrival_time_s"], abs=1e-3)
 
 
-def test_mission_layout_home_takeoff_speed_waypoints_loiter(tmp_path) -> None:
+def test_mission_layout_home_takeoff_hold_release_start_route_loiter(tmp_path) -> None:
     folder = _plan(tmp_path)
     export_missions(folder)
     scenario = load_scenario(PAPER_TOML)
     u = scenario.uavs[0]
     m = read_mission(folder / "UAV1.waypoints")
+    s = read_schedule(folder / "UAV1.schedule.json")
     cmds = [it.command for it in m.items]
     n_interior = len(dogleg_paths(scenario)["UAV1"]) - 2
-    assert cmds == [NAV_WAYPOINT, NAV_TAKEOFF, DO_CHANGE_SPEED] + [NAV_WAYPOINT] * (n_interior + 1) + [NAV_LOITER_UNLIM]
+    route = [c for c in cmds[6:-1] if c != DO_CHANGE_SPEED]
+    assert cmds[:6] == [NAV_WAYPOINT, NAV_TAKEOFF, DO_CHANGE_SPEED, NAV_LOITER_UNLIM, DO_CHANGE_SPEED, NAV_WAYPOINT]
+    assert route == [NAV_WAYPOINT] * (n_interior + 1) and cmds[-1] == NAV_LOITER_UNLIM
+    st = s["start"]
+    assert (st["hold_seq"], st["release_seq"], st["route_start_seq"], s["loiter"]["seq"]) == (3, 4, 5, len(cmds) - 1)
     home = m.items[0]
     ground = float(terrain_height_m(scenario.terrain, np.array([0.0]), np.array([0.0]))[0])
     assert home.frame == FRAME_GLOBAL and home.current == 1
     assert home.alt_m == pytest.approx(scenario.origin.base_altitude_msl_m + ground, abs=1e-6)
     takeoff = m.items[1]
     assert takeoff.alt_m + m.home_alt_amsl_m == pytest.approx(4000.0 + u.start_m[2], abs=1e-5)
-    speed = m.items[2]
-    assert (speed.frame, speed.param1, speed.param3) == (2, 0.0, -1.0)
+    for speed in (m.items[2], m.items[4]):
+        assert (speed.frame, speed.param1, speed.param3) == (2, 0.0, -1.0)
     radii = [it.param2 for it in m.items if it.command == NAV_WAYPOINT][1:]
-    assert all(20.0 <= r <= 255.0 for r in radii)
+    assert all(20.0 <= r <= 255.0 and r == int(r) for r in radii)
+    # The hold: at the schedule's centre, S's altitude; the gate lies on it, run_in_m before S.
+    hold = m.items[3]
+    centre = geodetic_to_local(scenario.origin, np.array([[hold.lat_deg, hold.lon_deg,
+                                                           hold.alt_m + m.home_alt_amsl_m]]))[0]  # fmt: skip
+    assert centre == pytest.approx(st["hold_centre_m"], abs=0.01)
+    assert math.dist(st["gate_m"][:2], st["hold_centre_m"][:2]) == pytest.approx(st["hold_radius_m"], abs=0.01)
+    assert math.dist(st["gate_m"], u.start_m) == pytest.approx(scenario.mission.run_in_m, abs=0.01)
+    assert abs(hold.param3) == st["hold_radius_written_m"] and (hold.param3 > 0) == (st["hold_direction"] == "cw")
+    assert st["release_time_s"] == -st["run_in_s"] < 0 and st["start_time_utc"] is None
+    assert "MISSION_SET_CURRENT 4" in st["operator"] and "UAV1.parm" in st["operator"]
     loiter = m.items[-1]
-    assert (loiter.lat_deg, loiter.lon_deg, loiter.alt_m) == (
-        m.items[-2].lat_deg,
-        m.items[-2].lon_deg,
-        m.items[-2].alt_m,
-    )
-    assert loiter.param3 > 0
+    centre = geodetic_to_local(scenario.origin, np.array([[loiter.lat_deg, loiter.lon_deg,
+                                                           loiter.alt_m + m.home_alt_amsl_m]]))[0]  # fmt: skip
+    assert centre == pytest.approx(s["loiter"]["centre_m"], abs=0.01)
+    assert math.dist(s["loiter"]["centre_m"][:2], u.target_m[:2]) == pytest.approx(s["loiter"]["radius_m"], abs=0.01)
+
+
+def test_end_loiters_of_the_bundled_scenario_are_stacked(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    levels = [read_schedule(folder / f"UAV{i}.schedule.json")["loiter"]["centre_m"][2] for i in (1, 2, 3)]
+    assert levels == [1000.0, 1150.0, 850.0]  # targets at 1000 m, ceiling 1200 m, loiter_stack_m 150
+
+
+def test_schedule_v2_round_trip_and_start_time(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    when = (datetime.now(UTC) + timedelta(hours=2)).replace(microsecond=0)
+    export_missions(folder, start_time_utc=when.isoformat())
+    s = read_schedule(folder / "UAV2.schedule.json")
+    assert s["version"] == 2 and s["start"]["start_time_utc"] == when.strftime("%Y-%m-%dT%H:%M:%SZ")
+    assert set(s["start"]) == {
+        "hold_seq", "release_seq", "route_start_seq", "hold_centre_m", "hold_radius_m", "hold_radius_written_m",
+        "hold_direction", "gate_m", "run_in_m", "run_in_s", "release_time_s", "hold_speed_eas_mps",
+        "start_time_utc", "operator",
+    }  # fmt: skip
+    assert set(s["loiter"]) == {"seq", "centre_m", "radius_m", "radius_written_m", "direction"}
+    # A version-1 schedule is refused with the way out.
+    old = json.loads((folder / "UAV2.schedule.json").read_text())
+    old["version"] = 1
+    (folder / "old.schedule.json").write_text(json.dumps(old))
+    with pytest.raises(MissionError, match=r"version: expected 2, got 1; .* run `cmpio mission .*` again"):
+        read_schedule(folder / "old.schedule.json")
+    broken = json.loads((folder / "UAV2.schedule.json").read_text())
+    del broken["start"]["gate_m"]
+    (folder / "broken.schedule.json").write_text(json.dumps(broken))
+    with pytest.raises(MissionError, match=r"start\.gate_m: missing required key"):
+        read_schedule(folder / "broken.schedule.json")
+
+
+def test_start_time_in_the_past_or_without_zone_is_refused(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    past = "2020-01-01T00:00:00Z"
+    msg = _refused(folder, rf"--start-time: '{past}' must be in the future", start_time_utc=past)
+    assert "\n" not in msg
+    _refused(folder, "has no time zone", start_time_utc="2999-01-01T00:00:00")
+    _refused(folder, "is not an ISO-8601 time", start_time_utc="tomorrow")
+
+
+def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
+    # UAV2 started 900 m from UAV1: whichever sides, their holds come closer than D = 500 m.
+    toml = tmp_path / "close.toml"
+    toml.write_text(PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]"))
+    scenario = load_scenario(toml)
+    folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
+    msg = _refused(folder, r"scenario\.toml: mission\.run_in_m: hold circles of UAV1 and UAV2 come \d+ m close")
+    assert "early_separation_m = 500" in msg and "--allow-infeasible" in msg
+    export_missions(folder, allow_infeasible=True)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    assert any("hold circles of UAV1 and UAV2" in w for w in s["warnings"])
+
+
+def test_px4_writes_no_parm(tmp_path) -> None:
+    folder = _plan(tmp_path)
+    written = export_missions(folder, firmware="px4")
+    assert not any(p.suffix == ".parm" for p in written)
+    s = read_schedule(folder / "UAV1.schedule.json")
+    assert s["parameter_file"] is None and ".parm" not in s["start"]["operator"]
 
 
 def test_px4_sets_firmware_type_and_keeps_waypoints_layout(tmp_path) -> None:
@@ -171,7 +266,8 @@ def test_plan_file_has_every_key_qgc_requires(tmp_path) -> None:
     assert plan["rallyPoints"] == {"points": [], "version": 2}
     m = plan["mission"]
     assert m["version"] == 2 and m["firmwareType"] == 3 and m["vehicleType"] == 1
-    assert 40 <= m["cruiseSpeed"] <= 60 and len(m["plannedHomePosition"]) == 3
+    assert m["cruiseSpeed"] == read_schedule(folder / "UAV2.schedule.json")["legs"][0]["speed_eas_mps"]
+    assert len(m["plannedHomePosition"]) == 3
     for it in m["items"]:
         assert set(it) == {"autoContinue", "command", "doJumpId", "frame", "params", "type"}
         assert it["type"] == "SimpleItem" and len(it["params"]) == 7
@@ -250,7 +346,7 @@ def test_arrival_time_needing_too_fast_a_speed_is_refused(tmp_path) -> None:
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert s["feasible"] is False
-    assert {leg["speed_mps"] for leg in s["legs"]} == {p.max_mps}  # clamped, never outside the profile
+    assert all(p.max_mps - 0.02 <= leg["speed_tas_mps"] <= p.max_mps for leg in s["legs"])  # clamped
     assert s["predicted_arrival_s"] > 300.0
 
 
@@ -291,12 +387,13 @@ def test_missing_scenario_is_a_mission_error(tmp_path) -> None:
 def test_turn_angles_match_the_geometry(tmp_path) -> None:
     # A right-angle dog leg: the schedule reports a 90 degree turn and the fly-by switch distance r.
     scenario = load_scenario(PAPER_TOML)
-    paths = {"UAV1": [[0.0, 0.0, 300.0], [0.0, 19800.0, 1000.0], [20000.0, 19800.0, 1000.0]]}
+    # East first: a hold south of a northbound start would lie in the hill there.
+    paths = {"UAV1": [[0.0, 0.0, 300.0], [20000.0, 0.0, 1000.0], [20000.0, 19800.0, 1000.0]]}
     folder = _plan(tmp_path, paths=paths, arrival_time_s=39800.0 / 50.0)
     export_missions(folder)
     s = read_schedule(folder / "UAV1.schedule.json")
     wp = s["waypoints"][1]
-    v = s["legs"][1]["speed_mps"]
+    v = s["legs"][1]["speed_tas_mps"]
     r = v**2 / (9.80665 * math.tan(math.radians(scenario.uavs[0].profile.max_bank_deg)))
     assert wp["turn_deg"] == pytest.approx(90.0, abs=1e-6)
     assert wp["fly_by_switch_m"] == pytest.approx(r, abs=2e-3)

@@ -10,15 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.build import TARGET_ACCEPTANCE_RADIUS_M, build_mission
 from mission.export import export_missions
 from mission.items import Mission, MissionError, MissionItem
 from mission.qgc_plan import format_plan, parse_plan
 from mission.reader import read_mission, read_schedule
-from mission.timing import solve_common_airspeed
 from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
-from tests.mission.plans import GOLDEN_ORIGIN, PAPER_TOML, golden_world, write_plan_dir
+from tests.mission.plans import GOLDEN_ORIGIN, PAPER_TOML, build_one, golden_world, write_plan_dir
 
 GOLDEN = Path(__file__).parent / "golden"
 # A small hand-made path over a hand-made world, independent of the bundled scenario files: origin
@@ -28,14 +26,13 @@ HAND_MADE = {"UAV1": [[0.0, 0.0, 300.0], [6000.0, 3000.0, 600.0], [12000.0, 1400
                       [20000.0, 19800.0, 1000.0]]}  # fmt: skip
 
 
+# The golden UAV's .parm range: floor(37.71 - 2), ceil(39.04 + 2) around its EAS items.
+AIRSPEED_RANGE = (35.0, 42.0)
+
+
 def build_golden_mission(alt_frame: str = "relative") -> Mission:
-    terrain, prof = golden_world()
-    wps = np.array(HAND_MADE["UAV1"])
-    sol = solve_common_airspeed(wps, 600.0, prof.min_mps, prof.max_mps, prof.max_bank_deg,
-                                TARGET_ACCEPTANCE_RADIUS_M)  # fmt: skip
-    assert sol.feasible
-    built = build_mission(GOLDEN_ORIGIN, terrain, prof, wps, np.full(len(wps) - 1, sol.speed_mps), alt_frame)
-    validate_mission(built.mission, prof, GOLDEN_ORIGIN.base_altitude_msl_m, "golden")
+    built, _, _ = build_one(np.array(HAND_MADE["UAV1"]), 600.0, alt_frame)
+    validate_mission(built.mission, golden_world()[1], GOLDEN_ORIGIN.base_altitude_msl_m, "golden", AIRSPEED_RANGE)
     return built.mission
 
 
@@ -50,8 +47,10 @@ def test_golden_waypoints_byte_exact() -> None:
         assert len(fields) == 12
         assert all(f.lstrip(b"-").isdigit() for f in (fields[i] for i in (0, 1, 2, 3, 11)))
         assert len(fields[8].split(b".")[1]) == 8 and len(fields[9].split(b".")[1]) == 8
-    # Home on the flat ground (4050 m AMSL), takeoff to 300 m above the base = 250 m above home.
+    # Home on the flat ground (4050 m AMSL), takeoff to 300 m above the base = 250 m above home; the hold
+    # (line 4) and the route start S (line 6) at the same altitude.
     assert lines[1].split(b"\t")[10] == b"4050.000000" and lines[2].split(b"\t")[10] == b"250.000000"
+    assert lines[4].split(b"\t")[10] == lines[6].split(b"\t")[10] == b"250.000000"
 
 
 # ---------------------------------------------------------------- round trips (Hypothesis)
