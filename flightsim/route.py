@@ -10,6 +10,14 @@ The mission is interpreted the way ArduPlane does (see ../shared/notes/mavlink.m
 - NAV_LOITER_UNLIM ends the mission: an unlimited loiter (radius p3, 0: `DEFAULT_LOITER_RADIUS_M`).
 The *target* is the last NAV_WAYPOINT (the loiter's own position if there is none).
 
+Missions with a hold (mission.build's layout since schedule version 2: takeoff, speed, NAV_LOITER_UNLIM
+hold, release speed item, NAV_WAYPOINT at the route start S, route, end loiter) are flown from S: the
+flight starts airborne at S (home, takeoff, hold and release are skipped), heading for the first route
+waypoint. Their DO_CHANGE_SPEED values are EAS: the initial speed is the release item's EAS times
+eas2tas at S's altitude, each leg's speed the EAS in force times eas2tas at the leg's mean altitude
+(standard atmosphere, ΔT = 0; mission.atmosphere), as mission.route_timing schedules it; the end
+loiter's radius is param3 · eas2tas² at its altitude (ArduPlane with NAVL1_LIM_BANK = 0).
+
 Anything else (another command or frame, a mission without navigation items) makes the mission
 unflyable: `RouteError`, which the simulation reports as a failed check.
 """
@@ -22,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.atmosphere import eas2tas
 from mission.geodesy import geodetic_to_local
 from mission.items import (
     DO_CHANGE_SPEED,
@@ -110,8 +119,22 @@ def route_from_mission(mission: Mission, origin: Origin, default_speed_mps: floa
     initial_speed = None
     nav: list[tuple[int, tuple[float, float, float], float, float]] = []
     loiter = None
+    hold_seen = False  # a NAV_LOITER_UNLIM before any waypoint: the hold; the next waypoint is S
+    route_start = None  # S (lat, lon, alt AMSL) of a mission with a hold
     for it in items[1:]:
         finite(it)
+        if it.command == NAV_LOITER_UNLIM and not nav and route_start is None and not hold_seen:
+            hold_seen, pending_speed = True, None  # the hold's own speed item is not part of the route
+            continue
+        if hold_seen and route_start is None:
+            if it.command == DO_CHANGE_SPEED and int(it.param1) == 0 and it.param2 > 0:
+                pending_speed = float(it.param2)
+                continue
+            if it.command == NAV_WAYPOINT:
+                route_start = (it.lat_deg, it.lon_deg, amsl(it))
+                eas = pending_speed if pending_speed is not None else default_speed_mps
+                initial_speed = eas * float(eas2tas(route_start[2]))
+                continue
         if loiter is not None:
             raise RouteError(f"item {it.seq}: command {it.command} after NAV_LOITER_UNLIM is never reached")
         if it.command == NAV_TAKEOFF:
@@ -120,10 +143,17 @@ def route_from_mission(mission: Mission, origin: Origin, default_speed_mps: floa
             start_lla = (home.lat_deg, home.lon_deg, amsl(it))
             takeoff_seq = it.seq
         elif it.command == DO_CHANGE_SPEED:
-            if int(it.param1) == 0 and it.param2 > 0:
+            if int(it.param1) == 0 and it.param2 > 0 and route_start is not None:
+                eas = float(it.param2)
+            elif int(it.param1) == 0 and it.param2 > 0:
                 pending_speed = float(it.param2)
                 if initial_speed is None and not nav:
                     initial_speed = pending_speed
+        elif it.command == NAV_WAYPOINT and route_start is not None:
+            # EAS in force (ArduPlane keeps it for later legs), as TAS at the leg's mean altitude.
+            prev_alt = nav[-1][1][2] if nav else route_start[2]
+            speed = eas * float(eas2tas(0.5 * (prev_alt + amsl(it))))
+            nav.append((it.seq, (it.lat_deg, it.lon_deg, amsl(it)), float(it.param2) or DEFAULT_RADIUS_M, speed))
         elif it.command == NAV_WAYPOINT:
             speed = pending_speed if pending_speed is not None else (
                 nav[-1][3] if nav else (initial_speed or default_speed_mps))
@@ -132,10 +162,16 @@ def route_from_mission(mission: Mission, origin: Origin, default_speed_mps: floa
             pending_speed = None
         elif it.command == NAV_LOITER_UNLIM:
             radius = abs(float(it.param3)) if it.param3 != 0 else DEFAULT_LOITER_RADIUS_M
+            if route_start is not None:  # ArduPlane with NAVL1_LIM_BANK = 0 flies radius · EAS2TAS²
+                radius *= float(eas2tas(amsl(it))) ** 2
             loiter = (it.seq, (it.lat_deg, it.lon_deg, amsl(it)), radius)
         else:
             raise RouteError(f"item {it.seq}: command {it.command} is not supported "
                              f"(allowed 16, 17, 22, 178)")
+    if hold_seen and route_start is None:
+        raise RouteError("the hold (NAV_LOITER_UNLIM) is not followed by a NAV_WAYPOINT at the route start")
+    if route_start is not None:
+        start_lla = route_start  # flown from S: home, takeoff, hold and release are not simulated
     if start_lla is None:
         # No takeoff item: released at home, at home's altitude.
         start_lla = (home.lat_deg, home.lon_deg, home_amsl_m)
