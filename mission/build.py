@@ -48,28 +48,13 @@ from mission.items import (
     Mission,
     MissionItem,
 )
-from mission.route_timing import (
-    MIN_ACCEPTANCE_RADIUS_M,
-    TARGET_ACCEPTANCE_RADIUS_M,
-    RouteTiming,
-    acceptance_radius_m,
-)
+from mission.route_timing import TARGET_ACCEPTANCE_RADIUS_M, RouteTiming
 from planner.scenario import Origin, Terrain
 from planner.terrain import terrain_height_m
 
-__all__ = [
-    "ALT_FRAMES",
-    "MIN_ACCEPTANCE_RADIUS_M",
-    "TARGET_ACCEPTANCE_RADIUS_M",
-    "BuiltMission",
-    "acceptance_radius_m",
-    "build_mission",
-    "written_loiter_radius_m",
-]
-
 ALT_FRAMES = {"relative": FRAME_GLOBAL_RELATIVE_ALT, "amsl": FRAME_GLOBAL}
 TAKEOFF_PITCH_DEG = 15.0
-ROUTE_START_RADIUS_M = 20.0
+ROUTE_START_RADIUS_M = TARGET_ACCEPTANCE_RADIUS_M  # S: a straight pass, the smallest radius
 LATLON_DECIMALS = 8
 OTHER_DECIMALS = 6
 HOLD_SEQ = 3

@@ -9,12 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from mission.build import TARGET_ACCEPTANCE_RADIUS_M, BuiltMission
+from mission.build import BuiltMission
 from mission.circles import Circle
 from mission.hold import Hold
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION
-from mission.route_timing import leg_mean_alt_amsl_m
+from mission.route_timing import TARGET_ACCEPTANCE_RADIUS_M, leg_mean_alt_amsl_m
 from planner.scenario import Uav
 
 
@@ -29,11 +29,12 @@ class StartTiming:
 def operator_text(name: str, built: BuiltMission, start: StartTiming) -> str:
     """What the operator does to fly this UAV's part of the common start."""
     load = f"load {start.parm_file} (MAVProxy `param load {start.parm_file}`), " if start.parm_file else ""
+    when = f" ({start.start_time_utc})" if start.start_time_utc else ""
     return (
         f"{load}upload {name}.waypoints (or {name}.plan), take off in AUTO: {name} climbs to the hold "
         f"altitude and circles ({start.hold.circle.direction}) around the hold centre H at mission item "
         f"{built.hold_seq}; release it with MISSION_SET_CURRENT {built.release_seq} when it crosses the gate "
-        f"heading along its first leg, {start.run_in_s:.1f} s (release_time_s) before the common route start; "
+        f"heading along its first leg, {start.run_in_s:.1f} s (release_time_s) before the common route start{when}; "
         "`cmpio fly --engine ardupilot` does this automatically in SITL"
     )
 

@@ -1,10 +1,11 @@
 """Timing model: the path a fixed wing actually flies through a waypoint polyline, and the airspeeds
 that bring it to the target at the planned time.
 
-Model (also in MODEL.md):
+Model (also in the README, "Timing"):
 
-- t = 0 is the release: the UAV is released airborne at the start point, heading along the first
-  leg, already at the first leg's airspeed. Speeds are airspeeds; the planner avoids the wind zones,
+- t = 0 is the route start: the UAV passes the first point, heading along the first leg, already at
+  the first leg's airspeed (the mission's hold and run-in bring it there). Speeds are true airspeeds
+  (mission.route_timing derives them from the EAS items written); the planner avoids the wind zones,
   so still air is assumed (ground speed = airspeed).
 - At every interior waypoint k the aircraft flies a fly-by turn: a circular arc (in the horizontal
   plane) of radius r = V²/(g·tan(max_bank)) tangent to both legs. It starts turning at the switch
