@@ -91,7 +91,7 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
     uavs = []
     for tr in traces:
         dt = float(np.median(np.diff(tr.t_s))) if tr.t_s.size > 1 else 0.0
-        clearance = tr.xyz_m[:, 2] - tr.terrain_m
+        clearance = (tr.xyz_m[:, 2] - tr.terrain_m)[tr.t_s >= tr.airborne_from_s]
         min_clear = float(clearance.min()) if clearance.size else math.nan
         t_zone = tuple(float(v) for v in tr.inside.sum(axis=0) * dt) if tr.inside.size else \
             tuple(0.0 for _ in scenario.wind_zones)

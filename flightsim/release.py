@@ -97,10 +97,15 @@ class ReleaseController:
         rem = self.remaining_arc_rad(x, y)
         left_s = self.gate_time_s - t_s
         gs = max(groundspeed_mps, 1.0)
+        # Arc lengths on the intended circle: the autopilot flies it within a few metres once captured
+        # (ArduPlane: 657 m intended, 655-661 m flown), while the distance to the centre swings on entry.
+        rho = self.hold.radius_m
         if self.laps_left is None:
             self.laps_left = self._choose_laps(rem, rho, left_s)
         elif self._last_rem is not None and self._last_rem < 0.5 * math.pi and rem > 1.5 * math.pi:
             self.laps_left -= 1  # passed the gate
+        elif left_s > FREEZE_S and not self.lo <= (rem + TWO_PI * self.laps_left) * rho / left_s <= self.hi:
+            self.laps_left = self._choose_laps(rem, rho, left_s)  # the choice no longer fits: choose again
         self._last_rem = rem
         to_gate_m = rem * rho
         if self.laps_left <= 0 and to_gate_m <= gs * self.every:
@@ -115,14 +120,17 @@ class ReleaseController:
         return self._speed(t_s, min(max(v, self.lo), self.hi))
 
     def _choose_laps(self, rem: float, rho: float, left_s: float) -> int:
+        """The lap count whose required speed has the most room to both ends of the band (so the lock can
+        still correct either way), or, when none fits, the one closest to nominal."""
         if left_s <= 0:
             return 0
-        best_k, best_err = 0, math.inf
-        for k in range(0, 1 + int(left_s * self.hi / (TWO_PI * rho)) + 1):
+        best_k, best_score = 0, -math.inf
+        for k in range(0, 2 + int(left_s * self.hi / (TWO_PI * rho))):
             v = (rem + TWO_PI * k) * rho / left_s
-            err = abs(v - self.nominal) + (1e6 if not self.lo <= v <= self.hi else 0.0)
-            if err < best_err:
-                best_k, best_err = k, err
+            margin = min(v - self.lo, self.hi - v)
+            score = margin if margin >= 0 else -1e6 - abs(v - self.nominal)
+            if score > best_score:
+                best_k, best_score = k, score
         return best_k
 
     def _speed(self, t_s: float, v: float) -> ReleaseCommand:

@@ -72,6 +72,9 @@ class Trace:
     arrival_time_s: float | None
     closest_target_m: float
     failure: str | None
+    # Terrain clearance is checked from this time on: a real launch starts on the ground, so the
+    # climb-out (until the takeoff item completes) is not held to min_clearance_m.
+    airborne_from_s: float = -math.inf
 
     @property
     def reached_target(self) -> bool:

@@ -24,7 +24,7 @@ from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
 from mission.end_loiter import EndRequest, place_end_loiters
-from mission.hold import Hold, HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.qgc_plan import format_plan, parse_plan
@@ -309,7 +309,11 @@ def _files(
     built = build_mission(scenario.origin, scenario.terrain, route, hold, hold_eas, end_loiter, dt_k, alt_frame)
 
     highest = base + max(float(route.waypoints_m[:, 2].max()), hold.centre_m[2], end_loiter.centre_m[2])
-    eas_items = [hold_eas, *(float(v) for v in route.eas_mps)]
+    # The phase lock's airspeeds must lie inside the vehicle's airspeed range too (ArduPlane ignores the rest).
+    k_hold = float(eas2tas(base + hold.centre_m[2], dt_k))
+    band_tas = hold_speed_band_tas_mps(float(route.tas_mps[0]), prof)
+    band_eas = (math.ceil(band_tas[0] / k_hold * 100) / 100, math.floor(band_tas[1] / k_hold * 100) / 100)
+    eas_items = [hold_eas, *band_eas, *(float(v) for v in route.eas_mps)]
     params = vehicle_parameters(index, eas_items, float(route.eas_mps[0]),
                                 prof.min_mps / float(eas2tas(highest, dt_k)), prof.max_bank_deg,
                                 built.loiter_radius_written_m)  # fmt: skip
@@ -325,6 +329,7 @@ def _files(
             raise MissionError(f"{where}: internal error: the written file does not read back as built")
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k)  # fmt: skip
+    schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]
     if start.parm_file:

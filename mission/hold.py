@@ -49,6 +49,18 @@ class Hold:
     run_in_m: float
 
 
+# The ground station shifts a UAV's phase on its hold with airspeed (flightsim.release) within this
+# fraction of the first leg's TAS (and the profile's limits): +-20 % moves the gate passage by half a
+# lap within about 2.5 laps.
+HOLD_SPEED_BAND = 0.2
+
+
+def hold_speed_band_tas_mps(first_leg_tas_mps: float, profile: Profile) -> tuple[float, float]:
+    """(lowest, highest) TAS the phase lock may command in the hold."""
+    v = float(first_leg_tas_mps)
+    return max(profile.min_mps, (1 - HOLD_SPEED_BAND) * v), min(profile.max_mps, (1 + HOLD_SPEED_BAND) * v)
+
+
 def loiter_radius_m(tas_mps: float, max_bank_deg: float, factor: float) -> float:
     """Intended radius of a hold or end loiter: ceil(factor · minimum turn radius), whole metres."""
     return float(math.ceil(factor * float(turn_radius_m(tas_mps, max_bank_deg))))

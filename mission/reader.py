@@ -70,6 +70,7 @@ _START_KEYS = {
     "run_in_s": _NUMBER,
     "release_time_s": _NUMBER,
     "hold_speed_eas_mps": _NUMBER,
+    "hold_speed_range_eas_mps": list,
     "start_time_utc": (str, type(None)),
     "operator": str,
 }

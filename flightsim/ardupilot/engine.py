@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -43,6 +44,7 @@ from planner.scenario import Scenario, ScenarioError, load_scenario
 from planner.terrain import terrain_height_m
 
 ENV_BINARY = "CMPIO_ARDUPLANE"
+_WP_TEXT = re.compile(r"(Reached|Passed) waypoint #(\d+)")
 SITL_MODEL = "plane-jet"  # ArduPilot's built-in jet: the 40-80 m/s class of cmpio's profiles
 TRACE_HZ = 10.0
 LOITER_CHECK_S = 120.0
@@ -197,7 +199,6 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
     job_uavs, horizon = [], 0.0
     for i, u in enumerate(uavs):
         st, sch = u.schedule["start"], u.schedule
-        prof = next(x.profile for x in scenario.uavs if x.name == u.name)
         hold_alt = o.base_altitude_msl_m + st["hold_centre_m"][2]
         k = eas2tas(hold_alt, dt_off)
         items = [[it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
@@ -212,7 +213,8 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
             "hold": {"centre_xy_m": st["hold_centre_m"][:2], "radius_m": st["hold_radius_m"],
                      "direction": 1 if st["hold_direction"] == "cw" else -1, "gate_xy_m": st["gate_m"][:2]},
             "hold_seq": st["hold_seq"], "release_seq": st["release_seq"],
-            "nominal_tas_mps": nominal, "min_tas_mps": prof.min_mps, "max_tas_mps": prof.max_mps,
+            "nominal_tas_mps": nominal,
+            "min_tas_mps": st["hold_speed_range_eas_mps"][0] * k, "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
             "eas2tas_hold": k, "run_in_s": st["run_in_s"],
             "target_xy_m": [float(target[0]), float(target[1])], "target_radius_m": sch["target_acceptance_radius_m"],
         })
@@ -315,8 +317,14 @@ def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, re
         xtrack_m=np.full(gi.size, np.nan), alt_err_m=np.full(gi.size, np.nan),
         speed_err_mps=np.full(gi.size, np.nan), arrival_time_s=arrival,
         closest_target_m=float(np.min(np.hypot(xyz[:, 0] - target[0], xyz[:, 1] - target[1]))) if xyz.size else
-        math.inf, failure=failure,
+        math.inf, failure=failure, airborne_from_s=_takeoff_done_s(gi, seq, u),
     )
+
+
+def _takeoff_done_s(t: np.ndarray, seq: np.ndarray, u: SitlUav) -> float:
+    """When the mission moved past its takeoff item (the climb-out is not held to the clearance)."""
+    past = seq > 1
+    return float(t[int(np.argmax(past))]) if past.any() else math.inf
 
 
 def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndarray,
@@ -392,11 +400,13 @@ def _common_span(traces: list[Trace]) -> list[Trace]:
 
 def _waypoint_times(u: SitlUav, res: dict, t0: float) -> list[tuple[int, float, float | None]]:
     """Per planned waypoint: the schedule's time and when ArduPlane reported it reached (route time)."""
+    # ArduPlane's MISSION_ITEM_REACHED names the DO item that follows a waypoint (the two complete in
+    # the same instant), so the waypoint comes from its own text: "Reached/Passed waypoint #N dist D".
     reached: dict[int, float] = {}
     for t, text in res["events"]:
-        if text.startswith("reached item "):
-            seq = int(text.split()[-1])
-            reached.setdefault(seq, t - t0)
+        m = _WP_TEXT.search(text)
+        if m:
+            reached.setdefault(int(m.group(2)), t - t0)
     out = []
     for w in u.schedule["waypoints"]:
         seq = int(w["seq"])

@@ -22,6 +22,7 @@ from pymavlink import mavutil
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_CHANGE_SPEED = 178
 ARDUPLANE_MODE_AUTO = 10
+MAV_MISSION_INVALID_SEQUENCE = 13
 GCS_SYSID = 255
 
 
@@ -94,6 +95,10 @@ class VehicleLink:
             if msg is None:
                 continue
             if msg.get_type() == "MISSION_ACK":
+                if msg.type == MAV_MISSION_INVALID_SEQUENCE:
+                    # A NAK for an answer that came after the vehicle had re-asked (its timeout is
+                    # simulated time, which runs --speedup times faster): keep serving its requests.
+                    continue
                 if msg.type != 0:
                     raise LinkError(f"{self.name}: mission upload refused (MISSION_ACK type {msg.type})")
                 return

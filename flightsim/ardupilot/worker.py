@@ -42,7 +42,7 @@ from flightsim.release import HoldGeometry, ReleaseController
 from mission.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
-HOLD_LAPS = 3.5  # laps between the last capture and t0: enough to shift any phase by half a lap
+HOLD_LAPS = 4.5  # laps between the last capture and t0: room to shift any phase by half a lap at +-11 %
 BASE_PORT = 5760
 
 
@@ -132,7 +132,10 @@ class _Vehicle:
         if self.controller is not None and self.seq == self.uav["hold_seq"]:
             cmd = self.controller.update(self.t_s, x, y, gs)
             if cmd.speed_tas_mps is not None:
-                self.link.command_airspeed(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2))
+                lo, hi = (v / self.uav["eas2tas_hold"] for v in (self.uav["min_tas_mps"], self.uav["max_tas_mps"]))
+                eas = min(max(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2), math.ceil(lo * 100) / 100),
+                          math.floor(hi * 100) / 100)
+                self.link.command_airspeed(eas)
             if cmd.release:
                 self.link.set_current(self.uav["release_seq"])
                 self.events.append((self.t_s, f"released (predicted gate error "

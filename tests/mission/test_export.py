@@ -201,7 +201,7 @@ def test_schedule_v2_round_trip_and_start_time(tmp_path) -> None:
     assert set(s["start"]) == {
         "hold_seq", "release_seq", "route_start_seq", "hold_centre_m", "hold_radius_m", "hold_radius_written_m",
         "hold_direction", "gate_m", "run_in_m", "run_in_s", "release_time_s", "hold_speed_eas_mps",
-        "start_time_utc", "operator",
+        "hold_speed_range_eas_mps", "start_time_utc", "operator",
     }  # fmt: skip
     assert set(s["loiter"]) == {"seq", "centre_m", "radius_m", "radius_written_m", "direction"}
     # A version-1 schedule is refused with the way out.
@@ -402,3 +402,18 @@ def test_turn_angles_match_the_geometry(tmp_path) -> None:
     assert wp["late_turn_extra_m"] > 0
     assert any("late turn" in w for w in s["warnings"])
     assert abs(s["predicted_arrival_s"] - s["arrival_time_s"]) < 0.5
+
+
+def test_parm_range_covers_every_speed_the_mission_and_the_phase_lock_command(tmp_path) -> None:
+    from mission.parm import parse_parm
+
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    for sched_path in folder.glob("*.schedule.json"):
+        s = read_schedule(sched_path)
+        parm = parse_parm((folder / s["parameter_file"]).read_bytes(), "parm")
+        lo, hi = parm["AIRSPEED_MIN"], parm["AIRSPEED_MAX"]
+        band = s["start"]["hold_speed_range_eas_mps"]
+        speeds = [leg["speed_eas_mps"] for leg in s["legs"]] + [s["start"]["hold_speed_eas_mps"], *band]
+        assert all(lo <= v <= hi for v in speeds), (sched_path.name, lo, hi, speeds)
+        assert band[0] < s["legs"][0]["speed_eas_mps"] < band[1]
