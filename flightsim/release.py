@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 TWO_PI = 2.0 * math.pi
 FREEZE_S = 8.0  # no new speed command this close to the gate: the last seconds fly the settled speed
+SETTLE_S = 45.0  # the last part of the hold is planned at the nominal speed
 CAPTURE_TOLERANCE = 0.3  # on the circle when |distance to centre - radius| < this x radius
 
 
@@ -80,6 +81,8 @@ class ReleaseController:
         self._last_cmd_t = -math.inf
         self._last_speed: float | None = None
         self._last_rem: float | None = None
+        self._pass_armed = True
+        self._radius_est = hold.radius_m
 
     def remaining_arc_rad(self, x: float, y: float) -> float:
         """Angle still to fly along the circle, in the direction of flight, to reach the gate."""
@@ -97,14 +100,19 @@ class ReleaseController:
         rem = self.remaining_arc_rad(x, y)
         left_s = self.gate_time_s - t_s
         gs = max(groundspeed_mps, 1.0)
-        # Arc lengths on the intended circle: the autopilot flies it within a few metres once captured
-        # (ArduPlane: 657 m intended, 655-661 m flown), while the distance to the centre swings on entry.
-        rho = self.hold.radius_m
+        # Arc lengths on the circle actually flown: the distance to the centre, filtered (it swings on
+        # entry and with the autopilot's roll oscillation; ArduPlane: 657 m intended, 655-661 m flown).
+        self._radius_est += 0.02 * (rho - self._radius_est)
+        rho = self._radius_est
         if self.laps_left is None:
             self.laps_left = self._choose_laps(rem, rho, left_s)
-        elif self._last_rem is not None and self._last_rem < 0.5 * math.pi and rem > 1.5 * math.pi:
+        elif (self._last_rem is not None and self._last_rem < 0.5 * math.pi and rem > 1.5 * math.pi
+              and self._pass_armed):
             self.laps_left -= 1  # passed the gate
-        elif left_s > FREEZE_S and not self.lo <= (rem + TWO_PI * self.laps_left) * rho / left_s <= self.hi:
+            self._pass_armed = False  # position noise near the gate must not count a second pass
+        if rem < math.pi:
+            self._pass_armed = True
+        elif left_s > FREEZE_S and not self.lo <= self._required(rem, rho, left_s, self.laps_left) <= self.hi:
             self.laps_left = self._choose_laps(rem, rho, left_s)  # the choice no longer fits: choose again
         self._last_rem = rem
         to_gate_m = rem * rho
@@ -116,8 +124,16 @@ class ReleaseController:
             self.laps_left = 0
         if left_s <= FREEZE_S:
             return ReleaseCommand(None, False)
-        v = (rem + TWO_PI * self.laps_left) * rho / left_s
-        return self._speed(t_s, min(max(v, self.lo), self.hi))
+        return self._speed(t_s, min(max(self._required(rem, rho, left_s, self.laps_left), self.lo), self.hi))
+
+    def _required(self, rem: float, rho: float, left_s: float, laps: int) -> float:
+        """Speed to fly now. The last SETTLE_S before the gate are planned at the nominal speed, so the
+        aircraft is released at the speed of the run-in and the first leg (a faster or slower release
+        costs seconds while the autopilot's speed and energy loops settle: measured 2-4 s)."""
+        arc_m = (rem + TWO_PI * laps) * rho
+        if left_s > SETTLE_S + FREEZE_S:
+            return (arc_m - self.nominal * SETTLE_S) / (left_s - SETTLE_S)
+        return arc_m / left_s
 
     def _choose_laps(self, rem: float, rho: float, left_s: float) -> int:
         """The lap count whose required speed has the most room to both ends of the band (so the lock can
@@ -126,7 +142,7 @@ class ReleaseController:
             return 0
         best_k, best_score = 0, -math.inf
         for k in range(0, 2 + int(left_s * self.hi / (TWO_PI * rho))):
-            v = (rem + TWO_PI * k) * rho / left_s
+            v = self._required(rem, rho, left_s, k)
             margin = min(v - self.lo, self.hi - v)
             score = margin if margin >= 0 else -1e6 - abs(v - self.nominal)
             if score > best_score:

@@ -71,6 +71,15 @@ def clearance_problem(points_m: np.ndarray, terrain: Terrain, profile: Profile) 
     return ""
 
 
+def circle_distance_m(a: Circle, b: Circle) -> float:
+    """Exact smallest distance between two horizontal circles (parallel planes): the horizontal gap
+    between the rings (outside each other, one inside the other, or 0 where they cross), combined with
+    the height difference."""
+    d = math.hypot(a.centre_m[0] - b.centre_m[0], a.centre_m[1] - b.centre_m[1])
+    gap = max(d - a.radius_m - b.radius_m, abs(a.radius_m - b.radius_m) - d, 0.0)
+    return math.hypot(gap, a.centre_m[2] - b.centre_m[2])
+
+
 def min_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     """Smallest distance between two sets of points (n, k) and (m, k), in chunks to bound the memory."""
     best = math.inf

@@ -1,8 +1,8 @@
 """Where each UAV loiters after its target, kept apart from the others.
 
-Each circle is tangent to the UAV's last leg at the target: centre = target + R_e · right(u_last),
-clockwise (u_last: horizontal unit vector of the last leg; R_e like the hold radius at the last leg's
-TAS).
+Each circle is tangent to the UAV's last leg at the target: centre = target ± R_e · right(u_last),
+clockwise (+) or counter-clockwise (−), whichever side lies farther from the circles already placed
+(u_last: horizontal unit vector of the last leg; R_e like the hold radius at the last leg's TAS).
 
 - "stacked": UAV i loiters at target altitude + offset_i, offsets 0, +s, -s, +2s, -2s, ... (s =
   loiter_stack_m) taken in UAV order; a level is skipped for a UAV when its circle there would break
@@ -62,6 +62,21 @@ def _pair_problem(a: Circle, b: Circle, sep_m: float, name_a: str, name_b: str) 
             f"{SEPARATION_MARGIN_M:g} = {sep_m:g} m")  # fmt: skip
 
 
+def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
+    """The tangent circle (turning right or left out of the last leg) farthest, horizontally, from the
+    circles already placed: the stack's vertical spacing is only reached some 20-30 s after the
+    arrival, and until then the UAVs, which arrive together, must not turn into each other's circles
+    (measured in ArduPlane SITL on plateau_3uav: both turning right, 75 m apart 10 s after arrival)."""
+    best, best_d = None, -1.0
+    for direction in ("cw", "ccw"):
+        c = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
+        pts = c.samples_m()[:, :2]
+        d = min((min_distance_m(pts, o.samples_m()[:, :2]) for o in placed), default=np.inf)
+        if d > best_d + 1e-9:
+            best, best_d = c, d
+    return best
+
+
 def place_end_loiters(
     requests: list[EndRequest], mode: str, stack_m: float, late_separation_m: float, terrain: Terrain
 ) -> tuple[list[Circle], list[tuple[list[str], str]]]:
@@ -72,13 +87,13 @@ def place_end_loiters(
     taken: set[int] = set()
     offsets = stack_offsets_m(stack_m, MAX_STACK_LEVELS)
     for req in requests:
-        base = tangent_circle(req.target_m, req.heading, req.radius_m, "cw")
+        base = _widest_side(req, circles)
         chosen = None
         if mode == "stacked":
             for level, dz in enumerate(offsets):
                 if level in taken or (stack_m == 0.0 and level > 0):
                     continue
-                c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m, "cw")
+                c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m, base.direction)
                 if not clearance_problem(c.samples_m(), terrain, req.profile):
                     chosen = c
                     taken.add(level)

@@ -256,9 +256,13 @@ def _start_and_end(
     holds_req, ends_req = [], []
     for r in routes:
         p, prof = r.route.waypoints_m, r.uav.profile
+        # The hold is sized for the fastest speed of the phase lock's band: a circle sized for the first
+        # leg's speed cannot be flown at the band's top within the bank limit, the aircraft drifts
+        # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late).
+        fastest = hold_speed_band_tas_mps(float(r.route.tas_mps[0]), prof)[1]
         holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
-                                     loiter_radius_m(float(r.route.tas_mps[0]), prof.max_bank_deg,
-                                                     ms.hold_radius_factor), prof))  # fmt: skip
+                                     loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor),
+                                     prof))  # fmt: skip
         last = p[-1, :2] - p[-2, :2]
         ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
                                    loiter_radius_m(float(r.route.tas_mps[-1]), prof.max_bank_deg,

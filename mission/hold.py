@@ -28,7 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.circles import DIRECTIONS, Circle, clearance_problem, min_distance_m, segment_samples_m, tangent_circle
+from mission.circles import (
+    DIRECTIONS,
+    Circle,
+    circle_distance_m,
+    clearance_problem,
+    segment_samples_m,
+    tangent_circle,
+)
 from mission.timing import turn_radius_m
 from planner.scenario import Profile, Terrain
 
@@ -77,26 +84,47 @@ def _hold(req: HoldRequest, run_in_m: float, direction: str) -> Hold:
     return Hold(tangent_circle(gate, req.heading, req.radius_m, direction), tuple(float(c) for c in gate), run_in_m)
 
 
-MAX_JOINT_UAVS = 12  # 2^12 side combinations at most
+MAX_JOINT_UAVS = 6  # 6^6 combinations of (side, run-in) at most
+# A hold that comes too close to a neighbour's may sit further back: its run-in is then this many
+# times mission.run_in_m (neighbouring starts of the bundled scenarios are 2 km apart, about one
+# hold circle sized for the fastest phase-lock speed).
+RUN_IN_MULTIPLES = (1, 2, 3)
 
 
 def place_holds(
     requests: list[HoldRequest], run_in_m: float, early_separation_m: float, terrain: Terrain
 ) -> tuple[list[Hold], list[tuple[list[str], str]]]:
-    """Holds in request order and the problems found: (names of the UAVs concerned, sentence)."""
-    options = [{d: _hold(req, run_in_m, d) for d in DIRECTIONS} for req in requests]
-    pts = [{d: h.circle.samples_m() for d, h in o.items()} for o in options]
-    sides: list[str] = []
-    for i in range(len(requests)):  # the greedy default rule
-        def nearest(d: str, i: int = i) -> float:
-            return min((min_distance_m(pts[i][d], pts[j][sides[j]]) for j in range(i)), default=math.inf)
+    """Holds in request order and the problems found: (names of the UAVs concerned, sentence).
 
-        sides.append(max(DIRECTIONS, key=nearest))  # max keeps the first (cw) on a tie
-    problems = _problems(requests, options, pts, sides, early_separation_m, terrain)
-    if problems and len(requests) <= MAX_JOINT_UAVS:
-        sides = _joint_sides(requests, options, pts, terrain)
-        problems = _problems(requests, options, pts, sides, early_separation_m, terrain)
-    return [options[i][d] for i, d in enumerate(sides)], problems
+    Each UAV may hold on either side of its first leg and with a run-in of 1, 2 or 3 times `run_in_m`.
+    The chosen combination has the fewest holds in the terrain or above the ceiling, then the fewest
+    pairs closer than D, then the shortest run-ins, then the largest smallest distance (all
+    combinations up to MAX_JOINT_UAVS UAVs, UAV by UAV beyond that)."""
+    keys = [(d, m) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
+    options = [{k: _hold(req, run_in_m * k[1], k[0]) for k in keys} for req in requests]
+    pts = [{k: h.circle.samples_m() for k, h in o.items()} for o in options]
+    n = len(requests)
+    bad = [{k: bool(_clearance(requests[i], options[i][k], pts[i][k], terrain)) for k in keys} for i in range(n)]
+    dist: dict[tuple, float] = {}
+
+    def d(i: int, j: int, a: tuple, b: tuple) -> float:
+        key = (i, j, a, b)
+        if key not in dist:
+            dist[key] = circle_distance_m(options[i][a].circle, options[j][b].circle)
+        return dist[key]
+
+    def score(combo: tuple) -> tuple:
+        pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
+        return (-sum(bad[i][k] for i, k in enumerate(combo)), -sum(p < early_separation_m for p in pairs),
+                -sum(k[1] for k in combo), min(pairs, default=math.inf))
+
+    chosen: list[tuple] = []
+    for i in range(n):  # UAV by UAV first; all combinations only when that leaves a problem
+        chosen.append(max(keys, key=lambda k, i=i: score((*chosen, k))))
+    if score(tuple(chosen))[:2] != (0, 0) and n <= MAX_JOINT_UAVS:
+        chosen = list(max(itertools.product(keys, repeat=n), key=score))
+    return [options[i][k] for i, k in enumerate(chosen)], _problems(requests, options, pts, chosen,
+                                                                     early_separation_m, terrain)
 
 
 def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain) -> list[str]:
@@ -110,28 +138,11 @@ def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain) 
     return out
 
 
-def _joint_sides(
-    requests: list[HoldRequest], options: list[dict[str, Hold]], pts: list[dict[str, np.ndarray]], terrain: Terrain
-) -> list[str]:
-    n = len(requests)
-    bad = [{d: bool(_clearance(requests[i], options[i][d], pts[i][d], terrain)) for d in DIRECTIONS}
-           for i in range(n)]  # fmt: skip
-    dist = {(i, j, a, b): min_distance_m(pts[i][a], pts[j][b])
-            for i in range(n) for j in range(i + 1, n) for a in DIRECTIONS for b in DIRECTIONS}  # fmt: skip
-
-    def score(combo: tuple[str, ...]) -> tuple[int, float]:
-        n_bad = sum(bad[i][d] for i, d in enumerate(combo))
-        closest = min((dist[i, j, combo[i], combo[j]] for i in range(n) for j in range(i + 1, n)), default=math.inf)
-        return (-n_bad, closest)
-
-    return list(max(itertools.product(DIRECTIONS, repeat=n), key=score))
-
-
 def _problems(
     requests: list[HoldRequest],
-    options: list[dict[str, Hold]],
-    pts: list[dict[str, np.ndarray]],
-    sides: list[str],
+    options: list[dict[tuple, Hold]],
+    pts: list[dict[tuple, np.ndarray]],
+    sides: list[tuple],
     early_separation_m: float,
     terrain: Terrain,
 ) -> list[tuple[list[str], str]]:
@@ -140,7 +151,7 @@ def _problems(
         problems.extend(([req.name], why) for why in _clearance(req, options[i][sides[i]], pts[i][sides[i]], terrain))
     for i in range(len(requests)):
         for j in range(i + 1, len(requests)):
-            dist = min_distance_m(pts[i][sides[i]], pts[j][sides[j]])
+            dist = circle_distance_m(options[i][sides[i]].circle, options[j][sides[j]].circle)
             if dist < early_separation_m:
                 a, b = requests[i].name, requests[j].name
                 problems.append(([a, b], f"hold circles of {a} and {b} come {dist:.0f} m close, less than "

@@ -214,7 +214,7 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
                      "direction": 1 if st["hold_direction"] == "cw" else -1, "gate_xy_m": st["gate_m"][:2]},
             "hold_seq": st["hold_seq"], "release_seq": st["release_seq"],
             "nominal_tas_mps": nominal,
-            "min_tas_mps": st["hold_speed_range_eas_mps"][0] * k, "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
+            "min_tas_mps": _hold_floor_tas_mps(u, k, nominal, st), "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
             "eas2tas_hold": k, "run_in_s": st["run_in_s"],
             "target_xy_m": [float(target[0]), float(target[1])], "target_radius_m": sch["target_acceptance_radius_m"],
         })
@@ -228,6 +228,18 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         "max_time_s": 1200.0 + 1.5 * horizon + loiter_check_s,
         "max_wall_s": 3000.0, "uavs": job_uavs,
     }
+
+
+def _hold_floor_tas_mps(u: SitlUav, eas2tas_hold: float, nominal_tas_mps: float, start: dict) -> float:
+    """The slowest TAS the phase lock can get on the hold circle. ArduPlane's stall prevention (on by
+    default) raises AIRSPEED_MIN by the turn's load factor 1/cos(bank) (AP_TECS `_update_speed`);
+    measured: 40 m/s TAS commanded on a 25-degree hold, 43-45 m/s flown."""
+    from mission.parm import parse_parm
+
+    parm = parse_parm(u.parm.read_bytes(), str(u.parm))
+    bank = math.atan(nominal_tas_mps**2 / (9.80665 * float(start["hold_radius_m"])))
+    floor = parm.get("AIRSPEED_MIN", 0.0) * eas2tas_hold / math.cos(bank)
+    return max(float(start["hold_speed_range_eas_mps"][0]) * eas2tas_hold, floor + 0.5)
 
 
 def _namespace_command(job_path: Path) -> list[str]:

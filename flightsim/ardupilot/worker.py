@@ -42,7 +42,7 @@ from flightsim.release import HoldGeometry, ReleaseController
 from mission.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
-HOLD_LAPS = 4.5  # laps between the last capture and t0: room to shift any phase by half a lap at +-11 %
+HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
 BASE_PORT = 5760
 
 

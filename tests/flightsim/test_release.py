@@ -74,3 +74,17 @@ def test_bearing_is_clockwise_from_north():
     assert bearing_rad(c, 1.0, 0.0) == pytest.approx(math.pi / 2)
     assert bearing_rad(c, -1.0, 0.0) == pytest.approx(3 * math.pi / 2)
     assert np.isfinite(bearing_rad(c, 0.0, -1.0))
+
+
+def test_position_noise_at_the_gate_counts_one_pass():
+    hold = _hold(1)
+    ctrl = ReleaseController(hold, 400.0, V, 40.0, 60.0)
+    gate_b = bearing_rad(hold.centre_xy_m, *hold.gate_xy_m)
+    cx, cy = hold.centre_xy_m
+    ctrl.update(0.0, cx + R * math.sin(gate_b - 1.0), cy + R * math.cos(gate_b - 1.0), V)
+    laps = ctrl.laps_left
+    # jitter back and forth across the gate bearing
+    for k, d in enumerate([-0.02, 0.02, -0.01, 0.03, -0.02, 0.04]):
+        b = gate_b + d
+        ctrl.update(1.0 + k, cx + R * math.sin(b), cy + R * math.cos(b), V)
+    assert ctrl.laps_left == laps - 1

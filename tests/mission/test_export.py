@@ -227,9 +227,11 @@ def test_start_time_in_the_past_or_without_zone_is_refused(tmp_path) -> None:
 
 
 def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
-    # UAV2 started 900 m from UAV1: whichever sides, their holds come closer than D = 500 m.
+    # UAV2 started 900 m from UAV1 and run-ins of 300-900 m: whichever sides and run-ins, their holds
+    # come closer than D = 500 m.
     toml = tmp_path / "close.toml"
-    toml.write_text(PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]"))
+    toml.write_text(PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]")
+                    + "\n[mission]\nrun_in_m = 300.0\n")
     scenario = load_scenario(toml)
     folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
     msg = _refused(folder, r"scenario\.toml: mission\.run_in_m: hold circles of UAV1 and UAV2 come \d+ m close")
