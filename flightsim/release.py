@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 TWO_PI = 2.0 * math.pi
 FREEZE_S = 8.0  # no new speed command this close to the gate: the last seconds fly the settled speed
-SETTLE_S = 45.0  # the last part of the hold is planned at the nominal speed
+SETTLE_S = 90.0  # the last part of the hold is planned at the nominal speed (mission.hold.FINAL_S)
 CAPTURE_TOLERANCE = 0.3  # on the circle when |distance to centre - radius| < this x radius
 
 

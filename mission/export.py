@@ -36,6 +36,9 @@ from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
 
+# The end loiter is flown at the last leg's speed, 25 % above its minimum turn radius (about 25 deg of
+# bank for a 30 deg limit: room for gusts in an unlimited loiter).
+END_LOITER_RADIUS_FACTOR = 1.25
 FIRMWARES = {"ardupilot": AUTOPILOT_ARDUPILOTMEGA, "px4": AUTOPILOT_PX4}
 PLAN_FORMAT = "cmpio-plan"
 PLAN_VERSION = 1
@@ -262,11 +265,11 @@ def _start_and_end(
         fastest = hold_speed_band_tas_mps(float(r.route.tas_mps[0]), prof)[1]
         holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
                                      loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor),
-                                     prof))  # fmt: skip
+                                     prof, float(r.route.tas_mps[0])))  # fmt: skip
         last = p[-1, :2] - p[-2, :2]
         ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
                                    loiter_radius_m(float(r.route.tas_mps[-1]), prof.max_bank_deg,
-                                                   ms.hold_radius_factor), prof))  # fmt: skip
+                                                   END_LOITER_RADIUS_FACTOR), prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain)  # fmt: skip
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,

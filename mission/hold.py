@@ -4,7 +4,8 @@ Geometry (local frame, x east, y north): u is the horizontal unit vector of the 
 S to the first waypoint), right(u) = (u_y, -u_x). The gate G = S - run_in_m · u at S's altitude. A
 clockwise hold has its centre at H = G + R_h · right(u), a counter-clockwise one at G - R_h · right(u);
 either way the circling aircraft passes G heading exactly along u, so once released there it flies
-straight G -> S -> first leg. R_h = ceil(hold_radius_factor · V² / (g · tan(max_bank))) at the first
+straight G -> S -> first leg. R_h = ceil(hold_radius_factor · V² / (g · tan(max_bank))) at the fastest
+speed of the phase lock's band (hold_speed_band_tas_mps), not at the first
 leg's TAS V.
 
 Side rule: UAV by UAV (plan order), the side whose circle keeps the largest smallest 3D distance to the
@@ -47,6 +48,7 @@ class HoldRequest:
     heading: np.ndarray  # (2,) horizontal unit vector of the first leg
     radius_m: float  # intended hold radius R_h
     profile: Profile
+    speed_mps: float = 50.0  # TAS of the hold's last lap and the run-in (the first leg's)
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,8 @@ def place_holds(
     """Holds in request order and the problems found: (names of the UAVs concerned, sentence).
 
     Each UAV may hold on either side of its first leg and with a run-in of 1, 2 or 3 times `run_in_m`.
+    Two UAVs' start phases are apart by the smaller of their hold circles' distance and the smallest
+    distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`).
     The chosen combination has the fewest holds in the terrain or above the ceiling, then the fewest
     pairs closer than D, then the shortest run-ins, then the largest smallest distance (all
     combinations up to MAX_JOINT_UAVS UAVs, UAV by UAV beyond that)."""
@@ -107,10 +111,13 @@ def place_holds(
     bad = [{k: bool(_clearance(requests[i], options[i][k], pts[i][k], terrain)) for k in keys} for i in range(n)]
     dist: dict[tuple, float] = {}
 
+    tracks = [{k: _final_track_m(requests[i], o[k]) for k in keys} for i, o in enumerate(options)]
+
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
-            dist[key] = circle_distance_m(options[i][a].circle, options[j][b].circle)
+            dist[key] = min(circle_distance_m(options[i][a].circle, options[j][b].circle),
+                            float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))))
         return dist[key]
 
     def score(combo: tuple) -> tuple:
@@ -125,6 +132,32 @@ def place_holds(
         chosen = list(max(itertools.product(keys, repeat=n), key=score))
     return [options[i][k] for i, k in enumerate(chosen)], _problems(requests, options, pts, chosen,
                                                                      early_separation_m, terrain)
+
+
+# The last FINAL_S seconds before the route start are flown at the first leg's speed (flightsim.release
+# plans the end of the phase lock so), which puts every UAV at a known point at each moment: on its
+# hold circle, then on its run-in. Their distances are checked at each second of that time.
+FINAL_S = 90.0
+
+
+def _final_track_m(req: HoldRequest, hold: Hold, step_s: float = 1.0) -> np.ndarray:
+    """(n, 3) positions at t = -FINAL_S ... 0 s (route start at t = 0): the run-in back from S, and
+    before the gate the hold circle flown backwards at the same speed."""
+    t = np.arange(-FINAL_S, 0.0 + 1e-9, step_s)
+    back_m = -t * req.speed_mps  # distance still to fly to S
+    u = np.asarray(req.heading, dtype=float)
+    s = np.asarray(req.start_m, dtype=float)
+    out = np.empty((t.size, 3))
+    on_run = back_m <= hold.run_in_m
+    out[on_run, :2] = s[:2] - back_m[on_run, None] * u
+    c = hold.circle
+    g_bearing = math.atan2(hold.gate_m[0] - c.centre_m[0], hold.gate_m[1] - c.centre_m[1])
+    sign = 1.0 if c.direction == "cw" else -1.0  # cw: the bearing grows along the flight
+    b = g_bearing - sign * (back_m[~on_run] - hold.run_in_m) / c.radius_m
+    out[~on_run, 0] = c.centre_m[0] + c.radius_m * np.sin(b)
+    out[~on_run, 1] = c.centre_m[1] + c.radius_m * np.cos(b)
+    out[:, 2] = s[2]
+    return out
 
 
 def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain) -> list[str]:
@@ -151,9 +184,12 @@ def _problems(
         problems.extend(([req.name], why) for why in _clearance(req, options[i][sides[i]], pts[i][sides[i]], terrain))
     for i in range(len(requests)):
         for j in range(i + 1, len(requests)):
-            dist = circle_distance_m(options[i][sides[i]].circle, options[j][sides[j]].circle)
+            a_, b_ = options[i][sides[i]], options[j][sides[j]]
+            dist = min(circle_distance_m(a_.circle, b_.circle),
+                       float(np.min(np.linalg.norm(_final_track_m(requests[i], a_) - _final_track_m(requests[j], b_),
+                                                   axis=1))))
             if dist < early_separation_m:
                 a, b = requests[i].name, requests[j].name
-                problems.append(([a, b], f"hold circles of {a} and {b} come {dist:.0f} m close, less than "
+                problems.append(([a, b], f"hold circles and run-ins of {a} and {b} come {dist:.0f} m close, less than "
                                  f"cooperation.early_separation_m = {early_separation_m:g} m"))  # fmt: skip
     return problems

@@ -181,7 +181,7 @@ class MissionSettings:
     run_in_m: float = 1500.0  # straight run from the hold's gate to the route start
     end_loiter: str = "stacked"  # "stacked" (levels loiter_stack_m apart) or "spread" (same altitude)
     loiter_stack_m: float = 150.0
-    hold_radius_factor: float = 1.25  # hold and end-loiter radius over the minimum turn radius
+    hold_radius_factor: float = 1.1  # hold radius over the minimum turn radius at the phase lock's top speed
 
 
 END_LOITER_MODES = ("stacked", "spread")
@@ -310,7 +310,7 @@ MISSION = {
     "run_in_m": ("float", 300.0, 20_000.0, 1500.0),
     "end_loiter": ("str", None, None, "stacked"),
     "loiter_stack_m": ("float", 0.0, 2000.0, 150.0),
-    "hold_radius_factor": ("float", 1.05, 5.0, 1.25),
+    "hold_radius_factor": ("float", 1.05, 5.0, 1.1),
 }
 TOP = {
     "name": ("str", None, None, _REQ),

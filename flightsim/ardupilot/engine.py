@@ -348,15 +348,15 @@ def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndar
     rel = target[:2] - xyz[:, :2]
     along = rel @ unit
     lateral = np.abs(rel[:, 0] * unit[1] - rel[:, 1] * unit[0])
-    hit = (t >= 0) & (along <= radius) & (lateral < 500.0) & (np.hypot(rel[:, 0], rel[:, 1]) < 2000.0)
+    near = (lateral < 500.0) & (np.hypot(rel[:, 0], rel[:, 1]) < 2000.0)
+    # a crossing of the acceptance line (from outside to inside) after the route start
+    hit = np.zeros(t.size, dtype=bool)
+    hit[1:] = (t[1:] >= 0) & (along[1:] <= radius) & (along[:-1] > radius) & near[1:]
     if not hit.any():
         return None
     k = int(np.argmax(hit))
-    if k == 0:
-        return float(t[0])
     a0, a1 = along[k - 1] - radius, along[k] - radius
-    f = a0 / (a0 - a1) if a0 != a1 else 1.0
-    return float(t[k - 1] + f * (t[k] - t[k - 1]))
+    return float(t[k - 1] + a0 / (a0 - a1) * (t[k] - t[k - 1]))
 
 
 def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict) -> SitlReport:

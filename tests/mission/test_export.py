@@ -234,11 +234,12 @@ def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
                     + "\n[mission]\nrun_in_m = 300.0\n")
     scenario = load_scenario(toml)
     folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
-    msg = _refused(folder, r"scenario\.toml: mission\.run_in_m: hold circles of UAV1 and UAV2 come \d+ m close")
+    msg = _refused(folder, r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 come "
+                           r"\d+ m close")
     assert "early_separation_m = 500" in msg and "--allow-infeasible" in msg
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
-    assert any("hold circles of UAV1 and UAV2" in w for w in s["warnings"])
+    assert any("hold circles and run-ins of UAV1 and UAV2" in w for w in s["warnings"])
 
 
 def test_px4_writes_no_parm(tmp_path) -> None:

@@ -59,15 +59,17 @@ def test_hold_circles_too_close_are_a_problem() -> None:
     # share one and their circles come 100 m apart.
     reqs = [_req(f"U{k}", [100.0 * k, 0.0, 300.0], 0.0) for k in range(7)]
     _, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN)
-    assert any("hold circles of" in why and "early_separation_m = 500" in why for _, why in problems)
+    assert any("hold circles and run-ins of" in why and "early_separation_m = 500" in why for _, why in problems)
 
 
 def test_a_hold_too_close_to_its_neighbour_moves_back_along_its_first_leg() -> None:
-    # 1.2 km apart, parallel: side by side, the circles (about 1.3 km across) come closer than D.
-    reqs = [_req(n, [x, 0.0, 300.0], 0.0) for n, x in (("A", 0.0), ("B", 1200.0))]
+    # Three parallel starts 1.2 km apart: the outer two hold outwards, the middle one's circle (about
+    # 1.3 km across) fits on neither side next to them, so it holds further back.
+    reqs = [_req(n, [x, 0.0, 300.0], 0.0) for n, x in (("A", 0.0), ("B", 1200.0), ("C", 2400.0))]
     holds, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN)
     assert problems == []
-    assert sorted(h.run_in_m for h in holds) == [1500.0, 3000.0]
+    assert sorted(h.run_in_m for h in holds) == [1500.0, 1500.0, 3000.0]
+    assert holds[1].run_in_m == 3000.0
 
 
 def test_hold_below_the_terrain_clearance_or_above_the_ceiling_is_a_problem() -> None:

@@ -173,7 +173,7 @@ def test_atmosphere_and_mission_tables_default_and_load():
     s = scenario_from_dict(flat_dict(), "ok.toml")
     assert s.atmosphere.temperature_offset_k == 0.0
     assert (s.mission.run_in_m, s.mission.end_loiter, s.mission.loiter_stack_m, s.mission.hold_radius_factor) == (
-        1500.0, "stacked", 150.0, 1.25)
+        1500.0, "stacked", 150.0, 1.1)
     raw = flat_dict()
     raw["atmosphere"] = {"temperature_offset_k": 15}
     raw["mission"] = {"run_in_m": 2500.0, "end_loiter": "spread", "loiter_stack_m": 0, "hold_radius_factor": 2}
