@@ -193,7 +193,10 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
               help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).")
 @click.option("--speedup", default=None, type=click.IntRange(1, 200),
               help="SITL simulation speed-up over the wall clock (default: 100 / number of UAVs, 5-40).")
-def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup) -> None:
+@click.option("--keep-schedule", is_flag=True,
+              help="The ground station trims each UAV's airspeed in flight to hold its schedule (default: the "
+                   "mission files alone).")
+def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
@@ -202,7 +205,7 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup) 
         if runs != 1 or wind_scale != 1.0 or aircraft is not None:
             raise CliError("--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
                            "--runs, --wind-scale and --aircraft are for the JSBSim engine")
-        report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True)
+        report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True, keep_schedule=keep_schedule)
     else:
         from flightsim.validate import fly_plan_dir
 

@@ -191,7 +191,7 @@ def _last_leg(scenario: Scenario, u: SitlUav) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, speedup: int,
-         loiter_check_s: float) -> dict:
+         loiter_check_s: float, keep_schedule: bool) -> dict:
     from mission.atmosphere import eas2tas
 
     o = scenario.origin
@@ -217,6 +217,7 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
             "min_tas_mps": _hold_floor_tas_mps(u, k, nominal, st), "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
             "eas2tas_hold": k, "run_in_s": st["run_in_s"],
             "target_xy_m": [float(target[0]), float(target[1])], "target_radius_m": sch["target_acceptance_radius_m"],
+            "keeper": _keeper_job(scenario, u) if keep_schedule else None,
         })
         horizon = max(horizon, float(sch["arrival_time_s"]))
     return {
@@ -228,6 +229,21 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         "max_time_s": 1200.0 + 1.5 * horizon + loiter_check_s,
         "max_wall_s": 3000.0, "uavs": job_uavs,
     }
+
+
+def _keeper_job(scenario: Scenario, u: SitlUav) -> dict:
+    """What the ground station's schedule keeper needs: the route's waypoints (local), their times and
+    the legs' EAS items, T, and the vehicle's airspeed range from the .parm."""
+    from mission.parm import parse_parm
+
+    sch = u.schedule
+    seqs = [int(w["seq"]) for w in sch["waypoints"]]
+    xy = [_item_local(scenario, u.mission, s)[:2].tolist() for s in seqs]
+    parm = parse_parm(u.parm.read_bytes(), str(u.parm))
+    return {"seqs": seqs, "waypoints_xy_m": xy, "eta_s": [float(w["eta_s"]) for w in sch["waypoints"]],
+            "leg_eas_mps": [float(leg["speed_eas_mps"]) for leg in sch["legs"]],
+            "arrival_s": float(sch["arrival_time_s"]),
+            "eas_range_mps": [parm.get("AIRSPEED_MIN", 0.0), parm.get("AIRSPEED_MAX", 1e3)]}
 
 
 def _hold_floor_tas_mps(u: SitlUav, eas2tas_hold: float, nominal_tas_mps: float, start: dict) -> float:
@@ -252,7 +268,7 @@ def _namespace_command(job_path: Path) -> list[str]:
 
 
 def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_check_s: float = LOITER_CHECK_S,
-             progress: bool = True) -> SitlReport:
+             progress: bool = True, keep_schedule: bool = False) -> SitlReport:
     plan_dir = Path(plan_dir)
     scenario, uavs = _load(plan_dir)
     if speedup is None:
@@ -261,7 +277,7 @@ def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_ch
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    job = _job(scenario, uavs, binary, work, speedup, loiter_check_s)
+    job = _job(scenario, uavs, binary, work, speedup, loiter_check_s, keep_schedule)
     job_path = work / "job.json"
     job_path.write_text(json.dumps(job, indent=1))
     env = dict(os.environ)
@@ -291,7 +307,7 @@ def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_ch
     result = json.loads(result_path.read_text())
     if "error" in result:
         raise FlightError(f"{work}: SITL: {result['error']}")
-    return _report(plan_dir, scenario, uavs, work, result)
+    return _report(plan_dir, scenario, uavs, work, result, keep_schedule)
 
 
 def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, res: dict,
@@ -359,7 +375,8 @@ def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndar
     return float(t[k - 1] + a0 / (a0 - a1) * (t[k] - t[k - 1]))
 
 
-def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict) -> SitlReport:
+def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict,
+            job_keeper: bool = False) -> SitlReport:
     t0 = result.get("t0_s")
     wind = WindField.from_scenario(scenario, 0.0)
     datas = {u.name: dict(np.load(work / f"{u.name}.samples.npz")) for u in uavs}
@@ -376,6 +393,7 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
     flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
     flight["engine"] = "ardupilot"
+    flight["schedule_keeping"] = bool(job_keeper)
     flight["route_start_t0_s"] = round(t0, 3)
     flight["releases"] = {u.name: {k: result["uavs"][u.name][k] for k in ("captured_s", "released_s",
                                                                            "release_error_s")}

@@ -39,6 +39,7 @@ import numpy as np
 
 from flightsim.ardupilot.link import LinkError, VehicleLink, WireItem
 from flightsim.release import HoldGeometry, ReleaseController
+from flightsim.schedule_keeper import ScheduleKeeper
 from mission.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
@@ -82,6 +83,13 @@ class _Vehicle:
         self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]))
         self.link: VehicleLink | None = None
         self.armed = False
+        self.t0: float | None = None
+        self.keeper: ScheduleKeeper | None = None
+        k = uav.get("keeper")
+        if k:
+            self.keeper = ScheduleKeeper(np.array(k["waypoints_xy_m"]), np.array(k["eta_s"]),
+                                         np.array(k["leg_eas_mps"]), k["arrival_s"], tuple(k["eas_range_mps"]))
+            self.keeper_seqs = list(k["seqs"])
 
     def connect(self) -> None:
         self.link = VehicleLink(self.name, BASE_PORT + 10 * self.uav["instance"], self.uav["sysid"],
@@ -140,6 +148,13 @@ class _Vehicle:
                 self.link.set_current(self.uav["release_seq"])
                 self.events.append((self.t_s, f"released (predicted gate error "
                                               f"{self.controller.release_error_s:+.2f} s)"))
+        if (self.keeper is not None and self.t0 is not None and self.controller is not None
+                and self.controller.released_at_s is not None and self.seq > self.keeper_seqs[0]
+                and self.arrived_at is None):
+            leg = next((i for i, s in enumerate(self.keeper_seqs) if s >= self.seq), len(self.keeper_seqs))
+            cmd = self.keeper.update(self.t_s - self.t0, x, y, leg)
+            if cmd.eas_mps is not None:
+                self.link.command_airspeed(cmd.eas_mps)
         tx, ty = self.uav["target_xy_m"]
         if (self.arrived_at is None and self.controller is not None and self.controller.released_at_s is not None
                 and math.hypot(x - tx, y - ty) <= self.uav["target_radius_m"]):
@@ -186,6 +201,7 @@ def run(job_path: Path) -> int:
                 t0 = max(v.t_s for v in vehicles) + HOLD_LAPS * lap_s
                 for v in vehicles:
                     u = v.uav
+                    v.t0 = t0
                     v.controller = ReleaseController(v.hold, t0 - u["run_in_s"], u["nominal_tas_mps"],
                                                      u["min_tas_mps"], u["max_tas_mps"])
                     v.events.append((v.t_s, f"route start t0 = {t0:.2f} s (simulated time since boot)"))

@@ -1,0 +1,77 @@
+"""Keeping the schedule in flight: the ground station trims each UAV's airspeed so it reaches the
+target at the planned time.
+
+The mission file alone flies the planned airspeeds (EAS items per leg). Whatever the model did not
+know - a tailwind stronger than forecast, a miscalibrated pitot, how the autopilot's energy control
+handles a climb - shows up as a growing lead or lag on the schedule. Real autopilots have no
+time-of-arrival command, so the ground station that released the UAVs (flightsim.release) can also
+close that loop:
+
+- progress: the schedule time tau at the aircraft's position = the planned time at the point of the
+  current leg (the one it is flying to) it has reached along the track;
+- lateness e = t - tau; remaining planned time R = T - tau;
+- airspeed = the leg's planned EAS x R / (R - e), limited to +-`max_scale` and to the vehicle's
+  airspeed range, sent as DO_CHANGE_SPEED when it changes by 0.05 m/s, and again at once after the
+  mission's own speed item reset it at a waypoint.
+It stops `stop_before_s` before T (the last seconds fly the settled speed). Pure logic; both engines use it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class KeeperCommand:
+    eas_mps: float | None  # None: no new command
+
+
+class ScheduleKeeper:
+    """`waypoints_xy_m` (n, 2): the route start S, the planned waypoints and the target (local frame);
+    `eta_s` (n,): the schedule's time at each; `leg_eas_mps` (n - 1,): the EAS item of each leg;
+    `arrival_s`: T; `eas_range_mps`: the vehicle's (AIRSPEED_MIN, AIRSPEED_MAX)."""
+
+    def __init__(self, waypoints_xy_m: np.ndarray, eta_s: np.ndarray, leg_eas_mps: np.ndarray, arrival_s: float,
+                 eas_range_mps: tuple[float, float], max_scale: float = 0.08, stop_before_s: float = 15.0,
+                 resend_s: float = 10.0) -> None:
+        self.p = np.asarray(waypoints_xy_m, dtype=float)
+        self.eta = np.asarray(eta_s, dtype=float)
+        self.eas = np.asarray(leg_eas_mps, dtype=float)
+        self.T = float(arrival_s)
+        self.lo, self.hi = eas_range_mps
+        self.max_scale = max_scale
+        self.stop_before_s = stop_before_s
+        self.resend_s = resend_s
+        self._last: float | None = None
+        self._last_leg: int | None = None
+        self._last_t = -math.inf
+        self.lateness_s: float | None = None
+
+    def schedule_time_s(self, leg: int, x: float, y: float) -> float:
+        """tau: the planned time at the point of leg `leg` (waypoint leg-1 -> leg) reached along it."""
+        a, b = self.p[leg - 1], self.p[leg]
+        d = b - a
+        f = float(np.clip(((x - a[0]) * d[0] + (y - a[1]) * d[1]) / max(float(d @ d), 1e-9), 0.0, 1.0))
+        return float(self.eta[leg - 1] + f * (self.eta[leg] - self.eta[leg - 1]))
+
+    def update(self, t_s: float, x: float, y: float, leg: int) -> KeeperCommand:
+        """`leg`: index (1 .. n-1) of the waypoint the aircraft is flying to."""
+        if not 1 <= leg < len(self.p):
+            return KeeperCommand(None)
+        tau = self.schedule_time_s(leg, x, y)
+        self.lateness_s = t_s - tau
+        remaining = self.T - tau
+        if remaining <= self.stop_before_s:
+            return KeeperCommand(None)
+        scale = remaining / max(remaining - self.lateness_s, 1e-3)
+        scale = min(max(scale, 1.0 - self.max_scale), 1.0 + self.max_scale)
+        eas = round(min(max(float(self.eas[leg - 1]) * scale, self.lo), self.hi), 2)
+        new_leg = leg != self._last_leg
+        if (new_leg or self._last is None or abs(eas - self._last) >= 0.05
+                or t_s - self._last_t >= self.resend_s):
+            self._last, self._last_leg, self._last_t = eas, leg, t_s
+            return KeeperCommand(eas)
+        return KeeperCommand(None)
