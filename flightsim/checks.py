@@ -1,7 +1,8 @@
 """Checks on the flown trajectories: arrival, spread, separation (eq 33), clearance, wind zones, errors.
 
-All traces share one clock (the simulation's control rate), so pairwise separation is evaluated at
-every control instant both UAVs are in the air. The phase switch of eq 33 is at
+All traces share one clock and one sample grid (the simulation's control rate; the SITL engine's
+10 Hz grid), but may begin and end at different times (each UAV enters its hold at its own time), so
+pairwise separation is evaluated at every common sample time, matched by time. The phase switch of eq 33 is at
 `early_phase_fraction` x T, with T the planned common arrival time from the schedules (their
 largest `arrival_time_s`), or the last flown arrival when no schedule gives one: separation >= D
 (`early_separation_m`) before, >= d (`late_separation_m`) after.
@@ -129,18 +130,26 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
 
     pairs = []
     for ta, tb in itertools.combinations(traces, 2):
-        n = min(ta.t_s.size, tb.t_s.size)
-        d = np.linalg.norm(ta.xyz_m[:n] - tb.xyz_m[:n], axis=1)
-        early = ta.t_s[:n] < t_switch
+        ia, ib = _common_samples(ta.t_s, tb.t_s)
+        d = np.linalg.norm(ta.xyz_m[ia] - tb.xyz_m[ib], axis=1)
+        t_pair = ta.t_s[ia]
+        early = t_pair < t_switch
         min_e = float(d[early].min()) if early.any() else None
         min_l = float(d[~early].min()) if (~early).any() else None
         pairs.append(PairResult(ta.name, tb.name, min_e, min_l))
         if min_e is not None and min_e < coop.early_separation_m:
             k = int(np.argmin(np.where(early, d, np.inf)))
-            failures.append(f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {ta.t_s[k]:.1f} s, "
+            failures.append(f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
                             f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)")
         if min_l is not None and min_l < coop.late_separation_m:
             k = int(np.argmin(np.where(~early, d, np.inf)))
-            failures.append(f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {ta.t_s[k]:.1f} s, "
+            failures.append(f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
                             f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)")
     return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures))
+
+
+def _common_samples(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the sample times two traces share (to a millisecond: both lie on one grid)."""
+    ka, kb = np.round(ta * 1000.0).astype(np.int64), np.round(tb * 1000.0).astype(np.int64)
+    _, ia, ib = np.intersect1d(ka, kb, assume_unique=True, return_indices=True)
+    return ia, ib

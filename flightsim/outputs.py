@@ -100,7 +100,9 @@ def write_outputs(plan_dir: Path, traces: list[Trace], flight: dict, home_alt_am
     files: list[tuple[Path, bytes]] = [
         (plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode("utf-8"))
     ]
+    boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
     for tr in traces:
         files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
-        files.append((plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name])))
+        files.append((plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name],
+                                                              boot_at_s=boot)))
     return write_many_atomic(files)

@@ -37,13 +37,18 @@ class _Recorder(io.RawIOBase):
         return len(data)
 
 
-def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_hz: float = 4.0) -> bytes:
-    """The tlog of one trace (see the module docstring)."""
+def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_hz: float = 4.0,
+               boot_at_s: float | None = None) -> bytes:
+    """The tlog of one trace (see the module docstring). `time_boot_ms` counts from `boot_at_s` on the
+    trace's clock (default: its first sample if that is negative, else 0): the route clock starts
+    negative during the hold, and the writer gives every UAV of a flight the same boot instant so equal
+    stamps mean the same moment, as in the SITL engine's logs."""
     rec = _Recorder()
     mav = mavlink2.MAVLink(rec, srcSystem=trace.sysid, srcComponent=1)
     t = trace.t_s
     if t.size == 0:
         return b""
+    boot = min(float(t[0]), 0.0) if boot_at_s is None else boot_at_s
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.05
     every = max(1, round(1.0 / (rate_hz * dt)))
     hb_every = max(1, round(1.0 / dt))
@@ -57,7 +62,7 @@ def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_
         if not (heartbeat or k % every == 0 or seq != last_seq):
             continue
         rec.t_us = EPOCH_US + round(t[k] * 1e6)
-        boot_ms = round(t[k] * 1000.0)
+        boot_ms = round((t[k] - boot) * 1000.0)
         if heartbeat:
             mav.heartbeat_send(mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode,
                                ARDUPLANE_AUTO, mavlink2.MAV_STATE_ACTIVE)
