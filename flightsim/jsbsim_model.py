@@ -114,9 +114,15 @@ _STATE_PROPS = (
 
 
 class JsbsimAircraft:
-    """One JSBSim aircraft, stepped at `PHYSICS_HZ`. `seed` feeds JSBSim's turbulence generators."""
+    """One JSBSim aircraft, stepped at `PHYSICS_HZ`. `seed` feeds JSBSim's turbulence generators.
 
-    def __init__(self, aircraft: str, seed: int = 0) -> None:
+    `temperature_offset_k` (the scenario's ISA + ΔT) goes to JSBSim's `atmosphere/delta-T` (°R), so its
+    air is as warm as the one the missions are written for. JSBSim then integrates the pressure of the
+    warmer column (at 4.5 km, +10 K gives 2 % more density than mission.atmosphere's pressure-altitude
+    convention); the autopilot holds TAS = EAS · mission.atmosphere.eas2tas, so the speeds flown are the
+    mission's either way and only the aerodynamics see the small difference."""
+
+    def __init__(self, aircraft: str, seed: int = 0, temperature_offset_k: float = 0.0) -> None:
         root = _aircraft_root(aircraft)
         self.name = aircraft
         with _quiet_stdout():
@@ -129,6 +135,8 @@ class JsbsimAircraft:
         seed32 = int(seed) % 2_147_483_647
         self.fdm["simulation/randomseed"] = seed32
         self.fdm["atmosphere/randomseed"] = seed32
+        if temperature_offset_k:
+            self.fdm["atmosphere/delta-T"] = 1.8 * temperature_offset_k  # K -> °R
         pm = self.fdm.get_property_manager()
         self._nodes = [pm.get_node(p, False) for p in _STATE_PROPS]
         self._w = [pm.get_node(f"atmosphere/wind-{a}-fps", False) for a in ("north", "east", "down")]

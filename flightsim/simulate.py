@@ -1,25 +1,35 @@
 """All UAVs on one clock: JSBSim physics at 120 Hz, the autopilots and the wind at 20 Hz.
 
-t = 0 is the release of every UAV at its start point (trimmed in flight). The run ends when every UAV
-has arrived at its target (entered the target's acceptance radius) or failed, or at `max_time_s`.
-Arrived UAVs keep flying (loitering) until the run ends, so separation is checked to the end.
-Nothing that happens in flight raises: terrain contact, stall, loss of control, a waypoint never
-reached and an unflyable mission end that UAV's flight with a `failure` sentence.
+The clock is the route clock: t = 0 is the common route start (every UAV should pass its route start
+S then). A UAV with a hold (mission.build's layout) begins airborne on its hold circle at its own
+`start.start_time_s` < 0, trimmed at the hold EAS, and is phase-locked and released by
+flightsim/release.py; a plain mission begins at t = 0 at its start point. Every sample time is a
+whole multiple of the control step, so the traces of all UAVs share one grid.
+
+The run ends `loiter_check_s` after the last arrival once every UAV has arrived or failed (the UAVs
+keep flying their end loiters, so separation is checked over them), or at `max_time_s`.
+Nothing that happens in flight raises: terrain contact, stall, loss of control, a hold never left, a
+waypoint never reached and an unflyable mission end that UAV's flight with a `failure` sentence.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from flightsim.autopilot import Autopilot, gains_for, limits_from_profile
 from flightsim.jsbsim_model import PHYSICS_HZ, JsbsimAircraft
+from flightsim.l1 import L1Controller, bank_from_lat_acc_rad
+from flightsim.navigator import HoldStart, Navigator
 from flightsim.route import Route
+from flightsim.speed_demand import SpeedDemand
+from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
-from mission.geodesy import geodetic_to_local
+from mission.atmosphere import eas2tas
+from mission.geodesy import geodetic_to_local, local_to_geodetic
 from planner.scenario import Profile, Scenario
 from planner.terrain import terrain_height_m
 
@@ -33,6 +43,7 @@ UPSET_PITCH_RAD = math.radians(50.0)
 PERSIST_S = 1.0  # a stall or upset must last this long to count
 FIX_EVERY = 20  # control steps between exact geodetic fixes (see _LocalFix)
 GROUND_EVERY = 4  # control steps between terrain-contact checks (5 Hz)
+LOITER_CHECK_S = 120.0  # as the SITL engine (flightsim/ardupilot/engine.py)
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,10 @@ class UavSetup:
     route: Route | None  # None: the mission could not be interpreted (`route_error` says why)
     seed: int
     route_error: str = ""
+    params: VehicleParams | None = None  # None: plane-jet defaults with the profile's limits
+    start: HoldStart | None = None  # the hold start (hold layout), drawn per run
+    target_radius_m: float | None = None  # the arrival radius (schedule); None: the target's param2
+    temperature_offset_k: float = 0.0
 
 
 @dataclass
@@ -66,7 +81,7 @@ class Trace:
     v_ne_mps: np.ndarray  # (k, 2) ground velocity north, east
     rates_radps: np.ndarray  # (k, 3) body rates p, q, r
     inside: np.ndarray  # (k, n_zone) bool
-    xtrack_m: np.ndarray  # NaN while loitering
+    xtrack_m: np.ndarray  # NaN off the route legs (hold, end loiter)
     alt_err_m: np.ndarray
     speed_err_mps: np.ndarray
     arrival_time_s: float | None
@@ -75,76 +90,136 @@ class Trace:
     # Terrain clearance is checked from this time on: a real launch starts on the ground, so the
     # climb-out (until the takeoff item completes) is not held to min_clearance_m.
     airborne_from_s: float = -math.inf
+    reached_s: dict[int, float] = field(default_factory=dict)  # NAV_WAYPOINT seq -> completion time
+    released_s: float | None = None
+    release_error_s: float | None = None
 
     @property
     def reached_target(self) -> bool:
         return self.arrival_time_s is not None
 
 
-class _Flight:
-    """Bookkeeping of one UAV during the run."""
+def _params(setup: UavSetup) -> VehicleParams:
+    if setup.params is not None:
+        return setup.params
+    return VehicleParams(roll_limit_deg=setup.profile.max_bank_deg, airspeed_min_eas_mps=None,
+                         airspeed_max_eas_mps=None, airspeed_cruise_eas_mps=None)
 
-    def __init__(self, setup: UavSetup, dt_s: float) -> None:
+
+class _Flight:
+    """Bookkeeping of one UAV during the run: aircraft, navigator, speed demand, inner loops."""
+
+    def __init__(self, setup: UavSetup, scenario: Scenario, dt_s: float) -> None:
         self.setup = setup
         self.failure: str | None = None
         self.ap: Autopilot | None = None
+        self.nav: Navigator | None = None
         self.ac: JsbsimAircraft | None = None
         self.rows: list[tuple] = []
         self.stall_s = 0.0
         self.upset_s = 0.0
         self.severity = -1
+        self.closest_target_m = math.inf
         self.alpha_stall = STALL_ALPHA_RAD.get(setup.aircraft, DEFAULT_STALL_ALPHA_RAD)
+        st = setup.start
+        self.start_time_s = st.start_time_s if st is not None else 0.0
         if setup.route is None:
             self.failure = f"{setup.name}: mission cannot be flown: {setup.route_error}"
             return
-        r, p = setup.route, setup.profile
-        self.ac = JsbsimAircraft(setup.aircraft, seed=setup.seed)
-        trim = self.ac.init_in_flight(r.start_lla[0], r.start_lla[1], r.start_lla[2],
-                                      r.initial_heading_rad, r.initial_speed_mps)
+        r, p, dtemp = setup.route, setup.profile, setup.temperature_offset_k
+        if r.hold is not None and st is None:
+            self.failure = (f"{setup.name}: mission cannot be flown: it has a hold but its schedule has no "
+                            f"start block (run `cmpio mission` again)")
+            return
+        if st is not None and r.hold is not None:
+            # On the hold circle at the drawn phase, heading along it in the hold direction.
+            cx, cy, cz = r.hold.xyz_m
+            rad = r.hold.radius_m
+            x0, y0 = cx + rad * math.sin(st.phase_rad), cy + rad * math.cos(st.phase_rad)
+            lat, lon, alt = (float(v) for v in local_to_geodetic(scenario.origin, np.array([[x0, y0, cz]]))[0])
+            heading = (st.phase_rad + r.hold.direction * 0.5 * math.pi) % (2 * math.pi)
+            eas = r.hold.eas_mps
+        else:
+            lat, lon, alt = r.start_lla
+            heading, eas = r.initial_heading_rad, r.initial_eas_mps
+        tas = eas * float(eas2tas(alt, dtemp))
+        self.ac = JsbsimAircraft(setup.aircraft, seed=setup.seed, temperature_offset_k=dtemp)
+        trim = self.ac.init_in_flight(lat, lon, alt, heading, tas)
         if not trim.ok:
             self.failure = (f"{setup.name}: mission cannot be flown: {setup.aircraft} does not trim at "
-                            f"{r.initial_speed_mps:.1f} m/s, {r.start_lla[2]:.0f} m MSL")
+                            f"{tas:.1f} m/s, {alt:.0f} m MSL")
             return
-        lim = limits_from_profile(p.max_bank_deg, p.max_climb_deg, p.max_dive_deg, p.min_mps, p.max_mps)
-        self.ap = Autopilot(r, lim, gains_for(setup.aircraft), dt_s, trim.throttle, trim.pitch_rad)
+        vp = _params(setup)
+        lim = limits_from_profile(vp.roll_limit_deg, p.max_climb_deg, p.max_dive_deg, p.min_mps, p.max_mps)
+        self.ap = Autopilot(lim, gains_for(setup.aircraft), dt_s, trim.throttle, trim.pitch_rad, tas)
+        self.l1 = L1Controller(vp.navl1_period_s, vp.navl1_damping, vp.navl1_xtrack_i, dt_s)
+        radius = setup.target_radius_m if setup.target_radius_m is not None else (r.target.acceptance_m or 20.0)
+        self.nav = Navigator(r, vp, self.l1, st if r.hold is not None else None, radius, setup.name)
+        self.speed = SpeedDemand(vp.tecs_clmb_max_mps, vp.tecs_sink_min_mps, dt_s, dtemp,
+                                 vp.airspeed_min_eas_mps, vp.airspeed_max_eas_mps, p.min_mps, p.max_mps)
+        self.base_m = scenario.origin.base_altitude_msl_m
+
+    def control(self, t: float, x: float, y: float, z: float, s):
+        """One control step: navigation, speed demand, inner loops; the recorded row."""
+        nav, ap = self.nav, self.ap
+        k = float(eas2tas(z + self.base_m, self.setup.temperature_offset_k))
+        d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
+        tas_dem = self.speed.update(d.eas_mps, z + self.base_m, s.tas_mps)
+        bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
+        ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
+        tx, ty = self.setup.route.target.xyz_m[:2]
+        if nav.phase == "route":
+            self.closest_target_m = min(self.closest_target_m, math.hypot(tx - x, ty - y))
+        errs = ((self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route
+                else (math.nan, math.nan, math.nan))
+        return ctl, errs
 
     @property
-    def done(self) -> bool:
-        return self.failure is not None or (self.ap is not None and self.ap.loiter)
+    def arrival_s(self) -> float | None:
+        return None if self.nav is None else self.nav.arrival.arrival_s
 
 
 def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_time_s: float,
-             progress: Callable[[float], None] | None = None) -> list[Trace]:
-    """Fly every UAV; returns one Trace per setup, in order."""
+             progress: Callable[[float], None] | None = None,
+             loiter_check_s: float = LOITER_CHECK_S) -> list[Trace]:
+    """Fly every UAV; returns one Trace per setup, in order. `max_time_s` is on the route clock."""
     dt = 1.0 / CONTROL_HZ
-    flights = [_Flight(s, dt) for s in setups]
-    active = [f for f in flights if f.failure is None]
-    n_steps = math.ceil(max_time_s / dt)
+    flights = [_Flight(s, scenario, dt) for s in setups]
+    waiting = sorted((f for f in flights if f.failure is None), key=lambda f: f.start_time_s)
+    starts = {id(f): math.ceil(round(f.start_time_s / dt, 6)) for f in waiting}
+    n_begin = min(starts.values(), default=0)
+    n_end = math.ceil(max_time_s / dt)
+    active: list[_Flight] = []
     fix = _LocalFix(scenario)
-    for k in range(n_steps + 1):
-        t = k * dt
-        if not active or all(f.done for f in flights):
+    for n in range(n_begin, n_end + 1):
+        t = n * dt
+        while waiting and starts[id(waiting[0])] <= n:
+            active.append(waiting.pop(0))
+            fix.fix.clear()  # a new aircraft: refresh every fix now
+        if not active and not waiting:
             break
+        if not waiting and all(f.failure is not None or f.arrival_s is not None for f in flights):
+            last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
+            if t >= last + loiter_check_s:
+                break
+        if not active:
+            continue
         states = [f.ac.state() for f in active]
-        if k % FIX_EVERY == 0:
+        if not fix.fix or (n - n_begin) % FIX_EVERY == 0:
             fix.refresh(active, states)
-        fresh_ground = k % GROUND_EVERY == 0
+        fresh_ground = (n - n_begin) % GROUND_EVERY == 0
         if fresh_ground:
             xy = np.array([fix.local(f, s)[:2] for f, s in zip(active, states, strict=True)])
             ground = terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
             x, y, z = fix.local(f, s)
-            ap = f.ap
             ok = all(math.isfinite(v) for v in (x, y, z, s.roll_rad, s.pitch_rad, s.tas_mps))
-            ctl = ap.update(t, x, y, z, s) if ok else None
+            ctl, errs = f.control(t, x, y, z, s) if ok else (None, (math.nan,) * 3)
             we, wn, wu, sev = wind.sample_point(x, y, z) if ok else (0.0, 0.0, 0.0, 0)
             f.rows.append((
                 t, s.lat_deg, s.lon_deg, s.alt_msl_m, s.roll_rad, s.pitch_rad, s.yaw_rad, s.tas_mps,
-                s.groundspeed_mps, -s.v_down_mps, s.throttle, we, wn, wu, ap.wp_seq,
-                math.nan if ap.xtrack_m is None else ap.xtrack_m,
-                math.nan if ap.alt_err_m is None else ap.alt_err_m,
-                math.nan if ap.speed_err_mps is None else ap.speed_err_mps,
+                s.groundspeed_mps, -s.v_down_mps, s.throttle, we, wn, wu, f.nav.wp_seq, *errs,
                 s.v_north_mps, s.v_east_mps, s.p_radps, s.q_radps, s.r_radps,
             ))
             f.failure = _check(f, t, x, y, z, float(ground[i]) if fresh_ground else -math.inf, s, ok, dt)
@@ -158,17 +233,17 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
             f.ac.set_controls(ctl.aileron, ctl.elevator, ctl.rudder, ctl.throttle)
             f.ac.step(STEPS_PER_CONTROL)
         active = still
-        if progress is not None and k % 200 == 0:
+        if progress is not None and (n - n_begin) % 200 == 0:
             progress(t)
     for f in flights:
-        if f.failure is None and f.ap is not None and not f.ap.loiter:
+        if f.failure is None and f.arrival_s is None:
             f.failure = f"{f.setup.name}: did not reach the target within {max_time_s:.0f} s"
     return [_trace(f, scenario, wind) for f in flights]
 
 
 def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s, ok: bool,
            dt: float) -> str | None:
-    name, ap = f.setup.name, f.ap
+    name = f.setup.name
     if not ok:
         return f"{name}: loss of control at t = {t:.1f} s (the flight dynamics diverged)"
     if z <= ground:
@@ -183,13 +258,7 @@ def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s,
     if f.upset_s >= PERSIST_S:
         return (f"{name}: loss of control at t = {t:.1f} s (roll {math.degrees(s.roll_rad):.0f} deg, "
                 f"pitch {math.degrees(s.pitch_rad):.0f} deg)")
-    if ap.timed_out:
-        wp = ap.route.waypoints[ap.idx]
-        return f"{name}: waypoint seq {wp.seq} never reached (leg time-out at t = {t:.1f} s)"
-    if ap.target_missed:
-        return (f"{name}: passed the target (seq {ap.route.target.seq}) without entering its "
-                f"{ap.route.target.radius_m:.0f} m acceptance radius (closest {ap.closest_target_m:.0f} m)")
-    return None
+    return f.nav.failure
 
 
 def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
@@ -198,7 +267,7 @@ def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
     a = np.array(f.rows, dtype=float).reshape(-1, 23)
     lla = a[:, 1:4]
     xyz = geodetic_to_local(scenario.origin, lla) if len(a) else np.zeros((0, 3))
-    ap = f.ap
+    nav = f.nav
     return Trace(
         name=f.setup.name, sysid=f.setup.sysid, t_s=a[:, 0], lla=lla, xyz_m=xyz,
         att_rad=a[:, 4:7], tas_mps=a[:, 7], gs_mps=a[:, 8], vz_mps=a[:, 9], throttle=a[:, 10],
@@ -206,9 +275,12 @@ def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
         terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]), xtrack_m=a[:, 15],
         alt_err_m=a[:, 16], speed_err_mps=a[:, 17], v_ne_mps=a[:, 18:20], rates_radps=a[:, 20:23],
         inside=wind.inside(xyz),
-        arrival_time_s=None if ap is None else ap.arrived_t_s,
-        closest_target_m=math.inf if ap is None else ap.closest_target_m,
+        arrival_time_s=f.arrival_s,
+        closest_target_m=f.closest_target_m,
         failure=f.failure,
+        reached_s={} if nav is None else dict(nav.reached),
+        released_s=None if nav is None else nav.released_at_s,
+        release_error_s=None if nav is None else nav.release_error_s,
     )
 
 

@@ -64,3 +64,18 @@ def test_run_end_to_end_on_the_default_scenario(tmp_path):
     rerun = Path(sys.executable).with_name("rerun")
     if rerun.exists():
         assert subprocess.run([rerun, "rrd", "verify", out / "replay.rrd"], capture_output=True).returncode == 0
+
+
+@pytest.mark.slow
+def test_plateau_3uav_flies_every_arrival_within_a_second_of_the_schedule(tmp_path):
+    out = tmp_path / "p"
+    assert cmpio("plan", ROOT / "scenarios" / "plateau_3uav.toml", "--out", out).returncode == 0
+    res = cmpio("fly", out)
+    assert res.returncode == 0, res.stdout + res.stderr
+    flight = json.loads((out / "flight.json").read_text())
+    assert flight["engine"] == "jsbsim" and flight["passed"]
+    for u in flight["uavs"]:
+        planned = json.loads((out / f"{u['name']}.schedule.json").read_text())["arrival_time_s"]
+        assert abs(u["arrival_time_s"] - planned) < 1.0, u["name"]
+        times = flight["waypoint_times"][u["name"]]
+        assert all(w["flown_s"] is not None and abs(w["flown_s"] - w["predicted_s"]) < 1.0 for w in times)

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from mission.atmosphere import eas2tas
 from mission.geodesy import local_to_geodetic
 from mission.items import (
     DO_CHANGE_SPEED,
@@ -26,8 +27,9 @@ PAPER = "scenarios/plateau_3uav_paper.toml"
 def make_mission(origin: Origin, points_m: list[tuple[float, float, float]], speeds_mps: list[float],
                  radius_m: float = 30.0, loiter_radius_m: float = 200.0,
                  home_ground_m: float = 0.0) -> Mission:
-    """Mission in the layout of mission.build: home, takeoff at points[0], then per leg a
-    DO_CHANGE_SPEED and the NAV_WAYPOINT, then a loiter at the last point. Frame 3 altitudes."""
+    """A plain mission (no hold): home, takeoff at points[0], then per leg a DO_CHANGE_SPEED and the
+    NAV_WAYPOINT, then a loiter at the last point. Frame 3 altitudes. `speeds_mps` are the TAS wanted
+    per leg; the items say EAS (as ArduPlane reads them) at the leg's mean altitude (ISA)."""
     lla = local_to_geodetic(origin, np.array(points_m, dtype=float))
     home_amsl = origin.base_altitude_msl_m + home_ground_m
     items = [MissionItem(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0, 0, 0, 0, lla[0, 0], lla[0, 1], home_amsl, 1)]
@@ -37,7 +39,8 @@ def make_mission(origin: Origin, points_m: list[tuple[float, float, float]], spe
 
     add(FRAME_GLOBAL_RELATIVE_ALT, NAV_TAKEOFF, 15.0, 0, 0, lla[0, 0], lla[0, 1], lla[0, 2] - home_amsl)
     for k in range(1, len(points_m)):
-        add(FRAME_MISSION, DO_CHANGE_SPEED, 0, speeds_mps[k - 1], -1, 0.0, 0.0, 0.0)
+        mean_alt = 0.5 * (lla[k - 1, 2] + lla[k, 2])
+        add(FRAME_MISSION, DO_CHANGE_SPEED, 0, speeds_mps[k - 1] / float(eas2tas(mean_alt)), -1, 0.0, 0.0, 0.0)
         add(FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, 0, radius_m, 0, lla[k, 0], lla[k, 1],
             lla[k, 2] - home_amsl)
     add(FRAME_GLOBAL_RELATIVE_ALT, NAV_LOITER_UNLIM, 0, 0, loiter_radius_m, lla[-1, 0], lla[-1, 1],

@@ -1,0 +1,178 @@
+"""The mission logic of the JSBSim autopilot: which item is flown, the lateral acceleration, height and
+EAS it asks for, as ArduPlane's AUTO mode does with cmpio's mission layout.
+
+Phases:
+- **hold** (hold layout only): ArduPlane's L1 loiter around the hold centre (AP_L1_Control
+  `update_loiter`, radius written · eas2tas²) at the hold altitude, at the hold EAS; the ground-station
+  phase lock (`flightsim.release.ReleaseController`, the same object the SITL engine runs) sends
+  airspeed commands, as EAS rounded to 0.01 m/s inside the hold's speed band like the SITL worker's
+  DO_CHANGE_SPEED, and finally says release. Release = MISSION_SET_CURRENT to the release item: its
+  DO_CHANGE_SPEED runs at once and the aircraft flies from where it is to S (prev = its position,
+  ArduPlane `set_next_WP` after a jump).
+- **route**: NAV_WAYPOINTs in order. Each completes by ArduPlane's rule (flightsim/switching.py);
+  the DO_CHANGE_SPEED items after it run at that instant (the EAS of the next leg), and the next leg
+  is tracked from the completed waypoint to the next one with L1 `update_waypoint`. The height demand
+  moves linearly with the along-track proportion from the previous waypoint's altitude to the next
+  one's (ArduPlane `set_target_altitude_proportion`), with the leg's grade as climb-rate feed-forward.
+- **loiter**: the end loiter (L1 loiter, direction from the sign of param3) at its altitude.
+
+Failures (a sentence in `failure`): never released from the hold, a leg that takes far longer than
+planned, the target completed without an arrival soon after (see flightsim/arrival.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from flightsim.arrival import ArrivalDetector
+from flightsim.l1 import L1Controller
+from flightsim.release import HoldGeometry, ReleaseController
+from flightsim.route import Route
+from flightsim.switching import default_acceptance_m, path_proportion, turn_deg, waypoint_complete
+from flightsim.vehicle_params import VehicleParams
+
+ARDUPLANE_MAX_ACCEPTANCE_M = 255.0  # param2 is stored in one byte (AP_Mission, NAV_WAYPOINT)
+ARRIVAL_GRACE_S = 30.0  # after the target completes, the arrival line must be crossed within this
+HOLD_TIMEOUT_LAPS = 2.0  # no release this long after the gate time: the phase lock failed
+
+
+@dataclass(frozen=True)
+class HoldStart:
+    """One UAV's start in the hold (from its schedule's `start` block) and where it is drawn to begin."""
+
+    geometry: HoldGeometry
+    gate_time_s: float  # route clock: t0 - run_in_s with t0 = 0
+    nominal_tas_mps: float
+    min_tas_mps: float
+    max_tas_mps: float
+    eas2tas_hold: float
+    start_time_s: float  # when the simulated flight begins (negative)
+    phase_rad: float  # bearing of the start point seen from the hold centre
+
+
+@dataclass(frozen=True)
+class NavDemand:
+    lat_acc_mps2: float
+    h_dem_m: float  # local z
+    hdot_ff_mps: float
+    eas_mps: float
+    on_route: bool  # tracking a route leg (the error statistics cover these samples)
+
+
+class Navigator:
+    def __init__(self, route: Route, params: VehicleParams, l1: L1Controller, start: HoldStart | None,
+                 target_radius_m: float, name: str) -> None:
+        self.route = route
+        self.p = params
+        self.l1 = l1
+        self.start = start
+        self.name = name
+        self.failure: str | None = None
+        self.reached: dict[int, float] = {}  # NAV_WAYPOINT seq -> completion time (route clock)
+        self.idx = 0
+        self.leg_t0_s = 0.0
+        wps = route.waypoints
+        if start is not None and route.hold is not None:
+            self.phase = "hold"
+            self.release = ReleaseController(start.geometry, start.gate_time_s, start.nominal_tas_mps,
+                                             start.min_tas_mps, start.max_tas_mps)
+            self.eas_mps = route.hold.eas_mps
+            self.wp_seq = route.hold.seq
+            self.prev_xyz = route.hold.xyz_m
+        else:
+            self.phase = "route"
+            self.release = None
+            self.eas_mps = wps[0].eas_mps
+            self.wp_seq = wps[0].seq
+            self.prev_xyz = route.start_xyz_m
+        before = wps[-2].xyz_m if len(wps) > 1 else route.start_xyz_m
+        self.arrival = ArrivalDetector(before[:2], wps[-1].xyz_m[:2], target_radius_m)
+        self.released_at_s: float | None = None
+        self.release_error_s: float | None = None
+
+    # ---------------------------------------------------------------- helpers
+
+    def _leg_time_s(self, k: int) -> float:
+        wp = self.route.waypoints[k]
+        return math.dist(self.prev_xyz[:2], wp.xyz_m[:2]) / max(wp.eas_mps, 1.0)  # EAS < TAS: generous
+
+    def _acceptance_m(self, eas2tas: float) -> float:
+        wps = self.route.waypoints
+        wp = wps[self.idx]
+        if wp.acceptance_m > 0:
+            return min(wp.acceptance_m, ARDUPLANE_MAX_ACCEPTANCE_M)
+        nxt = wps[self.idx + 1].xyz_m[:2] if self.idx + 1 < len(wps) else self.route.end_loiter.xyz_m[:2]
+        return default_acceptance_m(self.p.wp_radius_m, eas2tas, self.l1.l1_dist_m,
+                                    turn_deg(self.prev_xyz[:2], wp.xyz_m[:2], nxt))
+
+    def _start_leg(self, t_s: float, prev_xyz: tuple[float, float, float]) -> None:
+        wp = self.route.waypoints[self.idx]
+        self.prev_xyz = prev_xyz
+        self.eas_mps = wp.eas_mps  # the DO_CHANGE_SPEED items before this waypoint have just run
+        self.wp_seq = wp.seq
+        self.leg_t0_s = t_s
+
+    # ---------------------------------------------------------------- the step
+
+    def step(self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float, yaw_rad: float,
+             eas2tas: float) -> NavDemand:
+        if self.phase == "hold":
+            return self._hold(t_s, x, y, z, v_east, v_north, yaw_rad, eas2tas)
+        if self.phase == "route":
+            self.arrival.update(t_s, x, y)
+            wps = self.route.waypoints
+            wp = wps[self.idx]
+            done = waypoint_complete(self.prev_xyz[:2], wp.xyz_m[:2], x, y, self._acceptance_m(eas2tas))
+            if done is not None:
+                self.reached[wp.seq] = t_s
+                if self.idx == len(wps) - 1:
+                    self.phase = "loiter"
+                    self.wp_seq = self.route.end_loiter.seq
+                else:
+                    self.idx += 1
+                    self._start_leg(t_s, wp.xyz_m)
+            elif t_s - self.leg_t0_s > 3.0 * self._leg_time_s(self.idx) + 60.0:
+                self.failure = f"{self.name}: waypoint seq {wp.seq} never reached (leg time-out at t = {t_s:.1f} s)"
+        if self.phase == "loiter":
+            # The arrival is measured along the last leg whatever completed the target (as the SITL
+            # engine measures it over the whole trace): a target written with a larger radius than the
+            # arrival's completes first, and the aircraft still crosses the arrival line just after.
+            self.arrival.update(t_s, x, y)
+            done_s = self.reached[self.route.target.seq]
+            if self.arrival.arrival_s is None and t_s > done_s + ARRIVAL_GRACE_S and self.failure is None:
+                self.failure = (f"{self.name}: completed the target (seq {self.route.target.seq}) at "
+                                f"t = {done_s:.1f} s without coming within its {self.arrival.radius:.0f} m "
+                                f"acceptance radius along the last leg")
+            lo = self.route.end_loiter
+            acc = self.l1.loiter(lo.xyz_m[:2], lo.radius_m, lo.direction, x, y, v_east, v_north, yaw_rad)
+            return NavDemand(acc, lo.xyz_m[2], 0.0, self.eas_mps, False)
+        wp = self.route.waypoints[self.idx]
+        acc = self.l1.waypoint(self.prev_xyz[:2], wp.xyz_m[:2], x, y, v_east, v_north, yaw_rad)
+        a, b = self.prev_xyz, wp.xyz_m
+        frac = path_proportion(a[:2], b[:2], x, y)
+        leg = max(math.dist(a[:2], b[:2]), 1.0)
+        h_dem = a[2] + min(max(frac, 0.0), 1.0) * (b[2] - a[2])
+        hdot_ff = (b[2] - a[2]) / leg * math.hypot(v_east, v_north) if 0.0 <= frac <= 1.0 else 0.0
+        return NavDemand(acc, h_dem, hdot_ff, self.eas_mps, True)
+
+    def _hold(self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float,
+              yaw_rad: float, eas2tas: float) -> NavDemand:
+        hold, st = self.route.hold, self.start
+        cmd = self.release.update(t_s, x, y, math.hypot(v_east, v_north))
+        if cmd.speed_tas_mps is not None:
+            k = st.eas2tas_hold
+            lo, hi = math.ceil(st.min_tas_mps / k * 100) / 100, math.floor(st.max_tas_mps / k * 100) / 100
+            self.eas_mps = min(max(round(cmd.speed_tas_mps / k, 2), lo), hi)
+        if cmd.release:
+            self.phase = "route"
+            self.released_at_s = t_s
+            self.release_error_s = self.release.release_error_s
+            self.idx = 0
+            self._start_leg(t_s, (x, y, z))
+            return self.step(t_s, x, y, z, v_east, v_north, yaw_rad, eas2tas)
+        lap_s = 2 * math.pi * st.geometry.radius_m / st.nominal_tas_mps
+        if t_s > st.gate_time_s + HOLD_TIMEOUT_LAPS * lap_s:
+            self.failure = f"{self.name}: never released from the hold (phase lock failed by t = {t_s:.1f} s)"
+        acc = self.l1.loiter(hold.xyz_m[:2], hold.radius_m, hold.direction, x, y, v_east, v_north, yaw_rad)
+        return NavDemand(acc, hold.xyz_m[2], 0.0, self.eas_mps, False)
