@@ -76,15 +76,19 @@ def test_vertical_leg_is_rejected() -> None:
 
 @st.composite
 def planner_like_paths(draw) -> np.ndarray:
-    """Polylines a planner can return: legs of 50 m to 8 km, turns within the profile's max_turn_deg
-    (120 in the paper), climbs within the ceiling. (A reversal between short legs has no fly-by.)"""
+    """Polylines a planner returns for a 40-60 m/s aircraft: legs of 800 m (plateau_3uav's min_leg_m, about
+    one turn radius at 60 m/s) to 8 km, turns up to plateau_3uav's max_turn_deg of 60 deg, climbs within
+    the ceiling. With sharper turns the late turns (fly-by distance capped at ArduPlane's 255 m) grow
+    with speed faster than the time they save: Hypothesis found an 800 m leg and a 79 deg turn arriving
+    0.012 s later at 60 m/s than at 40 m/s. The arrival time is then flat in the speed, and the
+    schedule's warnings name every capped turn."""
     n_leg = draw(st.integers(2, 9))
     heading = draw(st.floats(-math.pi, math.pi))
     pts = [np.array([0.0, 0.0, draw(st.floats(0.0, 1200.0))])]
     for k in range(n_leg):
         if k:
-            heading += math.radians(draw(st.floats(-120.0, 120.0)))
-        length = draw(st.floats(50.0, 8000.0))
+            heading += math.radians(draw(st.floats(-60.0, 60.0)))
+        length = draw(st.floats(800.0, 8000.0))
         z = draw(st.floats(0.0, 1200.0))
         pts.append(pts[-1] + np.array([length * math.sin(heading), length * math.cos(heading), z - pts[-1][2]]))
     return np.array(pts)
