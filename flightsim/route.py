@@ -1,5 +1,5 @@
 """What the autopilot flies: the navigation items of a mission file, in the local frame, read as
-ArduPlane reads them (see ../shared/notes/mavlink.md).
+ArduPlane reads them (ArduPlane commands_logic.cpp, AP_Mission).
 
 - Item 0 is home and is never flown; frame 3 altitudes are relative to home's AMSL altitude, frame 0
   altitudes are AMSL.

@@ -4,11 +4,12 @@ Item layout (README, "Item layout"):
 
     seq 0   home: NAV_WAYPOINT, frame 0 (AMSL), under the route start S (x, y), altitude = terrain there
             (AMSL): where a real aircraft is launched from; current = 1 (Mission Planner's way)
-    seq 1   NAV_TAKEOFF to the hold altitude (S's z), pitch param1 = 15 deg. ArduPlane ignores its
+    seq 1   NAV_TAKEOFF to the hold altitude (S's z, or higher where the way to the hold needs it: see
+            mission.hold), pitch param1 = 15 deg. ArduPlane ignores its
             lat/lon (written as home's): it climbs along the runway heading at full throttle, then flies
             direct to the next navigation item.
     seq 2   DO_CHANGE_SPEED: the first leg's TAS as EAS at the hold altitude (the speed in the hold)
-    seq 3   NAV_LOITER_UNLIM at the hold centre H, S's altitude: the hold. param3 = the radius written so
+    seq 3   NAV_LOITER_UNLIM at the hold centre H, the hold altitude: the hold. param3 = the radius written so
             that ArduPlane (NAVL1_LIM_BANK = 0 scales it by EAS2TAS²) flies the intended R_h:
             round(R_h / eas2tas(h)²); negative = counter-clockwise. It never completes by itself.
     seq 4   DO_CHANGE_SPEED = the first leg's EAS: the release item. The ground station releases the
@@ -124,7 +125,7 @@ def build_mission(
 
     items.append(MissionItem(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, float(lat[0]), float(lon[0]),
                              home_amsl, 1))  # fmt: skip
-    takeoff_alt = alt[0]
+    takeoff_alt = alt[i_hold]  # the hold altitude (S's, or higher where the way to the hold needs it)
     items.append(MissionItem(1, 0, frame, NAV_TAKEOFF, TAKEOFF_PITCH_DEG, 0.0, 0.0, 0.0, float(lat[0]),
                              float(lon[0]), float(takeoff_alt), 1))  # fmt: skip
     speed(hold_eas_mps)

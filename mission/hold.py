@@ -39,6 +39,7 @@ from mission.circles import (
 )
 from mission.timing import turn_radius_m
 from planner.scenario import Profile, Terrain
+from planner.terrain import terrain_height_m
 
 
 @dataclass(frozen=True)
@@ -130,8 +131,28 @@ def place_holds(
         chosen.append(max(keys, key=lambda k, i=i: score((*chosen, k))))
     if score(tuple(chosen))[:2] != (0, 0) and n <= MAX_JOINT_UAVS:
         chosen = list(max(itertools.product(keys, repeat=n), key=score))
-    return [options[i][k] for i, k in enumerate(chosen)], _problems(requests, options, pts, chosen,
-                                                                     early_separation_m, terrain)
+    holds = [_raised_for_transit(requests[i], options[i][k], terrain) for i, k in enumerate(chosen)]
+    for i, h in enumerate(holds):
+        options[i][chosen[i]] = h
+        pts[i][chosen[i]] = h.circle.samples_m()
+    return holds, _problems(requests, options, pts, chosen, early_separation_m, terrain)
+
+
+def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
+    """The hold raised, if need be, so that the climb-out's way to it keeps min_clearance_m: the takeoff
+    item climbs to the hold altitude and ArduPlane then flies straight to the hold, over whatever lies
+    between the launch site (under S) and the circle (measured in SITL on plateau_3uav_paper: 3.8 m above
+    a hill south of the start at S's altitude). The run-in then descends from the hold to S."""
+    c = hold.circle
+    way = np.vstack([segment_samples_m(np.array([req.start_m[0], req.start_m[1], 0.0]),
+                                       np.array([c.centre_m[0], c.centre_m[1], 0.0])),
+                     c.samples_m(), segment_samples_m(np.array(hold.gate_m), req.start_m)])
+    need = float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1]))) + req.profile.min_clearance_m
+    if need <= c.centre_m[2]:
+        return hold
+    z = float(math.ceil(need))
+    circle = Circle((c.centre_m[0], c.centre_m[1], z), c.radius_m, c.direction)
+    return Hold(circle, (hold.gate_m[0], hold.gate_m[1], z), hold.run_in_m)
 
 
 # The last FINAL_S seconds before the route start are flown at the first leg's speed (flightsim.release

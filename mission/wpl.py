@@ -1,6 +1,6 @@
 """QGC WPL 110 (`.waypoints`) text: writer and strict reader.
 
-Written form (what every reader we know accepts, see ../shared/notes/mavlink.md): first line
+Written form (what every reader we know accepts: pymavlink, MAVProxy, MAVSDK, QGroundControl): first line
 `QGC WPL 110`, then one line per item with 12 TAB-separated fields (seq, current, frame, command,
 param1..param4, lat, lon, alt, autocontinue), LF line endings, no comments or blank lines, integers
 without decimals in the integer columns, lat/lon with 8 decimals (about 1 mm), every other number with

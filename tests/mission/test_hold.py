@@ -74,9 +74,12 @@ def test_a_hold_too_close_to_its_neighbour_moves_back_along_its_first_leg() -> N
 
 def test_hold_below_the_terrain_clearance_or_above_the_ceiling_is_a_problem() -> None:
     low = _req("A", [0.0, 0.0, 80.0], 90.0)  # ground 50 m + 50 m clearance > 80 m
-    _, problems = place_holds([low], 1500.0, 500.0, TERRAIN)
-    assert [names for names, _ in problems] == [["A"], ["A"]]
-    assert "hold circle" in problems[0][1] and "run-in" in problems[1][1]
+    (hold,), problems = place_holds([low], 1500.0, 500.0, TERRAIN)
+    # the hold is raised to keep the clearance on the way to it and around it; the run-in still ends at
+    # S, which is too low
+    assert hold.circle.centre_m[2] == pytest.approx(100.0, abs=1.0) and hold.gate_m[2] == hold.circle.centre_m[2]
+    assert [names for names, _ in problems] == [["A"]]
+    assert "run-in" in problems[0][1]
     high = _req("A", [0.0, 0.0, 1300.0], 90.0)
     _, problems = place_holds([high], 1500.0, 500.0, TERRAIN)
     assert problems and "above the ceiling" in problems[0][1]
