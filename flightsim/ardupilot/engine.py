@@ -225,8 +225,8 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         "speedup": speedup, "start_time_unix": SITL_START_TIME_UNIX,
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
         "sitl_params": SITL_PARAMS, "loiter_check_s": loiter_check_s,
-        # takeoff + hold (a few minutes) + the route + the loiter check, with room for a slow start
-        "max_time_s": 1200.0 + 1.5 * horizon + loiter_check_s,
+        # launches one after the other (~2 min each) + the hold + the route + the loiter check
+        "max_time_s": 1200.0 + 150.0 * len(uavs) + 1.5 * horizon + loiter_check_s,
         "max_wall_s": 3000.0, "uavs": job_uavs,
     }
 

@@ -5,8 +5,9 @@
 One `arduplane` process per UAV (`-I n`: its own ports, its own working folder, `--home` from the
 mission's home, ArduPilot's default parameters for the model, then the UAV's `.parm`, then the
 SITL-only overrides), all started with the same `--start-time`. Per vehicle: wait for a GPS fix,
-upload the mission with the MISSION protocol and read it back (it must be the file's items), AUTO,
-arm: the takeoff item and the hold follow by themselves.
+upload the mission with the MISSION protocol and read it back (it must be the file's items), AUTO;
+then the vehicles are armed one after the other, each when the previous one circles its hold (the
+takeoff item and the hold follow by themselves).
 
 **One clock.** Every instance simulates its own world on its own clock, which starts at 0 at boot
 and runs at `--speedup` times the wall clock as far as the CPU allows. The instances never interact,
@@ -102,9 +103,12 @@ class _Vehicle:
         link.upload(items)
         back = link.download()
         link.set_auto()
-        link.arm()
-        self.events.append((self.t_s, "armed in AUTO"))
         return back
+
+    def launch(self) -> None:
+        self.link.arm()  # the vehicle's own arming checks wait for the EKF origin (see README)
+        self.armed = True
+        self.events.append((self.t_s, "armed in AUTO: takeoff"))
 
     def handle(self, msg) -> None:
         typ = msg.get_type()
@@ -185,6 +189,11 @@ def run(job_path: Path) -> int:
             back = v.prepare()
             readback[v.name] = [[m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4,
                                  m.x / 1e7, m.y / 1e7, m.z] for m in back]
+        # One launch at a time, the next when the previous one circles its hold: the climb-outs from
+        # neighbouring launch sites to the holds are not deconflicted (in SITL, six simultaneous
+        # launches of crossing_6uav brought two UAVs within 284 m on the way to their holds).
+        vehicles[0].launch()
+        launched = 1
         t0 = None
         last_progress = time.monotonic()
         wall_deadline = time.monotonic() + job["max_wall_s"]
@@ -196,6 +205,9 @@ def run(job_path: Path) -> int:
                     if msg.get_type() == "BAD_DATA":
                         continue
                     v.handle(msg)
+            if launched < len(vehicles) and vehicles[launched - 1].captured_at is not None:
+                vehicles[launched].launch()
+                launched += 1
             if t0 is None and all(v.captured_at is not None for v in vehicles):
                 lap_s = max(2 * math.pi * v.hold.radius_m / v.uav["nominal_tas_mps"] for v in vehicles)
                 t0 = max(v.t_s for v in vehicles) + HOLD_LAPS * lap_s
