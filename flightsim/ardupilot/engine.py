@@ -269,7 +269,7 @@ def _namespace_command(job_path: Path) -> list[str]:
 
 def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_check_s: float = LOITER_CHECK_S,
              progress: bool = True, keep_schedule: bool = False) -> SitlReport:
-    plan_dir = Path(plan_dir)
+    plan_dir = Path(plan_dir).resolve()
     scenario, uavs = _load(plan_dir)
     if speedup is None:
         speedup = max(5, min(40, 100 // len(uavs)))

@@ -49,6 +49,7 @@ BASE_PORT = 5760
 
 
 def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
+    folder = folder.resolve()
     folder.mkdir(parents=True, exist_ok=True)
     overrides = folder / "sitl-overrides.parm"
     overrides.write_text("".join(f"{k} {v}\n" for k, v in job["sitl_params"].items()))
@@ -93,8 +94,14 @@ class _Vehicle:
             self.keeper_seqs = list(k["seqs"])
 
     def connect(self) -> None:
-        self.link = VehicleLink(self.name, BASE_PORT + 10 * self.uav["instance"], self.uav["sysid"],
-                                str(self.folder / f"{self.name}.tlog"))
+        try:
+            self.link = VehicleLink(self.name, BASE_PORT + 10 * self.uav["instance"], self.uav["sysid"],
+                                    str(self.folder / f"{self.name}.tlog"))
+        except LinkError as err:
+            out = self.folder / "sitl.out"
+            lines = out.read_text(errors="replace").splitlines() if out.is_file() else []
+            why = next((ln for ln in lines if "PANIC" in ln or "rror" in ln), lines[-1] if lines else "")
+            raise LinkError(f"{err}; arduplane said: {why.strip()}" if why else str(err)) from None
 
     def prepare(self) -> list:
         link = self.link
