@@ -113,11 +113,12 @@ def _print_plan(plan: dict, out: Path) -> None:
     click.echo(f"  written: {out / 'plan.json'}")
 
 
-def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool) -> list[Path]:
+def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool,
+                start_time: str | None = None) -> list[Path]:
     from mission.export import export_missions
 
     return export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
-                           allow_infeasible=allow_infeasible)
+                           allow_infeasible=allow_infeasible, start_time_utc=start_time)
 
 
 # ---------------------------------------------------------------------------- commands
@@ -137,6 +138,9 @@ ALT_FRAME_OPT = click.option("--alt-frame", default="relative", show_default=Tru
 FIRMWARE_OPT = click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
 AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
 PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
+START_TIME_OPT = click.option("--start-time", "start_time", default=None,
+                              help="Common route start, ISO 8601 UTC (e.g. 2030-05-01T06:30:00Z), written into "
+                                   "every schedule; must be in the future. Default: none (relative times).")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -155,12 +159,13 @@ def cli() -> None:
 @ALLOW_INFEASIBLE_OPT
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
-def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware) -> None:
+@START_TIME_OPT
+def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
     p = do_plan(scenario, out, seed, algorithm, independent)
     _print_plan(p, out)
     if p["feasible"] or allow_infeasible:
-        files = do_missions(out, alt_frame, firmware, allow_infeasible)
+        files = do_missions(out, alt_frame, firmware, allow_infeasible, start_time)
         click.echo(f"  missions: {len(files)} files in {out}")
     if not p["feasible"]:
         if not allow_infeasible:
@@ -173,9 +178,10 @@ def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_fram
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
 @ALLOW_INFEASIBLE_OPT
-def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
+@START_TIME_OPT
+def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None:
     """Regenerate the mission files of PLAN_DIR from its plan.json."""
-    files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible)
+    files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible, start_time)
     for f in files:
         click.echo(str(f))
 

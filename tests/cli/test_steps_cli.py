@@ -79,3 +79,14 @@ def test_plateau_3uav_flies_every_arrival_within_a_second_of_the_schedule(tmp_pa
         assert abs(u["arrival_time_s"] - planned) < 1.0, u["name"]
         times = flight["waypoint_times"][u["name"]]
         assert all(w["flown_s"] is not None and abs(w["flown_s"] - w["predicted_s"]) < 1.0 for w in times)
+
+
+def test_mission_start_time_in_the_past_is_refused(tmp_path):
+    out = tmp_path / "p"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    line = one_line_error(cmpio("mission", out, "--start-time", "2001-01-01T00:00:00Z"))
+    assert "--start-time" in line and "must be in the future" in line
+    res = cmpio("mission", out, "--start-time", "2099-05-01T06:30:00Z")
+    assert res.returncode == 0, res.stderr
+    sched = json.loads((out / "UAV1.schedule.json").read_text())
+    assert sched["start"]["start_time_utc"] == "2099-05-01T06:30:00Z"
