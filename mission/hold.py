@@ -138,15 +138,25 @@ def place_holds(
     return holds, _problems(requests, options, pts, chosen, early_separation_m, terrain)
 
 
+CLIMB_OUT_CORRIDOR_M = 2000.0
+
+
 def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
     """The hold raised, if need be, so that the climb-out's way to it keeps min_clearance_m: the takeoff
     item climbs to the hold altitude and ArduPlane then flies straight to the hold, over whatever lies
     between the launch site (under S) and the circle (measured in SITL on plateau_3uav_paper: 3.8 m above
     a hill south of the start at S's altitude). The run-in then descends from the hold to S."""
     c = hold.circle
-    way = np.vstack([segment_samples_m(np.array([req.start_m[0], req.start_m[1], 0.0]),
-                                       np.array([c.centre_m[0], c.centre_m[1], 0.0])),
-                     c.samples_m(), segment_samples_m(np.array(hold.gate_m), req.start_m)])
+    # Where the aircraft goes between its launch and the circle is up to the runway heading and the
+    # turns (in SITL it passed 1.4 km south of the line from the launch site to the hold centre): take
+    # a corridor CLIMB_OUT_CORRIDOR_M wide on either side of that line, and the circle itself.
+    line = segment_samples_m(np.array([req.start_m[0], req.start_m[1], 0.0]),
+                             np.array([c.centre_m[0], c.centre_m[1], 0.0]), 100.0)
+    ring = np.linspace(-CLIMB_OUT_CORRIDOR_M, CLIMB_OUT_CORRIDOR_M, 13)
+    gx, gy = np.meshgrid(ring, ring)
+    disk = np.hypot(gx, gy) <= CLIMB_OUT_CORRIDOR_M
+    corridor = (line[:, None, :2] + np.column_stack([gx[disk], gy[disk]])[None, :, :]).reshape(-1, 2)
+    way = np.vstack([corridor, c.samples_m()[:, :2], segment_samples_m(np.array(hold.gate_m), req.start_m)[:, :2]])
     need = float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1]))) + req.profile.min_clearance_m
     if need <= c.centre_m[2]:
         return hold

@@ -163,18 +163,22 @@ def test_mission_layout_home_takeoff_hold_release_start_route_loiter(tmp_path) -
     assert home.frame == FRAME_GLOBAL and home.current == 1
     assert home.alt_m == pytest.approx(scenario.origin.base_altitude_msl_m + ground, abs=1e-6)
     takeoff = m.items[1]
-    assert takeoff.alt_m + m.home_alt_amsl_m == pytest.approx(4000.0 + u.start_m[2], abs=1e-5)
+    # the takeoff climbs to the hold altitude: S's, or higher where the way from the launch site to the
+    # hold needs it (mission.hold); the run-in then descends to S
+    hold_z = s["start"]["hold_centre_m"][2]
+    assert hold_z >= u.start_m[2] and s["start"]["gate_m"][2] == hold_z
+    assert takeoff.alt_m + m.home_alt_amsl_m == pytest.approx(4000.0 + hold_z, abs=1e-5)
     for speed in (m.items[2], m.items[4]):
         assert (speed.frame, speed.param1, speed.param3) == (2, 0.0, -1.0)
     radii = [it.param2 for it in m.items if it.command == NAV_WAYPOINT][1:]
     assert all(20.0 <= r <= 255.0 and r == int(r) for r in radii)
-    # The hold: at the schedule's centre, S's altitude; the gate lies on it, run_in_m before S.
+    # The hold: at the schedule's centre and altitude; the gate lies on it, run_in_m before S.
     hold = m.items[3]
     centre = geodetic_to_local(scenario.origin, np.array([[hold.lat_deg, hold.lon_deg,
                                                            hold.alt_m + m.home_alt_amsl_m]]))[0]  # fmt: skip
     assert centre == pytest.approx(st["hold_centre_m"], abs=0.01)
     assert math.dist(st["gate_m"][:2], st["hold_centre_m"][:2]) == pytest.approx(st["hold_radius_m"], abs=0.01)
-    assert math.dist(st["gate_m"], u.start_m) == pytest.approx(scenario.mission.run_in_m, abs=0.01)
+    assert math.dist(st["gate_m"][:2], u.start_m[:2]) == pytest.approx(st["run_in_m"], abs=0.01)  # horizontal
     assert abs(hold.param3) == st["hold_radius_written_m"] and (hold.param3 > 0) == (st["hold_direction"] == "cw")
     assert st["release_time_s"] == -st["run_in_s"] < 0 and st["start_time_utc"] is None
     assert "MISSION_SET_CURRENT 4" in st["operator"] and "UAV1.parm" in st["operator"]
