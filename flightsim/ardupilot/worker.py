@@ -46,6 +46,7 @@ from planner.scenario import Origin
 
 HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
 BASE_PORT = 5760
+RELEASE_RESEND_S = 0.3  # simulated seconds without the jump before the release is sent again
 
 
 def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
@@ -85,6 +86,7 @@ class _Vehicle:
         self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]))
         self.link: VehicleLink | None = None
         self.armed = False
+        self._release_sent_s = math.inf
         self.t0: float | None = None
         self.keeper: ScheduleKeeper | None = None
         k = uav.get("keeper")
@@ -157,8 +159,16 @@ class _Vehicle:
                 self.link.command_airspeed(eas)
             if cmd.release:
                 self.link.set_current(self.uav["release_seq"])
+                self._release_sent_s = self.t_s
                 self.events.append((self.t_s, f"released (predicted gate error "
                                               f"{self.controller.release_error_s:+.2f} s)"))
+        elif (self.controller is not None and self.controller.released_at_s is not None
+              and self.seq == self.uav["hold_seq"] and self.t_s - self._release_sent_s > RELEASE_RESEND_S):
+            # The vehicle is still holding: the jump was lost or not taken yet (measured once: taken
+            # 12 s of simulated time late on a loaded machine). Ask again.
+            self.link.set_current(self.uav["release_seq"])
+            self._release_sent_s = self.t_s
+            self.events.append((self.t_s, "release sent again (the vehicle was still holding)"))
         if (self.keeper is not None and self.t0 is not None and self.controller is not None
                 and self.controller.released_at_s is not None and self.seq > self.keeper_seqs[0]
                 and self.arrived_at is None):
