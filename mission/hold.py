@@ -139,6 +139,9 @@ def place_holds(
 
 
 CLIMB_OUT_CORRIDOR_M = 2000.0
+# A raised hold keeps this much above terrain + min_clearance_m: ArduPlane held the hold altitude within
+# about 20 m in SITL (a hold raised to exactly the clearance flew 1.6 m below it).
+HOLD_ALTITUDE_MARGIN_M = 30.0
 
 
 def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
@@ -157,7 +160,8 @@ def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
     disk = np.hypot(gx, gy) <= CLIMB_OUT_CORRIDOR_M
     corridor = (line[:, None, :2] + np.column_stack([gx[disk], gy[disk]])[None, :, :]).reshape(-1, 2)
     way = np.vstack([corridor, c.samples_m()[:, :2], segment_samples_m(np.array(hold.gate_m), req.start_m)[:, :2]])
-    need = float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1]))) + req.profile.min_clearance_m
+    need = (float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1]))) + req.profile.min_clearance_m
+            + HOLD_ALTITUDE_MARGIN_M)
     if need <= c.centre_m[2]:
         return hold
     z = float(math.ceil(need))

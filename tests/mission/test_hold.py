@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mission.circles import right_of
-from mission.hold import HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+from mission.hold import HOLD_ALTITUDE_MARGIN_M, HoldRequest, first_leg_heading, loiter_radius_m, place_holds
 from mission.timing import turn_radius_m
 from tests.mission.plans import golden_world
 
@@ -77,7 +77,8 @@ def test_hold_below_the_terrain_clearance_or_above_the_ceiling_is_a_problem() ->
     (hold,), problems = place_holds([low], 1500.0, 500.0, TERRAIN)
     # the hold is raised to keep the clearance on the way to it and around it; the run-in still ends at
     # S, which is too low
-    assert hold.circle.centre_m[2] == pytest.approx(100.0, abs=1.0) and hold.gate_m[2] == hold.circle.centre_m[2]
+    assert hold.circle.centre_m[2] == pytest.approx(100.0 + HOLD_ALTITUDE_MARGIN_M, abs=1.0)
+    assert hold.gate_m[2] == hold.circle.centre_m[2]
     assert [names for names, _ in problems] == [["A"]]
     assert "run-in" in problems[0][1]
     high = _req("A", [0.0, 0.0, 1300.0], 90.0)
