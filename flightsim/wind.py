@@ -1,4 +1,7 @@
-"""The scenario's wind: spheres with their own wind vector, plus an optional background wind.
+"""The scenario's wind: spheres with their own wind vector, plus the background wind of the forecast.
+
+The background is the scenario's `[wind]` forecast (planner.wind): steady, or with `[[wind.layers]]`
+interpolated in altitude at the aircraft's height (local z + origin.base_altitude_msl_m).
 
 Inside a sphere of radius R the wind is the zone's vector times a cosine taper over the outermost
 `taper_m` of the sphere: factor 0.5 (1 - cos(pi min(1, (R - r) / taper))), 0 on the surface and
@@ -32,6 +35,8 @@ class WindField:
     background_mps: np.ndarray  # (3,)
     turbulence: bool
     background_severity: int = 0
+    layer_z_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) local z of forecast layers
+    layer_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (k, 3) their wind, scaled
     _zones: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -47,8 +52,13 @@ class WindField:
                       background: bool = True) -> WindField:
         zones = scenario.wind_zones
         fl = scenario.flight
-        bg = np.array([fl.background_wind_east_mps, fl.background_wind_north_mps, 0.0]) if background \
-            else np.zeros(3)
+        fc = scenario.wind
+        steady = fc.vector_mps(0.0) if background and not fc.layers else np.zeros(2)
+        bg = np.array([steady[0], steady[1], 0.0])
+        layers = fc.layers if background else ()
+        layer_z = np.array([la.alt_msl_m - scenario.origin.base_altitude_msl_m for la in layers], dtype=float)
+        layer_en = fc.vector_mps(layer_z + scenario.origin.base_altitude_msl_m).reshape(-1, 2)
+        layer_mps = np.column_stack([layer_en, np.zeros(len(layer_z))])
         return cls(
             centres_m=np.array([[z.x_m, z.y_m, z.z_m] for z in zones], dtype=float).reshape(-1, 3),
             radii_m=np.array([z.radius_m for z in zones], dtype=float),
@@ -59,7 +69,12 @@ class WindField:
             background_mps=wind_scale * bg,
             turbulence=turbulence,
             background_severity=int(fl.background_turbulence_severity) if background else 0,
+            layer_z_m=layer_z, layer_mps=wind_scale * layer_mps,
         )
+
+    def _layer_wind(self, z_m: np.ndarray) -> np.ndarray:
+        """(n, 3) forecast-layer wind at local heights z (n,): linear in z, held beyond the end layers."""
+        return np.stack([np.interp(z_m, self.layer_z_m, self.layer_mps[:, i]) for i in range(3)], axis=-1)
 
     def inside(self, xyz_m: np.ndarray) -> np.ndarray:
         """(n, n_zone) bool: the point lies strictly inside the sphere."""
@@ -70,6 +85,9 @@ class WindField:
         """`sample` for one point in plain Python (the simulation loop calls it per UAV and step):
         wind east, north, up (m/s) and turbulence severity."""
         we, wn, wu = (float(v) for v in self.background_mps)
+        if len(self.layer_z_m):
+            le, ln, lu = (float(v) for v in self._layer_wind(np.array([z_m]))[0])
+            we, wn, wu = we + le, wn + ln, wu + lu
         sev = self.background_severity
         for cx, cy, cz, r, taper, ve, vn, vu, zs in self._zones:
             depth = r - math.sqrt((x_m - cx) ** 2 + (y_m - cy) ** 2 + (z_m - cz) ** 2)
@@ -90,6 +108,8 @@ class WindField:
             frac = np.where(self.tapers_m[None, :] > 0, depth / self.tapers_m[None, :], np.inf)
         factor = np.where(depth > 0, 0.5 * (1.0 - np.cos(np.pi * np.clip(frac, 0.0, 1.0))), 0.0)
         wind = self.background_mps[None, :] + factor @ self.vectors_mps
+        if len(self.layer_z_m):
+            wind = wind + self._layer_wind(xyz_m[:, 2])
         inside = depth > 0
         sev = (np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=self.background_severity)
                if self.turbulence else np.zeros(len(xyz_m), dtype=int))

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.wind import WindForecast, WindLayer
+
 
 class ScenarioError(ValueError):
     """A scenario file is malformed or describes an impossible problem."""
@@ -160,11 +162,22 @@ class FlightChecks:
     max_arrival_spread_s: float
     min_clearance_m: float
     max_time_in_wind_zone_s: float
-    background_wind_east_mps: float
-    background_wind_north_mps: float
     background_turbulence_severity: int
     monte_carlo_wind_scale_min: float
     monte_carlo_wind_scale_max: float
+    forecast_error_speed_mps: float = 0.0  # Monte Carlo: truth's wind speed uniform in forecast ± this
+    forecast_error_dir_deg: float = 0.0  # Monte Carlo: truth's wind direction uniform in forecast ± this
+    max_arrival_error_s: float = 3.0  # flight check: |arrival - planned arrival|
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Hard safety margins of the planned legs (README: Constraints): the distance of every leg to a
+    wind sphere is at least radius + `wind_zone_m`; the cooperative separations are D + `separation_m`
+    and d + `separation_m`."""
+
+    wind_zone_m: float = 150.0
+    separation_m: float = 50.0
 
 
 @dataclass(frozen=True)
@@ -204,6 +217,8 @@ class Scenario:
     flight: FlightChecks = field(compare=False)
     atmosphere: Atmosphere = field(default_factory=Atmosphere)
     mission: MissionSettings = field(default_factory=MissionSettings)
+    wind: WindForecast = field(default_factory=WindForecast)
+    margins: Margins = field(default_factory=Margins)
 
 
 # ---------------------------------------------------------------- schema
@@ -297,11 +312,33 @@ FLIGHT = {
     "max_arrival_spread_s": ("float", 0.0, 1e4, 3.0),
     "min_clearance_m": ("float", 0.0, 1e4, 50.0),
     "max_time_in_wind_zone_s": ("float", 0.0, 1e5, 0.0),
-    "background_wind_east_mps": ("float", -50.0, 50.0, 0.0),
-    "background_wind_north_mps": ("float", -50.0, 50.0, 0.0),
     "background_turbulence_severity": ("int", 0, 7, 0),
     "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
     "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
+    "forecast_error_speed_mps": ("float", 0.0, 30.0, 0.0),
+    "forecast_error_dir_deg": ("float", 0.0, 180.0, 0.0),
+    "max_arrival_error_s": ("float", 0.0, 1e4, 3.0),
+}
+# Keys that moved out of [flight]: the one-line error says where to.
+FLIGHT_MOVED = {
+    "background_wind_east_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
+                                "missions and flights all use)",
+    "background_wind_north_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
+                                 "missions and flights all use)",
+}
+WIND = {
+    "from_deg": ("float", 0.0, 360.0, 0.0),
+    "speed_mps": ("float", 0.0, 60.0, 0.0),
+    "layers": ("table_list", 0, 1000, ()),
+}
+WIND_LAYER = {
+    "alt_msl_m": ("float", -500.0, 20_000.0, _REQ),
+    "from_deg": ("float", 0.0, 360.0, _REQ),
+    "speed_mps": ("float", 0.0, 60.0, _REQ),
+}
+MARGINS = {
+    "wind_zone_m": ("float", 0.0, 10_000.0, 150.0),
+    "separation_m": ("float", 0.0, 10_000.0, 50.0),
 }
 ATMOSPHERE = {
     "temperature_offset_k": ("float", -60.0, 60.0, 0.0),
@@ -328,8 +365,11 @@ TOP = {
     "flight": ("table", FLIGHT, None, {}),
     "atmosphere": ("table", ATMOSPHERE, None, {}),
     "mission": ("table", MISSION, None, {}),
+    "wind": ("table", WIND, None, {}),
+    "margins": ("table", MARGINS, None, {}),
 }
-_LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV}
+_LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV, "layers": WIND_LAYER}
+_MOVED = {"flight": FLIGHT_MOVED}
 
 
 def _fmt_range(lo: Any, hi: Any) -> str:
@@ -374,6 +414,8 @@ class _Checker:
     def table(self, prefix: str, raw: Any, schema: dict) -> dict:
         if not isinstance(raw, dict):
             self.fail(prefix or "(top level)", f"must be a table, got {type(raw).__name__}")
+        for key in sorted(set(raw) & set(_MOVED.get(prefix, {}))):
+            self.fail(_join(prefix, key), _MOVED[prefix][key])
         unknown = sorted(set(raw) - set(schema))
         if unknown:
             self.fail(_join(prefix, unknown[0]), f"unknown key; allowed keys: {', '.join(sorted(schema))}")
@@ -463,6 +505,7 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     fl = v["flight"]
     if fl["monte_carlo_wind_scale_min"] > fl["monte_carlo_wind_scale_max"]:
         chk.fail("flight.monte_carlo_wind_scale_min", "must not exceed flight.monte_carlo_wind_scale_max")
+    wind = _wind_forecast(v["wind"], chk)
     alg = Algorithm(**v["algorithm"])
     coop = Cooperation(**v["cooperation"])
     if coop.leader_candidates > alg.population:
@@ -493,9 +536,19 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         profiles=tuple(profiles.values()), uavs=tuple(uavs), cost=Cost(**v["cost"]),
         cooperation=coop, algorithm=alg, flight=FlightChecks(**fl),
         atmosphere=Atmosphere(**v["atmosphere"]), mission=MissionSettings(**ms),
+        wind=wind, margins=Margins(**v["margins"]),
     )
     _check_geometry(scenario, chk)
     return scenario
+
+
+def _wind_forecast(w: dict, chk: _Checker) -> WindForecast:
+    layers = tuple(WindLayer(**la) for la in w["layers"])
+    for i in range(1, len(layers)):
+        if layers[i].alt_msl_m <= layers[i - 1].alt_msl_m:
+            chk.fail(f"wind.layers[{i}].alt_msl_m", f"{layers[i].alt_msl_m:g} must be above the previous "
+                     f"layer's {layers[i - 1].alt_msl_m:g}; allowed ({layers[i - 1].alt_msl_m:g}, 20000]")
+    return WindForecast(from_deg=w["from_deg"], speed_mps=w["speed_mps"], layers=layers)
 
 
 def _check_geometry(s: Scenario, chk: _Checker) -> None:
