@@ -224,11 +224,27 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         "binary": str(binary), "defaults": [str(p) for p in default_params(binary)], "model": SITL_MODEL,
         "speedup": speedup, "start_time_unix": SITL_START_TIME_UNIX,
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
-        "sitl_params": SITL_PARAMS, "loiter_check_s": loiter_check_s,
+        "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs)}, "loiter_check_s": loiter_check_s,
         # launches one after the other (~2 min each) + the hold + the route + the loiter check
         "max_time_s": 1200.0 + 150.0 * len(uavs) + 1.5 * horizon + loiter_check_s,
         "max_wall_s": 3000.0, "uavs": job_uavs,
     }
+
+
+def _sitl_wind(scenario: Scenario, uavs: list[SitlUav]) -> dict[str, float]:
+    """SITL's simulated wind = the forecast: SIM_WIND_SPD and SIM_WIND_DIR (where it blows from) of the
+    forecast at the mean altitude of the routes (SITL's wind does not change with altitude above
+    SIM_WIND_T_ALT = 60 m, so a layered forecast is flown as that one wind). The wind zones are not
+    simulated in SITL (it has no wind field in space); the check still counts time inside them."""
+    if scenario.wind.is_calm:
+        return {}
+    alts = [float(leg["mean_alt_amsl_m"]) for u in uavs for leg in u.schedule["legs"] if "mean_alt_amsl_m" in leg]
+    alt = float(np.mean(alts)) if alts else scenario.origin.base_altitude_msl_m
+    east, north = (float(v) for v in scenario.wind.vector_mps(alt))
+    speed = math.hypot(east, north)
+    # the air moves towards (east, north): it comes from the opposite bearing
+    from_deg = math.degrees(math.atan2(-east, -north)) % 360.0
+    return {"SIM_WIND_SPD": round(speed, 2), "SIM_WIND_DIR": round(from_deg, 1), "SIM_WIND_T": 1}
 
 
 def _keeper_job(scenario: Scenario, u: SitlUav) -> dict:
