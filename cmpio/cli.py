@@ -198,7 +198,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 @click.option("--ardupilot", "ardupilot", default=None, type=click.Path(path_type=Path),
               help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).")
 @click.option("--speedup", default=None, type=click.IntRange(1, 200),
-              help="SITL simulation speed-up over the wall clock (default: 100 / number of UAVs, 5-40).")
+              help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).")
 @click.option("--keep-schedule", is_flag=True,
               help="The ground station trims each UAV's airspeed in flight to hold its schedule (default: the "
                    "mission files alone).")

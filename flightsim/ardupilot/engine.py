@@ -106,6 +106,7 @@ class SitlReport:
     t0_s: float | None
     waypoint_times: dict  # name -> [(seq, predicted_s, flown_s | None)]
     planned_s: dict  # name -> the schedule's arrival_time_s
+    release_latency_s: dict  # name -> simulated s from the ground station's release to the vehicle's jump
 
     @property
     def passed(self) -> bool:
@@ -126,6 +127,10 @@ class SitlReport:
                          f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)")
         lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s "
                      "of simulated time")
+        for name, lat in self.release_latency_s.items():
+            if lat is not None and lat > 1.0:
+                lines.append(f"note: {name} took its release {lat:.1f} s of simulated time after the ground station "
+                             "sent it (a loaded machine; a lower --speedup keeps it small)")
         lines.append("waypoint times (route clock, s): planned / ArduPlane / difference")
         for name, rows in self.waypoint_times.items():
             cells = [f"{seq}: {p:.1f}/{_f(f, 1)}/{_f(None if f is None else f - p, 2)}" for seq, p, f in rows]
@@ -288,7 +293,10 @@ def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_ch
     plan_dir = Path(plan_dir).resolve()
     scenario, uavs = _load(plan_dir)
     if speedup is None:
-        speedup = max(5, min(40, 100 // len(uavs)))
+        # The ground station acts in wall time: at N x speed-up its latency costs N x as much simulated
+        # time. 60 / n keeps a loaded 2-core machine's lag to tenths of a simulated second (at 16x with
+        # six vehicles and other work running, one release was taken 12 s late).
+        speedup = max(5, min(20, 60 // len(uavs)))
     work = plan_dir / "ardupilot"
     if work.exists():
         shutil.rmtree(work)
@@ -411,8 +419,9 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     flight["engine"] = "ardupilot"
     flight["schedule_keeping"] = bool(job_keeper)
     flight["route_start_t0_s"] = round(t0, 3)
-    flight["releases"] = {u.name: {k: result["uavs"][u.name][k] for k in ("captured_s", "released_s",
-                                                                           "release_error_s")}
+    flight["releases"] = {u.name: {k: result["uavs"][u.name].get(k) for k in ("captured_s", "released_s",
+                                                                               "release_error_s",
+                                                                               "release_latency_s")}
                           for u in uavs}
     flight["waypoint_times"] = {n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v]
                                 for n, v in wp_times.items()}
@@ -424,7 +433,8 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
             files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
     written = write_many_atomic(files)
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
-    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by)
+    latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
+    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency)
 
 
 def _common_span(traces: list[Trace]) -> list[Trace]:

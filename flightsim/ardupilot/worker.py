@@ -87,6 +87,8 @@ class _Vehicle:
         self.link: VehicleLink | None = None
         self.armed = False
         self._release_sent_s = math.inf
+        self._first_release_s: float | None = None
+        self.release_latency_s: float | None = None  # simulated time from our jump to the vehicle's
         self.t0: float | None = None
         self.keeper: ScheduleKeeper | None = None
         k = uav.get("keeper")
@@ -133,6 +135,8 @@ class _Vehicle:
         elif typ == "MISSION_CURRENT":
             if msg.seq != self.seq:
                 self.events.append((self.t_s, f"mission item {msg.seq}"))
+                if self.seq == self.uav["hold_seq"] and self.release_latency_s is None and self._first_release_s:
+                    self.release_latency_s = self.t_s - self._first_release_s
             self.seq = msg.seq
         elif typ == "MISSION_ITEM_REACHED":
             self.events.append((self.t_s, f"reached item {msg.seq}"))
@@ -159,7 +163,7 @@ class _Vehicle:
                 self.link.command_airspeed(eas)
             if cmd.release:
                 self.link.set_current(self.uav["release_seq"])
-                self._release_sent_s = self.t_s
+                self._release_sent_s = self._first_release_s = self.t_s
                 self.events.append((self.t_s, f"released (predicted gate error "
                                               f"{self.controller.release_error_s:+.2f} s)"))
         elif (self.controller is not None and self.controller.released_at_s is not None
@@ -269,7 +273,7 @@ def run(job_path: Path) -> int:
                 "failure": v.failure, "events": v.events, "captured_s": v.captured_at,
                 "released_s": None if c is None else c.released_at_s,
                 "release_error_s": None if c is None else c.release_error_s,
-                "arrived_s": v.arrived_at,
+                "arrived_s": v.arrived_at, "release_latency_s": v.release_latency_s,
             }
         (out / "result.json").write_text(json.dumps(result, indent=1))
     except LinkError as err:
