@@ -64,8 +64,9 @@ class CooperativeFlocks(IndependentFlocks):
     def __init__(self, scenario: Scenario, problems: list[PathProblem], encodings: list[Encoding]) -> None:
         super().__init__(problems, encodings)
         c = scenario.cooperation
-        self.D_m = c.early_separation_m
-        self.d_m = c.late_separation_m
+        # Planned separation keeps a margin over D and d for the flown deviation from the plan.
+        self.D_m = c.early_separation_m + scenario.margins.separation_m
+        self.d_m = c.late_separation_m + scenario.margins.separation_m
         self.early_fraction = c.early_phase_fraction
         self.n_s = c.time_coefficient_s
         self.m = c.leader_candidates

@@ -166,18 +166,22 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
     # arrives at T. Independent: each at its cruise speed, holding at its target once arrived.
     c = scenario.cooperation
     split = c.early_phase_fraction * float(times.max())
+    sep_margin = scenario.margins.separation_m
+    D_plan, d_plan = c.early_separation_m + sep_margin, c.late_separation_m + sep_margin
     separation = []
     for a, b in combinations(range(len(uavs)), 2):
         e_min, l_min = (float(v) for v in co.min_separation(
             waypoints[a], times[a], waypoints[b], times[b], split))
         separation.append({"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min})
         if cooperative:
-            if e_min < c.early_separation_m:
+            if e_min < D_plan:
                 reasons.append(f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "
-                               f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m")
-            if l_min < c.late_separation_m:
+                               f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m "
+                               f"+ margins.separation_m = {sep_margin:g} m")
+            if l_min < d_plan:
                 reasons.append(f"{uavs[a].name} and {uavs[b].name} come {l_min:.0f} m close after "
-                               f"{c.early_phase_fraction:.0%} of the flight time; d = {c.late_separation_m:g} m")
+                               f"{c.early_phase_fraction:.0%} of the flight time; d = {c.late_separation_m:g} m "
+                               f"+ margins.separation_m = {sep_margin:g} m")
 
     n_iter = result.best_objective_per_iteration.shape[1] if result is not None else 0
     plans = []

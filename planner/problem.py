@@ -1,6 +1,10 @@
 """One UAV's path-planning problem: constraints (eq 1-5, 15, terrain and wind zones) and cost
 (eq 10-13, 16), evaluated for a whole population of paths at once.
 
+Wind zones are kept out with a margin: every leg must stay at least radius + `margins.wind_zone_m`
+from every sphere's centre (`zone_keepout_m`), a hard constraint. The threat distance of eq 13
+still measures to the centres.
+
 Shapes: waypoints `(..., n_wp, 3)` -> every per-path output `(...)`.
 
 Constraint handling (a feasibility rule written as a penalty): a path that violates any hard
@@ -75,6 +79,7 @@ class PathProblem:
         self.peaks_xy_m = np.array([[p.x_m, p.y_m] for p in scenario.terrain.peaks]).reshape(-1, 2)
         self.zone_centres_m = np.array([w.centre_m for w in scenario.wind_zones]).reshape(-1, 3)
         self.zone_radii_m = np.array([w.radius_m for w in scenario.wind_zones])
+        self.zone_keepout_m = self.zone_radii_m + scenario.margins.wind_zone_m  # (n_zone,)
 
     def floor_m(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """Lowest height a waypoint at (x, y) may have: terrain envelope + min clearance."""
@@ -183,8 +188,8 @@ class PathProblem:
         return segment_point_distance(wp[..., :-1, None, :2], wp[..., 1:, None, :2], self.peaks_xy_m)
 
     def _wind_violation(self, zone_dist: np.ndarray) -> np.ndarray:
-        """Summed depth of every leg's deepest point inside every sphere (eq 9)."""
-        return np.maximum(0.0, self.zone_radii_m - zone_dist).sum((-2, -1))
+        """Summed depth of every leg's deepest point inside every sphere (eq 9) grown by the margin."""
+        return np.maximum(0.0, self.zone_keepout_m - zone_dist).sum((-2, -1))
 
     # ------------------------------------------------------------------ cost
 

@@ -577,6 +577,9 @@ def _check_geometry(s: Scenario, chk: _Checker) -> None:
                 if dist <= w.radius_m:
                     chk.fail(key, f"({x:g}, {y:g}, {z:g}) lies inside wind_zones[{k}] "
                              f"({dist:.0f} m from its centre, radius {w.radius_m:g} m)")
+                if dist < w.radius_m + s.margins.wind_zone_m:
+                    chk.fail(key, f"({x:g}, {y:g}, {z:g}) lies {dist - w.radius_m:.0f} m outside wind_zones[{k}]; "
+                             f"allowed at least margins.wind_zone_m = {s.margins.wind_zone_m:g} m outside")
         direct = math.dist(u.start_m, u.target_m)
         if direct > p.max_length_m:
             chk.fail(f"uavs[{i}].target_m", f"is {direct:.0f} m from the start, farther than "

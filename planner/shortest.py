@@ -66,7 +66,7 @@ class _Checker:
         self.sample_m = sample_m
         self.x_max, self.y_max = problem.space.x_max_m, problem.space.y_max_m
         self.centres = problem.zone_centres_m
-        self.radii = problem.zone_radii_m
+        self.radii = problem.zone_keepout_m  # radius + margins.wind_zone_m, as the planner
 
     def legs(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """Check of legs p0 -> p1 (K, 3) -> ok (K,): cheap tests first, then `exact_legs` on the survivors."""
@@ -140,7 +140,7 @@ def shortest_path(
     zs = ceiling - np.arange(nz) * layer_m  # layer 0 at the ceiling
     valid = zs[:, None, None] >= floor[None]  # (nz, ny, nx)
     pts = np.stack(np.broadcast_arrays(gx[None], gy[None], zs[:, None, None]), axis=-1).reshape(-1, 3)
-    for c, r in zip(problem.zone_centres_m, problem.zone_radii_m, strict=True):
+    for c, r in zip(problem.zone_centres_m, problem.zone_keepout_m, strict=True):
         valid &= (np.linalg.norm(pts - c, axis=-1) > r).reshape(valid.shape)
     n_grid = valid.size
     S, G = n_grid, n_grid + 1  # two extra nodes: start and goal

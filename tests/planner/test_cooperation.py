@@ -100,7 +100,7 @@ def test_cooperative_plan_on_the_paper_scenario_is_feasible_and_deterministic(pa
         assert u.speed_mps == pytest.approx(u.length_m / T)
         assert len(u.coordination_per_iteration) == 150
     for pair in a.to_dict()["separation"]:
-        assert pair["min_early_m"] >= 500 and pair["min_late_m"] >= 100
+        assert pair["min_early_m"] >= 500 + 50 and pair["min_late_m"] >= 100 + 50  # D, d + margins
 
 
 def test_impossible_targets_are_reported_infeasible():
@@ -109,7 +109,7 @@ def test_impossible_targets_are_reported_infeasible():
     s = scenario_from_dict(raw)
     r = plan_scenario(s, "cm-pio", seed=0, cooperative=True)
     assert not r.feasible
-    assert any("d = 100 m" in x for x in r.reasons)
+    assert any("d = 100 m + margins.separation_m = 50 m" in x for x in r.reasons)
 
 
 def test_batched_common_time_separation_equals_the_general_one():

@@ -107,8 +107,14 @@ def test_path_through_a_peak_below_terrain_and_through_wind_zone_are_infeasible(
     # summed over legs: the legs that pass through the centre contribute the full radius each
     assert float(ev.violations["wind_zone_m"]) >= zone.radius_m
     assert not bool(ev.feasible)
-    beside = through_zone + np.array([0.0, zone.radius_m + 10.0, 0.0])
+    margin = paper.margins.wind_zone_m
+    beside = through_zone + np.array([0.0, zone.radius_m + margin + 10.0, 0.0])
     assert float(p.evaluate(beside).violations["wind_zone_m"]) == 0.0
+    # outside the sphere but inside its margin: a hard violation of the missing metres (summed over legs)
+    grazing = through_zone + np.array([0.0, zone.radius_m + 10.0, 0.0])
+    ev = p.evaluate(grazing)
+    assert not bool(ev.feasible)
+    assert float(ev.violations["wind_zone_m"]) == pytest.approx(2 * (margin - 10.0))
 
 
 def test_vectorized_evaluation_equals_row_by_row(paper):
