@@ -9,6 +9,9 @@ Cooperative objective (how eq 36-38 combine with the fitness): the hard cooperat
 the hard path constraints: a pigeon that misses them gets `objective += epsilon * (1 + shortfall)`.
 The coordination coefficient f_co = f_space + f_time does not change the objective; it decides
 Step 4: among the m best pigeons (by objective) the one with the largest f_co leads its flock.
+
+Arrival windows and cruise times are flown in the scenario's forecast wind (planner.wind_timing);
+separation in time keeps the uniform-fraction model (cooperation), a planning approximation in wind.
 """
 
 from __future__ import annotations
@@ -16,9 +19,12 @@ from __future__ import annotations
 import numpy as np
 
 from planner import cooperation as co
+from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.problem import PathProblem
 from planner.scenario import Scenario
+
+UNFLYABLE_TIME_S = 1e7  # stands for +inf (a leg the forecast wind does not let the UAV fly)
 
 
 class IndependentFlocks:
@@ -76,6 +82,8 @@ class CooperativeFlocks(IndependentFlocks):
             np.array([p.min_mps for p in prof]), np.array([p.max_mps for p in prof])
         )
         self.vcruise = np.array([p.cruise_mps for p in prof])
+        self.forecast = scenario.wind
+        self.base_alt_m = scenario.origin.base_altitude_msl_m
         self.ref_X: np.ndarray | None = None
         self.set_reference(np.stack([e.straight() for e in encodings]))
 
@@ -84,22 +92,31 @@ class CooperativeFlocks(IndependentFlocks):
             return
         self.ref_X = elite_X.copy()
         self.ref_wp = self.decode(elite_X[:, None, :])[:, 0]  # (F, n_wp, 3)
-        self.ref_len = np.linalg.norm(np.diff(self.ref_wp, axis=-2), axis=-1).sum(-1)
-        self.ref_win = co.arrival_window(self.ref_len, self.vmin, self.vmax)
-        self.ref_cruise = self.ref_len / self.vcruise
+        self.ref_win, self.ref_cruise = self._times(self.ref_wp, self.vmin, self.vmax, self.vcruise)
+
+    def _times(self, wp: np.ndarray, vmin: np.ndarray, vmax: np.ndarray,
+               vcruise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Arrival windows (..., 2) and cruise-speed times (...) of paths wp (..., n_wp, 3) in the wind."""
+        fc, base = self.forecast, self.base_alt_m
+        winds = None if fc.is_calm else wt.leg_winds_mps(wp, fc, base)
+        window = np.stack([wt.path_time_s(wp, vmax, fc, base, winds), wt.path_time_s(wp, vmin, fc, base, winds)],
+                          axis=-1)
+        cruise = wt.path_time_s(wp, vcruise, fc, base, winds)
+        if fc.is_calm:
+            return window, cruise
+        # A path the wind makes unflyable (+inf) ranks as very late, but with finite numbers.
+        return np.minimum(window, UNFLYABLE_TIME_S), np.minimum(cruise, UNFLYABLE_TIME_S)
 
     def score(self, wp: np.ndarray) -> dict[str, np.ndarray]:
         """Cooperative terms of every flock's candidate paths wp (F, M, n_wp, 3) against the other
         flocks' current best paths. Returns arrays of shape (F, M)."""
         F = wp.shape[0]
         other = ~np.eye(F, dtype=bool)  # other[f, j]: j is another UAV than f
-        length = np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1)  # (F, M)
-        t_min = length / self.vmax[:, None]
-        t_max = length / self.vmin[:, None]
+        window, cruise_self = self._times(wp, self.vmin[:, None], self.vmax[:, None], self.vcruise[:, None])
+        t_min, t_max = window[..., 0], window[..., 1]  # (F, M)
         lo_o = np.where(other, self.ref_win[None, :, 0], -np.inf).max(-1)  # (F,)
         hi_o = np.where(other, self.ref_win[None, :, 1], np.inf).min(-1)
         gap = np.maximum(0.0, np.maximum(t_min, lo_o[:, None]) - np.minimum(t_max, hi_o[:, None]))  # eq 35
-        cruise_self = length / self.vcruise[:, None]
         if F > 1:
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
             e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
@@ -110,9 +127,9 @@ class CooperativeFlocks(IndependentFlocks):
             gaps = np.where(other[:, None, :], np.abs(cruise_self[:, :, None] - self.ref_cruise[None, None, :]),
                             0.0).max(-1)
         else:
-            short = np.zeros_like(length)
-            closest = np.zeros_like(length)
-            gaps = np.zeros_like(length)
+            short = np.zeros_like(t_min)
+            closest = np.zeros_like(t_min)
+            gaps = np.zeros_like(t_min)
         f_space = np.where(short == 0, closest, 0.0)  # eq 37
         f_time = co.time_coefficient_from_gap(gaps, self.n_s, gap == 0)  # eq 38
         return {"shortfall": short + gap / 10.0, "f_co": f_space + f_time}

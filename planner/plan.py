@@ -13,8 +13,9 @@ from itertools import combinations
 import numpy as np
 
 from planner import cooperation as co
+from planner import wind_timing as wt
 from planner.encoding import Encoding
-from planner.flocks import CooperativeFlocks, IndependentFlocks
+from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
 from planner.optimizer import ABLATIONS, ALGORITHMS, minimize
 from planner.problem import PathProblem
 from planner.scenario import Scenario
@@ -140,27 +141,45 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
     vmin, vmax = co.planning_speed_range(np.array([p.min_mps for p in prof]),
                                          np.array([p.max_mps for p in prof]))
     vcruise = np.array([p.cruise_mps for p in prof])
-    windows = co.arrival_window(lengths, vmin, vmax)
+    fc, base = scenario.wind, scenario.origin.base_altitude_msl_m
+    if fc.is_calm:
+        windows = co.arrival_window(lengths, vmin, vmax)
+        cruise_times = lengths / vcruise
+    else:  # eq 34 in the forecast wind (planner.wind_timing)
+        windows = np.stack([wt.arrival_window_s(w, lo, hi, fc, base) for w, lo, hi
+                            in zip(waypoints, vmin, vmax, strict=True)])
+        cruise_times = np.array([float(wt.path_time_s(w, v, fc, base))
+                                 for w, v in zip(waypoints, vcruise, strict=True)])
+        reasons.extend(_unflyable_legs(uavs, waypoints, vmax, fc, base))
+        # An unflyable path (+inf) is written as UNFLYABLE_TIME_S: plan.json holds finite numbers only.
+        windows, cruise_times = np.minimum(windows, UNFLYABLE_TIME_S), np.minimum(cruise_times, UNFLYABLE_TIME_S)
     for u, e in zip(uavs, evals, strict=True):
         if not bool(e.feasible):
             bad = ", ".join(f"{k} = {float(v):.3g}" for k, v in e.violations.items() if float(v) > 0)
             reasons.append(f"{u.name}: path violates its constraints ({bad})")
 
     if cooperative:
-        arr = co.common_arrival_time(windows, lengths / vcruise)
+        arr = co.common_arrival_time(windows, cruise_times)
         T = arr.time_s
+        late, early = arr.late_uav, arr.early_uav
         if not arr.feasible:
             reasons.append(
-                f"arrival windows do not overlap (eq 35): {uavs[arr.late_uav].name} cannot arrive before "
-                f"{arr.overlap_s[0]:.1f} s but {uavs[arr.early_uav].name} must arrive by "
+                f"arrival windows do not overlap (eq 35): {uavs[late].name} cannot arrive before "
+                f"{arr.overlap_s[0]:.1f} s but {uavs[early].name} must arrive by "
                 f"{arr.overlap_s[1]:.1f} s (gap {arr.gap_s:.1f} s)"
             )
-        speeds = lengths / T
+            if not fc.is_calm:
+                reasons.extend(_outside_windows(uavs, windows, T))
+        if fc.is_calm:
+            speeds = lengths / T
+        else:
+            speeds = np.array([float(wt.tas_for_time_mps(w, T, lo, hi, fc, base))
+                               for w, lo, hi in zip(waypoints, vmin, vmax, strict=True)])
         times = np.full(len(uavs), T)
     else:
         T = None
         speeds = vcruise.copy()
-        times = lengths / vcruise
+        times = cruise_times
 
     # Separation on a common clock (exact, see cooperation.min_separation). Cooperative: everyone
     # arrives at T. Independent: each at its cruise speed, holding at its target once arrived.
@@ -203,3 +222,34 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
         evaluations=int(result.evaluations) if result is not None else 0,
         feasible=not reasons, reasons=reasons, arrival_time_s=T, separation=separation, uavs=plans,
     )
+
+
+def _unflyable_legs(uavs, waypoints, vmax, forecast, base_altitude_msl_m) -> list[str]:
+    """Reasons for legs that the forecast wind does not let a UAV fly even at its top planning speed."""
+    from planner.wind_triangle import ground_speed_mps
+
+    out = []
+    for u, w, v in zip(uavs, waypoints, vmax, strict=True):
+        d = np.diff(w, axis=0)
+        h = np.hypot(d[:, 0], d[:, 1])
+        track = d[:, :2] / np.maximum(h, 1e-9)[:, None]
+        wind = wt.leg_winds_mps(w, forecast, base_altitude_msl_m)
+        gs = ground_speed_mps(v * h / np.maximum(np.hypot(h, d[:, 2]), 1e-9), track, wind)
+        for k in np.flatnonzero(np.isnan(gs) & (h > 0)):
+            cross = abs(float(wind[k, 0] * track[k, 1] - wind[k, 1] * track[k, 0]))
+            out.append(f"{u.name}: leg {k} cannot be flown in the forecast wind at {v:.1f} m/s "
+                       f"(crosswind {cross:.1f} m/s, wind {float(np.hypot(*wind[k])):.1f} m/s)")
+    return out
+
+
+def _outside_windows(uavs, windows: np.ndarray, arrival_s: float) -> list[str]:
+    """Per UAV whose window (in the forecast wind) misses T: by how many seconds."""
+    out = []
+    for u, (lo, hi) in zip(uavs, windows, strict=True):
+        if lo > arrival_s:
+            out.append(f"{u.name}: in the forecast wind it cannot arrive before {lo:.1f} s, "
+                       f"{lo - arrival_s:.1f} s after T = {arrival_s:.1f} s")
+        elif hi < arrival_s:
+            out.append(f"{u.name}: in the forecast wind it must arrive by {hi:.1f} s, "
+                       f"{arrival_s - hi:.1f} s before T = {arrival_s:.1f} s")
+    return out
