@@ -2,12 +2,12 @@
 (ArduPilot) `<name>.parm`.
 
 `export_missions` is what `cmpio plan` and `cmpio mission DIR` call. It reads and checks the plan,
-chooses each UAV's common true airspeed so that its fly-by path reaches the target at the plan's common
-arrival time T (independent mode: the plan's cruise speed, the UAV's own arrival time) and writes it as
-EAS items per leg (`mission.route_timing`); places every UAV's hold and end loiter apart from the
-others' (`mission.hold`, `mission.end_loiter`); then builds, validates, reads back and only then writes
-every file of every UAV at once (all or nothing). Every problem is a `MissionError` with one line
-naming the file, the key and the allowed range.
+chooses each UAV's common true airspeed so that its fly-by path, flown in the scenario's forecast wind,
+reaches the target at the plan's common arrival time T (independent mode: the plan's cruise speed, the
+UAV's own arrival time) and writes it as EAS items per leg (`mission.route_timing`); places every UAV's
+hold and end loiter apart from the others' (`mission.hold`, `mission.end_loiter`); then builds,
+validates, reads back and only then writes every file of every UAV at once (all or nothing). Every
+problem is a `MissionError` with one line naming the file, the key and the allowed range.
 """
 
 from __future__ import annotations
@@ -216,7 +216,8 @@ def _route(
     try:
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
-            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k)
+            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
+                                           scenario.wind)
             feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
@@ -230,13 +231,18 @@ def _route(
                 reasons.append(sol.reason)
         else:
             speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
-            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k)
+            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
+                                  scenario.wind)
             feasible = True
             arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
         if isinstance(err, MissionError):
             raise
         raise _fail(plan_path, f"{key}.waypoints_m", f"{uav.name}: {err}") from None
+    if not math.isfinite(route.path.arrival_s):
+        raise _fail(plan_path, f"{key}.waypoints_m", f"{uav.name}: the forecast wind of scenario.toml [wind] does "
+                    f"not let it hold its track on every leg at {float(route.tas_mps.max()):.2f} m/s TAS; allowed "
+                    f"airspeeds [{prof.min_mps:g}, {prof.max_mps:g}] m/s")
     if not prof.min_mps <= raw["speed_mps"] <= prof.max_mps:
         feasible = False
         reasons.append(f"plan speed_mps {raw['speed_mps']:g} is outside [{prof.min_mps:g}, {prof.max_mps:g}]")
@@ -335,7 +341,7 @@ def _files(
         if parse(data, where) != built.mission:
             raise MissionError(f"{where}: internal error: the written file does not read back as built")
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
-                             alt_frame, firmware, base, dt_k)  # fmt: skip
+                             alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]

@@ -12,6 +12,8 @@ whole-metre acceptance radii, and the fly-by timing of all that.
   floor keeps the switch at or after the fly-by point, where `mission.timing` models a (here < 1 m)
   late turn; the timing uses the written radii. Below 20 m (gentle turns) the file says 20 m and the
   aircraft switches a little early; the timing keeps the fly-by arc, which L1 flies the same way.
+- Wind: every leg is flown in the forecast wind at its mean altitude (`leg_wind_mps`); mission.timing
+  turns that into ground speeds (wind triangle) and arc times. A calm forecast is still air.
 - `solve_route_speed` solves for one common TAS V (`solve_common_airspeed`) and then moves V within a
   few tenths of a m/s so that the arrival predicted from the *rounded* EAS items and the written
   radii is as close to T as the 0.01 m/s steps allow.
@@ -27,6 +29,7 @@ import numpy as np
 from mission.atmosphere import eas2tas
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
+from planner.wind import WindForecast
 
 EAS_DECIMALS = 2  # ArduPlane stores the commanded airspeed in whole cm/s
 # Acceptance radius floor: below ~20 m GPS noise and navigation latency (0.4 s at 50 m/s) dominate.
@@ -55,6 +58,14 @@ def leg_mean_alt_amsl_m(waypoints_m: np.ndarray, base_altitude_msl_m: float) -> 
     return base_altitude_msl_m + 0.5 * (p[:-1, 2] + p[1:, 2])
 
 
+def leg_wind_mps(waypoints_m: np.ndarray, base_altitude_msl_m: float,
+                 forecast: WindForecast | None) -> np.ndarray | None:
+    """The forecast wind (n_leg, 2) at each leg's mean altitude; None in a calm (or no) forecast."""
+    if forecast is None or forecast.is_calm:
+        return None
+    return forecast.vector_mps(leg_mean_alt_amsl_m(waypoints_m, base_altitude_msl_m))
+
+
 def eas_for_tas_mps(
     tas_mps: float, alt_amsl_m: np.ndarray, temperature_offset_k: float, min_tas_mps: float, max_tas_mps: float
 ) -> np.ndarray:
@@ -79,15 +90,18 @@ def route_timing(
     max_bank_deg: float,
     base_altitude_msl_m: float,
     temperature_offset_k: float,
+    forecast: WindForecast | None = None,
 ) -> RouteTiming:
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
     eas = np.asarray(eas_mps, dtype=float)
     tas = eas * eas2tas(leg_mean_alt_amsl_m(p, base_altitude_msl_m), temperature_offset_k)
+    # The radii are geometry (the still-air fly-by distance at the TAS); only the times feel the wind.
     ideal = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
-    path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written)
+    path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written,
+                       leg_wind_mps(p, base_altitude_msl_m, forecast))
     return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
@@ -99,11 +113,12 @@ def route_for_tas(
     max_bank_deg: float,
     base_altitude_msl_m: float,
     temperature_offset_k: float,
+    forecast: WindForecast | None = None,
 ) -> RouteTiming:
-    """The route flown with the EAS items of one common TAS."""
+    """The route flown with the EAS items of one common TAS (in the forecast wind, if any)."""
     alt = leg_mean_alt_amsl_m(waypoints_m, base_altitude_msl_m)
     eas = eas_for_tas_mps(tas_mps, alt, temperature_offset_k, min_mps, max_mps)
-    return route_timing(waypoints_m, eas, max_bank_deg, base_altitude_msl_m, temperature_offset_k)
+    return route_timing(waypoints_m, eas, max_bank_deg, base_altitude_msl_m, temperature_offset_k, forecast)
 
 
 def solve_route_speed(
@@ -114,15 +129,18 @@ def solve_route_speed(
     max_bank_deg: float,
     base_altitude_msl_m: float,
     temperature_offset_k: float,
+    forecast: WindForecast | None = None,
 ) -> tuple[SpeedSolution, RouteTiming]:
-    """The common TAS for arrival at `arrival_s` and the route its rounded EAS items fly."""
+    """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
+    items fly."""
     sol = solve_common_airspeed(
-        waypoints_m, arrival_s, min_mps, max_mps, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M
+        waypoints_m, arrival_s, min_mps, max_mps, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M,
+        leg_wind_mps=leg_wind_mps(waypoints_m, base_altitude_msl_m, forecast),
     )
 
     def route(v: float) -> RouteTiming:
         return route_for_tas(waypoints_m, v, min_mps, max_mps, max_bank_deg, base_altitude_msl_m,
-                             temperature_offset_k)  # fmt: skip
+                             temperature_offset_k, forecast)  # fmt: skip
 
     best = route(sol.speed_mps)
     if not sol.feasible:

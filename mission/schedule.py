@@ -53,6 +53,7 @@ def schedule_dict(
     firmware: str,
     base_altitude_msl_m: float,
     temperature_offset_k: float,
+    wind: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The schedule content (see the module docstring)."""
     route = built.route
@@ -69,6 +70,8 @@ def schedule_dict(
                 "speed_eas_mps": float(route.eas_mps[k]),
                 "mean_alt_amsl_m": _r(mean_alt[k]),
                 "flown_length_m": _r(path.leg_flown_m[k]),
+                "ground_speed_mps": _r(path.ground_speed_mps[k]),
+                "wind_mps": [_r(path.wind_mps[k, 0]), _r(path.wind_mps[k, 1])],
                 "start_s": _r(path.eta_s[k]),
                 "end_s": _r(path.eta_s[k + 1]),
             }
@@ -116,6 +119,7 @@ def schedule_dict(
         "alt_frame": alt_frame,
         "firmware": firmware,
         "temperature_offset_k": temperature_offset_k,
+        "wind": wind if wind is not None else {"from_deg": 0.0, "speed_mps": 0.0, "layers": []},
         "parameter_file": start.parm_file,
         "home": {"lat_deg": built.home_lla[0], "lon_deg": built.home_lla[1], "alt_amsl_m": built.home_lla[2]},
         "start": {

@@ -5,8 +5,18 @@ Model (also in the README, "Timing"):
 
 - t = 0 is the route start: the UAV passes the first point, heading along the first leg, already at
   the first leg's airspeed (the mission's hold and run-in bring it there). Speeds are true airspeeds
-  (mission.route_timing derives them from the EAS items written); the planner avoids the wind zones,
-  so still air is assumed (ground speed = airspeed).
+  (mission.route_timing derives them from the EAS items written). The planner avoids the wind zones;
+  the air moves with the forecast wind (`leg_wind_mps`, one steady (east, north) vector per leg, the
+  forecast at the leg's mean altitude; none: still air).
+- Wind (planner.wind_triangle): the path is a fixed ground track (L1 tracks the ground path) flown at
+  the leg's TAS. A straight piece of horizontal length h takes h / ground speed, the along-track
+  ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h = V / sqrt(1 + γ²) (the
+  aircraft crabs into the crosswind). An arc keeps its still-air geometry (radius from the TAS and
+  max_bank) and is flown at the same TAS: its time integrates the ground speed over the track
+  direction, t = ∫ r dχ / g(χ) (midpoint rule, ARC_NODES nodes per half arc; each half takes its own
+  leg's wind and grade). Flying a ground-fixed circle in wind needs more bank where the ground speed is
+  highest (g²/(g·r) instead of V²/(g·r)); `bank_required_deg` stays the still-air value. In still air
+  every time is the still-air expression, bit for bit.
 - At every interior waypoint k the aircraft flies a fly-by turn: a circular arc (in the horizontal
   plane) of radius r = V²/(g·tan(max_bank)) tangent to both legs. It starts turning at the switch
   distance d = r·tan(Δχ/2) before the waypoint (Δχ: horizontal heading change) and leaves the arc
@@ -38,8 +48,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.wind_triangle import ground_speed_mps
+
 G_MPS2 = 9.80665
 MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading
+ARC_NODES = 16  # midpoint-rule nodes per half arc for the time of a turn in wind (error < 1e-5 relative)
 
 
 def turn_radius_m(speed_mps: np.ndarray | float, max_bank_deg: float) -> np.ndarray:
@@ -59,8 +72,10 @@ class FlownPath:
     late_turn_extra_m: np.ndarray  # (n_wp,) horizontal length a capped (late) turn adds to the ideal fly-by
     bank_required_deg: np.ndarray  # (n_wp,) bank needed for the flown radius at the leg speed
     leg_flown_m: np.ndarray  # (n_leg,) 3D length flown from reaching wp k to reaching wp k+1
-    eta_s: np.ndarray  # (n_wp,) time each waypoint is reached (start: 0; target: arrival)
+    eta_s: np.ndarray  # (n_wp,) time each waypoint is reached (start: 0; target: arrival); inf: unflyable
     polyline_length_m: float  # 3D length of the polyline
+    ground_speed_mps: np.ndarray  # (n_leg,) horizontal along-track ground speed on each leg's straight part
+    wind_mps: np.ndarray  # (n_leg, 2) wind (east, north) each leg is flown in
 
     @property
     def flown_length_m(self) -> float:
@@ -78,10 +93,12 @@ def fly_by_path(
     max_bank_deg: float,
     target_radius_m: float,
     max_switch_m: float | np.ndarray = math.inf,
+    leg_wind_mps: np.ndarray | None = None,
 ) -> FlownPath:
     """The flown path and its timing for per-leg true airspeeds `speeds_mps` (n_leg,). `max_switch_m` caps
     the distance at which the autopilot switches to the next leg (ArduPlane: 255 m), one number or one per
-    waypoint (n_wp,): the acceptance radii written."""
+    waypoint (n_wp,): the acceptance radii written. `leg_wind_mps` (n_leg, 2): the wind each leg is flown
+    in (None: still air)."""
     p = np.asarray(waypoints_m, dtype=float)
     v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
     d = np.diff(p, axis=0)  # (n_leg, 3)
@@ -135,7 +152,17 @@ def fly_by_path(
     arc_3d = np.zeros(n_wp)
     arc_3d[1:-1] = half_arc[1:-1] * (slope[:-1] + slope[1:])
     leg_flown = arc_3d[:-1] + (s_turn[:-1] + straight) * slope
-    eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
+    track = np.stack([np.sin(heading), np.cos(heading)], axis=-1)  # (n_leg, 2) east, north
+    wind = np.zeros((len(v), 2)) if leg_wind_mps is None else np.asarray(leg_wind_mps, dtype=float).reshape(-1, 2)
+    if not wind.any():
+        eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
+        ground = v / slope
+    else:
+        ground = ground_speed_mps(v / slope, track, wind)
+        straight_s = (s_turn[:-1] + straight) / ground
+        arc_s = _arc_times_s(heading, flown_radius, turn, v, slope, wind)
+        leg_s = np.where(np.isnan(ground), np.inf, arc_s[:-1] + straight_s)
+        eta = np.concatenate([[0.0], np.cumsum(leg_s)])
     return FlownPath(
         speeds_mps=v,
         turn_deg=np.degrees(turn),
@@ -147,7 +174,35 @@ def fly_by_path(
         leg_flown_m=leg_flown,
         eta_s=eta,
         polyline_length_m=float(np.sum(h * slope)),
+        ground_speed_mps=np.where(np.isnan(ground), 0.0, ground),
+        wind_mps=wind,
     )
+
+
+def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, slope: np.ndarray,
+                 wind: np.ndarray) -> np.ndarray:
+    """Time (n_wp,) of the arc at every interior waypoint k in wind: ∫ r dχ / g(χ) over each half, the
+    first half (track from leg k-1's heading to the middle) on leg k-1's grade and wind, the second on
+    leg k's, both at leg k's TAS; +inf where the track cannot be held. heading (n_leg,), radius and turn
+    (n_wp,), v and slope (n_leg,), wind (n_leg, 2)."""
+    n_wp = len(radius)
+    out = np.zeros(n_wp)
+    if n_wp < 3:
+        return out
+    signed = (np.diff(heading) + math.pi) % (2 * math.pi) - math.pi  # (n_wp - 2,) at waypoints 1..n-2
+    frac = (np.arange(ARC_NODES) + 0.5) / ARC_NODES  # midpoints
+    total = np.zeros(n_wp - 2)
+    for half, leg in ((0, np.arange(n_wp - 2)), (1, np.arange(1, n_wp - 1))):
+        chi = heading[:-1, None] + signed[:, None] * 0.5 * (half + frac[None, :])  # (n_wp - 2, nodes)
+        track = np.stack([np.sin(chi), np.cos(chi)], axis=-1)
+        vh = (v[1:] / slope[leg])[:, None]  # the arc at k is flown at leg k's TAS
+        g = ground_speed_mps(vh, track, wind[leg][:, None, :])
+        ds = (radius[1:-1] * turn[1:-1] * 0.5 / ARC_NODES)[:, None]  # horizontal length per node
+        with np.errstate(invalid="ignore"):
+            piece = np.where(ds > 0, ds / g, 0.0)
+        total += np.where(np.isnan(piece), np.inf, piece).sum(-1)
+    out[1:-1] = total
+    return out
 
 
 @dataclass(frozen=True)
@@ -166,30 +221,39 @@ def solve_common_airspeed(
     target_radius_m: float,
     max_switch_m: float = math.inf,
     decimals: int = 6,
+    leg_wind_mps: np.ndarray | None = None,
 ) -> SpeedSolution:
     """The common airspeed V that makes the fly-by path arrive at `arrival_s`.
 
     arrival(V) = flown_length(V) / V decreases with V: the flown length changes by metres per m/s (wider
     turns cut more; capped turns get later), the time by flown_length / V² (about 12 s per m/s for a
     30 km path at 50 m/s); bisection on [min, max] finds the root. V is rounded to `decimals` (the
-    precision written to the mission files) so the schedule predicts the flight of the file."""
+    precision written to the mission files) so the schedule predicts the flight of the file. In wind
+    (`leg_wind_mps`, n_leg x 2) the ground speed rises with V on every piece, so the arrival still falls
+    with V; a path the wind does not let the aircraft fly even at `max_mps` arrives at +inf."""
 
     def arrival(speed: float) -> float:
-        path = fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m)
+        path = fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m,
+                           leg_wind_mps)
         return path.arrival_s
 
     slowest, fastest = arrival(min_mps), arrival(max_mps)
+    if not math.isfinite(fastest):
+        return SpeedSolution(max_mps, False, f"the forecast wind does not let it hold its track even at max_mps "
+                                             f"({max_mps:g} m/s): crosswind or headwind at or above the airspeed")
     if arrival_s > slowest:
         return SpeedSolution(
             min_mps,
             False,
-            f"arrival at {arrival_s:.1f} s needs less than min_mps ({min_mps:g} m/s arrives at {slowest:.1f} s)",
+            f"arrival at {arrival_s:.1f} s needs less than min_mps ({min_mps:g} m/s arrives at {slowest:.1f} s, "
+            f"{arrival_s - slowest:.1f} s early)",
         )
     if arrival_s < fastest:
         return SpeedSolution(
             max_mps,
             False,
-            f"arrival at {arrival_s:.1f} s needs more than max_mps ({max_mps:g} m/s arrives at {fastest:.1f} s)",
+            f"arrival at {arrival_s:.1f} s needs more than max_mps ({max_mps:g} m/s arrives at {fastest:.1f} s, "
+            f"{fastest - arrival_s:.1f} s late)",
         )
     lo, hi = min_mps, max_mps
     for _ in range(200):
