@@ -62,17 +62,28 @@ def write_plan_dir(
     scenario: Scenario | None = None,
 ) -> Path:
     """Write folder/plan.json (the planner's schema) and folder/scenario.toml; returns folder.
-    Cooperative default T: the longest polyline at cruise speed; speed_mps = L / T per UAV."""
+    Cooperative default T: the longest polyline at cruise speed (in a forecast wind: the mean of the
+    cruise-speed times in that wind, as the planner chooses it); speed_mps = L / T per UAV."""
     scenario = scenario or load_scenario(scenario_toml)
     folder.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(scenario_toml, folder / "scenario.toml")
     prof = {u.name: u.profile for u in scenario.uavs}
-    if mode == "cooperative" and arrival_time_s is None:
+    if mode == "cooperative" and arrival_time_s is None and scenario.wind.is_calm:
         arrival_time_s = max(polyline_length_m(p) / prof[n].cruise_mps for n, p in paths.items())
+    elif mode == "cooperative" and arrival_time_s is None:  # in the forecast wind: the planner's choice of T
+        from planner.wind_timing import path_time_s
+
+        arrival_time_s = float(np.mean([path_time_s(np.array(p), prof[n].cruise_mps, scenario.wind,
+                                                    scenario.origin.base_altitude_msl_m) for n, p in paths.items()]))
     uavs = []
     for name, pts in paths.items():
         length = polyline_length_m(pts)
         speed = (length / arrival_time_s) if mode == "cooperative" else prof[name].cruise_mps
+        if mode == "cooperative" and not scenario.wind.is_calm:
+            from planner.wind_timing import tas_for_time_mps
+
+            speed = float(tas_for_time_mps(np.array(pts), arrival_time_s, prof[name].min_mps, prof[name].max_mps,
+                                           scenario.wind, scenario.origin.base_altitude_msl_m))
         if speeds and name in speeds:
             speed = speeds[name]
         uavs.append(

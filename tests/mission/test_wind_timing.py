@@ -105,3 +105,24 @@ def test_too_strong_a_headwind_is_reported_with_the_seconds_missing():
     gale = np.tile([0.0, 70.0], (len(ZIGZAG) - 1, 1))
     sol = solve_common_airspeed(ZIGZAG, 300.0, 40.0, 60.0, 30.0, 20.0, 255.0, leg_wind_mps=gale)
     assert not sol.feasible and "does not let it hold its track" in sol.reason
+
+
+@pytest.mark.parametrize("stem", ["headwind_69n", "crosswind_75km", "layered_plateau"])
+def test_export_in_the_forecast_wind_writes_the_wind_and_arrives_at_T(tmp_path, stem):
+    from mission.export import export_missions
+    from mission.reader import read_schedule
+    from planner.scenario import load_scenario
+    from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
+
+    toml = REPO / "scenarios" / f"{stem}.toml"
+    s = load_scenario(toml)
+    folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(s), scenario=s)
+    export_missions(folder)
+    for u in s.uavs:
+        sch = read_schedule(folder / f"{u.name}.schedule.json")
+        assert sch["wind"] == s.wind.as_dict()
+        assert abs(sch["arrival_error_s"]) < 0.05
+        for leg in sch["legs"]:
+            expected = s.wind.vector_mps(leg["mean_alt_amsl_m"])
+            assert leg["wind_mps"] == pytest.approx(expected.tolist(), abs=1e-3)
+            assert 0 < leg["ground_speed_mps"] != leg["speed_tas_mps"]
