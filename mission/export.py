@@ -35,6 +35,7 @@ from mission.validate import validate_mission, validate_start_time
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
+from planner.wind_triangle import ground_speed_mps
 
 # The end loiter is flown at the last leg's speed, 25 % above its minimum turn radius (about 25 deg of
 # bank for a 30 deg limit: room for gusts in an unlimited loiter).
@@ -292,10 +293,19 @@ def _start_and_end(
 
 
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
-    """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude."""
+    """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude, in the forecast
+    wind there (wind triangle along the run-in's track, which is the first leg's heading)."""
     alt = scenario.origin.base_altitude_msl_m + hold.gate_m[2]
     tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
-    return hold.run_in_m / tas
+    if scenario.wind.is_calm:
+        return hold.run_in_m / tas
+    track = np.asarray(route.waypoints_m[0, :2] - hold.gate_m[:2], dtype=float)
+    track = track / max(float(np.hypot(*track)), 1e-9)
+    gs = float(ground_speed_mps(tas, track, scenario.wind.vector_mps(alt)))
+    if not gs > 0:
+        raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
+                           f"to the route start be flown at {tas:.1f} m/s TAS")
+    return hold.run_in_m / gs
 
 
 # ---------------------------------------------------------------- one UAV's files
