@@ -8,15 +8,14 @@ straight G -> S -> first leg. R_h = ceil(hold_radius_factor · V² / (g · tan(m
 speed of the phase lock's band (hold_speed_band_tas_mps), not at the first
 leg's TAS V.
 
-Side rule: UAV by UAV (plan order), the side whose circle keeps the largest smallest 3D distance to the
-hold circles already placed (clockwise when both are equal, e.g. for the first UAV). When that greedy
-choice leaves a problem and there are at most `MAX_JOINT_UAVS` UAVs, every combination of sides is
-tried and the best kept: fewest circles in the terrain or above the ceiling, then the largest smallest
-pairwise distance (measured on the bundled scenarios: the greedy rule puts a hold into the hill south
-of plateau_3uav's UAV1, and two holds of crossing_6uav 39 m apart, which the joint choice resolves).
+Side and run-in (`place_holds`): each UAV may hold on either side of its first leg, with a run-in of
+1, 1/2, 2, 1/4 or 3 times run_in_m; the combination with the fewest problems is chosen (UAV by UAV, then
+all combinations or one UAV at a time). Measured on the bundled scenarios: the side alone puts a hold of
+plateau_3uav into a hill and two of crossing_6uav 39 m apart; crossing_6uav's first legs, extended
+backwards, converge 2-3 km behind the starts, so some of its holds sit a quarter run-in from their start.
 
 Checks (each problem is a sentence; the caller refuses or, with allow_infeasible, warns): every pair
-of hold circles (sampled every 10 m) at least the scenario's early separation D apart in 3D; every
+of start phases at least the scenario's early separation D apart (see `place_holds`); every
 hold circle and run-in G -> S at least min_clearance_m above the terrain and under the ceiling. The
 hold may lie outside the planning box (x < 0): nothing but the terrain and the other holds matter there.
 """
@@ -87,11 +86,13 @@ def _hold(req: HoldRequest, run_in_m: float, direction: str) -> Hold:
     return Hold(tangent_circle(gate, req.heading, req.radius_m, direction), tuple(float(c) for c in gate), run_in_m)
 
 
-MAX_JOINT_UAVS = 6  # 6^6 combinations of (side, run-in) at most
 # A hold that comes too close to a neighbour's may sit further back: its run-in is then this many
 # times mission.run_in_m (neighbouring starts of the bundled scenarios are 2 km apart, about one
 # hold circle sized for the fastest phase-lock speed).
-RUN_IN_MULTIPLES = (1, 2, 3)
+# A quarter or half of it brings a hold nearer its start, where the neighbours' first legs, extended
+# backwards, are still apart (crossing_6uav's converge 2-3 km behind the starts).
+RUN_IN_MULTIPLES = (1, 0.5, 2, 0.25, 3)
+MAX_JOINT_COMBINATIONS = 50_000
 
 
 def place_holds(
@@ -99,12 +100,14 @@ def place_holds(
 ) -> tuple[list[Hold], list[tuple[list[str], str]]]:
     """Holds in request order and the problems found: (names of the UAVs concerned, sentence).
 
-    Each UAV may hold on either side of its first leg and with a run-in of 1, 2 or 3 times `run_in_m`.
+    Each UAV may hold on either side of its first leg and with a run-in of 1, 1/2, 2, 1/4 or 3 times
+    `run_in_m` (preferred in that order).
     Two UAVs' start phases are apart by the smaller of their hold circles' distance and the smallest
     distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`).
     The chosen combination has the fewest holds in the terrain or above the ceiling, then the fewest
-    pairs closer than D, then the shortest run-ins, then the largest smallest distance (all
-    combinations up to MAX_JOINT_UAVS UAVs, UAV by UAV beyond that)."""
+    pairs closer than D, then the run-ins nearest `run_in_m`, then the largest smallest distance: UAV
+    by UAV first; when that leaves a problem, all combinations (up to MAX_JOINT_COMBINATIONS) or else
+    one UAV at a time while that improves."""
     keys = [(d, m) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
     options = [{k: _hold(req, run_in_m * k[1], k[0]) for k in keys} for req in requests]
     pts = [{k: h.circle.samples_m() for k, h in o.items()} for o in options]
@@ -124,13 +127,34 @@ def place_holds(
     def score(combo: tuple) -> tuple:
         pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
         return (-sum(bad[i][k] for i, k in enumerate(combo)), -sum(p < early_separation_m for p in pairs),
-                -sum(k[1] for k in combo), min(pairs, default=math.inf))
+                -sum(abs(math.log2(k[1])) for k in combo), min(pairs, default=math.inf))
+
+    def greedy(order: list[tuple]) -> list[tuple]:
+        out: list[tuple] = []
+        for _ in range(n):  # max keeps the first of equals: `order` breaks the ties
+            out.append(max(order, key=lambda k: (sc := score((*out, k)))[:2] + sc[3:]))
+        return out
+
+    def descend(combo: list[tuple]) -> list[tuple]:
+        """One UAV at a time to its best option given the others, while that helps."""
+        combo = list(combo)
+        for _ in range(8):
+            before = score(tuple(combo))
+            for i in range(n):
+                combo[i] = max(keys, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1:])))
+            if score(tuple(combo)) <= before:
+                break
+        return combo
 
     chosen: list[tuple] = []
-    for i in range(n):  # UAV by UAV first; all combinations only when that leaves a problem
+    for i in range(n):  # UAV by UAV first; more only when that leaves a problem
         chosen.append(max(keys, key=lambda k, i=i: score((*chosen, k))))
-    if score(tuple(chosen))[:2] != (0, 0) and n <= MAX_JOINT_UAVS:
-        chosen = list(max(itertools.product(keys, repeat=n), key=score))
+    if score(tuple(chosen))[:2] != (0, 0):
+        if len(keys) ** n <= MAX_JOINT_COMBINATIONS:
+            chosen = list(max(itertools.product(keys, repeat=n), key=score))
+        else:  # too many combinations: start UAV by UAV from three preferences, then improve locally
+            starts = [chosen, greedy(sorted(keys, key=lambda k: k[1])), greedy(sorted(keys, key=lambda k: -k[1]))]
+            chosen = max((descend(c) for c in starts), key=lambda c: score(tuple(c)))
     holds = [_raised_for_transit(requests[i], options[i][k], terrain) for i, k in enumerate(chosen)]
     for i, h in enumerate(holds):
         options[i][chosen[i]] = h
