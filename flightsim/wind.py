@@ -1,7 +1,9 @@
 """The scenario's wind: spheres with their own wind vector, plus the background wind of the forecast.
 
 The background is the scenario's `[wind]` forecast (planner.wind): steady, or with `[[wind.layers]]`
-interpolated in altitude at the aircraft's height (local z + origin.base_altitude_msl_m).
+interpolated in altitude at the aircraft's height (local z + origin.base_altitude_msl_m). A flight
+(`for_flight`) flies in its truth: the forecast itself in the nominal run, the forecast with the run's
+drawn error in a Monte Carlo run (flightsim/forecast_error.py); only the zones are scaled then.
 
 Inside a sphere of radius R the wind is the zone's vector times a cosine taper over the outermost
 `taper_m` of the sphere: factor 0.5 (1 - cos(pi min(1, (R - r) / taper))), 0 on the surface and
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.scenario import Scenario
+from planner.wind import WindForecast
 
 
 @dataclass(frozen=True)
@@ -50,26 +53,40 @@ class WindField:
     @classmethod
     def from_scenario(cls, scenario: Scenario, wind_scale: float = 1.0, turbulence: bool = True,
                       background: bool = True) -> WindField:
+        """The scenario's forecast and wind zones, both scaled by `wind_scale`."""
+        return cls._build(scenario, scenario.wind if background else WindForecast(), wind_scale, wind_scale,
+                          turbulence, background)
+
+    @classmethod
+    def for_flight(cls, scenario: Scenario, truth: WindForecast, zone_scale: float = 1.0,
+                   turbulence: bool = True) -> WindField:
+        """What one flight flies in: the truth's background wind as it is (the forecast itself in the
+        nominal run, flightsim/forecast_error.py in a Monte Carlo run) plus the zones scaled by
+        `zone_scale`."""
+        return cls._build(scenario, truth, zone_scale, 1.0, turbulence, True)
+
+    @classmethod
+    def _build(cls, scenario: Scenario, fc: WindForecast, zone_scale: float, background_scale: float,
+               turbulence: bool, background: bool) -> WindField:
         zones = scenario.wind_zones
         fl = scenario.flight
-        fc = scenario.wind
-        steady = fc.vector_mps(0.0) if background and not fc.layers else np.zeros(2)
+        steady = fc.vector_mps(0.0) if not fc.layers else np.zeros(2)
         bg = np.array([steady[0], steady[1], 0.0])
-        layers = fc.layers if background else ()
-        layer_z = np.array([la.alt_msl_m - scenario.origin.base_altitude_msl_m for la in layers], dtype=float)
-        layer_en = fc.vector_mps(layer_z + scenario.origin.base_altitude_msl_m).reshape(-1, 2)
+        base_m = scenario.origin.base_altitude_msl_m
+        layer_z = np.array([la.alt_msl_m - base_m for la in fc.layers], dtype=float)
+        layer_en = fc.vector_mps(layer_z + base_m).reshape(-1, 2)
         layer_mps = np.column_stack([layer_en, np.zeros(len(layer_z))])
         return cls(
             centres_m=np.array([[z.x_m, z.y_m, z.z_m] for z in zones], dtype=float).reshape(-1, 3),
             radii_m=np.array([z.radius_m for z in zones], dtype=float),
             tapers_m=np.array([z.taper_m for z in zones], dtype=float),
-            vectors_mps=wind_scale * np.array([[z.wind_east_mps, z.wind_north_mps, z.wind_up_mps]
+            vectors_mps=zone_scale * np.array([[z.wind_east_mps, z.wind_north_mps, z.wind_up_mps]
                                                for z in zones], dtype=float).reshape(-1, 3),
             severities=np.array([z.turbulence_severity for z in zones], dtype=int),
-            background_mps=wind_scale * bg,
+            background_mps=background_scale * bg,
             turbulence=turbulence,
             background_severity=int(fl.background_turbulence_severity) if background else 0,
-            layer_z_m=layer_z, layer_mps=wind_scale * layer_mps,
+            layer_z_m=layer_z, layer_mps=background_scale * layer_mps,
         )
 
     def _layer_wind(self, z_m: np.ndarray) -> np.ndarray:
