@@ -9,14 +9,20 @@ largest `arrival_time_s`), or the last flown arrival when no schedule gives one:
 
 Pass thresholds come from `scenario.flight` (spread, clearance, time in a wind zone) and
 `scenario.cooperation` (D, d). Every violated threshold and every in-flight failure becomes one
-readable sentence in `failures`.
+readable sentence in `failures`, and its cause (one of CAUSES) the same place in `failure_causes`.
+
+Arrival error: with the UAVs' own planned arrivals (`planned_by_uav`, their schedules'
+`arrival_time_s`), each UAV's arrival error is its flown arrival minus its planned one, and
+|error| <= `flight.max_arrival_error_s` is a check. Arriving together (the spread) is not enough: a
+wind the forecast missed delays every UAV alike, and the mission's timing is what the others (a
+strike, a survey window) were told.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,6 +58,12 @@ class UavResult:
     altitude: ErrorStats
     airspeed: ErrorStats
     failure: str | None
+    planned_arrival_s: float | None = None  # the UAV's schedule's arrival_time_s
+    arrival_error_s: float | None = None  # flown - planned
+
+
+# What a failed check is about (the Monte Carlo report counts failures by these).
+CAUSES = ("separation", "clearance", "wind zone", "arrival error", "spread", "other")
 
 
 @dataclass(frozen=True)
@@ -71,6 +83,7 @@ class FlightResult:
     reference_time_s: float
     reference_source: str  # "schedule" or "last arrival"
     failures: tuple[str, ...]
+    failure_causes: tuple[str, ...] = field(default=())  # one of CAUSES per failure
 
     @property
     def passed(self) -> bool:
@@ -86,9 +99,17 @@ def _r(x: float | None, nd: int = 3) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), nd)
 
 
-def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: float | None) -> FlightResult:
+def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: float | None,
+                 planned_by_uav: dict[str, float] | None = None) -> FlightResult:
     fl, coop = scenario.flight, scenario.cooperation
     failures: list[str] = []
+    causes: list[str] = []
+
+    def fail(cause: str, sentence: str) -> None:
+        failures.append(sentence)
+        causes.append(cause)
+
+    planned_by_uav = planned_by_uav or {}
     uavs = []
     for tr in traces:
         dt = float(np.median(np.diff(tr.t_s))) if tr.t_s.size > 1 else 0.0
@@ -96,29 +117,36 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
         min_clear = float(clearance.min()) if clearance.size else math.nan
         t_zone = tuple(float(v) for v in tr.inside.sum(axis=0) * dt) if tr.inside.size else \
             tuple(0.0 for _ in scenario.wind_zones)
+        planned = planned_by_uav.get(tr.name)
+        error = None if planned is None or tr.arrival_time_s is None else tr.arrival_time_s - planned
         res = UavResult(
             name=tr.name, arrival_time_s=tr.arrival_time_s, reached_target=tr.reached_target,
             min_clearance_m=min_clear, time_in_wind_zones_s=t_zone,
             xtrack=ErrorStats.of(tr.xtrack_m), altitude=ErrorStats.of(tr.alt_err_m),
             airspeed=ErrorStats.of(tr.speed_err_mps), failure=tr.failure,
+            planned_arrival_s=planned, arrival_error_s=error,
         )
         uavs.append(res)
         if tr.failure:
-            failures.append(tr.failure)
+            fail("other", tr.failure)
         elif not tr.reached_target:
-            failures.append(f"{tr.name}: did not reach its target")
+            fail("other", f"{tr.name}: did not reach its target")
         if math.isfinite(min_clear) and min_clear < fl.min_clearance_m:
-            failures.append(f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required "
-                            f"{fl.min_clearance_m:g} m")
+            fail("clearance", f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required "
+                              f"{fl.min_clearance_m:g} m")
         for k, t in enumerate(t_zone):
             if t > fl.max_time_in_wind_zone_s:
-                failures.append(f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed "
-                                f"{fl.max_time_in_wind_zone_s:g} s)")
+                fail("wind zone", f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed "
+                                  f"{fl.max_time_in_wind_zone_s:g} s)")
+        if error is not None and abs(error) > fl.max_arrival_error_s:
+            fail("arrival error", f"{tr.name} arrived {abs(error):.2f} s {'late' if error > 0 else 'early'} "
+                                  f"({tr.arrival_time_s:.1f} s against the planned {planned:.1f} s; allowed "
+                                  f"{fl.max_arrival_error_s:g} s)")
 
     arrivals = [u.arrival_time_s for u in uavs if u.arrival_time_s is not None]
     spread = max(arrivals) - min(arrivals) if len(arrivals) == len(uavs) and arrivals else None
     if spread is not None and spread > fl.max_arrival_spread_s:
-        failures.append(f"arrival spread {spread:.2f} s exceeds the allowed {fl.max_arrival_spread_s:g} s "
+        fail("spread", f"arrival spread {spread:.2f} s exceeds the allowed {fl.max_arrival_spread_s:g} s "
                         f"(" + ", ".join(f"{u.name} {u.arrival_time_s:.1f} s" for u in uavs) + ")")
 
     if planned_arrival_s is not None:
@@ -139,13 +167,14 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
         pairs.append(PairResult(ta.name, tb.name, min_e, min_l))
         if min_e is not None and min_e < coop.early_separation_m:
             k = int(np.argmin(np.where(early, d, np.inf)))
-            failures.append(f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
+            fail("separation", f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
                             f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)")
         if min_l is not None and min_l < coop.late_separation_m:
             k = int(np.argmin(np.where(~early, d, np.inf)))
-            failures.append(f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
+            fail("separation", f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
                             f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)")
-    return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures))
+    return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures),
+                        tuple(causes))
 
 
 def _common_samples(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -75,6 +75,8 @@ def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, st
                 "name": u.name,
                 "aircraft": aircraft[u.name],
                 "arrival_time_s": _r(u.arrival_time_s),
+                "planned_arrival_s": _r(u.planned_arrival_s),
+                "arrival_error_s": _r(u.arrival_error_s),
                 "reached_target": u.reached_target,
                 "min_clearance_m": _r(u.min_clearance_m),
                 "time_in_wind_zones_s": [_r(v) for v in u.time_in_wind_zones_s],
@@ -96,8 +98,9 @@ def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, st
 
 
 def write_outputs(plan_dir: Path, traces: list[Trace], flight: dict, home_alt_amsl_m: dict[str, float],
-                  n_items: dict[str, int]) -> list[Path]:
-    files: list[tuple[Path, bytes]] = [
+                  n_items: dict[str, int], extra: list[tuple[Path, bytes]] | None = None) -> list[Path]:
+    """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch."""
+    files: list[tuple[Path, bytes]] = [*(extra or []),
         (plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode("utf-8"))
     ]
     boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
