@@ -10,7 +10,12 @@ close that loop:
 - progress: the schedule time tau at the aircraft's position = the planned time at the point of the
   current leg (the one it is flying to) it has reached along the track;
 - lateness e = t - tau; remaining planned time R = T - tau;
-- airspeed = the leg's planned EAS x R / (R - e), limited to +-`max_scale` and to the vehicle's
+- progress efficiency rho: the schedule time gained per second (d tau / dt, measured over >= 2 s within
+  a leg) divided by the commanded airspeed over the leg's planned one, low-passed over `rho_tau_s`
+  (starts at 1). A wind the schedule did not know makes rho != 1 (a 2.5 m/s headwind at 50 m/s: 0.95);
+  without it the keeper could only answer lateness already accrued and would trail the schedule by a
+  lateness proportional to the wind (3.4 s at the arrival in that headwind);
+- airspeed = the leg's planned EAS x R / (R - e) / rho, limited to +-`max_scale` and to the vehicle's
   airspeed range, sent as DO_CHANGE_SPEED when it changes by 0.05 m/s, and again at once after the
   mission's own speed item reset it at a waypoint.
 It stops `stop_before_s` before T (the last seconds fly the settled speed). Pure logic; both engines use it.
@@ -36,7 +41,7 @@ class ScheduleKeeper:
 
     def __init__(self, waypoints_xy_m: np.ndarray, eta_s: np.ndarray, leg_eas_mps: np.ndarray, arrival_s: float,
                  eas_range_mps: tuple[float, float], max_scale: float = 0.08, stop_before_s: float = 15.0,
-                 resend_s: float = 10.0) -> None:
+                 resend_s: float = 10.0, rho_tau_s: float = 20.0, rho_window_s: float = 2.0) -> None:
         self.p = np.asarray(waypoints_xy_m, dtype=float)
         self.eta = np.asarray(eta_s, dtype=float)
         self.eas = np.asarray(leg_eas_mps, dtype=float)
@@ -49,6 +54,10 @@ class ScheduleKeeper:
         self._last_leg: int | None = None
         self._last_t = -math.inf
         self.lateness_s: float | None = None
+        self.rho_tau_s = rho_tau_s
+        self.rho_window_s = rho_window_s
+        self.rho = 1.0
+        self._ref: tuple[int, float, float, float] | None = None  # leg, t, tau, commanded ratio since
 
     def schedule_time_s(self, leg: int, x: float, y: float) -> float:
         """tau: the planned time at the point of leg `leg` (waypoint leg-1 -> leg) reached along it."""
@@ -62,11 +71,12 @@ class ScheduleKeeper:
         if not 1 <= leg < len(self.p):
             return KeeperCommand(None)
         tau = self.schedule_time_s(leg, x, y)
+        self._measure(t_s, tau, leg)
         self.lateness_s = t_s - tau
         remaining = self.T - tau
         if remaining <= self.stop_before_s:
             return KeeperCommand(None)
-        scale = remaining / max(remaining - self.lateness_s, 1e-3)
+        scale = remaining / max(remaining - self.lateness_s, 1e-3) / self.rho
         scale = min(max(scale, 1.0 - self.max_scale), 1.0 + self.max_scale)
         eas = round(min(max(float(self.eas[leg - 1]) * scale, self.lo), self.hi), 2)
         new_leg = leg != self._last_leg
@@ -75,3 +85,20 @@ class ScheduleKeeper:
             self._last, self._last_leg, self._last_t = eas, leg, t_s
             return KeeperCommand(eas)
         return KeeperCommand(None)
+
+    def _measure(self, t_s: float, tau: float, leg: int) -> None:
+        """Update rho from the schedule progress since the reference point (same leg only: tau is
+        piecewise along the legs and jumps at a waypoint switch)."""
+        ratio = 1.0 if self._last is None or self._last_leg != leg else self._last / float(self.eas[leg - 1])
+        if self._ref is None or self._ref[0] != leg:
+            self._ref = (leg, t_s, tau, ratio)
+            return
+        _, t0, tau0, ratio0 = self._ref
+        dt = t_s - t0
+        if dt < self.rho_window_s:
+            return
+        sample = (tau - tau0) / dt / ratio0
+        if 0.5 < sample < 1.5:  # a switch-over artefact (a cut corner, a turn onto the leg) is no wind
+            a = min(1.0, dt / self.rho_tau_s)
+            self.rho += a * (sample - self.rho)
+        self._ref = (leg, t_s, tau, ratio)

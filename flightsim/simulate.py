@@ -8,6 +8,10 @@ whole multiple of the control step, so the traces of all UAVs share one grid.
 
 The run ends `loiter_check_s` after the last arrival once every UAV has arrived or failed (the UAVs
 keep flying their end loiters, so separation is checked over them), or at `max_time_s`.
+With a `keeper` (cmpio fly --keep-schedule) the ground station runs flightsim.schedule_keeper per UAV
+from S to the arrival, as the SITL worker does: on the route clock, leg = the waypoint being flown
+to; its EAS command replaces the speed in force (a DO_CHANGE_SPEED sent in flight) until the next
+waypoint's own speed item, which the keeper answers at once.
 Nothing that happens in flight raises: terrain contact, stall, loss of control, a hold never left, a
 waypoint never reached and an unflyable mission end that UAV's flight with a `failure` sentence.
 """
@@ -16,12 +20,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from flightsim.autopilot import Autopilot, gains_for, limits_from_profile
 from flightsim.jsbsim_model import PHYSICS_HZ, JsbsimAircraft
+from flightsim.keeper_setup import KeeperSetup
 from flightsim.l1 import L1Controller, bank_from_lat_acc_rad
 from flightsim.navigator import HoldStart, Navigator
 from flightsim.route import Route
@@ -59,6 +64,7 @@ class UavSetup:
     start: HoldStart | None = None  # the hold start (hold layout), drawn per run
     target_radius_m: float | None = None  # the arrival radius (schedule); None: the target's param2
     temperature_offset_k: float = 0.0
+    keeper: KeeperSetup | None = None  # the ground station keeps the schedule (None: the mission alone)
 
 
 @dataclass
@@ -158,12 +164,19 @@ class _Flight:
         self.speed = SpeedDemand(vp.tecs_clmb_max_mps, vp.tecs_sink_min_mps, dt_s, dtemp,
                                  vp.airspeed_min_eas_mps, vp.airspeed_max_eas_mps, p.min_mps, p.max_mps)
         self.base_m = scenario.origin.base_altitude_msl_m
+        self.keeper = setup.keeper.new() if setup.keeper is not None else None
 
     def control(self, t: float, x: float, y: float, z: float, s):
         """One control step: navigation, speed demand, inner loops; the recorded row."""
         nav, ap = self.nav, self.ap
         k = float(eas2tas(z + self.base_m, self.setup.temperature_offset_k))
         d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
+        if self.keeper is not None and nav.phase == "route" and nav.arrival.arrival_s is None:
+            leg = self.setup.keeper.leg(nav.wp_seq)
+            cmd = self.keeper.update(t, x, y, leg) if leg is not None else None
+            if cmd is not None and cmd.eas_mps is not None:
+                nav.eas_mps = cmd.eas_mps
+                d = replace(d, eas_mps=cmd.eas_mps)
         tas_dem = self.speed.update(d.eas_mps, z + self.base_m, s.tas_mps)
         bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
