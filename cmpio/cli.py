@@ -183,9 +183,11 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
 @cli.command()
 @PLAN_DIR_ARG
 @AIRCRAFT_OPT
-@click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0))
+@click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0),
+              help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).")
 @click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
-              help="Monte Carlo flights with varied turbulence seeds and wind.")
+              help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind scale "
+                   "and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
 @click.option("--engine", default="jsbsim", show_default=True, type=click.Choice(["jsbsim", "ardupilot"]),
               help="Flight engine: our JSBSim model and autopilot, or the real ArduPlane flight code (SITL).")
@@ -194,8 +196,8 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible) -> None:
 @click.option("--speedup", default=None, type=click.IntRange(1, 200),
               help="SITL simulation speed-up over the wall clock (default: 100 / number of UAVs, 5-40).")
 @click.option("--keep-schedule", is_flag=True,
-              help="The ground station trims each UAV's airspeed in flight to hold its schedule (default: the "
-                   "mission files alone).")
+              help="The ground station trims each UAV's airspeed in flight to hold its schedule, in either "
+                   "engine and every run (default: the mission files alone).")
 def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     d = _plan_dir(plan_dir)
@@ -209,7 +211,8 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, 
     else:
         from flightsim.validate import fly_plan_dir
 
-        report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True)
+        report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True,
+                              keep_schedule=keep_schedule)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)

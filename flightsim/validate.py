@@ -17,11 +17,21 @@ Written into the folder (atomically): `flight.json` (with `engine: "jsbsim"`, pe
 `<name>.tlog` of the nominal flight (run 0: the given wind scale, turbulence and start seeded from
 `seed`).
 
-Monte Carlo (`runs` > 1): run 0 is the nominal flight; runs 1..N-1 draw the wind scale uniformly from
-[monte_carlo_wind_scale_min, monte_carlo_wind_scale_max] of `scenario.flight` and new turbulence seeds
-(one `np.random.SeedSequence(seed)` spawns every run's generator), flown on a local pool of 2
-processes. The report then gives the median and worst arrival spread, the smallest separation and the
-failure count; `passed` requires every run to pass.
+The wind flown is the truth (flightsim/wind.py `for_flight`): the scenario's forecast (steady or
+layered) plus the wind zones scaled by `wind_scale`; in the nominal flight the forecast exactly.
+Each UAV's arrival is checked against its own schedule's `arrival_time_s` (|error| <=
+`flight.max_arrival_error_s`); flight.json has per UAV `planned_arrival_s` and `arrival_error_s`.
+
+Monte Carlo (`runs` > 1, flightsim/monte_carlo.py): run 0 is the nominal flight; runs 1..N-1 each
+draw a forecast error (flightsim/forecast_error.py), the zones' wind scale, new turbulence seeds and
+hold starts from their own generator (one `np.random.SeedSequence(seed)` spawns every run's), flown
+on a local pool of `workers` (2) processes; the results do not depend on the worker count. Every
+run's numbers go to `monte_carlo.csv`, the statistics to the table and flight.json["monte_carlo"],
+the picture to `figures/monte_carlo.png`; `passed` requires every run to pass.
+
+Schedule keeping (`keep_schedule`): the ground station trims each UAV's EAS in flight to its
+schedule (flightsim/schedule_keeper.py, set up by flightsim/keeper_setup.py) in every run;
+flight.json says `schedule_keeping`.
 
 Setup problems (a missing folder or mission file, an unknown aircraft, a bad wind scale, a malformed
 mission or schedule file) raise `FlightError` with one line. Everything that happens in flight is a
@@ -31,7 +41,6 @@ failed check.
 from __future__ import annotations
 
 import math
-import statistics
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -41,6 +50,9 @@ import numpy as np
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
 from flightsim.jsbsim_model import check_aircraft
+from flightsim.keeper_setup import keeper_setup
+from flightsim.monte_carlo import CSV_NAME, RunDraws, RunSummary, csv_bytes, draw_run, statistics, table_lines
+from flightsim.monte_carlo_figure import write_monte_carlo_figure
 from flightsim.navigator import HoldStart
 from flightsim.outputs import flight_dict, write_outputs
 from flightsim.release import HoldGeometry
@@ -51,21 +63,14 @@ from flightsim.wind import WindField
 from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
 from mission.reader import read_mission, read_schedule
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.scenario import FlightChecks, Scenario, ScenarioError, load_scenario
+from planner.wind import WindForecast
 
 MAX_WIND_SCALE = 10.0
 MC_WORKERS = 2
+MAX_WORKERS = 2  # the local machine's pool (results are the same for any count)
 HOLD_LAPS = 4.5  # laps of hold before the route start, plus U(0, 1): as the SITL worker's HOLD_LAPS
-
-
-@dataclass(frozen=True)
-class RunSummary:
-    run: int
-    wind_scale: float
-    passed: bool
-    arrival_spread_s: float | None
-    min_separation_m: float | None
-    failures: tuple[str, ...]
+MC_FIGURE = "figures/monte_carlo.png"
 
 
 @dataclass(frozen=True)
@@ -76,6 +81,8 @@ class FlightReport:
     written: tuple[Path, ...]
     planned_s: dict = field(default_factory=dict)  # name -> the schedule's arrival_time_s
     waypoint_times: dict = field(default_factory=dict)  # name -> [{seq, predicted_s, flown_s}]
+    flight_checks: FlightChecks | None = None  # the thresholds (for the Monte Carlo lines)
+    keep_schedule: bool = False
 
     @property
     def passed(self) -> bool:
@@ -85,17 +92,8 @@ class FlightReport:
     def monte_carlo(self) -> dict | None:
         if len(self.runs) < 2:
             return None
-        spreads = [r.arrival_spread_s for r in self.runs]
-        known = [s for s in spreads if s is not None]
-        seps = [r.min_separation_m for r in self.runs if r.min_separation_m is not None]
-        return {
-            "runs": len(self.runs),
-            "median_spread_s": None if not known else round(statistics.median(known), 3),
-            "worst_spread_s": None if None in spreads or not known else round(max(known), 3),
-            "min_separation_m": None if not seps else round(min(seps), 3),
-            "failed_runs": sum(not r.passed for r in self.runs),
-            "wind_scales": [round(r.wind_scale, 4) for r in self.runs],
-        }
+        return {**statistics(list(self.runs)), "schedule_keeping": self.keep_schedule,
+                "csv": CSV_NAME, "figure": MC_FIGURE}
 
     def table(self) -> str:
         res = self.result
@@ -120,11 +118,11 @@ class FlightReport:
                          f"{_f(None if r['flown_s'] is None else r['flown_s'] - r['predicted_s'], 2)}"
                          for r in rows]
                 lines.append(f"  {name}: " + ", ".join(cells))
+        lines.append(f"schedule keeping {'on' if self.keep_schedule else 'off'}")
         mc = self.monte_carlo
-        if mc:
-            lines.append(f"Monte Carlo {mc['runs']} runs: median spread {_f(mc['median_spread_s'], 2)} s, "
-                         f"worst {_f(mc['worst_spread_s'], 2)} s, min separation {_f(mc['min_separation_m'], 0)} m, "
-                         f"{mc['failed_runs']} failed")
+        if mc and self.flight_checks is not None:
+            lines.extend(table_lines(mc, self.flight_checks, self.keep_schedule))
+            lines.append(f"  written: {self.plan_dir / CSV_NAME}, {self.plan_dir / MC_FIGURE}")
         lines.extend(f"FAIL: {f}" for f in res.failures)
         lines.append("PASSED" if self.passed else "FAILED")
         return "\n".join(lines)
@@ -147,8 +145,12 @@ class _Plan:
     max_time_s: float
     schedules: dict[str, dict]  # name -> schedule (UAVs that have one)
 
+    @property
+    def planned_by_uav(self) -> dict[str, float]:
+        return {n: float(sc["arrival_time_s"]) for n, sc in self.schedules.items()}
 
-def _load_plan(plan_dir: Path, aircraft: str | None) -> _Plan:
+
+def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
     plan_dir = Path(plan_dir)
     if not plan_dir.is_dir():
         raise FlightError(f"{plan_dir}: no such plan folder")
@@ -189,9 +191,12 @@ def _load_plan(plan_dir: Path, aircraft: str | None) -> _Plan:
             leg_times.append(route.planned_length_m() / max(slowest, 1.0))
         except RouteError as err:
             why = str(err)
+        keeper = None
+        if keep_schedule and route is not None and name in schedules:
+            keeper = keeper_setup(name, schedules[name], route, params, uav.profile)
         setups.append(UavSetup(name=name, sysid=i + 1, aircraft=ac, profile=uav.profile, route=route, seed=0,
                                route_error=why, params=params, target_radius_m=target_radius,
-                               temperature_offset_k=dtemp))
+                               temperature_offset_k=dtemp, keeper=keeper))
         homes[name] = mission.home_alt_amsl_m
         n_items[name] = len(mission.items)
     planned = max(arrivals) if arrivals else None
@@ -235,7 +240,7 @@ def _check_wind_scale(wind_scale: float) -> float:
 # ---------------------------------------------------------------- flying
 
 
-def _fly(plan: _Plan, wind_scale: float, rng: np.random.Generator, progress=None,
+def _fly(plan: _Plan, draws: RunDraws, rng: np.random.Generator, progress=None,
          loiter_check_s: float = LOITER_CHECK_S) -> tuple[list[Trace], FlightResult]:
     seeds = rng.integers(1, 2**31 - 1, size=len(plan.setups))
     setups = []
@@ -243,25 +248,41 @@ def _fly(plan: _Plan, wind_scale: float, rng: np.random.Generator, progress=None
         sched = plan.schedules.get(s.name)
         start = None if sched is None else _hold_start(plan.scenario, sched, rng)
         setups.append(replace(s, seed=int(seeds[i]), start=start))
-    wind = WindField.from_scenario(plan.scenario, wind_scale)
+    truth = draws.forecast_error.truth(plan.scenario.wind)
+    wind = WindField.for_flight(plan.scenario, truth, draws.zone_wind_scale)
     traces = simulate(setups, plan.scenario, wind, plan.max_time_s + loiter_check_s, progress=progress,
                       loiter_check_s=loiter_check_s)
-    return traces, check_flight(traces, plan.scenario, plan.planned_arrival_s)
+    return traces, check_flight(traces, plan.scenario, plan.planned_arrival_s, plan.planned_by_uav)
 
 
-def _summary(run: int, wind_scale: float, res: FlightResult) -> RunSummary:
-    return RunSummary(run, wind_scale, res.passed, res.arrival_spread_s, res.min_separation_m, res.failures)
+def tailwind_error_mps(plan: _Plan, truth: WindForecast) -> float:
+    """RunDraws.tailwind_error_mps: (truth - forecast) along each route's start-to-target direction at
+    its mean altitude, averaged over the UAVs that have a route."""
+    fc, base_m = plan.scenario.wind, plan.scenario.origin.base_altitude_msl_m
+    vals = []
+    for s in plan.setups:
+        if s.route is None:
+            continue
+        a, b = np.array(s.route.waypoints[0].xyz_m), np.array(s.route.target.xyz_m)
+        d = (b - a)[:2] / max(float(np.linalg.norm((b - a)[:2])), 1e-9)
+        alt = base_m + float(np.mean([w.xyz_m[2] for w in s.route.waypoints]))
+        vals.append(float((truth.vector_mps(alt) - fc.vector_mps(alt)) @ d))
+    return float(np.mean(vals)) if vals else 0.0
 
 
-def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, float]) -> RunSummary:
-    plan_dir, aircraft, run, wind_scale, seq, loiter_check_s = args
-    plan = _load_plan(Path(plan_dir), aircraft)
-    _, res = _fly(plan, wind_scale, np.random.default_rng(seq), loiter_check_s=loiter_check_s)
-    return _summary(run, wind_scale, res)
+def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, float, bool]) -> RunSummary:
+    plan_dir, aircraft, run, wind_scale, seq, loiter_check_s, keep = args
+    plan = _load_plan(Path(plan_dir), aircraft, keep)
+    rng = np.random.default_rng(seq)
+    draws = draw_run(run, rng, plan.scenario.flight, wind_scale)
+    draws = replace(draws, tailwind_error_mps=tailwind_error_mps(plan, draws.forecast_error.truth(plan.scenario.wind)))
+    _, res = _fly(plan, draws, rng, loiter_check_s=loiter_check_s)
+    return RunSummary.of(run, draws, res)
 
 
 def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
-                 seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S) -> FlightReport:
+                 seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S,
+                 keep_schedule: bool = False, workers: int = MC_WORKERS) -> FlightReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring)."""
     plan_dir = Path(plan_dir)
     ws = _check_wind_scale(wind_scale)
@@ -271,7 +292,9 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         raise FlightError(f"seed: {seed!r} must be an integer >= 0")
     if not isinstance(loiter_check_s, int | float) or not 0.0 <= loiter_check_s <= 3600.0:
         raise FlightError(f"loiter_check_s: {loiter_check_s!r} must be a number of seconds in [0, 3600]")
-    plan = _load_plan(plan_dir, aircraft)
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise FlightError(f"workers: {workers!r} must be an integer in [1, {MAX_WORKERS}]")
+    plan = _load_plan(plan_dir, aircraft, bool(keep_schedule))
     seqs = np.random.SeedSequence(seed).spawn(runs)
 
     bar = None
@@ -284,37 +307,46 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     def tick(t_s: float) -> None:  # the hold (t < 0) shows as 0
         bar.update(max(0, min(round(t_s), bar.total) - bar.n))
 
-    traces, res = _fly(plan, ws, np.random.default_rng(seqs[0]), tick if bar is not None else None,
-                       loiter_check_s)
+    rng0 = np.random.default_rng(seqs[0])
+    draws0 = draw_run(0, rng0, plan.scenario.flight, ws)
+    traces, res = _fly(plan, draws0, rng0, tick if bar is not None else None, loiter_check_s)
     if bar is not None:
         bar.close()
-    summaries = [_summary(0, ws, res)]
+    summaries = [RunSummary.of(0, draws0, res)]
     if runs > 1:
-        fl = plan.scenario.flight
-        draws = np.random.default_rng(seqs[0].spawn(1)[0]).uniform(
-            fl.monte_carlo_wind_scale_min, fl.monte_carlo_wind_scale_max, size=runs - 1)
-        jobs = [(str(plan_dir), aircraft, k, float(draws[k - 1]), seqs[k], float(loiter_check_s))
+        jobs = [(str(plan_dir), aircraft, k, ws, seqs[k], float(loiter_check_s), bool(keep_schedule))
                 for k in range(1, runs)]
-        with ProcessPoolExecutor(max_workers=MC_WORKERS) as pool:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
             it = pool.map(_mc_run, jobs)
             if progress:
                 from tqdm import tqdm
 
                 it = tqdm(it, total=len(jobs), unit="run", desc="Monte Carlo", leave=False, disable=None)
             summaries.extend(it)
-    planned_by = {n: float(sc["arrival_time_s"]) for n, sc in plan.schedules.items()}
+    planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}
-    report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times)
+    report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
+                          bool(keep_schedule))
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
     flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo)
     flight["passed"] = report.passed
     flight["engine"] = "jsbsim"
+    flight["schedule_keeping"] = bool(keep_schedule)
     flight["loiter_check_s"] = loiter_check_s
     flight["releases"] = {tr.name: {"released_s": _r(tr.released_s), "release_error_s": _r(tr.release_error_s)}
                           for tr in traces}
     flight["waypoint_times"] = wp_times
-    written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items)
-    return FlightReport(plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times)
+    extra = [(plan_dir / CSV_NAME, csv_bytes(summaries))] if runs > 1 else []
+    written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra)
+    if runs > 1:
+        title = (f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
+                 f"{'on' if keep_schedule else 'off'}")
+        written.append(write_monte_carlo_figure(plan_dir / MC_FIGURE, summaries, plan.scenario.flight, title))
+    else:  # a single flight: no Monte Carlo files of an earlier call left to contradict flight.json
+        for stale in (plan_dir / CSV_NAME, plan_dir / MC_FIGURE):
+            stale.unlink(missing_ok=True)
+    return FlightReport(plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times,
+                        plan.scenario.flight, bool(keep_schedule))
 
 
 def _r(x: float | None) -> float | None:

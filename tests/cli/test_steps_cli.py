@@ -79,3 +79,11 @@ def test_plateau_3uav_flies_every_arrival_within_a_second_of_the_schedule(tmp_pa
         assert abs(u["arrival_time_s"] - planned) < 1.0, u["name"]
         times = flight["waypoint_times"][u["name"]]
         assert all(w["flown_s"] is not None and abs(w["flown_s"] - w["predicted_s"]) < 1.0 for w in times)
+
+
+def test_fly_help_names_schedule_keeping_and_the_monte_carlo_files():
+    res = cmpio("fly", "--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    assert "--keep-schedule" in text and "in either engine" in text
+    assert "monte_carlo.csv" in text and "figures/monte_carlo.png" in text

@@ -78,6 +78,7 @@ def test_same_seed_same_bytes_and_monte_carlo(tmp_path):
         if name != "flight.json":  # flight.json now also holds the Monte Carlo summary
             assert again[name] == data, name
     mc = json.loads((d / "flight.json").read_text())["monte_carlo"]
-    assert mc["runs"] == 3 and mc["failed_runs"] == 0 and len(mc["wind_scales"]) == 3
+    assert mc["runs"] == 3 and mc["failed_runs"] == 0 and mc["schedule_keeping"] is False
     assert rep.monte_carlo == mc
     assert "Monte Carlo 3 runs" in rep.table()
+    assert (d / "monte_carlo.csv").is_file() and (d / "figures" / "monte_carlo.png").is_file()
