@@ -90,3 +90,11 @@ def test_mission_start_time_in_the_past_is_refused(tmp_path):
     assert res.returncode == 0, res.stderr
     sched = json.loads((out / "UAV1.schedule.json").read_text())
     assert sched["start"]["start_time_utc"] == "2099-05-01T06:30:00Z"
+
+
+def test_fly_help_names_schedule_keeping_and_the_monte_carlo_files():
+    res = cmpio("fly", "--help")
+    assert res.returncode == 0
+    text = " ".join(res.stdout.split())
+    assert "--keep-schedule" in text and "in either engine" in text
+    assert "monte_carlo.csv" in text and "figures/monte_carlo.png" in text
