@@ -3,7 +3,7 @@
 Four panels: the distribution (CDF) of the arrival spread and of every UAV's |arrival error| with
 the allowed value and the 95th percentile; the spread and each UAV's signed arrival error against
 the run's tailwind error (the forecast error along the routes, + tailwind; colour of the spread:
-the wind speed error; failed runs crossed). Drawn with matplotlib's
+the wind speed error; failed runs ringed). Drawn with matplotlib's
 object API on the Agg canvas, like flightsim/figures.py.
 """
 
@@ -80,8 +80,9 @@ def monte_carlo_figure(runs: list[RunSummary], flight: FlightChecks, title: str)
     sp = np.array([r.arrival_spread_s if r.arrival_spread_s is not None else np.nan for r in runs], dtype=float)
     sc = ax.scatter(tail[has], sp[has], c=dv[has], cmap="coolwarm", vmin=-lim, vmax=lim, s=22, edgecolors="none")
     if (failed & has).any():
-        ax.scatter(tail[failed & has], sp[failed & has], marker="x", color=FAIL_COLOUR, s=40, label="failed run")
-        ax.legend(loc="upper left", fontsize=8)
+        ax.scatter(tail[failed & has], sp[failed & has], s=60, facecolors="none", edgecolors=FAIL_COLOUR,
+                   linewidths=1.0, label="failed run (any check)")
+        ax.legend(loc="upper center", fontsize=8)
     ax.axhline(flight.max_arrival_spread_s, color=LIMIT_COLOUR, ls="--", lw=1.2)
     ax.set_xlabel("tailwind error along the routes (m/s)")
     ax.set_ylabel("arrival spread (s)")
@@ -102,7 +103,7 @@ def monte_carlo_figure(runs: list[RunSummary], flight: FlightChecks, title: str)
     ax.set_ylabel("arrival - planned (s; + late)")
     ax.set_title("Arrival error against the wind error")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)
 
     fig.suptitle(title, fontsize=12)
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.96))
