@@ -413,7 +413,7 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
               for i, u in enumerate(uavs)]
     traces = _common_span(traces)
     planned = max(float(u.schedule["arrival_time_s"]) for u in uavs)
-    res = check_flight(traces, scenario, planned)
+    res = check_flight(traces, scenario, planned, {u.name: float(u.schedule["arrival_time_s"]) for u in uavs})
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
     flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
     flight["engine"] = "ardupilot"
