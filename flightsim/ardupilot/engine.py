@@ -181,12 +181,16 @@ def _item_local(scenario: Scenario, mission: Mission, seq: int) -> np.ndarray:
 
 
 def _first_heading_deg(scenario: Scenario, u: SitlUav) -> float:
-    """The simulated runway points along the first leg (gate -> route start); a real launch may point
-    anywhere: the hold absorbs it."""
-    st = u.schedule["start"]
-    gx, gy = st["gate_m"][:2]
-    sx, sy = _item_local(scenario, u.mission, st["route_start_seq"])[:2]
-    return math.degrees(math.atan2(sx - gx, sy - gy)) % 360.0
+    """The simulated runway points from the launch site (home, under S) towards the UAV's own hold
+    centre, so the climb-out heads straight for its own hold; a real launch may point anywhere (the hold
+    absorbs it). Along the first leg instead, climb-outs crossed a neighbour's hold (446 m at
+    crossing_6uav)."""
+    hx, hy = u.schedule["start"]["hold_centre_m"][:2]
+    sx, sy = _item_local(scenario, u.mission, u.schedule["start"]["route_start_seq"])[:2]
+    if math.hypot(hx - sx, hy - sy) < 1.0:
+        gx, gy = u.schedule["start"]["gate_m"][:2]
+        return math.degrees(math.atan2(sx - gx, sy - gy)) % 360.0
+    return math.degrees(math.atan2(hx - sx, hy - sy)) % 360.0
 
 
 def _last_leg(scenario: Scenario, u: SitlUav) -> tuple[np.ndarray, np.ndarray]:
