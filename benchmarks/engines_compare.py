@@ -53,7 +53,7 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool) -> list[str]:
              f"T = {result.arrival_time_s:.1f} s)", ""]
     export_missions(d)
     t = time.perf_counter()
-    jsb = fly_plan_dir(d, progress=False)
+    jsb = fly_plan_dir(d, progress=False, keep_schedule=keep)
     t_jsb = time.perf_counter() - t
     shutil.copy(d / "flight.json", d / "flight-jsbsim.json")
     t = time.perf_counter()
