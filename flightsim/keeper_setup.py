@@ -29,10 +29,12 @@ class KeeperSetup:
     leg_eas_mps: tuple[float, ...]
     arrival_s: float
     eas_range_mps: tuple[float, float]
+    reached_before_m: tuple[float, ...] = ()  # per waypoint: switch distance (target: acceptance radius)
 
     def new(self) -> ScheduleKeeper:
         return ScheduleKeeper(np.array(self.waypoints_xy_m), np.array(self.eta_s), np.array(self.leg_eas_mps),
-                              self.arrival_s, self.eas_range_mps)
+                              self.arrival_s, self.eas_range_mps,
+                              reached_before_m=np.array(self.reached_before_m) if self.reached_before_m else None)
 
     def leg(self, wp_seq: int) -> int | None:
         """The keeper's leg (index of the waypoint being flown to) while the autopilot flies to NAV item
@@ -60,4 +62,16 @@ def keeper_setup(name: str, schedule: dict, route: Route, params: VehicleParams,
     lo = params.airspeed_min_eas_mps if params.airspeed_min_eas_mps is not None else profile.min_mps
     hi = params.airspeed_max_eas_mps if params.airspeed_max_eas_mps is not None else profile.max_mps
     xy = tuple((float(by_seq[s].xyz_m[0]), float(by_seq[s].xyz_m[1])) for s in seqs)
-    return KeeperSetup(seqs, xy, eta, legs, arrival, (float(lo), float(hi)))
+    return KeeperSetup(seqs, xy, eta, legs, arrival, (float(lo), float(hi)), reached_before_m(schedule))
+
+
+def reached_before_m(schedule: dict) -> tuple[float, ...]:
+    """Per schedule waypoint, how far before it the schedule counts it reached: its switch distance,
+    the target its acceptance radius (S: 0, its time is the route start)."""
+    wps = schedule["waypoints"]
+    out = [float(w.get("switch_distance_m", 0.0)) for w in wps]
+    out[0] = 0.0
+    out[-1] = float(schedule.get("target_acceptance_radius_m", out[-1]))
+    return tuple(out)
+
+

@@ -41,8 +41,14 @@ class ScheduleKeeper:
 
     def __init__(self, waypoints_xy_m: np.ndarray, eta_s: np.ndarray, leg_eas_mps: np.ndarray, arrival_s: float,
                  eas_range_mps: tuple[float, float], max_scale: float = 0.08, stop_before_s: float = 15.0,
-                 resend_s: float = 10.0, rho_tau_s: float = 20.0, rho_window_s: float = 2.0) -> None:
+                 resend_s: float = 10.0, rho_tau_s: float = 20.0, rho_window_s: float = 2.0,
+                 reached_before_m: np.ndarray | None = None) -> None:
         self.p = np.asarray(waypoints_xy_m, dtype=float)
+        # The schedule's eta of a waypoint is when it is *reached*: its switch distance before it (the
+        # target: its acceptance radius). Timing the leg to the waypoint itself made the keeper see
+        # every UAV late by that much and arrive 0.4-0.6 s early.
+        self.before = (np.zeros(len(self.p)) if reached_before_m is None
+                       else np.asarray(reached_before_m, dtype=float))
         self.eta = np.asarray(eta_s, dtype=float)
         self.eas = np.asarray(leg_eas_mps, dtype=float)
         self.T = float(arrival_s)
@@ -63,7 +69,10 @@ class ScheduleKeeper:
         """tau: the planned time at the point of leg `leg` (waypoint leg-1 -> leg) reached along it."""
         a, b = self.p[leg - 1], self.p[leg]
         d = b - a
-        f = float(np.clip(((x - a[0]) * d[0] + (y - a[1]) * d[1]) / max(float(d @ d), 1e-9), 0.0, 1.0))
+        length = float(np.hypot(*d))
+        usable = max(length - float(self.before[leg]), 1e-6)
+        along = ((x - a[0]) * d[0] + (y - a[1]) * d[1]) / max(length, 1e-9)
+        f = float(np.clip(along / usable, 0.0, 1.0))
         return float(self.eta[leg - 1] + f * (self.eta[leg] - self.eta[leg - 1]))
 
     def update(self, t_s: float, x: float, y: float, leg: int) -> KeeperCommand:

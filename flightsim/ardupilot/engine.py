@@ -265,7 +265,10 @@ def _keeper_job(scenario: Scenario, u: SitlUav) -> dict:
     seqs = [int(w["seq"]) for w in sch["waypoints"]]
     xy = [_item_local(scenario, u.mission, s)[:2].tolist() for s in seqs]
     parm = parse_parm(u.parm.read_bytes(), str(u.parm))
+    from flightsim.keeper_setup import reached_before_m
+
     return {"seqs": seqs, "waypoints_xy_m": xy, "eta_s": [float(w["eta_s"]) for w in sch["waypoints"]],
+            "reached_before_m": list(reached_before_m(sch)),
             "leg_eas_mps": [float(leg["speed_eas_mps"]) for leg in sch["legs"]],
             "arrival_s": float(sch["arrival_time_s"]),
             "eas_range_mps": [parm.get("AIRSPEED_MIN", 0.0), parm.get("AIRSPEED_MAX", 1e3)]}

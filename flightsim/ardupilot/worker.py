@@ -94,7 +94,8 @@ class _Vehicle:
         k = uav.get("keeper")
         if k:
             self.keeper = ScheduleKeeper(np.array(k["waypoints_xy_m"]), np.array(k["eta_s"]),
-                                         np.array(k["leg_eas_mps"]), k["arrival_s"], tuple(k["eas_range_mps"]))
+                                         np.array(k["leg_eas_mps"]), k["arrival_s"], tuple(k["eas_range_mps"]),
+                                         reached_before_m=np.array(k["reached_before_m"]))
             self.keeper_seqs = list(k["seqs"])
 
     def connect(self) -> None:

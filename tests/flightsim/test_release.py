@@ -88,3 +88,15 @@ def test_position_noise_at_the_gate_counts_one_pass():
         b = gate_b + d
         ctrl.update(1.0 + k, cx + R * math.sin(b), cy + R * math.cos(b), V)
     assert ctrl.laps_left == laps - 1
+
+
+def test_schedule_keeper_counts_a_waypoint_reached_where_the_schedule_does():
+    from flightsim.schedule_keeper import ScheduleKeeper
+
+    p = np.array([[0.0, 0.0], [1000.0, 0.0]])
+    eta = np.array([0.0, 19.6])  # 980 m at 50 m/s: the target is reached 20 m before it
+    k = ScheduleKeeper(p, eta, np.array([40.0]), 19.6, (30.0, 50.0), reached_before_m=np.array([0.0, 20.0]))
+    assert k.schedule_time_s(1, 980.0, 0.0) == pytest.approx(19.6)
+    assert k.schedule_time_s(1, 490.0, 0.0) == pytest.approx(9.8)
+    plain = ScheduleKeeper(p, eta, np.array([40.0]), 19.6, (30.0, 50.0))
+    assert plain.schedule_time_s(1, 980.0, 0.0) == pytest.approx(19.6 * 0.98)
