@@ -49,6 +49,7 @@ import numpy as np
 
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
+from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
 from flightsim.jsbsim_model import check_aircraft
 from flightsim.keeper_setup import keeper_setup
 from flightsim.monte_carlo import CSV_NAME, RunDraws, RunSummary, csv_bytes, draw_run, statistics, table_lines
@@ -62,8 +63,8 @@ from flightsim.vehicle_params import vehicle_params
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
-from mission.reader import read_mission, read_schedule
-from planner.scenario import FlightChecks, Scenario, ScenarioError, load_scenario
+from mission.reader import read_schedule
+from planner.scenario import FlightChecks, Scenario
 from planner.wind import WindForecast
 
 MAX_WIND_SCALE = 10.0
@@ -152,26 +153,14 @@ class _Plan:
 
 def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
     plan_dir = Path(plan_dir)
-    if not plan_dir.is_dir():
-        raise FlightError(f"{plan_dir}: no such plan folder")
-    try:
-        scenario = load_scenario(plan_dir / "scenario.toml")
-    except ScenarioError as err:
-        raise FlightError(str(err)) from None
+    scenario = load_flight_scenario(plan_dir)
     dtemp = scenario.atmosphere.temperature_offset_k
     setups, homes, n_items, arrivals, leg_times, schedules = [], {}, {}, [], [], {}
     for i, uav in enumerate(scenario.uavs):
         name = uav.name
         ac = aircraft or uav.profile.aircraft
         check_aircraft(ac)
-        mission_path = next((plan_dir / f"{name}{ext}" for ext in (".waypoints", ".plan")
-                             if (plan_dir / f"{name}{ext}").is_file()), None)
-        if mission_path is None:
-            raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
-        try:
-            mission: Mission = read_mission(mission_path)
-        except MissionError as err:
-            raise FlightError(str(err)) from None
+        mission: Mission = read_uav_mission(plan_dir, name)
         sched_path = plan_dir / f"{name}.schedule.json"
         target_radius = None  # without a schedule: the target's own acceptance radius
         if sched_path.is_file():

@@ -33,14 +33,15 @@ import numpy as np
 
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
+from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
 from flightsim.outputs import flight_dict, trajectory_csv
 from flightsim.simulate import Trace
 from flightsim.wind import WindField
 from mission.geodesy import geodetic_to_local
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
-from mission.reader import read_mission, read_schedule
+from mission.reader import read_schedule
 from planner.atomic import write_many_atomic
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.scenario import Scenario
 from planner.terrain import terrain_height_m
 
 ENV_BINARY = "CMPIO_ARDUPLANE"
@@ -145,24 +146,15 @@ def _f(x: float | None, nd: int) -> str:
 
 
 def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
-    if not plan_dir.is_dir():
-        raise FlightError(f"{plan_dir}: no such plan folder")
-    try:
-        scenario = load_scenario(plan_dir / "scenario.toml")
-    except ScenarioError as err:
-        raise FlightError(str(err)) from None
+    scenario = load_flight_scenario(plan_dir)
     uavs = []
     for uav in scenario.uavs:
         name = uav.name
-        mission_path = next((plan_dir / f"{name}{ext}" for ext in (".waypoints", ".plan")
-                             if (plan_dir / f"{name}{ext}").is_file()), None)
-        if mission_path is None:
-            raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
+        mission = read_uav_mission(plan_dir, name)
         for need in (f"{name}.schedule.json", f"{name}.parm"):
             if not (plan_dir / need).is_file():
                 raise FlightError(f"{plan_dir / need}: missing; run `cmpio mission {plan_dir}` to write it")
         try:
-            mission = read_mission(mission_path)
             schedule = read_schedule(plan_dir / f"{name}.schedule.json")
         except MissionError as err:
             raise FlightError(str(err)) from None
