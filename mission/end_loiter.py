@@ -17,14 +17,11 @@ vertically at least d + 50 m apart; otherwise a problem sentence (the caller ref
 
 from __future__ import annotations
 
-import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from mission.circles import Circle, clearance_problem, min_distance_m, tangent_circle
-from mission.timing import G_MPS2
 from planner.scenario import Profile, Terrain
 
 SEPARATION_MARGIN_M = 50.0  # on top of the late separation d
@@ -80,70 +77,6 @@ def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
     return best
 
 
-ENTRY_S = 60.0  # the first minute after the arrival, before a stack's vertical spacing is reached
-ENTRY_OFFSETS_S = (-2.0, 0.0, 2.0)  # arrivals a few seconds apart (measured: up to 2 s in ArduPlane)
-MAX_DIRECTION_UAVS = 10
-
-
-def _entry_track_m(req: EndRequest, circle: Circle, step_s: float = 1.0) -> np.ndarray:
-    """(n, 3) positions over ENTRY_S + 4 s after the arrival, entering the tangent circle at the target at
-    the last leg's speed, at the target's altitude (no credit for the climb or descent to its level)."""
-    v = math.sqrt(circle.radius_m * G_MPS2 * math.tan(math.radians(req.profile.max_bank_deg)) / 1.25)
-    t = np.arange(-2.0, ENTRY_S + 2.0 + 1e-9, step_s)
-    cx, cy = circle.centre_m[0], circle.centre_m[1]
-    b0 = math.atan2(req.target_m[0] - cx, req.target_m[1] - cy)
-    sign = 1.0 if circle.direction == "cw" else -1.0
-    b = b0 + sign * v * t / circle.radius_m
-    return np.column_stack([cx + circle.radius_m * np.sin(b), cy + circle.radius_m * np.cos(b),
-                            np.full(t.size, float(req.target_m[2]))])
-
-
-def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
-    """Smallest distance between two entry tracks with arrivals ENTRY_OFFSETS_S apart."""
-    best = math.inf
-    for off in ENTRY_OFFSETS_S:
-        k = round(off)
-        if k >= 0:
-            d = np.linalg.norm(a[k:] - b[: len(b) - k], axis=1)
-        else:
-            d = np.linalg.norm(a[: len(a) + k] - b[-k:], axis=1)
-        best = min(best, float(d.min()))
-    return best
-
-
-def _entry_directions(requests: list[EndRequest], circles: list[Circle]) -> list[Circle]:
-    """Each UAV's turning direction into its stacked loiter (same level) chosen so the first minute
-    after the common arrival keeps the UAVs apart: the largest smallest distance over all pairs (every
-    combination up to MAX_DIRECTION_UAVS UAVs). Measured in ArduPlane SITL: plateau_3uav's UAV1 and UAV3,
-    whose targets are 283 m apart, came 83 m apart 6.6 s after arriving."""
-    n = len(requests)
-    if n < 2 or n > MAX_DIRECTION_UAVS:
-        return circles
-    options = []
-    for req, c in zip(requests, circles, strict=True):
-        opts = {}
-        for direction in ("cw", "ccw"):
-            t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-            opts[direction] = (Circle((t.centre_m[0], t.centre_m[1], c.centre_m[2]), c.radius_m, direction),
-                               _entry_track_m(req, t))
-        options.append(opts)
-    dist: dict[tuple, float] = {}
-
-    def d(i: int, j: int, a: str, b: str) -> float:
-        if (i, j, a, b) not in dist:
-            dist[i, j, a, b] = _entry_distance_m(options[i][a][1], options[j][b][1])
-        return dist[i, j, a, b]
-
-    current = tuple(c.direction for c in circles)
-
-    def score(combo: tuple[str, ...]) -> tuple[float, int]:
-        closest = min(d(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n))
-        return (closest, -sum(a != b for a, b in zip(combo, current, strict=True)))
-
-    best = max(itertools.product(("cw", "ccw"), repeat=n), key=score)
-    return [options[i][dirn][0] for i, dirn in enumerate(best)]
-
-
 def place_end_loiters(
     requests: list[EndRequest], mode: str, stack_m: float, late_separation_m: float, terrain: Terrain
 ) -> tuple[list[Circle], list[tuple[list[str], str]]]:
@@ -181,8 +114,6 @@ def place_end_loiters(
             why = clearance_problem(base.samples_m(), terrain, req.profile) or "no free place"
             problems.append(([req.name], f"{req.name}: no {mode} end loiter found near the target ({why})"))
         circles.append(chosen)
-    if mode == "stacked":
-        circles = _entry_directions(requests, circles)
     for i in range(len(circles)):
         for j in range(i + 1, len(circles)):
             why = _pair_problem(circles[i], circles[j], sep, requests[i].name, requests[j].name)

@@ -65,16 +65,3 @@ def test_pairwise_check_fails_for_one_level_without_stack() -> None:
     # A stack of 120 m is less than d + 50 = 150 m: still a problem.
     _, problems = place_end_loiters(reqs, "stacked", 120.0, 100.0, TERRAIN)
     assert problems and "150 m" in problems[-1][1]
-
-
-def test_stacked_loiters_turn_apart_in_the_first_minute_after_arrival() -> None:
-    # Two UAVs arrive together side by side, 280 m apart, heading north: turning the same way, the left
-    # one's circle passes over the right one's entry; the chosen directions keep them apart.
-    from mission.end_loiter import _entry_distance_m, _entry_track_m
-
-    reqs = [EndRequest(n, np.array([x, 0.0, 500.0]), np.array([0.0, 1.0]), 600.0, PROFILE)
-            for n, x in (("L", 0.0), ("R", 280.0))]
-    circles, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
-    tracks = [_entry_track_m(r, c) for r, c in zip(reqs, circles, strict=True)]
-    assert _entry_distance_m(tracks[0], tracks[1]) >= 280.0 - 1e-6
-    assert {c.direction for c in circles} == {"cw", "ccw"}
