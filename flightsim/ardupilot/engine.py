@@ -346,7 +346,11 @@ def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, re
         return np.stack([np.interp(grid, t, a[:, j], left=np.nan, right=np.nan) for j in range(a.shape[1])], 1)
 
     lla = on_grid(data["lla"])
-    ok = np.isfinite(lla[:, 0])
+    # Only instants with every value known (attitude and airspeed arrive in their own messages, so the
+    # first samples after boot may lack them): the CSV and the replay take finite numbers only.
+    ok = (np.isfinite(lla).all(axis=1) & np.isfinite(on_grid(data["att_rad"])).all(axis=1)
+          & np.isfinite(on_grid(data["airspeed_mps"])) & np.isfinite(on_grid(data["groundspeed_mps"]))
+          & np.isfinite(on_grid(data["throttle"])) & np.isfinite(on_grid(data["v_ned_mps"])).all(axis=1))
     lla_ok = lla[ok]
     xyz = np.full((grid.size, 3), np.nan)
     xyz[ok] = geodetic_to_local(scenario.origin, lla_ok)

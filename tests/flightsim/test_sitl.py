@@ -105,3 +105,9 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     # every tlog is a real MAVLink log of its vehicle
     for name in job_result["readback"]:
         assert (tmp_path / f"{name}.tlog").stat().st_size > 10_000
+    # the replay and the figures read the SITL flight like a JSBSim one (finite trajectories)
+    from flightsim.figures import write_figures
+    from flightsim.replay import write_replay
+
+    assert write_replay(tmp_path).stat().st_size > 100_000
+    assert len(write_figures(tmp_path)) >= 5
