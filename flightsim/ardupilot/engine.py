@@ -19,6 +19,7 @@ variable; ArduPilot's default parameter files for the simulated airframe are loo
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -202,8 +203,7 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         st, sch = u.schedule["start"], u.schedule
         hold_alt = o.base_altitude_msl_m + st["hold_centre_m"][2]
         k = eas2tas(hold_alt, dt_off)
-        items = [[it.frame, it.command, it.current, it.autocontinue, it.param1, it.param2, it.param3,
-                  it.param4, it.lat_deg, it.lon_deg, it.alt_m] for it in u.mission.items]
+        items = [list(dataclasses.astuple(it)) for it in u.mission.items]  # mission.items.MissionItem fields
         home = u.mission.items[0]
         target = _last_leg(scenario, u)[1]
         nominal = float(sch["legs"][0]["speed_tas_mps"])

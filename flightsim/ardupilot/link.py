@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
 
 os.environ.setdefault("MAVLINK20", "1")
 
 import contextlib
 
 from pymavlink import mavutil
+
+from mission.items import MissionItem
 
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_CHANGE_SPEED = 178
@@ -28,23 +29,6 @@ GCS_SYSID = 255
 
 class LinkError(RuntimeError):
     """A vehicle did not answer as the protocol says (the message names the vehicle and the step)."""
-
-
-@dataclass(frozen=True)
-class WireItem:
-    """One mission item as sent on the wire (MISSION_ITEM_INT): lat/lon in degrees here."""
-
-    frame: int
-    command: int
-    current: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
 
 
 class VehicleLink:
@@ -86,7 +70,7 @@ class VehicleLink:
                 return
         raise LinkError(f"{self.name}: no 3D GPS fix within {timeout_s:g} s")
 
-    def upload(self, items: list[WireItem], timeout_s: float = 60.0) -> None:
+    def upload(self, items: list[MissionItem], timeout_s: float = 60.0) -> None:
         """The MISSION protocol upload; the vehicle must end with MISSION_ACK accepted."""
         self.m.mav.mission_count_send(self.sysid, 1, len(items), 0)
         deadline = time.monotonic() + timeout_s

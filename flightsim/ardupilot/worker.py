@@ -38,10 +38,11 @@ from pathlib import Path
 
 import numpy as np
 
-from flightsim.ardupilot.link import LinkError, VehicleLink, WireItem
+from flightsim.ardupilot.link import LinkError, VehicleLink
 from flightsim.release import HoldGeometry, ReleaseController
 from flightsim.schedule_keeper import ScheduleKeeper
 from mission.geodesy import geodetic_to_local
+from mission.items import MissionItem
 from planner.scenario import Origin
 
 HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
@@ -111,7 +112,7 @@ class _Vehicle:
     def prepare(self) -> list:
         link = self.link
         link.wait_gps_fix()
-        items = [WireItem(*it) for it in self.uav["items"]]
+        items = [MissionItem(*it) for it in self.uav["items"]]
         link.upload(items)
         back = link.download()
         link.set_auto()
