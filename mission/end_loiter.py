@@ -11,12 +11,23 @@ clockwise (+) or counter-clockwise (−), whichever side lies farther from the c
   counter-clockwise) in 50 m steps until the circle keeps late separation d + 50 m horizontally from
   the circles already placed and clears the terrain.
 
+In "stacked" mode the turning directions are then chosen together (`entry_directions`): the first
+ENTRY_S after the common arrival is flown for every combination of directions (up to
+MAX_DIRECTION_UAVS UAVs; beyond that one UAV at a time, from the greedy choice), each UAV along its
+circle at the last leg's TAS, its altitude moving from the target's towards its level at
+ENTRY_CLIMB_MPS, arrivals up to ENTRY_SKEW_S apart; the combination with the largest smallest 3D
+distance wins (fewest changes from the greedy choice on a tie). Without it, two UAVs that arrive
+side by side may each turn towards the other's side and cross before the stack's spacing is reached
+(JSBSim, plateau_3uav_paper: 69 m apart 5 s after arriving, d = 100 m).
+
 Every pair is then checked: horizontally at least d + 50 m apart (circles sampled every 10 m) or
 vertically at least d + 50 m apart; otherwise a problem sentence (the caller refuses or warns).
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +39,11 @@ SEPARATION_MARGIN_M = 50.0  # on top of the late separation d
 SPREAD_STEP_M = 50.0
 MAX_SPREAD_STEPS = 400  # 20 km: beyond that the targets are too crowded to spread
 MAX_STACK_LEVELS = 200
+ENTRY_S = 60.0  # the first minute after the arrival, while the stack's spacing builds up
+ENTRY_STEP_S = 1.0
+ENTRY_SKEW_S = (-2.0, 0.0, 2.0)  # arrivals a few seconds apart (mission files alone: up to 2 s in SITL)
+ENTRY_CLIMB_MPS = 5.0  # climb or descent towards the level, below what the autopilot flies (6-7 m/s)
+MAX_DIRECTION_UAVS = 10  # every combination up to this many UAVs (2^10 = 1024)
 
 
 @dataclass(frozen=True)
@@ -77,10 +93,86 @@ def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
     return best
 
 
+def _entry_track_m(req: EndRequest, circle: Circle, speed_mps: float) -> np.ndarray:
+    """(n, 3) positions from ENTRY_SKEW_S before to ENTRY_S after the arrival, every ENTRY_STEP_S: along
+    the tangent circle from the target (before the arrival: back along the last leg), the altitude moving
+    from the target's to the circle's at ENTRY_CLIMB_MPS."""
+    lo, hi = min(ENTRY_SKEW_S), ENTRY_S + max(ENTRY_SKEW_S)
+    t = np.arange(lo, hi + 1e-9, ENTRY_STEP_S)
+    cx, cy, cz = circle.centre_m
+    b0 = math.atan2(req.target_m[0] - cx, req.target_m[1] - cy)
+    sign = 1.0 if circle.direction == "cw" else -1.0
+    b = b0 + sign * speed_mps * np.maximum(t, 0.0) / circle.radius_m
+    x = cx + circle.radius_m * np.sin(b) + np.minimum(t, 0.0) * speed_mps * req.heading[0]
+    y = cy + circle.radius_m * np.cos(b) + np.minimum(t, 0.0) * speed_mps * req.heading[1]
+    dz = cz - req.target_m[2]
+    z = req.target_m[2] + np.sign(dz) * np.minimum(abs(dz), ENTRY_CLIMB_MPS * np.maximum(t, 0.0))
+    return np.column_stack([x, y, z])
+
+
+def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest distance between two entry tracks, their arrivals up to ENTRY_SKEW_S apart (only the
+    instants both tracks cover)."""
+    best = math.inf
+    for skew in ENTRY_SKEW_S:
+        k = round(skew / ENTRY_STEP_S)
+        pa, pb = (a[k:], b[: len(b) - k]) if k >= 0 else (a[: len(a) + k], b[-k:])
+        best = min(best, float(np.linalg.norm(pa - pb, axis=1).min()))
+    return best
+
+
+def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
+                     terrain: Terrain) -> list[Circle]:
+    """The stacked circles with each UAV's turning direction chosen so that the first minute after the
+    common arrival keeps the UAVs farthest apart (see the module docstring). A direction whose circle
+    breaks the terrain clearance or the ceiling is not offered."""
+    n = len(requests)
+    if n < 2:
+        return circles
+    options: list[dict[str, tuple[Circle, np.ndarray]]] = []
+    for req, c, v in zip(requests, circles, speeds_mps, strict=True):
+        opts = {}
+        for direction in ("cw", "ccw"):
+            t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
+            cand = Circle((t.centre_m[0], t.centre_m[1], c.centre_m[2]), c.radius_m, direction)
+            if direction == c.direction or not clearance_problem(cand.samples_m(), terrain, req.profile):
+                opts[direction] = (cand, _entry_track_m(req, cand, v))
+        options.append(opts)
+    cache: dict[tuple[int, int, str, str], float] = {}
+
+    def dist(i: int, j: int, a: str, b: str) -> float:
+        if (i, j, a, b) not in cache:
+            cache[i, j, a, b] = _entry_distance_m(options[i][a][1], options[j][b][1])
+        return cache[i, j, a, b]
+
+    greedy = tuple(c.direction for c in circles)
+
+    def score(combo: tuple[str, ...]) -> tuple[float, int]:
+        closest = min(dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n))
+        return closest, -sum(a != b for a, b in zip(combo, greedy, strict=True))
+
+    if n <= MAX_DIRECTION_UAVS:
+        best = max(itertools.product(*(tuple(o) for o in options)), key=score)
+    else:  # one UAV at a time, while that improves the closest pair
+        best = greedy
+        improved = True
+        while improved:
+            improved = False
+            for i in range(n):
+                for direction in options[i]:
+                    trial = (*best[:i], direction, *best[i + 1:])
+                    if score(trial) > score(best):
+                        best, improved = trial, True
+    return [options[i][d][0] for i, d in enumerate(best)]
+
+
 def place_end_loiters(
-    requests: list[EndRequest], mode: str, stack_m: float, late_separation_m: float, terrain: Terrain
+    requests: list[EndRequest], mode: str, stack_m: float, late_separation_m: float, terrain: Terrain,
+    speeds_mps: list[float] | None = None,
 ) -> tuple[list[Circle], list[tuple[list[str], str]]]:
-    """End-loiter circles in request order and the problems found: (names concerned, sentence)."""
+    """End-loiter circles in request order and the problems found: (names concerned, sentence).
+    `speeds_mps`: each UAV's TAS on its last leg, for the choice of the stacked turning directions
+    (None: the greedy choice is kept)."""
     sep = late_separation_m + SEPARATION_MARGIN_M
     circles: list[Circle] = []
     problems: list[tuple[list[str], str]] = []
@@ -114,6 +206,8 @@ def place_end_loiters(
             why = clearance_problem(base.samples_m(), terrain, req.profile) or "no free place"
             problems.append(([req.name], f"{req.name}: no {mode} end loiter found near the target ({why})"))
         circles.append(chosen)
+    if mode == "stacked" and speeds_mps is not None:
+        circles = entry_directions(requests, circles, speeds_mps, terrain)
     for i in range(len(circles)):
         for j in range(i + 1, len(circles)):
             why = _pair_problem(circles[i], circles[j], sep, requests[i].name, requests[j].name)

@@ -32,6 +32,7 @@ from mission.reader import read_json_object
 from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
 from mission.schedule import StartTiming, schedule_dict
 from mission.validate import validate_mission, validate_start_time
+from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
@@ -84,6 +85,10 @@ def export_missions(
     uavs = _check_plan(plan, plan_path, scenario, allow_infeasible)
     routes = [_route(plan, plan_path, i, raw, uav, scenario, allow_infeasible) for i, (raw, uav) in enumerate(uavs)]
     holds, ends, warnings = _start_and_end(routes, scenario, scenario_path, allow_infeasible)
+    for r in routes:  # legs the autopilot's climb or sink limit makes it fly below or above the plan
+        limits = climb_limits_of(r.uav.profile)
+        if limits is not None:
+            warnings[r.uav.name].extend(rate_limited_legs(r.route.waypoints_m, r.route.tas_mps, limits))
 
     files: list[tuple[Path, bytes]] = []
     for i, r in enumerate(routes):
@@ -218,7 +223,7 @@ def _route(
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
             sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                           scenario.wind)
+                                           scenario.wind, climb_limits_of(prof))
             feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
@@ -233,7 +238,7 @@ def _route(
         else:
             speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
             route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                  scenario.wind)
+                                  scenario.wind, climb_limits_of(prof))
             feasible = True
             arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
@@ -280,7 +285,8 @@ def _start_and_end(
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain)  # fmt: skip
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,
-                                           scenario.cooperation.late_separation_m, scenario.terrain)  # fmt: skip
+                                           scenario.cooperation.late_separation_m, scenario.terrain,
+                                           [float(r.route.tas_mps[-1]) for r in routes])  # fmt: skip
     warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
         for names, why in problems:

@@ -29,6 +29,7 @@ import numpy as np
 from mission.atmosphere import eas2tas
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
+from mission.vertical_profile import ClimbLimits
 from planner.wind import WindForecast
 
 EAS_DECIMALS = 2  # ArduPlane stores the commanded airspeed in whole cm/s
@@ -91,6 +92,7 @@ def route_timing(
     base_altitude_msl_m: float,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
+    climb_limits: ClimbLimits | None = None,
 ) -> RouteTiming:
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
@@ -101,7 +103,7 @@ def route_timing(
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
     path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written,
-                       leg_wind_mps(p, base_altitude_msl_m, forecast))
+                       leg_wind_mps(p, base_altitude_msl_m, forecast), climb_limits)
     return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
@@ -114,11 +116,13 @@ def route_for_tas(
     base_altitude_msl_m: float,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
+    climb_limits: ClimbLimits | None = None,
 ) -> RouteTiming:
     """The route flown with the EAS items of one common TAS (in the forecast wind, if any)."""
     alt = leg_mean_alt_amsl_m(waypoints_m, base_altitude_msl_m)
     eas = eas_for_tas_mps(tas_mps, alt, temperature_offset_k, min_mps, max_mps)
-    return route_timing(waypoints_m, eas, max_bank_deg, base_altitude_msl_m, temperature_offset_k, forecast)
+    return route_timing(waypoints_m, eas, max_bank_deg, base_altitude_msl_m, temperature_offset_k, forecast,
+                        climb_limits)
 
 
 def solve_route_speed(
@@ -130,17 +134,18 @@ def solve_route_speed(
     base_altitude_msl_m: float,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
+    climb_limits: ClimbLimits | None = None,
 ) -> tuple[SpeedSolution, RouteTiming]:
     """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
     items fly."""
     sol = solve_common_airspeed(
         waypoints_m, arrival_s, min_mps, max_mps, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M,
-        leg_wind_mps=leg_wind_mps(waypoints_m, base_altitude_msl_m, forecast),
+        leg_wind_mps=leg_wind_mps(waypoints_m, base_altitude_msl_m, forecast), climb_limits=climb_limits,
     )
 
     def route(v: float) -> RouteTiming:
         return route_for_tas(waypoints_m, v, min_mps, max_mps, max_bank_deg, base_altitude_msl_m,
-                             temperature_offset_k, forecast)  # fmt: skip
+                             temperature_offset_k, forecast, climb_limits)  # fmt: skip
 
     best = route(sol.speed_mps)
     if not sol.feasible:

@@ -25,7 +25,9 @@ Model (also in the README, "Timing"):
   needs more bank than max_bank; the schedule reports the bank required).
 - Climb is included: every piece of a leg is flown along the leg's grade, so a horizontal length h
   on a leg with grade γ = Δz/h_leg counts as h·sqrt(1 + γ²); each half of an arc takes the grade of
-  its own leg.
+  its own leg. Where the profile states the autopilot's climb and sink rates (`climb_limits`), a leg
+  steeper than they allow is flown on the rate-limited profile instead (mission.vertical_profile),
+  and its mean sqrt(1 + grade²) replaces the planned one.
 - A speed for leg k (waypoint k -> k+1) applies from the moment waypoint k is reached (the start of
   its arc; that is where ArduPlane runs a DO_CHANGE_SPEED placed just before waypoint k+1), so the arc
   at k is flown at leg k's speed and with leg k's turn radius.
@@ -48,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.vertical_profile import ClimbLimits, flown_profile
 from planner.wind_triangle import ground_speed_mps
 
 G_MPS2 = 9.80665
@@ -94,11 +97,14 @@ def fly_by_path(
     target_radius_m: float,
     max_switch_m: float | np.ndarray = math.inf,
     leg_wind_mps: np.ndarray | None = None,
+    climb_limits: ClimbLimits | None = None,
 ) -> FlownPath:
     """The flown path and its timing for per-leg true airspeeds `speeds_mps` (n_leg,). `max_switch_m` caps
     the distance at which the autopilot switches to the next leg (ArduPlane: 255 m), one number or one per
     waypoint (n_wp,): the acceptance radii written. `leg_wind_mps` (n_leg, 2): the wind each leg is flown
-    in (None: still air)."""
+    in (None: still air). `climb_limits`: the autopilot's climb and sink rates; a leg steeper than they
+    allow is timed along the rate-limited profile it is flown on (mission.vertical_profile; None: every
+    leg is flown along its planned grade)."""
     p = np.asarray(waypoints_m, dtype=float)
     v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
     d = np.diff(p, axis=0)  # (n_leg, 3)
@@ -109,7 +115,9 @@ def fly_by_path(
             f"leg {k} (waypoint {k} to {k + 1}) is {h[k]:.3g} m long horizontally; "
             f"a fixed wing needs at least {MIN_HORIZONTAL_LEG_M:g} m"
         )
-    slope = np.sqrt(1.0 + (d[:, 2] / h) ** 2)  # 3D length per horizontal metre, per leg
+    geometric_slope = np.sqrt(1.0 + (d[:, 2] / h) ** 2)  # 3D length per horizontal metre, per leg
+    # The slope the legs are flown on: the planned grade, or the rate-limited profile's.
+    slope = geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
     heading = np.arctan2(d[:, 0], d[:, 1])
     n_wp = len(p)
     turn = np.zeros(n_wp)
@@ -173,7 +181,7 @@ def fly_by_path(
         bank_required_deg=bank,
         leg_flown_m=leg_flown,
         eta_s=eta,
-        polyline_length_m=float(np.sum(h * slope)),
+        polyline_length_m=float(np.sum(h * geometric_slope)),
         ground_speed_mps=np.where(np.isnan(ground), 0.0, ground),
         wind_mps=wind,
     )
@@ -222,6 +230,7 @@ def solve_common_airspeed(
     max_switch_m: float = math.inf,
     decimals: int = 6,
     leg_wind_mps: np.ndarray | None = None,
+    climb_limits: ClimbLimits | None = None,
 ) -> SpeedSolution:
     """The common airspeed V that makes the fly-by path arrive at `arrival_s`.
 
@@ -234,7 +243,7 @@ def solve_common_airspeed(
 
     def arrival(speed: float) -> float:
         path = fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m,
-                           leg_wind_mps)
+                           leg_wind_mps, climb_limits)
         return path.arrival_s
 
     slowest, fastest = arrival(min_mps), arrival(max_mps)

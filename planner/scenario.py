@@ -108,6 +108,11 @@ class Profile:
     min_clearance_m: float
     aircraft: str
     max_bank_deg: float
+    # The fastest climb and sink the aircraft flies while it holds its airspeed (the smaller of its
+    # autopilot's TECS_CLMB_MAX / TECS_SINK_MAX and the airframe's); inf: not stated, every planned grade
+    # is taken as flyable. Only the mission timing uses them (mission.vertical_profile).
+    climb_rate_max_mps: float = math.inf
+    sink_rate_max_mps: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -276,6 +281,8 @@ PROFILE = {
     "min_clearance_m": ("float", 0.0, 5000.0, 50.0),
     "aircraft": ("str", None, None, "cmpio_uav"),
     "max_bank_deg": ("float", 5.0, 60.0, 30.0),
+    "climb_rate_max_mps": ("float", 0.5, 100.0, INF),
+    "sink_rate_max_mps": ("float", 0.5, 100.0, INF),
 }
 UAV = {
     "name": ("str", None, None, _REQ),
@@ -425,6 +432,9 @@ class _Checker:
             if key not in raw:
                 if default is None:
                     self.fail(full, "missing required key")
+                if kind == "float" and default == INF:  # an optional limit left unstated: no limit
+                    out[key] = INF
+                    continue
                 raw_value = default
             else:
                 raw_value = raw[key]

@@ -65,3 +65,40 @@ def test_pairwise_check_fails_for_one_level_without_stack() -> None:
     # A stack of 120 m is less than d + 50 = 150 m: still a problem.
     _, problems = place_end_loiters(reqs, "stacked", 120.0, 100.0, TERRAIN)
     assert problems and "150 m" in problems[-1][1]
+
+
+def _closest_entry_m(reqs: list[EndRequest], circles, speed_mps: float) -> float:
+    from mission.end_loiter import _entry_distance_m, _entry_track_m
+
+    tracks = [_entry_track_m(r, c, speed_mps) for r, c in zip(reqs, circles, strict=True)]
+    return min(_entry_distance_m(tracks[i], tracks[j]) for i in range(len(tracks)) for j in range(i + 1, len(tracks)))
+
+
+def test_side_by_side_arrivals_turn_away_from_each_other() -> None:
+    # Two UAVs arriving eastwards 200 m apart (north one first in UAV order). Greedily, B takes the side
+    # farthest from A's circle, the same way round; the stacked levels (0, +150 m) take 30 s to build up
+    # at 5 m/s. Chosen together, the northern one turns left (north) and the southern one right (south).
+    reqs = [_req("A", [5000.0, 5200.0, 800.0]), _req("B", [5000.0, 5000.0, 800.0])]
+    greedy, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
+    chosen, problems = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN, [50.0, 50.0])
+    assert problems == []
+    assert [c.direction for c in chosen] == ["ccw", "cw"]
+    assert chosen[0].centre_m[1] > 5200.0 and chosen[1].centre_m[1] < 5000.0
+    assert [c.centre_m[2] for c in chosen] == [800.0, 950.0]  # the levels are kept
+    assert _closest_entry_m(reqs, chosen, 50.0) >= 199.0  # they only move apart
+    assert _closest_entry_m(reqs, chosen, 50.0) > _closest_entry_m(reqs, greedy, 50.0)
+
+
+def test_entry_track_starts_at_the_target_and_climbs_at_the_entry_rate() -> None:
+    from mission.circles import Circle
+    from mission.end_loiter import ENTRY_CLIMB_MPS, ENTRY_SKEW_S, ENTRY_STEP_S, _entry_track_m
+
+    req = _req("A", [5000.0, 5000.0, 800.0])
+    circle = Circle((5000.0, 4500.0, 950.0), 500.0, "cw")
+    track = _entry_track_m(req, circle, 50.0)
+    i0 = round(-min(ENTRY_SKEW_S) / ENTRY_STEP_S)  # the arrival instant
+    assert track[i0] == pytest.approx([5000.0, 5000.0, 800.0])
+    assert track[i0 - 1] == pytest.approx([4950.0, 5000.0, 800.0])  # 1 s before: back along the last leg
+    assert track[i0 + 10, 2] == pytest.approx(800.0 + 10 * ENTRY_CLIMB_MPS)
+    assert track[-1, 2] == pytest.approx(950.0)
+    assert np.allclose(np.hypot(track[i0:, 0] - 5000.0, track[i0:, 1] - 4500.0), 500.0)

@@ -73,6 +73,20 @@ def test_out_of_range():
     bad(raw, "profiles.p.max_turn_deg: 270.0 is out of range; allowed [1, 180]")
 
 
+def test_climb_and_sink_rates_are_optional_limits():
+    import math
+
+    p = scenario_from_dict(flat_dict(), "ok.toml").uavs[0].profile
+    assert math.isinf(p.climb_rate_max_mps) and math.isinf(p.sink_rate_max_mps)  # unstated: no limit
+    raw = flat_dict()
+    raw["profiles"]["p"]["climb_rate_max_mps"] = 13.0
+    assert scenario_from_dict(raw, "ok.toml").uavs[0].profile.climb_rate_max_mps == 13.0
+    raw["profiles"]["p"]["sink_rate_max_mps"] = 0.0
+    bad(raw, "profiles.p.sink_rate_max_mps: 0.0 is out of range; allowed [0.5, 100]")
+    raw["profiles"]["p"]["sink_rate_max_mps"] = float("inf")
+    bad(raw, "profiles.p.sink_rate_max_mps: must be a finite number in [0.5, 100]")
+
+
 def test_inconsistent_speeds():
     raw = flat_dict()
     raw["profiles"]["p"]["cruise_mps"] = 70
