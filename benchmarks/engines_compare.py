@@ -40,7 +40,7 @@ def _verdict(passed: bool) -> str:
     return "PASSED" if passed else "FAILED"
 
 
-def run(name: str, seed: int, out: Path, binary: Path, keep: bool) -> list[str]:
+def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int | None) -> list[str]:
     scen = ROOT / "scenarios" / f"{name}.toml"
     d = out / name
     if d.exists():
@@ -57,7 +57,7 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool) -> list[str]:
     t_jsb = time.perf_counter() - t
     shutil.copy(d / "flight.json", d / "flight-jsbsim.json")
     t = time.perf_counter()
-    sitl = fly_sitl(d, binary, progress=False, keep_schedule=keep)
+    sitl = fly_sitl(d, binary, speedup=speedup, progress=False, keep_schedule=keep)
     t_sitl = time.perf_counter() - t
     shutil.copy(d / "flight.json", d / "flight-ardupilot.json")
     fj = json.loads((d / "flight-jsbsim.json").read_text())
@@ -101,19 +101,37 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--keep-schedule", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "engines")
+    ap.add_argument("--speedup", type=int, default=None, help="SITL speed-up (default: the engine's, 60 / n)")
     args = ap.parse_args()
     binary = find_binary(args.ardupilot)
     args.out.mkdir(parents=True, exist_ok=True)
     lines = [f"# Schedule vs JSBSim vs ArduPlane SITL ({'with' if args.keep_schedule else 'without'} schedule "
              "keeping)", "", f"`python benchmarks/engines_compare.py --seed {args.seed}"
              f"{' --keep-schedule' if args.keep_schedule else ''}`", ""]
-    for name in args.scenarios:
-        block = run(name, args.seed, args.out / "runs", binary, args.keep_schedule)
-        print("\n".join(block), flush=True)
-        lines += block
     md = args.out / ("engines-keep-schedule.md" if args.keep_schedule else "engines.md")
+    sections = _sections(md.read_text()) if md.exists() else {}
+    for name in args.scenarios:
+        block = run(name, args.seed, args.out / "runs", binary, args.keep_schedule, args.speedup)
+        print("\n".join(block), flush=True)
+        sections[name] = block
+    # Scenarios not flown this time keep their earlier sections, in the bundled order.
+    for name in sorted(sections, key=lambda n: (SCENARIOS.index(n) if n in SCENARIOS else len(SCENARIOS), n)):
+        lines += sections[name]
     md.write_text("\n".join(lines) + "\n")
     print(f"written: {md}")
+
+
+def _sections(text: str) -> dict[str, list[str]]:
+    """The per-scenario blocks of an earlier engines.md ("### name (" up to the next one)."""
+    out: dict[str, list[str]] = {}
+    name = None
+    for line in text.splitlines():
+        if line.startswith("### "):
+            name = line[4:].split(" (", 1)[0]
+            out[name] = []
+        if name is not None:
+            out[name].append(line)
+    return out
 
 
 if __name__ == "__main__":
