@@ -11,12 +11,15 @@ clockwise (+) or counter-clockwise (−), whichever side lies farther from the c
   counter-clockwise) in 50 m steps until the circle keeps late separation d + 50 m horizontally from
   the circles already placed and clears the terrain.
 
-In "stacked" mode the turning directions are then chosen together (`entry_directions`): the first
-ENTRY_S after the common arrival is flown for every combination of directions (up to
-MAX_DIRECTION_UAVS UAVs; beyond that one UAV at a time, from the greedy choice), each UAV along its
-circle at the last leg's TAS, its altitude moving from the target's towards its level at
-ENTRY_CLIMB_MPS, arrivals up to ENTRY_SKEW_S apart; the combination with the largest smallest 3D
-distance wins (fewest changes from the greedy choice on a tie). Without it, two UAVs that arrive
+In "stacked" mode the turning directions, and which UAV takes which of the levels the stack assigned,
+are then chosen together (`entry_directions`): the first ENTRY_S after the common arrival is flown for
+every combination (directions up to MAX_DIRECTION_UAVS UAVs, levels up to MAX_LEVEL_UAVS; beyond that
+one UAV's direction at a time, from the greedy choice), each UAV along its circle at the last leg's TAS,
+its altitude moving from the target's towards its level at ENTRY_CLIMB_MPS, arrivals up to ENTRY_SKEW_S
+apart; the combination with the largest smallest 3D distance wins (fewest changes from the greedy
+choice on a tie). A pair that converges after arriving then gets levels on opposite sides, so its
+vertical spacing builds twice as fast (ArduPlane SITL, plateau_3uav: UAV1 and UAV3 99 m apart 7 s after
+arriving when UAV1 kept the target altitude). Without it, two UAVs that arrive
 side by side may each turn towards the other's side and cross before the stack's spacing is reached
 (JSBSim, plateau_3uav_paper: 69 m apart 5 s after arriving, d = 100 m).
 
@@ -41,9 +44,10 @@ MAX_SPREAD_STEPS = 400  # 20 km: beyond that the targets are too crowded to spre
 MAX_STACK_LEVELS = 200
 ENTRY_S = 60.0  # the first minute after the arrival, while the stack's spacing builds up
 ENTRY_STEP_S = 1.0
-ENTRY_SKEW_S = (-2.0, 0.0, 2.0)  # arrivals a few seconds apart (mission files alone: up to 2 s in SITL)
+ENTRY_SKEW_S = (-1.0, 0.0, 1.0)  # arrivals up to 1 s apart (the issue's target; SITL, files alone: 0.1-1.9 s)
 ENTRY_CLIMB_MPS = 5.0  # climb or descent towards the level, below what the autopilot flies (6-7 m/s)
-MAX_DIRECTION_UAVS = 10  # every combination up to this many UAVs (2^10 = 1024)
+MAX_DIRECTION_UAVS = 10  # every combination of directions up to this many UAVs (2^10 = 1024)
+MAX_LEVEL_UAVS = 5  # and of which UAV takes which level up to this many (5! x 2^5 = 3840)
 
 
 @dataclass(frozen=True)
@@ -123,47 +127,60 @@ def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
 
 def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
                      terrain: Terrain) -> list[Circle]:
-    """The stacked circles with each UAV's turning direction chosen so that the first minute after the
-    common arrival keeps the UAVs farthest apart (see the module docstring). A direction whose circle
-    breaks the terrain clearance or the ceiling is not offered."""
+    """The stacked circles with each UAV's turning direction, and which UAV takes which of the levels
+    the stack assigned, chosen so that the first minute after the common arrival keeps the UAVs
+    farthest apart (see the module docstring). A circle that breaks the terrain clearance or the ceiling
+    is not offered."""
     n = len(requests)
     if n < 2:
         return circles
-    options: list[dict[str, tuple[Circle, np.ndarray]]] = []
-    for req, c, v in zip(requests, circles, speeds_mps, strict=True):
+    levels = [c.centre_m[2] for c in circles]
+    # Options per UAV: (direction, level index); the levels are permuted only up to MAX_LEVEL_UAVS UAVs.
+    permute = n <= MAX_LEVEL_UAVS
+    options: list[dict[tuple[str, int], tuple[Circle, np.ndarray]]] = []
+    for i, (req, c, v) in enumerate(zip(requests, circles, speeds_mps, strict=True)):
         opts = {}
         for direction in ("cw", "ccw"):
             t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-            cand = Circle((t.centre_m[0], t.centre_m[1], c.centre_m[2]), c.radius_m, direction)
-            if direction == c.direction or not clearance_problem(cand.samples_m(), terrain, req.profile):
-                opts[direction] = (cand, _entry_track_m(req, cand, v))
+            for k in range(n) if permute else (i,):
+                cand = Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
+                own = direction == c.direction and k == i
+                if own or not clearance_problem(cand.samples_m(), terrain, req.profile):
+                    opts[direction, k] = (cand, _entry_track_m(req, cand, v))
         options.append(opts)
-    cache: dict[tuple[int, int, str, str], float] = {}
+    cache: dict[tuple, float] = {}
 
-    def dist(i: int, j: int, a: str, b: str) -> float:
+    def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> float:
         if (i, j, a, b) not in cache:
             cache[i, j, a, b] = _entry_distance_m(options[i][a][1], options[j][b][1])
         return cache[i, j, a, b]
 
-    greedy = tuple(c.direction for c in circles)
+    greedy = tuple((c.direction, i) for i, c in enumerate(circles))
 
-    def score(combo: tuple[str, ...]) -> tuple[float, int]:
+    def score(combo: tuple) -> tuple[float, int]:
         closest = min(dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n))
         return closest, -sum(a != b for a, b in zip(combo, greedy, strict=True))
 
+    def combos():
+        for perm in itertools.permutations(range(n)) if permute else [tuple(range(n))]:
+            for dirs in itertools.product(("cw", "ccw"), repeat=n):
+                combo = tuple(zip(dirs, perm, strict=True))
+                if all(o in options[i] for i, o in enumerate(combo)):
+                    yield combo
+
     if n <= MAX_DIRECTION_UAVS:
-        best = max(itertools.product(*(tuple(o) for o in options)), key=score)
-    else:  # one UAV at a time, while that improves the closest pair
+        best = max(combos(), key=score)
+    else:  # one UAV's direction at a time, while that improves the closest pair
         best = greedy
         improved = True
         while improved:
             improved = False
             for i in range(n):
-                for direction in options[i]:
-                    trial = (*best[:i], direction, *best[i + 1:])
-                    if score(trial) > score(best):
+                for direction in ("cw", "ccw"):
+                    trial = (*best[:i], (direction, i), *best[i + 1:])
+                    if trial[i] in options[i] and score(trial) > score(best):
                         best, improved = trial, True
-    return [options[i][d][0] for i, d in enumerate(best)]
+    return [options[i][o][0] for i, o in enumerate(best)]
 
 
 def place_end_loiters(

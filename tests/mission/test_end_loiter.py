@@ -102,3 +102,23 @@ def test_entry_track_starts_at_the_target_and_climbs_at_the_entry_rate() -> None
     assert track[i0 + 10, 2] == pytest.approx(800.0 + 10 * ENTRY_CLIMB_MPS)
     assert track[-1, 2] == pytest.approx(950.0)
     assert np.allclose(np.hypot(track[i0:, 0] - 5000.0, track[i0:, 1] - 4500.0), 500.0)
+
+
+def test_the_converging_pair_takes_the_opposite_levels() -> None:
+    # plateau_3uav's targets and last-leg headings: UAV1 (east target, heading 22.6 deg) and UAV3 (north
+    # target, heading 87.4 deg) cross each other's way some 6 s after arriving, whichever way they turn
+    # (ArduPlane SITL: 86-100 m). In UAV order UAV1 would keep the target altitude and UAV3 descend;
+    # chosen together, UAV1 climbs and UAV3 descends, so their vertical spacing builds twice as fast.
+    def req(name, xy, heading_deg, radius_m):
+        h = np.radians(heading_deg)
+        return EndRequest(name, np.array([*xy, 800.0]), np.array([np.sin(h), np.cos(h)]), radius_m, PROFILE)
+
+    reqs = [req("UAV1", (20000.0, 19800.0), 22.6, 598.0), req("UAV2", (19800.0, 19800.0), 45.4, 509.0),
+            req("UAV3", (19800.0, 20000.0), 87.4, 550.0)]
+    speeds = [52.0, 48.0, 49.9]
+    in_order, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
+    chosen, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN, speeds)
+    assert sorted(c.centre_m[2] for c in chosen) == [650.0, 800.0, 950.0]  # the same three levels
+    assert {chosen[0].centre_m[2], chosen[2].centre_m[2]} == {650.0, 950.0}
+    assert (chosen[0].direction, chosen[2].direction) == ("cw", "ccw")  # each turns away from the other
+    assert _closest_entry_m(reqs, chosen, 50.0) > _closest_entry_m(reqs, in_order, 50.0)
