@@ -2,8 +2,11 @@
 
 One `np.random.SeedSequence(seed)` spawns one child per run; run k flies with the generator of child
 k only, so a run's draws and flight do not depend on how many processes fly the runs or in which
-order they finish. Run 0 is the nominal flight: the forecast itself as the truth, the zones at the
-given wind scale, and no draws beyond the turbulence seeds and hold starts. Runs 1..N-1 draw first,
+order they finish. Run 0 is the nominal flight, the prediction of the ArduPlane SITL flight: the
+forecast itself as the truth, steady (no background turbulence: SITL flies SIM_WIND_TURB 0, and
+JSBSim's light turbulence at low altitude alone moved arrivals by +-2 s, flightsim/wind.py), the
+zones at the given wind scale, and no draws beyond the turbulence seeds and hold starts. Runs 1..N-1
+fly the scenario's background turbulence and draw first,
 from their generator, the forecast error (flightsim/forecast_error.py: dv, ddir, the calm
 direction) and the zones' wind scale ~ U(monte_carlo_wind_scale_min, _max); the flight then draws
 its turbulence seeds and hold starts from the same generator.
@@ -51,12 +54,15 @@ class RunDraws:
     # Mean over the UAVs of (truth - forecast) along each one's start-to-target direction at its mean
     # route altitude: the part of the error that makes them early (+) or late (-). Filled by the flight.
     tailwind_error_mps: float = 0.0
+    # The scenario's background turbulence (flight.background_turbulence_severity); off in the nominal run.
+    background_turbulence: bool = True
 
 
 def draw_run(run: int, rng: np.random.Generator, flight: FlightChecks, nominal_wind_scale: float) -> RunDraws:
-    """Run 0: the nominal case (no draw). Other runs: the forecast error, then the zones' wind scale."""
+    """Run 0: the nominal case (no draw, no background turbulence). Other runs: the forecast error,
+    then the zones' wind scale."""
     if run == 0:
-        return RunDraws(ForecastError(), float(nominal_wind_scale))
+        return RunDraws(ForecastError(), float(nominal_wind_scale), background_turbulence=False)
     err = ForecastError.draw(flight, rng)
     scale = float(rng.uniform(flight.monte_carlo_wind_scale_min, flight.monte_carlo_wind_scale_max))
     return RunDraws(err, scale)

@@ -14,11 +14,13 @@ phase-locked and released by the ground-station logic of flightsim/release.py, a
 
 Written into the folder (atomically): `flight.json` (with `engine: "jsbsim"`, per UAV `waypoint_times`
 [{seq, predicted_s, flown_s}] like the SITL engine's, and the releases), `<name>.trajectory.csv`,
-`<name>.tlog` of the nominal flight (run 0: the given wind scale, turbulence and start seeded from
-`seed`).
+`<name>.tlog` of the nominal flight (run 0: the given wind scale, the zones' turbulence and the start
+seeded from `seed`).
 
 The wind flown is the truth (flightsim/wind.py `for_flight`): the scenario's forecast (steady or
-layered) plus the wind zones scaled by `wind_scale`; in the nominal flight the forecast exactly.
+layered) plus the wind zones scaled by `wind_scale`; in the nominal flight the forecast exactly and
+without the background turbulence (the air the SITL engine gives ArduPlane), in the Monte Carlo runs
+with it.
 Each UAV's arrival is checked against its own schedule's `arrival_time_s` (|error| <=
 `flight.max_arrival_error_s`); flight.json has per UAV `planned_arrival_s` and `arrival_error_s`.
 
@@ -238,7 +240,8 @@ def _fly(plan: _Plan, draws: RunDraws, rng: np.random.Generator, progress=None,
         start = None if sched is None else _hold_start(plan.scenario, sched, rng)
         setups.append(replace(s, seed=int(seeds[i]), start=start))
     truth = draws.forecast_error.truth(plan.scenario.wind)
-    wind = WindField.for_flight(plan.scenario, truth, draws.zone_wind_scale)
+    wind = WindField.for_flight(plan.scenario, truth, draws.zone_wind_scale,
+                                background_turbulence=draws.background_turbulence)
     traces = simulate(setups, plan.scenario, wind, plan.max_time_s + loiter_check_s, progress=progress,
                       loiter_check_s=loiter_check_s)
     return traces, check_flight(traces, plan.scenario, plan.planned_arrival_s, plan.planned_by_uav)

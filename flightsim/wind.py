@@ -11,7 +11,14 @@ Inside a sphere of radius R the wind is the zone's vector times a cosine taper o
 planner's threat sphere is (time "inside a wind zone" is time with r < R). Zones add up where they
 overlap. Turbulence: the largest `turbulence_severity` of the zones the aircraft is inside, and at
 least the scenario's `flight.background_turbulence_severity` everywhere (Dryden, JSBSim's milspec
-model, seeded per aircraft by the simulation).
+model, seeded per aircraft by the simulation) unless the flight asks for no background turbulence:
+the nominal flight (flightsim/monte_carlo.py `draw_run`) flies the steady forecast as the SITL
+engine gives it to ArduPlane (SIM_WIND_TURB 0). Why: JSBSim takes the Dryden intensity of a
+severity from MIL-F-8785C's altitude table at the aircraft's altitude above sea level (its ground is
+at sea level here); severity 2 is sigma ~1 m/s per axis at 0.3-1.5 km MSL (headwind_69n) but
+~0.01 m/s at 4-5 km MSL (the plateau scenarios). Over a 600 s route that gust, integrated along
+the track, moved each arrival by +-2 s (1 sigma, measured over 9 seeds on headwind_69n)
+independently per UAV; ArduPlane in the same wind without turbulence was within 0.6 s.
 
 Positions are (n, 3) local [x, y, z] in metres; wind vectors are (n, 3) [east, north, up] m/s
 (where the air moves towards).
@@ -59,15 +66,16 @@ class WindField:
 
     @classmethod
     def for_flight(cls, scenario: Scenario, truth: WindForecast, zone_scale: float = 1.0,
-                   turbulence: bool = True) -> WindField:
+                   turbulence: bool = True, background_turbulence: bool = True) -> WindField:
         """What one flight flies in: the truth's background wind as it is (the forecast itself in the
         nominal run, flightsim/forecast_error.py in a Monte Carlo run) plus the zones scaled by
-        `zone_scale`."""
-        return cls._build(scenario, truth, zone_scale, 1.0, turbulence, True)
+        `zone_scale`; the scenario's background turbulence only with `background_turbulence` (the
+        zones' own turbulence with `turbulence`)."""
+        return cls._build(scenario, truth, zone_scale, 1.0, turbulence, True, background_turbulence)
 
     @classmethod
     def _build(cls, scenario: Scenario, fc: WindForecast, zone_scale: float, background_scale: float,
-               turbulence: bool, background: bool) -> WindField:
+               turbulence: bool, background: bool, background_turbulence: bool = True) -> WindField:
         zones = scenario.wind_zones
         fl = scenario.flight
         steady = fc.vector_mps(0.0) if not fc.layers else np.zeros(2)
@@ -85,7 +93,8 @@ class WindField:
             severities=np.array([z.turbulence_severity for z in zones], dtype=int),
             background_mps=background_scale * bg,
             turbulence=turbulence,
-            background_severity=int(fl.background_turbulence_severity) if background else 0,
+            background_severity=(int(fl.background_turbulence_severity)
+                                 if background and background_turbulence else 0),
             layer_z_m=layer_z, layer_mps=background_scale * layer_mps,
         )
 

@@ -21,6 +21,8 @@ from flightsim.forecast_error import ForecastError
 from flightsim.monte_carlo import RunDraws, RunSummary, csv_bytes, csv_columns, draw_run, statistics
 from flightsim.monte_carlo_figure import write_monte_carlo_figure
 from flightsim.simulate import Trace
+from flightsim.wind import WindField
+from planner.scenario import WindZone
 from planner.wind import WindForecast, WindLayer, wind_vector_mps
 from tests.flightsim.helpers import flat_scenario, flat_toml, write_plan
 
@@ -43,7 +45,8 @@ def test_forecast_error_draws_are_deterministic_and_within_the_bounds():
     a, b = _draws(7, 300), _draws(7, 300)
     assert a == b
     assert a != _draws(8, 300)
-    assert a[0] == RunDraws(ForecastError(), 1.0)  # run 0 is the nominal flight
+    assert a[0] == RunDraws(ForecastError(), 1.0, background_turbulence=False)  # run 0 is the nominal flight
+    assert all(d.background_turbulence for d in a[1:])
     dv = np.array([d.forecast_error.speed_error_mps for d in a[1:]])
     ddir = np.array([d.forecast_error.dir_error_deg for d in a[1:]])
     scale = np.array([d.zone_wind_scale for d in a[1:]])
@@ -69,6 +72,22 @@ def test_no_error_bounds_draw_nothing_but_the_zone_scale():
     d = draw_run(3, np.random.default_rng(1), flight, 1.0)
     assert d.forecast_error.speed_error_mps == 0.0 and d.forecast_error.dir_error_deg == 0.0
     assert d.forecast_error.truth(WindForecast(270.0, 5.0)) == WindForecast(270.0, 5.0)
+
+
+def test_nominal_run_flies_no_background_turbulence_but_the_zones_own():
+    """The nominal flight is the prediction of the SITL flight, which flies the forecast without
+    turbulence (SIM_WIND_TURB 0): the scenario's background severity is off in it, a zone's own
+    severity is kept; a Monte Carlo run flies the background severity everywhere."""
+    zone = WindZone(x_m=5000.0, y_m=0.0, z_m=300.0, radius_m=1000.0, wind_east_mps=0.0, wind_north_mps=5.0,
+                    wind_up_mps=0.0, turbulence_severity=4, taper_m=200.0)
+    s = dataclasses.replace(flat_scenario(background_turbulence_severity=2), wind_zones=(zone,))
+    out = (0.0, 0.0, 300.0)
+    for run, expected_out in ((0, 0), (1, 2)):
+        draws = draw_run(run, np.random.default_rng(3), s.flight, 1.0)
+        wind = WindField.for_flight(s, draws.forecast_error.truth(s.wind), draws.zone_wind_scale,
+                                    background_turbulence=draws.background_turbulence)
+        assert wind.sample_point(*out)[3] == expected_out
+        assert wind.sample_point(5000.0, 0.0, 300.0)[3] == 4
 
 
 def test_truth_rotates_offsets_turns_round_and_fills_a_calm():
@@ -207,3 +226,23 @@ def test_schedule_keeping_in_jsbsim_holds_the_arrival_in_a_wind_the_schedule_did
     kept = fly_plan_dir(d, progress=False, seed=2, loiter_check_s=0.0, keep_schedule=True)
     assert abs(kept.result.uavs[0].arrival_error_s) < 1.0, kept.result.failures
     assert kept.passed and json.loads((d / "flight.json").read_text())["schedule_keeping"] is True
+
+
+@pytest.mark.slow
+def test_nominal_flight_in_a_low_steady_wind_arrives_as_scheduled_whatever_the_background_turbulence(tmp_path):
+    """headwind_69n's case: a 300 m MSL base, a steady 3 m/s wind the schedule knows, background severity
+    2. JSBSim's Dryden severity 2 is sigma ~1 m/s per axis at 0.3-1.5 km MSL (~0.01 m/s on the 4 km
+    plateau); flown in the nominal run it moved each arrival by +-2 s at random, where ArduPlane (SITL:
+    no turbulence) kept the schedule within 0.6 s. The nominal run flies the forecast alone: the same
+    flight as without background turbulence, on time."""
+    from flightsim.validate import fly_plan_dir
+
+    errs = {}
+    for sev in (2, 0):
+        text = (flat_toml(1).replace("base_altitude_msl_m = 4000.0", "base_altitude_msl_m = 300.0")
+                + f"\n[flight]\nbackground_turbulence_severity = {sev}\n\n[wind]\nfrom_deg = 45.0\nspeed_mps = 3.0\n")
+        d = write_plan(tmp_path, f"low_sev{sev}", text)
+        rep = fly_plan_dir(d, progress=False, seed=1, loiter_check_s=0.0)
+        errs[sev] = rep.result.uavs[0].arrival_error_s
+    assert errs[2] == errs[0]
+    assert abs(errs[2]) < 1.0
