@@ -24,11 +24,17 @@ MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_CHANGE_SPEED = 178
 ARDUPLANE_MODE_AUTO = 10
 MAV_MISSION_INVALID_SEQUENCE = 13
+MAV_MISSION_OPERATION_CANCELLED = 15
+UPLOAD_ATTEMPTS = 3
 GCS_SYSID = 255
 
 
 class LinkError(RuntimeError):
     """A vehicle did not answer as the protocol says (the message names the vehicle and the step)."""
+
+
+class _Cancelled(Exception):
+    """The vehicle cancelled an upload (MAV_MISSION_OPERATION_CANCELLED)."""
 
 
 class VehicleLink:
@@ -70,8 +76,19 @@ class VehicleLink:
                 return
         raise LinkError(f"{self.name}: no 3D GPS fix within {timeout_s:g} s")
 
-    def upload(self, items: list[MissionItem], timeout_s: float = 60.0) -> None:
-        """The MISSION protocol upload; the vehicle must end with MISSION_ACK accepted."""
+    def upload(self, items: list[MissionItem], timeout_s: float = 60.0, attempts: int = UPLOAD_ATTEMPTS) -> None:
+        """The MISSION protocol upload; the vehicle must end with MISSION_ACK accepted. An upload the
+        vehicle cancels (its item timeout is simulated time, --speedup times faster than ours: on a loaded
+        machine it gave up on crossing_6uav's N10) is started again, up to `attempts` times in all."""
+        for attempt in range(1, attempts + 1):
+            try:
+                return self._upload_once(items, timeout_s)
+            except _Cancelled:
+                if attempt == attempts:
+                    raise LinkError(f"{self.name}: mission upload cancelled by the vehicle {attempts} times "
+                                    "(MISSION_ACK type 15: it timed out waiting for items)") from None
+
+    def _upload_once(self, items: list[MissionItem], timeout_s: float) -> None:
         self.m.mav.mission_count_send(self.sysid, 1, len(items), 0)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -83,6 +100,8 @@ class VehicleLink:
                     # A NAK for an answer that came after the vehicle had re-asked (its timeout is
                     # simulated time, which runs --speedup times faster): keep serving its requests.
                     continue
+                if msg.type == MAV_MISSION_OPERATION_CANCELLED:
+                    raise _Cancelled
                 if msg.type != 0:
                     raise LinkError(f"{self.name}: mission upload refused (MISSION_ACK type {msg.type})")
                 return
