@@ -29,7 +29,7 @@ class _ScriptedVehicle:
     def _item(self, sysid, comp, seq, *rest) -> None:
         self.sent.append(seq)
 
-    def recv_match(self, type=None, blocking=True, timeout=None):  # noqa: A002 (pymavlink's name)
+    def recv_match(self, type=None, blocking=True, timeout=None):  # pymavlink names the argument `type`
         return self.queue.pop(0) if self.queue else None
 
 
