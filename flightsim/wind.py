@@ -71,11 +71,11 @@ class WindField:
         nominal run, flightsim/forecast_error.py in a Monte Carlo run) plus the zones scaled by
         `zone_scale`; the scenario's background turbulence only with `background_turbulence` (the
         zones' own turbulence with `turbulence`)."""
-        return cls._build(scenario, truth, zone_scale, 1.0, turbulence, True, background_turbulence)
+        return cls._build(scenario, truth, zone_scale, 1.0, turbulence, background_turbulence)
 
     @classmethod
     def _build(cls, scenario: Scenario, fc: WindForecast, zone_scale: float, background_scale: float,
-               turbulence: bool, background: bool, background_turbulence: bool = True) -> WindField:
+               turbulence: bool, background_turbulence: bool) -> WindField:
         zones = scenario.wind_zones
         fl = scenario.flight
         steady = fc.vector_mps(0.0) if not fc.layers else np.zeros(2)
@@ -93,8 +93,7 @@ class WindField:
             severities=np.array([z.turbulence_severity for z in zones], dtype=int),
             background_mps=background_scale * bg,
             turbulence=turbulence,
-            background_severity=(int(fl.background_turbulence_severity)
-                                 if background and background_turbulence else 0),
+            background_severity=int(fl.background_turbulence_severity) if background_turbulence else 0,
             layer_z_m=layer_z, layer_mps=background_scale * layer_mps,
         )
 

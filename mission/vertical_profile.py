@@ -48,12 +48,11 @@ class ClimbLimits:
 class FlownProfile:
     slope: np.ndarray  # (n_leg,) flown 3D metres per horizontal metre, per leg
     flown_z_m: np.ndarray  # (n_wp,) altitude (local z) flown abeam each waypoint
+    behind_m: np.ndarray  # (n_wp,) flown minus planned altitude at each waypoint (negative: below the plan)
+    grade: np.ndarray  # (n_leg,) planned grade (dz / horizontal length)
+    speeds_mps: np.ndarray  # (n_leg,) TAS each leg is flown at
     max_grade_up: np.ndarray  # (n_leg,) steepest climb grade the limit allows at the leg's airspeed
     max_grade_down: np.ndarray  # (n_leg,) steepest dive grade (positive number)
-
-    def behind_m(self, waypoints_m: np.ndarray) -> np.ndarray:
-        """(n_wp,) flown minus planned altitude at each waypoint (negative: below the plan)."""
-        return self.flown_z_m - np.asarray(waypoints_m, dtype=float)[:, 2]
 
 
 def _max_grade(rate_mps: float, speed_mps: np.ndarray) -> np.ndarray:
@@ -101,7 +100,8 @@ def flown_profile(waypoints_m: np.ndarray, speeds_mps: np.ndarray, limits: Climb
         z[k + 1] = z0 + sum(length * q for length, q in pieces)
         if s < h[k] and abs(z[k + 1] - p[k + 1, 2]) < 1e-6:
             z[k + 1] = p[k + 1, 2]  # met and tracked: no rounding residue
-    return FlownProfile(slope=slope, flown_z_m=z, max_grade_up=up, max_grade_down=down)
+    return FlownProfile(slope=slope, flown_z_m=z, behind_m=z - p[:, 2], grade=grade, speeds_mps=v,
+                        max_grade_up=up, max_grade_down=down)
 
 
 def climb_limits_of(profile: Profile) -> ClimbLimits | None:
@@ -115,14 +115,10 @@ def climb_limits_of(profile: Profile) -> ClimbLimits | None:
 def rate_limited_legs(waypoints_m: np.ndarray, speeds_mps: np.ndarray, limits: ClimbLimits) -> list[str]:
     """One line per leg steeper than the limits allow at its airspeed: planned and flown angle, and how
     far below (or above) the plan the aircraft is at the leg's end."""
-    p = np.asarray(waypoints_m, dtype=float)
-    prof = flown_profile(p, speeds_mps, limits)
-    d = np.diff(p, axis=0)
-    grade = d[:, 2] / np.hypot(d[:, 0], d[:, 1])
-    behind = prof.behind_m(p)
-    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), grade.shape)
+    prof = flown_profile(waypoints_m, speeds_mps, limits)
+    behind, v = prof.behind_m, prof.speeds_mps
     out = []
-    for k, g in enumerate(grade):
+    for k, g in enumerate(prof.grade):
         up = g > prof.max_grade_up[k]
         if not up and -g <= prof.max_grade_down[k]:
             continue
