@@ -24,6 +24,7 @@ from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
 from mission.end_loiter import EndRequest, place_end_loiters
+from mission.geodesy import true_to_local_en
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
@@ -216,14 +217,13 @@ def _route(
     prof = uav.profile
     key = f"uavs[{index}]"
     wps = np.array(raw["waypoints_m"], dtype=float)
-    base = scenario.origin.base_altitude_msl_m
     dt_k = scenario.atmosphere.temperature_offset_k
     reasons: list[str] = []
     try:
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
-            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                           scenario.wind, climb_limits_of(prof))
+            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg,
+                                           scenario.origin, dt_k, scenario.wind, climb_limits_of(prof))
             feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
@@ -237,8 +237,8 @@ def _route(
                 reasons.append(sol.reason)
         else:
             speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
-            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                  scenario.wind, climb_limits_of(prof))
+            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, scenario.origin,
+                                  dt_k, scenario.wind, climb_limits_of(prof))
             feasible = True
             arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
@@ -300,14 +300,17 @@ def _start_and_end(
 
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude, in the forecast
-    wind there (wind triangle along the run-in's track, which is the first leg's heading)."""
+    wind there (wind triangle along the run-in's track, which is the first leg's heading; the wind in
+    local components at the run-in's middle, as the legs' in mission.route_timing)."""
     alt = scenario.origin.base_altitude_msl_m + hold.gate_m[2]
     tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
     if scenario.wind.is_calm:
         return hold.run_in_m / tas
     track = np.asarray(route.waypoints_m[0, :2] - hold.gate_m[:2], dtype=float)
     track = track / max(float(np.hypot(*track)), 1e-9)
-    gs = float(ground_speed_mps(tas, track, scenario.wind.vector_mps(alt)))
+    middle = 0.5 * (np.asarray(hold.gate_m, dtype=float) + route.waypoints_m[0])
+    wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(alt))[0]
+    gs = float(ground_speed_mps(tas, track, wind))
     if not gs > 0:
         raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
                            f"to the route start be flown at {tas:.1f} m/s TAS")

@@ -117,3 +117,27 @@ def local_to_geodetic(origin: Origin, xyz_m: np.ndarray) -> np.ndarray:
         lon = lon + step_lon
     lon_deg = (np.degrees(lon) + 180.0) % 360.0 - 180.0
     return np.column_stack([np.degrees(lat), lon_deg, xyz[:, 2] + f.h0])
+
+
+def true_to_local_en(origin: Origin, xyz_m: np.ndarray, en: np.ndarray) -> np.ndarray:
+    """Horizontal vectors given in true (east, north) components at local points -> the same vectors in
+    local (x, y) components, (n, 2); `xyz_m` (n, 3), `en` (n, 2).
+
+    The local axes are true east and north at the origin only: away from it the meridians converge, and
+    true north at a point lies turned from local y by the meridian convergence, about Δlon · sin(lat)
+    (0.45° 74 km east of the origin at 34° N). A wind forecast (degrees true) or any other vector read
+    in true directions is turned by that angle here. The tangent plane's own scale (it shrinks lengths
+    by less than (d/R)²/2, under 1e-4 within 90 km) is left out: the result has the length of `en`."""
+    xyz = _as_rows(xyz_m, "true_to_local_en")
+    v = np.asarray(en, dtype=float).reshape(-1, 2)
+    f = _Frame(origin)
+    lla = local_to_geodetic(origin, xyz)
+    lat, lon = np.radians(lla[:, 0]), np.radians(lla[:, 1])
+    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
+    # true north at the point (ECEF unit vector) projected on the tangent plane's axes, then normalized
+    north = np.stack([-sl * co, -sl * so, cl], axis=-1)
+    nx, ny = _dot(north, f.east), _dot(north, f.north)
+    norm = np.hypot(nx, ny)
+    nx, ny = nx / norm, ny / norm
+    # true east is true north turned 90° clockwise (x east, y north)
+    return np.column_stack([v[:, 0] * ny + v[:, 1] * nx, -v[:, 0] * nx + v[:, 1] * ny])

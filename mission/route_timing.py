@@ -13,7 +13,13 @@ whole-metre acceptance radii, and the fly-by timing of all that.
   late turn; the timing uses the written radii. Below 20 m (gentle turns) the file says 20 m and the
   aircraft switches a little early; the timing keeps the fly-by arc, which L1 flies the same way.
 - Wind: every leg is flown in the forecast wind at its mean altitude (`leg_wind_mps`); mission.timing
-  turns that into ground speeds (wind triangle) and arc times. A calm forecast is still air.
+  turns that into ground speeds (wind triangle) and arc times. A calm forecast is still air. The
+  forecast is in true directions (degrees true); the local frame's axes are true east and north only
+  at the origin, so each leg's wind is turned into local components at the leg's midpoint
+  (`mission.geodesy.true_to_local_en`: the meridian convergence, Δlon · sin(lat)). Measured on
+  crosswind_75km (74 km east at 34° N, 12 m/s from the south): 0.45° at the far end, where the
+  crosswind then has 0.09 m/s of headwind; 1.55 s over the route, flown alike by JSBSim and ArduPlane
+  SITL (both apply the wind in true directions at the aircraft).
 - `solve_route_speed` solves for one common TAS V (`solve_common_airspeed`) and then moves V within a
   few tenths of a m/s so that the arrival predicted from the *rounded* EAS items and the written
   radii is as close to T as the 0.01 m/s steps allow.
@@ -27,9 +33,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.atmosphere import eas2tas
+from mission.geodesy import true_to_local_en
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
 from mission.vertical_profile import ClimbLimits
+from planner.scenario import Origin
 from planner.wind import WindForecast
 
 EAS_DECIMALS = 2  # ArduPlane stores the commanded airspeed in whole cm/s
@@ -59,12 +67,15 @@ def leg_mean_alt_amsl_m(waypoints_m: np.ndarray, base_altitude_msl_m: float) -> 
     return base_altitude_msl_m + 0.5 * (p[:-1, 2] + p[1:, 2])
 
 
-def leg_wind_mps(waypoints_m: np.ndarray, base_altitude_msl_m: float,
-                 forecast: WindForecast | None) -> np.ndarray | None:
-    """The forecast wind (n_leg, 2) at each leg's mean altitude; None in a calm (or no) forecast."""
+def leg_wind_mps(waypoints_m: np.ndarray, origin: Origin, forecast: WindForecast | None) -> np.ndarray | None:
+    """The forecast wind (n_leg, 2) at each leg's mean altitude, in local (x, y) components at the leg's
+    midpoint (the forecast's true east/north turned by the meridian convergence there); None in a calm
+    (or no) forecast."""
     if forecast is None or forecast.is_calm:
         return None
-    return forecast.vector_mps(leg_mean_alt_amsl_m(waypoints_m, base_altitude_msl_m))
+    p = np.asarray(waypoints_m, dtype=float)
+    true_en = forecast.vector_mps(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m))
+    return true_to_local_en(origin, 0.5 * (p[:-1] + p[1:]), true_en)
 
 
 def eas_for_tas_mps(
@@ -89,7 +100,7 @@ def route_timing(
     waypoints_m: np.ndarray,
     eas_mps: np.ndarray,
     max_bank_deg: float,
-    base_altitude_msl_m: float,
+    origin: Origin,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
     climb_limits: ClimbLimits | None = None,
@@ -97,13 +108,13 @@ def route_timing(
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
     eas = np.asarray(eas_mps, dtype=float)
-    tas = eas * eas2tas(leg_mean_alt_amsl_m(p, base_altitude_msl_m), temperature_offset_k)
+    tas = eas * eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
     # The radii are geometry (the still-air fly-by distance at the TAS); only the times feel the wind.
     ideal = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
     path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written,
-                       leg_wind_mps(p, base_altitude_msl_m, forecast), climb_limits)
+                       leg_wind_mps(p, origin, forecast), climb_limits)
     return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
@@ -113,16 +124,15 @@ def route_for_tas(
     min_mps: float,
     max_mps: float,
     max_bank_deg: float,
-    base_altitude_msl_m: float,
+    origin: Origin,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
     climb_limits: ClimbLimits | None = None,
 ) -> RouteTiming:
     """The route flown with the EAS items of one common TAS (in the forecast wind, if any)."""
-    alt = leg_mean_alt_amsl_m(waypoints_m, base_altitude_msl_m)
+    alt = leg_mean_alt_amsl_m(waypoints_m, origin.base_altitude_msl_m)
     eas = eas_for_tas_mps(tas_mps, alt, temperature_offset_k, min_mps, max_mps)
-    return route_timing(waypoints_m, eas, max_bank_deg, base_altitude_msl_m, temperature_offset_k, forecast,
-                        climb_limits)
+    return route_timing(waypoints_m, eas, max_bank_deg, origin, temperature_offset_k, forecast, climb_limits)
 
 
 def solve_route_speed(
@@ -131,7 +141,7 @@ def solve_route_speed(
     min_mps: float,
     max_mps: float,
     max_bank_deg: float,
-    base_altitude_msl_m: float,
+    origin: Origin,
     temperature_offset_k: float,
     forecast: WindForecast | None = None,
     climb_limits: ClimbLimits | None = None,
@@ -140,12 +150,12 @@ def solve_route_speed(
     items fly."""
     sol = solve_common_airspeed(
         waypoints_m, arrival_s, min_mps, max_mps, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M,
-        leg_wind_mps=leg_wind_mps(waypoints_m, base_altitude_msl_m, forecast), climb_limits=climb_limits,
+        leg_wind_mps=leg_wind_mps(waypoints_m, origin, forecast), climb_limits=climb_limits,
     )
 
     def route(v: float) -> RouteTiming:
-        return route_for_tas(waypoints_m, v, min_mps, max_mps, max_bank_deg, base_altitude_msl_m,
-                             temperature_offset_k, forecast, climb_limits)  # fmt: skip
+        return route_for_tas(waypoints_m, v, min_mps, max_mps, max_bank_deg, origin, temperature_offset_k,
+                             forecast, climb_limits)  # fmt: skip
 
     best = route(sol.speed_mps)
     if not sol.feasible:

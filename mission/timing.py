@@ -6,8 +6,9 @@ Model (also in the README, "Timing"):
 - t = 0 is the route start: the UAV passes the first point, heading along the first leg, already at
   the first leg's airspeed (the mission's hold and run-in bring it there). Speeds are true airspeeds
   (mission.route_timing derives them from the EAS items written). The planner avoids the wind zones;
-  the air moves with the forecast wind (`leg_wind_mps`, one steady (east, north) vector per leg, the
-  forecast at the leg's mean altitude; none: still air).
+  the air moves with the forecast wind (`leg_wind_mps`, one steady vector per leg in local (x, y)
+  components, the forecast at the leg's mean altitude turned into the local frame at the leg's middle
+  by mission.route_timing; none: still air).
 - Wind (planner.wind_triangle): the path is a fixed ground track (L1 tracks the ground path) flown at
   the leg's TAS. A straight piece of horizontal length h takes h / ground speed, the along-track
   ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h = V / sqrt(1 + γ²) (the

@@ -144,7 +144,7 @@ def build_one(wps: np.ndarray, arrival_s: float, alt_frame: str = "relative", te
     terrain, prof = terrain or g_terrain, prof or g_prof
     base = GOLDEN_ORIGIN.base_altitude_msl_m
     wps = np.asarray(wps, dtype=float)
-    sol, route = solve_route_speed(wps, arrival_s, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, 0.0)
+    sol, route = solve_route_speed(wps, arrival_s, prof.min_mps, prof.max_mps, prof.max_bank_deg, GOLDEN_ORIGIN, 0.0)
     assert sol.feasible
     r_h = loiter_radius_m(float(route.tas_mps[0]), prof.max_bank_deg, 1.25)
     (hold,), problems = place_holds([HoldRequest("UAV1", wps[0], first_leg_heading(wps), r_h, prof)], 1500.0,

@@ -51,7 +51,7 @@ def test_layout_home_takeoff_hold_release_start_route_loiter() -> None:
 def test_speed_items_only_where_the_rounded_eas_changes() -> None:
     terrain, prof = golden_world()
     eas = np.array([40.0, 40.0, 42.5, 42.5])
-    route = route_timing(PATH, eas, prof.max_bank_deg, BASE, 0.0)
+    route = route_timing(PATH, eas, prof.max_bank_deg, GOLDEN_ORIGIN, 0.0)
     _, hold, end = build_one(PATH, 260.0)
     m = build_mission(GOLDEN_ORIGIN, terrain, route, hold.circle, 39.5, end).mission
     cmds = [(it.command, it.param2) for it in m.items[ROUTE_START_SEQ + 1 : -1]]

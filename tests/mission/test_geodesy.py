@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.geodesy import WGS84_A_M, geodetic_to_local, local_to_geodetic
+from mission.geodesy import WGS84_A_M, geodetic_to_local, local_to_geodetic, true_to_local_en
 from mission.items import MissionError
 from planner.scenario import Origin
 
@@ -72,3 +72,35 @@ def test_vectorized_equals_row_by_row() -> None:
 def test_bad_shape_is_a_mission_error() -> None:
     with pytest.raises(MissionError, match="shape"):
         local_to_geodetic(PAPER, np.zeros((4, 2)))
+
+
+def _true_axes_by_differences(origin: Origin, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (n, 2) in the local frame along which latitude and longitude grow (true north and
+    east), by finite differences of the exact conversion."""
+    lla = local_to_geodetic(origin, xyz)
+    north = geodetic_to_local(origin, lla + np.array([1e-5, 0.0, 0.0]))[:, :2] - xyz[:, :2]
+    east = geodetic_to_local(origin, lla + np.array([0.0, 1e-5, 0.0]))[:, :2] - xyz[:, :2]
+    return (north / np.linalg.norm(north, axis=1)[:, None], east / np.linalg.norm(east, axis=1)[:, None])
+
+
+@settings(max_examples=100, deadline=None)
+@given(origins, st.lists(st.tuples(coord, coord, height), min_size=1, max_size=10))
+def test_true_directions_in_local_components(origin: Origin, pts: list) -> None:
+    xyz = np.array(pts, dtype=float)
+    north, east = _true_axes_by_differences(origin, xyz)
+    n = len(xyz)
+    assert np.allclose(true_to_local_en(origin, xyz, np.tile([0.0, 1.0], (n, 1))), north, atol=1e-6)
+    # east is taken perpendicular to north: the tangent plane is not conformal to 1e-4 within 30 km
+    assert np.allclose(true_to_local_en(origin, xyz, np.tile([1.0, 0.0], (n, 1))), east, atol=1e-4)
+
+
+def test_meridian_convergence_east_of_the_origin() -> None:
+    """74 km east of the origin at 34 deg N, true north lies turned west of local y by about
+    dlon * sin(lat) (0.45 deg): a 12 m/s wind from the south has 0.09 m/s towards local -x there."""
+    xyz = np.array([[74_000.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 60_000.0, 0.0]])
+    w = true_to_local_en(PAPER, xyz, np.tile([0.0, 12.0], (3, 1)))
+    dlon = math.radians(local_to_geodetic(PAPER, xyz[:1])[0, 1] - PAPER.lon_deg)
+    assert math.atan2(-w[0, 0], w[0, 1]) == pytest.approx(dlon * math.sin(math.radians(34.0)), rel=0.01)
+    assert w[0, 0] == pytest.approx(-0.094, abs=0.001)
+    assert np.allclose(w[1:], [[0.0, 12.0]] * 2, atol=1e-9)  # on the origin's meridian: no turn
+    assert np.allclose(np.linalg.norm(w, axis=1), 12.0)

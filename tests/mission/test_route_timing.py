@@ -14,14 +14,16 @@ from mission.route_timing import (
     solve_route_speed,
 )
 from mission.timing import fly_by_path
+from planner.scenario import Origin
 
-BASE = 4000.0
+ORIGIN = Origin(34.0, 92.0, 4000.0)
+BASE = ORIGIN.base_altitude_msl_m
 # Level, then a climb of 600 m, then level again.
 CLIMB = np.array([[0.0, 0.0, 300.0], [5000.0, 0.0, 300.0], [11000.0, 2000.0, 900.0], [18000.0, 2500.0, 900.0]])
 
 
 def test_a_climbing_leg_gets_a_lower_eas_than_the_level_leg_before_it() -> None:
-    r = route_for_tas(CLIMB, 50.0, 40.0, 60.0, 30.0, BASE, 0.0)
+    r = route_for_tas(CLIMB, 50.0, 40.0, 60.0, 30.0, ORIGIN, 0.0)
     assert r.eas_mps[1] < r.eas_mps[0] and r.eas_mps[2] < r.eas_mps[1]
     assert np.all(np.round(r.eas_mps, 2) == r.eas_mps)
     alt = leg_mean_alt_amsl_m(CLIMB, BASE)
@@ -45,11 +47,11 @@ def test_rounding_never_leaves_the_tas_range() -> None:
 
 @pytest.mark.parametrize("arrival_s", [330.0, 380.0, 430.0])
 def test_the_rounded_eas_items_reproduce_the_arrival_time(arrival_s) -> None:
-    sol, r = solve_route_speed(CLIMB, arrival_s, 40.0, 60.0, 30.0, BASE, 0.0)
+    sol, r = solve_route_speed(CLIMB, arrival_s, 40.0, 60.0, 30.0, ORIGIN, 0.0)
     assert sol.feasible
     assert abs(r.path.arrival_s - arrival_s) < 0.05
     # Recomputed from the items as written (the vehicle's view): same prediction.
-    again = route_timing(CLIMB, r.eas_mps, 30.0, BASE, 0.0)
+    again = route_timing(CLIMB, r.eas_mps, 30.0, ORIGIN, 0.0)
     assert again.path.arrival_s == pytest.approx(r.path.arrival_s, abs=1e-9)
     tas = r.eas_mps * eas2tas(leg_mean_alt_amsl_m(CLIMB, BASE))
     direct = fly_by_path(CLIMB, tas, 30.0, 20.0, r.acceptance_m)
@@ -57,6 +59,6 @@ def test_the_rounded_eas_items_reproduce_the_arrival_time(arrival_s) -> None:
 
 
 def test_infeasible_arrival_is_reported_with_the_clamped_route() -> None:
-    sol, r = solve_route_speed(CLIMB, 100.0, 40.0, 60.0, 30.0, BASE, 0.0)
+    sol, r = solve_route_speed(CLIMB, 100.0, 40.0, 60.0, 30.0, ORIGIN, 0.0)
     assert not sol.feasible and "max_mps" in sol.reason
     assert np.all(r.tas_mps <= 60.0 + 1e-9)

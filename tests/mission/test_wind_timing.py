@@ -7,11 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from mission.geodesy import true_to_local_en
 from mission.route_timing import leg_wind_mps, route_for_tas, solve_route_speed
 from mission.timing import fly_by_path, solve_common_airspeed, turn_radius_m
+from planner.scenario import Origin
 from planner.wind import WindForecast, WindLayer
 
-BASE = 4000.0
+ORIGIN = Origin(34.0, 92.0, 4000.0)
+BASE = ORIGIN.base_altitude_msl_m
 # east 6 km, then a 90 deg left turn north 6 km, level
 L_TURN = np.array([[0.0, 0.0, 500.0], [6000.0, 0.0, 500.0], [6000.0, 6000.0, 500.0]])
 ZIGZAG = np.array([[0.0, 0.0, 300.0], [4000.0, 1000.0, 350.0], [8000.0, 0.0, 420.0], [12000.0, 1500.0, 400.0],
@@ -32,8 +35,8 @@ def test_zero_wind_is_bit_identical_to_still_air():
         a = fly_by_path(wp, v, 30.0, 20.0, 255.0)
         b = fly_by_path(wp, v, 30.0, 20.0, 255.0, leg_wind_mps=np.zeros((len(wp) - 1, 2)))
         assert a.eta_s.tobytes() == b.eta_s.tobytes()
-    assert leg_wind_mps(ZIGZAG, BASE, WindForecast()) is None
-    assert leg_wind_mps(ZIGZAG, BASE, None) is None
+    assert leg_wind_mps(ZIGZAG, ORIGIN, WindForecast()) is None
+    assert leg_wind_mps(ZIGZAG, ORIGIN, None) is None
 
 
 def test_straight_leg_in_a_headwind_and_a_crosswind():
@@ -88,12 +91,13 @@ def test_common_tas_arrives_at_T_in_the_wind_and_needs_more_airspeed_against_it(
 
 def test_route_speed_in_a_layered_forecast_and_the_rounded_items():
     fc = WindForecast(layers=(WindLayer(4000.0, 250.0, 4.0), WindLayer(5000.0, 260.0, 16.0)))
-    sol, route = solve_route_speed(ZIGZAG, 300.0, 40.0, 60.0, 30.0, BASE, 0.0, fc)
+    sol, route = solve_route_speed(ZIGZAG, 300.0, 40.0, 60.0, 30.0, ORIGIN, 0.0, fc)
     assert sol.feasible
     assert abs(route.path.arrival_s - 300.0) < 0.05
     mean_alt = BASE + 0.5 * (ZIGZAG[:-1, 2] + ZIGZAG[1:, 2])
-    assert np.allclose(route.path.wind_mps, fc.vector_mps(mean_alt))
-    again = route_for_tas(ZIGZAG, sol.speed_mps, 40.0, 60.0, 30.0, BASE, 0.0, fc)
+    middle = 0.5 * (ZIGZAG[:-1] + ZIGZAG[1:])
+    assert np.allclose(route.path.wind_mps, true_to_local_en(ORIGIN, middle, fc.vector_mps(mean_alt)))
+    again = route_for_tas(ZIGZAG, sol.speed_mps, 40.0, 60.0, 30.0, ORIGIN, 0.0, fc)
     assert again.path.arrival_s == route.path.arrival_s
 
 
@@ -123,6 +127,36 @@ def test_export_in_the_forecast_wind_writes_the_wind_and_arrives_at_T(tmp_path, 
         assert sch["wind"] == s.wind.as_dict()
         assert abs(sch["arrival_error_s"]) < 0.05
         for leg in sch["legs"]:
+            # the forecast at the leg's altitude, in local components: turned by the meridian convergence,
+            # under 0.5 deg within the scenarios' 80 km
             expected = s.wind.vector_mps(leg["mean_alt_amsl_m"])
-            assert leg["wind_mps"] == pytest.approx(expected.tolist(), abs=1e-3)
+            got = np.array(leg["wind_mps"])
+            assert np.hypot(*got) == pytest.approx(np.hypot(*expected), abs=1e-3)
+            turned = math.atan2(expected[0] * got[1] - expected[1] * got[0], expected @ got)
+            assert abs(math.degrees(turned)) < 0.5
             assert 0 < leg["ground_speed_mps"] != leg["speed_tas_mps"]
+
+
+def test_the_wind_is_applied_in_true_directions_along_a_long_route():
+    """crosswind_75km's geometry: 74 km east at 34 deg N, 12 m/s from the south. True north turns 0.45 deg
+    west of local y by the far end (meridian convergence), so the crosswind has a headwind part there.
+    Both flight engines apply the forecast in true directions at the aircraft (JSBSim, and ArduPlane SITL:
+    measured 1.55 s more over the route than the local-axes timing predicted). Each leg's ground speed
+    must be the wind triangle on its true track, computed here from the waypoints' latitude/longitude."""
+    from mission.geodesy import local_to_geodetic
+
+    route_m = np.column_stack([np.linspace(2000.0, 76000.0, 11), np.full(11, 7000.0), np.full(11, 800.0)])
+    fc = WindForecast(180.0, 12.0)
+    r = route_for_tas(route_m, 50.0, 40.0, 60.0, 30.0, ORIGIN, 0.0, fc)
+    lla = local_to_geodetic(ORIGIN, route_m)
+    for k in range(len(route_m) - 1):
+        lat = math.radians(0.5 * (lla[k, 0] + lla[k + 1, 0]))
+        # the true bearing of the leg (a local equirectangular view is exact enough over 7 km)
+        dn = math.radians(lla[k + 1, 0] - lla[k, 0]) * 6_362_000.0
+        de = math.radians(lla[k + 1, 1] - lla[k, 1]) * 6_388_000.0 * math.cos(lat)
+        bearing = math.degrees(math.atan2(de, dn))
+        assert r.path.ground_speed_mps[k] == pytest.approx(gs(r.tas_mps[k], bearing, (0.0, 12.0)), abs=2e-3)
+    assert r.path.ground_speed_mps[-1] < r.path.ground_speed_mps[0] - 0.08  # 0.09 m/s of headwind at the end
+    # against the wind taken along the local axes everywhere: 1.5 s later at 50 m/s
+    local_axes = fly_by_path(route_m, r.tas_mps, 30.0, 20.0, r.acceptance_m, np.tile([0.0, 12.0], (10, 1)))
+    assert r.path.arrival_s - local_axes.arrival_s == pytest.approx(1.55, abs=0.1)
