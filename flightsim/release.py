@@ -18,6 +18,13 @@ controller, run by the ground station for every UAV, does that:
 - When the aircraft reaches the gate (anticipated by one update interval) close to its time, the
   controller says **release**: the ground station jumps the mission to the release item
   (MISSION_SET_CURRENT), and the aircraft flies straight G -> S -> first leg.
+- Wind (`HoldGeometry.wind_mps`, the forecast at the hold in local components, from the schedule): the
+  autopilot holds a TAS but the circle is fixed over the ground, so the ground speed along it swings
+  with the track, sqrt(V² - w_cross²) + w_along, and a lap takes longer than 2·pi·r / V. The speeds
+  are then solved from that time, t = ∫ r dchi / g(chi) along the arc still to fly (midpoint rule,
+  ARC_STEP_RAD), for both the final SETTLE_S at the nominal TAS and the speed before it. Taking the
+  TAS for the ground speed, the lock released 2.0-3.5 s late in a 12 m/s wind (JSBSim, crosswind_75km;
+  an offline kinematic hold: +2.3 s). In still air the closed forms below, bit for bit as before.
 
 Pure logic, no I/O: both flight engines (ArduPlane SITL and JSBSim) feed it positions and act on
 its commands, so the two engines start the route the same way.
@@ -28,10 +35,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 TWO_PI = 2.0 * math.pi
 FREEZE_S = 8.0  # no new speed command this close to the gate: the last seconds fly the settled speed
 SETTLE_S = 90.0  # the last part of the hold is planned at the nominal speed (mission.hold.FINAL_S)
 CAPTURE_TOLERANCE = 0.3  # on the circle when |distance to centre - radius| < this x radius
+ARC_STEP_RAD = 0.05  # midpoint-rule step for the time along the circle in wind (3 degrees)
+_NEWTON_STEPS = 6  # t(V) is smooth and convex: 6 steps from the still-air answer reach 1e-9 m/s
 
 
 @dataclass(frozen=True)
@@ -42,6 +53,7 @@ class HoldGeometry:
     radius_m: float
     direction: int
     gate_xy_m: tuple[float, float]
+    wind_mps: tuple[float, float] = (0.0, 0.0)  # forecast at the hold, local (x, y) components
 
 
 @dataclass(frozen=True)
@@ -83,6 +95,8 @@ class ReleaseController:
         self._last_rem: float | None = None
         self._pass_armed = True
         self._radius_est = hold.radius_m
+        self._wind = np.asarray(hold.wind_mps, dtype=float)
+        self._windy = bool(np.any(self._wind != 0.0))
 
     def remaining_arc_rad(self, x: float, y: float) -> float:
         """Angle still to fly along the circle, in the direction of flight, to reach the gate."""
@@ -130,10 +144,62 @@ class ReleaseController:
         """Speed to fly now. The last SETTLE_S before the gate are planned at the nominal speed, so the
         aircraft is released at the speed of the run-in and the first leg (a faster or slower release
         costs seconds while the autopilot's speed and energy loops settle: measured 2-4 s)."""
+        if self._windy:
+            return self._required_in_wind(rem, rho, left_s, laps)
         arc_m = (rem + TWO_PI * laps) * rho
         if left_s > SETTLE_S + FREEZE_S:
             return (arc_m - self.nominal * SETTLE_S) / (left_s - SETTLE_S)
         return arc_m / left_s
+
+    # ---------------------------------------------------------------- in wind
+
+    def _arc(self, rem: float, laps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The arc still to fly in midpoint nodes, gate last: each node's share of the arc (rad), and
+        the wind's along-track and cross-track components there (n,)."""
+        total = rem + TWO_PI * laps
+        n = max(1, math.ceil(total / ARC_STEP_RAD))
+        before = total * (1.0 - (np.arange(n) + 0.5) / n)  # angle still to fly to the gate
+        bearing = self.gate_bearing - self.hold.direction * before  # where the aircraft is on the circle
+        track = bearing + self.hold.direction * 0.5 * math.pi  # clockwise: 90 deg right of the bearing
+        ux, uy = np.sin(track), np.cos(track)
+        wx, wy = self._wind
+        return np.full(n, total / n), wx * ux + wy * uy, wx * uy - wy * ux
+
+    def _solve_tas(self, share: np.ndarray, along: np.ndarray, cross: np.ndarray, rho: float,
+                   time_s: float) -> float:
+        """The TAS that flies the nodes' arc in `time_s`: Newton's method on t(V) = sum(share·rho / g(V)),
+        g = sqrt(V² - cross²) + along (the time falls with V), from the still-air answer; clamped to
+        [|w| + 1, 3 · nominal] (outside the band anyway: the caller clips to it)."""
+        lo = float(np.hypot(*self._wind)) + 1.0
+        hi = 3.0 * self.nominal
+        if time_s <= 0:
+            return hi
+        arc = rho * float(np.sum(share))
+        v = min(max(arc / time_s, lo), hi)
+        for _ in range(_NEWTON_STEPS):
+            root = np.sqrt(np.maximum(v * v - cross * cross, 1e-9))
+            g = np.maximum(root + along, 1e-9)
+            t = float(np.sum(share * rho / g))
+            dt_dv = -float(np.sum(share * rho * (v / root) / (g * g)))
+            if dt_dv >= 0:
+                break
+            v = min(max(v - (t - time_s) / dt_dv, lo), hi)
+        return v
+
+    def _required_in_wind(self, rem: float, rho: float, left_s: float, laps: int) -> float:
+        """`_required` with the ground speed of the wind triangle: the last SETTLE_S are flown at the
+        nominal TAS over the arc that takes that long, the rest at the TAS that fits the time left."""
+        share, along, cross = self._arc(rem, laps)
+        if left_s > SETTLE_S + FREEZE_S:
+            head2 = self.nominal**2 - cross * cross
+            g = np.sqrt(np.maximum(head2, 1e-9)) + along
+            dt = share * rho / np.maximum(g, 1e-9)
+            to_gate = np.cumsum(dt[::-1])[::-1]  # from each node to the gate at the nominal TAS
+            first = to_gate > SETTLE_S  # the nodes flown before the final SETTLE_S
+            if not first.any():  # less than SETTLE_S of arc left: as the still-air form, a speed <= 0
+                return self.nominal * (float(to_gate[0]) - SETTLE_S) / (left_s - SETTLE_S)
+            return self._solve_tas(share[first], along[first], cross[first], rho, left_s - SETTLE_S)
+        return self._solve_tas(share, along, cross, rho, left_s)
 
     def _choose_laps(self, rem: float, rho: float, left_s: float) -> int:
         """The lap count whose required speed has the most room to both ends of the band (so the lock can

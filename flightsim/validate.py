@@ -205,7 +205,8 @@ def _hold_start(scenario: Scenario, sched: dict, rng: np.random.Generator) -> Ho
         k = float(eas2tas(scenario.origin.base_altitude_msl_m + float(st["hold_centre_m"][2]),
                           scenario.atmosphere.temperature_offset_k))
         geom = HoldGeometry(tuple(float(v) for v in st["hold_centre_m"][:2]), float(st["hold_radius_m"]),
-                            1 if st["hold_direction"] == "cw" else -1, tuple(float(v) for v in st["gate_m"][:2]))
+                            1 if st["hold_direction"] == "cw" else -1, tuple(float(v) for v in st["gate_m"][:2]),
+                            tuple(float(v) for v in st.get("hold_wind_mps", (0.0, 0.0))))
         nominal = float(sched["legs"][0]["speed_tas_mps"])
         lo, hi = (float(v) * k for v in st["hold_speed_range_eas_mps"])
         run_in = float(st["run_in_s"])

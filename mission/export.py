@@ -274,9 +274,11 @@ def _start_and_end(
         # The hold is sized for the fastest speed of the phase lock's band: a circle sized for the first
         # leg's speed cannot be flown at the band's top within the bank limit, the aircraft drifts
         # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late).
+        # The hold is sized for its highest ground speed, TAS + the forecast wind speed there.
         fastest = hold_speed_band_tas_mps(float(r.route.tas_mps[0]), prof)[1]
+        hold_wind = _wind_speed_mps(scenario, [p[0, 2]])
         holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
-                                     loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor),
+                                     loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor, hold_wind),
                                      prof, float(r.route.tas_mps[0])))  # fmt: skip
         last = p[-1, :2] - p[-2, :2]
         ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
@@ -296,6 +298,14 @@ def _start_and_end(
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+def _wind_speed_mps(scenario: Scenario, z_m: list[float]) -> float:
+    """The strongest forecast wind speed at the local heights z_m (0 in a calm forecast)."""
+    if scenario.wind.is_calm:
+        return 0.0
+    alt = scenario.origin.base_altitude_msl_m + np.asarray(z_m, dtype=float)
+    return float(np.max(np.hypot(*scenario.wind.vector_mps(alt).T)))
 
 
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
@@ -362,6 +372,11 @@ def _files(
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
+    if not scenario.wind.is_calm:
+        # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
+        w = true_to_local_en(scenario.origin, np.asarray(hold.centre_m, dtype=float),
+                             scenario.wind.vector_mps(base + hold.centre_m[2]))[0]
+        schedule["start"]["hold_wind_mps"] = [round(float(w[0]), 3) + 0.0, round(float(w[1]), 3) + 0.0]
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]
     if start.parm_file:

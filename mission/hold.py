@@ -70,9 +70,14 @@ def hold_speed_band_tas_mps(first_leg_tas_mps: float, profile: Profile) -> tuple
     return max(profile.min_mps, (1 - HOLD_SPEED_BAND) * v), min(profile.max_mps, (1 + HOLD_SPEED_BAND) * v)
 
 
-def loiter_radius_m(tas_mps: float, max_bank_deg: float, factor: float) -> float:
-    """Intended radius of a hold or end loiter: ceil(factor · minimum turn radius), whole metres."""
-    return float(math.ceil(factor * float(turn_radius_m(tas_mps, max_bank_deg))))
+def loiter_radius_m(tas_mps: float, max_bank_deg: float, factor: float, wind_mps: float = 0.0) -> float:
+    """Intended radius of a hold or end loiter: ceil(factor · minimum turn radius), whole metres, the
+    minimum radius at the highest ground speed on the circle, TAS + wind speed. L1 keeps a circle fixed
+    over the ground, so on its downwind side the turn needs (V + w)² / r of lateral acceleration; a
+    circle sized for the TAS alone cannot be held there within the bank limit (JSBSim and ArduPlane SITL,
+    crosswind_75km, 12 m/s: holds sized for 60 m/s drifted 80-320 m outwards and one lock never released;
+    layered_plateau, 15 m/s: the end loiters drifted 160-190 m out). Still air: the TAS alone."""
+    return float(math.ceil(factor * float(turn_radius_m(tas_mps + wind_mps, max_bank_deg))))
 
 
 def first_leg_heading(waypoints_m: np.ndarray) -> np.ndarray:

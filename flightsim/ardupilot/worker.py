@@ -84,7 +84,8 @@ class _Vehicle:
         self.arrived_at: float | None = None
         self.controller: ReleaseController | None = None
         h = uav["hold"]
-        self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]))
+        self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]),
+                                 tuple(h.get("wind_mps", (0.0, 0.0))))
         self.link: VehicleLink | None = None
         self.armed = False
         self._release_sent_s = math.inf

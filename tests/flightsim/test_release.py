@@ -100,3 +100,62 @@ def test_schedule_keeper_counts_a_waypoint_reached_where_the_schedule_does():
     assert k.schedule_time_s(1, 490.0, 0.0) == pytest.approx(9.8)
     plain = ScheduleKeeper(p, eta, np.array([40.0]), 19.6, (30.0, 50.0))
     assert plain.schedule_time_s(1, 980.0, 0.0) == pytest.approx(19.6 * 0.98)
+
+
+def _fly_in_wind(ctrl: ReleaseController, wind: tuple[float, float], phase0_rad: float, t_end_s: float,
+                 lag_s: float = 5.0, dt: float = 0.1):
+    """The circle flown over the ground in a steady wind: the TAS follows the command with a lag, the
+    ground speed along the circle is the wind triangle's on the circle's track."""
+    hold = ctrl.hold
+    ang, v, v_cmd, t = phase0_rad, V, V, 0.0
+    while t < t_end_s:
+        x = hold.centre_xy_m[0] + R * math.sin(ang)
+        y = hold.centre_xy_m[1] + R * math.cos(ang)
+        track = ang + hold.direction * 0.5 * math.pi
+        along = wind[0] * math.sin(track) + wind[1] * math.cos(track)
+        cross = wind[0] * math.cos(track) - wind[1] * math.sin(track)
+        gs = math.sqrt(v * v - cross * cross) + along
+        cmd = ctrl.update(t, x, y, gs)
+        if cmd.speed_tas_mps is not None:
+            v_cmd = cmd.speed_tas_mps
+        if cmd.release:
+            return t + ctrl.remaining_arc_rad(x, y) * R / gs  # when it reaches the gate
+        v += (v_cmd - v) * dt / lag_s
+        ang += hold.direction * gs * dt / R
+        t += dt
+    return None
+
+
+@pytest.mark.parametrize("wind", [(0.0, 12.0), (12.0, 0.0), (-8.0, -8.0)])
+@pytest.mark.parametrize("direction", [1, -1])
+@pytest.mark.parametrize("phase_deg", [0.0, 130.0, 250.0])
+def test_in_wind_the_lock_times_the_gate_with_the_ground_speed(wind, direction, phase_deg):
+    """A 12 m/s wind: a lap at TAS V takes longer than 2 pi r / V. Told the wind, the lock reaches the gate
+    on time, whatever the wind's direction against the gate."""
+    lap_s = 2 * math.pi * R / V
+    gate_time = 3.5 * lap_s
+    told = HoldGeometry((1000.0, 2000.0), R, direction, (1000.0, 2000.0 - R), wind)
+    at_gate = _fly_in_wind(ReleaseController(told, gate_time, V, 40.0, 60.0), wind, math.radians(phase_deg),
+                           gate_time + 2 * lap_s)
+    assert at_gate is not None and abs(at_gate - gate_time) < 0.1
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_taking_the_tas_for_the_ground_speed_is_late_in_a_crosswind_at_the_gate(direction):
+    """crosswind_75km's case: a 12 m/s wind across the gate's heading (from the gate towards the centre).
+    Without the wind the lock's speeds are short of the lap time and it reaches the gate late (this
+    kinematic hold: 3.8 s; JSBSim on crosswind_75km: 2.0-3.5 s)."""
+    lap_s = 2 * math.pi * R / V
+    gate_time = 3.5 * lap_s
+    blind = _fly_in_wind(ReleaseController(_hold(direction), gate_time, V, 40.0, 60.0), (0.0, 12.0), 0.0,
+                         gate_time + 2 * lap_s)
+    assert blind is not None and blind - gate_time > 3.0
+
+
+def test_a_calm_hold_wind_is_the_still_air_lock_bit_for_bit():
+    a = ReleaseController(_hold(1), 500.0, V, 40.0, 60.0)
+    b = ReleaseController(HoldGeometry((1000.0, 2000.0), R, 1, (1000.0, 2000.0 - R), (0.0, 0.0)), 500.0, V, 40.0, 60.0)
+    for t in np.arange(0.0, 60.0, 0.5):
+        ang = 0.3 + V * t / R
+        x, y = 1000.0 + R * math.sin(ang), 2000.0 + R * math.cos(ang)
+        assert a.update(t, x, y, V) == b.update(t, x, y, V)

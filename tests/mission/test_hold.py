@@ -25,6 +25,16 @@ def test_radius_is_the_factor_times_the_turn_radius_rounded_up() -> None:
     assert loiter_radius_m(50.0, 30.0, 1.25) == math.ceil(1.25 * r) == 552.0
 
 
+def test_in_wind_the_circle_is_sized_for_the_ground_speed_on_its_downwind_side() -> None:
+    """A ground-fixed circle at TAS V in a wind w is flown at V + w downwind: the bank there is what
+    limits it (crosswind_75km's holds, 60 m/s band top in 12 m/s: 1008 m instead of 700 m)."""
+    assert loiter_radius_m(60.0, 30.0, 1.1, 12.0) == math.ceil(1.1 * float(turn_radius_m(72.0, 30.0))) == 1008.0
+    assert loiter_radius_m(60.0, 30.0, 1.1, 0.0) == loiter_radius_m(60.0, 30.0, 1.1) == 700.0
+    # the downwind bank of the sized circle stays within the limit by the factor's margin
+    r = loiter_radius_m(60.0, 30.0, 1.1, 12.0)
+    assert math.degrees(math.atan(72.0**2 / (9.80665 * r))) < 30.0
+
+
 @pytest.mark.parametrize("heading_deg", [0.0, 37.0, 135.0, 260.0])
 def test_gate_lies_on_the_circle_and_the_circling_direction_passes_it_along_u(heading_deg) -> None:
     req = _req("A", [1000.0, 2000.0, 300.0], heading_deg)
