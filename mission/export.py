@@ -23,7 +23,7 @@ import numpy as np
 from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
-from mission.end_loiter import EndRequest, place_end_loiters
+from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
 from mission.geodesy import true_to_local_en
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
@@ -273,17 +273,22 @@ def _start_and_end(
         p, prof = r.route.waypoints_m, r.uav.profile
         # The hold is sized for the fastest speed of the phase lock's band: a circle sized for the first
         # leg's speed cannot be flown at the band's top within the bank limit, the aircraft drifts
-        # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late).
-        # The hold is sized for its highest ground speed, TAS + the forecast wind speed there.
+        # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late). In wind
+        # for its highest ground speed, that TAS + the forecast wind speed there.
         fastest = hold_speed_band_tas_mps(float(r.route.tas_mps[0]), prof)[1]
         hold_wind = _wind_speed_mps(scenario, [p[0, 2]])
         holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
                                      loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor, hold_wind),
                                      prof, float(r.route.tas_mps[0])))  # fmt: skip
         last = p[-1, :2] - p[-2, :2]
+        # The end loiter likewise, for the wind at the levels the stack may give it.
+        levels = [p[-1, 2]]
+        if ms.end_loiter == "stacked":
+            levels = [p[-1, 2] + dz for dz in stack_offsets_m(ms.loiter_stack_m, len(routes))]
         ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
                                    loiter_radius_m(float(r.route.tas_mps[-1]), prof.max_bank_deg,
-                                                   END_LOITER_RADIUS_FACTOR), prof))  # fmt: skip
+                                                   END_LOITER_RADIUS_FACTOR, _wind_speed_mps(scenario, levels)),
+                                   prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain)  # fmt: skip
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,
@@ -310,8 +315,11 @@ def _wind_speed_mps(scenario: Scenario, z_m: list[float]) -> float:
 
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude, in the forecast
-    wind there (wind triangle along the run-in's track, which is the first leg's heading; the wind in
-    local components at the run-in's middle, as the legs' in mission.route_timing)."""
+    wind (wind triangle along the run-in's track, which is the first leg's heading). The wind is taken at
+    the run-in's mean altitude, as a leg's, in local components at its middle: a raised hold's run-in
+    descends to S, and in a wind that changes with height the hold altitude's wind is not the one flown
+    (JSBSim, layered_plateau: a 4.5 km run-in descending 126 m lost 1.3 m/s of tailwind and reached S
+    1.1 s late). The TAS stays the hold altitude's (EAS held: 0.1 % slower per 40 m lower, < 0.1 s)."""
     alt = scenario.origin.base_altitude_msl_m + hold.gate_m[2]
     tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
     if scenario.wind.is_calm:
@@ -319,7 +327,8 @@ def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     track = np.asarray(route.waypoints_m[0, :2] - hold.gate_m[:2], dtype=float)
     track = track / max(float(np.hypot(*track)), 1e-9)
     middle = 0.5 * (np.asarray(hold.gate_m, dtype=float) + route.waypoints_m[0])
-    wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(alt))[0]
+    wind_alt = scenario.origin.base_altitude_msl_m + float(middle[2])
+    wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(wind_alt))[0]
     gs = float(ground_speed_mps(tas, track, wind))
     if not gs > 0:
         raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "

@@ -160,3 +160,41 @@ def test_the_wind_is_applied_in_true_directions_along_a_long_route():
     # against the wind taken along the local axes everywhere: 1.5 s later at 50 m/s
     local_axes = fly_by_path(route_m, r.tas_mps, 30.0, 20.0, r.acceptance_m, np.tile([0.0, 12.0], (10, 1)))
     assert r.path.arrival_s - local_axes.arrival_s == pytest.approx(1.55, abs=0.1)
+
+
+def test_holds_end_loiters_and_run_ins_in_a_layered_wind(tmp_path):
+    """layered_plateau (3 m/s at 4.0 km to 15 m/s at 5.2 km): every circle is sized for its highest ground
+    speed, TAS + the wind there (calm: the TAS alone), the schedule carries the hold's wind for the phase
+    lock, and the run-in's time takes the wind at the run-in's mean altitude (a raised hold descends)."""
+    from mission.atmosphere import eas2tas
+    from mission.export import export_missions
+    from mission.hold import hold_speed_band_tas_mps
+    from mission.reader import read_schedule
+    from mission.timing import turn_radius_m
+    from planner.scenario import load_scenario
+    from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
+
+    toml = REPO / "scenarios" / "layered_plateau.toml"
+    s = load_scenario(toml)
+    folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(s), scenario=s)
+    export_missions(folder)
+    base = s.origin.base_altitude_msl_m
+    for u in s.uavs:
+        sch = read_schedule(folder / f"{u.name}.schedule.json")
+        st, legs = sch["start"], sch["legs"]
+        top = hold_speed_band_tas_mps(legs[0]["speed_tas_mps"], u.profile)[1]
+        w_hold = float(np.hypot(*s.wind.vector_mps(base + u.start_m[2])))
+        assert st["hold_radius_m"] == math.ceil(s.mission.hold_radius_factor * turn_radius_m(top + w_hold, 30.0))
+        hold_alt = base + st["hold_centre_m"][2]
+        local = true_to_local_en(s.origin, np.array(st["hold_centre_m"]),
+                                 s.wind.vector_mps(hold_alt))[0]
+        assert st["hold_wind_mps"] == pytest.approx(local.tolist(), abs=1e-3)
+        w_end = float(np.hypot(*s.wind.vector_mps(base + u.target_m[2])))
+        assert sch["loiter"]["radius_m"] >= math.ceil(1.25 * turn_radius_m(legs[-1]["speed_tas_mps"] + w_end, 30.0))
+        # run-in: wind at the mean altitude of the gate and S
+        g, start = np.array(st["gate_m"]), np.array(u.start_m)
+        track = (start[:2] - g[:2]) / np.linalg.norm(start[:2] - g[:2])
+        tas = legs[0]["speed_eas_mps"] * float(eas2tas(hold_alt))  # the release item: the first leg's EAS
+        mid = 0.5 * (g + start)
+        w = true_to_local_en(s.origin, mid, s.wind.vector_mps(base + mid[2]))[0]
+        assert st["run_in_s"] == pytest.approx(st["run_in_m"] / gs(tas, math.degrees(math.atan2(*track)), w), abs=2e-3)
