@@ -23,7 +23,8 @@ import numpy as np
 from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
-from mission.end_loiter import EndRequest, place_end_loiters
+from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
+from mission.geodesy import true_to_local_en
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
@@ -216,14 +217,13 @@ def _route(
     prof = uav.profile
     key = f"uavs[{index}]"
     wps = np.array(raw["waypoints_m"], dtype=float)
-    base = scenario.origin.base_altitude_msl_m
     dt_k = scenario.atmosphere.temperature_offset_k
     reasons: list[str] = []
     try:
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
-            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                           scenario.wind, climb_limits_of(prof))
+            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg,
+                                           scenario.origin, dt_k, scenario.wind, climb_limits_of(prof))
             feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
@@ -237,8 +237,8 @@ def _route(
                 reasons.append(sol.reason)
         else:
             speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
-            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, base, dt_k,
-                                  scenario.wind, climb_limits_of(prof))
+            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, scenario.origin,
+                                  dt_k, scenario.wind, climb_limits_of(prof))
             feasible = True
             arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
@@ -273,15 +273,22 @@ def _start_and_end(
         p, prof = r.route.waypoints_m, r.uav.profile
         # The hold is sized for the fastest speed of the phase lock's band: a circle sized for the first
         # leg's speed cannot be flown at the band's top within the bank limit, the aircraft drifts
-        # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late).
+        # outwards and falls behind the lock (measured in SITL: 429 m hold, 51 m/s, 7.6 s late). In wind
+        # for its highest ground speed, that TAS + the forecast wind speed there.
         fastest = hold_speed_band_tas_mps(float(r.route.tas_mps[0]), prof)[1]
+        hold_wind = _wind_speed_mps(scenario, [p[0, 2]])
         holds_req.append(HoldRequest(r.uav.name, p[0], first_leg_heading(p),
-                                     loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor),
+                                     loiter_radius_m(fastest, prof.max_bank_deg, ms.hold_radius_factor, hold_wind),
                                      prof, float(r.route.tas_mps[0])))  # fmt: skip
         last = p[-1, :2] - p[-2, :2]
+        # The end loiter likewise, for the wind at the levels the stack may give it.
+        levels = [p[-1, 2]]
+        if ms.end_loiter == "stacked":
+            levels = [p[-1, 2] + dz for dz in stack_offsets_m(ms.loiter_stack_m, len(routes))]
         ends_req.append(EndRequest(r.uav.name, p[-1], last / np.linalg.norm(last),
                                    loiter_radius_m(float(r.route.tas_mps[-1]), prof.max_bank_deg,
-                                                   END_LOITER_RADIUS_FACTOR), prof))  # fmt: skip
+                                                   END_LOITER_RADIUS_FACTOR, _wind_speed_mps(scenario, levels)),
+                                   prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain)  # fmt: skip
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,
@@ -298,16 +305,31 @@ def _start_and_end(
     return holds, ends, warnings
 
 
+def _wind_speed_mps(scenario: Scenario, z_m: list[float]) -> float:
+    """The strongest forecast wind speed at the local heights z_m (0 in a calm forecast)."""
+    if scenario.wind.is_calm:
+        return 0.0
+    alt = scenario.origin.base_altitude_msl_m + np.asarray(z_m, dtype=float)
+    return float(np.max(np.hypot(*scenario.wind.vector_mps(alt).T)))
+
+
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude, in the forecast
-    wind there (wind triangle along the run-in's track, which is the first leg's heading)."""
+    wind (wind triangle along the run-in's track, which is the first leg's heading). The wind is taken at
+    the run-in's mean altitude, as a leg's, in local components at its middle: a raised hold's run-in
+    descends to S, and in a wind that changes with height the hold altitude's wind is not the one flown
+    (JSBSim, layered_plateau: a 4.5 km run-in descending 126 m lost 1.3 m/s of tailwind and reached S
+    1.1 s late). The TAS stays the hold altitude's (EAS held: 0.1 % slower per 40 m lower, < 0.1 s)."""
     alt = scenario.origin.base_altitude_msl_m + hold.gate_m[2]
     tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
     if scenario.wind.is_calm:
         return hold.run_in_m / tas
     track = np.asarray(route.waypoints_m[0, :2] - hold.gate_m[:2], dtype=float)
     track = track / max(float(np.hypot(*track)), 1e-9)
-    gs = float(ground_speed_mps(tas, track, scenario.wind.vector_mps(alt)))
+    middle = 0.5 * (np.asarray(hold.gate_m, dtype=float) + route.waypoints_m[0])
+    wind_alt = scenario.origin.base_altitude_msl_m + float(middle[2])
+    wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(wind_alt))[0]
+    gs = float(ground_speed_mps(tas, track, wind))
     if not gs > 0:
         raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
                            f"to the route start be flown at {tas:.1f} m/s TAS")
@@ -359,6 +381,11 @@ def _files(
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
+    if not scenario.wind.is_calm:
+        # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
+        w = true_to_local_en(scenario.origin, np.asarray(hold.centre_m, dtype=float),
+                             scenario.wind.vector_mps(base + hold.centre_m[2]))[0]
+        schedule["start"]["hold_wind_mps"] = [round(float(w[0]), 3) + 0.0, round(float(w[1]), 3) + 0.0]
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]
     if start.parm_file:
