@@ -50,6 +50,8 @@ _WP_TEXT = re.compile(r"(Reached|Passed) waypoint #(\d+)")
 SITL_MODEL = "plane-jet"  # ArduPilot's built-in jet: the 40-80 m/s class of cmpio's profiles
 TRACE_HZ = 10.0
 LOITER_CHECK_S = 120.0
+RELEASE_SPEEDUP = 1  # a vehicle's clock rate from shortly before its release until it jumps (worker docstring)
+MAX_RELEASE_LATENCY_S = 0.5  # simulated s from the release sent to the vehicle's jump beyond which a flight is void
 SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boots at the same simulated UTC
 # SITL-only parameters (not for a real vehicle, hence not in the UAV's .parm): telemetry at 10 Hz of
 # simulated time, no terrain database (the simulated world is flat; clearance is checked against the
@@ -224,7 +226,7 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         horizon = max(horizon, float(sch["arrival_time_s"]))
     return {
         "binary": str(binary), "defaults": [str(p) for p in default_params(binary)], "model": SITL_MODEL,
-        "speedup": speedup, "start_time_unix": SITL_START_TIME_UNIX,
+        "speedup": speedup, "release_speedup": RELEASE_SPEEDUP, "start_time_unix": SITL_START_TIME_UNIX,
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
         "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs)}, "loiter_check_s": loiter_check_s,
         # launches one after the other (~2 min each) + the hold + the route + the loiter check
@@ -418,6 +420,7 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     traces = _common_span(traces)
     planned = max(float(u.schedule["arrival_time_s"]) for u in uavs)
     res = check_flight(traces, scenario, planned, {u.name: float(u.schedule["arrival_time_s"]) for u in uavs})
+    res = _judge_latency(res, {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs})
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
     flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
     flight["engine"] = "ardupilot"
@@ -439,6 +442,19 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
     latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
     return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency)
+
+
+def _judge_latency(res: FlightResult, latency_s: dict) -> FlightResult:
+    """A release the vehicle took more than MAX_RELEASE_LATENCY_S late makes the flight a test of the
+    machine, not of the mission: its lateness goes straight into the arrival. Say so as a failure."""
+    late = [(n, v) for n, v in latency_s.items() if v is not None and v > MAX_RELEASE_LATENCY_S]
+    if not late:
+        return res
+    text = [f"{n}: the vehicle took its release {v:.1f} s of simulated time after the ground station sent it "
+            f"(limit {MAX_RELEASE_LATENCY_S:g} s; a loaded machine): this flight does not judge the mission, "
+            "fly it again on a quieter machine or with a lower --speedup" for n, v in late]
+    return dataclasses.replace(res, failures=(*res.failures, *text),
+                               failure_causes=(*res.failure_causes, *("other",) * len(text)))
 
 
 def _common_span(traces: list[Trace]) -> list[Trace]:

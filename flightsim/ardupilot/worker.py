@@ -21,6 +21,14 @@ since boot) is fixed `HOLD_LAPS` laps after the latest capture; from then on eac
 `ReleaseController` locks its phase and releases it at its gate (MISSION_SET_CURRENT to the release
 item). The run ends `loiter_check_s` after the last arrival (or at `max_time_s`).
 
+**The release in simulated time.** The ground station runs on the wall clock, so at N x speed-up
+every tenth of a second it lags costs N tenths of simulated time, and the release is the one
+command whose lateness goes straight into the arrival (a loaded 2-core machine: releases taken
+3-27 s late at 8x, crossing_6uav). From `RELEASE_SLOW_S` of simulated time before its release
+until it jumps, a vehicle's own clock is slowed to `release_speedup` x (SIM_SPEEDUP, which SITL
+applies while running: SIM_Aircraft's fill_fdm), then set back to the job's speed-up. The
+instances never interact, so slowing one clock does not disturb the others.
+
 Output into the job folder: `result.json` (t0, per vehicle: releases, events, failures) and per
 vehicle `<name>.samples.npz` (10 Hz telemetry), `<name>.tlog` and its dataflash logs.
 Progress: one line `progress <sim s>` on stdout every few wall seconds.
@@ -48,6 +56,8 @@ from planner.scenario import Origin
 HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
 BASE_PORT = 5760
 RELEASE_RESEND_S = 0.3  # simulated seconds without the jump before the release is sent again
+RELEASE_SLOW_S = 15.0  # simulated seconds before its release from which a vehicle's clock runs slow
+SPEEDUP_RESEND_S = 2.0  # simulated seconds without SITL confirming a SIM_SPEEDUP before it is sent again
 
 
 def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
@@ -87,11 +97,16 @@ class _Vehicle:
         self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]),
                                  tuple(h.get("wind_mps", (0.0, 0.0))))
         self.link: VehicleLink | None = None
+        self.job_speedup = job["speedup"]
+        self.release_speedup = float(job.get("release_speedup", 1))
         self.armed = False
         self._release_sent_s = math.inf
         self._first_release_s: float | None = None
         self.release_latency_s: float | None = None  # simulated time from our jump to the vehicle's
         self.t0: float | None = None
+        self.speedup = float(job["speedup"])  # the clock rate asked for last
+        self._speedup_confirmed = True
+        self._speedup_sent_s = -math.inf
         self.keeper: ScheduleKeeper | None = None
         k = uav.get("keeper")
         if k:
@@ -141,6 +156,10 @@ class _Vehicle:
                 if self.seq == self.uav["hold_seq"] and self.release_latency_s is None and self._first_release_s:
                     self.release_latency_s = self.t_s - self._first_release_s
             self.seq = msg.seq
+            if self.seq > self.uav["hold_seq"] and self.speedup != float(self.job_speedup):
+                self._set_clock(float(self.job_speedup), "released: clock back to")
+        elif typ == "PARAM_VALUE" and msg.param_id == "SIM_SPEEDUP":
+            self._speedup_confirmed = abs(msg.param_value - self.speedup) < 1e-6
         elif typ == "MISSION_ITEM_REACHED":
             self.events.append((self.t_s, f"reached item {msg.seq}"))
         elif typ == "STATUSTEXT":
@@ -149,7 +168,25 @@ class _Vehicle:
               and self.armed and msg.custom_mode != 10 and self.failure is None):
             self.failure = f"{self.name}: the autopilot left AUTO (mode {msg.custom_mode}) at t_boot = {self.t_s:.1f} s"
 
+    def _set_clock(self, speedup: float, why: str) -> None:
+        self.speedup = speedup
+        self._speedup_confirmed = False
+        self._speedup_sent_s = self.t_s
+        self.link.set_param("SIM_SPEEDUP", speedup)
+        self.events.append((self.t_s, f"{why} {speedup:g}x"))
+
+    def _pace(self) -> None:
+        """Slow this vehicle's clock for its release (module docstring), and ask again until SITL confirms."""
+        c = self.controller
+        if (c is not None and c.released_at_s is None and self.seq == self.uav["hold_seq"]
+                and self.speedup != self.release_speedup
+                and self.t0 - self.uav["run_in_s"] - self.t_s < RELEASE_SLOW_S):
+            self._set_clock(self.release_speedup, "release ahead: clock at")
+        elif not self._speedup_confirmed and self.t_s - self._speedup_sent_s > SPEEDUP_RESEND_S:
+            self._set_clock(self.speedup, "clock asked again at")
+
     def _navigate(self, msg) -> None:
+        self._pace()
         x, y, _z = geodetic_to_local(self.origin, np.array([[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0]]))[0]
         gs = math.hypot(msg.vx, msg.vy) / 100.0
         if self.seq == self.uav["hold_seq"] and self.captured_at is None:

@@ -111,3 +111,70 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
 
     assert write_replay(tmp_path).stat().st_size > 100_000
     assert len(write_figures(tmp_path)) >= 5
+
+
+class _FakeLink:
+    def __init__(self):
+        self.params: list[tuple[str, float]] = []
+
+    def set_param(self, name, value):
+        self.params.append((name, float(value)))
+
+
+def _paced_vehicle(tmp_path):
+    from flightsim.ardupilot.worker import _Vehicle
+    from flightsim.release import ReleaseController
+
+    job = {"origin": {"lat_deg": 34.0, "lon_deg": 100.0, "base_altitude_msl_m": 4000.0}, "speedup": 8,
+           "release_speedup": 1}
+    uav = {"name": "UAV1", "hold": {"centre_xy_m": [0.0, 0.0], "radius_m": 1000.0, "direction": 1,
+                                   "gate_xy_m": [0.0, 1000.0]}, "hold_seq": 3, "release_seq": 4, "run_in_s": 20.0}
+    v = _Vehicle(job, uav, tmp_path)
+    v.link = _FakeLink()
+    v.seq, v.t0 = 3, 500.0
+    v.controller = ReleaseController(v.hold, v.t0 - 20.0, 60.0, 50.0, 70.0)
+    return v
+
+
+def test_a_vehicle_clock_runs_slow_from_shortly_before_its_release_until_it_jumps(tmp_path):
+    from flightsim.ardupilot.worker import RELEASE_SLOW_S
+
+    v = _paced_vehicle(tmp_path)
+    release_s = v.t0 - 20.0
+    v.t_s = release_s - RELEASE_SLOW_S - 1.0
+    v._pace()
+    assert v.link.params == []  # still far from the release: the job's speed-up
+    v.t_s = release_s - RELEASE_SLOW_S + 0.5
+    v._pace()
+    assert v.link.params == [("SIM_SPEEDUP", 1.0)]
+    v._pace()  # asked once; not again before SITL had time to confirm
+    assert len(v.link.params) == 1
+    v.t_s += 3.0  # no PARAM_VALUE came back: asked again
+    v._pace()
+    assert v.link.params[-1] == ("SIM_SPEEDUP", 1.0) and len(v.link.params) == 2
+
+    class _Msg:
+        def __init__(self, typ, **kw):
+            self._typ = typ
+            self.__dict__.update(kw)
+
+        def get_type(self):
+            return self._typ
+
+    v.handle(_Msg("PARAM_VALUE", param_id="SIM_SPEEDUP", param_value=1.0))
+    v.t_s += 3.0
+    v._pace()
+    assert len(v.link.params) == 2  # confirmed: nothing more
+    v.handle(_Msg("MISSION_CURRENT", seq=4))  # the vehicle jumped to the release item
+    assert v.link.params[-1] == ("SIM_SPEEDUP", 8.0)
+
+
+def test_a_release_taken_late_makes_the_flight_void():
+    from flightsim.ardupilot.engine import MAX_RELEASE_LATENCY_S, _judge_latency
+    from flightsim.checks import FlightResult
+
+    ok = FlightResult((), (), 0.1, 0.0, 0.0, "schedule", (), ())
+    assert _judge_latency(ok, {"UAV1": 0.05, "UAV2": None}) is ok
+    late = _judge_latency(ok, {"UAV1": 0.05, "UAV2": MAX_RELEASE_LATENCY_S + 2.5})
+    assert not late.passed and late.failure_causes == ("other",)
+    assert late.failures[0].startswith("UAV2: the vehicle took its release 3.0 s of simulated time after")
