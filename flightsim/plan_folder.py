@@ -7,7 +7,7 @@ not load matplotlib.
 
 from __future__ import annotations
 
-import json
+import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,6 +16,7 @@ import numpy as np
 
 from flightsim.errors import FlightError
 from flightsim.outputs import TRAJECTORY_COLUMNS
+from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
 UAV_COLORS = ((230, 75, 60), (40, 120, 230), (250, 190, 30), (150, 80, 200), (30, 170, 110), (240, 120, 200))
@@ -86,23 +87,18 @@ class PlanFolder:
 
 
 def _read_json(path: Path, required: bool) -> dict[str, Any] | None:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        if required:
-            raise FlightError(f"{path}: no such file (is {path.parent} a plan folder?)") from None
+    if not required and not path.exists() and not path.is_symlink():
         return None
-    except OSError as err:
-        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise FlightError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
-    try:
-        obj = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise FlightError(f"{path}: not valid JSON ({err.msg} at line {err.lineno})") from None
+    if required and not path.exists():
+        raise FlightError(f"{path}: no such file (is {path.parent} a plan folder?)")
+    data = read_regular_bytes(path, "JSON", "json", FlightError)
+    obj = loads_json(decode_utf8(data, path, FlightError), path, FlightError)
     if not isinstance(obj, dict):
         raise FlightError(f"{path}: must hold a JSON object, got {type(obj).__name__}")
     return obj
+
+
+MAX_COORD_M = 250_000.0  # the largest flight space (200 km, scenario.space) and its holds, with room
 
 
 def _read_waypoints(path: Path, plan: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -119,20 +115,21 @@ def _read_waypoints(path: Path, plan: dict[str, Any]) -> dict[str, np.ndarray]:
             wps = np.empty((0,))
         if wps.ndim != 2 or wps.shape[1] != 3 or len(wps) < 2 or not np.isfinite(wps).all():
             raise FlightError(f"{path}: uavs[{i}].waypoints_m: must be a list of at least 2 finite [x, y, z]")
+        if np.abs(wps).max() > MAX_COORD_M:  # finite but absurd (-1e308): matplotlib drew forever
+            raise FlightError(f"{path}: uavs[{i}].waypoints_m: a coordinate of {np.abs(wps).max():.3g} m; "
+                              f"allowed within ±{MAX_COORD_M:g} m of the origin (the largest flight space)")
         out[u["name"]] = wps
     return out
 
 
 def read_trajectory(path: Path, name: str) -> Trajectory:
     """Read `<name>.trajectory.csv`; raise FlightError naming the file on any problem."""
+    text = decode_utf8(read_regular_bytes(path, "trajectory", "trajectory", FlightError), path, FlightError)
+    header, _, body = text.partition("\n")
+    if tuple(header.strip().split(",")) != TRAJECTORY_COLUMNS:
+        raise FlightError(f"{path}: header must be exactly {','.join(TRAJECTORY_COLUMNS)}")
     try:
-        with path.open(encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
-            if tuple(header) != TRAJECTORY_COLUMNS:
-                raise FlightError(f"{path}: header must be exactly {','.join(TRAJECTORY_COLUMNS)}")
-            table = np.loadtxt(fh, delimiter=",", ndmin=2)
-    except OSError as err:
-        raise FlightError(f"{path}: cannot read ({err.strerror})") from None
+        table = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
     except ValueError as err:
         raise FlightError(f"{path}: not a numeric CSV table ({err})") from None
     if table.shape[0] < 2 or table.shape[1] != len(TRAJECTORY_COLUMNS):

@@ -18,6 +18,7 @@ from pathlib import Path
 from flightsim.errors import FlightError
 from mission.items import MissionError
 from mission.parm import parse_parm
+from planner.safe_read import read_regular_bytes
 from planner.scenario import Profile
 
 
@@ -56,7 +57,7 @@ def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehiclePa
     if parm_path is None or not Path(parm_path).is_file():
         return p
     try:
-        values = parse_parm(Path(parm_path).read_bytes(), str(parm_path))
+        values = parse_parm(read_regular_bytes(parm_path, "parameter", "parameters", FlightError), str(parm_path))
     except MissionError as err:
         raise FlightError(str(err)) from None
     over = {field: values[name] for name, field in _NAMES.items() if name in values}

@@ -27,6 +27,7 @@ from mission.items import (
     MissionError,
     MissionItem,
 )
+from planner.safe_read import decode_utf8, loads_json
 
 GROUND_STATION = "cmpio"
 HOVER_SPEED_MPS = 5.0  # QGroundControl writes it for every vehicle; meaningless for a fixed wing
@@ -166,20 +167,9 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
 
 def parse_json_object(data: bytes, source: str | Path, where: str = "", hint: str = "") -> dict[str, Any]:
     """JSON bytes whose root is an object; every problem is one MissionError naming `source` (and the
-    line and column for bad JSON). NaN and Infinity are refused: JSON has neither. `where` and `hint`
-    complete that refusal's message."""
-
-    def reject(name: str) -> float:
-        raise ValueError(f"{name} is not allowed{' ' + where if where else ''} (JSON has no {name}{hint})")
-
-    try:
-        obj = json.loads(data.decode("utf-8"), parse_constant=reject)
-    except UnicodeDecodeError as err:
-        raise MissionError(f"{source}: not UTF-8 text (byte {err.start})") from None
-    except json.JSONDecodeError as err:
-        raise MissionError(f"{source}: line {err.lineno} column {err.colno}: not valid JSON ({err.msg})") from None
-    except ValueError as err:
-        raise MissionError(f"{source}: {err}") from None
+    line and column for bad JSON). NaN, Infinity, numbers a float cannot hold and deep nesting are
+    refused (planner.safe_read). `where` and `hint` complete the NaN/Infinity refusal's message."""
+    obj = loads_json(decode_utf8(data, source, MissionError), source, MissionError, where, hint)
     if not isinstance(obj, dict):
         raise MissionError(f"{source}: (root): must be a JSON object")
     return obj

@@ -5,6 +5,7 @@ Every problem is one `MissionError` line naming the file, the line or key and th
 
 from __future__ import annotations
 
+import hashlib
 import math
 from pathlib import Path
 from typing import Any
@@ -12,20 +13,14 @@ from typing import Any
 from mission.items import Mission, MissionError
 from mission.qgc_plan import parse_json_object, parse_plan
 from mission.wpl import parse_waypoints
+from planner.safe_read import read_regular_bytes
 
 SCHEDULE_FORMAT = "cmpio-schedule"
 SCHEDULE_VERSION = 2
 
 
-def _read_bytes(path: Path, what: str) -> bytes:
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such {what} file") from None
-    except IsADirectoryError:
-        raise MissionError(f"{path}: is a folder, not a {what} file") from None
-    except OSError as err:
-        raise MissionError(f"{path}: cannot read ({err.strerror})") from None
+def _read_bytes(path: Path, what: str, kind: str = "mission") -> bytes:
+    return read_regular_bytes(path, what, kind, MissionError)
 
 
 def read_mission(path: str | Path) -> Mission:
@@ -37,7 +32,7 @@ def read_mission(path: str | Path) -> Mission:
     if suffix == ".waypoints":
         return parse_waypoints(_read_bytes(path, "mission"), path)
     if suffix == ".plan":
-        return parse_plan(_read_bytes(path, "mission"), path)
+        return parse_plan(_read_bytes(path, "mission", "json"), path)
     raise MissionError(f"{path}: unknown mission file type {path.suffix!r}; allowed .waypoints, .plan")
 
 
@@ -79,6 +74,22 @@ _LEG_KEYS = {"from_seq": int, "to_seq": int, "speed_tas_mps": _NUMBER, "speed_ea
              "start_s": _NUMBER, "end_s": _NUMBER}  # fmt: skip
 
 
+# What makes physical sense for a number by its unit suffix (times under a day, speeds under Mach 1,
+# lengths within a few flight spaces): beyond these, a file is broken or hostile (1.7e308 s ran into
+# "cannot convert float infinity to integer" in the flight).
+_PHYSICAL = {"_s": (-86_400.0, 86_400.0), "_mps": (-340.0, 340.0), "_m": (-1e6, 1e6)}
+
+
+def _check_physical(path: Path, full: str, key: str, val: Any) -> None:
+    unit = next((u for u in _PHYSICAL if key.endswith(u)), None)
+    if unit is None or isinstance(val, bool):
+        return
+    lo, hi = _PHYSICAL[unit]
+    for v in val if isinstance(val, list) else [val]:
+        if isinstance(v, _NUMBER) and not isinstance(v, bool) and not lo <= v <= hi:
+            raise MissionError(f"{path}: {full}: {v:.6g} is out of range; allowed [{lo:g}, {hi:g}]")
+
+
 def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
     for key, kind in keys.items():
         full = f"{prefix}{key}"
@@ -93,6 +104,7 @@ def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
             len(val) != 3 or not all(isinstance(c, _NUMBER) and not isinstance(c, bool) for c in val)
         ):
             raise MissionError(f"{path}: {full}: must be [x, y, z] in metres")
+        _check_physical(path, full, key, val)
     for key in ("hold_direction", "direction"):
         if key in keys and obj[key] not in ("cw", "ccw"):
             raise MissionError(f"{path}: {prefix}{key}: {obj[key]!r} is not allowed; allowed cw, ccw")
@@ -101,14 +113,26 @@ def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
 def read_json_object(path: Path, what: str) -> dict[str, Any]:
     """A JSON file whose root is an object; every problem is one MissionError naming the file (and the
     line and column for bad JSON). NaN and Infinity are refused (JSON has neither)."""
-    return parse_json_object(_read_bytes(path, what), path)
+    return parse_json_object(_read_bytes(path, what, "json"), path)
 
 
-def read_schedule(path: str | Path) -> dict[str, Any]:
+def plan_digest(plan_dir: str | Path) -> str:
+    """SHA-256 (hex) of the folder's `plan.json` bytes: what a schedule records as the plan it was made from."""
+    path = Path(plan_dir) / "plan.json"
+    return hashlib.sha256(read_regular_bytes(path, "plan", "json", MissionError)).hexdigest()
+
+
+def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str, Any]:
     """A `<name>.schedule.json` written by `mission.export` (version 2, schema in the README), checked for
-    its keys; version 1 files (before the hold-and-release layout) are refused."""
+    its keys; version 1 files (before the hold-and-release layout) are refused. With `plan_sha256` (the
+    folder's `plan_digest`), a schedule made from another plan.json is refused (a re-plan that did not
+    rewrite the missions, e.g. an infeasible one, leaves the old ones behind)."""
     path = Path(path)
     obj = read_json_object(path, "schedule")
+    made_from = obj.get("plan_sha256")
+    if plan_sha256 is not None and made_from is not None and made_from != plan_sha256:
+        raise MissionError(f"{path}: plan_sha256: written for another plan.json than the one in {path.parent}; "
+                           f"run `cmpio mission {path.parent}` to write the missions of this plan")
     if obj.get("format") != SCHEDULE_FORMAT:
         raise MissionError(f"{path}: format: expected {SCHEDULE_FORMAT!r}, got {obj.get('format')!r}")
     if obj.get("version") != SCHEDULE_VERSION:

@@ -12,13 +12,14 @@ altitude `origin.base_altitude_msl_m`, all in metres.
 from __future__ import annotations
 
 import math
-import tomllib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from planner.safe_read import decode_utf8, loads_toml, read_regular_bytes
 from planner.wind import WindForecast, WindLayer
 
 
@@ -229,6 +230,10 @@ class Scenario:
 # ---------------------------------------------------------------- schema
 
 INF = math.inf
+UAV_NAME_MAX = 32
+UAV_NAME = re.compile(rf"[A-Za-z0-9_-]{{1,{UAV_NAME_MAX}}}")  # it names files and MAVLink systems
+SCENARIO_NAME_MAX = 64
+SCENARIO_NAME = re.compile(rf"[A-Za-z0-9 _.,()-]{{1,{SCENARIO_NAME_MAX}}}")  # in titles and file headers
 # key: (kind, low, high, default); default None = required. kind: "float", "int", "str", "vec3".
 _REQ = None
 
@@ -411,7 +416,11 @@ class _Checker:
         elif kind == "float":
             if isinstance(raw, bool) or not isinstance(raw, int | float):
                 self.fail(key, f"must be a number in {_fmt_range(lo, hi)}, got {raw!r}")
-            raw = float(raw)
+            try:
+                raw = float(raw)
+            except OverflowError:  # an integer beyond 1.8e308
+                self.fail(key, f"must be a finite number in {_fmt_range(lo, hi)}, got an integer of "
+                               f"{len(str(abs(raw)))} digits")
             if not math.isfinite(raw):
                 self.fail(key, f"must be a finite number in {_fmt_range(lo, hi)}, got {raw!r}")
         if not lo <= raw <= hi:
@@ -466,20 +475,8 @@ def _join(prefix: str, key: str) -> str:
 def load_scenario(path: str | Path) -> Scenario:
     """Read, validate and check a scenario file. Raises `ScenarioError` with a one-line message."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{path}: is a folder, not a scenario file") from None
-    except UnicodeDecodeError as err:
-        raise ScenarioError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read ({err.strerror})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    text = decode_utf8(read_regular_bytes(path, "scenario", "scenario", ScenarioError), path, ScenarioError)
+    raw = loads_toml(text, path, ScenarioError)
     return scenario_from_dict(raw, path)
 
 
@@ -526,14 +523,18 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     if ms["end_loiter"] not in END_LOITER_MODES:
         chk.fail("mission.end_loiter", f"{ms['end_loiter']!r} is not allowed; allowed {', '.join(END_LOITER_MODES)}")
 
+    if not SCENARIO_NAME.fullmatch(v["name"]):
+        chk.fail("name", f"{v['name'][:40]!r} may hold only ASCII letters, digits, spaces and '_-.,()', "
+                         f"at most {SCENARIO_NAME_MAX} characters")
     uavs = []
     names = set()
     for i, u in enumerate(v["uavs"]):
         key = f"uavs[{i}]"
         if u["name"] in names:
             chk.fail(f"{key}.name", f"duplicate UAV name {u['name']!r}")
-        if not all(c.isalnum() or c in "-_" for c in u["name"]):
-            chk.fail(f"{key}.name", f"{u['name']!r} may hold only letters, digits, '-' and '_' (it names files)")
+        if not UAV_NAME.fullmatch(u["name"]):
+            chk.fail(f"{key}.name", f"{u['name'][:40]!r} may hold only ASCII letters, digits, '-' and '_', "
+                                    f"at most {UAV_NAME_MAX} characters (it names files)")
         names.add(u["name"])
         if u["profile"] not in profiles:
             chk.fail(f"{key}.profile", f"unknown profile {u['profile']!r}; defined: {', '.join(sorted(profiles))}")

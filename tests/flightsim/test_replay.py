@@ -197,7 +197,7 @@ def test_unreadable_files_are_one_line_errors(tmp_path: Path, plan_only_folder: 
     shutil.copytree(plan_only_folder, folder)
     (folder / "replay.rrd").unlink(missing_ok=True)
     (folder / "plan.json").write_text("{not json")
-    with pytest.raises(FlightError, match=r"plan\.json: not valid JSON"):
+    with pytest.raises(FlightError, match=r"plan\.json: line 1 column 2: not valid JSON"):
         write_replay(folder)
     shutil.copy(plan_only_folder / "plan.json", folder / "plan.json")
     (folder / "UAV2.trajectory.csv").write_text("t_s,x_m\n0,1\n")
@@ -222,3 +222,15 @@ def test_unwritable_folder_is_a_one_line_error(plan_only_folder: Path, monkeypat
         write_replay(plan_only_folder)
     assert "\n" not in str(err.value)
     assert not list(plan_only_folder.glob(".replay.rrd.*"))
+
+
+def test_an_absurd_but_finite_coordinate_in_the_plan_is_refused(tmp_path: Path, plan_only_folder: Path) -> None:
+    import json
+
+    folder = tmp_path / "absurd"
+    shutil.copytree(plan_only_folder, folder)
+    plan = json.loads((folder / "plan.json").read_text())
+    plan["uavs"][0]["waypoints_m"][1][0] = -1e308
+    (folder / "plan.json").write_text(json.dumps(plan))
+    with pytest.raises(FlightError, match=r"uavs\[0\]\.waypoints_m: a coordinate of 1e\+308 m; allowed within"):
+        write_replay(folder)
