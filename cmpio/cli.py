@@ -1,13 +1,17 @@
 """The `cmpio` command line: thin commands over the library functions.
 
-Exit statuses: 0 success; 2 bad input (scenario, mission file, option, folder); 3 no feasible plan;
-4 a flight check failed. Domain errors print one line `cmpio: error: ...`, never a traceback.
+Exit statuses: 0 success; 1 an unexpected error (one line; `cmpio --debug ...` shows the traceback);
+2 bad input (scenario, mission file, option, folder); 3 no feasible plan; 4 a flight check failed.
+Domain errors print one line `cmpio: error: ...`, never a traceback.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -21,6 +25,7 @@ from planner.scenario import ScenarioError, load_scenario
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_FLIGHT_FAILED = 4
+EXIT_INTERNAL = 1
 
 
 class CliError(Exception):
@@ -39,13 +44,45 @@ def _out_dir(path: Path) -> Path:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise CliError(f"{path}: cannot create the output folder ({err.strerror})") from None
-    probe = path / ".cmpio-write-test"
-    try:
-        probe.write_bytes(b"")
-        probe.unlink()
+    try:  # created exclusively under a fresh name: a link planted in the folder is never followed
+        fd, probe = tempfile.mkstemp(prefix=".cmpio-write-test.", dir=path)
+        os.close(fd)
+        os.unlink(probe)
     except OSError as err:
         raise CliError(f"{path}: output folder is not writable ({err.strerror})") from None
+    _lock(path)
     return path
+
+
+_LOCKS: list[int] = []  # held until the process ends
+_LOCKED: set[Path] = set()  # folders this process holds (`run` locks --out, then reads it as a plan folder)
+LOCK_NAME = ".cmpio.lock"
+
+
+def _lock(folder: Path) -> None:
+    """One cmpio command per folder at a time: an exclusive lock on `folder/.cmpio.lock`, held until the
+    command ends (the kernel drops it when the process dies, kill -9 included). A second command fails
+    at once and names the holder."""
+    lock = folder / LOCK_NAME
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as err:
+        raise CliError(f"{lock}: cannot open the folder's lock ({err.strerror})") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 300, 0).decode("utf-8", "replace").strip() or "another cmpio command"
+        os.close(fd)
+        raise CliError(f"{folder}: in use by {holder}; wait for it to finish or choose another folder") from None
+    # Holding the lock, no other cmpio writes here: temporary files left by a killed command (kill -9
+    # between staging and renaming) are removed.
+    for stale in [*folder.glob(".*.tmp"), *folder.glob(".cmpio-write-test.*")]:
+        if stale.is_file() and not stale.is_symlink():
+            stale.unlink(missing_ok=True)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"pid {os.getpid()} (cmpio {' '.join(sys.argv[1:])[:200]})\n".encode(), 0)
+    _LOCKS.append(fd)
+    _LOCKED.add(folder.resolve())
 
 
 def _plan_dir(path: Path) -> Path:
@@ -55,6 +92,8 @@ def _plan_dir(path: Path) -> Path:
         if not (path / name).is_file():
             raise CliError(f"{path}: not a plan folder, {name} is missing "
                            f"(run `cmpio plan SCENARIO --out {path}` first)")
+    if path.resolve() not in _LOCKED:
+        _lock(path)
     return path
 
 
@@ -116,9 +155,21 @@ def _print_plan(plan: dict, out: Path) -> None:
 def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool,
                 start_time: str | None = None) -> list[Path]:
     from mission.export import export_missions
+    from mission.reader import read_schedule
 
-    return export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
-                           allow_infeasible=allow_infeasible, start_time_utc=start_time)
+    files = export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
+                            allow_infeasible=allow_infeasible, start_time_utc=start_time)
+    seen: list[str] = []  # the schedules' warnings, each once (a pair's warning is in both schedules)
+    for f in files:
+        if f.name.endswith(".schedule.json"):
+            sched = read_schedule(f)
+            name = sched["name"]
+            for w in sched.get("warnings", []):
+                line = w if w.startswith(f"{name} ") or w.startswith(f"{name}:") else f"{name}: {w}"
+                if w not in seen and line not in seen:
+                    seen.append(w)
+                    click.echo(f"  warning: {line}", err=True)
+    return files
 
 
 # ---------------------------------------------------------------------------- commands
@@ -145,7 +196,8 @@ START_TIME_OPT = click.option("--start-time", "start_time", default=None,
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cmpio")
-def cli() -> None:
+@click.option("--debug", is_flag=True, help="Show the Python traceback of an unexpected error.")
+def cli(debug: bool) -> None:
     """Plan cooperative multi-UAV missions with CM-PIO, export them as MAVLink missions and prove
     them in JSBSim flight."""
 
@@ -327,7 +379,17 @@ def main() -> None:
     except KeyboardInterrupt:
         _fail("interrupted", 130)
     except OSError as err:
-        _fail(f"{getattr(err, 'filename', '') or ''}: {err.strerror or err}")
+        name = getattr(err, "filename", "") or ""
+        _fail(f"{name}: {err.strerror or err}" if name else f"{err.strerror or err} (no file named by the system)")
+    except MemoryError:
+        _fail("out of memory: the scenario or the run asks for more than this machine has (a smaller "
+              "population, space or number of runs)", EXIT_INTERNAL)
+    except Exception as err:  # a bug or a case no check caught: one line, the trace only on request
+        if "--debug" in sys.argv[1:]:
+            raise
+        text = " ".join(str(err).split())[:200]
+        _fail(f"unexpected {type(err).__name__}: {text} (please report it with the command; --debug shows "
+              "the traceback)", EXIT_INTERNAL)
 
 
 if __name__ == "__main__":

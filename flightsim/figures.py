@@ -351,6 +351,8 @@ def write_figures(plan_dir: Path) -> list[Path]:
     """Write every figure the folder's files allow into `plan_dir/figures/`; return their paths."""
     folder = read_plan_folder(Path(plan_dir))
     out_dir = folder.path / "figures"
+    if out_dir.is_symlink():  # a link planted there would take the figures outside the folder
+        raise FlightError(f"{out_dir}: is a symbolic link; remove it (the figures go into a real folder)")
     try:
         out_dir.mkdir(exist_ok=True)
     except OSError as err:
@@ -377,12 +379,15 @@ def write_figures(plan_dir: Path) -> list[Path]:
         "flight_profile.png": lambda: flight_profile_figure(folder),
     }
     written = []
-    for filename, make in makers.items():
-        fig = make()
-        if fig is None:
-            continue
-        try:
-            written.append(_save(fig, out_dir / filename))
-        except OSError as err:
-            raise FlightError(f"{out_dir / filename}: cannot write ({err.strerror})") from None
+    # Names and labels are plain text: a '$' in a scenario or UAV name is not TeX (mathtext raised
+    # ParseSyntaxException on `a $\frac{x}$ b`).
+    with matplotlib.rc_context({"text.parse_math": False}):
+        for filename, make in makers.items():
+            fig = make()
+            if fig is None:
+                continue
+            try:
+                written.append(_save(fig, out_dir / filename))
+            except OSError as err:
+                raise FlightError(f"{out_dir / filename}: cannot write ({err.strerror})") from None
     return written

@@ -1,0 +1,73 @@
+"""The command line against hostile folders and its own bugs: a planted link, a folder in use, an
+unexpected exception (one line, exit 1, the traceback only with --debug)."""
+
+import fcntl
+import os
+import sys
+
+import pytest
+
+from tests.cli.test_plan_cli import cmpio, one_line_error, small
+
+
+def test_a_planted_write_probe_link_is_never_followed(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (out / ".cmpio-write-test").symlink_to(victim)
+    res = cmpio("plan", small(tmp_path), "--out", out)
+    assert res.returncode == 0, res.stderr
+    assert victim.read_text() == "keep me"
+
+
+def test_a_folder_in_use_is_refused_at_once_naming_the_holder(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out / ".cmpio.lock", os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        os.write(fd, b"pid 4242 (cmpio run x.toml)\n")
+        line = one_line_error(cmpio("plan", small(tmp_path), "--out", out))
+    finally:
+        os.close(fd)
+    assert "in use by pid 4242 (cmpio run x.toml)" in line
+    assert sorted(p.name for p in out.iterdir()) == [".cmpio.lock"]  # nothing written
+
+
+def test_the_lock_of_a_killed_command_is_gone(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".cmpio.lock").write_text("pid 1 (cmpio plan, killed)\n")  # the file stays, the lock died with it
+    res = cmpio("plan", small(tmp_path), "--out", out)
+    assert res.returncode == 0, res.stderr
+
+
+def test_an_unexpected_exception_is_one_line_and_exit_1(monkeypatch, capsys):
+    from cmpio import cli
+
+    def boom(*a, **k):
+        raise RuntimeError("something\nno check caught")
+
+    monkeypatch.setattr(cli, "load_scenario", boom)
+    monkeypatch.setattr(sys, "argv", ["cmpio", "plan", "x.toml"])
+    monkeypatch.setattr(cli.cli, "main", lambda **k: boom())
+    with pytest.raises(SystemExit) as ex:
+        cli.main()
+    assert ex.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["cmpio: error: unexpected RuntimeError: something no check caught (please report it with "
+                   "the command; --debug shows the traceback)"]
+    monkeypatch.setattr(sys, "argv", ["cmpio", "--debug", "plan", "x.toml"])
+    with pytest.raises(RuntimeError, match="no check caught"):
+        cli.main()
+
+
+def test_temporary_files_of_a_killed_command_are_removed_by_the_next_one(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".plan.json.abc123.tmp").write_text('{"half": ')  # what kill -9 mid-write leaves
+    (out / "notes.tmp").write_text("the user's")  # not cmpio's pattern: kept
+    res = cmpio("plan", small(tmp_path), "--out", out)
+    assert res.returncode == 0, res.stderr
+    assert not (out / ".plan.json.abc123.tmp").exists() and (out / "notes.tmp").exists()
