@@ -65,7 +65,7 @@ from flightsim.vehicle_params import vehicle_params
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
-from mission.reader import read_schedule
+from mission.reader import plan_digest, read_schedule
 from planner.scenario import FlightChecks, Scenario
 from planner.wind import WindForecast
 
@@ -162,12 +162,12 @@ def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False
         name = uav.name
         ac = aircraft or uav.profile.aircraft
         check_aircraft(ac)
-        mission: Mission = read_uav_mission(plan_dir, name)
+        mission: Mission = read_uav_mission(plan_dir, name, scenario)
         sched_path = plan_dir / f"{name}.schedule.json"
         target_radius = None  # without a schedule: the target's own acceptance radius
         if sched_path.is_file():
             try:
-                sched = read_schedule(sched_path)
+                sched = read_schedule(sched_path, plan_digest(plan_dir))
             except MissionError as err:
                 raise FlightError(str(err)) from None
             schedules[name] = sched

@@ -23,13 +23,20 @@ import numpy as np
 from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
-from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
+from mission.end_loiter import (
+    ENTRY_S,
+    TOLERANCE_MAX_S,
+    EndRequest,
+    place_end_loiters,
+    skew_tolerance_s,
+    stack_offsets_m,
+)
 from mission.geodesy import true_to_local_en
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.qgc_plan import format_plan, parse_plan
-from mission.reader import read_json_object
+from mission.reader import plan_digest, read_json_object
 from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
 from mission.schedule import StartTiming, schedule_dict
 from mission.validate import validate_mission, validate_start_time
@@ -295,6 +302,21 @@ def _start_and_end(
                                            scenario.cooperation.late_separation_m, scenario.terrain,
                                            [float(r.route.tas_mps[-1]) for r in routes])  # fmt: skip
     warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
+    speeds = [float(r.route.tas_mps[-1]) for r in routes]
+    d = scenario.cooperation.late_separation_m
+    tight = [row for row in skew_tolerance_s(ends_req, ends, speeds, d) if row[2] < SKEW_WARN_S]
+    if tight:
+        other = "spread" if ms.end_loiter == "stacked" else "stacked"
+        alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds)
+        alt_tol = {(a, b): t for a, b, t, _ in skew_tolerance_s(ends_req, alt, speeds, d)}
+        for a, b, tolerated, _closest in tight:
+            when = (f"only if they arrive within {tolerated:.2f} s of each other" if tolerated >= 0
+                    else "not even if they arrive at the same instant")
+            why = (f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters {when} "
+                   f"(mission files alone fly 0.1-1.9 s apart in ArduPlane SITL); [mission] end_loiter = "
+                   f"\"{other}\" tolerates {_skew_text(alt_tol[a, b])} here")
+            warnings[a].append(why)
+            warnings[b].append(why)
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
         for names, why in problems:
             if not allow_infeasible:
@@ -303,6 +325,15 @@ def _start_and_end(
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+SKEW_WARN_S = 2.0  # end loiters that tolerate less arrival skew than this are warned about
+
+
+def _skew_text(tolerated_s: float) -> str:
+    if tolerated_s >= TOLERANCE_MAX_S:
+        return f"{TOLERANCE_MAX_S:g} s or more"
+    return f"{tolerated_s:.2f} s" if tolerated_s >= 0 else "no skew at all"
 
 
 def _wind_speed_mps(scenario: Scenario, z_m: list[float]) -> float:
@@ -381,6 +412,7 @@ def _files(
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
+    schedule["plan_sha256"] = plan_digest(plan_path.parent)  # the plan these files were made from
     if not scenario.wind.is_calm:
         # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
         w = true_to_local_en(scenario.origin, np.asarray(hold.centre_m, dtype=float),

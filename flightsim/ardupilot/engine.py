@@ -40,7 +40,7 @@ from flightsim.simulate import Trace
 from flightsim.wind import WindField
 from mission.geodesy import geodetic_to_local
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
-from mission.reader import read_schedule
+from mission.reader import plan_digest, read_schedule
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario
 from planner.terrain import terrain_height_m
@@ -153,12 +153,12 @@ def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
     uavs = []
     for uav in scenario.uavs:
         name = uav.name
-        mission = read_uav_mission(plan_dir, name)
+        mission = read_uav_mission(plan_dir, name, scenario)
         for need in (f"{name}.schedule.json", f"{name}.parm"):
             if not (plan_dir / need).is_file():
                 raise FlightError(f"{plan_dir / need}: missing; run `cmpio mission {plan_dir}` to write it")
         try:
-            schedule = read_schedule(plan_dir / f"{name}.schedule.json")
+            schedule = read_schedule(plan_dir / f"{name}.schedule.json", plan_digest(plan_dir))
         except MissionError as err:
             raise FlightError(str(err)) from None
         if not isinstance(schedule.get("start"), dict):

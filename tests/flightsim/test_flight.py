@@ -175,3 +175,21 @@ def test_missing_mission_file_unknown_aircraft_and_bad_wind_scale(tmp_path):
             fly_plan_dir(d, wind_scale=ws, progress=False)
     with pytest.raises(FlightError, match="no such plan folder"):
         fly_plan_dir(tmp_path / "nowhere", progress=False)
+
+
+@pytest.mark.parametrize("lat_lon", [(34.0, 132.0), (-34.0, -88.0)])  # 3,700 km east; the antipode
+def test_a_mission_for_another_place_is_refused_before_flying(tmp_path, lat_lon):
+    from flightsim.errors import FlightError
+    from flightsim.flight_inputs import read_uav_mission
+    from planner.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    scenario = load_scenario(root / "scenarios" / "plateau_3uav_paper.toml")
+    lat, lon = lat_lon
+    lines = ["QGC WPL 110",
+             f"0\t1\t0\t16\t0\t0\t0\t0\t{scenario.origin.lat_deg:.8f}\t{scenario.origin.lon_deg:.8f}\t4000\t1",
+             f"1\t0\t3\t16\t0\t0\t0\t0\t{lat:.8f}\t{lon:.8f}\t500\t1"]
+    (tmp_path / "UAV1.waypoints").write_text("\n".join(lines) + "\n")
+    assert read_uav_mission(tmp_path, "UAV1").items[1].lat_deg == lat  # without the scenario: no check
+    with pytest.raises(FlightError, match=r"UAV1\.waypoints: item 1: .* km outside the flight space of scenario\.toml"):
+        read_uav_mission(tmp_path, "UAV1", scenario)

@@ -424,3 +424,34 @@ def test_parm_range_covers_every_speed_the_mission_and_the_phase_lock_command(tm
         speeds = [leg["speed_eas_mps"] for leg in s["legs"]] + [s["start"]["hold_speed_eas_mps"], *band]
         assert all(lo <= v <= hi for v in speeds), (sched_path.name, lo, hi, speeds)
         assert band[0] < s["legs"][0]["speed_eas_mps"] < band[1]
+
+
+def test_missions_of_another_plan_are_refused(tmp_path) -> None:
+    from flightsim.errors import FlightError
+    from flightsim.validate import fly_plan_dir
+    from mission.reader import plan_digest
+
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    s = read_schedule(folder / "UAV1.schedule.json", plan_digest(folder))
+    assert s["plan_sha256"] == plan_digest(folder)
+    # a re-plan (here: the same plan, other bytes) that did not rewrite the missions
+    plan = json.loads((folder / "plan.json").read_text())
+    plan["seed"] = 12345
+    (folder / "plan.json").write_text(json.dumps(plan))
+    with pytest.raises(MissionError, match=r"UAV1\.schedule\.json: plan_sha256: written for another plan\.json"):
+        read_schedule(folder / "UAV1.schedule.json", plan_digest(folder))
+    with pytest.raises(FlightError, match=r"run `cmpio mission .*` to write the missions of this plan"):
+        fly_plan_dir(folder, progress=False)
+
+
+@pytest.mark.parametrize("key, value", [("arrival_time_s", 1.7e308), ("predicted_arrival_s", -1e9),
+                                        ("flown_length_m", 1e12)])
+def test_absurd_schedule_numbers_are_refused(tmp_path, key, value) -> None:
+    folder = _plan(tmp_path)
+    export_missions(folder)
+    s = json.loads((folder / "UAV1.schedule.json").read_text())
+    s[key] = value
+    (folder / "UAV1.schedule.json").write_text(json.dumps(s))
+    with pytest.raises(MissionError, match=rf"UAV1\.schedule\.json: {key}: .* is out of range; allowed"):
+        read_schedule(folder / "UAV1.schedule.json")
