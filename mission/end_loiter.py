@@ -16,8 +16,11 @@ are then chosen together (`entry_directions`): the first ENTRY_S after the commo
 every combination (directions up to MAX_DIRECTION_UAVS UAVs, levels up to MAX_LEVEL_UAVS; beyond that
 one UAV's direction at a time, from the greedy choice), each UAV along its circle at the last leg's TAS,
 its altitude moving from the target's towards its level at ENTRY_CLIMB_MPS, arrivals up to ENTRY_SKEW_S
-apart; the combination with the largest smallest 3D distance wins (fewest changes from the greedy
-choice on a tie). A pair that converges after arriving then gets levels on opposite sides, so its
+apart. The combination wins whose worst pair tolerates the largest arrival skew (`skew_tolerance_s`:
+d kept in the first ENTRY_S with arrivals up to that many seconds apart, 0.25 s steps up to 3 s),
+then the one with the largest smallest 3D distance at skews up to 1 s, then the fewest changes from
+the greedy choice. The skew comes first because it is what the flights vary: ArduPlane SITL flies
+the mission files alone 0.1-1.9 s apart, and a choice that is best at 1 s may break d at 1.5 s. A pair that converges after arriving then gets levels on opposite sides, so its
 vertical spacing builds twice as fast (ArduPlane SITL, plateau_3uav: UAV1 and UAV3 99 m apart 7 s after
 arriving when UAV1 kept the target altitude). Without it, two UAVs that arrive
 side by side may each turn towards the other's side and cross before the stack's spacing is reached
@@ -48,6 +51,8 @@ ENTRY_SKEW_S = (-1.0, 0.0, 1.0)  # arrivals up to 1 s apart (the issue's target;
 ENTRY_CLIMB_MPS = 5.0  # climb or descent towards the level, below what the autopilot flies (6-7 m/s)
 MAX_DIRECTION_UAVS = 10  # every combination of directions up to this many UAVs (2^10 = 1024)
 MAX_LEVEL_UAVS = 5  # and of which UAV takes which level up to this many (5! x 2^5 = 3840)
+TOLERANCE_STEP_S = 0.25  # skew_tolerance_s: resolution (15 m of track at 60 m/s) ...
+TOLERANCE_MAX_S = 3.0  # ... and the largest skew looked at (the issue's limit for the spread)
 
 
 @dataclass(frozen=True)
@@ -97,12 +102,12 @@ def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
     return best
 
 
-def _entry_track_m(req: EndRequest, circle: Circle, speed_mps: float) -> np.ndarray:
-    """(n, 3) positions from ENTRY_SKEW_S before to ENTRY_S after the arrival, every ENTRY_STEP_S: along
+def _entry_track_m(req: EndRequest, circle: Circle, speed_mps: float, skew_s: float = max(ENTRY_SKEW_S),
+                   step_s: float = ENTRY_STEP_S) -> np.ndarray:
+    """(n, 3) positions from skew_s before to ENTRY_S + skew_s after the arrival, every step_s: along
     the tangent circle from the target (before the arrival: back along the last leg), the altitude moving
     from the target's to the circle's at ENTRY_CLIMB_MPS."""
-    lo, hi = min(ENTRY_SKEW_S), ENTRY_S + max(ENTRY_SKEW_S)
-    t = np.arange(lo, hi + 1e-9, ENTRY_STEP_S)
+    t = np.arange(-skew_s, ENTRY_S + skew_s + 1e-9, step_s)
     cx, cy, cz = circle.centre_m
     b0 = math.atan2(req.target_m[0] - cx, req.target_m[1] - cy)
     sign = 1.0 if circle.direction == "cw" else -1.0
@@ -125,8 +130,41 @@ def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     return best
 
 
+def _shifted_distance_m(a: np.ndarray, b: np.ndarray, k: int) -> float:
+    """Smallest distance between two tracks of one time step when b arrives k steps after a."""
+    pa, pb = (a[k:], b[: len(b) - k]) if k >= 0 else (a[: len(a) + k], b[-k:])
+    return float(np.linalg.norm(pa - pb, axis=1).min())
+
+
+def skew_tolerance_s(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
+                     late_separation_m: float) -> list[tuple[str, str, float, float]]:
+    """Per pair of UAVs: how far apart in time they may arrive and still keep `late_separation_m` in the
+    first ENTRY_S on their end loiters (the entry model above, in TOLERANCE_STEP_S steps up to
+    TOLERANCE_MAX_S; -1 when not even simultaneous arrivals keep it), and the smallest distance at
+    simultaneous arrival: [(name_a, name_b, tolerated_s, closest_m)]. Targets a few hundred metres
+    apart (the paper's are 200 m) can make this a second or less, tighter than the mission files alone
+    fly (ArduPlane SITL: arrivals 0.1-1.9 s apart)."""
+    step = TOLERANCE_STEP_S
+    tracks = [_entry_track_m(r, c, v, TOLERANCE_MAX_S, step) for r, c, v in zip(requests, circles, speeds_mps,
+                                                                                strict=True)]
+    return [(requests[i].name, requests[j].name, _tolerated_skew_s(tracks[i], tracks[j], late_separation_m),
+             _shifted_distance_m(tracks[i], tracks[j], 0))
+            for i, j in itertools.combinations(range(len(tracks)), 2)]
+
+
+def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
+    """The largest s (TOLERANCE_STEP_S steps, tracks of that step) such that every skew in [-s, s] keeps
+    sep_m; -1 when not even skew 0 does."""
+    tolerated = -1.0
+    for k in range(round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1):
+        if min(_shifted_distance_m(a, b, k), _shifted_distance_m(a, b, -k)) < sep_m:
+            break
+        tolerated = k * TOLERANCE_STEP_S
+    return tolerated
+
+
 def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
-                     terrain: Terrain) -> list[Circle]:
+                     terrain: Terrain, late_separation_m: float = 0.0) -> list[Circle]:
     """The stacked circles with each UAV's turning direction, and which UAV takes which of the levels
     the stack assigned, chosen so that the first minute after the common arrival keeps the UAVs
     farthest apart (see the module docstring). A circle that breaks the terrain clearance or the ceiling
@@ -137,7 +175,7 @@ def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_m
     levels = [c.centre_m[2] for c in circles]
     # Options per UAV: (direction, level index); the levels are permuted only up to MAX_LEVEL_UAVS UAVs.
     permute = n <= MAX_LEVEL_UAVS
-    options: list[dict[tuple[str, int], tuple[Circle, np.ndarray]]] = []
+    options: list[dict[tuple[str, int], tuple[Circle, np.ndarray, np.ndarray]]] = []
     for i, (req, c, v) in enumerate(zip(requests, circles, speeds_mps, strict=True)):
         opts = {}
         for direction in ("cw", "ccw"):
@@ -146,20 +184,25 @@ def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_m
                 cand = Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
                 own = direction == c.direction and k == i
                 if own or not clearance_problem(cand.samples_m(), terrain, req.profile):
-                    opts[direction, k] = (cand, _entry_track_m(req, cand, v))
+                    opts[direction, k] = (cand, _entry_track_m(req, cand, v),
+                                          _entry_track_m(req, cand, v, TOLERANCE_MAX_S, TOLERANCE_STEP_S))
         options.append(opts)
-    cache: dict[tuple, float] = {}
+    cache: dict[tuple, tuple[float, float]] = {}
 
-    def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> float:
+    def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> tuple[float, float]:
+        """(the skew the pair tolerates, its smallest distance with arrivals up to 1 s apart)."""
         if (i, j, a, b) not in cache:
-            cache[i, j, a, b] = _entry_distance_m(options[i][a][1], options[j][b][1])
+            ta, tb = options[i][a][2], options[j][b][2]
+            tolerated = _tolerated_skew_s(ta, tb, late_separation_m)
+            cache[i, j, a, b] = (tolerated, _entry_distance_m(options[i][a][1], options[j][b][1]))
         return cache[i, j, a, b]
 
     greedy = tuple((c.direction, i) for i, c in enumerate(circles))
 
-    def score(combo: tuple) -> tuple[float, int]:
-        closest = min(dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n))
-        return closest, -sum(a != b for a, b in zip(combo, greedy, strict=True))
+    def score(combo: tuple) -> tuple[float, float, int]:
+        pairs = [dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n)]
+        return (min(p[0] for p in pairs), min(p[1] for p in pairs),
+                -sum(a != b for a, b in zip(combo, greedy, strict=True)))
 
     def combos():
         for perm in itertools.permutations(range(n)) if permute else [tuple(range(n))]:
@@ -224,7 +267,7 @@ def place_end_loiters(
             problems.append(([req.name], f"{req.name}: no {mode} end loiter found near the target ({why})"))
         circles.append(chosen)
     if mode == "stacked" and speeds_mps is not None:
-        circles = entry_directions(requests, circles, speeds_mps, terrain)
+        circles = entry_directions(requests, circles, speeds_mps, terrain, late_separation_m)
     for i in range(len(circles)):
         for j in range(i + 1, len(circles)):
             why = _pair_problem(circles[i], circles[j], sep, requests[i].name, requests[j].name)

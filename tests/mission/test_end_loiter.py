@@ -107,8 +107,7 @@ def test_entry_track_starts_at_the_target_and_climbs_at_the_entry_rate() -> None
 def test_the_converging_pair_takes_the_opposite_levels() -> None:
     # plateau_3uav's targets and last-leg headings: UAV1 (east target, heading 22.6 deg) and UAV3 (north
     # target, heading 87.4 deg) cross each other's way some 6 s after arriving, whichever way they turn
-    # (ArduPlane SITL: 86-100 m). In UAV order UAV1 would keep the target altitude and UAV3 descend;
-    # chosen together, UAV1 climbs and UAV3 descends, so their vertical spacing builds twice as fast.
+    # (ArduPlane SITL: 86-100 m).
     def req(name, xy, heading_deg, radius_m):
         h = np.radians(heading_deg)
         return EndRequest(name, np.array([*xy, 800.0]), np.array([np.sin(h), np.cos(h)]), radius_m, PROFILE)
@@ -119,6 +118,41 @@ def test_the_converging_pair_takes_the_opposite_levels() -> None:
     in_order, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
     chosen, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN, speeds)
     assert sorted(c.centre_m[2] for c in chosen) == [650.0, 800.0, 950.0]  # the same three levels
-    assert {chosen[0].centre_m[2], chosen[2].centre_m[2]} == {650.0, 950.0}
     assert (chosen[0].direction, chosen[2].direction) == ("cw", "ccw")  # each turns away from the other
-    assert _closest_entry_m(reqs, chosen, 50.0) > _closest_entry_m(reqs, in_order, 50.0)
+    # The choice ranks by the arrival skew every pair tolerates (d kept in the first minute): in UAV
+    # order UAV2 and UAV3 keep d only within 0.5 s; chosen, every pair within 1.5 s, and the pair that
+    # converges in the model (UAV1, UAV2) takes the opposite levels.
+    from mission.end_loiter import skew_tolerance_s
+
+    assert min(t for *_, t, _ in skew_tolerance_s(reqs, in_order, speeds, 100.0)) == 0.5
+    assert min(t for *_, t, _ in skew_tolerance_s(reqs, chosen, speeds, 100.0)) == 1.5
+    assert {chosen[0].centre_m[2], chosen[1].centre_m[2]} == {650.0, 950.0}
+
+
+def test_skew_tolerance_of_loiters_that_turn_apart_and_towards_each_other() -> None:
+    from mission.circles import Circle
+    from mission.end_loiter import TOLERANCE_MAX_S, skew_tolerance_s
+
+    a, b = _req("A", [5000.0, 5000.0, 600.0], 600.0), _req("B", [5000.0, 5300.0, 600.0], 600.0)
+    # side by side, 300 m apart, heading east: A turns right (south), B left (north): apart at any skew
+    apart = [Circle((5000.0, 4400.0, 600.0), 600.0, "cw"), Circle((5000.0, 5900.0, 600.0), 600.0, "ccw")]
+    ((na, nb, tolerated, closest),) = skew_tolerance_s([a, b], apart, [60.0, 60.0], 100.0)
+    assert (na, nb, tolerated) == ("A", "B", TOLERANCE_MAX_S) and closest == pytest.approx(300.0, abs=1.0)
+    # each turns towards the other on the same level: they meet half way, even arriving together
+    towards = [Circle((5000.0, 5600.0, 600.0), 600.0, "ccw"), Circle((5000.0, 4700.0, 600.0), 600.0, "cw")]
+    ((_, _, tolerated, closest),) = skew_tolerance_s([a, b], towards, [60.0, 60.0], 100.0)
+    assert tolerated == -1.0 and closest < 100.0
+
+
+def test_skew_tolerance_is_the_largest_skew_that_keeps_d() -> None:
+    from mission.circles import Circle
+    from mission.end_loiter import TOLERANCE_STEP_S, _entry_track_m, _shifted_distance_m, skew_tolerance_s
+
+    # one behind the other on the same track and circle: the skew alone sets their distance (60 m/s)
+    a, b = _req("A", [5000.0, 5000.0, 600.0], 600.0), _req("B", [5000.0, 5000.0, 600.0], 600.0)
+    c = Circle((5000.0, 4400.0, 600.0), 600.0, "cw")
+    ((_, _, tolerated, _),) = skew_tolerance_s([a, b], [c, c], [60.0, 60.0], 100.0)
+    assert tolerated == -1.0  # at skew 0 they are in the same place
+    ta = _entry_track_m(a, c, 60.0, 3.0, TOLERANCE_STEP_S)
+    # the distance grows with the skew: 2 s apart is 120 m of track (a chord of it on the circle)
+    assert _shifted_distance_m(ta, ta, 8) == pytest.approx(2 * 600.0 * np.sin(120.0 / 1200.0), rel=1e-3)
