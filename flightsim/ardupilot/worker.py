@@ -57,6 +57,8 @@ HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase
 BASE_PORT = 5760
 RELEASE_RESEND_S = 0.3  # simulated seconds without the jump before the release is sent again
 RELEASE_SLOW_S = 15.0  # simulated seconds before its release from which a vehicle's clock runs slow
+SPEED_DEADBAND_MPS = 0.05  # the phase lock's EAS commands: smaller changes are not sent ...
+SPEED_REFRESH_S = 2.0  # ... unless this long (simulated) has passed since the last one
 SPEEDUP_RESEND_S = 2.0  # simulated seconds without SITL confirming a SIM_SPEEDUP before it is sent again
 
 
@@ -105,6 +107,7 @@ class _Vehicle:
         self.release_latency_s: float | None = None  # simulated time from our jump to the vehicle's
         self.t0: float | None = None
         self.speedup = float(job["speedup"])  # the clock rate asked for last
+        self._last_eas, self._last_eas_s = -math.inf, -math.inf  # the phase lock's last airspeed command
         self._speedup_confirmed = True
         self._speedup_sent_s = -math.inf
         self.keeper: ScheduleKeeper | None = None
@@ -200,7 +203,13 @@ class _Vehicle:
                 lo, hi = (v / self.uav["eas2tas_hold"] for v in (self.uav["min_tas_mps"], self.uav["max_tas_mps"]))
                 eas = min(max(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2), math.ceil(lo * 100) / 100),
                           math.floor(hi * 100) / 100)
-                self.link.command_airspeed(eas)
+                # A command per update (5-10 a simulated second) answered by an ACK and a STATUSTEXT each
+                # loaded the link of six vehicles at 8x; a change under SPEED_DEADBAND_MPS is not sent
+                # (0.1 % of the speed for at most SPEED_REFRESH_S).
+                if (abs(eas - self._last_eas) >= SPEED_DEADBAND_MPS
+                        or self.t_s - self._last_eas_s >= SPEED_REFRESH_S):
+                    self.link.command_airspeed(eas)
+                    self._last_eas, self._last_eas_s = eas, self.t_s
             if cmd.release:
                 self.link.set_current(self.uav["release_seq"])
                 self._release_sent_s = self._first_release_s = self.t_s
