@@ -20,7 +20,8 @@ apart. The combination wins whose worst pair tolerates the largest arrival skew 
 d kept in the first ENTRY_S with arrivals up to that many seconds apart, 0.25 s steps up to 3 s),
 then the one with the largest smallest 3D distance at skews up to 1 s, then the fewest changes from
 the greedy choice. The skew comes first because it is what the flights vary: ArduPlane SITL flies
-the mission files alone 0.1-1.9 s apart, and a choice that is best at 1 s may break d at 1.5 s. A pair that converges after arriving then gets levels on opposite sides, so its
+the mission files alone 0.1-1.9 s apart, and a choice that is best at 1 s may break d at 1.5 s.
+A pair that converges after arriving then gets levels on opposite sides, so its
 vertical spacing builds twice as fast (ArduPlane SITL, plateau_3uav: UAV1 and UAV3 99 m apart 7 s after
 arriving when UAV1 kept the target altitude). Without it, two UAVs that arrive
 side by side may each turn towards the other's side and cross before the stack's spacing is reached
@@ -51,6 +52,8 @@ ENTRY_SKEW_S = (-1.0, 0.0, 1.0)  # arrivals up to 1 s apart (the issue's target;
 ENTRY_CLIMB_MPS = 5.0  # climb or descent towards the level, below what the autopilot flies (6-7 m/s)
 MAX_DIRECTION_UAVS = 10  # every combination of directions up to this many UAVs (2^10 = 1024)
 MAX_LEVEL_UAVS = 5  # and of which UAV takes which level up to this many (5! x 2^5 = 3840)
+JOIN_TURN_FRACTION = 0.8  # turn radius joining a pushed-out circle / its radius (1 / END_LOITER_RADIUS_FACTOR)
+JOIN_STEP_S = 0.25  # integration step of that join
 TOLERANCE_STEP_S = 0.25  # skew_tolerance_s: resolution (15 m of track at 60 m/s) ...
 TOLERANCE_MAX_S = 3.0  # ... and the largest skew looked at (the issue's limit for the spread)
 
@@ -104,19 +107,65 @@ def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
 
 def _entry_track_m(req: EndRequest, circle: Circle, speed_mps: float, skew_s: float = max(ENTRY_SKEW_S),
                    step_s: float = ENTRY_STEP_S) -> np.ndarray:
-    """(n, 3) positions from skew_s before to ENTRY_S + skew_s after the arrival, every step_s: along
-    the tangent circle from the target (before the arrival: back along the last leg), the altitude moving
+    """(n, 3) positions from skew_s before to ENTRY_S + skew_s after the arrival, every step_s: before
+    the arrival back along the last leg; after it along the circle from the target when the circle is
+    tangent there, else the way L1 joins a circle it is outside of (`_join_xy_m`); the altitude moving
     from the target's to the circle's at ENTRY_CLIMB_MPS."""
     t = np.arange(-skew_s, ENTRY_S + skew_s + 1e-9, step_s)
     cx, cy, cz = circle.centre_m
-    b0 = math.atan2(req.target_m[0] - cx, req.target_m[1] - cy)
     sign = 1.0 if circle.direction == "cw" else -1.0
-    b = b0 + sign * speed_mps * np.maximum(t, 0.0) / circle.radius_m
-    x = cx + circle.radius_m * np.sin(b) + np.minimum(t, 0.0) * speed_mps * req.heading[0]
-    y = cy + circle.radius_m * np.cos(b) + np.minimum(t, 0.0) * speed_mps * req.heading[1]
+    off_m = math.hypot(req.target_m[0] - cx, req.target_m[1] - cy) - circle.radius_m
+    if off_m > 1.0:  # a spread circle pushed out: the aircraft first flies to it
+        xy = _join_xy_m(req, circle, speed_mps, np.maximum(t, 0.0))
+        x, y = xy[:, 0], xy[:, 1]
+    else:
+        b0 = math.atan2(req.target_m[0] - cx, req.target_m[1] - cy)
+        b = b0 + sign * speed_mps * np.maximum(t, 0.0) / circle.radius_m
+        x, y = cx + circle.radius_m * np.sin(b), cy + circle.radius_m * np.cos(b)
+    x = x + np.minimum(t, 0.0) * speed_mps * req.heading[0]
+    y = y + np.minimum(t, 0.0) * speed_mps * req.heading[1]
     dz = cz - req.target_m[2]
     z = req.target_m[2] + np.sign(dz) * np.minimum(abs(dz), ENTRY_CLIMB_MPS * np.maximum(t, 0.0))
     return np.column_stack([x, y, z])
+
+
+def _join_xy_m(req: EndRequest, circle: Circle, speed_mps: float, t_s: np.ndarray) -> np.ndarray:
+    """Horizontal positions at times t_s (>= 0, increasing) after the target of an aircraft that joins a
+    circle it is outside of: it turns (radius JOIN_TURN_FRACTION x the loiter radius: the loiter radius
+    is 1.25 x the bank-limited one) towards the tangent line that meets the circle in its direction,
+    flies it, and follows the circle from where it touches it. Without this, spread circles pushed away
+    from their targets were modelled as entered at the target: on plateau_3uav_paper the model gave
+    UAV2 and UAV3 836 m and JSBSim flew them 34 m apart 5 s after arriving."""
+    cx, cy = circle.centre_m[0], circle.centre_m[1]
+    r = circle.radius_m
+    sign = 1.0 if circle.direction == "cw" else -1.0
+    turn = speed_mps / (JOIN_TURN_FRACTION * r)  # rad/s at the bank limit
+    px, py = float(req.target_m[0]), float(req.target_m[1])
+    hx, hy = float(req.heading[0]), float(req.heading[1])
+    out = np.empty((t_s.size, 2))
+    now, on_circle, bearing = 0.0, False, 0.0
+    for k, target_t in enumerate(t_s):
+        while now < target_t - 1e-9:
+            dt = min(JOIN_STEP_S, target_t - now)
+            if on_circle:
+                bearing += sign * speed_mps * dt / r
+            else:
+                ex, ey = cx - px, cy - py
+                dist = math.hypot(ex, ey)
+                if dist <= r + 1.0:
+                    on_circle, bearing = True, math.atan2(px - cx, py - cy)
+                    continue
+                ex, ey = ex / dist, ey / dist
+                a = sign * math.asin(min(1.0, r / dist))  # cw: the centre to the right of the tangent heading
+                wx, wy = ex * math.cos(a) - ey * math.sin(a), ex * math.sin(a) + ey * math.cos(a)
+                err = math.atan2(hx * wy - hy * wx, hx * wx + hy * wy)  # + = the wanted heading is to the left
+                step = max(-turn * dt, min(turn * dt, err))
+                c, s_ = math.cos(step), math.sin(step)
+                hx, hy = hx * c - hy * s_, hx * s_ + hy * c
+                px, py = px + hx * speed_mps * dt, py + hy * speed_mps * dt
+            now += dt
+        out[k] = (cx + r * math.sin(bearing), cy + r * math.cos(bearing)) if on_circle else (px, py)
+    return out
 
 
 def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:

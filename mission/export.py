@@ -308,13 +308,14 @@ def _start_and_end(
     if tight:
         other = "spread" if ms.end_loiter == "stacked" else "stacked"
         alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds)
-        alt_tol = {(a, b): t for a, b, t, _ in skew_tolerance_s(ends_req, alt, speeds, d)}
+        alt_a, alt_b, alt_t, _ = min(skew_tolerance_s(ends_req, alt, speeds, d), key=lambda row: row[2])
+        alt_text = f"{_skew_text(alt_t)} (its tightest pair, {alt_a} and {alt_b})"
         for a, b, tolerated, _closest in tight:
             when = (f"only if they arrive within {tolerated:.2f} s of each other" if tolerated >= 0
                     else "not even if they arrive at the same instant")
             why = (f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters {when} "
                    f"(mission files alone fly 0.1-1.9 s apart in ArduPlane SITL); [mission] end_loiter = "
-                   f"\"{other}\" tolerates {_skew_text(alt_tol[a, b])} here")
+                   f"\"{other}\" tolerates {alt_text} here")
             warnings[a].append(why)
             warnings[b].append(why)
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):

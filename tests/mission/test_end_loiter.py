@@ -156,3 +156,21 @@ def test_skew_tolerance_is_the_largest_skew_that_keeps_d() -> None:
     ta = _entry_track_m(a, c, 60.0, 3.0, TOLERANCE_STEP_S)
     # the distance grows with the skew: 2 s apart is 120 m of track (a chord of it on the circle)
     assert _shifted_distance_m(ta, ta, 8) == pytest.approx(2 * 600.0 * np.sin(120.0 / 1200.0), rel=1e-3)
+
+
+def test_the_entry_to_a_pushed_out_circle_flies_to_it_and_joins_it_in_its_direction() -> None:
+    from mission.circles import Circle
+    from mission.end_loiter import _entry_track_m
+
+    req = _req("A", [5000.0, 5000.0, 600.0], 500.0)  # heading east
+    for direction, centre_y in (("cw", 4100.0), ("ccw", 5900.0)):  # 400 m beyond the tangent circle
+        c = Circle((5000.0, centre_y, 600.0), 500.0, direction)
+        track = _entry_track_m(req, c, 50.0, 1.0, 0.25)
+        assert track[4, :2] == pytest.approx([5000.0, 5000.0])  # t = 0: at the target
+        assert track[3, 0] == pytest.approx(5000.0 - 12.5)  # before: back along the last leg
+        r = np.hypot(track[:, 0] - 5000.0, track[:, 1] - centre_y)
+        assert r.min() > 500.0 - 2.0  # never cuts inside the circle
+        assert np.all(np.abs(r[-80:] - 500.0) < 2.0)  # on the circle well before the minute ends
+        # and going round it the right way: clockwise = the bearing from the centre grows
+        b = np.unwrap(np.arctan2(track[-80:, 0] - 5000.0, track[-80:, 1] - centre_y))
+        assert (np.diff(b) > 0).all() if direction == "cw" else (np.diff(b) < 0).all()
