@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -55,6 +56,7 @@ from planner.scenario import Origin
 
 HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
 BASE_PORT = 5760
+SITL_NICE = 10  # the arduplane processes run this much nicer than the ground station
 RELEASE_RESEND_S = 0.3  # simulated seconds without the jump before the release is sent again
 RELEASE_SLOW_S = 15.0  # simulated seconds before its release from which a vehicle's clock runs slow
 SPEED_DEADBAND_MPS = 0.05  # the phase lock's EAS commands: smaller changes are not sent ...
@@ -76,7 +78,17 @@ def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
     if job.get("start_time_unix") is not None:
         cmd += ["--start-time", str(job["start_time_unix"])]
     return subprocess.Popen(cmd, cwd=folder, stdout=open(folder / "sitl.out", "wb"), stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL)
+                            stdin=subprocess.DEVNULL, preexec_fn=_yield_to_the_ground_station)
+
+
+def _yield_to_the_ground_station() -> None:
+    """Run in each arduplane child before exec: a lower CPU priority than this ground station's
+    (`SITL_NICE`). SITL paces itself (at most --speedup x the wall clock, slower when the CPU is short,
+    its simulated time unharmed), but the ground station must keep up with the telemetry: with six
+    vehicles at 8x on two cores at equal priority it got 1/7 of the CPU, fell 2-90 s of simulated time
+    behind the vehicles' telemetry, and every command it sent (phase-lock speeds, SIM_SPEEDUP, the
+    release) was acted on that much later than it meant (crossing_6uav: releases 2-93 s late)."""
+    os.nice(SITL_NICE)
 
 
 class _Vehicle:
