@@ -50,6 +50,10 @@ _WP_TEXT = re.compile(r"(Reached|Passed) waypoint #(\d+)")
 SITL_MODEL = "plane-jet"  # ArduPilot's built-in jet: the 40-80 m/s class of cmpio's profiles
 TRACE_HZ = 10.0
 LOITER_CHECK_S = 120.0
+# ArduPilot's sphere (AP_Common Location: LOCATION_SCALING_FACTOR, 0.011131884502145034 m per 1e-7 deg),
+# on which SITL moves its aircraft; a real aircraft flies the WGS84 distance between the same points.
+SITL_EARTH_RADIUS_M = 6_378_100.0
+WGS84_A_M, WGS84_E2 = 6_378_137.0, 6.69437999014e-3
 RELEASE_SPEEDUP = 1  # a vehicle's clock rate from shortly before its release until it jumps (worker docstring)
 MAX_RELEASE_LATENCY_S = 0.5  # simulated s from the release sent to the vehicle's jump beyond which a flight is void
 SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boots at the same simulated UTC
@@ -111,6 +115,7 @@ class SitlReport:
     waypoint_times: dict  # name -> [(seq, predicted_s, flown_s | None)]
     planned_s: dict  # name -> the schedule's arrival_time_s
     release_latency_s: dict  # name -> simulated s from the ground station's release to the vehicle's jump
+    earth_shift_s: dict = dataclasses.field(default_factory=dict)  # name -> sitl_earth_shift_s
 
     @property
     def passed(self) -> bool:
@@ -120,17 +125,21 @@ class SitlReport:
         """Per UAV: arrival vs plan, clearance, wind-zone time; per pair: separation; per waypoint: the
         schedule's time beside ArduPlane's; then the failures."""
         res = self.result
-        lines = [f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'clear m':>8} {'wind s':>7}"]
+        lines = [f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'sphere s':>8} {'clear m':>8} "
+                 f"{'wind s':>7}"]
         for u in res.uavs:
             planned = self.planned_s.get(u.name)
             err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
             lines.append(f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
+                         f"{_f(self.earth_shift_s.get(u.name), 2):>8} "
                          f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7}")
         for p in res.pairs:
             lines.append(f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
                          f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)")
         lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s "
                      "of simulated time")
+        lines.append("sphere s: the part of the error due to SITL's spherical Earth (a real aircraft flies the "
+                     "WGS84 distance); the checks use the flown times as they are")
         for name, lat in self.release_latency_s.items():
             if lat is not None and lat > 1.0:
                 lines.append(f"note: {name} took its release {lat:.1f} s of simulated time after the ground station "
@@ -430,6 +439,7 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
                                                                                "release_error_s",
                                                                                "release_latency_s")}
                           for u in uavs}
+    flight["sitl_earth_shift_s"] = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
     flight["waypoint_times"] = {n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v]
                                 for n, v in wp_times.items()}
     files = [(plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode())]
@@ -441,7 +451,34 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     written = write_many_atomic(files)
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
     latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
-    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency)
+    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency,
+                      dict(flight["sitl_earth_shift_s"]))
+
+
+def sitl_earth_shift_s(mission: Mission, schedule: dict) -> float:
+    """Seconds by which SITL's spherical Earth moves a UAV's arrival against the real one (negative:
+    earlier), along its scheduled legs: each leg's SITL length (ArduPilot's sphere of radius
+    SITL_EARTH_RADIUS_M, no altitude) over its WGS84 length at the leg's mean altitude, times the leg's
+    scheduled time. At 34 deg N and 4.3 km east-west legs are 0.17 % shorter in SITL, north-south ones
+    0.29 % longer: crosswind_75km's 74 km eastbound route -2.5 s, crossing_6uav's northbound UAVs
+    +1.3 s and eastbound ones -0.7 s, which is what ArduPlane flew."""
+    items = {it.seq: it for it in mission.items}
+    total = 0.0
+    for leg in schedule.get("legs", []):
+        a, b = items.get(leg["from_seq"]), items.get(leg["to_seq"])
+        if a is None or b is None:
+            continue
+        lat = math.radians(0.5 * (a.lat_deg + b.lat_deg))
+        dlat = math.radians(b.lat_deg - a.lat_deg)
+        dlon = math.radians((b.lon_deg - a.lon_deg + 180.0) % 360.0 - 180.0)
+        w = 1.0 - WGS84_E2 * math.sin(lat) ** 2
+        meridian = WGS84_A_M * (1.0 - WGS84_E2) / w**1.5 + leg["mean_alt_amsl_m"]
+        normal = WGS84_A_M / math.sqrt(w) + leg["mean_alt_amsl_m"]
+        real = math.hypot(meridian * dlat, normal * math.cos(lat) * dlon)
+        sitl = SITL_EARTH_RADIUS_M * math.hypot(dlat, math.cos(lat) * dlon)
+        if real > 0.0:
+            total += (float(leg["end_s"]) - float(leg["start_s"])) * (sitl / real - 1.0)
+    return total
 
 
 def _judge_latency(res: FlightResult, latency_s: dict) -> FlightResult:

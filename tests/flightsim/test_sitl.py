@@ -178,3 +178,23 @@ def test_a_release_taken_late_makes_the_flight_void():
     late = _judge_latency(ok, {"UAV1": 0.05, "UAV2": MAX_RELEASE_LATENCY_S + 2.5})
     assert not late.passed and late.failure_causes == ("other",)
     assert late.failures[0].startswith("UAV2: the vehicle took its release 3.0 s of simulated time after")
+
+
+def test_sitl_earth_shift_of_east_and_north_legs():
+    import math
+
+    from flightsim.ardupilot.engine import sitl_earth_shift_s
+    from mission.items import Mission, MissionItem
+
+    def leg(lat1, lon1, lat2, lon2):
+        items = (MissionItem(0, 0, 0, 16, 0, 0, 0, 0, lat1, lon1, 4300.0, 1),
+                 MissionItem(1, 0, 0, 16, 0, 0, 0, 0, lat2, lon2, 4300.0, 1))
+        sched = {"legs": [{"from_seq": 0, "to_seq": 1, "mean_alt_amsl_m": 4300.0, "start_s": 0.0, "end_s": 1000.0}]}
+        return sitl_earth_shift_s(Mission(items, 0.0), sched)
+
+    # WGS84 at 34 deg N, 4.3 km: prime vertical N + h = 6 389 122 m, meridian M + h = 6 359 629 m
+    east = leg(34.0, 92.0, 34.0, 92.8)
+    north = leg(34.0, 92.0, 34.6, 92.0)
+    assert east == pytest.approx(1000.0 * (6_378_100.0 / 6_389_122.0 - 1.0), rel=2e-3)  # -1.73 s: shorter
+    assert north == pytest.approx(1000.0 * (6_378_100.0 / 6_359_629.0 - 1.0), rel=2e-2)  # +2.9 s: longer
+    assert math.copysign(1.0, east) == -1.0 and north > 0
