@@ -138,8 +138,9 @@ class SitlReport:
                          f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)")
         lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s "
                      "of simulated time")
-        lines.append("sphere s: the part of the error due to SITL's spherical Earth (a real aircraft flies the "
-                     "WGS84 distance); the checks use the flown times as they are")
+        lines.append("sphere s: what SITL's spherical Earth adds to an arrival flown on the mission files alone (a "
+                     "real aircraft flies the WGS84 distance; schedule keeping trims it away); the checks use the "
+                     "flown times as they are")
         for name, lat in self.release_latency_s.items():
             if lat is not None and lat > 1.0:
                 lines.append(f"note: {name} took its release {lat:.1f} s of simulated time after the ground station "
