@@ -208,3 +208,33 @@ def test_atmosphere_and_mission_keys_are_checked(table, key, value, fragment):
     raw = flat_dict()
     raw[table] = {key: value}
     bad(raw, fragment)
+
+
+hostile_scalars = st.one_of(scalars, st.integers(-10**400, 10**400), st.just(10**309), st.just(float("inf")),
+                            st.text(alphabet="$\\{}\n\t\x00", max_size=6),
+                            st.recursive(st.integers(), lambda kids: st.lists(kids, max_size=2), max_leaves=40))
+
+
+@st.composite
+def hostile(draw):
+    raw = draw(mutated())
+    table = raw
+    while isinstance(table, dict) and table:  # one more value, anywhere, of the hostile kind
+        key = draw(st.sampled_from(sorted(table)))
+        if isinstance(table[key], dict) and draw(st.booleans()):
+            table = table[key]
+            continue
+        table[key] = draw(hostile_scalars)
+        break
+    return raw
+
+
+@pytest.mark.slow
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(hostile())
+def test_a_thousand_hostile_scenarios_only_raise_scenario_error(raw):
+    try:
+        scenario_from_dict(raw, "fuzz.toml")
+    except ScenarioError as err:
+        assert "\n" not in str(err)
+        assert str(err).startswith("fuzz.toml: ")

@@ -1,0 +1,119 @@
+"""Corrupted run folders (slow): 300 folders, each an exported plan folder with one file broken at
+random (cut short, bytes flipped, a JSON value replaced by a hostile one, a FIFO or a link to a device in
+its place). Every reader a command uses answers with its one-line error or reads it: no other
+exception, no hang."""
+
+import json
+import os
+import shutil
+import signal
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from flightsim.errors import FlightError
+from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
+from flightsim.plan_folder import read_plan_folder
+from mission.export import export_missions
+from mission.items import MissionError
+from mission.reader import plan_digest, read_schedule
+from planner.scenario import load_scenario
+from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
+
+HOSTILE = st.one_of(st.none(), st.booleans(), st.integers(-10**40, 10**40), st.floats(),
+                    st.text(max_size=8), st.just("1" + "0" * 400), st.just([[[[[[[[[[]]]]]]]]]]),
+                    st.lists(st.integers(), max_size=3),
+                    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    scenario = load_scenario(PAPER_TOML)
+    folder = write_plan_dir(tmp_path_factory.mktemp("exported") / "run", PAPER_TOML, dogleg_paths(scenario),
+                            scenario=scenario)
+    export_missions(folder)
+    return folder
+
+
+def _replace_json_value(obj, path: list[int], value):
+    """Replace the value reached by following `path` (indices into keys/items, wrapped) with `value`."""
+    node = obj
+    for k, step in enumerate(path):
+        if isinstance(node, dict) and node:
+            key = sorted(node)[step % len(node)]
+            if k == len(path) - 1 or not isinstance(node[key], dict | list):
+                node[key] = value
+                return obj
+            node = node[key]
+        elif isinstance(node, list) and node:
+            i = step % len(node)
+            if k == len(path) - 1 or not isinstance(node[i], dict | list):
+                node[i] = value
+                return obj
+            node = node[i]
+        else:
+            return value
+    return obj
+
+
+def _read_everything(folder: Path) -> None:
+    scenario = load_flight_scenario(folder)
+    read_plan_folder(folder)
+    digest = plan_digest(folder)
+    for u in scenario.uavs:
+        read_uav_mission(folder, u.name, scenario)
+        read_schedule(folder / f"{u.name}.schedule.json", digest)
+
+
+class _Hang(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise _Hang()
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, data):
+    folder = tmp_path_factory.mktemp("corrupt") / "run"
+    shutil.copytree(exported, folder)
+    files = sorted(p.name for p in folder.iterdir() if p.is_file())
+    victim = folder / data.draw(st.sampled_from(files))
+    how = data.draw(st.sampled_from(["cut", "flip", "json", "fifo", "device", "empty"]))
+    raw = victim.read_bytes()
+    if how == "cut":
+        victim.write_bytes(raw[: data.draw(st.integers(0, max(0, len(raw) - 1)))])
+    elif how == "flip":
+        b = bytearray(raw)
+        for _ in range(data.draw(st.integers(1, 8))):
+            if b:
+                b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
+        victim.write_bytes(bytes(b))
+    elif how == "json" and victim.suffix in (".json", ".plan"):
+        obj = json.loads(raw)
+        path = data.draw(st.lists(st.integers(0, 50), min_size=1, max_size=6))
+        victim.write_text(json.dumps(_replace_json_value(obj, path, data.draw(HOSTILE))))
+    elif how == "fifo":
+        victim.unlink()
+        os.mkfifo(victim)
+    elif how == "device":
+        victim.unlink()
+        victim.symlink_to("/dev/zero")
+    else:
+        victim.write_bytes(b"")
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(20)
+    try:
+        _read_everything(folder)
+    except (FlightError, MissionError) as err:
+        assert "\n" not in str(err), str(err)
+    except _Hang:
+        pytest.fail(f"a reader hung on {victim.name} ({how})")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
