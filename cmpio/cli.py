@@ -54,8 +54,8 @@ def _out_dir(path: Path) -> Path:
     return path
 
 
-_LOCKS: list[int] = []  # held until the process ends
-_LOCKED: set[Path] = set()  # folders this process holds (`run` locks --out, then reads it as a plan folder)
+_LOCKED: dict[Path, int] = {}  # folder -> its lock's descriptor, held until the process ends (`run` locks
+# --out, then reads it as a plan folder: a second flock from this process on the same file would fail)
 LOCK_NAME = ".cmpio.lock"
 
 
@@ -81,8 +81,7 @@ def _lock(folder: Path) -> None:
             stale.unlink(missing_ok=True)
     os.ftruncate(fd, 0)
     os.pwrite(fd, f"pid {os.getpid()} (cmpio {' '.join(sys.argv[1:])[:200]})\n".encode(), 0)
-    _LOCKS.append(fd)
-    _LOCKED.add(folder.resolve())
+    _LOCKED[folder.resolve()] = fd
 
 
 def _plan_dir(path: Path) -> Path:

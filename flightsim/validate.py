@@ -158,6 +158,7 @@ def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False
     scenario = load_flight_scenario(plan_dir)
     dtemp = scenario.atmosphere.temperature_offset_k
     setups, homes, n_items, arrivals, leg_times, schedules = [], {}, {}, [], [], {}
+    digest = ""  # plan.json's plan_digest, read once at the first schedule
     for i, uav in enumerate(scenario.uavs):
         name = uav.name
         ac = aircraft or uav.profile.aircraft
@@ -167,7 +168,8 @@ def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False
         target_radius = None  # without a schedule: the target's own acceptance radius
         if sched_path.is_file():
             try:
-                sched = read_schedule(sched_path, plan_digest(plan_dir))
+                digest = digest or plan_digest(plan_dir)
+                sched = read_schedule(sched_path, digest)
             except MissionError as err:
                 raise FlightError(str(err)) from None
             schedules[name] = sched

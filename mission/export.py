@@ -85,6 +85,7 @@ def export_missions(
     start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
     plan = _load_plan(plan_path)
+    plan_sha256 = plan_digest(plan_dir)  # the plan these files are made from, in every schedule
     scenario_path = plan_dir / "scenario.toml"
     try:
         scenario = load_scenario(scenario_path)
@@ -103,7 +104,7 @@ def export_missions(
         start = StartTiming(holds[i], _run_in_s(r.route, holds[i], scenario), start_utc,
                             f"{r.uav.name}.parm" if firmware == "ardupilot" else None)  # fmt: skip
         files.extend(_files(plan, plan_path, i, r, start, ends[i], warnings[r.uav.name], scenario, alt_frame,
-                            firmware))  # fmt: skip
+                            firmware, plan_sha256))  # fmt: skip
     try:
         return write_many_atomic(files)
     except OSError as err:
@@ -298,12 +299,11 @@ def _start_and_end(
                                    prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain)  # fmt: skip
-    ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m,
-                                           scenario.cooperation.late_separation_m, scenario.terrain,
-                                           [float(r.route.tas_mps[-1]) for r in routes])  # fmt: skip
-    warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
-    speeds = [float(r.route.tas_mps[-1]) for r in routes]
+    speeds = [float(r.route.tas_mps[-1]) for r in routes]  # the last legs' TAS, the end loiters' entry speed
     d = scenario.cooperation.late_separation_m
+    ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m, d, scenario.terrain,
+                                           speeds)  # fmt: skip
+    warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
     tight = [row for row in skew_tolerance_s(ends_req, ends, speeds, d) if row[2] < SKEW_WARN_S]
     if tight:
         other = "spread" if ms.end_loiter == "stacked" else "stacked"
@@ -382,6 +382,7 @@ def _files(
     scenario: Scenario,
     alt_frame: str,
     firmware: str,
+    plan_sha256: str,
 ) -> list[tuple[Path, bytes]]:
     uav, prof, route = r.uav, r.uav.profile, r.route
     base = scenario.origin.base_altitude_msl_m
@@ -413,7 +414,7 @@ def _files(
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
-    schedule["plan_sha256"] = plan_digest(plan_path.parent)  # the plan these files were made from
+    schedule["plan_sha256"] = plan_sha256
     if not scenario.wind.is_calm:
         # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
         w = true_to_local_en(scenario.origin, np.asarray(hold.centre_m, dtype=float),

@@ -82,7 +82,7 @@ _PHYSICAL = {"_s": (-86_400.0, 86_400.0), "_mps": (-340.0, 340.0), "_m": (-1e6, 
 
 def _check_physical(path: Path, full: str, key: str, val: Any) -> None:
     unit = next((u for u in _PHYSICAL if key.endswith(u)), None)
-    if unit is None or isinstance(val, bool):
+    if unit is None:
         return
     lo, hi = _PHYSICAL[unit]
     for v in val if isinstance(val, list) else [val]:

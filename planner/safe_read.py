@@ -110,6 +110,10 @@ def _float(text: str) -> float:
     return value
 
 
+def _too_deep(path: str | Path, error: type[Exception]) -> Exception:
+    return error(f"{path}: nested too deeply; allowed {MAX_DEPTH} levels")
+
+
 def loads_json(text: str, path: str | Path, error: type[Exception], where: str = "", hint: str = "") -> Any:
     """JSON text -> object under the module's rules; JSONDecodeError and refusals become `error`.
     `where` and `hint` complete the NaN/Infinity refusal (e.g. "in a .plan", "; use null ...")."""
@@ -124,9 +128,9 @@ def loads_json(text: str, path: str | Path, error: type[Exception], where: str =
     except _Refused as err:
         raise error(f"{path}: {err}") from None
     except RecursionError:
-        raise error(f"{path}: nested too deeply; allowed {MAX_DEPTH} levels") from None
+        raise _too_deep(path, error) from None
     if depth(obj) > MAX_DEPTH:
-        raise error(f"{path}: nested too deeply; allowed {MAX_DEPTH} levels")
+        raise _too_deep(path, error)
     return obj
 
 
@@ -136,7 +140,7 @@ def loads_toml(text: str, path: str | Path, error: type[Exception]) -> dict[str,
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
     except RecursionError:
-        raise error(f"{path}: nested too deeply; allowed {MAX_DEPTH} levels") from None
+        raise _too_deep(path, error) from None
     if depth(obj) > MAX_DEPTH:
-        raise error(f"{path}: nested too deeply; allowed {MAX_DEPTH} levels")
+        raise _too_deep(path, error)
     return obj

@@ -161,6 +161,7 @@ def _f(x: float | None, nd: int) -> str:
 def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
     scenario = load_flight_scenario(plan_dir)
     uavs = []
+    digest = ""  # plan.json's plan_digest, read once at the first schedule
     for uav in scenario.uavs:
         name = uav.name
         mission = read_uav_mission(plan_dir, name, scenario)
@@ -168,7 +169,8 @@ def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
             if not (plan_dir / need).is_file():
                 raise FlightError(f"{plan_dir / need}: missing; run `cmpio mission {plan_dir}` to write it")
         try:
-            schedule = read_schedule(plan_dir / f"{name}.schedule.json", plan_digest(plan_dir))
+            digest = digest or plan_digest(plan_dir)
+            schedule = read_schedule(plan_dir / f"{name}.schedule.json", digest)
         except MissionError as err:
             raise FlightError(str(err)) from None
         if not isinstance(schedule.get("start"), dict):
@@ -430,7 +432,8 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     traces = _common_span(traces)
     planned = max(float(u.schedule["arrival_time_s"]) for u in uavs)
     res = check_flight(traces, scenario, planned, {u.name: float(u.schedule["arrival_time_s"]) for u in uavs})
-    res = _judge_latency(res, {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs})
+    latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
+    res = _judge_latency(res, latency)
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
     flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
     flight["engine"] = "ardupilot"
@@ -451,7 +454,6 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
             files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
     written = write_many_atomic(files)
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
-    latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
     return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency,
                       dict(flight["sitl_earth_shift_s"]))
 

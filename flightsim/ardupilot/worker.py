@@ -111,14 +111,14 @@ class _Vehicle:
         self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]),
                                  tuple(h.get("wind_mps", (0.0, 0.0))))
         self.link: VehicleLink | None = None
-        self.job_speedup = job["speedup"]
+        self.job_speedup = float(job["speedup"])
         self.release_speedup = float(job.get("release_speedup", 1))
         self.armed = False
         self._release_sent_s = math.inf
         self._first_release_s: float | None = None
         self.release_latency_s: float | None = None  # simulated time from our jump to the vehicle's
         self.t0: float | None = None
-        self.speedup = float(job["speedup"])  # the clock rate asked for last
+        self.speedup = self.job_speedup  # the clock rate asked for last
         self._last_eas, self._last_eas_s = -math.inf, -math.inf  # the phase lock's last airspeed command
         self._speedup_confirmed = True
         self._speedup_sent_s = -math.inf
@@ -171,8 +171,8 @@ class _Vehicle:
                 if self.seq == self.uav["hold_seq"] and self.release_latency_s is None and self._first_release_s:
                     self.release_latency_s = self.t_s - self._first_release_s
             self.seq = msg.seq
-            if self.seq > self.uav["hold_seq"] and self.speedup != float(self.job_speedup):
-                self._set_clock(float(self.job_speedup), "released: clock back to")
+            if self.seq > self.uav["hold_seq"] and self.speedup != self.job_speedup:
+                self._set_clock(self.job_speedup, "released: clock back to")
         elif typ == "PARAM_VALUE" and msg.param_id == "SIM_SPEEDUP":
             self._speedup_confirmed = abs(msg.param_value - self.speedup) < 1e-6
         elif typ == "MISSION_ITEM_REACHED":
