@@ -33,7 +33,7 @@ from flightsim.route import Route
 from flightsim.speed_demand import SpeedDemand
 from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
-from mission.atmosphere import eas2tas
+from mission.atmosphere import eas2tas_at
 from mission.geodesy import geodetic_to_local, local_to_geodetic
 from planner.scenario import Profile, Scenario
 from planner.terrain import terrain_height_m
@@ -148,7 +148,7 @@ class _Flight:
         else:
             lat, lon, alt = r.start_lla
             heading, eas = r.initial_heading_rad, r.initial_eas_mps
-        tas = eas * float(eas2tas(alt, dtemp))
+        tas = eas * eas2tas_at(alt, dtemp)
         self.ac = JsbsimAircraft(setup.aircraft, seed=setup.seed, temperature_offset_k=dtemp)
         trim = self.ac.init_in_flight(lat, lon, alt, heading, tas)
         if not trim.ok:
@@ -169,7 +169,7 @@ class _Flight:
     def control(self, t: float, x: float, y: float, z: float, s):
         """One control step: navigation, speed demand, inner loops; the recorded row."""
         nav, ap = self.nav, self.ap
-        k = float(eas2tas(z + self.base_m, self.setup.temperature_offset_k))
+        k = eas2tas_at(z + self.base_m, self.setup.temperature_offset_k)
         d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
         if self.keeper is not None and nav.phase == "route" and nav.arrival.arrival_s is None:
             leg = self.setup.keeper.leg(nav.wp_seq)

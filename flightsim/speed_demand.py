@@ -14,7 +14,7 @@ The rate of the demand (`rate_mps2`) is the TECS kinetic-energy feed-forward.
 
 from __future__ import annotations
 
-from mission.atmosphere import eas2tas
+from mission.atmosphere import eas2tas_at
 
 G_MPS2 = 9.80665
 
@@ -38,7 +38,7 @@ class SpeedDemand:
     def target_tas_mps(self, eas_mps: float, alt_amsl_m: float) -> float:
         """EAS -> TAS at the current altitude, within the airspeed limits (EAS from the .parm, else the
         profile's TAS limits)."""
-        k = float(eas2tas(alt_amsl_m, self.dtemp))
+        k = eas2tas_at(alt_amsl_m, self.dtemp)
         self.eas2tas = k
         tas = eas_mps * k
         if self.min_eas is not None and self.max_eas is not None:

@@ -15,6 +15,8 @@ for performance work); the density follows from the gas law. ΔT = 0 is the stan
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 T0_K = 288.15
@@ -78,3 +80,24 @@ def isa_density_kgpm3(alt_amsl_m: np.ndarray | float, temperature_offset_k: floa
 def eas2tas(alt_amsl_m: np.ndarray | float, temperature_offset_k: float = 0.0) -> np.ndarray:
     """TAS / EAS = sqrt(rho0 / rho): about 1.24 at 4.3 km, 1.29 at 5 km in the standard atmosphere."""
     return np.sqrt(RHO0_KGPM3 / isa_density_kgpm3(alt_amsl_m, temperature_offset_k))
+
+
+def eas2tas_at(alt_amsl_m: float, temperature_offset_k: float = 0.0) -> float:
+    """`eas2tas` of one altitude, in plain floats: the flight engine asks it twice per control step, where
+    the array version's checks cost a third of a Monte Carlo run. The same formulas (equal to the array
+    version within a few ulp, tests/mission/test_atmosphere.py)."""
+    z = float(alt_amsl_m)
+    h = EARTH_RADIUS_M * z / (EARTH_RADIUS_M + z)
+    if not MIN_ALTITUDE_M <= h <= MAX_ALTITUDE_M:  # also false for NaN
+        raise ValueError(
+            f"altitude {alt_amsl_m!r} m AMSL is outside the ISA model; allowed "
+            f"[{MIN_ALTITUDE_M:g}, {MAX_ALTITUDE_M:g}] m geopotential"
+        )
+    if h <= TROPOPAUSE_GEOPOTENTIAL_M:
+        t_isa = T0_K - LAPSE_KPM * h
+        p = P0_PA * (1.0 - LAPSE_KPM * h / T0_K) ** _EXPONENT
+    else:
+        t_isa = T11_K
+        p = _P11_PA * math.exp(-G0_MPS2 * (h - TROPOPAUSE_GEOPOTENTIAL_M) / (R_JPKGK * T11_K))
+    rho = p / (R_JPKGK * (t_isa + temperature_offset_k))
+    return math.sqrt(RHO0_KGPM3 / rho)

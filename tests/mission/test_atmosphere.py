@@ -6,9 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from mission.atmosphere import (
     eas2tas,
+    eas2tas_at,
     geometric_altitude_m,
     geopotential_altitude_m,
     isa_density_kgpm3,
@@ -62,3 +65,16 @@ def test_temperature_offset() -> None:
 def test_outside_the_model_is_refused() -> None:
     with pytest.raises(ValueError, match="outside the ISA model"):
         eas2tas(25_000.0)
+
+
+@given(st.floats(-1900.0, 19_900.0), st.floats(-60.0, 60.0))
+def test_the_scalar_eas2tas_is_the_array_one(alt_m, dt_k):
+    assert eas2tas_at(alt_m, dt_k) == pytest.approx(float(eas2tas(alt_m, dt_k)), rel=1e-14, abs=0.0)
+
+
+@pytest.mark.parametrize("alt_m", [-2500.0, 25_000.0, float("nan"), float("inf")])
+def test_the_scalar_eas2tas_refuses_what_the_array_one_refuses(alt_m):
+    with np.errstate(invalid="ignore"), pytest.raises(ValueError, match="outside the ISA model"):
+        eas2tas(alt_m)
+    with pytest.raises(ValueError, match="outside the ISA model"):
+        eas2tas_at(alt_m)
