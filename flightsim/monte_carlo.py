@@ -100,6 +100,51 @@ class RunSummary:
             _r(min(clear)) if clear else None, _r(max(zone, default=0.0)), res.passed,
             tuple(c for c in CAUSES if c in res.failure_causes), res.failures)
 
+    def to_json(self) -> dict:
+        """Every field, exactly (the Monte Carlo journal: flightsim/monte_carlo_journal.py)."""
+        e, d = self.draws.forecast_error, self.draws
+        return {"run": self.run,
+                "draws": [e.speed_error_mps, e.dir_error_deg, e.calm_from_deg, d.zone_wind_scale,
+                          d.tailwind_error_mps, d.background_turbulence],
+                "arrival_errors_s": [[n, v] for n, v in self.arrival_errors_s],
+                "numbers": [self.arrival_spread_s, self.min_separation_early_m, self.min_separation_late_m,
+                            self.min_clearance_m, self.max_time_in_wind_zone_s],
+                "passed": self.passed, "causes": list(self.causes), "failures": list(self.failures)}
+
+    @classmethod
+    def from_json(cls, obj: dict) -> RunSummary:
+        """Inverse of `to_json`; ValueError (or KeyError, TypeError) for anything it did not write."""
+        def num(x: object, none_ok: bool = True) -> float | None:
+            if x is None and none_ok:
+                return None
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                raise ValueError(f"not a number: {x!r}")
+            return float(x)
+
+        def flag(x: object) -> bool:
+            if not isinstance(x, bool):
+                raise ValueError(f"not a bool: {x!r}")
+            return x
+
+        def texts(x: object) -> tuple[str, ...]:
+            if not isinstance(x, list) or not all(isinstance(t, str) for t in x):
+                raise ValueError(f"not a list of strings: {x!r}")
+            return tuple(x)
+
+        run = obj["run"]
+        if isinstance(run, bool) or not isinstance(run, int) or run < 0:
+            raise ValueError(f"run: {run!r}")
+        dv, ddir, calm, scale, tail, turb = obj["draws"]
+        draws = RunDraws(ForecastError(num(dv, False), num(ddir, False), num(calm, False)), num(scale, False),
+                         num(tail, False), flag(turb))
+        errors = tuple((str(n), num(v)) for n, v in obj["arrival_errors_s"] if isinstance(n, str))
+        spread, early, late, clear, zone = obj["numbers"]
+        causes = texts(obj["causes"])
+        if any(c not in CAUSES for c in causes):
+            raise ValueError(f"causes: {causes!r}")
+        return cls(run, draws, errors, num(spread), num(early), num(late), num(clear), num(zone, False),
+                   flag(obj["passed"]), causes, texts(obj["failures"]))
+
     @property
     def min_separation_m(self) -> float | None:
         vals = [v for v in (self.min_separation_early_m, self.min_separation_late_m) if v is not None]

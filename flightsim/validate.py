@@ -43,7 +43,8 @@ failed check.
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -56,10 +57,12 @@ from flightsim.jsbsim_model import check_aircraft
 from flightsim.keeper_setup import keeper_setup
 from flightsim.monte_carlo import CSV_NAME, RunDraws, RunSummary, csv_bytes, draw_run, statistics, table_lines
 from flightsim.monte_carlo_figure import write_monte_carlo_figure
+from flightsim.monte_carlo_journal import Journal, JournalKey, inputs_digest
 from flightsim.navigator import HoldStart
 from flightsim.outputs import flight_dict, write_outputs
 from flightsim.release import HoldGeometry
 from flightsim.route import RouteError, route_from_mission
+from flightsim.run_meter import RunMeter
 from flightsim.simulate import LOITER_CHECK_S, Trace, UavSetup, simulate
 from flightsim.vehicle_params import vehicle_params
 from flightsim.wind import WindField
@@ -72,6 +75,7 @@ from planner.wind import WindForecast
 MAX_WIND_SCALE = 10.0
 MC_WORKERS = 2
 MAX_WORKERS = 2  # the local machine's pool (results are the same for any count)
+MAX_POOL_RESTARTS = 3  # a pool whose worker died is replaced this often before the Monte Carlo gives up
 HOLD_LAPS = 4.5  # laps of hold before the route start, plus U(0, 1): as the SITL worker's HOLD_LAPS
 MC_FIGURE = "figures/monte_carlo.png"
 
@@ -275,6 +279,43 @@ def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, flo
     return RunSummary.of(run, draws, res)
 
 
+def _fly_runs(plan_dir: Path, aircraft: str | None, ws: float, seqs: list[np.random.SeedSequence],
+              loiter_check_s: float, keep: bool, workers: int, journal: Journal, progress: bool) -> list[RunSummary]:
+    """Runs 1..N-1: those the journal lacks are flown on the pool and journaled as each one finishes; a
+    pool whose worker died (killed, out of memory) is replaced and its unfinished runs flown again."""
+    runs = len(seqs)
+    missing = [k for k in range(1, runs) if k not in journal.done]
+    meter = RunMeter(runs - 1, runs - 1 - len(missing), progress)
+    restarts = 0
+    try:
+        while missing:
+            pool = ProcessPoolExecutor(max_workers=workers)
+            try:
+                futures = [pool.submit(_mc_run, (str(plan_dir), aircraft, k, ws, seqs[k], loiter_check_s, keep))
+                           for k in missing]
+                for fut in as_completed(futures):
+                    summary = fut.result()
+                    journal.add(summary)
+                    meter.tick(summary.passed)
+            except BrokenProcessPool:
+                restarts += 1
+                if restarts > MAX_POOL_RESTARTS:
+                    raise FlightError(f"Monte Carlo: a worker process died {restarts} times; the finished runs "
+                                      f"are kept in {journal.path} and the same command resumes") from None
+                meter.say(f"Monte Carlo: a worker process died; flying its runs again (restart {restarts} of "
+                          f"{MAX_POOL_RESTARTS})")
+            finally:
+                pool.shutdown(wait=False, cancel_futures=True)
+            missing = [k for k in range(1, runs) if k not in journal.done]
+    except KeyboardInterrupt:
+        meter.say(f"Monte Carlo: interrupted; {len(journal.done)} finished runs are kept in {journal.path}, "
+                  "the same command flies only the rest")
+        raise
+    finally:
+        meter.close()
+    return [journal.done[k] for k in range(1, runs)]
+
+
 def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
                  seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S,
                  keep_schedule: bool = False, workers: int = MC_WORKERS) -> FlightReport:
@@ -308,16 +349,12 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     if bar is not None:
         bar.close()
     summaries = [RunSummary.of(0, draws0, res)]
+    journal = None
     if runs > 1:
-        jobs = [(str(plan_dir), aircraft, k, ws, seqs[k], float(loiter_check_s), bool(keep_schedule))
-                for k in range(1, runs)]
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            it = pool.map(_mc_run, jobs)
-            if progress:
-                from tqdm import tqdm
-
-                it = tqdm(it, total=len(jobs), unit="run", desc="Monte Carlo", leave=False, disable=None)
-            summaries.extend(it)
+        key = JournalKey(inputs_digest(plan_dir), seed, ws, float(loiter_check_s), aircraft, bool(keep_schedule))
+        journal = Journal.open(plan_dir, key)
+        summaries.extend(_fly_runs(plan_dir, aircraft, ws, seqs, float(loiter_check_s), bool(keep_schedule),
+                                   workers, journal, progress))
     planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}
     report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
@@ -337,6 +374,7 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         title = (f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
                  f"{'on' if keep_schedule else 'off'}")
         written.append(write_monte_carlo_figure(plan_dir / MC_FIGURE, summaries, plan.scenario.flight, title))
+        journal.remove()  # every run is in monte_carlo.csv now
     else:  # a single flight: no Monte Carlo files of an earlier call left to contradict flight.json
         for stale in (plan_dir / CSV_NAME, plan_dir / MC_FIGURE):
             stale.unlink(missing_ok=True)
