@@ -141,10 +141,6 @@ class SitlReport:
         lines.append("sphere s: what SITL's spherical Earth adds to an arrival flown on the mission files alone (a "
                      "real aircraft flies the WGS84 distance; schedule keeping trims it away); the checks use the "
                      "flown times as they are")
-        for name, lat in self.release_latency_s.items():
-            if lat is not None and lat > 1.0:
-                lines.append(f"note: {name} took its release {lat:.1f} s of simulated time after the ground station "
-                             "sent it (a loaded machine; a lower --speedup keeps it small)")
         lines.append("waypoint times (route clock, s): planned / ArduPlane / difference")
         for name, rows in self.waypoint_times.items():
             cells = [f"{seq}: {p:.1f}/{_f(f, 1)}/{_f(None if f is None else f - p, 2)}" for seq, p, f in rows]
