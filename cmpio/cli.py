@@ -158,16 +158,17 @@ def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible:
 
     files = export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
                             allow_infeasible=allow_infeasible, start_time_utc=start_time)
-    seen: list[str] = []  # the schedules' warnings, each once (a pair's warning is in both schedules)
-    for f in files:
-        if f.name.endswith(".schedule.json"):
-            sched = read_schedule(f)
-            name = sched["name"]
-            for w in sched.get("warnings", []):
-                line = w if w.startswith(f"{name} ") or w.startswith(f"{name}:") else f"{name}: {w}"
-                if w not in seen and line not in seen:
-                    seen.append(w)
-                    click.echo(f"  warning: {line}", err=True)
+    schedules = [read_schedule(f) for f in files if f.name.endswith(".schedule.json")]
+    names = {sched["name"] for sched in schedules}
+    seen: set[str] = set()  # a pair's warning is in both schedules and starts with a name: printed once
+    for sched in schedules:
+        name = sched["name"]
+        for w in sched.get("warnings", []):
+            about_pair = any(w.startswith(f"{n} ") for n in names)
+            line = w if about_pair else f"{name}: {w}"
+            if line not in seen:
+                seen.add(line)
+                click.echo(f"  warning: {line}", err=True)
     return files
 
 

@@ -98,6 +98,9 @@ def export_missions(
         limits = climb_limits_of(r.uav.profile)
         if limits is not None:
             warnings[r.uav.name].extend(rate_limited_legs(r.route.waypoints_m, r.route.tas_mps, limits))
+        long_route = _long_route_warning(r.arrival_s, scenario)
+        if long_route:
+            warnings[r.uav.name].append(long_route)
 
     files: list[tuple[Path, bytes]] = []
     for i, r in enumerate(routes):
@@ -326,6 +329,25 @@ def _start_and_end(
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+# How closely an autopilot holds the commanded airspeed over a whole route, as a fraction: ArduPlane
+# SITL flew 0.11-0.15 m/s TAS off its demand at 50 m/s (0.22-0.30 %, sign drawn per vehicle and
+# flight from its EKF3 vertical-velocity bias; README, "crosswind_75km, measured leg by leg").
+SPEED_HOLD_FRACTION = 0.003
+
+
+def _long_route_warning(arrival_s: float, scenario) -> str | None:
+    """A route so long that the autopilot's airspeed error alone can take a UAV past the arrival check."""
+    reach_s = SPEED_HOLD_FRACTION * arrival_s
+    allowed = scenario.flight.max_arrival_error_s
+    if not math.isfinite(arrival_s) or reach_s <= allowed:
+        return None
+    return (f"the route takes {arrival_s:.0f} s; an autopilot holds its airspeed to about "
+            f"+-{100 * SPEED_HOLD_FRACTION:.1f} % (ArduPlane SITL: 0.11-0.15 m/s TAS), so from the mission files "
+            f"alone it can arrive {reach_s:.1f} s off T, more than [flight] max_arrival_error_s = {allowed:g} s: "
+            "fly it with schedule keeping (cmpio fly --keep-schedule; on a real vehicle the ground station's "
+            "speed trims) or plan shorter routes")
 
 
 SKEW_WARN_S = 2.0  # end loiters that tolerate less arrival skew than this are warned about

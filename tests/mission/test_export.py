@@ -17,7 +17,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavwp
 
 from mission.atmosphere import eas2tas
-from mission.export import export_missions
+from mission.export import SPEED_HOLD_FRACTION, _long_route_warning, export_missions
 from mission.geodesy import geodetic_to_local
 from mission.items import (
     DO_CHANGE_SPEED,
@@ -105,7 +105,9 @@ def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
     for u in plan["uavs"]:
         s = read_schedule(folder / f"{u['name']}.schedule.json")
         p = profiles[u["name"]]
-        assert s["feasible"] is True and s["warnings"] == []
+        long_route = SPEED_HOLD_FRACTION * s["arrival_time_s"] > scenario.flight.max_arrival_error_s
+        assert s["feasible"] is True and s["warnings"] == ([_long_route_warning(s["arrival_time_s"], scenario)]
+                                                           if long_route else [])
         assert s["arrival_time_s"] == pytest.approx(plan["arrival_time_s"], abs=1e-3)
         assert abs(s["predicted_arrival_s"] - plan["arrival_time_s"]) < 0.05
         assert all(p.min_mps <= leg["speed_tas_mps"] <= p.max_mps for leg in s["legs"])
@@ -455,3 +457,13 @@ def test_absurd_schedule_numbers_are_refused(tmp_path, key, value) -> None:
     (folder / "UAV1.schedule.json").write_text(json.dumps(s))
     with pytest.raises(MissionError, match=rf"UAV1\.schedule\.json: {key}: .* is out of range; allowed"):
         read_schedule(folder / "UAV1.schedule.json")
+
+
+def test_a_route_longer_than_the_autopilots_speed_hold_allows_is_warned_about() -> None:
+    sc = load_scenario(PAPER_TOML.parent / "crosswind_75km.toml")
+    allowed = sc.flight.max_arrival_error_s
+    edge_s = allowed / SPEED_HOLD_FRACTION
+    assert _long_route_warning(edge_s - 1.0, sc) is None
+    text = _long_route_warning(1524.4, sc)
+    assert text is not None and "4.6 s off T" in text and "--keep-schedule" in text
+    assert _long_route_warning(float("inf"), sc) is None  # an infeasible route has its own reason
