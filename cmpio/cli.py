@@ -281,9 +281,13 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, 
 def replay(plan_dir) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
+    from flightsim.plan_folder import stale_flight
     from flightsim.replay import write_replay
 
     d = _plan_dir(plan_dir)
+    stale = stale_flight(d)
+    if stale is not None:
+        click.echo(f"  warning: {stale}", err=True)
     click.echo(str(write_replay(d)))
     for f in write_figures(d):
         click.echo(str(f))

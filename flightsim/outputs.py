@@ -55,12 +55,15 @@ def _r(x: float | None, nd: int = 3) -> float | None:
 
 
 def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, str], wind_scale: float,
-                seed: int, monte_carlo: dict | None = None) -> dict:
-    """The content of flight.json (see flightsim/validate.py for the meaning of every key)."""
+                seed: int, monte_carlo: dict | None = None, plan_sha256: str | None = None) -> dict:
+    """The content of flight.json (see flightsim/validate.py for the meaning of every key). `plan_sha256`:
+    the plan.json the flown missions were made from (mission.reader.plan_digest), so a reader can tell a
+    flight of an earlier plan from one of the plan in the folder."""
     out = {
         "format": "cmpio-flight",
         "version": 1,
         "scenario": scenario_name,
+        "plan_sha256": plan_sha256,
         "passed": result.passed,
         "arrival_spread_s": _r(result.arrival_spread_s),
         "min_separation_m": _r(result.min_separation_m),

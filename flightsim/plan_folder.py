@@ -7,6 +7,7 @@ not load matplotlib.
 
 from __future__ import annotations
 
+import hashlib
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +59,8 @@ class PlanFolder:
     trajectories: dict[str, Trajectory]  # flown paths, only the UAVs that have a trajectory file
     flight: dict[str, Any] | None
     convergence: dict[str, Any] | None
+    # Why flight.json and the trajectories were left out (they were flown from another plan.json), or None.
+    stale_flight: str | None = None
 
     @property
     def names(self) -> list[str]:
@@ -96,6 +99,23 @@ def _read_json(path: Path, required: bool) -> dict[str, Any] | None:
     if not isinstance(obj, dict):
         raise FlightError(f"{path}: must hold a JSON object, got {type(obj).__name__}")
     return obj
+
+
+def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
+    flown_from = None if flight is None else flight.get("plan_sha256")
+    if flown_from is None:  # no flight, or one written before flights recorded their plan
+        return None
+    digest = hashlib.sha256(read_regular_bytes(plan_dir / "plan.json", "JSON", "json", FlightError)).hexdigest()
+    if flown_from == digest:
+        return None
+    return (f"{plan_dir / 'flight.json'} and the trajectories were flown from another plan.json than the one in "
+            f"{plan_dir} (planned again since): left out; `cmpio mission` and `cmpio fly` replace them")
+
+
+def stale_flight(plan_dir: Path) -> str | None:
+    """Why the folder's flight outputs do not belong to its plan.json (see PlanFolder.stale_flight), or None."""
+    plan_dir = Path(plan_dir)
+    return _stale(plan_dir, _read_json(plan_dir / "flight.json", required=False))
 
 
 MAX_COORD_M = 250_000.0  # the largest flight space (200 km, scenario.space) and its holds, with room
@@ -153,8 +173,12 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
     except ScenarioError as err:
         raise FlightError(str(err)) from None
     waypoints = _read_waypoints(plan_dir / "plan.json", plan)
+    flight = _read_json(plan_dir / "flight.json", required=False)
+    stale = _stale(plan_dir, flight)
+    if stale is not None:
+        flight = None
     trajectories = {}
-    for name in waypoints:
+    for name in waypoints if stale is None else ():
         path = plan_dir / f"{name}.trajectory.csv"
         if path.exists():
             trajectories[name] = read_trajectory(path, name)
@@ -164,8 +188,9 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
         plan=plan,
         waypoints_m=waypoints,
         trajectories=trajectories,
-        flight=_read_json(plan_dir / "flight.json", required=False),
+        flight=flight,
         convergence=_read_json(plan_dir / "convergence.json", required=False),
+        stale_flight=stale,
     )
 
 

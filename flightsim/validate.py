@@ -157,6 +157,13 @@ class _Plan:
         return {n: float(sc["arrival_time_s"]) for n, sc in self.schedules.items()}
 
 
+def _digest_or_none(plan_dir: Path) -> str | None:
+    try:
+        return plan_digest(plan_dir)
+    except MissionError:  # no plan.json: missions flown on their own
+        return None
+
+
 def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
     plan_dir = Path(plan_dir)
     scenario = load_flight_scenario(plan_dir)
@@ -360,7 +367,8 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
                           bool(keep_schedule))
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
-    flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo)
+    flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo,
+                         plan_sha256=_digest_or_none(plan_dir))
     flight["passed"] = report.passed
     flight["engine"] = "jsbsim"
     flight["schedule_keeping"] = bool(keep_schedule)

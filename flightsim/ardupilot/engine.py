@@ -431,7 +431,12 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
     res = _judge_latency(res, latency)
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
-    flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0)
+    try:
+        digest = plan_digest(plan_dir)
+    except MissionError:  # no plan.json: missions flown on their own
+        digest = None
+    flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0,
+                         plan_sha256=digest)
     flight["engine"] = "ardupilot"
     flight["schedule_keeping"] = bool(job_keeper)
     flight["route_start_t0_s"] = round(t0, 3)

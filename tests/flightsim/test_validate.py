@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 
@@ -32,6 +33,7 @@ def test_plan_folder_flies_to_the_schedule_and_passes(flown):
     assert report.passed, report.result.failures
     flight = json.loads((d / "flight.json").read_text())
     assert flight["passed"] is True and flight["failures"] == []
+    assert flight["plan_sha256"] == hashlib.sha256((d / "plan.json").read_bytes()).hexdigest()
     assert [p.keys() >= {"a", "b", "min_early_m", "min_late_m"} for p in flight["pairs"]] == [True] * 3
     planned = max(json.loads((d / f"UAV{i}.schedule.json").read_text())["arrival_time_s"] for i in (1, 2, 3))
     for u in flight["uavs"]:
