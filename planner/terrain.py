@@ -55,14 +55,25 @@ def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
     loose for the paper's terrain, because the peaks' steepest flanks are kilometres apart."""
     xs = np.arange(0.0, space.x_max_m + step_m, step_m)
     ys = np.arange(0.0, space.y_max_m + step_m, step_m)
-    gx, gy = np.meshgrid(xs, ys)
-    z = terrain_height_m(t, gx, gy)
-    dzdy, dzdx = np.gradient(z, step_m)
-    grad = float(np.sqrt(dzdx**2 + dzdy**2).max())
+    # In bands of rows, each with one row of its neighbours on either side, so the central differences
+    # (and the one-sided ones at the space's edges) are exactly np.gradient's over the whole grid, without
+    # the whole grid in memory (64 M nodes for a 200 km square at 25 m).
+    grad = 0.0
+    rows = max(1, BUILD_BAND_NODES // xs.size)
+    for j0 in range(0, ys.size, rows):
+        j1 = min(ys.size, j0 + rows)
+        lo, hi = max(0, j0 - 1), min(ys.size, j1 + 1)
+        gx, gy = np.meshgrid(xs, ys[lo:hi])
+        dzdy, dzdx = np.gradient(terrain_height_m(t, gx, gy), step_m)  # >= 2 rows, >= 41 columns (space >= 1 km)
+        band = slice(j0 - lo, j0 - lo + (j1 - j0))
+        grad = max(grad, float(np.sqrt(dzdx[band] ** 2 + dzdy[band] ** 2).max()))
     u = t.datum_unit_m
     curv_datum = abs(t.datum_scale_m) / u**2 * (1 + abs(t.b) + abs(t.c) * t.d**2 + abs(t.e) + t.f**3 + abs(t.g))
     curv_peak = max((2 * p.height_m / min(p.x_scale_m, p.y_scale_m) ** 2 for p in t.peaks), default=0.0)
     return 1.1 * (grad + max(curv_datum, curv_peak) * step_m)
+
+
+BUILD_BAND_NODES = 1 << 18  # nodes per band of rows while the grid is built (2 MB a float array)
 
 
 @dataclass(frozen=True)
@@ -93,15 +104,19 @@ class TerrainGrid:
         ny = int(np.ceil(space.y_max_m / cell_m)) + 1
         xs = np.arange(nx) * cell_m
         ys = np.arange(ny) * cell_m
-        gx, gy = np.meshgrid(xs, ys)
-        exact = terrain_height_m(t, gx, gy)
-        # 3x3 max filter of node heights, then add the worst-case rise within the block.
-        padded = np.pad(exact, 1, mode="edge")
-        block = np.max(
-            [padded[dj : dj + ny, di : di + nx] for dj in range(3) for di in range(3)], axis=0
-        )
+        # Node heights a band of rows at a time: the terrain formula's temporaries stay a few MB whatever
+        # the space (a 200 km square is 16 M nodes; in one piece it took gigabytes). Same values.
+        exact = np.empty((ny, nx))
+        rows = max(1, BUILD_BAND_NODES // nx)
+        for j in range(0, ny, rows):
+            gx, gy = np.meshgrid(xs, ys[j:j + rows])
+            exact[j:j + rows] = terrain_height_m(t, gx, gy)
+        # 3x3 max filter of node heights (edge nodes repeated), then add the worst-case rise within the block.
+        block = maximum_filter(exact, size=3, mode="nearest")
+        del exact
         margin = slope_bound(t, space) * cell_m * np.sqrt(2.0) * 0.5
-        upper = block + margin
+        block += margin
+        upper = block
         k = coarse_factor
         coarse = maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k]
         return cls(cell_m=cell_m, upper_m=upper, margin_m=float(margin), coarse_cell_m=cell_m * k,

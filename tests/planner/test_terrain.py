@@ -60,3 +60,37 @@ def test_flat_terrain_grid_is_flat():
     t = terrain(a=0, b=0, c=0, d=0, e=0, f=0, g=0, datum_scale_m=0.0)
     grid = TerrainGrid.build(t, Space(5000, 5000, 1000))
     assert np.allclose(grid.upper_m, 0.0)
+
+
+def test_the_grid_built_in_bands_is_the_whole_grid_built_at_once(paper, monkeypatch):
+    import planner.terrain as terrain
+
+    t, space = paper.terrain, paper.space
+    whole = TerrainGrid.build(t, space)
+    # the envelope by its definition: node heights of the whole grid, 3x3 max with edges repeated
+    xs = np.arange(int(np.ceil(space.x_max_m / 50.0)) + 1) * 50.0
+    ys = np.arange(int(np.ceil(space.y_max_m / 50.0)) + 1) * 50.0
+    gx, gy = np.meshgrid(xs, ys)
+    padded = np.pad(terrain_height_m(t, gx, gy), 1, mode="edge")
+    ny, nx = gx.shape
+    block = np.max([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)], axis=0)
+    np.testing.assert_array_equal(whole.upper_m, block + whole.margin_m)
+    monkeypatch.setattr(terrain, "BUILD_BAND_NODES", 1000)  # bands of 2 rows and a last short one
+    banded = TerrainGrid.build(t, space)
+    np.testing.assert_array_equal(banded.upper_m, whole.upper_m)
+    np.testing.assert_array_equal(banded.coarse_upper_m, whole.coarse_upper_m)
+
+
+def test_the_slope_bound_in_bands_is_the_slope_bound_of_the_whole_grid(paper, monkeypatch):
+    import planner.terrain as terrain
+
+    t, space = paper.terrain, paper.space
+    xs = np.arange(0.0, space.x_max_m + 25.0, 25.0)
+    gx, gy = np.meshgrid(xs, np.arange(0.0, space.y_max_m + 25.0, 25.0))
+    dzdy, dzdx = np.gradient(terrain_height_m(t, gx, gy), 25.0)
+    grad = float(np.sqrt(dzdx**2 + dzdy**2).max())
+    bound = terrain.slope_bound(t, space)
+    for band_nodes in (xs.size, 3 * xs.size + 7, 1 << 30):  # one row per band, ragged bands, one band
+        monkeypatch.setattr(terrain, "BUILD_BAND_NODES", band_nodes)
+        assert terrain.slope_bound(t, space) == bound
+    assert bound > 1.1 * grad  # the whole-grid gradient, plus the curvature allowance
