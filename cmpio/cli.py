@@ -114,11 +114,14 @@ def _progress(desc: str):
 # ---------------------------------------------------------------------------- steps
 
 
-def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool) -> dict:
+def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool,
+            force: bool = False) -> dict:
     """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
     from planner.plan import plan_scenario
+    from planner.resources import check_plan_resources
 
     scenario = load_scenario(scenario_path)
+    check_plan_resources(scenario, str(scenario_path), force)  # before the folder is touched
     out = _out_dir(out)
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
@@ -192,6 +195,9 @@ PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
 START_TIME_OPT = click.option("--start-time", "start_time", default=None,
                               help="Common route start, ISO 8601 UTC (e.g. 2030-05-01T06:30:00Z), written into "
                                    "every schedule; must be in the future. Default: none (relative times).")
+FORCE_OPT = click.option("--force", is_flag=True,
+                         help="Plan even where the resource estimate says it needs more than half of this machine's "
+                              "memory or more than 2 hours.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -212,9 +218,11 @@ def cli(debug: bool) -> None:
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
 @START_TIME_OPT
-def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time) -> None:
+@FORCE_OPT
+def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time,
+         force) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
-    p = do_plan(scenario, out, seed, algorithm, independent)
+    p = do_plan(scenario, out, seed, algorithm, independent, force)
     _print_plan(p, out)
     if p["feasible"] or allow_infeasible:
         files = do_missions(out, alt_frame, firmware, allow_infeasible, start_time)
@@ -313,14 +321,15 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @ALGORITHM_OPT
 @AIRCRAFT_OPT
 @ALT_FRAME_OPT
-def run(scenario, out, seed, algorithm, aircraft, alt_frame) -> None:
+@FORCE_OPT
+def run(scenario, out, seed, algorithm, aircraft, alt_frame, force) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
     from flightsim.replay import write_replay
     from flightsim.validate import fly_plan_dir
 
     click.echo(f"[1/5] planning {scenario} ...")
-    p = do_plan(scenario, out, seed, algorithm, independent=False)
+    p = do_plan(scenario, out, seed, algorithm, independent=False, force=force)
     _print_plan(p, out)
     if not p["feasible"]:
         click.echo("stopping: the plan is infeasible (see the reasons above); no missions written")

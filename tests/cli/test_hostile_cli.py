@@ -71,3 +71,15 @@ def test_temporary_files_of_a_killed_command_are_removed_by_the_next_one(tmp_pat
     res = cmpio("plan", small(tmp_path), "--out", out)
     assert res.returncode == 0, res.stderr
     assert not (out / ".plan.json.abc123.tmp").exists() and (out / "notes.tmp").exists()
+
+
+def test_a_plan_too_big_for_the_machine_is_refused_before_the_folder_is_touched(tmp_path):
+    text = small(tmp_path).read_text()
+    big = tmp_path / "big.toml"
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("population", "waypoints"))]
+    i = lines.index("[algorithm]")
+    big.write_text("\n".join([*lines[:i + 1], "population = 100000", "waypoints = 1000", *lines[i + 1:]]) + "\n")
+    out = tmp_path / "out"
+    line = one_line_error(cmpio("plan", big, "--out", out))
+    assert line.startswith(f"cmpio: error: {big}: algorithm: ") and "GB of memory" in line and "--force" in line
+    assert not out.exists()
