@@ -100,6 +100,24 @@ RUN_IN_MULTIPLES = (1, 0.5, 2, 0.25, 3)
 MAX_JOINT_COMBINATIONS = 50_000
 
 
+def climb_out_gap_m(start_m: np.ndarray, own: Circle, other: Circle) -> float:
+    """Horizontal distance between a UAV's climb-out and another UAV's hold ring. The launch site is below
+    S and the runway points at the own hold (mission.build), so the climb-out is taken as the straight
+    line from S to where it meets the own hold circle; launches come one at a time, so the other UAV may
+    already be on its hold. 0 where the line crosses the other ring."""
+    a = np.asarray(start_m, dtype=float)[:2]
+    c = np.asarray(own.centre_m, dtype=float)[:2]
+    run = float(np.linalg.norm(c - a))
+    b = a if run <= own.radius_m else c - (c - a) * (own.radius_m / run)
+    o = np.asarray(other.centre_m, dtype=float)[:2]
+    ab = b - a
+    t = 0.0 if not ab.any() else float(np.clip((o - a) @ ab / (ab @ ab), 0.0, 1.0))
+    nearest = float(np.linalg.norm(a + t * ab - o))
+    farthest = max(float(np.linalg.norm(a - o)), float(np.linalg.norm(b - o)))
+    r = other.radius_m
+    return 0.0 if nearest <= r <= farthest else (nearest - r if r < nearest else r - farthest)
+
+
 def place_holds(
     requests: list[HoldRequest], run_in_m: float, early_separation_m: float, terrain: Terrain
 ) -> tuple[list[Hold], list[tuple[list[str], str]]]:
@@ -107,8 +125,9 @@ def place_holds(
 
     Each UAV may hold on either side of its first leg and with a run-in of 1, 1/2, 2, 1/4 or 3 times
     `run_in_m` (preferred in that order).
-    Two UAVs' start phases are apart by the smaller of their hold circles' distance and the smallest
-    distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`).
+    Two UAVs' start phases are apart by the smallest of their hold circles' distance, the smallest
+    distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`), and
+    each one's climb-out from its launch site to its hold against the other's hold (`climb_out_gap_m`).
     The chosen combination has the fewest holds in the terrain or above the ceiling, then the fewest
     pairs closer than D, then the run-ins nearest `run_in_m`, then the largest smallest distance: UAV
     by UAV first; when that leaves a problem, all combinations (up to MAX_JOINT_COMBINATIONS) or else
@@ -125,8 +144,10 @@ def place_holds(
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
-            dist[key] = min(circle_distance_m(options[i][a].circle, options[j][b].circle),
-                            float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))))
+            hi, hj = options[i][a].circle, options[j][b].circle
+            dist[key] = min(circle_distance_m(hi, hj),
+                            float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))),
+                            climb_out_gap_m(requests[i].start_m, hi, hj), climb_out_gap_m(requests[j].start_m, hj, hi))
         return dist[key]
 
     def score(combo: tuple) -> tuple:

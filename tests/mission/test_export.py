@@ -17,6 +17,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavwp
 
 from mission.atmosphere import eas2tas
+from mission.circles import Circle
 from mission.export import SPEED_HOLD_FRACTION, _long_route_warning, export_missions
 from mission.geodesy import geodetic_to_local
 from mission.items import (
@@ -467,3 +468,24 @@ def test_a_route_longer_than_the_autopilots_speed_hold_allows_is_warned_about() 
     text = _long_route_warning(1524.4, sc)
     assert text is not None and "4.6 s off T" in text and "--keep-schedule" in text
     assert _long_route_warning(float("inf"), sc) is None  # an infeasible route has its own reason
+
+
+@pytest.mark.parametrize("toml", SCENARIOS, ids=lambda p: p.stem)
+def test_no_climb_out_comes_within_d_of_another_uavs_hold(tmp_path, toml) -> None:
+    # headwind_69n's seed-1 plan once held UAV2 4.5 km back, beyond UAV1's hold: its climb-out crossed
+    # UAV1's hold circle and came 92 m from UAV1 in ArduPlane SITL.
+    from tests.mission.test_hold import _climb_out_vs_ring_m
+
+    folder = _plan(tmp_path, toml)
+    export_missions(folder, allow_infeasible=True)
+    scenario = load_scenario(toml)
+    d_m = scenario.cooperation.early_separation_m
+    starts = {}
+    for u in scenario.uavs:
+        st = read_schedule(folder / f"{u.name}.schedule.json")["start"]
+        starts[u.name] = (np.array(u.start_m), Circle(tuple(st["hold_centre_m"]), st["hold_radius_m"],
+                                                      st["hold_direction"]))
+    for a, (s_a, hold_a) in starts.items():
+        for b, (_, hold_b) in starts.items():
+            if a != b:
+                assert _climb_out_vs_ring_m(s_a, hold_a, hold_b) >= d_m - 3.0, (a, b)

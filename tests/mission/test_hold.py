@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from mission.circles import right_of
-from mission.hold import HOLD_ALTITUDE_MARGIN_M, HoldRequest, first_leg_heading, loiter_radius_m, place_holds
+from mission.hold import (
+    HOLD_ALTITUDE_MARGIN_M,
+    HoldRequest,
+    climb_out_gap_m,
+    first_leg_heading,
+    loiter_radius_m,
+    place_holds,
+)
 from mission.timing import turn_radius_m
 from tests.mission.plans import golden_world
 
@@ -98,3 +105,26 @@ def test_hold_below_the_terrain_clearance_or_above_the_ceiling_is_a_problem() ->
 
 def test_first_leg_heading() -> None:
     assert first_leg_heading(np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 10.0]])) == pytest.approx([0.6, 0.8])
+
+
+def _climb_out_vs_ring_m(start, own, other) -> float:
+    """Sampled, independently of climb_out_gap_m: S to the own ring along the line to its centre, against
+    points of the other ring."""
+    a, c = np.asarray(start[:2], float), np.asarray(own.centre_m[:2], float)
+    end = c - (c - a) * own.radius_m / np.linalg.norm(c - a)
+    line = a + np.linspace(0.0, 1.0, 2001)[:, None] * (end - a)
+    th = np.linspace(0.0, 2 * np.pi, 3601)
+    ring = np.asarray(other.centre_m[:2]) + other.radius_m * np.c_[np.cos(th), np.sin(th)]
+    return float(np.min(np.linalg.norm(line[:, None, :] - ring[None, :, :], axis=2)))
+
+
+def test_climb_out_gap_is_zero_across_a_ring_and_the_distance_outside_or_inside_it() -> None:
+    from mission.circles import Circle
+
+    own = Circle((-2000.0, 0.0, 300.0), 500.0, "cw")
+    assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own, Circle((-1000.0, 0.0, 300.0), 300.0, "cw")) == 0.0
+    assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own,
+                           Circle((-1000.0, 900.0, 300.0), 300.0, "cw")) == pytest.approx(600.0)
+    # a line wholly inside a big ring: its distance to the ring
+    big = Circle((-750.0, 0.0, 300.0), 2000.0, "cw")
+    assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own, big) == pytest.approx(2000.0 - 750.0)
