@@ -43,6 +43,7 @@ failed check.
 from __future__ import annotations
 
 import math
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
@@ -287,12 +288,17 @@ def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, flo
 
 
 def _fly_runs(plan_dir: Path, aircraft: str | None, ws: float, seqs: list[np.random.SeedSequence],
-              loiter_check_s: float, keep: bool, workers: int, journal: Journal, progress: bool) -> list[RunSummary]:
+              loiter_check_s: float, keep: bool, workers: int, journal: Journal, progress: bool,
+              nominal_s: float) -> list[RunSummary]:
     """Runs 1..N-1: those the journal lacks are flown on the pool and journaled as each one finishes; a
     pool whose worker died (killed, out of memory) is replaced and its unfinished runs flown again."""
     runs = len(seqs)
     missing = [k for k in range(1, runs) if k not in journal.done]
     meter = RunMeter(runs - 1, runs - 1 - len(missing), progress)
+    if missing:  # the estimate: the nominal flight's wall time per run (the others add turbulence: a bit more)
+        meter.say(f"Monte Carlo: {len(missing)} runs to fly on {min(workers, len(missing))} worker(s), about "
+                  f"{nominal_s * len(missing) / min(workers, len(missing)) / 60:.0f} min (the nominal flight "
+                  f"took {nominal_s:.0f} s)")
     restarts = 0
     try:
         while missing:
@@ -352,7 +358,9 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
 
     rng0 = np.random.default_rng(seqs[0])
     draws0 = draw_run(0, rng0, plan.scenario.flight, ws)
+    t_nominal = time.monotonic()
     traces, res = _fly(plan, draws0, rng0, tick if bar is not None else None, loiter_check_s)
+    nominal_s = time.monotonic() - t_nominal
     if bar is not None:
         bar.close()
     summaries = [RunSummary.of(0, draws0, res)]
@@ -361,7 +369,7 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         key = JournalKey(inputs_digest(plan_dir), seed, ws, float(loiter_check_s), aircraft, bool(keep_schedule))
         journal = Journal.open(plan_dir, key)
         summaries.extend(_fly_runs(plan_dir, aircraft, ws, seqs, float(loiter_check_s), bool(keep_schedule),
-                                   workers, journal, progress))
+                                   workers, journal, progress, nominal_s))
     planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}
     report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
