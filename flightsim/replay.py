@@ -18,7 +18,6 @@ Local frame: x east, y north, z above the scenario's base altitude, metres; time
 from __future__ import annotations
 
 import os
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +34,10 @@ from flightsim.plan_folder import (
     read_plan_folder,
     uav_color,
 )
+from planner.atomic import write_bytes_atomic
 from planner.terrain import terrain_height_m
+
+REPLAY_ENCODE_TIMEOUT_S = 120.0  # a 6-UAV replay encodes in well under a second
 
 TIMELINE = "sim_time"
 TRAIL_S = 60.0
@@ -300,28 +302,31 @@ def write_replay(plan_dir: Path) -> Path:
     separations = pair_separations(folder)
     events = flight_events(folder, separations)
     out = folder.path / "replay.rrd"
-    # Rerun creates the file itself (so it gets the usual permissions); the name only has to be unique.
-    tmp = folder.path / f".replay.rrd.{uuid.uuid4().hex}.tmp"
     plan = folder.plan
     rec_id = "-".join(
         str(plan.get(k, d))
         for k, d in (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0))
     )
+    # The recording is encoded in memory (a few MB) and written by our own atomic writer: Rerun's file
+    # sink once hung for good in flush() on a full disk; an in-memory stream has no I/O to hang on, and
+    # a full disk is then an OSError naming replay.rrd, with no temporary file left.
     rec = rr.RecordingStream("cmpio", recording_id=rec_id, send_properties=False)
+    stream = rec.binary_stream()
     try:
-        rec.save(tmp, default_blueprint=_blueprint(folder, separations))
+        rec.send_blueprint(_blueprint(folder, separations), make_active=False, make_default=True)
         _log_static_scene(rec, folder)
         _log_flights(rec, folder)
         _log_separation(rec, folder, separations)
         _log_events(rec, events)
-        rec.flush()
-        rec.disconnect()  # writes the footer
-        os.replace(tmp, out)
-    except OSError as err:
-        raise FlightError(f"{out}: cannot write ({err.strerror})") from None
-    except RuntimeError as err:  # rerun reports file-creation failures as RuntimeError
-        raise FlightError(f"{out}: cannot write ({str(err).splitlines()[0]})") from None
+        rec.disconnect()  # ends the stream: its footer
+        data = stream.read(flush=True, flush_timeout_sec=REPLAY_ENCODE_TIMEOUT_S)
     finally:
         rec.disconnect()
-        tmp.unlink(missing_ok=True)
+    if not data:
+        raise FlightError(f"{out}: Rerun did not finish encoding the replay within {REPLAY_ENCODE_TIMEOUT_S:g} s; "
+                          "nothing was written")
+    try:
+        write_bytes_atomic(out, data)
+    except OSError as err:
+        raise FlightError(f"{out}: cannot write ({err.strerror})") from None
     return out

@@ -213,15 +213,29 @@ def test_rerun_switched_off_is_an_error_not_an_empty_file(plan_only_folder: Path
 
 
 def test_unwritable_folder_is_a_one_line_error(plan_only_folder: Path, monkeypatch) -> None:
-    # Running as root defeats chmod, so the failure rerun reports for an unwritable path is injected.
-    def refuse(self, path, **kwargs):
-        raise RuntimeError(f"Failed to create file: Permission denied (os error 13), path: {path}\nmore")
+    # Running as root defeats chmod, and a full disk cannot be made here: the writer's OSError is injected.
+    import errno
 
-    monkeypatch.setattr(rr.RecordingStream, "save", refuse)
-    with pytest.raises(FlightError, match=r"replay\.rrd: cannot write \(Failed to create file") as err:
+    import flightsim.replay as replay_mod
+
+    def full(path, data):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(replay_mod, "write_bytes_atomic", full)
+    with pytest.raises(FlightError, match=r"replay\.rrd: cannot write \(No space left on device\)$") as err:
         write_replay(plan_only_folder)
     assert "\n" not in str(err.value)
     assert not list(plan_only_folder.glob(".replay.rrd.*"))
+
+
+def test_an_encoding_that_never_finishes_is_a_one_line_error_not_a_hang(plan_only_folder: Path, monkeypatch) -> None:
+    # Rerun's file sink once hung for good in flush() on a full disk; the stream is read with a timeout.
+    out = plan_only_folder / "replay.rrd"
+    before = out.read_bytes() if out.exists() else None
+    monkeypatch.setattr(rr.BinaryStream, "read", lambda self, **kw: None)
+    with pytest.raises(FlightError, match=r"replay\.rrd: Rerun did not finish encoding the replay within"):
+        write_replay(plan_only_folder)
+    assert (out.read_bytes() if out.exists() else None) == before  # an earlier replay.rrd is kept as it was
 
 
 def test_an_absurd_but_finite_coordinate_in_the_plan_is_refused(tmp_path: Path, plan_only_folder: Path) -> None:
