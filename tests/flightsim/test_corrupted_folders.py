@@ -10,7 +10,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from flightsim.errors import FlightError
@@ -75,14 +75,11 @@ def _alarm(signum, frame):
     raise _Hang()
 
 
-@pytest.mark.slow
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
-@given(st.data())
-def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, data):
+def _corrupt(exported, tmp_path_factory, data, only=None) -> tuple[Path, Path, str]:
+    """A copy of the exported folder with one file (of `only`, if given) broken as the module docstring says."""
     folder = tmp_path_factory.mktemp("corrupt") / "run"
     shutil.copytree(exported, folder)
-    files = sorted(p.name for p in folder.iterdir() if p.is_file())
+    files = sorted(p.name for p in folder.iterdir() if p.is_file() and (only is None or p.name in only))
     victim = folder / data.draw(st.sampled_from(files))
     how = data.draw(st.sampled_from(["cut", "flip", "json", "fifo", "device", "empty"]))
     raw = victim.read_bytes()
@@ -106,6 +103,15 @@ def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, 
         victim.symlink_to("/dev/zero")
     else:
         victim.write_bytes(b"")
+    return folder, victim, how
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, data):
+    folder, victim, how = _corrupt(exported, tmp_path_factory, data)
     old = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(20)
     try:
@@ -117,3 +123,56 @@ def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, 
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
+
+
+def _snapshot(folder: Path) -> dict:
+    """Every entry of the folder as it is on disk (links and FIFOs too, never followed), but the lock."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.name == ".cmpio.lock":
+            continue
+        st_ = p.lstat()
+        kind = "link" if p.is_symlink() else "fifo" if p.is_fifo() else "dir" if p.is_dir() else "file"
+        out[str(p.relative_to(folder))] = (kind, st_.st_mode, os.readlink(p) if kind == "link"
+                                           else p.read_bytes() if kind == "file" else None)
+    return out
+
+
+@pytest.mark.slow
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_cmpio_mission_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(exported,
+                                                                                        tmp_path_factory, data):
+    import contextlib
+    import io
+    import sys
+
+    from cmpio.cli import main
+
+    # the files `cmpio mission` reads (it rewrites the others)
+    folder, victim, how = _corrupt(exported, tmp_path_factory, data, only=("plan.json", "scenario.toml"))
+    before = _snapshot(folder)
+    err = io.StringIO()
+    argv = sys.argv
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(60)
+    try:
+        sys.argv = ["cmpio", "mission", str(folder)]
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
+                pytest.raises(SystemExit) as done:
+            main()
+            sys.exit(0)
+    except _Hang:
+        pytest.fail(f"cmpio mission hung on {victim.name} ({how})")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+        sys.argv = argv
+    status = done.value.code or 0
+    event(f"cmpio mission exit {status}")
+    assert status in (0, 2), (victim.name, how, status, err.getvalue())
+    if status == 2:
+        lines = err.getvalue().strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("cmpio: error: "), err.getvalue()
+        assert _snapshot(folder) == before, (victim.name, how, lines[0])
