@@ -264,7 +264,8 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 @click.option("--keep-schedule", is_flag=True,
               help="The ground station trims each UAV's airspeed in flight to hold its schedule, in either "
                    "engine and every run (default: the mission files alone).")
-def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule) -> None:
+@click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
+def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
@@ -278,7 +279,7 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, 
         from flightsim.validate import fly_plan_dir
 
         report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True,
-                              keep_schedule=keep_schedule)
+                              keep_schedule=keep_schedule, force=force)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)

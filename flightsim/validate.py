@@ -76,6 +76,12 @@ from planner.wind import WindForecast
 MAX_WIND_SCALE = 10.0
 MC_WORKERS = 2
 MAX_WORKERS = 2  # the local machine's pool (results are the same for any count)
+# The Monte Carlo's time estimate before it starts: simulated UAV-seconds a worker flies per second (the
+# 200-run plateau_3uav Monte Carlo with schedule keeping: about 118 quiet, lower beside other work), the
+# hold before the route start (HOLD_LAPS + 1 laps), and the limit above which --runs needs --force.
+UAV_SECONDS_PER_WORKER_S = 80.0
+HOLD_ALLOWANCE_S = 600.0
+MAX_MONTE_CARLO_S = 6 * 3600.0
 MAX_POOL_RESTARTS = 3  # a pool whose worker died is replaced this often before the Monte Carlo gives up
 HOLD_LAPS = 4.5  # laps of hold before the route start, plus U(0, 1): as the SITL worker's HOLD_LAPS
 MC_FIGURE = "figures/monte_carlo.png"
@@ -287,6 +293,21 @@ def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, flo
     return RunSummary.of(run, draws, res)
 
 
+def monte_carlo_estimate_s(plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> float:
+    """Wall seconds `runs` flights of the plan take on `workers` processes, by UAV_SECONDS_PER_WORKER_S."""
+    per_uav_s = (plan.planned_arrival_s or plan.max_time_s) + loiter_check_s + HOLD_ALLOWANCE_S
+    return runs * len(plan.setups) * per_uav_s / UAV_SECONDS_PER_WORKER_S / min(workers, runs)
+
+
+def _check_monte_carlo_time(plan_dir: Path, plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> None:
+    est = monte_carlo_estimate_s(plan, runs, workers, loiter_check_s)
+    if est > MAX_MONTE_CARLO_S:
+        raise FlightError(f"{plan_dir}: --runs {runs}: {runs} flights of {len(plan.setups)} UAVs take about "
+                          f"{est / 3600:.1f} h on {min(workers, runs)} worker(s); allowed "
+                          f"{MAX_MONTE_CARLO_S / 3600:g} h; fly fewer runs, or pass --force (an interrupted "
+                          "Monte Carlo resumes where it stopped)")
+
+
 def _fly_runs(plan_dir: Path, aircraft: str | None, ws: float, seqs: list[np.random.SeedSequence],
               loiter_check_s: float, keep: bool, workers: int, journal: Journal, progress: bool,
               nominal_s: float) -> list[RunSummary]:
@@ -331,8 +352,9 @@ def _fly_runs(plan_dir: Path, aircraft: str | None, ws: float, seqs: list[np.ran
 
 def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
                  seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S,
-                 keep_schedule: bool = False, workers: int = MC_WORKERS) -> FlightReport:
-    """Fly, check and write the outputs of a plan folder (see the module docstring)."""
+                 keep_schedule: bool = False, workers: int = MC_WORKERS, force: bool = False) -> FlightReport:
+    """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
+    estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`."""
     plan_dir = Path(plan_dir)
     ws = _check_wind_scale(wind_scale)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -344,6 +366,8 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
         raise FlightError(f"workers: {workers!r} must be an integer in [1, {MAX_WORKERS}]")
     plan = _load_plan(plan_dir, aircraft, bool(keep_schedule))
+    if runs > 1 and not force:
+        _check_monte_carlo_time(plan_dir, plan, runs, workers, float(loiter_check_s))
     seqs = np.random.SeedSequence(seed).spawn(runs)
 
     bar = None

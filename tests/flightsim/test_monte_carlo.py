@@ -246,3 +246,18 @@ def test_nominal_flight_in_a_low_steady_wind_arrives_as_scheduled_whatever_the_b
         errs[sev] = rep.result.uavs[0].arrival_error_s
     assert errs[2] == errs[0]
     assert abs(errs[2]) < 1.0
+
+
+def test_a_monte_carlo_estimated_over_the_limit_is_refused_before_it_flies(tmp_path):
+    from flightsim.errors import FlightError
+    from flightsim.validate import MAX_MONTE_CARLO_S, _load_plan, fly_plan_dir, monte_carlo_estimate_s
+
+    d = write_plan(tmp_path, "flat2", flat_toml(2, spacing_m=8000.0))
+    plan = _load_plan(d, None)
+    one = monte_carlo_estimate_s(plan, 1, 2, 120.0)
+    assert monte_carlo_estimate_s(plan, 100, 2, 120.0) == pytest.approx(50 * one)  # 2 workers share them
+    runs = int(MAX_MONTE_CARLO_S / one * 2) + 10
+    with pytest.raises(FlightError, match=rf"--runs {runs}: {runs} flights of 2 UAVs take about [0-9.]+ h on 2 "
+                                          r"worker\(s\); allowed 6 h; fly fewer runs, or pass --force"):
+        fly_plan_dir(d, runs=runs, progress=False)
+    assert not (d / "flight.json").exists()  # nothing flown, nothing written
