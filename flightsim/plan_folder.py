@@ -7,7 +7,6 @@ not load matplotlib.
 
 from __future__ import annotations
 
-import hashlib
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,8 @@ import numpy as np
 
 from flightsim.errors import FlightError
 from flightsim.outputs import TRAJECTORY_COLUMNS
+from mission.items import MissionError
+from mission.reader import plan_digest
 from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
@@ -105,7 +106,10 @@ def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
     flown_from = None if flight is None else flight.get("plan_sha256")
     if flown_from is None:  # no flight, or one written before flights recorded their plan
         return None
-    digest = hashlib.sha256(read_regular_bytes(plan_dir / "plan.json", "JSON", "json", FlightError)).hexdigest()
+    try:
+        digest = plan_digest(plan_dir)
+    except MissionError as err:
+        raise FlightError(str(err)) from None
     if flown_from == digest:
         return None
     return (f"{plan_dir / 'flight.json'} and the trajectories were flown from another plan.json than the one in "

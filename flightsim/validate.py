@@ -69,7 +69,7 @@ from flightsim.vehicle_params import vehicle_params
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
-from mission.reader import plan_digest, read_schedule
+from mission.reader import plan_digest, plan_digest_or_none, read_schedule
 from planner.scenario import FlightChecks, Scenario
 from planner.wind import WindForecast
 
@@ -162,13 +162,6 @@ class _Plan:
     @property
     def planned_by_uav(self) -> dict[str, float]:
         return {n: float(sc["arrival_time_s"]) for n, sc in self.schedules.items()}
-
-
-def _digest_or_none(plan_dir: Path) -> str | None:
-    try:
-        return plan_digest(plan_dir)
-    except MissionError:  # no plan.json: missions flown on their own
-        return None
 
 
 def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
@@ -400,7 +393,7 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
                           bool(keep_schedule))
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
     flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo,
-                         plan_sha256=_digest_or_none(plan_dir))
+                         plan_sha256=plan_digest_or_none(plan_dir))
     flight["passed"] = report.passed
     flight["engine"] = "jsbsim"
     flight["schedule_keeping"] = bool(keep_schedule)

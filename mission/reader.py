@@ -122,6 +122,14 @@ def plan_digest(plan_dir: str | Path) -> str:
     return hashlib.sha256(read_regular_bytes(path, "plan", "json", MissionError)).hexdigest()
 
 
+def plan_digest_or_none(plan_dir: str | Path) -> str | None:
+    """`plan_digest`, or None where the folder has no readable plan.json (missions flown on their own)."""
+    try:
+        return plan_digest(plan_dir)
+    except MissionError:
+        return None
+
+
 def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str, Any]:
     """A `<name>.schedule.json` written by `mission.export` (version 2, schema in the README), checked for
     its keys; version 1 files (before the hold-and-release layout) are refused. With `plan_sha256` (the

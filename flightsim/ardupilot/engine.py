@@ -40,7 +40,7 @@ from flightsim.simulate import Trace
 from flightsim.wind import WindField
 from mission.geodesy import geodetic_to_local
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
-from mission.reader import plan_digest, read_schedule
+from mission.reader import plan_digest, plan_digest_or_none, read_schedule
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario
 from planner.terrain import terrain_height_m
@@ -431,12 +431,8 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
     res = _judge_latency(res, latency)
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
-    try:
-        digest = plan_digest(plan_dir)
-    except MissionError:  # no plan.json: missions flown on their own
-        digest = None
     flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0,
-                         plan_sha256=digest)
+                         plan_sha256=plan_digest_or_none(plan_dir))
     flight["engine"] = "ardupilot"
     flight["schedule_keeping"] = bool(job_keeper)
     flight["route_start_t0_s"] = round(t0, 3)
