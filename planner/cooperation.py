@@ -178,3 +178,40 @@ def time_coefficient(t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float,
     counts (the least coordinated pair)."""
     gap = np.abs(t_self_s[..., None] - t_others_s).max(-1) if t_others_s.size else np.zeros_like(t_self_s)
     return time_coefficient_from_gap(gap, n_s, overlap, floor_s)
+
+
+def run_out_velocity_mps(wp: np.ndarray, time_s: np.ndarray | float) -> np.ndarray:
+    """Horizontal ground velocity (..., 3) with which a UAV leaves its target: along its last leg's
+    horizontal direction at its mean ground speed L / T (z = 0: it levels off at the target).
+    wp (..., n_wp, 3), time_s (...) broadcastable."""
+    last = wp[..., -1, :] - wp[..., -2, :]
+    horiz = np.concatenate([last[..., :2], np.zeros_like(last[..., 2:])], axis=-1)
+    norm = np.linalg.norm(horiz, axis=-1, keepdims=True)
+    length = np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1)
+    speed = length / np.maximum(np.asarray(time_s, dtype=float), 1e-9)
+    return horiz / np.where(norm > 0, norm, 1.0) * speed[..., None]
+
+
+def run_out_separation_m(target_a: np.ndarray, vel_a: np.ndarray, target_b: np.ndarray, vel_b: np.ndarray,
+                         run_out_s: float, skew_s: float, skew_step_s: float = 0.5) -> np.ndarray:
+    """Smallest distance between two UAVs flying straight on past their targets (the run-out), the
+    first `run_out_s` after A's arrival, B arriving up to `skew_s` earlier or later than A: A at
+    target_a + vel_a t, B at target_b + vel_b (t + s), t in [0, run_out_s], s in [-skew_s, skew_s]
+    (sampled every skew_step_s, ends included); for t + s < 0, B is still on its last leg, which the
+    same line describes. Exact in t (closed form for each s). All arrays (..., 3), broadcastable;
+    returns (...).
+
+    Why: the planned separation (eq 33) ends at the common arrival, but the UAVs fly on. Paths that
+    converge on targets a few hundred metres apart cross just after them: on the paper's scenario two
+    UAVs' last legs met 100-250 m past their targets, and any arrival skew over 1.25 s broke d there
+    (ArduPlane SITL, files alone: 78 m, d = 100 m), before any end-loiter turn or stack level could
+    take effect. A UAV turns only 20-60 m off its straight line in the first 5-10 s, so the straight
+    run-out is what the end loiter inherits."""
+    n = max(1, round(2 * skew_s / skew_step_s)) if skew_s > 0 else 0
+    skews = np.linspace(-skew_s, skew_s, n + 1) if n else np.zeros(1)
+    dp = (np.asarray(target_a, dtype=float) - np.asarray(target_b, dtype=float))[..., None, :]
+    r0 = dp - np.asarray(vel_b, dtype=float)[..., None, :] * skews[:, None]  # (..., K, 3)
+    dr = (np.asarray(vel_a, dtype=float) - np.asarray(vel_b, dtype=float))[..., None, :]
+    dd = np.einsum("...i,...i->...", dr, dr)
+    t = np.clip(-np.einsum("...i,...i->...", r0, dr) / np.where(dd > 0, dd, 1.0), 0.0, run_out_s)
+    return np.linalg.norm(r0 + t[..., None] * dr, axis=-1).min(-1)

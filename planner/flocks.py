@@ -73,7 +73,11 @@ class CooperativeFlocks(IndependentFlocks):
         # Planned separation keeps a margin over D and d for the flown deviation from the plan.
         self.D_m = c.early_separation_m + scenario.margins.separation_m
         self.d_m = c.late_separation_m + scenario.margins.separation_m
+        # The run-outs past the targets keep d itself: their arrival skew is the margin for timing, which
+        # is what separation_m stands for on the planned paths (README: Margins).
+        self.d_run_out_m = c.late_separation_m
         self.early_fraction = c.early_phase_fraction
+        self.run_out_s, self.skew_s = scenario.margins.run_out_s, scenario.margins.arrival_skew_s
         self.n_s = c.time_coefficient_s
         self.m = c.leader_candidates
         self.epsilon = scenario.cost.threat_epsilon
@@ -93,6 +97,8 @@ class CooperativeFlocks(IndependentFlocks):
         self.ref_X = elite_X.copy()
         self.ref_wp = self.decode(elite_X[:, None, :])[:, 0]  # (F, n_wp, 3)
         self.ref_win, self.ref_cruise = self._times(self.ref_wp, self.vmin, self.vmax, self.vcruise)
+        self.ref_T = co.common_arrival_time(self.ref_win, self.ref_cruise).time_s
+        self.ref_run_out_vel = co.run_out_velocity_mps(self.ref_wp, self.ref_T)  # (F, 3)
 
     def _times(self, wp: np.ndarray, vmin: np.ndarray, vmax: np.ndarray,
                vcruise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,8 +126,13 @@ class CooperativeFlocks(IndependentFlocks):
         if F > 1:
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
             e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
+            # Past the targets: straight run-outs at the mean ground speed of the reference's common T.
+            r_min = co.run_out_separation_m(wp[:, :, None, -1], co.run_out_velocity_mps(wp, self.ref_T)[:, :, None],
+                                            self.ref_wp[None, None, :, -1], self.ref_run_out_vel[None, None],
+                                            self.run_out_s, self.skew_s)  # (F, M, F)
             short_pair = (np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
-                          + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0))
+                          + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0)
+                          + np.maximum(0.0, self.d_run_out_m - r_min) / max(self.d_run_out_m, 1.0))
             short = np.where(other[:, None, :], short_pair, 0.0).sum(-1)
             closest = np.where(other[:, None, :], np.minimum(e_min, l_min), np.inf).min(-1)
             gaps = np.where(other[:, None, :], np.abs(cruise_self[:, :, None] - self.ref_cruise[None, None, :]),

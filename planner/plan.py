@@ -71,7 +71,9 @@ class PlanResult:
             "arrival_time_s": None if self.arrival_time_s is None else r(self.arrival_time_s),
             "separation": [
                 {"a": s["a"], "b": s["b"], "min_early_m": r(s["min_early_m"], 2),
-                 "min_late_m": r(s["min_late_m"], 2)} for s in self.separation
+                 "min_late_m": r(s["min_late_m"], 2),
+                 **({"min_run_out_m": r(s["min_run_out_m"], 2)} if "min_run_out_m" in s else {})}
+                for s in self.separation
             ],
             "uavs": [
                 {
@@ -191,7 +193,18 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
     for a, b in combinations(range(len(uavs)), 2):
         e_min, l_min = (float(v) for v in co.min_separation(
             waypoints[a], times[a], waypoints[b], times[b], split))
-        separation.append({"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min})
+        row = {"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min}
+        if cooperative:
+            m = scenario.margins
+            r_min = float(co.run_out_separation_m(
+                waypoints[a][-1], co.run_out_velocity_mps(waypoints[a], times[a]),
+                waypoints[b][-1], co.run_out_velocity_mps(waypoints[b], times[b]), m.run_out_s, m.arrival_skew_s))
+            row["min_run_out_m"] = r_min
+            if r_min < c.late_separation_m:
+                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {r_min:.0f} m close flying straight on "
+                               f"for margins.run_out_s = {m.run_out_s:g} s past their targets, arriving up to "
+                               f"margins.arrival_skew_s = {m.arrival_skew_s:g} s apart; d = {c.late_separation_m:g} m")
+        separation.append(row)
         if cooperative:
             if e_min < D_plan:
                 reasons.append(f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "

@@ -180,10 +180,13 @@ class FlightChecks:
 class Margins:
     """Hard safety margins of the planned legs (README: Constraints): the distance of every leg to a
     wind sphere is at least radius + `wind_zone_m`; the cooperative separations are D + `separation_m`
-    and d + `separation_m`."""
+    and d + `separation_m`; d itself between the straight run-outs past the targets (`run_out_s` after the
+    arrival, arrivals up to `arrival_skew_s` apart)."""
 
     wind_zone_m: float = 150.0
     separation_m: float = 50.0
+    run_out_s: float = 6.0  # the straight flight past the targets kept d apart ...
+    arrival_skew_s: float = 2.0  # ... with arrivals up to this far apart (cooperation.run_out_separation_m)
 
 
 @dataclass(frozen=True)
@@ -351,6 +354,8 @@ WIND_LAYER = {
 MARGINS = {
     "wind_zone_m": ("float", 0.0, 10_000.0, 150.0),
     "separation_m": ("float", 0.0, 10_000.0, 50.0),
+    "run_out_s": ("float", 0.0, 600.0, 6.0),
+    "arrival_skew_s": ("float", 0.0, 60.0, 2.0),
 }
 ATMOSPHERE = {
     "temperature_offset_k": ("float", -60.0, 60.0, 0.0),

@@ -120,3 +120,58 @@ def test_batched_common_time_separation_equals_the_general_one():
     e2, l2 = co.min_separation(cand[:, :, None], 1.0, ref[None, None], 1.0, 0.8)
     np.testing.assert_allclose(e1, e2, rtol=1e-12)
     np.testing.assert_allclose(l1, l2, rtol=1e-12)
+
+
+def test_run_out_separation_is_the_exact_minimum_over_time_and_skew():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        pa, pb = rng.uniform(-300, 300, 3), rng.uniform(-300, 300, 3)
+        va, vb = np.append(rng.uniform(-60, 60, 2), 0.0), np.append(rng.uniform(-60, 60, 2), 0.0)
+        got = float(co.run_out_separation_m(pa, va, pb, vb, 6.0, 2.0))
+        t = np.linspace(0.0, 6.0, 6001)[:, None]
+        brute = min(float(np.linalg.norm(pa + va * t - (pb + vb * (t + s)), axis=1).min())
+                    for s in np.arange(-2.0, 2.01, 0.5))
+        assert got == pytest.approx(brute, abs=0.05)
+
+
+def test_last_legs_that_cross_just_past_the_targets_are_penalised():
+    # The paper's geometry: targets 200 m apart, one UAV heading 21 deg, the other 68 deg; their straight
+    # lines meet 103 m past A's target and 256 m past B's (worked by hand), inside d with a skew.
+    ta, tb = np.array([20000.0, 19800.0, 1000.0]), np.array([19800.0, 19800.0, 1000.0])
+    ua = np.array([np.sin(np.radians(21.0)), np.cos(np.radians(21.0)), 0.0])
+    ub = np.array([np.sin(np.radians(68.0)), np.cos(np.radians(68.0)), 0.0])
+    close = float(co.run_out_separation_m(ta, 52.0 * ua, tb, 50.0 * ub, 6.0, 2.0))
+    assert close < 100.0
+    assert float(co.run_out_separation_m(ta, 52.0 * ua, tb, 50.0 * ub, 0.0, 0.0)) == pytest.approx(200.0)
+    # Heading apart (A to the east, B to the north) they keep their 200 m and more.
+    away = co.run_out_separation_m(ta, 52.0 * np.array([1.0, 0, 0]), tb, 50.0 * np.array([0, 1.0, 0]), 6.0, 2.0)
+    assert float(away) >= 180.0
+
+
+def test_run_out_velocity_is_the_last_legs_direction_at_the_mean_ground_speed():
+    wp = np.array([[0.0, 0.0, 300.0], [3000.0, 0.0, 400.0], [3000.0, 4000.0, 500.0]])
+    v = co.run_out_velocity_mps(wp, 100.0)  # length 3000.0017 + 4000.0012 m over 100 s
+    length = np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()
+    assert v == pytest.approx([0.0, length / 100.0, 0.0])
+
+
+def test_the_plan_reports_run_outs_that_cross_past_the_targets():
+    raw = small_budget(flat_dict())
+    raw["uavs"][1]["target_m"] = [9000.0, 1200.0, 300.0]  # 200 m north of A's target
+    s = scenario_from_dict(raw)
+    problems, _ = build_problems(s)
+    a = line(s.uavs[0].start_m, s.uavs[0].target_m)
+    bend = [8000.0, 3000.0, 300.0]  # B's last leg heads south-south-east across A's line, 111 m past A's target
+    b = np.vstack([line(s.uavs[1].start_m, bend, 6), line(bend, s.uavs[1].target_m, 6)[1:]])
+    r = judge(s, "cm-pio", 0, True, [a, b], problems)
+    pair = r.to_dict()["separation"][0]
+    assert pair["min_late_m"] >= 150.0  # the planned paths themselves keep d + margin up to the arrival
+    assert pair["min_run_out_m"] < 100.0
+    assert any("flying straight on for margins.run_out_s = 6 s past their targets, arriving up to "
+               "margins.arrival_skew_s = 2 s apart; d = 100 m" in x for x in r.reasons), r.reasons
+    assert not r.feasible
+    raw["margins"] = {"run_out_s": 0.0, "arrival_skew_s": 0.0}  # the check switched off: the targets' 200 m
+    s = scenario_from_dict(raw)
+    r = judge(s, "cm-pio", 0, True, [a, b], build_problems(s)[0])
+    assert r.to_dict()["separation"][0]["min_run_out_m"] == pytest.approx(200.0)
+    assert not any("run_out_s" in x for x in r.reasons)

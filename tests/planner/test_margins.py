@@ -1,6 +1,6 @@
 """Margins, checked by plain geometry independent of the planner's code path: every leg of a real plan
 of every bundled scenario, sampled every 10 m, stays radius + margins.wind_zone_m from every wind
-sphere's centre."""
+sphere's centre, and every pair's straight run-out past the targets keeps d."""
 
 import math
 from itertools import pairwise
@@ -38,6 +38,28 @@ def test_no_planned_leg_comes_closer_than_the_wind_zone_margin(path):
         c = s.cooperation
         assert pair["min_early_m"] >= c.early_separation_m + s.margins.separation_m - 0.01
         assert pair["min_late_m"] >= c.late_separation_m + s.margins.separation_m - 0.01
+    # Past the targets: every pair flying straight on for run_out_s at its mean ground speed L / T, arrivals
+    # up to arrival_skew_s apart, keeps d (times sampled every 0.05 s, skews every 0.5 s).
+    T = r.arrival_time_s
+    run_out = []
+    for u in r.uavs:
+        wp = u.waypoints_m.tolist()
+        length = sum(math.dist(a, b) for a, b in pairwise(wp))
+        hx, hy = wp[-1][0] - wp[-2][0], wp[-1][1] - wp[-2][1]
+        h = math.hypot(hx, hy)
+        run_out.append((wp[-1], (hx / h * length / T, hy / h * length / T)))
+    m, d = s.margins, s.cooperation.late_separation_m
+    skews = [k * 0.5 for k in range(-round(m.arrival_skew_s / 0.5), round(m.arrival_skew_s / 0.5) + 1)]
+    times = [k * 0.05 for k in range(round(m.run_out_s / 0.05) + 1)]
+    for i in range(len(run_out)):
+        for j in range(len(run_out)):
+            if i == j:
+                continue
+            (pa, va), (pb, vb) = run_out[i], run_out[j]
+            closest = min(math.dist((pa[0] + va[0] * t, pa[1] + va[1] * t, pa[2]),
+                                    (pb[0] + vb[0] * (t + sk), pb[1] + vb[1] * (t + sk), pb[2]))
+                          for t in times for sk in skews)
+            assert closest >= d - 0.5, (r.uavs[i].name, r.uavs[j].name, closest)
 
 
 def test_start_inside_the_zone_margin_is_refused():
