@@ -44,7 +44,7 @@ from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
-from planner.wind_triangle import ground_speed_mps
+from planner.wind_triangle import climbing_ground_speed_mps
 
 # The end loiter is flown at the last leg's speed, 25 % above its minimum turn radius (about 25 deg of
 # bank for a 30 deg limit: room for gusts in an unlimited loiter).
@@ -369,7 +369,8 @@ def _wind_speed_mps(scenario: Scenario, z_m: list[float]) -> float:
 
 def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     """The run-in G -> S at the release item's EAS (the first leg's) at the hold altitude, in the forecast
-    wind (wind triangle along the run-in's track, which is the first leg's heading). The wind is taken at
+    wind (wind triangle along the run-in's track, which is the first leg's heading, on the run-in's grade:
+    `climbing_ground_speed_mps`; level when the hold is at S's altitude). The wind is taken at
     the run-in's mean altitude, as a leg's, in local components at its middle: a raised hold's run-in
     descends to S, and in a wind that changes with height the hold altitude's wind is not the one flown
     (JSBSim, layered_plateau: a 4.5 km run-in descending 126 m lost 1.3 m/s of tailwind and reached S
@@ -383,7 +384,9 @@ def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     middle = 0.5 * (np.asarray(hold.gate_m, dtype=float) + route.waypoints_m[0])
     wind_alt = scenario.origin.base_altitude_msl_m + float(middle[2])
     wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(wind_alt))[0]
-    gs = float(ground_speed_mps(tas, track, wind))
+    run = np.asarray(route.waypoints_m[0], dtype=float) - np.asarray(hold.gate_m, dtype=float)
+    grade = float(run[2]) / max(float(np.hypot(run[0], run[1])), 1e-9)  # a raised hold's run-in descends
+    gs = float(climbing_ground_speed_mps(tas, grade, track, wind))
     if not gs > 0:
         raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
                            f"to the route start be flown at {tas:.1f} m/s TAS")

@@ -11,9 +11,10 @@ Model (also in the README, "Timing"):
   by mission.route_timing; none: still air).
 - Wind (planner.wind_triangle): the path is a fixed ground track (L1 tracks the ground path) flown at
   the leg's TAS. A straight piece of horizontal length h takes h / ground speed, the along-track
-  ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h = V / sqrt(1 + γ²) (the
-  aircraft crabs into the crosswind). An arc keeps its still-air geometry (radius from the TAS and
-  max_bank) and is flown at the same TAS: its time integrates the ground speed over the track
+  ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h (the aircraft crabs into
+  the crosswind), V_h from V_h² + (g·γ)² = V² on a grade γ: the climb rate is the ground speed's
+  (`climbing_ground_speed_mps`; V / sqrt(1 + γ²) in still air). An arc keeps its still-air geometry
+  (radius from the TAS and max_bank) and is flown at the same TAS: its time integrates the ground speed over the track
   direction, t = ∫ r dχ / g(χ) (midpoint rule, ARC_NODES nodes per half arc; each half takes its own
   leg's wind and grade). Flying a ground-fixed circle in wind needs more bank where the ground speed is
   highest (g²/(g·r) instead of V²/(g·r)); `bank_required_deg` stays the still-air value. In still air
@@ -52,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.vertical_profile import ClimbLimits, flown_profile
-from planner.wind_triangle import ground_speed_mps
+from planner.wind_triangle import climbing_ground_speed_mps
 
 G_MPS2 = 9.80665
 MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading
@@ -167,7 +168,7 @@ def fly_by_path(
         eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
         ground = v / slope
     else:
-        ground = ground_speed_mps(v / slope, track, wind)
+        ground = climbing_ground_speed_mps(v, np.sqrt(np.maximum(slope * slope - 1.0, 0.0)), track, wind)
         straight_s = (s_turn[:-1] + straight) / ground
         arc_s = _arc_times_s(heading, flown_radius, turn, v, slope, wind)
         leg_s = np.where(np.isnan(ground), np.inf, arc_s[:-1] + straight_s)
@@ -204,8 +205,8 @@ def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: n
     for half, leg in ((0, np.arange(n_wp - 2)), (1, np.arange(1, n_wp - 1))):
         chi = heading[:-1, None] + signed[:, None] * 0.5 * (half + frac[None, :])  # (n_wp - 2, nodes)
         track = np.stack([np.sin(chi), np.cos(chi)], axis=-1)
-        vh = (v[1:] / slope[leg])[:, None]  # the arc at k is flown at leg k's TAS
-        g = ground_speed_mps(vh, track, wind[leg][:, None, :])
+        grade = np.sqrt(np.maximum(slope[leg] ** 2 - 1.0, 0.0))[:, None]
+        g = climbing_ground_speed_mps(v[1:, None], grade, track, wind[leg][:, None, :])  # at leg k's TAS
         ds = (radius[1:-1] * turn[1:-1] * 0.5 / ARC_NODES)[:, None]  # horizontal length per node
         with np.errstate(invalid="ignore"):
             piece = np.where(ds > 0, ds / g, 0.0)

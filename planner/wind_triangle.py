@@ -37,6 +37,31 @@ def ground_speed_mps(airspeed_mps: np.ndarray, track_unit: np.ndarray, wind_mps:
     return np.where(gs > 0, gs, np.nan)
 
 
+CLIMB_ITERATIONS = 4  # fixed-point steps of climbing_ground_speed_mps: each shrinks the error by ~grade²
+
+
+def climbing_ground_speed_mps(airspeed_mps: np.ndarray, grade: np.ndarray, track_unit: np.ndarray,
+                              wind_mps: np.ndarray) -> np.ndarray:
+    """Along-track ground speed (...) at TAS V (...) on a ground path of grade γ = dz / (horizontal
+    ground distance) (...) along tracks (..., 2) in horizontal winds (..., 2); NaN as ground_speed_mps.
+
+    The path is fixed to the ground (L1 and TECS track the waypoints), so the vertical speed is g·γ,
+    with g the horizontal ground speed, and the horizontal airspeed V_h solves V_h² + (g(V_h)·γ)² = V².
+    In still air that is V_h = V / sqrt(1 + γ²); in a tailwind g > V_h, the aircraft climbs faster
+    through the air than γ·V_h and has less horizontal airspeed left. Taking V / sqrt(1 + γ²) in wind
+    made a 5.9° climb straight down an 8 m/s wind 0.15 % too fast (JSBSim, altiplano_tailwind: the
+    planned 59.46 m/s, flown 59.39, the corrected value 59.37). Solved by fixed point from the still-air
+    value (CLIMB_ITERATIONS steps; each multiplies the error by about γ²·g/V_h, 0.01 at 6°)."""
+    v = np.asarray(airspeed_mps, dtype=float)
+    g2 = np.asarray(grade, dtype=float) ** 2
+    vh = v / np.sqrt(1.0 + g2)
+    for _ in range(CLIMB_ITERATIONS):
+        gs = ground_speed_mps(vh, track_unit, wind_mps)
+        with np.errstate(invalid="ignore"):
+            vh = np.sqrt(np.maximum(v * v - gs * gs * g2, 0.0))
+    return ground_speed_mps(vh, track_unit, wind_mps)
+
+
 def crab_angle_deg(airspeed_mps: np.ndarray, track_unit: np.ndarray, wind_mps: np.ndarray) -> np.ndarray:
     """Heading minus track (...), degrees, positive to the right (into a wind from the right); NaN where
     the track cannot be held."""
@@ -50,7 +75,10 @@ def crab_angle_deg(airspeed_mps: np.ndarray, track_unit: np.ndarray, wind_mps: n
 
 def leg_times_s(waypoints_m: np.ndarray, tas_mps: np.ndarray, leg_wind_mps: np.ndarray) -> np.ndarray:
     """Time to fly every straight leg of polylines (..., n_wp, 3) at TAS (...) [one per path] in the
-    winds (..., n_leg, 2) of each leg (+inf where a leg cannot be flown) -> (..., n_leg)."""
+    winds (..., n_leg, 2) of each leg (+inf where a leg cannot be flown) -> (..., n_leg). The planner's
+    approximation: the horizontal airspeed is V / sqrt(1 + grade²), as in still air, which in wind is off
+    by about grade² · w_along / V (0.16 % on a 6° climb down an 8 m/s wind); the mission's timing, which
+    sets the speeds, uses `climbing_ground_speed_mps`."""
     wp = np.asarray(waypoints_m, dtype=float)
     d = np.diff(wp, axis=-2)
     h = np.hypot(d[..., 0], d[..., 1])

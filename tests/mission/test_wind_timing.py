@@ -29,6 +29,43 @@ def gs(v, track_deg, wind):
     return math.sqrt(v * v - cross * cross) + along
 
 
+def climbing_gs(v, grade, track_deg, wind):
+    """Ground speed on a ground path of the given grade: the horizontal airspeed x with
+    x² + (gs(x)·grade)² = v², found by bisection (independent of the code's fixed point)."""
+    lo, hi = 0.5 * v, v
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid * mid + (gs(mid, track_deg, wind) * grade) ** 2 > v * v:
+            hi = mid
+        else:
+            lo = mid
+    return gs(0.5 * (lo + hi), track_deg, wind)
+
+
+def test_a_climb_in_wind_is_flown_at_the_ground_speeds_climb_rate():
+    """A 6 deg ground-path climb at 52 m/s TAS: the vertical speed is the ground speed's (g·tan 6°), so in
+    a tailwind less of the airspeed is left for the horizontal and the leg takes longer than with the
+    still-air split V / sqrt(1 + grade²); in a headwind shorter. JSBSim, altiplano_tailwind (5.9° climb down
+    an 8 m/s wind): 59.39 m/s flown, 59.46 planned with the still-air split, 59.375 with this one."""
+    from planner.wind_triangle import climbing_ground_speed_mps
+
+    v, grade = 52.0, math.tan(math.radians(6.0))
+    track = np.array([0.0, 1.0])
+    for wind in ([0.0, 8.0], [0.0, -8.0], [3.0, 7.0], [-5.0, 2.0]):
+        got = float(climbing_ground_speed_mps(v, grade, track, np.array(wind)))
+        assert got == pytest.approx(climbing_gs(v, grade, 0.0, wind), abs=1e-6)
+        split = gs(v / math.sqrt(1 + grade * grade), 0.0, wind)
+        along = wind[1]
+        assert (got < split) if along > 0 else (got > split)
+    assert float(climbing_ground_speed_mps(v, grade, track, np.zeros(2))) == pytest.approx(
+        v / math.sqrt(1 + grade * grade), rel=1e-12)
+    # A straight climbing leg of the mission timing takes its horizontal length (up to the target's 20 m
+    # acceptance radius) over that ground speed.
+    wp = np.array([[0.0, 0.0, 300.0], [0.0, 4000.0, 300.0 + 4000.0 * grade]])
+    path = fly_by_path(wp, np.array([v]), 30.0, 20.0, np.array([20.0, 20.0]), np.array([[0.0, 8.0]]))
+    assert path.eta_s[-1] == pytest.approx(3980.0 / climbing_gs(v, grade, 0.0, [0.0, 8.0]), rel=1e-9)
+
+
 def test_zero_wind_is_bit_identical_to_still_air():
     for wp in (L_TURN, ZIGZAG):
         v = np.linspace(45.0, 55.0, len(wp) - 1)
@@ -197,4 +234,7 @@ def test_holds_end_loiters_and_run_ins_in_a_layered_wind(tmp_path):
         tas = legs[0]["speed_eas_mps"] * float(eas2tas(hold_alt))  # the release item: the first leg's EAS
         mid = 0.5 * (g + start)
         w = true_to_local_en(s.origin, mid, s.wind.vector_mps(base + mid[2]))[0]
-        assert st["run_in_s"] == pytest.approx(st["run_in_m"] / gs(tas, math.degrees(math.atan2(*track)), w), abs=2e-3)
+        # ... on the run-in's grade: the climb (here descent) rate is the ground speed's (see climbing_gs)
+        grade = (start[2] - g[2]) / np.linalg.norm(start[:2] - g[:2])
+        flown = climbing_gs(tas, grade, math.degrees(math.atan2(*track)), w)
+        assert st["run_in_s"] == pytest.approx(st["run_in_m"] / flown, abs=2e-3)
