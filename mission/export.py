@@ -379,13 +379,13 @@ def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     tas = float(route.eas_mps[0]) * float(eas2tas(alt, scenario.atmosphere.temperature_offset_k))
     if scenario.wind.is_calm:
         return hold.run_in_m / tas
-    track = np.asarray(route.waypoints_m[0, :2] - hold.gate_m[:2], dtype=float)
-    track = track / max(float(np.hypot(*track)), 1e-9)
+    run = np.asarray(route.waypoints_m[0], dtype=float) - np.asarray(hold.gate_m, dtype=float)
+    horizontal = max(float(np.hypot(run[0], run[1])), 1e-9)
+    track = run[:2] / horizontal
+    grade = float(run[2]) / horizontal  # a raised hold's run-in descends
     middle = 0.5 * (np.asarray(hold.gate_m, dtype=float) + route.waypoints_m[0])
     wind_alt = scenario.origin.base_altitude_msl_m + float(middle[2])
     wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(wind_alt))[0]
-    run = np.asarray(route.waypoints_m[0], dtype=float) - np.asarray(hold.gate_m, dtype=float)
-    grade = float(run[2]) / max(float(np.hypot(run[0], run[1])), 1e-9)  # a raised hold's run-in descends
     gs = float(climbing_ground_speed_mps(tas, grade, track, wind))
     if not gs > 0:
         raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "

@@ -14,8 +14,8 @@ Model (also in the README, "Timing"):
   ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h (the aircraft crabs into
   the crosswind), V_h from V_h² + (g·γ)² = V² on a grade γ: the climb rate is the ground speed's
   (`climbing_ground_speed_mps`; V / sqrt(1 + γ²) in still air). An arc keeps its still-air geometry
-  (radius from the TAS and max_bank) and is flown at the same TAS: its time integrates the ground speed over the track
-  direction, t = ∫ r dχ / g(χ) (midpoint rule, ARC_NODES nodes per half arc; each half takes its own
+  (radius from the TAS and max_bank) and is flown at the same TAS: its time integrates the ground speed
+  over the track direction, t = ∫ r dχ / g(χ) (midpoint rule, ARC_NODES nodes per half arc; each half takes its own
   leg's wind and grade). Flying a ground-fixed circle in wind needs more bank where the ground speed is
   highest (g²/(g·r) instead of V²/(g·r)); `bank_required_deg` stays the still-air value. In still air
   every time is the still-air expression, bit for bit.
@@ -168,9 +168,10 @@ def fly_by_path(
         eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
         ground = v / slope
     else:
-        ground = climbing_ground_speed_mps(v, np.sqrt(np.maximum(slope * slope - 1.0, 0.0)), track, wind)
+        grade = np.sqrt(np.maximum(slope * slope - 1.0, 0.0))  # |dz| per horizontal metre, as flown
+        ground = climbing_ground_speed_mps(v, grade, track, wind)
         straight_s = (s_turn[:-1] + straight) / ground
-        arc_s = _arc_times_s(heading, flown_radius, turn, v, slope, wind)
+        arc_s = _arc_times_s(heading, flown_radius, turn, v, grade, wind)
         leg_s = np.where(np.isnan(ground), np.inf, arc_s[:-1] + straight_s)
         eta = np.concatenate([[0.0], np.cumsum(leg_s)])
     return FlownPath(
@@ -189,12 +190,12 @@ def fly_by_path(
     )
 
 
-def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, slope: np.ndarray,
+def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, grade: np.ndarray,
                  wind: np.ndarray) -> np.ndarray:
     """Time (n_wp,) of the arc at every interior waypoint k in wind: ∫ r dχ / g(χ) over each half, the
     first half (track from leg k-1's heading to the middle) on leg k-1's grade and wind, the second on
     leg k's, both at leg k's TAS; +inf where the track cannot be held. heading (n_leg,), radius and turn
-    (n_wp,), v and slope (n_leg,), wind (n_leg, 2)."""
+    (n_wp,), v and grade (n_leg,), wind (n_leg, 2)."""
     n_wp = len(radius)
     out = np.zeros(n_wp)
     if n_wp < 3:
@@ -205,8 +206,7 @@ def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: n
     for half, leg in ((0, np.arange(n_wp - 2)), (1, np.arange(1, n_wp - 1))):
         chi = heading[:-1, None] + signed[:, None] * 0.5 * (half + frac[None, :])  # (n_wp - 2, nodes)
         track = np.stack([np.sin(chi), np.cos(chi)], axis=-1)
-        grade = np.sqrt(np.maximum(slope[leg] ** 2 - 1.0, 0.0))[:, None]
-        g = climbing_ground_speed_mps(v[1:, None], grade, track, wind[leg][:, None, :])  # at leg k's TAS
+        g = climbing_ground_speed_mps(v[1:, None], grade[leg][:, None], track, wind[leg][:, None, :])  # leg k's TAS
         ds = (radius[1:-1] * turn[1:-1] * 0.5 / ARC_NODES)[:, None]  # horizontal length per node
         with np.errstate(invalid="ignore"):
             piece = np.where(ds > 0, ds / g, 0.0)

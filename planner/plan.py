@@ -194,6 +194,7 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
         e_min, l_min = (float(v) for v in co.min_separation(
             waypoints[a], times[a], waypoints[b], times[b], split))
         row = {"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min}
+        separation.append(row)
         if cooperative:
             m = scenario.margins
             r_min = float(co.run_out_separation_m(
@@ -204,8 +205,6 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
                 reasons.append(f"{uavs[a].name} and {uavs[b].name} come {r_min:.0f} m close flying straight on "
                                f"for margins.run_out_s = {m.run_out_s:g} s past their targets, arriving up to "
                                f"margins.arrival_skew_s = {m.arrival_skew_s:g} s apart; d = {c.late_separation_m:g} m")
-        separation.append(row)
-        if cooperative:
             if e_min < D_plan:
                 reasons.append(f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "
                                f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m "
