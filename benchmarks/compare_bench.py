@@ -1,6 +1,11 @@
 """Planner quality and speed: PIO, CM-PIO, its two ablations, PSO and DE against the shortest feasible path.
 
     python benchmarks/compare_bench.py --out benchmarks/results/compare [--seeds 30] [--workers 2]
+        [--scheduler tcp://host:8786]
+
+The runs go through the executor seam (executors/): a local pool of --workers processes, or the Dask
+cluster at --scheduler (or $CMPIO_SCHEDULER); every run is a function of its scenario, algorithm and
+seed, so the rows are the same on either.
 
 Independent planning only (every UAV on its own): PSO and DE have no counterpart of the cooperative
 leader rule (Step 4), so cooperation would not compare like with like. Cooperative planning is
@@ -33,13 +38,14 @@ import argparse
 import dataclasses
 import json
 import os
+import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 ALGORITHMS = ("cm-pio", "pio", "pio-table4", "cm-pio-mc", "cm-pio-lm", "pso", "de")
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 CURVE = np.linspace(0.02, 1.0, 50)
@@ -87,13 +93,20 @@ def matched_params(algorithm: str, params, budget: int):
 # ----------------------------------------------------------------------------- worker
 
 
-def _setup(path: str):
+def _setup(path: str, texts: dict[str, str] | None = None):
+    """The scenario's problems, from the text the parent read (`texts`: a worker of a cluster need not
+    see the parent's files), else from the file."""
     if path not in _CACHE:
         from planner.flocks import IndependentFlocks
         from planner.plan import build_problems
-        from planner.scenario import load_scenario
+        from planner.scenario import load_scenario, scenario_from_dict
 
-        s = load_scenario(path)
+        if texts is not None and path in texts:
+            import tomllib
+
+            s = scenario_from_dict(tomllib.loads(texts[path]), path)
+        else:
+            s = load_scenario(path)
         problems, encodings = build_problems(s)
         _CACHE[path] = (s, problems, encodings, IndependentFlocks(problems, encodings))
     return _CACHE[path]
@@ -108,11 +121,11 @@ def best_at(schedule: np.ndarray, hist: np.ndarray, budget: int, fractions) -> n
     return np.stack(out, axis=1)  # (F, n_fractions)
 
 
-def shortest_job(args):
+def shortest_job(args, texts: dict[str, str] | None = None):
     from planner.shortest import shortest_path
 
     path, uav = args
-    s, problems, encodings, _ = _setup(path)
+    s, problems, encodings, _ = _setup(path, texts)
     e = encodings[uav]
     t0 = time.perf_counter()
     r = shortest_path(problems[uav], e.start_m, e.target_m)
@@ -124,14 +137,14 @@ def shortest_job(args):
             "min_leg_short_m": float(v["min_leg_m"]), "waypoints_m": r.waypoints_m.tolist()}
 
 
-def run_job(args):
+def run_job(args, texts: dict[str, str] | None = None):
     from planner.de import minimize_de
     from planner.optimizer import minimize
     from planner.plan import seed_generator
     from planner.pso import minimize_pso
 
     path, algorithm, seed = args
-    s, problems, encodings, flocks = _setup(path)
+    s, problems, encodings, flocks = _setup(path, texts)
     budget = total_evaluations("cm-pio", s.algorithm)
     M = s.algorithm.population
     rng = seed_generator(seed)
@@ -164,6 +177,20 @@ def run_job(args):
 
 
 # ----------------------------------------------------------------------------- report
+
+
+def _shortest_task(texts: dict[str, str], args):
+    return shortest_job(args, texts)
+
+
+def _run_task(texts: dict[str, str], args):
+    return run_job(args, texts)
+
+
+def in_order(executor, fn, texts: dict[str, str], jobs: list) -> list:
+    """fn(texts, job) for every job through the executor, in the order of `jobs`."""
+    done = dict(executor.map_unordered(fn, texts, dict(enumerate(jobs))))
+    return [done[k] for k in range(len(jobs))]
 
 
 def holm(p: list[float]) -> list[float]:
@@ -310,6 +337,8 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=sorted(str(p) for p in (ROOT / "scenarios").glob("*.toml")))
     ap.add_argument("--algorithms", nargs="*", default=list(ALGORITHMS))
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (default: $CMPIO_SCHEDULER, else "
+                    "the local pool)")
     ap.add_argument("--out", type=Path, required=True, help="folder for tables.md, rows.json and convergence.png")
     a = ap.parse_args()
     from planner.scenario import load_scenario
@@ -318,15 +347,19 @@ def main() -> None:
     sp_jobs = [(p, i) for p in a.scenarios for i in range(len(load_scenario(p).uavs))]
     jobs = [(p, alg, seed) for p in a.scenarios for alg in a.algorithms for seed in range(a.seeds)]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(a.workers) as ex:
-        shortest = list(ex.map(shortest_job, sp_jobs))
-        rows = list(ex.map(run_job, jobs, chunksize=5))
+    from executors import open_executor
+
+    with open_executor(a.scheduler, a.workers, say=print) as ex:
+        texts = {p: Path(p).read_text(encoding="utf-8") for p in a.scenarios}
+        shortest = in_order(ex, _shortest_task, texts, sp_jobs)
+        rows = in_order(ex, _run_task, texts, jobs)
+        where = ex.description
     text = report(rows, shortest, names, a.algorithms)
     cmd = "python benchmarks/compare_bench.py " + " ".join(
         [f"--seeds {a.seeds}", f"--workers {a.workers}", f"--out {a.out}"]
         + (["--algorithms " + " ".join(a.algorithms)] if a.algorithms != list(ALGORITHMS) else []))
     head = (f"# Planner comparison\n\nCommand: `{cmd}`\n\n(benchmark wall time {time.perf_counter() - t0:.0f} s, "
-            f"{a.workers} worker processes on {os.cpu_count()} cores; wall times are per run on one core "
+            f"on {where}, {os.cpu_count()} cores here; wall times are per run on one core "
             "while the machine is shared.)\n")
     print(head + text)
     a.out.mkdir(parents=True, exist_ok=True)

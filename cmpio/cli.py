@@ -265,29 +265,47 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
               help="The ground station trims each UAV's airspeed in flight to hold its schedule, in either "
                    "engine and every run (default: the mission files alone).")
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
-def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force) -> None:
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Fly the Monte Carlo runs on the Dask cluster whose scheduler is at ADDRESS "
+                   "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 processes). "
+                   "Same seed, same results on either.")
+def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force,
+        scheduler) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
 
-        if runs != 1 or wind_scale != 1.0 or aircraft is not None:
+        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None:
             raise CliError("--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
-                           "--runs, --wind-scale and --aircraft are for the JSBSim engine")
+                           "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine")
         report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True, keep_schedule=keep_schedule)
     else:
         from flightsim.validate import fly_plan_dir
 
         report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True,
-                              keep_schedule=keep_schedule, force=force)
+                              keep_schedule=keep_schedule, force=force, scheduler=scheduler)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
 
 
+def _monte_carlo_choice(ctx, param, value: str) -> str | int:
+    v = value.strip().lower()
+    if v in ("all", "none"):
+        return v
+    if v.isdigit() and len(v) <= 4:
+        return int(v)
+    raise click.BadParameter(f"{value!r}: allowed all, none or a run number 0..999")
+
+
 @cli.command()
 @PLAN_DIR_ARG
-def replay(plan_dir) -> None:
+@click.option("--monte-carlo", "monte_carlo", default="all", show_default=True, metavar="all|none|K",
+              callback=_monte_carlo_choice,
+              help="After `cmpio fly --runs N`: draw every run's tracks faintly (all), also run K brightly with "
+                   "its own markers on the timeline (a run number), or none.")
+def replay(plan_dir, monte_carlo) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
     from flightsim.plan_folder import stale_flight
@@ -297,7 +315,7 @@ def replay(plan_dir) -> None:
     stale = stale_flight(d)
     if stale is not None:
         click.echo(f"  warning: {stale}", err=True)
-    click.echo(str(write_replay(d)))
+    click.echo(str(write_replay(d, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))))
     for f in write_figures(d):
         click.echo(str(f))
 

@@ -12,7 +12,8 @@ direction) and the zones' wind scale ~ U(monte_carlo_wind_scale_min, _max); the 
 its turbulence seeds and hold starts from the same generator.
 
 Every run's numbers go to `monte_carlo.csv` (CSV_COLUMNS, one row per run, per UAV an
-`arrival_error_s_<name>` column; an empty cell where there is no value), rounded to the millisecond
+`arrival_error_s_<name>` column; an empty cell where there is no value) and, typed, to
+`monte_carlo.parquet` (the same columns; null for an empty cell), rounded to the millisecond
 / millimetre as written, and the statistics are computed from exactly those numbers: median and
 95th percentile (numpy's linear interpolation between order statistics) of the arrival spread over
 the runs where every UAV arrived, and of |arrival error| over every UAV of every run; the smallest
@@ -35,6 +36,7 @@ from flightsim.forecast_error import ForecastError
 from planner.scenario import FlightChecks
 
 CSV_NAME = "monte_carlo.csv"
+PARQUET_NAME = "monte_carlo.parquet"  # the same table, typed (flightsim/monte_carlo.py `parquet_bytes`)
 CSV_HEAD = ("run", "wind_speed_error_mps", "wind_dir_error_deg", "calm_wind_from_deg", "zone_wind_scale",
             "tailwind_error_mps")
 CSV_TAIL = ("arrival_spread_s", "min_separation_early_m", "min_separation_late_m", "min_clearance_m",
@@ -169,6 +171,31 @@ def csv_bytes(runs: list[RunSummary]) -> bytes:
     for r in runs:
         w.writerow(r.row())
     return buf.getvalue().encode("utf-8")
+
+
+def parquet_bytes(runs: list[RunSummary]) -> bytes:
+    """monte_carlo.csv as a typed Parquet table: the same columns and numbers, `run` int32, the numbers
+    float64 (null where the CSV cell is empty), `passed` bool, the causes and failures text."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = [n for n, _ in runs[0].arrival_errors_s] if runs else []
+    cols = csv_columns(names)
+    rows = [r.row() for r in runs]
+    data = {}
+    for j, c in enumerate(cols):
+        cells = [row[j] for row in rows]
+        if c == "run":
+            data[c] = pa.array([int(v) for v in cells], type=pa.int32())
+        elif c == "passed":
+            data[c] = pa.array([v == "true" for v in cells], type=pa.bool_())
+        elif c in ("failure_causes", "failures"):
+            data[c] = pa.array(cells, type=pa.string())
+        else:
+            data[c] = pa.array([float(v) if v != "" else None for v in cells], type=pa.float64())
+    buf = io.BytesIO()
+    pq.write_table(pa.table(data), buf, compression="zstd")
+    return buf.getvalue()
 
 
 def _median(v: list[float]) -> float | None:

@@ -12,6 +12,12 @@ This is the only module that imports `rerun`. It also reads the plan folder for 
 
 A plan folder holds `scenario.toml` and `plan.json` (required), and optionally `convergence.json`,
 `<name>.trajectory.csv` per UAV and `flight.json`; whatever is missing is left out of the replay.
+
+After a Monte Carlo (`cmpio fly --runs N`), `monte_carlo_tracks.parquet` holds every run's tracks
+(flightsim/monte_carlo_tracks.py): `monte_carlo="all"` draws them faintly beside the nominal flight
+(`world/monte_carlo/all/<UAV>`, one line per run, in the UAV's colour), a run number K draws run K
+brightly with its own moving markers on the timeline (`world/monte_carlo/run_K`) as well, and "none"
+leaves them out. Tracks of another plan than the flight's are left out with a warning.
 Local frame: x east, y north, z above the scenario's base altitude, metres; times in seconds.
 """
 
@@ -25,7 +31,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from flightsim.errors import FlightError
+from flightsim.monte_carlo_tracks import TRACKS_NAME, MonteCarloTracks, read_tracks
 from flightsim.plan_folder import (
+    MAX_COORD_M,
     Event,
     PairSeparation,
     PlanFolder,
@@ -288,12 +296,63 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
     )
 
 
-def write_replay(plan_dir: Path) -> Path:
-    """Write `plan_dir/replay.rrd` (atomically) and return its path.
+MC_ALL_ALPHA = 45  # faint enough that 200 runs read as a band, the nominal trail on top of it
+
+
+def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> MonteCarloTracks | None:
+    """The folder's Monte Carlo tracks to draw, or None; FlightError for a run asked for but not there."""
+    path = folder.path / TRACKS_NAME
+    if monte_carlo == "none":
+        return None
+    if not path.exists() and not path.is_symlink():
+        if monte_carlo != "all":
+            raise FlightError(f"{path}: no such file; --monte-carlo {monte_carlo} needs a Monte Carlo flight "
+                              "(cmpio fly DIR --runs N)")
+        return None
+    flown_from = (folder.flight or {}).get("plan_sha256") if folder.stale_flight is None else None
+    tracks = read_tracks(path, MAX_COORD_M)
+    if not flown_from or tracks.plan_sha256 != flown_from:
+        why = (f"{path}: flown from another plan than flight.json's (or without one): left out; "
+               "`cmpio fly DIR --runs N` replaces it")
+        if monte_carlo != "all":
+            raise FlightError(why)
+        warn(why)
+        return None
+    if monte_carlo != "all" and monte_carlo not in tracks.runs:
+        have = sorted(tracks.runs)
+        raise FlightError(f"--monte-carlo {monte_carlo}: no such run in {path}; allowed 0..{have[-1] if have else 0} "
+                          "or all or none")
+    return tracks
+
+
+def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteCarloTracks,
+                     chosen: int | None) -> None:
+    for name in folder.names:
+        rgb = folder.color(name)
+        strips = [runs[name].xyz_m for k, runs in sorted(tracks.runs.items()) if k != 0 and name in runs]
+        if strips:
+            rec.log(f"world/monte_carlo/all/{name}",
+                    rr.LineStrips3D(strips, colors=[(*rgb, MC_ALL_ALPHA)], radii=[-0.75]), static=True)
+    if chosen is None:
+        return
+    for name, tr in tracks.runs[chosen].items():
+        rgb = folder.color(name) if name in folder.names else (255, 255, 255)
+        entity = f"world/monte_carlo/run_{chosen}/{name}"
+        rec.log(entity, rr.LineStrips3D([tr.xyz_m], colors=[(*rgb, 220)], radii=[-1.5],
+                                        labels=[f"{name} run {chosen}"], show_labels=False), static=True)
+        rec.send_columns(f"{entity}/position", indexes=[rr.TimeColumn(TIMELINE, duration=tr.t_s)],
+                         columns=rr.Points3D.columns(positions=tr.xyz_m))
+        rec.log(f"{entity}/position", rr.Points3D.from_fields(colors=[rgb], radii=[-5.0]), static=True)
+
+
+def write_replay(plan_dir: Path, monte_carlo: str | int = "all", warn=None) -> Path:
+    """Write `plan_dir/replay.rrd` (atomically) and return its path. `monte_carlo`: "all", "none" or a
+    run number (see the module docstring); `warn` gets one-line warnings (default: ignored).
 
     Raises FlightError (one line) when the folder holds no readable plan, or when Rerun logging is
     switched off in the environment (the file would be empty)."""
     folder = read_plan_folder(Path(plan_dir))
+    mc_tracks = _monte_carlo_tracks(folder, monte_carlo, warn or (lambda _text: None))
     if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
         raise FlightError(
             f"RERUN={os.environ['RERUN']} in the environment disables Rerun logging; unset it "
@@ -316,6 +375,8 @@ def write_replay(plan_dir: Path) -> Path:
         rec.send_blueprint(_blueprint(folder, separations), make_active=False, make_default=True)
         _log_static_scene(rec, folder)
         _log_flights(rec, folder)
+        if mc_tracks is not None:
+            _log_monte_carlo(rec, folder, mc_tracks, None if monte_carlo == "all" else int(monte_carlo))
         _log_separation(rec, folder, separations)
         _log_events(rec, events)
         rec.disconnect()  # ends the stream: its footer

@@ -27,9 +27,12 @@ Each UAV's arrival is checked against its own schedule's `arrival_time_s` (|erro
 Monte Carlo (`runs` > 1, flightsim/monte_carlo.py): run 0 is the nominal flight; runs 1..N-1 each
 draw a forecast error (flightsim/forecast_error.py), the zones' wind scale, new turbulence seeds and
 hold starts from their own generator (one `np.random.SeedSequence(seed)` spawns every run's), flown
-on a local pool of `workers` (2) processes; the results do not depend on the worker count. Every
-run's numbers go to `monte_carlo.csv`, the statistics to the table and flight.json["monte_carlo"],
-the picture to `figures/monte_carlo.png`; `passed` requires every run to pass.
+by `fly_monte_carlo_run` through one executor call (executors/: a local pool of `workers` (2)
+processes, or the Dask cluster at `scheduler`) from the plan's bytes (flightsim/plan_inputs.py); the
+results do not depend on the executor or the worker count. Every run's numbers go to
+`monte_carlo.csv` and `monte_carlo.parquet`, its tracks to `monte_carlo_tracks.parquet`, the
+statistics to the table and flight.json["monte_carlo"], the picture to `figures/monte_carlo.png`;
+`passed` requires every run to pass.
 
 Schedule keeping (`keep_schedule`): the ground station trims each UAV's EAS in flight to its
 schedule (flightsim/schedule_keeper.py, set up by flightsim/keeper_setup.py) in every run;
@@ -43,24 +46,36 @@ failed check.
 from __future__ import annotations
 
 import math
+import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from executors import ExecutorError, open_executor
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
 from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
 from flightsim.jsbsim_model import check_aircraft
 from flightsim.keeper_setup import keeper_setup
-from flightsim.monte_carlo import CSV_NAME, RunDraws, RunSummary, csv_bytes, draw_run, statistics, table_lines
+from flightsim.monte_carlo import (
+    CSV_NAME,
+    PARQUET_NAME,
+    RunDraws,
+    RunSummary,
+    csv_bytes,
+    draw_run,
+    parquet_bytes,
+    statistics,
+    table_lines,
+)
 from flightsim.monte_carlo_figure import write_monte_carlo_figure
-from flightsim.monte_carlo_journal import Journal, JournalKey, inputs_digest
+from flightsim.monte_carlo_journal import Journal, JournalKey
+from flightsim.monte_carlo_tracks import TRACKS_NAME, RunTracks, UavTrack, tracks_parquet_bytes
 from flightsim.navigator import HoldStart
 from flightsim.outputs import flight_dict, write_outputs
+from flightsim.plan_inputs import PlanInputs
 from flightsim.release import HoldGeometry
 from flightsim.route import RouteError, route_from_mission
 from flightsim.run_meter import RunMeter
@@ -136,7 +151,8 @@ class FlightReport:
         mc = self.monte_carlo
         if mc and self.flight_checks is not None:
             lines.extend(table_lines(mc, self.flight_checks, self.keep_schedule))
-            lines.append(f"  written: {self.plan_dir / CSV_NAME}, {self.plan_dir / MC_FIGURE}")
+            lines.append(f"  written: {self.plan_dir / CSV_NAME} (and {PARQUET_NAME}, {TRACKS_NAME}), "
+                         f"{self.plan_dir / MC_FIGURE}")
         lines.extend(f"FAIL: {f}" for f in res.failures)
         lines.append("PASSED" if self.passed else "FAILED")
         return "\n".join(lines)
@@ -276,14 +292,45 @@ def tailwind_error_mps(plan: _Plan, truth: WindForecast) -> float:
     return float(np.mean(vals)) if vals else 0.0
 
 
-def _mc_run(args: tuple[str, str | None, int, float, np.random.SeedSequence, float, bool]) -> RunSummary:
-    plan_dir, aircraft, run, wind_scale, seq, loiter_check_s, keep = args
-    plan = _load_plan(Path(plan_dir), aircraft, keep)
+@dataclass(frozen=True)
+class MonteCarloInputs:
+    """What every Monte Carlo run shares: sent once to each worker (executors/)."""
+
+    inputs: PlanInputs
+    aircraft: str | None
+    wind_scale: float
+    loiter_check_s: float
+    keep_schedule: bool
+
+
+_PLANS: dict[tuple, _Plan] = {}  # in a worker: the plans it has loaded (one per Monte Carlo)
+_PLANS_LOCK = threading.Lock()  # a Dask worker may run tasks in threads
+
+
+def _worker_plan(shared: MonteCarloInputs) -> _Plan:
+    key = (shared.inputs.digest, shared.aircraft, shared.keep_schedule)
+    with _PLANS_LOCK:
+        if key not in _PLANS:
+            with shared.inputs.unpacked() as d:
+                _PLANS.clear()  # one Monte Carlo at a time per worker is the common case: keep memory flat
+                _PLANS[key] = _load_plan(d, shared.aircraft, shared.keep_schedule)
+        return _PLANS[key]
+
+
+def track_of(traces: list[Trace]) -> RunTracks:
+    return {tr.name: UavTrack.of(tr.t_s, tr.xyz_m) for tr in traces}
+
+
+def fly_monte_carlo_run(shared: MonteCarloInputs,
+                        item: tuple[int, np.random.SeedSequence]) -> tuple[RunSummary, RunTracks]:
+    """One Monte Carlo run, on whatever worker the executor picks: a function of its arguments only."""
+    run, seq = item
+    plan = _worker_plan(shared)
     rng = np.random.default_rng(seq)
-    draws = draw_run(run, rng, plan.scenario.flight, wind_scale)
+    draws = draw_run(run, rng, plan.scenario.flight, shared.wind_scale)
     draws = replace(draws, tailwind_error_mps=tailwind_error_mps(plan, draws.forecast_error.truth(plan.scenario.wind)))
-    _, res = _fly(plan, draws, rng, loiter_check_s=loiter_check_s)
-    return RunSummary.of(run, draws, res)
+    traces, res = _fly(plan, draws, rng, loiter_check_s=shared.loiter_check_s)
+    return RunSummary.of(run, draws, res), track_of(traces)
 
 
 def monte_carlo_estimate_s(plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> float:
@@ -301,53 +348,37 @@ def _check_monte_carlo_time(plan_dir: Path, plan: _Plan, runs: int, workers: int
                           "Monte Carlo resumes where it stopped)")
 
 
-def _fly_runs(plan_dir: Path, aircraft: str | None, ws: float, seqs: list[np.random.SeedSequence],
-              loiter_check_s: float, keep: bool, workers: int, journal: Journal, progress: bool,
-              nominal_s: float) -> list[RunSummary]:
-    """Runs 1..N-1: those the journal lacks are flown on the pool and journaled as each one finishes; a
-    pool whose worker died (killed, out of memory) is replaced and its unfinished runs flown again."""
+def _fly_runs(executor, shared: MonteCarloInputs, seqs: list[np.random.SeedSequence], journal: Journal,
+              meter: RunMeter, nominal_s: float) -> None:
+    """Runs 1..N-1: those the journal lacks are flown by the executor and journaled as each one finishes
+    (a worker that dies has its runs flown again: executors/)."""
     runs = len(seqs)
-    missing = [k for k in range(1, runs) if k not in journal.done]
-    meter = RunMeter(runs - 1, runs - 1 - len(missing), progress)
+    missing = {k: (k, seqs[k]) for k in range(1, runs) if k not in journal.done}
     if missing:  # the estimate: the nominal flight's wall time per run (the others add turbulence: a bit more)
-        meter.say(f"Monte Carlo: {len(missing)} runs to fly on {min(workers, len(missing))} worker(s), about "
-                  f"{nominal_s * len(missing) / min(workers, len(missing)) / 60:.0f} min (the nominal flight "
-                  f"took {nominal_s:.0f} s)")
-    restarts = 0
+        n = min(executor.workers, len(missing))
+        meter.say(f"Monte Carlo: {len(missing)} runs to fly on {executor.description}, about "
+                  f"{nominal_s * len(missing) / n / 60:.0f} min (the nominal flight took {nominal_s:.0f} s)")
     try:
-        while missing:
-            pool = ProcessPoolExecutor(max_workers=workers)
-            try:
-                futures = [pool.submit(_mc_run, (str(plan_dir), aircraft, k, ws, seqs[k], loiter_check_s, keep))
-                           for k in missing]
-                for fut in as_completed(futures):
-                    summary = fut.result()
-                    journal.add(summary)
-                    meter.tick(summary.passed)
-            except BrokenProcessPool:
-                restarts += 1
-                if restarts > MAX_POOL_RESTARTS:
-                    raise FlightError(f"Monte Carlo: a worker process died {restarts} times; the finished runs "
-                                      f"are kept in {journal.path} and the same command resumes") from None
-                meter.say(f"Monte Carlo: a worker process died; flying its runs again (restart {restarts} of "
-                          f"{MAX_POOL_RESTARTS})")
-            finally:
-                pool.shutdown(wait=False, cancel_futures=True)
-            missing = [k for k in range(1, runs) if k not in journal.done]
+        for _, (summary, tracks) in executor.map_unordered(fly_monte_carlo_run, shared, missing):
+            journal.add(summary, tracks)
+            meter.tick(summary.passed)
+    except ExecutorError as err:
+        raise FlightError(f"Monte Carlo: {err}; the finished runs are kept in {journal.path} and the same "
+                          "command resumes") from None
     except KeyboardInterrupt:
         meter.say(f"Monte Carlo: interrupted; {len(journal.done)} finished runs are kept in {journal.path}, "
                   "the same command flies only the rest")
         raise
-    finally:
-        meter.close()
-    return [journal.done[k] for k in range(1, runs)]
 
 
 def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
                  seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S,
-                 keep_schedule: bool = False, workers: int = MC_WORKERS, force: bool = False) -> FlightReport:
+                 keep_schedule: bool = False, workers: int = MC_WORKERS, force: bool = False,
+                 scheduler: str | None = None) -> FlightReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
-    estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`."""
+    estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs 1..N-1 fly on a
+    local pool of `workers` processes, or on the Dask cluster whose scheduler is at `scheduler` (else
+    $CMPIO_SCHEDULER): executors/."""
     plan_dir = Path(plan_dir)
     ws = _check_wind_scale(wind_scale)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -359,10 +390,36 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
         raise FlightError(f"workers: {workers!r} must be an integer in [1, {MAX_WORKERS}]")
     plan = _load_plan(plan_dir, aircraft, bool(keep_schedule))
-    if runs > 1 and not force:
-        _check_monte_carlo_time(plan_dir, plan, runs, workers, float(loiter_check_s))
-    seqs = np.random.SeedSequence(seed).spawn(runs)
+    if runs == 1:
+        return _fly_and_write(plan_dir, plan, aircraft, ws, 1, seed, progress, float(loiter_check_s),
+                              bool(keep_schedule), None)
+    say = _Forward()
+    try:
+        executor = open_executor(scheduler, workers, say=say, max_restarts=MAX_POOL_RESTARTS)
+    except ExecutorError as err:
+        raise FlightError(f"--scheduler: {err}") from None
+    with executor:
+        if not force:
+            _check_monte_carlo_time(plan_dir, plan, runs, executor.workers, float(loiter_check_s))
+        return _fly_and_write(plan_dir, plan, aircraft, ws, runs, seed, progress, float(loiter_check_s),
+                              bool(keep_schedule), executor, say)
 
+
+class _Forward:
+    """The executor's notices (a worker died), shown by the run meter once it exists."""
+
+    def __init__(self) -> None:
+        self.to = None
+
+    def __call__(self, text: str) -> None:
+        if self.to is not None:
+            self.to(text)
+
+
+def _fly_and_write(plan_dir: Path, plan: _Plan, aircraft: str | None, ws: float, runs: int, seed: int,
+                   progress: bool, loiter_check_s: float, keep_schedule: bool, executor,
+                   say: _Forward | None = None) -> FlightReport:
+    seqs = np.random.SeedSequence(seed).spawn(runs)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -383,25 +440,37 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     summaries = [RunSummary.of(0, draws0, res)]
     journal = None
     if runs > 1:
-        key = JournalKey(inputs_digest(plan_dir), seed, ws, float(loiter_check_s), aircraft, bool(keep_schedule))
+        inputs = PlanInputs.read(plan_dir)
+        key = JournalKey(inputs.digest, seed, ws, loiter_check_s, aircraft, keep_schedule)
         journal = Journal.open(plan_dir, key)
-        summaries.extend(_fly_runs(plan_dir, aircraft, ws, seqs, float(loiter_check_s), bool(keep_schedule),
-                                   workers, journal, progress, nominal_s))
+        meter = RunMeter(runs - 1, len([k for k in journal.done if k < runs]), progress)
+        if say is not None:
+            say.to = lambda text: meter.say(f"Monte Carlo: {text}")
+        try:
+            shared = MonteCarloInputs(inputs, aircraft, ws, loiter_check_s, keep_schedule)
+            _fly_runs(executor, shared, seqs, journal, meter, nominal_s)
+        finally:
+            meter.close()
+        summaries.extend(journal.done[k] for k in range(1, runs))
     planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}
     report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
-                          bool(keep_schedule))
+                          keep_schedule)
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
     flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo,
                          plan_sha256=plan_digest_or_none(plan_dir))
     flight["passed"] = report.passed
     flight["engine"] = "jsbsim"
-    flight["schedule_keeping"] = bool(keep_schedule)
+    flight["schedule_keeping"] = keep_schedule
     flight["loiter_check_s"] = loiter_check_s
     flight["releases"] = {tr.name: {"released_s": _r(tr.released_s), "release_error_s": _r(tr.release_error_s)}
                           for tr in traces}
     flight["waypoint_times"] = wp_times
-    extra = [(plan_dir / CSV_NAME, csv_bytes(summaries))] if runs > 1 else []
+    extra = []
+    if runs > 1:
+        tracks = {0: track_of(traces), **{k: journal.tracks[k] for k in range(1, runs)}}
+        extra = [(plan_dir / CSV_NAME, csv_bytes(summaries)), (plan_dir / PARQUET_NAME, parquet_bytes(summaries)),
+                 (plan_dir / TRACKS_NAME, tracks_parquet_bytes(tracks, flight["plan_sha256"]))]
     written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra)
     if runs > 1:
         title = (f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
@@ -409,10 +478,10 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         written.append(write_monte_carlo_figure(plan_dir / MC_FIGURE, summaries, plan.scenario.flight, title))
         journal.remove()  # every run is in monte_carlo.csv now
     else:  # a single flight: no Monte Carlo files of an earlier call left to contradict flight.json
-        for stale in (plan_dir / CSV_NAME, plan_dir / MC_FIGURE):
+        for stale in (plan_dir / CSV_NAME, plan_dir / PARQUET_NAME, plan_dir / TRACKS_NAME, plan_dir / MC_FIGURE):
             stale.unlink(missing_ok=True)
     return FlightReport(plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times,
-                        plan.scenario.flight, bool(keep_schedule))
+                        plan.scenario.flight, keep_schedule)
 
 
 def _r(x: float | None) -> float | None:

@@ -29,6 +29,7 @@ MAX_BYTES = {
     "mission": 16 << 20,  # .waypoints
     "trajectory": 512 << 20,  # 10 Hz CSV: about 200 B a row, a 6-UAV hour is ~7 MB a UAV
     "parameters": 1 << 20,  # .parm
+    "journal": 256 << 20,  # the Monte Carlo journal: a run's line with its tracks is 20-60 kB
 }
 MAX_DEPTH = 64  # nesting of arrays and tables; the files cmpio writes nest 5 deep at most
 MAX_INT_DIGITS = 30  # the largest integer cmpio writes is a seed (< 2**64, 20 digits)

@@ -2,6 +2,7 @@
 whole `cmpio run` (slow)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -98,3 +99,23 @@ def test_fly_help_names_schedule_keeping_and_the_monte_carlo_files():
     text = " ".join(res.stdout.split())
     assert "--keep-schedule" in text and "in either engine" in text
     assert "monte_carlo.csv" in text and "figures/monte_carlo.png" in text
+
+
+def _folder_bytes(d: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file() and p.name != ".cmpio.lock"}
+
+
+def test_a_scheduler_that_cannot_be_reached_is_a_one_line_error_before_anything_flies(tmp_path):
+    out = tmp_path / "p"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    before = _folder_bytes(out)
+    line = one_line_error(cmpio("fly", out, "--runs", "3", "--scheduler", "tcp://127.0.0.1:9"))
+    assert "--scheduler: cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in line
+    assert _folder_bytes(out) == before
+    env_res = subprocess.run([sys.executable, "-m", "cmpio.cli", "fly", str(out), "--runs", "3"],
+                             capture_output=True, text=True, timeout=300,
+                             env={**os.environ, "CMPIO_SCHEDULER": "tcp://127.0.0.1:9"})
+    assert "$CMPIO_SCHEDULER" in one_line_error(env_res)
+    line = one_line_error(cmpio("fly", out, "--engine", "ardupilot", "--scheduler", "tcp://127.0.0.1:9"))
+    assert "--scheduler are for the JSBSim engine" in line
+    assert _folder_bytes(out) == before

@@ -79,25 +79,17 @@ def test_a_bad_or_refused_address_is_reported_at_once(address):
     assert "within" not in str(err.value)  # the probe's answer, not the client's after 20 s of retries
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=40) as c:
-        yield c
-
-
-def test_a_local_cluster_gives_the_local_pools_results(cluster):
+def test_a_local_cluster_gives_the_local_pools_results(local_cluster):
     with open_executor(workers=2) as pool:
         local = _results(pool, 8)
-    with open_executor(cluster.scheduler_address) as dask:
+    with open_executor(local_cluster.scheduler_address) as dask:
         assert dask.workers == 2 and "Dask cluster" in dask.description
         assert _results(dask, 8) == local
         assert _results(dask, 8) == local  # a second call with the same shared dict (its own scatter)
 
 
-def test_a_local_cluster_reruns_the_task_of_a_killed_worker(cluster):
-    with open_executor(cluster.scheduler_address) as dask:
+def test_a_local_cluster_reruns_the_task_of_a_killed_worker(local_cluster):
+    with open_executor(local_cluster.scheduler_address) as dask:
         seen = {}
         for k, (item, pid) in dask.map_unordered(slow_pid, {"sleep_s": 0.5}, {k: k for k in range(8)}):
             assert k == item

@@ -12,10 +12,12 @@ import signal
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from flightsim.monte_carlo import RunSummary
 from flightsim.monte_carlo_journal import JOURNAL_NAME, Journal, JournalKey, inputs_digest
+from flightsim.monte_carlo_tracks import UavTrack, tracks_from_json, tracks_json
 from tests.flightsim.helpers import flat_toml, write_plan
 from tests.flightsim.test_monte_carlo import _summaries
 
@@ -25,6 +27,32 @@ KEY = JournalKey("ab" * 32, 4, 1.0, 0.0, None, False)
 def test_a_run_survives_the_journal_exactly():
     for s in _summaries(25):
         assert RunSummary.from_json(json.loads(json.dumps(s.to_json()))) == s
+
+
+def _tracks(run: int) -> dict:
+    t = np.arange(-31.0, 40.0, 0.05)
+    xyz = np.column_stack([55.0 * t + run, 300.0 * np.sin(t / 9.0), 1000.0 + 0.01 * t])
+    return {"UAV1": UavTrack.of(t, xyz), "UAV2": UavTrack.of(t, xyz[::-1] * 0.5)}
+
+
+def _same_tracks(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(
+        a[n].t0_s == b[n].t0_s and np.array_equal(a[n].xyz_dm, b[n].xyz_dm) for n in a)
+
+
+def test_a_track_is_every_2_s_to_the_decimetre_and_survives_json_exactly():
+    tr = _tracks(3)
+    u = tr["UAV1"]
+    assert u.t0_s == -30.0 and u.t_s[-1] == 38.0 and np.allclose(np.diff(u.t_s), 2.0)
+    assert np.allclose(u.xyz_m[:, 0], 55.0 * u.t_s + 3, atol=0.05)  # interpolated at the whole steps
+    assert _same_tracks(tracks_from_json(json.loads(json.dumps(tracks_json(tr)))), tr)
+
+
+@pytest.mark.parametrize("bad", [{"UAV1": [0.0, [1, 2]]}, {"UAV1": [0.0, [1.5, 2, 3]]}, {"UAV1": [1e9, []]},
+                                 {"UAV1": "x"}, [1, 2], {"UAV1": [0.0, [10**9, 0, 0]]}])
+def test_a_track_it_did_not_write_is_refused(bad):
+    with pytest.raises(ValueError):
+        tracks_from_json(bad)
 
 
 @pytest.mark.parametrize("change", [
@@ -43,12 +71,13 @@ def test_journal_keeps_runs_drops_a_cut_line_and_starts_over_for_another_key(tmp
     j = Journal.open(tmp_path, KEY)
     assert j.done == {}
     for s in runs[1:4]:
-        j.add(s)
+        j.add(s, _tracks(s.run))
     with open(tmp_path / JOURNAL_NAME, "ab") as fh:  # a kill in the middle of a write
         fh.write(json.dumps(runs[4].to_json()).encode()[:40])
     again = Journal.open(tmp_path, KEY)
     assert again.done == {k: runs[k] for k in (1, 2, 3)} and again.dropped == 1
-    again.add(runs[5])  # appended after the rewrite, not glued to the cut line
+    assert all(_same_tracks(again.tracks[k], _tracks(k)) for k in (1, 2, 3))
+    again.add(runs[5], _tracks(5))  # appended after the rewrite, not glued to the cut line
     assert Journal.open(tmp_path, KEY).done == {k: runs[k] for k in (1, 2, 3, 5)}
     other = Journal.open(tmp_path, dataclasses.replace(KEY, seed=5))
     assert other.done == {}
@@ -93,13 +122,13 @@ def test_a_resumed_monte_carlo_takes_the_journal_runs_and_flies_the_rest(tmp_pat
     run2 = rep.runs[2]
     key = JournalKey(inputs_digest(d), 4, 1.0, 0.0, None, False)
     marked = dataclasses.replace(run2, arrival_spread_s=99.999)  # a value no flight gives: proves it was read
-    Journal.open(d, key).add(marked)
+    Journal.open(d, key).add(marked, {})
     fly_plan_dir(d, progress=False, seed=4, runs=4, loiter_check_s=0.0)
     resumed = _rows(d)
     assert resumed[3] != whole[3] and ",99.999," in resumed[3]
     assert [r for i, r in enumerate(resumed) if i != 3] == [r for i, r in enumerate(whole) if i != 3]
     # a journal of another seed is not used
-    Journal.open(d, dataclasses.replace(key, seed=5)).add(marked)
+    Journal.open(d, dataclasses.replace(key, seed=5)).add(marked, {})
     fly_plan_dir(d, progress=False, seed=4, runs=4, loiter_check_s=0.0)
     assert _rows(d) == whole
 
