@@ -50,6 +50,16 @@ _NAMES = {
 }
 
 
+# What makes physical sense for a fixed-wing UAV (ArduPilot's own ranges are narrower for most): airspeeds
+# under Mach 1, a bank under 90 deg, radii under 100 km; a value outside is a damaged or foreign file.
+_RANGES = {
+    "roll_limit_deg": (1.0, 89.0), "airspeed_min_eas_mps": (0.0, 340.0), "airspeed_max_eas_mps": (0.0, 340.0),
+    "airspeed_cruise_eas_mps": (0.0, 340.0), "wp_radius_m": (0.0, 100_000.0),
+    "wp_loiter_rad_m": (-100_000.0, 100_000.0), "navl1_period_s": (1.0, 120.0), "navl1_damping": (0.1, 2.0),
+    "navl1_xtrack_i": (0.0, 1.0), "tecs_clmb_max_mps": (0.1, 100.0), "tecs_sink_min_mps": (0.1, 100.0),
+}
+
+
 def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehicleParams:
     """Defaults from the profile and plane-jet, overridden by the `.parm` if it exists."""
     p = VehicleParams(roll_limit_deg=profile.max_bank_deg, airspeed_min_eas_mps=None,
@@ -61,6 +71,10 @@ def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehiclePa
     except MissionError as err:
         raise FlightError(str(err)) from None
     over = {field: values[name] for name, field in _NAMES.items() if name in values}
+    for name, field in _NAMES.items():
+        lo, hi = _RANGES[field]
+        if name in values and not lo <= values[name] <= hi:
+            raise FlightError(f"{parm_path}: {name} = {values[name]:g}; allowed [{lo:g}, {hi:g}]")
     if "wp_loiter_rad_m" in over:
         over["wp_loiter_rad_m"] = abs(over["wp_loiter_rad_m"])  # the sign is the default direction
     return replace(p, **over)

@@ -67,12 +67,20 @@ def _number(v: float) -> str:
 def parse_parm(data: bytes, source: str) -> dict[str, float]:
     """Read a `.parm` back (comment lines, then `NAME VALUE` lines)."""
     out: dict[str, float] = {}
-    for n, line in enumerate(data.decode("utf-8").splitlines(), start=1):
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise MissionError(f"{source}: not UTF-8 text (byte {err.start}); a .parm is `NAME VALUE` lines") from None
+    for n, line in enumerate(text.splitlines(), start=1):
         if not line.strip() or line.startswith("#"):
             continue
         parts = line.split()
         try:
-            out[parts[0]] = float(parts[1])
+            value = float(parts[1])
         except (IndexError, ValueError):
-            raise MissionError(f"{source}: line {n}: expected `NAME VALUE`, got {line!r}") from None
+            raise MissionError(f"{source}: line {n}: expected `NAME VALUE`, got {line[:80]!r}") from None
+        if not math.isfinite(value):
+            raise MissionError(f"{source}: line {n}: {parts[0][:40]} = {parts[1][:20]}; a parameter must be a finite "
+                               "number")
+        out[parts[0]] = value
     return out

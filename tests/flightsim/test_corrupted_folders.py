@@ -1,7 +1,9 @@
 """Corrupted run folders (slow): 300 folders, each an exported plan folder with one file broken at
 random (cut short, bytes flipped, a JSON value replaced by a hostile one, a FIFO or a link to a device in
 its place). Every reader a command uses answers with its one-line error or reads it: no other
-exception, no hang."""
+exception, no hang. Then the commands themselves on such folders (150 for `cmpio mission`, 200 for
+`cmpio fly`, 60 flown folders for `cmpio replay`): exit 0 or 2, and on exit 2 one line and the folder
+exactly as it was."""
 
 import json
 import os
@@ -138,41 +140,106 @@ def _snapshot(folder: Path) -> dict:
     return out
 
 
-@pytest.mark.slow
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
-@given(st.data())
-def test_cmpio_mission_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(exported,
-                                                                                        tmp_path_factory, data):
+def _cmpio(argv: list[str], seconds: int) -> tuple[int, str]:
+    """Run the command line in-process: (exit status, stderr); pytest.fail if it hangs."""
     import contextlib
     import io
     import sys
 
     from cmpio.cli import main
 
-    # the files `cmpio mission` reads (it rewrites the others)
-    folder, victim, how = _corrupt(exported, tmp_path_factory, data, only=("plan.json", "scenario.toml"))
-    before = _snapshot(folder)
     err = io.StringIO()
-    argv = sys.argv
+    old_argv = sys.argv
     old = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(60)
+    signal.alarm(seconds)
     try:
-        sys.argv = ["cmpio", "mission", str(folder)]
+        sys.argv = ["cmpio", *argv]
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
                 pytest.raises(SystemExit) as done:
             main()
             sys.exit(0)
     except _Hang:
-        pytest.fail(f"cmpio mission hung on {victim.name} ({how})")
+        pytest.fail(f"cmpio {' '.join(argv)} hung")
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-        sys.argv = argv
-    status = done.value.code or 0
-    event(f"cmpio mission exit {status}")
-    assert status in (0, 2), (victim.name, how, status, err.getvalue())
+        sys.argv = old_argv
+    return done.value.code or 0, err.getvalue()
+
+
+def _exit_2_leaves_the_folder(folder: Path, before: dict, status: int, err: str, what: str) -> None:
     if status == 2:
-        lines = err.getvalue().strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("cmpio: error: "), err.getvalue()
-        assert _snapshot(folder) == before, (victim.name, how, lines[0])
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("cmpio: error: "), err
+        assert _snapshot(folder) == before, (what, lines[0])
+
+
+@pytest.mark.slow
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_cmpio_mission_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(exported,
+                                                                                        tmp_path_factory, data):
+    # the files `cmpio mission` reads (it rewrites the others)
+    folder, victim, how = _corrupt(exported, tmp_path_factory, data, only=("plan.json", "scenario.toml"))
+    before = _snapshot(folder)
+    status, err = _cmpio(["mission", str(folder)], 60)
+    event(f"cmpio mission exit {status}")
+    assert status in (0, 2), (victim.name, how, status, err)
+    _exit_2_leaves_the_folder(folder, before, status, err, f"{victim.name} ({how})")
+
+
+class _ReachedFlight(BaseException):
+    """Raised in place of the flight: every input was read and accepted (a BaseException, so that the
+    command line's catch-all for unexpected errors lets it through)."""
+
+
+@pytest.mark.slow
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_cmpio_fly_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_gets_to_the_flight(
+        exported, tmp_path_factory, data, monkeypatch):
+    """Every file `cmpio fly` reads, broken; the flight itself is replaced by a sentinel (what is tested is
+    the reading: a flight of accepted inputs is the flight tests' business)."""
+    import flightsim.validate
+
+    def no_flight(*_args, **_kwargs):
+        raise _ReachedFlight()
+
+    monkeypatch.setattr(flightsim.validate, "simulate", no_flight)
+    folder, victim, how = _corrupt(exported, tmp_path_factory, data)
+    before = _snapshot(folder)
+    try:
+        status, err = _cmpio(["fly", str(folder)], 60)
+    except _ReachedFlight:
+        event("cmpio fly reached the flight")
+        return
+    event(f"cmpio fly exit {status}")
+    assert status == 2, (victim.name, how, status, err)
+    _exit_2_leaves_the_folder(folder, before, status, err, f"{victim.name} ({how})")
+
+
+@pytest.fixture(scope="module")
+def flown(exported, tmp_path_factory) -> Path:
+    """The exported folder after one flight: trajectories, flight.json and tlogs to break as well."""
+    from flightsim.validate import fly_plan_dir
+
+    folder = tmp_path_factory.mktemp("flown") / "run"
+    shutil.copytree(exported, folder)
+    fly_plan_dir(folder, progress=False)
+    return folder
+
+
+@pytest.mark.slow
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(st.data())
+def test_cmpio_replay_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(flown,
+                                                                                       tmp_path_factory, data):
+    folder, victim, how = _corrupt(flown, tmp_path_factory, data)
+    before = _snapshot(folder)
+    status, err = _cmpio(["replay", str(folder)], 120)
+    event(f"cmpio replay exit {status}")
+    assert status in (0, 2), (victim.name, how, status, err)
+    _exit_2_leaves_the_folder(folder, before, status, err, f"{victim.name} ({how})")

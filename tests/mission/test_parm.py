@@ -27,3 +27,17 @@ def test_file_format_round_trip() -> None:
     lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
     assert lines[0] == "SYSID_THISMAV 1" and all(len(ln.split()) == 2 for ln in lines)
     assert parse_parm(data, "UAV1.parm") == {k: float(v) for k, v in p.items()}
+
+
+def test_a_parm_that_is_not_text_or_not_finite_is_a_one_line_error() -> None:
+    import pytest
+
+    from mission.items import MissionError
+
+    for data, fragment in ((b"\x80AIRSPEED_MIN 20\n", "not UTF-8 text"),
+                           (b"AIRSPEED_MIN nan\n", "must be a finite number"),
+                           (b"AIRSPEED_MIN inf\n", "must be a finite number"),
+                           (b"AIRSPEED_MIN\n", "expected `NAME VALUE`")):
+        with pytest.raises(MissionError, match=fragment) as err:
+            parse_parm(data, "UAV1.parm")
+        assert str(err.value).startswith("UAV1.parm: ") and "\n" not in str(err.value)
