@@ -184,12 +184,29 @@ ALGORITHMS = click.Choice(["cm-pio", "pio"])
 # Options shared by several commands.
 SCENARIO_ARG = click.argument("scenario", type=click.Path(path_type=Path))
 OUT_OPT = click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
-SEED_PLAN_OPT = click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1))
-ALGORITHM_OPT = click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS)
+SEED_PLAN_OPT = click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1),
+                             help="Seed of the planner's random generator: the same seed gives the same plan, "
+                                  "byte for byte.")
+ALGORITHM_OPT = click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS,
+                             help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO.")
 ALLOW_INFEASIBLE_OPT = click.option("--allow-infeasible", is_flag=True,
                                     help="Write mission files even for an infeasible plan.")
-ALT_FRAME_OPT = click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES)
-FIRMWARE_OPT = click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES)
+ALT_FRAME_OPT = click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES,
+                             help="Mission altitudes above home (MAV_FRAME_GLOBAL_RELATIVE_ALT) or above mean sea "
+                                  "level (MAV_FRAME_GLOBAL).")
+FIRMWARE_OPT = click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES,
+                            help="Autopilot the missions are written for (the items and .parm differ).")
+INDEPENDENT_OPT = click.option("--independent", is_flag=True, help="Plan each UAV on its own (no cooperation).")
+RUNS_OPT = click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
+                        help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind "
+                             "scale and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).")
+KEEP_SCHEDULE_OPT = click.option("--keep-schedule", is_flag=True,
+                                 help="The ground station trims each UAV's airspeed in flight to hold its schedule, "
+                                      "in either engine and every run (default: the mission files alone).")
+SCHEDULER_OPT = click.option("--scheduler", default=None, metavar="ADDRESS",
+                             help="Fly the Monte Carlo runs on the Dask cluster whose scheduler is at ADDRESS "
+                                  "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
+                                  "processes). Same seed, same results on either.")
 AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
 PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
 START_TIME_OPT = click.option("--start-time", "start_time", default=None,
@@ -213,7 +230,7 @@ def cli(debug: bool) -> None:
 @OUT_OPT
 @SEED_PLAN_OPT
 @ALGORITHM_OPT
-@click.option("--independent", is_flag=True, help="Plan each UAV on its own (no cooperation).")
+@INDEPENDENT_OPT
 @ALLOW_INFEASIBLE_OPT
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
@@ -251,24 +268,19 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 @AIRCRAFT_OPT
 @click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0),
               help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).")
-@click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
-              help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind scale "
-                   "and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).")
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1))
+@RUNS_OPT
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
+              help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors); not the "
+                   "planner's seed.")
 @click.option("--engine", default="jsbsim", show_default=True, type=click.Choice(["jsbsim", "ardupilot"]),
               help="Flight engine: our JSBSim model and autopilot, or the real ArduPlane flight code (SITL).")
 @click.option("--ardupilot", "ardupilot", default=None, type=click.Path(path_type=Path),
               help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).")
 @click.option("--speedup", default=None, type=click.IntRange(1, 200),
               help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).")
-@click.option("--keep-schedule", is_flag=True,
-              help="The ground station trims each UAV's airspeed in flight to hold its schedule, in either "
-                   "engine and every run (default: the mission files alone).")
+@KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="Fly the Monte Carlo runs on the Dask cluster whose scheduler is at ADDRESS "
-                   "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 processes). "
-                   "Same seed, same results on either.")
+@SCHEDULER_OPT
 def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force,
         scheduler) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
@@ -338,25 +350,33 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @OUT_OPT
 @SEED_PLAN_OPT
 @ALGORITHM_OPT
+@INDEPENDENT_OPT
 @AIRCRAFT_OPT
 @ALT_FRAME_OPT
+@FIRMWARE_OPT
+@RUNS_OPT
+@KEEP_SCHEDULE_OPT
+@SCHEDULER_OPT
 @FORCE_OPT
-def run(scenario, out, seed, algorithm, aircraft, alt_frame, force) -> None:
+def run(scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmware, runs, keep_schedule, scheduler,
+        force) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
     from flightsim.replay import write_replay
     from flightsim.validate import fly_plan_dir
 
+    load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
     click.echo(f"[1/5] planning {scenario} ...")
-    p = do_plan(scenario, out, seed, algorithm, independent=False, force=force)
+    p = do_plan(scenario, out, seed, algorithm, independent=independent, force=force)
     _print_plan(p, out)
     if not p["feasible"]:
         click.echo("stopping: the plan is infeasible (see the reasons above); no missions written")
         sys.exit(EXIT_INFEASIBLE)
     click.echo("[2/5] writing missions ...")
-    missions = do_missions(out, alt_frame, "ardupilot", allow_infeasible=False)
+    missions = do_missions(out, alt_frame, firmware, allow_infeasible=False)
     click.echo("[3/5] flying the missions in JSBSim ...")
-    report = fly_plan_dir(out, aircraft=aircraft, progress=True)
+    report = fly_plan_dir(out, aircraft=aircraft, progress=True, runs=runs, keep_schedule=keep_schedule,
+                          scheduler=scheduler, force=force)
     click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
     write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
@@ -365,12 +385,25 @@ def run(scenario, out, seed, algorithm, aircraft, alt_frame, force) -> None:
     click.echo("")
     click.echo(_summary(out, p, report))
     click.echo("")
+    if report.monte_carlo and report.flight_checks is not None:
+        from flightsim.monte_carlo import table_lines
+
+        for line in table_lines(report.monte_carlo, report.flight_checks, keep_schedule):
+            click.echo(line)
+        click.echo("")
     click.echo("outputs:")
-    click.echo(f"  plan:     {out / 'plan.json'}")
-    click.echo(f"  missions: {', '.join(sorted(str(m) for m in missions if m.suffix == '.waypoints'))}")
-    click.echo(f"  flight:   {out / 'flight.json'}")
-    click.echo(f"  replay:   {rrd}   (open with: rerun {rrd})")
-    click.echo(f"  figures:  {', '.join(str(f) for f in figures)}")
+    click.echo(f"  plan:      {out / 'plan.json'}")
+    for label, suffix in (("missions", ".waypoints"), ("QGC plans", ".plan"), ("schedules", ".schedule.json"),
+                          ("params", ".parm")):
+        names = sorted(m.name for m in missions if m.name.endswith(suffix))
+        if names:
+            click.echo(f"  {label + ':':<11}{', '.join(names)}   (in {out})")
+    flown = [Path(w) for w in report.written]
+    click.echo(f"  flight:    {out / 'flight.json'}; "
+               + ", ".join(sorted(str(f.relative_to(out)) for f in flown
+                                  if f.suffix in (".csv", ".tlog", ".parquet", ".png"))))
+    click.echo(f"  replay:    {rrd}   (open with: rerun {rrd})")
+    click.echo(f"  figures:   {', '.join(str(f) for f in figures)}")
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
 
@@ -383,7 +416,7 @@ def _summary(out: Path, plan: dict, report) -> str:
         m = min(pair["min_early_m"], pair["min_late_m"])
         for n in (pair["a"], pair["b"]):
             min_sep[n] = min(min_sep.get(n, float("inf")), m)
-    lines = [f"{'UAV':<8} {'length km':>9} {'speed m/s':>9} {'arrival s':>9} {'min sep m':>9} "
+    lines = [f"{'UAV':<8} {'length km':>9} {'L/T m/s':>9} {'arrival s':>9} {'min sep m':>9} "
              f"{'clearance m':>11}"]
     for u in plan["uavs"]:
         f = by_name.get(u["name"], {})
@@ -391,7 +424,10 @@ def _summary(out: Path, plan: dict, report) -> str:
         lines.append(f"{u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
                      f"{(f'{arr:.1f}' if arr is not None else '-'):>9} "
                      f"{min_sep.get(u['name'], float('nan')):>9.0f} {f.get('min_clearance_m', float('nan')):>11.0f}")
-    lines.append(f"arrival spread {flight['arrival_spread_s']:.2f} s; flight checks "
+    lines.append("L/T: the plan's mean ground speed; the missions command each leg's airspeed (EAS, in "
+                 "<UAV>.schedule.json)")
+    spread = flight.get("arrival_spread_s")
+    lines.append(f"arrival spread {'-' if spread is None else f'{spread:.2f}'} s; flight checks "
                  f"{'PASSED' if report.passed else 'FAILED'}")
     lines.extend(f"  failure: {s}" for s in flight.get("failures", []))
     return "\n".join(lines)

@@ -8,6 +8,7 @@ not load matplotlib.
 from __future__ import annotations
 
 import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -165,6 +166,51 @@ def read_trajectory(path: Path, name: str) -> Trajectory:
     return Trajectory(name=name, path=path, cols={c: table[:, k] for k, c in enumerate(TRAJECTORY_COLUMNS)})
 
 
+def _is_num(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check_flight(flight: dict[str, Any], path: Path) -> None:
+    """The parts of flight.json the replay and the figures use have the types cmpio writes."""
+    def bad(key: str, want: str) -> FlightError:
+        return FlightError(f"{path}: {key}: must be {want}; not a flight.json cmpio wrote (fly again)")
+
+    failures = flight.get("failures", [])
+    if not isinstance(failures, list) or not all(isinstance(t, str) for t in failures):
+        raise bad("failures", "a list of sentences")
+    if "passed" in flight and not isinstance(flight["passed"], bool):
+        raise bad("passed", "true or false")
+    for key in ("arrival_spread_s", "phase_switch_s"):
+        if flight.get(key) is not None and not _is_num(flight[key]):
+            raise bad(key, "a finite number or null")
+    if flight.get("plan_sha256") is not None and not isinstance(flight["plan_sha256"], str):
+        raise bad("plan_sha256", "a string")
+    uavs = flight.get("uavs", [])
+    if not isinstance(uavs, list) or not all(isinstance(u, dict) and isinstance(u.get("name"), str) for u in uavs):
+        raise bad("uavs", "a list of objects with a name")
+    for i, u in enumerate(uavs):
+        if "reached_target" in u and not isinstance(u["reached_target"], bool):
+            raise bad(f"uavs[{i}].reached_target", "true or false")
+        if u.get("failure") is not None and not isinstance(u["failure"], str):
+            raise bad(f"uavs[{i}].failure", "a sentence or null")
+        if u.get("arrival_time_s") is not None and not _is_num(u["arrival_time_s"]):
+            raise bad(f"uavs[{i}].arrival_time_s", "a finite number or null")
+    pairs = flight.get("pairs", [])
+    if not isinstance(pairs, list) or not all(isinstance(q, dict) for q in pairs):
+        raise bad("pairs", "a list of objects")
+
+
+def _check_convergence(conv: dict[str, Any], path: Path) -> None:
+    """convergence.json: {"uavs": {name: {"pio": [numbers], "cm-pio": [numbers]}}}."""
+    uavs = conv.get("uavs", {})
+    ok = isinstance(uavs, dict) and all(
+        isinstance(curves, dict) and all(isinstance(v, list) and all(_is_num(x) for x in v) for v in curves.values())
+        for curves in uavs.values())
+    if not ok:
+        raise FlightError(f"{path}: uavs: must be an object of UAV name -> curves (lists of finite numbers); not a "
+                          "convergence.json cmpio wrote (cmpio run writes it)")
+
+
 def read_plan_folder(plan_dir: Path) -> PlanFolder:
     """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable."""
     plan_dir = Path(plan_dir)
@@ -178,6 +224,11 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
         raise FlightError(str(err)) from None
     waypoints = _read_waypoints(plan_dir / "plan.json", plan)
     flight = _read_json(plan_dir / "flight.json", required=False)
+    if flight is not None:
+        _check_flight(flight, plan_dir / "flight.json")
+    convergence = _read_json(plan_dir / "convergence.json", required=False)
+    if convergence is not None:
+        _check_convergence(convergence, plan_dir / "convergence.json")
     stale = _stale(plan_dir, flight)
     if stale is not None:
         flight = None
@@ -193,7 +244,7 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
         waypoints_m=waypoints,
         trajectories=trajectories,
         flight=flight,
-        convergence=_read_json(plan_dir / "convergence.json", required=False),
+        convergence=convergence,
         stale_flight=stale,
     )
 

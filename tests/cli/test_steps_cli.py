@@ -21,8 +21,18 @@ def test_folder_without_a_plan(tmp_path, command):
 
 
 def test_run_with_missing_scenario(tmp_path):
-    line = one_line_error(cmpio("run", tmp_path / "none.toml", "--out", tmp_path / "o"))
-    assert "no such scenario file" in line
+    res = cmpio("run", tmp_path / "none.toml", "--out", tmp_path / "o")
+    assert "no such scenario file" in one_line_error(res)
+    assert "[1/5]" not in res.stdout  # the error comes before the first step is announced
+
+
+def test_run_offers_what_the_steps_offer():
+    text = " ".join(cmpio("run", "--help").stdout.split())
+    for option in ("--independent", "--firmware", "--runs", "--keep-schedule", "--scheduler", "--alt-frame"):
+        assert option in text
+    for command in ("plan", "fly"):
+        res = " ".join(cmpio(command, "--help").stdout.split())
+        assert "Seed of the" in res  # plan's seed and fly's seed say which generator they seed
 
 
 def test_unwritable_output_folder(tmp_path):
@@ -62,6 +72,9 @@ def test_run_end_to_end_on_the_default_scenario(tmp_path):
         assert (out / "figures" / fig).stat().st_size > 10_000
     assert flight["arrival_spread_s"] <= 3.0
     assert "flight checks PASSED" in res.stdout
+    for listed in ("UAV1.waypoints", "UAV1.plan", "UAV1.schedule.json", "UAV1.parm", "UAV1.tlog",
+                   "UAV1.trajectory.csv", "replay.rrd"):
+        assert listed in res.stdout.split("outputs:")[1]
     rerun = Path(sys.executable).with_name("rerun")
     if rerun.exists():
         assert subprocess.run([rerun, "rrd", "verify", out / "replay.rrd"], capture_output=True).returncode == 0
