@@ -8,6 +8,7 @@ All files of one flight are written together atomically (planner.atomic.write_ma
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -100,15 +101,23 @@ def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, st
     return out
 
 
+def with_flight_json(plan_dir: Path, flight: dict, files: list[tuple[Path, bytes]]) -> list[tuple[Path, bytes]]:
+    """`files` and then flight.json, which names each of them with its SHA-256 (`outputs`). flight.json
+    comes last, so it is renamed into place after every file it names: a command killed among the
+    renames leaves the old flight.json, whose hashes then do not match the new files, and the readers
+    (flightsim/plan_folder.py) leave the mix out with a warning instead of showing two flights as one."""
+    outputs = {Path(p).name: hashlib.sha256(data).hexdigest() for p, data in files}
+    body = {**flight, "outputs": outputs}
+    return [*files, (plan_dir / "flight.json", (json.dumps(body, indent=2, allow_nan=False) + "\n").encode("utf-8"))]
+
+
 def write_outputs(plan_dir: Path, traces: list[Trace], flight: dict, home_alt_amsl_m: dict[str, float],
                   n_items: dict[str, int], extra: list[tuple[Path, bytes]] | None = None) -> list[Path]:
     """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch."""
-    files: list[tuple[Path, bytes]] = [*(extra or []),
-        (plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode("utf-8"))
-    ]
+    files: list[tuple[Path, bytes]] = [*(extra or [])]
     boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
     for tr in traces:
         files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
         files.append((plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name],
                                                               boot_at_s=boot)))
-    return write_many_atomic(files)
+    return write_many_atomic(with_flight_json(plan_dir, flight, files))

@@ -7,6 +7,7 @@ not load matplotlib.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import math
 from dataclasses import dataclass
@@ -117,10 +118,38 @@ def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
             f"{plan_dir} (planned again since): left out; `cmpio mission` and `cmpio fly` replace them")
 
 
+def output_matches(plan_dir: Path, flight: dict[str, Any], name: str, kind: str) -> bool:
+    """Whether `name` in the folder is the file flight.json was written with (its `outputs` SHA-256);
+    True for a flight.json written before flights listed their outputs."""
+    outputs = flight.get("outputs")
+    if not isinstance(outputs, dict):
+        return True
+    if name not in outputs:
+        return False
+    data = read_regular_bytes(plan_dir / name, name, kind, FlightError)
+    return hashlib.sha256(data).hexdigest() == outputs[name]
+
+
+def _mixed(plan_dir: Path, flight: dict[str, Any], names: list[str]) -> str | None:
+    """Why the flight outputs present do not belong to flight.json (a command killed among its renames,
+    files copied in from another flight), or None."""
+    odd = [n for n in names if (plan_dir / n).exists() and not output_matches(plan_dir, flight, n, "trajectory")]
+    if not odd:
+        return None
+    return (f"{plan_dir / odd[0]} is not the file {plan_dir / 'flight.json'} was written with (an interrupted write "
+            f"or a file of another flight): the flight is left out; `cmpio fly` writes it again")
+
+
 def stale_flight(plan_dir: Path) -> str | None:
     """Why the folder's flight outputs do not belong to its plan.json (see PlanFolder.stale_flight), or None."""
     plan_dir = Path(plan_dir)
-    return _stale(plan_dir, _read_json(plan_dir / "flight.json", required=False))
+    flight = _read_json(plan_dir / "flight.json", required=False)
+    stale = _stale(plan_dir, flight)
+    if stale is None and flight is not None and isinstance(flight.get("uavs"), list):
+        names = [f"{u['name']}.trajectory.csv" for u in flight["uavs"] if isinstance(u, dict)
+                 and isinstance(u.get("name"), str) and "/" not in u["name"]]
+        stale = _mixed(plan_dir, flight, names)
+    return stale
 
 
 MAX_COORD_M = 250_000.0  # the largest flight space (200 km, scenario.space) and its holds, with room
@@ -195,6 +224,9 @@ def _check_flight(flight: dict[str, Any], path: Path) -> None:
             raise bad(f"uavs[{i}].failure", "a sentence or null")
         if u.get("arrival_time_s") is not None and not _is_num(u["arrival_time_s"]):
             raise bad(f"uavs[{i}].arrival_time_s", "a finite number or null")
+    outputs = flight.get("outputs", {})
+    if not isinstance(outputs, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in outputs.items()):
+        raise bad("outputs", "an object of file name -> SHA-256")
     pairs = flight.get("pairs", [])
     if not isinstance(pairs, list) or not all(isinstance(q, dict) for q in pairs):
         raise bad("pairs", "a list of objects")
@@ -230,6 +262,8 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
     if convergence is not None:
         _check_convergence(convergence, plan_dir / "convergence.json")
     stale = _stale(plan_dir, flight)
+    if stale is None and flight is not None:
+        stale = _mixed(plan_dir, flight, [f"{n}.trajectory.csv" for n in waypoints])
     if stale is not None:
         flight = None
     trajectories = {}

@@ -38,6 +38,7 @@ from flightsim.plan_folder import (
     PairSeparation,
     PlanFolder,
     flight_events,
+    output_matches,
     pair_separations,
     read_plan_folder,
     uav_color,
@@ -311,9 +312,10 @@ def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> Mon
         return None
     flown_from = (folder.flight or {}).get("plan_sha256") if folder.stale_flight is None else None
     tracks = read_tracks(path, MAX_COORD_M)
-    if not flown_from or tracks.plan_sha256 != flown_from:
-        why = (f"{path}: flown from another plan than flight.json's (or without one): left out; "
-               "`cmpio fly DIR --runs N` replaces it")
+    if (not flown_from or tracks.plan_sha256 != flown_from
+            or not output_matches(folder.path, folder.flight, TRACKS_NAME, "trajectory")):
+        why = (f"{path}: not of the flight in flight.json (another plan, a later single flight, or an "
+               "interrupted write): left out; `cmpio fly DIR --runs N` replaces it")
         if monte_carlo != "all":
             raise FlightError(why)
         warn(why)

@@ -35,7 +35,7 @@ import numpy as np
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
 from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
-from flightsim.outputs import flight_dict, trajectory_csv
+from flightsim.outputs import flight_dict, trajectory_csv, with_flight_json
 from flightsim.simulate import Trace
 from flightsim.wind import WindField
 from mission.geodesy import geodetic_to_local
@@ -443,13 +443,13 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     flight["sitl_earth_shift_s"] = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
     flight["waypoint_times"] = {n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v]
                                 for n, v in wp_times.items()}
-    files = [(plan_dir / "flight.json", (json.dumps(flight, indent=2, allow_nan=False) + "\n").encode())]
+    files = []
     for tr in traces:
         files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
         tlog = work / tr.name / f"{tr.name}.tlog"
         if tlog.is_file():
             files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
-    written = write_many_atomic(files)
+    written = write_many_atomic(with_flight_json(plan_dir, flight, files))
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
     return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency,
                       dict(flight["sitl_earth_shift_s"]))

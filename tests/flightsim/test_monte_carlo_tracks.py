@@ -131,6 +131,27 @@ def test_the_replay_leaves_out_tracks_of_another_plan(mc_folder):
     paths = set(_store(mc_folder).schema().entity_paths())
     assert not any("monte_carlo" in p for p in paths)
     assert len(warnings) == 1 and "another plan" in warnings[0]
-    with pytest.raises(FlightError, match="another plan"):
+    with pytest.raises(FlightError, match=r"not of the flight in flight\.json"):
         write_replay(mc_folder, monte_carlo=1)
     assert set(_store(mc_folder).schema().entity_paths()) == paths  # the refused call wrote nothing
+
+
+def test_the_replay_leaves_out_tracks_the_flight_did_not_write(mc_folder):
+    """A later single flight (the SITL engine leaves other files alone) lists its outputs in flight.json;
+    the tracks of the earlier Monte Carlo are not among them and are left out."""
+    from flightsim.outputs import with_flight_json
+
+    flight = json.loads((mc_folder / "flight.json").read_text())
+    files = [(p, p.read_bytes()) for p in sorted(mc_folder.glob("*.trajectory.csv"))]
+    for path, data in with_flight_json(mc_folder, flight, files):
+        path.write_bytes(data)
+    warnings = []
+    write_replay(mc_folder, warn=warnings.append)
+    assert not any("monte_carlo" in p for p in _store(mc_folder).schema().entity_paths())
+    assert len(warnings) == 1 and "not of the flight in flight.json" in warnings[0]
+    # listed with its hash: drawn
+    tracks = (mc_folder / TRACKS_NAME).read_bytes()
+    for path, data in with_flight_json(mc_folder, flight, [*files, (mc_folder / TRACKS_NAME, tracks)]):
+        path.write_bytes(data)
+    write_replay(mc_folder)
+    assert any("monte_carlo/all" in p for p in _store(mc_folder).schema().entity_paths())

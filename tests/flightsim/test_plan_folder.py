@@ -56,3 +56,29 @@ def test_wrong_types_in_files_cmpio_wrote_itself_are_one_line_errors(tmp_path, n
         read_plan_folder(d)
     msg = str(err.value)
     assert msg.startswith(f"{d / name}: {key}: must be") and "\n" not in msg
+
+
+def test_a_trajectory_flight_json_was_not_written_with_leaves_the_flight_out(tmp_path):
+    """flight.json names every output with its SHA-256 and is renamed last: a command killed among the
+    renames leaves the old flight.json with some new files, which the reader refuses to show as one
+    flight (the replay and figures then show the plan only, with the reason)."""
+    import numpy as np
+
+    from flightsim.outputs import with_flight_json
+
+    d = make_plan_folder(tmp_path / "run")
+    flight = json.loads((d / "flight.json").read_text())
+    files = [(d / f"{n}.trajectory.csv", (d / f"{n}.trajectory.csv").read_bytes()) for n in ("UAV1", "UAV2", "UAV3")]
+    for path, data in with_flight_json(d, flight, files):
+        path.write_bytes(data)
+    whole = read_plan_folder(d)
+    assert whole.stale_flight is None and sorted(whole.trajectories) == ["UAV1", "UAV2", "UAV3"]
+    assert list(json.loads((d / "flight.json").read_text())["outputs"]) == [p.name for p, _ in files]
+    # the new UAV2 trajectory landed, flight.json did not: a different flight's bytes
+    text = (d / "UAV2.trajectory.csv").read_text().splitlines()
+    (d / "UAV2.trajectory.csv").write_text("\n".join(text[:-1]) + "\n")
+    mixed = read_plan_folder(d)
+    assert mixed.flight is None and mixed.trajectories == {}
+    assert "UAV2.trajectory.csv is not the file" in mixed.stale_flight and "\n" not in mixed.stale_flight
+    assert stale_flight(d) == mixed.stale_flight
+    assert np.isfinite(mixed.waypoints_m["UAV1"]).all()  # the plan is still shown
