@@ -20,6 +20,7 @@ from planner.optimizer import ABLATIONS, ALGORITHMS, minimize
 from planner.problem import PathProblem
 from planner.scenario import Scenario
 from planner.terrain import TerrainGrid
+from planner.violation_report import describe_violations
 
 PLAN_FORMAT = "cmpio-plan"
 PLAN_VERSION = 1
@@ -155,10 +156,10 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
         reasons.extend(_unflyable_legs(uavs, waypoints, vmax, fc, base))
         # An unflyable path (+inf) is written as UNFLYABLE_TIME_S: plan.json holds finite numbers only.
         windows, cruise_times = np.minimum(windows, UNFLYABLE_TIME_S), np.minimum(cruise_times, UNFLYABLE_TIME_S)
-    for u, e in zip(uavs, evals, strict=True):
+    for u, e, prob, w in zip(uavs, evals, problems, waypoints, strict=True):
         if not bool(e.feasible):
-            bad = ", ".join(f"{k} = {float(v):.3g}" for k, v in e.violations.items() if float(v) > 0)
-            reasons.append(f"{u.name}: path violates its constraints ({bad})")
+            reasons.extend(describe_violations(prob, w, u.name)
+                           or [f"{u.name}: path violates its constraints"])
 
     if cooperative:
         arr = co.common_arrival_time(windows, cruise_times)
