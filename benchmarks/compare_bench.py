@@ -22,8 +22,8 @@ parameters (50 + 100 * (2 * 50 + 1) + 50 * (50 + 1) + 1 = 12 702 per UAV). Algor
   specified (Table 4: 100 + 50 iterations, about 42 % of the budget; its convergence columns past its
   own budget repeat its final value).
 - `cm-pio-mc`, `cm-pio-lm`: the ablations, Nc1max raised to the budget in the same way.
-- `pso`: planner/pso.py, 50 particles, budget // 50 - 1 iterations.
-- `de`: planner/de.py (scipy), 50 vectors, budget // 50 - 1 generations.
+- `pso`: planner/baselines/pso.py, 50 particles, budget // 50 - 1 iterations.
+- `de`: planner/baselines/de.py (scipy), 50 vectors, budget // 50 - 1 generations.
 
 Per run and scenario: the summed objective over UAVs (equal to the eq 16 fitness when every path is
 feasible; an infeasible path adds the penalty), the length ratio sum(L) / sum(L_shortest) and per UAV
@@ -122,7 +122,7 @@ def best_at(schedule: np.ndarray, hist: np.ndarray, budget: int, fractions) -> n
 
 
 def shortest_job(args, texts: dict[str, str] | None = None):
-    from planner.shortest import shortest_path
+    from planner.baselines.shortest import shortest_path
 
     path, uav = args
     s, problems, encodings, _ = _setup(path, texts)
@@ -138,10 +138,10 @@ def shortest_job(args, texts: dict[str, str] | None = None):
 
 
 def run_job(args, texts: dict[str, str] | None = None):
-    from planner.de import minimize_de
+    from planner.baselines.de import minimize_de
+    from planner.baselines.pso import minimize_pso
     from planner.optimizer import minimize
     from planner.plan import seed_generator
-    from planner.pso import minimize_pso
 
     path, algorithm, seed = args
     s, problems, encodings, flocks = _setup(path, texts)
@@ -292,7 +292,8 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
                               f"({(worst - 1) * 100:.2f} % above the shortest; target 2 %, limit 5 %)")
 
     out.append("\n## Shortest feasible paths (the yardstick)\n")
-    out.append("Theta* on a 200 m x 50 m lattice, string pulling and vertex relaxation (planner/shortest.py). "
+    out.append("Theta* on a 200 m x 50 m lattice, string pulling and vertex relaxation "
+               "(planner/baselines/shortest.py). "
                "Enforced: terrain clearance, ceiling, wind spheres, bounds, climb/dive per leg (PathProblem's own "
                "check), turn limit between the legs built; not enforced: minimal leg length.\n")
     out.append("| scenario | UAV | length km | straight km | status | turns ok | vertices | legs below l_min (m short) "

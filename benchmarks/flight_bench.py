@@ -22,9 +22,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from flightsim.jsbsim_engine import fly_plan_dir  # noqa: E402
 from flightsim.route import route_from_mission  # noqa: E402
 from flightsim.simulate import UavSetup, simulate  # noqa: E402
-from flightsim.validate import fly_plan_dir  # noqa: E402
 from flightsim.wind import WindField  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
 from tests.flightsim.helpers import flat_scenario, flat_toml, make_mission, write_plan  # noqa: E402

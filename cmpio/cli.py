@@ -293,7 +293,7 @@ def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, 
                            "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine")
         report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True, keep_schedule=keep_schedule)
     else:
-        from flightsim.validate import fly_plan_dir
+        from flightsim.jsbsim_engine import fly_plan_dir
 
         report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True,
                               keep_schedule=keep_schedule, force=force, scheduler=scheduler)
@@ -362,8 +362,8 @@ def run(scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmwa
         force) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
+    from flightsim.jsbsim_engine import fly_plan_dir
     from flightsim.replay import write_replay
-    from flightsim.validate import fly_plan_dir
 
     load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
     click.echo(f"[1/5] planning {scenario} ...")

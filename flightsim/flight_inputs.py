@@ -1,7 +1,7 @@
 """What both flight engines read first from a plan folder: its scenario and each UAV's mission file.
 
 One place for the lookups and their one-line errors, so `cmpio fly` says the same thing whichever
-engine flies (the JSBSim engine in validate.py, the ArduPlane SITL engine in ardupilot/engine.py).
+engine flies (the JSBSim engine in jsbsim_engine.py, the ArduPlane SITL engine in ardupilot/engine.py).
 """
 
 from __future__ import annotations

@@ -57,7 +57,7 @@ def _r(x: float | None, nd: int = 3) -> float | None:
 
 def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, str], wind_scale: float,
                 seed: int, monte_carlo: dict | None = None, plan_sha256: str | None = None) -> dict:
-    """The content of flight.json (see flightsim/validate.py for the meaning of every key). `plan_sha256`:
+    """The content of flight.json (see flightsim/jsbsim_engine.py for the meaning of every key). `plan_sha256`:
     the plan.json the flown missions were made from (mission.reader.plan_digest), so a reader can tell a
     flight of an earlier plan from one of the plan in the folder."""
     out = {

@@ -20,7 +20,7 @@ from pathlib import Path
 from flightsim.errors import FlightError
 from planner.safe_read import read_regular_bytes
 
-# The files a flight reads (flightsim/validate.py `_load_plan`): their bytes are the plan being flown.
+# The files a flight reads (flightsim/jsbsim_engine.py `_load_plan`): their bytes are the plan being flown.
 INPUT_SUFFIXES = (".waypoints", ".plan", ".schedule.json", ".parm")
 INPUT_NAMES = ("plan.json", "scenario.toml", "timing.json")
 

@@ -35,11 +35,11 @@ from mission.geodesy import true_to_local_en
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
+from mission.precheck import validate_mission, validate_start_time
 from mission.qgc_plan import format_plan, parse_plan
 from mission.reader import plan_digest, read_json_object
 from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
 from mission.schedule import StartTiming, schedule_dict
-from mission.validate import validate_mission, validate_start_time
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic

@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from planner import cmpio, pio
+from planner import cauchy, pio
 from planner.scenario import Algorithm
 
 ALGORITHMS = ("cm-pio", "pio")
@@ -110,12 +110,12 @@ def minimize(
         X, V = pio.map_compass_update(X, V, X_g, Nc, params.map_compass_factor, vlim, lower, upper, rng)
         obj, fco, e_obj, e_fco = evaluate_with_elites(X)
         if algorithm in _CAUCHY_MAP_COMPASS:
-            c1 = cmpio.cauchy_c1(rng, (F, M))
-            X1 = cmpio.cauchy_map_compass(X, X_g, c1, lower, upper)
+            c1 = cauchy.cauchy_c1(rng, (F, M))
+            X1 = cauchy.cauchy_map_compass(X, X_g, c1, lower, upper)
             obj1, fco1 = problem.evaluate(X1)
             evaluations += F * M
             take = obj1 < obj
-            X, obj = cmpio.keep_better(X, obj, X1, obj1)
+            X, obj = cauchy.keep_better(X, obj, X1, obj1)
             fco = np.where(take, fco1, fco)
         X_g = step_bookkeeping(it, X, obj, fco, e_obj, e_fco)
         it += 1
@@ -128,8 +128,8 @@ def minimize(
             n_flock = pio.landmark_keep(n_flock, params.min_landmark_flock)
             X = pio.landmark_update(X, obj, n_flock, rng)
         else:
-            c2 = cmpio.cauchy_c2(rng, X.shape[:2], params.c2_max)
-            X = cmpio.cauchy_landmark(X, X_g, c2)
+            c2 = cauchy.cauchy_c2(rng, X.shape[:2], params.c2_max)
+            X = cauchy.cauchy_landmark(X, X_g, c2)
         obj, fco, e_obj, e_fco = evaluate_with_elites(X)
         X_g = step_bookkeeping(it, X, obj, fco, e_obj, e_fco)
         it += 1

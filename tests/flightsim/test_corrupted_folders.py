@@ -202,12 +202,12 @@ def test_cmpio_fly_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_ge
         exported, tmp_path_factory, data, monkeypatch):
     """Every file `cmpio fly` reads, broken; the flight itself is replaced by a sentinel (what is tested is
     the reading: a flight of accepted inputs is the flight tests' business)."""
-    import flightsim.validate
+    import flightsim.jsbsim_engine
 
     def no_flight(*_args, **_kwargs):
         raise _ReachedFlight()
 
-    monkeypatch.setattr(flightsim.validate, "simulate", no_flight)
+    monkeypatch.setattr(flightsim.jsbsim_engine, "simulate", no_flight)
     folder, victim, how = _corrupt(exported, tmp_path_factory, data)
     before = _snapshot(folder)
     try:
@@ -223,7 +223,7 @@ def test_cmpio_fly_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_ge
 @pytest.fixture(scope="module")
 def flown(exported, tmp_path_factory) -> Path:
     """The exported folder after one flight: trajectories, flight.json and tlogs to break as well."""
-    from flightsim.validate import fly_plan_dir
+    from flightsim.jsbsim_engine import fly_plan_dir
 
     folder = tmp_path_factory.mktemp("flown") / "run"
     shutil.copytree(exported, folder)

@@ -15,10 +15,10 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from flightsim.checks import check_flight
 from flightsim.errors import FlightError
+from flightsim.jsbsim_engine import fly_plan_dir
 from flightsim.route import RouteError, route_from_mission
 from flightsim.simulate import UavSetup, simulate
 from flightsim.tlog import tlog_bytes
-from flightsim.validate import fly_plan_dir
 from flightsim.wind import WindField
 from planner.scenario import Peak, WindZone
 from tests.flightsim.helpers import PAPER, flat_scenario, make_mission

@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 
 from mission.export import export_missions
 from mission.items import Mission, MissionError, MissionItem
+from mission.precheck import validate_mission
 from mission.qgc_plan import format_plan, parse_plan
 from mission.reader import read_mission, read_schedule
-from mission.validate import validate_mission
 from mission.wpl import format_waypoints, parse_waypoints
 from tests.mission.plans import GOLDEN_ORIGIN, PAPER_TOML, build_one, golden_world, write_plan_dir
 

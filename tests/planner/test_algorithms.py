@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from planner import cmpio, pio
+from planner import cauchy, pio
 from planner.plan import plan_scenario
 from planner.scenario import scenario_from_dict
 from tests.planner.conftest import flat_dict, small_budget
@@ -60,7 +60,7 @@ def test_eq20_flock_halves_down_to_a_floor():
 
 
 def test_eq26_c1_is_standard_cauchy():
-    c1 = cmpio.cauchy_c1(np.random.default_rng(0), (200_000,))
+    c1 = cauchy.cauchy_c1(np.random.default_rng(0), (200_000,))
     assert abs(np.median(c1)) < 0.01
     # P(|c1| > 10) = 1 - 2/pi * atan(10) = 0.0635 for a standard Cauchy (a normal would give ~0)
     assert np.mean(np.abs(c1) > 10) == pytest.approx(1 - 2 / np.pi * np.arctan(10), abs=0.003)
@@ -68,27 +68,27 @@ def test_eq26_c1_is_standard_cauchy():
 
 
 def test_eq30_c2_is_nonnegative_bounded_half_cauchy():
-    c2 = cmpio.cauchy_c2(np.random.default_rng(0), (200_000,), c2_max=1.0)
+    c2 = cauchy.cauchy_c2(np.random.default_rng(0), (200_000,), c2_max=1.0)
     assert c2.min() >= 0.0 and c2.max() <= 1.0
     # truncated half-Cauchy: P(c2 <= 0.5) = atan(0.5) / atan(1)
     assert np.mean(c2 <= 0.5) == pytest.approx(np.arctan(0.5) / np.arctan(1.0), abs=0.005)
-    assert cmpio.cauchy_c2(np.random.default_rng(1), (10_000,), c2_max=3.0).max() <= 3.0
+    assert cauchy.cauchy_c2(np.random.default_rng(1), (10_000,), c2_max=3.0).max() <= 3.0
 
 
 def test_eq27_28_mutation_and_greedy_choice():
     X0 = np.array([[[1.0, 1.0], [2.0, 2.0]]])
     Xg = np.array([[0.0, 0.0]])
     c1 = np.array([[2.0, -0.5]])
-    X1 = cmpio.cauchy_map_compass(X0, Xg, c1, np.full((1, 2), -10.0), np.full((1, 2), 10.0))
+    X1 = cauchy.cauchy_map_compass(X0, Xg, c1, np.full((1, 2), -10.0), np.full((1, 2), 10.0))
     np.testing.assert_allclose(X1[0], [[3.0, 3.0], [1.0, 1.0]])
-    X, obj = cmpio.keep_better(X0, np.array([[5.0, 5.0]]), X1, np.array([[6.0, 4.0]]))
+    X, obj = cauchy.keep_better(X0, np.array([[5.0, 5.0]]), X1, np.array([[6.0, 4.0]]))
     np.testing.assert_allclose(X[0], [[1.0, 1.0], [1.0, 1.0]])
     np.testing.assert_allclose(obj[0], [5.0, 4.0])
 
 
 def test_eq31_landmark_moves_towards_gbest():
     X = np.array([[[10.0], [-10.0]]])
-    out = cmpio.cauchy_landmark(X, np.array([[0.0]]), np.array([[0.25, 1.0]]))
+    out = cauchy.cauchy_landmark(X, np.array([[0.0]]), np.array([[0.25, 1.0]]))
     np.testing.assert_allclose(out[0, :, 0], [7.5, 0.0])
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from planner.de import minimize_de
+from planner.baselines.de import minimize_de
 from planner.flocks import IndependentFlocks
 from planner.plan import build_problems, seed_generator
 from planner.scenario import scenario_from_dict

@@ -11,8 +11,8 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from flightsim.jsbsim_engine import fly_plan_dir
 from flightsim.outputs import TRAJECTORY_COLUMNS
-from flightsim.validate import fly_plan_dir
 from tests.flightsim.helpers import flat_toml, write_plan
 
 COLUMNS = ("t_s,x_m,y_m,z_m,lat_deg,lon_deg,alt_msl_m,roll_deg,pitch_deg,yaw_deg,airspeed_mps,groundspeed_mps,"

@@ -5,9 +5,9 @@ from itertools import pairwise
 
 import numpy as np
 
+from planner.baselines.shortest import shortest_path
 from planner.plan import build_problems
 from planner.scenario import scenario_from_dict
-from planner.shortest import shortest_path
 from planner.terrain import terrain_height_m
 from tests.planner.conftest import flat_dict
 

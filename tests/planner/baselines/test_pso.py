@@ -2,9 +2,9 @@
 
 import numpy as np
 
+from planner.baselines.pso import PsoParams, iterations_for_budget, minimize_pso
 from planner.flocks import IndependentFlocks
 from planner.plan import build_problems, seed_generator
-from planner.pso import PsoParams, iterations_for_budget, minimize_pso
 from planner.scenario import scenario_from_dict
 from tests.planner.conftest import flat_dict
 

@@ -9,7 +9,7 @@ from datetime import UTC, datetime
 import pytest
 
 from mission.items import DO_CHANGE_SPEED, NAV_LOITER_UNLIM, NAV_TAKEOFF, NAV_WAYPOINT, Mission, MissionError
-from mission.validate import validate_mission, validate_start_time
+from mission.precheck import validate_mission, validate_start_time
 from mission.wpl import parse_waypoints
 from tests.mission.plans import golden_world
 from tests.mission.test_formats import AIRSPEED_RANGE, GOOD
