@@ -230,7 +230,7 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
             ok = all(math.isfinite(v) for v in (x, y, z, s.roll_rad, s.pitch_rad, s.tas_mps))
             ctl, errs = f.control(t, x, y, z, s) if ok else (None, (math.nan,) * 3)
             we, wn, wu, sev = wind.sample_point(x, y, z) if ok else (0.0, 0.0, 0.0, 0)
-            f.rows.append((
+            f.rows.append((  # ROW_COLUMNS, in its order; errs = (xtrack_m, alt_err_m, speed_err_mps)
                 t, s.lat_deg, s.lon_deg, s.alt_msl_m, s.roll_rad, s.pitch_rad, s.yaw_rad, s.tas_mps,
                 s.groundspeed_mps, -s.v_down_mps, s.throttle, we, wn, wu, f.nav.wp_seq, *errs,
                 s.v_north_mps, s.v_east_mps, s.p_radps, s.q_radps, s.r_radps,
@@ -274,19 +274,41 @@ def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s,
     return f.nav.failure
 
 
+# The columns of the row recorded at every control step (a plain tuple appended in the loop, for speed),
+# in order; `_trace` reads them back by these names, never by position.
+ROW_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_msl_m", "roll_rad", "pitch_rad", "yaw_rad", "tas_mps",
+               "groundspeed_mps", "climb_mps", "throttle", "wind_east_mps", "wind_north_mps", "wind_up_mps",
+               "wp_seq", "xtrack_m", "alt_err_m", "speed_err_mps", "v_north_mps", "v_east_mps", "p_radps",
+               "q_radps", "r_radps")
+_COLUMN = {name: k for k, name in enumerate(ROW_COLUMNS)}
+
+
+def _columns(a: np.ndarray, first: str, last: str | None = None) -> np.ndarray:
+    """Column `first` of the rows, or the columns `first` to `last` inclusive."""
+    if last is None:
+        return a[:, _COLUMN[first]]
+    return a[:, _COLUMN[first]:_COLUMN[last] + 1]
+
+
 def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
     """Arrays of the recorded rows; the local position, the terrain under it and the wind-zone flags
     are recomputed here with the exact WGS84 conversion for every sample."""
-    a = np.array(f.rows, dtype=float).reshape(-1, 23)
-    lla = a[:, 1:4]
+    a = np.array(f.rows, dtype=float).reshape(-1, len(ROW_COLUMNS))
+
+    def c(first: str, last: str | None = None) -> np.ndarray:
+        return _columns(a, first, last)
+
+    lla = c("lat_deg", "alt_msl_m")
     xyz = geodetic_to_local(scenario.origin, lla) if len(a) else np.zeros((0, 3))
     nav = f.nav
     return Trace(
-        name=f.setup.name, sysid=f.setup.sysid, t_s=a[:, 0], lla=lla, xyz_m=xyz,
-        att_rad=a[:, 4:7], tas_mps=a[:, 7], gs_mps=a[:, 8], vz_mps=a[:, 9], throttle=a[:, 10],
-        wind_mps=a[:, 11:14], wp_seq=a[:, 14].astype(int),
-        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]), xtrack_m=a[:, 15],
-        alt_err_m=a[:, 16], speed_err_mps=a[:, 17], v_ne_mps=a[:, 18:20], rates_radps=a[:, 20:23],
+        name=f.setup.name, sysid=f.setup.sysid, t_s=c("t_s"), lla=lla, xyz_m=xyz,
+        att_rad=c("roll_rad", "yaw_rad"), tas_mps=c("tas_mps"), gs_mps=c("groundspeed_mps"),
+        vz_mps=c("climb_mps"), throttle=c("throttle"), wind_mps=c("wind_east_mps", "wind_up_mps"),
+        wp_seq=c("wp_seq").astype(int),
+        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]), xtrack_m=c("xtrack_m"),
+        alt_err_m=c("alt_err_m"), speed_err_mps=c("speed_err_mps"), v_ne_mps=c("v_north_mps", "v_east_mps"),
+        rates_radps=c("p_radps", "r_radps"),
         inside=wind.inside(xyz),
         arrival_time_s=f.arrival_s,
         closest_target_m=f.closest_target_m,
