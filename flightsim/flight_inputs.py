@@ -14,6 +14,7 @@ from flightsim.errors import FlightError
 from mission.geodesy import geodetic_to_local
 from mission.items import NAV_COMMANDS, Mission, MissionError
 from mission.reader import read_mission
+from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
 MISSION_SUFFIXES = (".waypoints", ".plan")  # the first one present is flown
@@ -21,13 +22,18 @@ SPACE_MARGIN_M = 20_000.0  # holds and launch sites may lie outside the planner'
 
 
 def load_flight_scenario(plan_dir: Path) -> Scenario:
-    """The folder's `scenario.toml`; FlightError if the folder or the scenario is not usable."""
+    """The folder's `scenario.toml`; FlightError if the folder or the scenario is not usable, or if the
+    folder's plan.json (when it has one: missions can also fly on their own) is not one cmpio wrote,
+    with the same answer `cmpio mission` and `cmpio replay` give (planner/plan_file.py)."""
     if not plan_dir.is_dir():
         raise FlightError(f"{plan_dir}: no such plan folder")
     try:
-        return load_scenario(plan_dir / "scenario.toml")
+        scenario = load_scenario(plan_dir / "scenario.toml")
     except ScenarioError as err:
         raise FlightError(str(err)) from None
+    if (plan_dir / "plan.json").exists() or (plan_dir / "plan.json").is_symlink():
+        read_plan_file(plan_dir / "plan.json", FlightError)
+    return scenario
 
 
 def read_uav_mission(plan_dir: Path, name: str, scenario: Scenario | None = None) -> Mission:

@@ -20,6 +20,7 @@ from flightsim.errors import FlightError
 from flightsim.outputs import TRAJECTORY_COLUMNS
 from mission.items import MissionError
 from mission.reader import plan_digest
+from planner.plan_file import read_plan_file
 from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
@@ -152,28 +153,9 @@ def stale_flight(plan_dir: Path) -> str | None:
     return stale
 
 
-MAX_COORD_M = 250_000.0  # the largest flight space (200 km, scenario.space) and its holds, with room
-
-
-def _read_waypoints(path: Path, plan: dict[str, Any]) -> dict[str, np.ndarray]:
-    uavs = plan.get("uavs")
-    if not isinstance(uavs, list) or not uavs:
-        raise FlightError(f"{path}: uavs: must be a non-empty list of UAV plans")
-    out = {}
-    for i, u in enumerate(uavs):
-        if not isinstance(u, dict) or not isinstance(u.get("name"), str):
-            raise FlightError(f"{path}: uavs[{i}].name: missing or not a string")
-        try:
-            wps = np.asarray(u.get("waypoints_m"), dtype=float)
-        except (TypeError, ValueError):
-            wps = np.empty((0,))
-        if wps.ndim != 2 or wps.shape[1] != 3 or len(wps) < 2 or not np.isfinite(wps).all():
-            raise FlightError(f"{path}: uavs[{i}].waypoints_m: must be a list of at least 2 finite [x, y, z]")
-        if np.abs(wps).max() > MAX_COORD_M:  # finite but absurd (-1e308): matplotlib drew forever
-            raise FlightError(f"{path}: uavs[{i}].waypoints_m: a coordinate of {np.abs(wps).max():.3g} m; "
-                              f"allowed within ±{MAX_COORD_M:g} m of the origin (the largest flight space)")
-        out[u["name"]] = wps
-    return out
+def _read_waypoints(plan: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The planned paths of a plan.json read_plan_file has checked."""
+    return {u["name"]: np.asarray(u["waypoints_m"], dtype=float) for u in plan["uavs"]}
 
 
 def read_trajectory(path: Path, name: str) -> Trajectory:
@@ -248,13 +230,14 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
     plan_dir = Path(plan_dir)
     if not plan_dir.is_dir():
         raise FlightError(f"{plan_dir}: no such folder")
-    plan = _read_json(plan_dir / "plan.json", required=True)
-    assert plan is not None
+    if not (plan_dir / "plan.json").exists():
+        raise FlightError(f"{plan_dir / 'plan.json'}: no such file (is {plan_dir} a plan folder?)")
+    plan = read_plan_file(plan_dir / "plan.json", FlightError)
     try:
         scenario = load_scenario(plan_dir / "scenario.toml")
     except ScenarioError as err:
         raise FlightError(str(err)) from None
-    waypoints = _read_waypoints(plan_dir / "plan.json", plan)
+    waypoints = _read_waypoints(plan)
     flight = _read_json(plan_dir / "flight.json", required=False)
     if flight is not None:
         _check_flight(flight, plan_dir / "flight.json")

@@ -33,7 +33,6 @@ import rerun.blueprint as rrb
 from flightsim.errors import FlightError
 from flightsim.monte_carlo_tracks import TRACKS_NAME, MonteCarloTracks, read_tracks
 from flightsim.plan_folder import (
-    MAX_COORD_M,
     Event,
     PairSeparation,
     PlanFolder,
@@ -44,6 +43,7 @@ from flightsim.plan_folder import (
     uav_color,
 )
 from planner.atomic import write_bytes_atomic
+from planner.plan_file import MAX_COORD_M
 from planner.terrain import terrain_height_m
 
 REPLAY_ENCODE_TIMEOUT_S = 120.0  # a 6-UAV replay encodes in well under a second

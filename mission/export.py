@@ -37,12 +37,13 @@ from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.precheck import validate_mission, validate_start_time
 from mission.qgc_plan import format_plan, parse_plan
-from mission.reader import plan_digest, read_json_object
+from mission.reader import plan_digest
 from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
+from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
 from planner.wind_triangle import climbing_ground_speed_mps
 
@@ -50,9 +51,6 @@ from planner.wind_triangle import climbing_ground_speed_mps
 # bank for a 30 deg limit: room for gusts in an unlimited loiter).
 END_LOITER_RADIUS_FACTOR = 1.25
 FIRMWARES = {"ardupilot": AUTOPILOT_ARDUPILOTMEGA, "px4": AUTOPILOT_PX4}
-PLAN_FORMAT = "cmpio-plan"
-PLAN_VERSION = 1
-MODES = ("cooperative", "independent")
 START_TARGET_TOLERANCE_M = 0.01  # the plan's first/last waypoint must be the scenario's start/target
 
 
@@ -118,36 +116,14 @@ def export_missions(
 
 
 def _load_plan(path: Path) -> dict[str, Any]:
-    if not path.exists():
-        raise MissionError(f"{path}: no such file; run `cmpio plan` first to write it")
-    return read_json_object(path, "plan")
+    return read_plan_file(path, MissionError)  # the checks every command shares (planner/plan_file.py)
 
 
 def _fail(path: Path, key: str, why: str) -> MissionError:
     return MissionError(f"{path}: {key}: {why}")
 
 
-def _number(path: Path, key: str, val: Any, lo: float, hi: float) -> float:
-    if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-        raise _fail(path, key, f"must be a finite number in [{lo:g}, {hi:g}], got {val!r}")
-    if not lo <= val <= hi:
-        raise _fail(path, key, f"{val:g} is out of range; allowed [{lo:g}, {hi:g}]")
-    return float(val)
-
-
 def _check_plan(plan: dict, path: Path, scenario: Scenario, allow_infeasible: bool) -> list[tuple[dict, Uav]]:
-    if plan.get("format") != PLAN_FORMAT:
-        raise _fail(path, "format", f"expected {PLAN_FORMAT!r}, got {plan.get('format')!r}")
-    if plan.get("version") != PLAN_VERSION:
-        raise _fail(path, "version", f"expected {PLAN_VERSION}, got {plan.get('version')!r}")
-    if plan.get("mode") not in MODES:
-        raise _fail(path, "mode", f"expected one of {', '.join(MODES)}, got {plan.get('mode')!r}")
-    if not isinstance(plan.get("feasible"), bool):
-        raise _fail(path, "feasible", f"must be true or false, got {plan.get('feasible')!r}")
-    if plan["mode"] == "cooperative":
-        _number(path, "arrival_time_s", plan.get("arrival_time_s"), 1e-3, 1e7)
-    elif plan.get("arrival_time_s") is not None:
-        raise _fail(path, "arrival_time_s", "must be null in independent mode")
     if not plan["feasible"] and not allow_infeasible:
         reasons = plan.get("reasons") or []
         why = f" ({'; '.join(str(r) for r in reasons)})" if reasons else ""
@@ -156,35 +132,20 @@ def _check_plan(plan: dict, path: Path, scenario: Scenario, allow_infeasible: bo
             "feasible",
             f"the plan is infeasible{why}; pass --allow-infeasible to write its missions anyway",
         )
-    raw_uavs = plan.get("uavs")
-    if not isinstance(raw_uavs, list) or not raw_uavs:
-        raise _fail(path, "uavs", "must be a non-empty list of UAV entries")
+    raw_uavs = plan["uavs"]
     by_name = {u.name: u for u in scenario.uavs}
-    seen: set[str] = set()
     out = []
     for i, raw in enumerate(raw_uavs):
         key = f"uavs[{i}]"
-        if not isinstance(raw, dict):
-            raise _fail(path, key, "must be an object")
-        name = raw.get("name")
+        name = raw["name"]
         if name not in by_name:
             raise _fail(
                 path,
                 f"{key}.name",
                 f"{name!r} is not a UAV of scenario {scenario.name!r}; allowed {', '.join(by_name)}",
             )
-        if name in seen:
-            raise _fail(path, f"{key}.name", f"duplicate UAV {name!r}")
-        seen.add(name)
         uav = by_name[name]
-        wps = raw.get("waypoints_m")
-        if not isinstance(wps, list) or len(wps) < 2:
-            raise _fail(path, f"{key}.waypoints_m", "must be a list of at least 2 points [x, y, z] (start ... target)")
-        for j, w in enumerate(wps):
-            if not isinstance(w, list) or len(w) != 3:
-                raise _fail(path, f"{key}.waypoints_m[{j}]", f"must be [x, y, z] in metres, got {w!r}")
-            for c, val in enumerate(w):
-                _number(path, f"{key}.waypoints_m[{j}][{c}]", val, -1e7, 1e7)
+        wps = raw["waypoints_m"]
         for which, j, ref in (("start", 0, uav.start_m), ("target", len(wps) - 1, uav.target_m)):
             if math.dist(wps[j], ref) > START_TARGET_TOLERANCE_M:
                 raise _fail(
@@ -193,8 +154,6 @@ def _check_plan(plan: dict, path: Path, scenario: Scenario, allow_infeasible: bo
                     f"{wps[j]} is not the scenario's {which} "
                     f"{list(ref)} of {name} (within {START_TARGET_TOLERANCE_M:g} m)",
                 )
-        if not isinstance(raw.get("feasible", True), bool):
-            raise _fail(path, f"{key}.feasible", f"must be true or false, got {raw.get('feasible')!r}")
         if raw.get("feasible") is False and not allow_infeasible:
             raise _fail(
                 path,

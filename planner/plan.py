@@ -17,13 +17,11 @@ from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
 from planner.optimizer import ABLATIONS, ALGORITHMS, minimize
+from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
 from planner.scenario import Scenario
 from planner.terrain import TerrainGrid
 from planner.violation_report import describe_violations
-
-PLAN_FORMAT = "cmpio-plan"
-PLAN_VERSION = 1
 
 
 @dataclass

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.scenario import Scenario, load_scenario
 from planner.terrain import terrain_height_m
 
@@ -171,6 +172,8 @@ def make_plan_folder(
                 {"a": uavs[a]["name"], "b": uavs[b]["name"], "min_early_m": 900.0, "min_late_m": 180.0}
             )
     plan = {
+        "format": PLAN_FORMAT,
+        "version": PLAN_VERSION,
         "scenario": scenario.name,
         "algorithm": "cm-pio",
         "seed": 7,

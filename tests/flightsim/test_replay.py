@@ -246,5 +246,5 @@ def test_an_absurd_but_finite_coordinate_in_the_plan_is_refused(tmp_path: Path, 
     plan = json.loads((folder / "plan.json").read_text())
     plan["uavs"][0]["waypoints_m"][1][0] = -1e308
     (folder / "plan.json").write_text(json.dumps(plan))
-    with pytest.raises(FlightError, match=r"uavs\[0\]\.waypoints_m: a coordinate of 1e\+308 m; allowed within"):
+    with pytest.raises(FlightError, match=r"uavs\[0\]\.waypoints_m\[1\]: a coordinate of 1e\+308 m; allowed within"):
         write_replay(folder)

@@ -329,7 +329,7 @@ def test_wrong_format_and_bad_waypoint(tmp_path) -> None:
     plan = json.loads((folder / "plan.json").read_text())
     plan["uavs"][1]["waypoints_m"][2] = [1.0, "two", 3.0]
     (folder / "plan.json").write_text(json.dumps(plan))
-    _refused(folder, r"uavs\[1\]\.waypoints_m\[2\]\[1\]: must be a finite number")
+    _refused(folder, r"uavs\[1\]\.waypoints_m\[2\]: must be \[x, y, z\], finite metres")
 
 
 def test_infeasible_plan_needs_allow_infeasible(tmp_path) -> None:
