@@ -57,8 +57,14 @@ def closed_loop(aircraft: str, z0_m: float, z1_m: float, tas: float, climb_deg: 
     (tr,) = simulate([UavSetup("A", 1, aircraft, prof, route, 1)], s, WindField.from_scenario(s), 400.0)
     on = (tr.t_s > 20.0) & (tr.xyz_m[:, 0] < 5800.0)
     se, ae = tr.speed_err_mps[on], tr.alt_err_m[on]
-    return (float(np.mean(np.abs(se))), float(np.max(np.abs(se))), float(np.mean(np.abs(ae))),
-            float(np.max(np.abs(ae))), float(np.max(tr.throttle[on])), tr.failure)
+    return (
+        float(np.mean(np.abs(se))),
+        float(np.max(np.abs(se))),
+        float(np.mean(np.abs(ae))),
+        float(np.max(np.abs(ae))),
+        float(np.max(tr.throttle[on])),
+        tr.failure,
+    )
 
 
 def main() -> None:
@@ -69,24 +75,34 @@ def main() -> None:
     args = ap.parse_args()
     ac = JsbsimAircraft(args.aircraft)
     print(f"aircraft {args.aircraft}")
-    print(f"{'alt MSL m':>9} {'TAS m/s':>7} {'trim':>4} {'throttle':>8} {'pitch deg':>9} "
-          f"{'max climb deg':>13} {'climb m/s':>9} {'max glide deg':>13}")
+    print(
+        f"{'alt MSL m':>9} {'TAS m/s':>7} {'trim':>4} {'throttle':>8} {'pitch deg':>9} "
+        f"{'max climb deg':>13} {'climb m/s':>9} {'max glide deg':>13}"
+    )
     for alt_m in (4300.0, 5000.0):
         for tas in (40.0, 50.0, 60.0):
             r = trim(ac, alt_m, tas, 0.0)
             climb = steepest(ac, alt_m, tas, +1.0)
             glide = steepest(ac, alt_m, tas, -1.0)
-            print(f"{alt_m:9.0f} {tas:7.1f} {'ok' if r.ok else 'FAIL':>4} {r.throttle:8.3f} "
-                  f"{math.degrees(r.pitch_rad):9.2f} {math.degrees(climb):13.1f} "
-                  f"{tas * math.sin(climb):9.1f} {math.degrees(glide):13.1f}")
+            print(
+                f"{alt_m:9.0f} {tas:7.1f} {'ok' if r.ok else 'FAIL':>4} {r.throttle:8.3f} "
+                f"{math.degrees(r.pitch_rad):9.2f} {math.degrees(climb):13.1f} "
+                f"{tas * math.sin(climb):9.1f} {math.degrees(glide):13.1f}"
+            )
 
     print(f"\nclosed loop (autopilot), 6 km legs; climb {args.climb_deg:g} deg, descent {args.dive_deg:g} deg")
-    print(f"{'case':<22} {'TAS m/s':>7} {'|dV| mean':>9} {'|dV| max':>8} {'|dh| mean':>9} {'|dh| max':>8} "
-          f"{'max thr':>7}  result")
+    print(
+        f"{'case':<22} {'TAS m/s':>7} {'|dV| mean':>9} {'|dV| max':>8} {'|dh| mean':>9} {'|dh| max':>8} "
+        f"{'max thr':>7}  result"
+    )
     climb_m = 6000.0 * math.tan(math.radians(args.climb_deg))
     dive_m = 6000.0 * math.tan(math.radians(args.dive_deg))
-    cases = [("level 4.3 km", 300.0, 300.0), ("level 5.0 km", 1000.0, 1000.0),
-             ("climb from 4.3 km", 300.0, 300.0 + climb_m), ("descent from 4.9 km", 900.0, 900.0 - dive_m)]
+    cases = [
+        ("level 4.3 km", 300.0, 300.0),
+        ("level 5.0 km", 1000.0, 1000.0),
+        ("climb from 4.3 km", 300.0, 300.0 + climb_m),
+        ("descent from 4.9 km", 900.0, 900.0 - dive_m),
+    ]
     for label, z0, z1 in cases:
         for tas in (40.0, 50.0, 60.0):
             sm, sx, am, ax, thr, fail = closed_loop(args.aircraft, z0, z1, tas, args.climb_deg, args.dive_deg)

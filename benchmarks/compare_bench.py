@@ -84,8 +84,10 @@ def total_evaluations(algorithm: str, params) -> int:
 def matched_params(algorithm: str, params, budget: int):
     """The scenario's parameters with Nc1max raised as far as the budget allows."""
     p = params
-    while total_evaluations(algorithm, dataclasses.replace(p, map_compass_iterations=p.map_compass_iterations + 1)) \
-            <= budget:
+    while (
+        total_evaluations(algorithm, dataclasses.replace(p, map_compass_iterations=p.map_compass_iterations + 1))
+        <= budget
+    ):
         p = dataclasses.replace(p, map_compass_iterations=p.map_compass_iterations + 1)
     return p
 
@@ -131,10 +133,20 @@ def shortest_job(args, texts: dict[str, str] | None = None):
     r = shortest_path(problems[uav], e.start_m, e.target_m)
     wall = time.perf_counter() - t0
     v = problems[uav].evaluate(r.waypoints_m).violations
-    return {"scenario": s.name, "uav": uav, "name": s.uavs[uav].name, "length_m": r.length_m,
-            "straight_m": float(np.linalg.norm(e.target_m - e.start_m)), "status": r.status,
-            "turn_ok": r.turn_ok, "vertices": len(r.waypoints_m), "expansions": r.expansions, "wall_s": wall,
-            "min_leg_short_m": float(v["min_leg_m"]), "waypoints_m": r.waypoints_m.tolist()}
+    return {
+        "scenario": s.name,
+        "uav": uav,
+        "name": s.uavs[uav].name,
+        "length_m": r.length_m,
+        "straight_m": float(np.linalg.norm(e.target_m - e.start_m)),
+        "status": r.status,
+        "turn_ok": r.turn_ok,
+        "vertices": len(r.waypoints_m),
+        "expansions": r.expansions,
+        "wall_s": wall,
+        "min_leg_short_m": float(v["min_leg_m"]),
+        "waypoints_m": r.waypoints_m.tolist(),
+    }
 
 
 def run_job(args, texts: dict[str, str] | None = None):
@@ -167,13 +179,26 @@ def run_job(args, texts: dict[str, str] | None = None):
     uavs = []
     for p, e, x in zip(problems, encodings, r.X, strict=True):
         ev = p.evaluate(e.decode(x))
-        uavs.append({"objective": float(ev.objective), "fitness": float(ev.fitness),
-                     "length_m": float(ev.length_m), "feasible": bool(ev.feasible)})
-    return {"scenario": s.name, "algorithm": algorithm, "seed": seed, "wall_s": wall,
-            "evaluations": int(r.evaluations), "evaluations_per_uav": int(r.evaluations // len(problems)),
-            "budget_per_uav": budget, "uavs": uavs,
-            "at_fractions": best_at(schedule, hist, budget, FRACTIONS).sum(0).tolist(),
-            "curve": best_at(schedule, hist, budget, CURVE).sum(0).tolist()}
+        uavs.append(
+            {
+                "objective": float(ev.objective),
+                "fitness": float(ev.fitness),
+                "length_m": float(ev.length_m),
+                "feasible": bool(ev.feasible),
+            }
+        )
+    return {
+        "scenario": s.name,
+        "algorithm": algorithm,
+        "seed": seed,
+        "wall_s": wall,
+        "evaluations": int(r.evaluations),
+        "evaluations_per_uav": int(r.evaluations // len(problems)),
+        "budget_per_uav": budget,
+        "uavs": uavs,
+        "at_fractions": best_at(schedule, hist, budget, FRACTIONS).sum(0).tolist(),
+        "curve": best_at(schedule, hist, budget, CURVE).sum(0).tolist(),
+    }
 
 
 # ----------------------------------------------------------------------------- report
@@ -219,17 +244,23 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
     for name in scenarios:
         sp = sorted((x for x in shortest if x["scenario"] == name), key=lambda x: x["uav"])
         sp_len = np.array([x["length_m"] for x in sp])
-        sub = {a: sorted((r for r in rows if r["scenario"] == name and r["algorithm"] == a), key=lambda r: r["seed"])
-               for a in algorithms}
+        sub = {
+            a: sorted((r for r in rows if r["scenario"] == name and r["algorithm"] == a), key=lambda r: r["seed"])
+            for a in algorithms
+        }
         sub = {a: v for a, v in sub.items() if v}
         n_seeds = max(len(v) for v in sub.values())
         budget = next(iter(sub.values()))[0]["budget_per_uav"]
         out.append(f"\n## {name}\n")
-        out.append(f"{n_seeds} seeds per algorithm, independent planning, budget {budget} fitness evaluations per UAV "
-                   f"(CM-PIO's). Objective summed over the {len(sp)} UAVs (= eq 16 fitness when feasible); length "
-                   "ratio = sum of path lengths / sum of shortest feasible lengths. Median | IQR | best.\n")
-        out.append("| algorithm | evals/UAV | set feasible | UAV feasible | objective median | IQR | best | "
-                   "length ratio median | IQR | best | wall median s | evals/s |")
+        out.append(
+            f"{n_seeds} seeds per algorithm, independent planning, budget {budget} fitness evaluations per UAV "
+            f"(CM-PIO's). Objective summed over the {len(sp)} UAVs (= eq 16 fitness when feasible); length "
+            "ratio = sum of path lengths / sum of shortest feasible lengths. Median | IQR | best.\n"
+        )
+        out.append(
+            "| algorithm | evals/UAV | set feasible | UAV feasible | objective median | IQR | best | "
+            "length ratio median | IQR | best | wall median s | evals/s |"
+        )
         out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for a, rs in sub.items():
             obj = [sum(u["objective"] for u in r["uavs"]) for r in rs]
@@ -238,21 +269,29 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
             uav_ok = sum(u["feasible"] for r in rs for u in r["uavs"])
             wall = np.median([r["wall_s"] for r in rs])
             eps = np.median([r["evaluations"] / r["wall_s"] for r in rs])
-            out.append(f"| {a} | {rs[0]['evaluations_per_uav']} | {set_ok}/{len(rs)} | "
-                       f"{uav_ok}/{len(rs) * len(sp)} | {fmt_med(obj)} | {fmt_med(ratio, nd=4)} | "
-                       f"{wall:.2f} | {eps:,.0f} |")
+            out.append(
+                f"| {a} | {rs[0]['evaluations_per_uav']} | {set_ok}/{len(rs)} | "
+                f"{uav_ok}/{len(rs) * len(sp)} | {fmt_med(obj)} | {fmt_med(ratio, nd=4)} | "
+                f"{wall:.2f} | {eps:,.0f} |"
+            )
 
-        out.append("\nPer UAV: shortest feasible length (Theta*, km) and each algorithm's median length ratio "
-                   "L / L_shortest (feasible and infeasible runs alike).\n")
+        out.append(
+            "\nPer UAV: shortest feasible length (Theta*, km) and each algorithm's median length ratio "
+            "L / L_shortest (feasible and infeasible runs alike).\n"
+        )
         out.append("| UAV | shortest km | straight km | " + " | ".join(sub) + " |")
         out.append("|---|---|---|" + "---|" * len(sub))
         for i, x in enumerate(sp):
             meds = [np.median([r["uavs"][i]["length_m"] / x["length_m"] for r in rs]) for rs in sub.values()]
-            out.append(f"| {x['name']} | {x['length_m'] / 1000:.3f} | {x['straight_m'] / 1000:.3f} | "
-                       + " | ".join(f"{m:.4f}" for m in meds) + " |")
+            out.append(
+                f"| {x['name']} | {x['length_m'] / 1000:.3f} | {x['straight_m'] / 1000:.3f} | "
+                + " | ".join(f"{m:.4f}" for m in meds)
+                + " |"
+            )
 
-        out.append("\nConvergence: median over seeds of the summed best objective after 25/50/75/100 % of the "
-                   "budget.\n")
+        out.append(
+            "\nConvergence: median over seeds of the summed best objective after 25/50/75/100 % of the budget.\n"
+        )
         out.append("| algorithm | 25 % | 50 % | 75 % | 100 % |")
         out.append("|---|---|---|---|---|")
         for a, rs in sub.items():
@@ -275,9 +314,11 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
                     w, p = float(res.statistic), float(res.pvalue)
                 tests.append((a, len(seeds), float(np.median(d)), int((d > 0).sum()), w, p))
             adj = holm([t[5] for t in tests])
-            out.append("\nPaired Wilcoxon signed-rank test (two-sided), CM-PIO against each algorithm on the summed "
-                       "objective, paired by seed; Holm-corrected over the rows. Difference = other - CM-PIO "
-                       "(> 0: CM-PIO better).\n")
+            out.append(
+                "\nPaired Wilcoxon signed-rank test (two-sided), CM-PIO against each algorithm on the summed "
+                "objective, paired by seed; Holm-corrected over the rows. Difference = other - CM-PIO "
+                "(> 0: CM-PIO better).\n"
+            )
             out.append("| CM-PIO vs | pairs | median difference | CM-PIO better in | W | p | p (Holm) | verdict |")
             out.append("|---|---|---|---|---|---|---|---|")
             for (a, n, md, wins, w, p), pa in zip(tests, adj, strict=True):
@@ -286,23 +327,33 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
                 if name.startswith("plateau") and a in ("pio", "pio-table4", "pso", "de"):
                     checks.append(f"- {name}: CM-PIO vs {a}: median difference {md:.2f}, Holm p = {pa:.2g} ({verdict})")
             if name.startswith("plateau"):
-                worst = max(np.median([r["uavs"][i]["length_m"] / x["length_m"] for r in sub["cm-pio"]])
-                            for i, x in enumerate(sp))
-                checks.append(f"- {name}: CM-PIO's worst per-UAV median length ratio {worst:.4f} "
-                              f"({(worst - 1) * 100:.2f} % above the shortest; target 2 %, limit 5 %)")
+                worst = max(
+                    np.median([r["uavs"][i]["length_m"] / x["length_m"] for r in sub["cm-pio"]])
+                    for i, x in enumerate(sp)
+                )
+                checks.append(
+                    f"- {name}: CM-PIO's worst per-UAV median length ratio {worst:.4f} "
+                    f"({(worst - 1) * 100:.2f} % above the shortest; target 2 %, limit 5 %)"
+                )
 
     out.append("\n## Shortest feasible paths (the yardstick)\n")
-    out.append("Theta* on a 200 m x 50 m lattice, string pulling and vertex relaxation "
-               "(planner/baselines/shortest.py). "
-               "Enforced: terrain clearance, ceiling, wind spheres, bounds, climb/dive per leg (PathProblem's own "
-               "check), turn limit between the legs built; not enforced: minimal leg length.\n")
-    out.append("| scenario | UAV | length km | straight km | status | turns ok | vertices | legs below l_min (m short) "
-               "| expansions | wall s |")
+    out.append(
+        "Theta* on a 200 m x 50 m lattice, string pulling and vertex relaxation "
+        "(planner/baselines/shortest.py). "
+        "Enforced: terrain clearance, ceiling, wind spheres, bounds, climb/dive per leg (PathProblem's own "
+        "check), turn limit between the legs built; not enforced: minimal leg length.\n"
+    )
+    out.append(
+        "| scenario | UAV | length km | straight km | status | turns ok | vertices | legs below l_min (m short) "
+        "| expansions | wall s |"
+    )
     out.append("|---|---|---|---|---|---|---|---|---|---|")
     for x in sorted(shortest, key=lambda x: (scenarios.index(x["scenario"]), x["uav"])):
-        out.append(f"| {x['scenario']} | {x['name']} | {x['length_m'] / 1000:.3f} | {x['straight_m'] / 1000:.3f} | "
-                   f"{x['status']} | {x['turn_ok']} | {x['vertices']} | {x['min_leg_short_m']:.0f} | "
-                   f"{x['expansions']} | {x['wall_s']:.2f} |")
+        out.append(
+            f"| {x['scenario']} | {x['name']} | {x['length_m'] / 1000:.3f} | {x['straight_m'] / 1000:.3f} | "
+            f"{x['status']} | {x['turn_ok']} | {x['vertices']} | {x['min_leg_short_m']:.0f} | "
+            f"{x['expansions']} | {x['wall_s']:.2f} |"
+        )
     if checks:
         out.append("\n## Done-when checks (plateau scenarios)\n")
         out.extend(checks)
@@ -320,8 +371,12 @@ def plot(rows: list[dict], scenarios: list[str], algorithms: list[str], path: Pa
         for a in algorithms:
             rs = [r for r in rows if r["scenario"] == name and r["algorithm"] == a]
             if rs:
-                ax.plot(CURVE * 100, np.median([r["curve"] for r in rs], axis=0), label=a,
-                        ls="--" if a in ("pso", "de") else "-")
+                ax.plot(
+                    CURVE * 100,
+                    np.median([r["curve"] for r in rs], axis=0),
+                    label=a,
+                    ls="--" if a in ("pso", "de") else "-",
+                )
         ax.set_yscale("log")
         ax.set_title(name)
         ax.set_xlabel("% of the evaluation budget")
@@ -338,8 +393,9 @@ def main() -> None:
     ap.add_argument("--scenarios", nargs="*", default=sorted(str(p) for p in (ROOT / "scenarios").glob("*.toml")))
     ap.add_argument("--algorithms", nargs="*", default=list(ALGORITHMS))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--scheduler", default=None, help="Dask scheduler address (default: $CMPIO_SCHEDULER, else "
-                    "the local pool)")
+    ap.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (default: $CMPIO_SCHEDULER, else the local pool)"
+    )
     ap.add_argument("--out", type=Path, required=True, help="folder for tables.md, rows.json and convergence.png")
     a = ap.parse_args()
     from planner.scenario import load_scenario
@@ -358,10 +414,13 @@ def main() -> None:
     text = report(rows, shortest, names, a.algorithms)
     cmd = "python benchmarks/compare_bench.py " + " ".join(
         [f"--seeds {a.seeds}", f"--workers {a.workers}", f"--out {a.out}"]
-        + (["--algorithms " + " ".join(a.algorithms)] if a.algorithms != list(ALGORITHMS) else []))
-    head = (f"# Planner comparison\n\nCommand: `{cmd}`\n\n(benchmark wall time {time.perf_counter() - t0:.0f} s, "
-            f"on {where}, {os.cpu_count()} cores here; wall times are per run on one core "
-            "while the machine is shared.)\n")
+        + (["--algorithms " + " ".join(a.algorithms)] if a.algorithms != list(ALGORITHMS) else [])
+    )
+    head = (
+        f"# Planner comparison\n\nCommand: `{cmd}`\n\n(benchmark wall time {time.perf_counter() - t0:.0f} s, "
+        f"on {where}, {os.cpu_count()} cores here; wall times are per run on one core "
+        "while the machine is shared.)\n"
+    )
     print(head + text)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "rows.json").write_text(json.dumps({"rows": rows, "shortest": shortest}))

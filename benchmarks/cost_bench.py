@@ -54,15 +54,16 @@ def main() -> None:
         rates[n] = n / t_eval
         print(f"| {n:,} | {t_eval * 1e3:.2f} | {n / t_eval:,.0f} | {n / t_both:,.0f} | {feas:.2f} |")
     best_n = max(rates, key=rates.get)
-    print(f"\nBest: {rates[best_n]:,.0f} paths/s at {best_n:,} paths per call (target 100,000: "
-          f"{'met' if rates[best_n] >= 100_000 else 'not met'}).")
+    print(
+        f"\nBest: {rates[best_n]:,.0f} paths/s at {best_n:,} paths per call (target 100,000: "
+        f"{'met' if rates[best_n] >= 100_000 else 'not met'})."
+    )
     # Where the time goes, at the fastest batch size.
     n = best_n
     wp = e.decode(e.random_positions(rng, n))
     parts = {
         "violations (eq 1-5, terrain, wind)": lambda: p.violations(wp),
-        "  of which terrain": lambda: p._terrain_violation(
-            wp, np.linalg.norm(np.diff(wp, axis=-2)[..., :2], axis=-1)),
+        "  of which terrain": lambda: p._terrain_violation(wp, np.linalg.norm(np.diff(wp, axis=-2)[..., :2], axis=-1)),
         "threat distance (eq 13)": lambda: p.threat_distance_m(wp),
         "evaluate (all)": lambda: p.evaluate(wp),
     }

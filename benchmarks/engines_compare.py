@@ -49,8 +49,11 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int 
     result = plan_scenario(load_scenario(scen), algorithm="cm-pio", seed=seed, cooperative=True)
     (d / "scenario.toml").write_bytes(scen.read_bytes())
     (d / "plan.json").write_text(json.dumps(result.to_dict()))
-    lines = [f"### {name} (seed {seed}, {'feasible' if result.feasible else 'INFEASIBLE'} plan, "
-             f"T = {result.arrival_time_s:.1f} s)", ""]
+    lines = [
+        f"### {name} (seed {seed}, {'feasible' if result.feasible else 'INFEASIBLE'} plan, "
+        f"T = {result.arrival_time_s:.1f} s)",
+        "",
+    ]
     export_missions(d)
     t = time.perf_counter()
     jsb = fly_plan_dir(d, progress=False, keep_schedule=keep)
@@ -64,18 +67,24 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int 
     fa = json.loads((d / "flight-ardupilot.json").read_text())
     ja = {u["name"]: u for u in fj["uavs"]}
     aa = {u["name"]: u for u in fa["uavs"]}
-    lines += ["| UAV | T s | JSBSim arrival − T s | ArduPlane arrival − T s | ArduPlane − JSBSim s |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "| UAV | T s | JSBSim arrival − T s | ArduPlane arrival − T s | ArduPlane − JSBSim s |",
+        "|---|---|---|---|---|",
+    ]
     for u in sitl.result.uavs:
         planned = sitl.planned_s[u.name]
         ej = None if ja[u.name]["arrival_time_s"] is None else ja[u.name]["arrival_time_s"] - planned
         ea = None if aa[u.name]["arrival_time_s"] is None else aa[u.name]["arrival_time_s"] - planned
         diff = None if ej is None or ea is None else ea - ej
         lines.append(f"| {u.name} | {planned:.1f} | {_f(ej)} | {_f(ea)} | {_f(diff)} |")
-    lines += ["", f"spread: JSBSim {fj['arrival_spread_s']} s, ArduPlane {fa['arrival_spread_s']} s; smallest "
-              f"separation: JSBSim {fj['min_separation_m']} m, ArduPlane {fa['min_separation_m']} m; "
-              f"result: JSBSim {_verdict(jsb.passed)}, ArduPlane {_verdict(sitl.passed)}"
-              f" (wall time {t_jsb:.0f} s and {t_sitl:.0f} s)", ""]
+    lines += [
+        "",
+        f"spread: JSBSim {fj['arrival_spread_s']} s, ArduPlane {fa['arrival_spread_s']} s; smallest "
+        f"separation: JSBSim {fj['min_separation_m']} m, ArduPlane {fa['min_separation_m']} m; "
+        f"result: JSBSim {_verdict(jsb.passed)}, ArduPlane {_verdict(sitl.passed)}"
+        f" (wall time {t_jsb:.0f} s and {t_sitl:.0f} s)",
+        "",
+    ]
     for f in fa["failures"]:
         lines.append(f"- ArduPlane: {f}")
     for f in fj["failures"]:
@@ -105,9 +114,12 @@ def main() -> None:
     args = ap.parse_args()
     binary = find_binary(args.ardupilot)
     args.out.mkdir(parents=True, exist_ok=True)
-    lines = [f"# Schedule vs JSBSim vs ArduPlane SITL ({'with' if args.keep_schedule else 'without'} schedule "
-             "keeping)", "", f"`python benchmarks/engines_compare.py --seed {args.seed}"
-             f"{' --keep-schedule' if args.keep_schedule else ''}`", ""]
+    lines = [
+        f"# Schedule vs JSBSim vs ArduPlane SITL ({'with' if args.keep_schedule else 'without'} schedule keeping)",
+        "",
+        f"`python benchmarks/engines_compare.py --seed {args.seed}{' --keep-schedule' if args.keep_schedule else ''}`",
+        "",
+    ]
     md = args.out / ("engines-keep-schedule.md" if args.keep_schedule else "engines.md")
     sections = _sections(md.read_text()) if md.exists() else {}
     for name in args.scenarios:

@@ -49,8 +49,9 @@ def _fly(executor, shared: MonteCarloInputs, runs: int) -> tuple[float, dict]:
     seqs = np.random.SeedSequence(0).spawn(runs + 1)
     items = {k: (k, seqs[k]) for k in range(1, runs + 1)}
     t0 = time.perf_counter()
-    out = {k: (r[0].to_json(), tracks_json(r[1]))
-           for k, r in executor.map_unordered(fly_monte_carlo_run, shared, items)}
+    out = {
+        k: (r[0].to_json(), tracks_json(r[1])) for k, r in executor.map_unordered(fly_monte_carlo_run, shared, items)
+    }
     return time.perf_counter() - t0, out
 
 
@@ -75,8 +76,12 @@ def main() -> None:
             wall, ref = _fly(ex, shared, a.runs)
         rows.append((ex.description, up, wall, True))
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=a.workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                          silence_logs=40) as cluster, open_executor(cluster.scheduler_address) as ex:
+        with (
+            LocalCluster(
+                n_workers=a.workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            ) as cluster,
+            open_executor(cluster.scheduler_address) as ex,
+        ):
             up = time.perf_counter() - t0
             wall, got = _fly(ex, shared, a.runs)
             rows.append((f"Dask LocalCluster, {a.workers} worker processes x 1 thread", up, wall, got == ref))
@@ -86,15 +91,16 @@ def main() -> None:
                 up = time.perf_counter() - t0
                 wall, got = _fly(ex, shared, a.runs)
             rows.append((ex.description, up, wall, got == ref))
-    lines = ["# Monte Carlo executors\n",
-             f"Command: `python benchmarks/executor_bench.py --scenario {a.scenario} --runs {a.runs} "
-             f"--workers {a.workers}`  ",
-             f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
-             f"{platform.python_version()}; {a.runs} Monte Carlo runs of the seed-1 plan (JSBSim, 3 UAVs each).\n",
-             "| executor | start-up s | runs wall s | runs/s | same results as the local pool |",
-             "|---|---:|---:|---:|---|"]
-    lines += [f"| {d} | {u:.1f} | {w:.1f} | {a.runs / w:.3f} | {'yes' if same else 'NO'} |"
-              for d, u, w, same in rows]
+    lines = [
+        "# Monte Carlo executors\n",
+        f"Command: `python benchmarks/executor_bench.py --scenario {a.scenario} --runs {a.runs} "
+        f"--workers {a.workers}`  ",
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; {a.runs} Monte Carlo runs of the seed-1 plan (JSBSim, 3 UAVs each).\n",
+        "| executor | start-up s | runs wall s | runs/s | same results as the local pool |",
+        "|---|---:|---:|---:|---|",
+    ]
+    lines += [f"| {d} | {u:.1f} | {w:.1f} | {a.runs / w:.3f} | {'yes' if same else 'NO'} |" for d, u, w, same in rows]
     text = "\n".join(lines)
     print(text)
     if a.out:

@@ -34,8 +34,7 @@ PAPER = REPO / "scenarios" / "plateau_3uav_paper.toml"
 
 def realtime_factor(aircraft: str) -> tuple[float, float]:
     s = flat_scenario()
-    pts = [(0, 0, 300), (6000, 0, 300), (6000, 6000, 400), (12000, 6000, 400), (12000, 12000, 300),
-           (18000, 12000, 300)]
+    pts = [(0, 0, 300), (6000, 0, 300), (6000, 6000, 400), (12000, 6000, 400), (12000, 12000, 300), (18000, 12000, 300)]
     route = route_from_mission(make_mission(s.origin, pts, [50.0] * 5, 100.0), s.origin, 50.0)
     setup = UavSetup("A", 1, aircraft, s.profiles[0], route, 1)
     t0 = time.perf_counter()

@@ -29,11 +29,21 @@ def one(args):
     r = plan_scenario(s, algorithm, seed, cooperative)
     wall = time.perf_counter() - t0
     d = r.to_dict()
-    return {"scenario": s.name, "algorithm": algorithm, "seed": seed, "cooperative": cooperative,
-            "wall_s": wall, "feasible": d["feasible"], "T": d["arrival_time_s"], "reasons": d["reasons"],
-            "evaluations": d["evaluations"], "separation": d["separation"],
-            "uavs": [{k: u[k] for k in ("name", "length_m", "fitness", "feasible", "window_s", "speed_mps")}
-                     for u in d["uavs"]]}
+    return {
+        "scenario": s.name,
+        "algorithm": algorithm,
+        "seed": seed,
+        "cooperative": cooperative,
+        "wall_s": wall,
+        "feasible": d["feasible"],
+        "T": d["arrival_time_s"],
+        "reasons": d["reasons"],
+        "evaluations": d["evaluations"],
+        "separation": d["separation"],
+        "uavs": [
+            {k: u[k] for k in ("name", "length_m", "fitness", "feasible", "window_s", "speed_mps")} for u in d["uavs"]
+        ],
+    }
 
 
 def q(values, p):
@@ -46,10 +56,14 @@ def report(rows: list[dict], scenarios: list[str]) -> str:
         out.append(f"\n### {name}\n")
         sub = [r for r in rows if r["scenario"] == name]
         n_seeds = len({r["seed"] for r in sub})
-        out.append(f"{n_seeds} seeds per row. Fitness is eq 16 (metres-weighted); length in km; wall time of one "
-                   "whole plan (all UAVs) on one core.\n")
-        out.append("| mode | algorithm | set feasible | UAV | UAV feasible | fitness median | best | worst | "
-                   "length median km | best | worst | wall median s |")
+        out.append(
+            f"{n_seeds} seeds per row. Fitness is eq 16 (metres-weighted); length in km; wall time of one "
+            "whole plan (all UAVs) on one core.\n"
+        )
+        out.append(
+            "| mode | algorithm | set feasible | UAV | UAV feasible | fitness median | best | worst | "
+            "length median km | best | worst | wall median s |"
+        )
         out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for coop in (False, True):
             for alg in ("pio", "cm-pio"):
@@ -66,12 +80,16 @@ def report(rows: list[dict], scenarios: list[str]) -> str:
                     out.append(
                         f"| {mode} | {alg} | {set_ok}/{len(rs)} | {u['name']} | {ok}/{len(rs)} | "
                         f"{np.median(fit):.1f} | {min(fit):.1f} | {max(fit):.1f} | {np.median(ln):.3f} | "
-                        f"{min(ln):.3f} | {max(ln):.3f} | {wall:.2f} |")
+                        f"{min(ln):.3f} | {max(ln):.3f} | {wall:.2f} |"
+                    )
         coop = [r for r in sub if r["cooperative"] and r["algorithm"] == "cm-pio"]
         ind = [r for r in sub if not r["cooperative"] and r["algorithm"] == "cm-pio"]
         if coop and ind:
-            out.append("\nCM-PIO, median over seeds: lengths without and with cooperation, arrival windows, T"
-                       + (" (paper's Table 6 beside)" if name == "plateau_3uav_paper" else "") + "\n")
+            out.append(
+                "\nCM-PIO, median over seeds: lengths without and with cooperation, arrival windows, T"
+                + (" (paper's Table 6 beside)" if name == "plateau_3uav_paper" else "")
+                + "\n"
+            )
             hdr = "| UAV | without km | with km | window s (median) | speed m/s |"
             sep = "|---|---|---|---|---|"
             if name == "plateau_3uav_paper":
@@ -81,20 +99,24 @@ def report(rows: list[dict], scenarios: list[str]) -> str:
             out.append(sep)
             for i, u in enumerate(coop[0]["uavs"]):
                 w = np.median([r["uavs"][i]["window_s"] for r in coop], axis=0)
-                line = (f"| {u['name']} | {np.median([r['uavs'][i]['length_m'] for r in ind]) / 1000:.3f} | "
-                        f"{np.median([r['uavs'][i]['length_m'] for r in coop]) / 1000:.3f} | "
-                        f"{w[0]:.1f}-{w[1]:.1f} | {np.median([r['uavs'][i]['speed_mps'] for r in coop]):.2f} |")
+                line = (
+                    f"| {u['name']} | {np.median([r['uavs'][i]['length_m'] for r in ind]) / 1000:.3f} | "
+                    f"{np.median([r['uavs'][i]['length_m'] for r in coop]) / 1000:.3f} | "
+                    f"{w[0]:.1f}-{w[1]:.1f} | {np.median([r['uavs'][i]['speed_mps'] for r in coop]):.2f} |"
+                )
                 if name == "plateau_3uav_paper" and u["name"] in PAPER_TABLE6:
                     line += f" {PAPER_TABLE6[u['name']][0]:.3f} | {PAPER_TABLE6[u['name']][1]:.3f} |"
                 out.append(line)
             ts = [r["T"] for r in coop if r["T"] is not None]
             sep_e = [min(p["min_early_m"] for p in r["separation"]) for r in coop if r["separation"]]
             sep_l = [min(p["min_late_m"] for p in r["separation"]) for r in coop if r["separation"]]
-            out.append(f"\nCommon arrival time T: median {np.median(ts):.1f} s (range {min(ts):.1f}-{max(ts):.1f}). "
-                       f"Closest pair before 80 %: median {np.median(sep_e):.0f} m, worst {min(sep_e):.0f} m; "
-                       f"after: median {np.median(sep_l):.0f} m, worst {min(sep_l):.0f} m. "
-                       f"Wall time median {np.median([r['wall_s'] for r in coop]):.2f} s, "
-                       f"max {max(r['wall_s'] for r in coop):.2f} s.")
+            out.append(
+                f"\nCommon arrival time T: median {np.median(ts):.1f} s (range {min(ts):.1f}-{max(ts):.1f}). "
+                f"Closest pair before 80 %: median {np.median(sep_e):.0f} m, worst {min(sep_e):.0f} m; "
+                f"after: median {np.median(sep_l):.0f} m, worst {min(sep_l):.0f} m. "
+                f"Wall time median {np.median([r['wall_s'] for r in coop]):.2f} s, "
+                f"max {max(r['wall_s'] for r in coop):.2f} s."
+            )
             bad = [r for r in coop if not r["feasible"]]
             for r in bad:
                 out.append(f"- seed {r['seed']} infeasible: {'; '.join(r['reasons'][:3])}")
@@ -109,8 +131,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="also write rows.json and tables.md here")
     a = ap.parse_args()
-    jobs = [(p, alg, seed, coop) for p in a.scenarios for coop in (False, True) for alg in a.algorithms
-            for seed in range(a.seeds)]
+    jobs = [
+        (p, alg, seed, coop)
+        for p in a.scenarios
+        for coop in (False, True)
+        for alg in a.algorithms
+        for seed in range(a.seeds)
+    ]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as ex:
         rows = list(ex.map(one, jobs, chunksize=4))

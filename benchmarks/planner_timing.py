@@ -1,6 +1,6 @@
 """Planning wall time on one core, serially (no other work on the machine): median over seeds.
 
-    python benchmarks/planner_timing.py [--seeds 10]
+python benchmarks/planner_timing.py [--seeds 10]
 """
 
 from __future__ import annotations
@@ -36,8 +36,11 @@ def main() -> None:
                     walls.append(time.perf_counter() - t0)
                     evals = r.evaluations
                 mode = "cooperative" if coop else "independent"
-                print(f"| {s.name} | {len(sc.uavs)} ({label}) | {mode} | {alg} | {evals} | {np.median(walls):.2f} | "
-                      f"{max(walls):.2f} | {evals / np.median(walls):,.0f} |", flush=True)
+                print(
+                    f"| {s.name} | {len(sc.uavs)} ({label}) | {mode} | {alg} | {evals} | {np.median(walls):.2f} | "
+                    f"{max(walls):.2f} | {evals / np.median(walls):,.0f} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

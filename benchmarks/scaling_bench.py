@@ -45,8 +45,9 @@ def west_east(n: int, spacing_m: float = 1000.0) -> dict:
         for x, z in ((0.0, 300.0), (x_end, 1000.0)):
             floor = float(terrain_height_m(s0.terrain, np.array([x]), np.array([y]))[0]) + prof.min_clearance_m
             zs.append(min(max(z, np.ceil(floor + 20.0)), prof.ceiling_m))
-        uavs.append({"name": f"U{i + 1:02d}", "profile": prof.name, "start_m": [0.0, y, zs[0]],
-                     "target_m": [x_end, y, zs[1]]})
+        uavs.append(
+            {"name": f"U{i + 1:02d}", "profile": prof.name, "start_m": [0.0, y, zs[0]], "target_m": [x_end, y, zs[1]]}
+        )
     raw["uavs"] = uavs
     return raw
 
@@ -60,8 +61,14 @@ def timed(scenario, seeds: int) -> dict:
         evals.append(r.evaluations)
         feas += r.feasible
     w = float(np.median(walls))
-    return {"wall_s": w, "max_s": max(walls), "evaluations": int(np.median(evals)), "eps": float(np.median(evals)) / w,
-            "feasible": feas, "seeds": seeds}
+    return {
+        "wall_s": w,
+        "max_s": max(walls),
+        "evaluations": int(np.median(evals)),
+        "eps": float(np.median(evals)) / w,
+        "feasible": feas,
+        "seeds": seeds,
+    }
 
 
 def slope(x, y) -> float:
@@ -82,12 +89,17 @@ def main() -> None:
     for n in a.uavs:
         r = timed(scenario_from_dict(west_east(n), f"west_east_{n}.toml"), a.seeds)
         res.append(r)
-        print(f"| {n} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "
-              f"{r['wall_s'] / n:.2f} | {r['feasible']}/{r['seeds']} |", flush=True)
+        print(
+            f"| {n} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "
+            f"{r['wall_s'] / n:.2f} | {r['feasible']}/{r['seeds']} |",
+            flush=True,
+        )
     if len(res) > 1:
-        print(f"\nWall time grows as N^{slope(a.uavs, [r['wall_s'] for r in res]):.2f} in the number of UAVs N "
-              f"(log-log fit; evaluations grow as N^1, so the cost per evaluation grows as "
-              f"N^{slope(a.uavs, [r['wall_s'] / r['evaluations'] for r in res]):.2f}).")
+        print(
+            f"\nWall time grows as N^{slope(a.uavs, [r['wall_s'] for r in res]):.2f} in the number of UAVs N "
+            f"(log-log fit; evaluations grow as N^1, so the cost per evaluation grows as "
+            f"N^{slope(a.uavs, [r['wall_s'] / r['evaluations'] for r in res]):.2f})."
+        )
 
     print("\n| waypoints | evaluations | wall median s | wall max s | evaluations/s | plans feasible |")
     print("|---|---|---|---|---|---|")
@@ -98,12 +110,17 @@ def main() -> None:
         r_["algorithm"]["waypoints"] = n_wp
         r = timed(scenario_from_dict(r_, PAPER), a.seeds)
         res.append(r)
-        print(f"| {n_wp} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "
-              f"{r['feasible']}/{r['seeds']} |", flush=True)
+        print(
+            f"| {n_wp} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "
+            f"{r['feasible']}/{r['seeds']} |",
+            flush=True,
+        )
     if len(res) > 1:
-        print(f"\nWall time grows as n_wp^{slope(a.waypoints, [r['wall_s'] for r in res]):.2f} in the number of "
-              "waypoints (same number of evaluations; the cost per path grows with its legs and the cooperative "
-              "separation check with the legs of both paths).")
+        print(
+            f"\nWall time grows as n_wp^{slope(a.waypoints, [r['wall_s'] for r in res]):.2f} in the number of "
+            "waypoints (same number of evaluations; the cost per path grows with its legs and the cooperative "
+            "separation check with the legs of both paths)."
+        )
 
 
 if __name__ == "__main__":

@@ -89,8 +89,9 @@ def _plan_dir(path: Path) -> Path:
         raise CliError(f"{path}: no such plan folder (run `cmpio plan SCENARIO --out {path}` first)")
     for name in ("plan.json", "scenario.toml"):
         if not (path / name).is_file():
-            raise CliError(f"{path}: not a plan folder, {name} is missing "
-                           f"(run `cmpio plan SCENARIO --out {path}` first)")
+            raise CliError(
+                f"{path}: not a plan folder, {name} is missing (run `cmpio plan SCENARIO --out {path}` first)"
+            )
     if path.resolve() not in _LOCKED:
         _lock(path)
     return path
@@ -114,8 +115,7 @@ def _progress(desc: str):
 # ---------------------------------------------------------------------------- steps
 
 
-def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool,
-            force: bool = False) -> dict:
+def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool, force: bool = False) -> dict:
     """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
     from planner.plan import plan_scenario
     from planner.resources import check_plan_resources
@@ -126,8 +126,7 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
     try:
-        result = plan_scenario(scenario, algorithm=algorithm, seed=seed, cooperative=not independent,
-                               callback=callback)
+        result = plan_scenario(scenario, algorithm=algorithm, seed=seed, cooperative=not independent, callback=callback)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -135,32 +134,40 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     plan["scenario_file"] = scenario_path.name
     write_bytes_atomic(out / "scenario.toml", scenario_path.read_bytes())
     write_json_atomic(out / "plan.json", plan)
-    write_json_atomic(out / "timing.json", {"planning_wall_s": round(wall, 3),
-                                            "evaluations_per_s": round(result.evaluations / wall, 1)})
+    write_json_atomic(
+        out / "timing.json",
+        {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)},
+    )
     return plan
 
 
 def _print_plan(plan: dict, out: Path) -> None:
-    click.echo(f"plan {plan['scenario']} ({plan['algorithm']}, {plan['mode']}, seed {plan['seed']}): "
-               f"{'feasible' if plan['feasible'] else 'INFEASIBLE'}"
-               + (f", common arrival T = {plan['arrival_time_s']:.1f} s" if plan["arrival_time_s"] else ""))
+    click.echo(
+        f"plan {plan['scenario']} ({plan['algorithm']}, {plan['mode']}, seed {plan['seed']}): "
+        f"{'feasible' if plan['feasible'] else 'INFEASIBLE'}"
+        + (f", common arrival T = {plan['arrival_time_s']:.1f} s" if plan["arrival_time_s"] else "")
+    )
     click.echo(f"  {'UAV':<8} {'length km':>9} {'speed m/s':>9} {'window s':>17} {'fitness':>10} feasible")
     for u in plan["uavs"]:
         w = u["window_s"]
-        click.echo(f"  {u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
-                   f"{w[0]:>8.1f}-{w[1]:<8.1f} {u['fitness']:>10.1f} {'yes' if u['feasible'] else 'NO'}")
+        click.echo(
+            f"  {u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
+            f"{w[0]:>8.1f}-{w[1]:<8.1f} {u['fitness']:>10.1f} {'yes' if u['feasible'] else 'NO'}"
+        )
     for r in plan["reasons"]:
         click.echo(f"  reason: {r}")
     click.echo(f"  written: {out / 'plan.json'}")
 
 
-def do_missions(plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool,
-                start_time: str | None = None) -> list[Path]:
+def do_missions(
+    plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool, start_time: str | None = None
+) -> list[Path]:
     from mission.export import export_missions
     from mission.reader import read_schedule
 
-    files = export_missions(plan_dir, alt_frame=alt_frame, firmware=firmware,
-                            allow_infeasible=allow_infeasible, start_time_utc=start_time)
+    files = export_missions(
+        plan_dir, alt_frame=alt_frame, firmware=firmware, allow_infeasible=allow_infeasible, start_time_utc=start_time
+    )
     schedules = [read_schedule(f) for f in files if f.name.endswith(".schedule.json")]
     names = {sched["name"] for sched in schedules}
     seen: set[str] = set()  # a pair's warning is in both schedules and starts with a name: printed once
@@ -184,37 +191,75 @@ ALGORITHMS = click.Choice(["cm-pio", "pio"])
 # Options shared by several commands.
 SCENARIO_ARG = click.argument("scenario", type=click.Path(path_type=Path))
 OUT_OPT = click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Output folder.")
-SEED_PLAN_OPT = click.option("--seed", default=1, show_default=True, type=click.IntRange(0, 2**32 - 1),
-                             help="Seed of the planner's random generator: the same seed gives the same plan, "
-                                  "byte for byte.")
-ALGORITHM_OPT = click.option("--algorithm", default="cm-pio", show_default=True, type=ALGORITHMS,
-                             help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO.")
-ALLOW_INFEASIBLE_OPT = click.option("--allow-infeasible", is_flag=True,
-                                    help="Write mission files even for an infeasible plan.")
-ALT_FRAME_OPT = click.option("--alt-frame", default="relative", show_default=True, type=ALT_FRAMES,
-                             help="Mission altitudes above home (MAV_FRAME_GLOBAL_RELATIVE_ALT) or above mean sea "
-                                  "level (MAV_FRAME_GLOBAL).")
-FIRMWARE_OPT = click.option("--firmware", default="ardupilot", show_default=True, type=FIRMWARES,
-                            help="Autopilot the missions are written for (the items and .parm differ).")
+SEED_PLAN_OPT = click.option(
+    "--seed",
+    default=1,
+    show_default=True,
+    type=click.IntRange(0, 2**32 - 1),
+    help="Seed of the planner's random generator: the same seed gives the same plan, byte for byte.",
+)
+ALGORITHM_OPT = click.option(
+    "--algorithm",
+    default="cm-pio",
+    show_default=True,
+    type=ALGORITHMS,
+    help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO.",
+)
+ALLOW_INFEASIBLE_OPT = click.option(
+    "--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan."
+)
+ALT_FRAME_OPT = click.option(
+    "--alt-frame",
+    default="relative",
+    show_default=True,
+    type=ALT_FRAMES,
+    help="Mission altitudes above home (MAV_FRAME_GLOBAL_RELATIVE_ALT) or above mean sea level (MAV_FRAME_GLOBAL).",
+)
+FIRMWARE_OPT = click.option(
+    "--firmware",
+    default="ardupilot",
+    show_default=True,
+    type=FIRMWARES,
+    help="Autopilot the missions are written for (the items and .parm differ).",
+)
 INDEPENDENT_OPT = click.option("--independent", is_flag=True, help="Plan each UAV on its own (no cooperation).")
-RUNS_OPT = click.option("--runs", default=1, show_default=True, type=click.IntRange(1, 1000),
-                        help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind "
-                             "scale and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).")
-KEEP_SCHEDULE_OPT = click.option("--keep-schedule", is_flag=True,
-                                 help="The ground station trims each UAV's airspeed in flight to hold its schedule, "
-                                      "in either engine and every run (default: the mission files alone).")
-SCHEDULER_OPT = click.option("--scheduler", default=None, metavar="ADDRESS",
-                             help="Fly the Monte Carlo runs on the Dask cluster whose scheduler is at ADDRESS "
-                                  "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
-                                  "processes). Same seed, same results on either.")
+RUNS_OPT = click.option(
+    "--runs",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 1000),
+    help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind "
+    "scale and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).",
+)
+KEEP_SCHEDULE_OPT = click.option(
+    "--keep-schedule",
+    is_flag=True,
+    help="The ground station trims each UAV's airspeed in flight to hold its schedule, "
+    "in either engine and every run (default: the mission files alone).",
+)
+SCHEDULER_OPT = click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="Fly the Monte Carlo runs on the Dask cluster whose scheduler is at ADDRESS "
+    "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
+    "processes). Same seed, same results on either.",
+)
 AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
 PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
-START_TIME_OPT = click.option("--start-time", "start_time", default=None,
-                              help="Common route start, ISO 8601 UTC (e.g. 2030-05-01T06:30:00Z), written into "
-                                   "every schedule; must be in the future. Default: none (relative times).")
-FORCE_OPT = click.option("--force", is_flag=True,
-                         help="Plan even where the resource estimate says it needs more than half of this machine's "
-                              "memory or more than 2 hours.")
+START_TIME_OPT = click.option(
+    "--start-time",
+    "start_time",
+    default=None,
+    help="Common route start, ISO 8601 UTC (e.g. 2030-05-01T06:30:00Z), written into "
+    "every schedule; must be in the future. Default: none (relative times).",
+)
+FORCE_OPT = click.option(
+    "--force",
+    is_flag=True,
+    help="Plan even where the resource estimate says it needs more than half of this machine's "
+    "memory or more than 2 hours.",
+)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -236,8 +281,7 @@ def cli(debug: bool) -> None:
 @FIRMWARE_OPT
 @START_TIME_OPT
 @FORCE_OPT
-def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time,
-         force) -> None:
+def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time, force) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
     p = do_plan(scenario, out, seed, algorithm, independent, force)
     _print_plan(p, out)
@@ -266,37 +310,72 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 @cli.command()
 @PLAN_DIR_ARG
 @AIRCRAFT_OPT
-@click.option("--wind-scale", default=1.0, show_default=True, type=click.FloatRange(0.0, 5.0),
-              help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).")
+@click.option(
+    "--wind-scale",
+    default=1.0,
+    show_default=True,
+    type=click.FloatRange(0.0, 5.0),
+    help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).",
+)
 @RUNS_OPT
-@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
-              help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors); not the "
-                   "planner's seed.")
-@click.option("--engine", default="jsbsim", show_default=True, type=click.Choice(["jsbsim", "ardupilot"]),
-              help="Flight engine: our JSBSim model and autopilot, or the real ArduPlane flight code (SITL).")
-@click.option("--ardupilot", "ardupilot", default=None, type=click.Path(path_type=Path),
-              help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).")
-@click.option("--speedup", default=None, type=click.IntRange(1, 200),
-              help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).")
+@click.option(
+    "--seed",
+    default=0,
+    show_default=True,
+    type=click.IntRange(0, 2**32 - 1),
+    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors); not the planner's seed.",
+)
+@click.option(
+    "--engine",
+    default="jsbsim",
+    show_default=True,
+    type=click.Choice(["jsbsim", "ardupilot"]),
+    help="Flight engine: our JSBSim model and autopilot, or the real ArduPlane flight code (SITL).",
+)
+@click.option(
+    "--ardupilot",
+    "ardupilot",
+    default=None,
+    type=click.Path(path_type=Path),
+    help="ArduPlane SITL binary for --engine ardupilot (default: $CMPIO_ARDUPLANE).",
+)
+@click.option(
+    "--speedup",
+    default=None,
+    type=click.IntRange(1, 200),
+    help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).",
+)
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
 @SCHEDULER_OPT
-def fly(plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force,
-        scheduler) -> None:
+def fly(
+    plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force, scheduler
+) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
 
         if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None:
-            raise CliError("--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
-                           "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine")
+            raise CliError(
+                "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
+                "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine"
+            )
         report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True, keep_schedule=keep_schedule)
     else:
         from flightsim.jsbsim_engine import fly_plan_dir
 
-        report = fly_plan_dir(d, aircraft=aircraft, wind_scale=wind_scale, runs=runs, seed=seed, progress=True,
-                              keep_schedule=keep_schedule, force=force, scheduler=scheduler)
+        report = fly_plan_dir(
+            d,
+            aircraft=aircraft,
+            wind_scale=wind_scale,
+            runs=runs,
+            seed=seed,
+            progress=True,
+            keep_schedule=keep_schedule,
+            force=force,
+            scheduler=scheduler,
+        )
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
@@ -313,10 +392,16 @@ def _monte_carlo_choice(ctx, param, value: str) -> str | int:
 
 @cli.command()
 @PLAN_DIR_ARG
-@click.option("--monte-carlo", "monte_carlo", default="all", show_default=True, metavar="all|none|K",
-              callback=_monte_carlo_choice,
-              help="After `cmpio fly --runs N`: draw every run's tracks faintly (all), also run K brightly with "
-                   "its own markers on the timeline (a run number), or none.")
+@click.option(
+    "--monte-carlo",
+    "monte_carlo",
+    default="all",
+    show_default=True,
+    metavar="all|none|K",
+    callback=_monte_carlo_choice,
+    help="After `cmpio fly --runs N`: draw every run's tracks faintly (all), also run K brightly with "
+    "its own markers on the timeline (a run number), or none.",
+)
 def replay(plan_dir, monte_carlo) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
@@ -358,8 +443,9 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @KEEP_SCHEDULE_OPT
 @SCHEDULER_OPT
 @FORCE_OPT
-def run(scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmware, runs, keep_schedule, scheduler,
-        force) -> None:
+def run(
+    scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmware, runs, keep_schedule, scheduler, force
+) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
     from flightsim.jsbsim_engine import fly_plan_dir
@@ -375,8 +461,9 @@ def run(scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmwa
     click.echo("[2/5] writing missions ...")
     missions = do_missions(out, alt_frame, firmware, allow_infeasible=False)
     click.echo("[3/5] flying the missions in JSBSim ...")
-    report = fly_plan_dir(out, aircraft=aircraft, progress=True, runs=runs, keep_schedule=keep_schedule,
-                          scheduler=scheduler, force=force)
+    report = fly_plan_dir(
+        out, aircraft=aircraft, progress=True, runs=runs, keep_schedule=keep_schedule, scheduler=scheduler, force=force
+    )
     click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
     write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
@@ -393,15 +480,20 @@ def run(scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmwa
         click.echo("")
     click.echo("outputs:")
     click.echo(f"  plan:      {out / 'plan.json'}")
-    for label, suffix in (("missions", ".waypoints"), ("QGC plans", ".plan"), ("schedules", ".schedule.json"),
-                          ("params", ".parm")):
+    for label, suffix in (
+        ("missions", ".waypoints"),
+        ("QGC plans", ".plan"),
+        ("schedules", ".schedule.json"),
+        ("params", ".parm"),
+    ):
         names = sorted(m.name for m in missions if m.name.endswith(suffix))
         if names:
             click.echo(f"  {label + ':':<11}{', '.join(names)}   (in {out})")
     flown = [Path(w) for w in report.written]
-    click.echo(f"  flight:    {out / 'flight.json'}; "
-               + ", ".join(sorted(str(f.relative_to(out)) for f in flown
-                                  if f.suffix in (".csv", ".tlog", ".parquet", ".png"))))
+    click.echo(
+        f"  flight:    {out / 'flight.json'}; "
+        + ", ".join(sorted(str(f.relative_to(out)) for f in flown if f.suffix in (".csv", ".tlog", ".parquet", ".png")))
+    )
     click.echo(f"  replay:    {rrd}   (open with: rerun {rrd})")
     click.echo(f"  figures:   {', '.join(str(f) for f in figures)}")
     if not report.passed:
@@ -416,19 +508,23 @@ def _summary(out: Path, plan: dict, report) -> str:
         m = min(pair["min_early_m"], pair["min_late_m"])
         for n in (pair["a"], pair["b"]):
             min_sep[n] = min(min_sep.get(n, float("inf")), m)
-    lines = [f"{'UAV':<8} {'length km':>9} {'L/T m/s':>9} {'arrival s':>9} {'min sep m':>9} "
-             f"{'clearance m':>11}"]
+    lines = [f"{'UAV':<8} {'length km':>9} {'L/T m/s':>9} {'arrival s':>9} {'min sep m':>9} {'clearance m':>11}"]
     for u in plan["uavs"]:
         f = by_name.get(u["name"], {})
         arr = f.get("arrival_time_s")
-        lines.append(f"{u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
-                     f"{(f'{arr:.1f}' if arr is not None else '-'):>9} "
-                     f"{min_sep.get(u['name'], float('nan')):>9.0f} {f.get('min_clearance_m', float('nan')):>11.0f}")
-    lines.append("L/T: the plan's mean ground speed; the missions command each leg's airspeed (EAS, in "
-                 "<UAV>.schedule.json)")
+        lines.append(
+            f"{u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
+            f"{(f'{arr:.1f}' if arr is not None else '-'):>9} "
+            f"{min_sep.get(u['name'], float('nan')):>9.0f} {f.get('min_clearance_m', float('nan')):>11.0f}"
+        )
+    lines.append(
+        "L/T: the plan's mean ground speed; the missions command each leg's airspeed (EAS, in <UAV>.schedule.json)"
+    )
     spread = flight.get("arrival_spread_s")
-    lines.append(f"arrival spread {'-' if spread is None else f'{spread:.2f}'} s; flight checks "
-                 f"{'PASSED' if report.passed else 'FAILED'}")
+    lines.append(
+        f"arrival spread {'-' if spread is None else f'{spread:.2f}'} s; flight checks "
+        f"{'PASSED' if report.passed else 'FAILED'}"
+    )
     lines.extend(f"  failure: {s}" for s in flight.get("failures", []))
     return "\n".join(lines)
 
@@ -450,14 +546,19 @@ def main() -> None:
         name = getattr(err, "filename", "") or ""
         _fail(f"{name}: {err.strerror or err}" if name else f"{err.strerror or err} (no file named by the system)")
     except MemoryError:
-        _fail("out of memory: the scenario or the run asks for more than this machine has (a smaller "
-              "population, space or number of runs)", EXIT_INTERNAL)
+        _fail(
+            "out of memory: the scenario or the run asks for more than this machine has (a smaller "
+            "population, space or number of runs)",
+            EXIT_INTERNAL,
+        )
     except Exception as err:  # a bug or a case no check caught: one line, the trace only on request
         if "--debug" in sys.argv[1:]:
             raise
         text = " ".join(str(err).split())[:200]
-        _fail(f"unexpected {type(err).__name__}: {text} (please report it with the command; --debug shows "
-              "the traceback)", EXIT_INTERNAL)
+        _fail(
+            f"unexpected {type(err).__name__}: {text} (please report it with the command; --debug shows the traceback)",
+            EXIT_INTERNAL,
+        )
 
 
 if __name__ == "__main__":

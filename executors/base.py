@@ -19,8 +19,9 @@ class Executor(Protocol):
     description: str  # "a local pool of 2 processes", "the Dask cluster at tcp://...: 4 worker threads"
     workers: int  # how many items run at once
 
-    def map_unordered(self, fn: Callable[[Any, Any], Any], shared: Any,
-                      items: Mapping[Any, Any]) -> Iterator[tuple[Any, Any]]:
+    def map_unordered(
+        self, fn: Callable[[Any, Any], Any], shared: Any, items: Mapping[Any, Any]
+    ) -> Iterator[tuple[Any, Any]]:
         """(key, fn(shared, items[key])) for every key, in the order they finish."""
         ...
 
@@ -38,8 +39,9 @@ def scheduler_address(scheduler: str | None) -> str | None:
     return addr or None
 
 
-def open_executor(scheduler: str | None = None, workers: int = 2,
-                  say: Callable[[str], None] | None = None, max_restarts: int = 3) -> Executor:
+def open_executor(
+    scheduler: str | None = None, workers: int = 2, say: Callable[[str], None] | None = None, max_restarts: int = 3
+) -> Executor:
     """A Dask client of the scheduler at `scheduler` (or $CMPIO_SCHEDULER), else a local pool of
     `workers` processes. `say` gets the one-line notices (a worker died, its runs go again)."""
     addr = scheduler_address(scheduler)

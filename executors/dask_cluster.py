@@ -23,43 +23,52 @@ def _probe(address: str, timeout_s: float) -> None:
     until its timeout); other schemes (tls://, ucx://) are left to the client."""
     if not address.startswith("tcp://"):
         return
-    host, _, port = address[len("tcp://"):].rstrip("/").rpartition(":")
+    host, _, port = address[len("tcp://") :].rstrip("/").rpartition(":")
     host = host.strip("[]")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ExecutorError(f"{address!r} is not a scheduler address; expected tcp://HOST:PORT")
     try:
         socket.create_connection((host, int(port)), timeout=min(timeout_s, 5.0)).close()
     except OSError as err:
-        raise ExecutorError(f"cannot reach the Dask scheduler at {address!r} (from --scheduler or "
-                            f"${SCHEDULER_ENV}): {err.strerror or err}") from None
+        raise ExecutorError(
+            f"cannot reach the Dask scheduler at {address!r} (from --scheduler or "
+            f"${SCHEDULER_ENV}): {err.strerror or err}"
+        ) from None
 
 
 class DaskCluster:
-    def __init__(self, address: str, say: Callable[[str], None] | None = None,
-                 connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    def __init__(
+        self, address: str, say: Callable[[str], None] | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S
+    ) -> None:
         try:
             from distributed import Client
         except ImportError:
-            raise ExecutorError(f"a scheduler address ({address}) needs Dask distributed, which is not installed: "
-                                "pip install 'cmpio[cluster]'") from None
+            raise ExecutorError(
+                f"a scheduler address ({address}) needs Dask distributed, which is not installed: "
+                "pip install 'cmpio[cluster]'"
+            ) from None
         self._say = say or (lambda _msg: None)
         _probe(address, connect_timeout_s)
         try:
             self._client = Client(address, timeout=f"{connect_timeout_s:g}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:
-            raise ExecutorError(f"cannot reach the Dask scheduler at {address!r} (from --scheduler or "
-                                f"${SCHEDULER_ENV}) within {connect_timeout_s:g} s: {err}") from None
+            raise ExecutorError(
+                f"cannot reach the Dask scheduler at {address!r} (from --scheduler or "
+                f"${SCHEDULER_ENV}) within {connect_timeout_s:g} s: {err}"
+            ) from None
         try:
             self._client.wait_for_workers(1, timeout=WAIT_FOR_WORKERS_S)
         except (OSError, TimeoutError) as err:
             self._client.close()
-            raise ExecutorError(f"the Dask scheduler at {address!r} has no workers after "
-                                f"{WAIT_FOR_WORKERS_S:g} s ({err})") from None
+            raise ExecutorError(
+                f"the Dask scheduler at {address!r} has no workers after {WAIT_FOR_WORKERS_S:g} s ({err})"
+            ) from None
         self.workers = max(1, sum(self._client.nthreads().values()))
         self.description = f"the Dask cluster at {address} ({self.workers} worker threads)"
 
-    def map_unordered(self, fn: Callable[[Any, Any], Any], shared: Any,
-                      items: Mapping[Any, Any]) -> Iterator[tuple[Any, Any]]:
+    def map_unordered(
+        self, fn: Callable[[Any, Any], Any], shared: Any, items: Mapping[Any, Any]
+    ) -> Iterator[tuple[Any, Any]]:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 

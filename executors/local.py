@@ -30,13 +30,15 @@ class LocalPool:
         self._say = say or (lambda _msg: None)
         self._max_restarts = max_restarts
 
-    def map_unordered(self, fn: Callable[[Any, Any], Any], shared: Any,
-                      items: Mapping[Any, Any]) -> Iterator[tuple[Any, Any]]:
+    def map_unordered(
+        self, fn: Callable[[Any, Any], Any], shared: Any, items: Mapping[Any, Any]
+    ) -> Iterator[tuple[Any, Any]]:
         pending = dict(items)
         restarts = 0
         while pending:
-            pool = ProcessPoolExecutor(max_workers=min(self.workers, len(pending)), initializer=_set_shared,
-                                       initargs=(shared,))
+            pool = ProcessPoolExecutor(
+                max_workers=min(self.workers, len(pending)), initializer=_set_shared, initargs=(shared,)
+            )
             try:
                 futures = {pool.submit(_call, fn, item): key for key, item in pending.items()}
                 for fut in as_completed(futures):
@@ -48,8 +50,10 @@ class LocalPool:
                 restarts += 1
                 if restarts > self._max_restarts:
                     raise ExecutorError(f"a worker process died {restarts} times") from None
-                self._say(f"a worker process died; running its {len(pending)} unfinished runs again "
-                          f"(restart {restarts} of {self._max_restarts})")
+                self._say(
+                    f"a worker process died; running its {len(pending)} unfinished runs again "
+                    f"(restart {restarts} of {self._max_restarts})"
+                )
             finally:
                 pool.shutdown(wait=False, cancel_futures=True)
 

@@ -78,8 +78,18 @@ class Gains:
 GAINS = {
     "cmpio_uav": Gains(),
     # c172p: a heavier, slower-responding airframe with a piston engine that lapses at altitude.
-    "c172p": Gains(roll_kp=1.5, roll_ki=0.3, pitch_kp=2.0, pitch_kq=0.5, yaw_kbeta=1.0, climb_ref_mps=3.0,
-                   throttle_speed_exp=1.0, ste_ki=0.3, max_climb_deg=2.5, max_dive_deg=5.0),
+    "c172p": Gains(
+        roll_kp=1.5,
+        roll_ki=0.3,
+        pitch_kp=2.0,
+        pitch_kq=0.5,
+        yaw_kbeta=1.0,
+        climb_ref_mps=3.0,
+        throttle_speed_exp=1.0,
+        ste_ki=0.3,
+        max_climb_deg=2.5,
+        max_dive_deg=5.0,
+    ),
 }
 
 
@@ -113,13 +123,23 @@ class Autopilot:
     navigator's demands: bank (rad), height (local z, m), climb-rate feed-forward, and the TAS demand
     with its rate (flightsim/speed_demand.py)."""
 
-    def __init__(self, limits: Limits, gains: Gains, dt_s: float, trim_throttle: float, trim_pitch_rad: float,
-                 trim_tas_mps: float) -> None:
+    def __init__(
+        self,
+        limits: Limits,
+        gains: Gains,
+        dt_s: float,
+        trim_throttle: float,
+        trim_pitch_rad: float,
+        trim_tas_mps: float,
+    ) -> None:
         extra = math.radians(gains.catch_up_deg)
-        self.lim = Limits(limits.max_bank_rad,
-                          min(limits.max_climb_rad + extra, math.radians(gains.max_climb_deg)),
-                          min(limits.max_dive_rad + extra, math.radians(gains.max_dive_deg)),
-                          limits.min_mps, limits.max_mps)
+        self.lim = Limits(
+            limits.max_bank_rad,
+            min(limits.max_climb_rad + extra, math.radians(gains.max_climb_deg)),
+            min(limits.max_dive_rad + extra, math.radians(gains.max_dive_deg)),
+            limits.min_mps,
+            limits.max_mps,
+        )
         self.g = gains
         self.dt = dt_s
         self.thr_trim0 = trim_throttle
@@ -133,8 +153,9 @@ class Autopilot:
         self._i_ste = 0.0
         self._i_seb = 0.0
 
-    def update(self, bank_c: float, h_dem: float, hdot_ff: float, v_dem: float, v_dem_rate: float, z_m: float,
-               s: AirState) -> Controls:
+    def update(
+        self, bank_c: float, h_dem: float, hdot_ff: float, v_dem: float, v_dem_rate: float, z_m: float, s: AirState
+    ) -> Controls:
         g, lim, dt = self.g, self.lim, self.dt
         ve, vn, vu = s.v_east_mps, s.v_north_mps, -s.v_down_mps
         tas = max(s.tas_mps, 1.0)
@@ -156,8 +177,9 @@ class Autopilot:
 
         # --- TECS
         h_err = h_dem - z_m
-        hdot_dem = _clip(hdot_ff + g.height_k * h_err, -tas * math.sin(lim.max_dive_rad),
-                         tas * math.sin(lim.max_climb_rad))
+        hdot_dem = _clip(
+            hdot_ff + g.height_k * h_err, -tas * math.sin(lim.max_dive_rad), tas * math.sin(lim.max_climb_rad)
+        )
         vdot_dem = _clip(v_dem_rate + g.speed_k * (v_dem - v_f), -g.max_accel_mps2, g.max_accel_mps2)
         ste_dem = G_MPS2 * hdot_dem + v_f * vdot_dem
         ste = G_MPS2 * vu + v_f * vdot_f
@@ -203,8 +225,7 @@ class Autopilot:
         return Controls(aileron, elevator, rudder, throttle)
 
 
-def limits_from_profile(max_bank_deg: float, max_climb_deg: float, max_dive_deg: float,
-                        min_mps: float, max_mps: float) -> Limits:
-    return Limits(math.radians(max_bank_deg), math.radians(max_climb_deg), math.radians(max_dive_deg),
-                  min_mps, max_mps)
-
+def limits_from_profile(
+    max_bank_deg: float, max_climb_deg: float, max_dive_deg: float, min_mps: float, max_mps: float
+) -> Limits:
+    return Limits(math.radians(max_bank_deg), math.radians(max_climb_deg), math.radians(max_dive_deg), min_mps, max_mps)

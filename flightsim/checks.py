@@ -99,8 +99,12 @@ def _r(x: float | None, nd: int = 3) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), nd)
 
 
-def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: float | None,
-                 planned_by_uav: dict[str, float] | None = None) -> FlightResult:
+def check_flight(
+    traces: list[Trace],
+    scenario: Scenario,
+    planned_arrival_s: float | None,
+    planned_by_uav: dict[str, float] | None = None,
+) -> FlightResult:
     fl, coop = scenario.flight, scenario.cooperation
     failures: list[str] = []
     causes: list[str] = []
@@ -115,16 +119,25 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
         dt = float(np.median(np.diff(tr.t_s))) if tr.t_s.size > 1 else 0.0
         clearance = (tr.xyz_m[:, 2] - tr.terrain_m)[tr.t_s >= tr.airborne_from_s]
         min_clear = float(clearance.min()) if clearance.size else math.nan
-        t_zone = tuple(float(v) for v in tr.inside.sum(axis=0) * dt) if tr.inside.size else \
-            tuple(0.0 for _ in scenario.wind_zones)
+        t_zone = (
+            tuple(float(v) for v in tr.inside.sum(axis=0) * dt)
+            if tr.inside.size
+            else tuple(0.0 for _ in scenario.wind_zones)
+        )
         planned = planned_by_uav.get(tr.name)
         error = None if planned is None or tr.arrival_time_s is None else tr.arrival_time_s - planned
         res = UavResult(
-            name=tr.name, arrival_time_s=tr.arrival_time_s, reached_target=tr.reached_target,
-            min_clearance_m=min_clear, time_in_wind_zones_s=t_zone,
-            xtrack=ErrorStats.of(tr.xtrack_m), altitude=ErrorStats.of(tr.alt_err_m),
-            airspeed=ErrorStats.of(tr.speed_err_mps), failure=tr.failure,
-            planned_arrival_s=planned, arrival_error_s=error,
+            name=tr.name,
+            arrival_time_s=tr.arrival_time_s,
+            reached_target=tr.reached_target,
+            min_clearance_m=min_clear,
+            time_in_wind_zones_s=t_zone,
+            xtrack=ErrorStats.of(tr.xtrack_m),
+            altitude=ErrorStats.of(tr.alt_err_m),
+            airspeed=ErrorStats.of(tr.speed_err_mps),
+            failure=tr.failure,
+            planned_arrival_s=planned,
+            arrival_error_s=error,
         )
         uavs.append(res)
         if tr.failure:
@@ -132,22 +145,31 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
         elif not tr.reached_target:
             fail("other", f"{tr.name}: did not reach its target")
         if math.isfinite(min_clear) and min_clear < fl.min_clearance_m:
-            fail("clearance", f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required "
-                              f"{fl.min_clearance_m:g} m")
+            fail(
+                "clearance",
+                f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required {fl.min_clearance_m:g} m",
+            )
         for k, t in enumerate(t_zone):
             if t > fl.max_time_in_wind_zone_s:
-                fail("wind zone", f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed "
-                                  f"{fl.max_time_in_wind_zone_s:g} s)")
+                fail(
+                    "wind zone", f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed {fl.max_time_in_wind_zone_s:g} s)"
+                )
         if error is not None and abs(error) > fl.max_arrival_error_s:
-            fail("arrival error", f"{tr.name} arrived {abs(error):.2f} s {'late' if error > 0 else 'early'} "
-                                  f"({tr.arrival_time_s:.1f} s against the planned {planned:.1f} s; allowed "
-                                  f"{fl.max_arrival_error_s:g} s)")
+            fail(
+                "arrival error",
+                f"{tr.name} arrived {abs(error):.2f} s {'late' if error > 0 else 'early'} "
+                f"({tr.arrival_time_s:.1f} s against the planned {planned:.1f} s; allowed "
+                f"{fl.max_arrival_error_s:g} s)",
+            )
 
     arrivals = [u.arrival_time_s for u in uavs if u.arrival_time_s is not None]
     spread = max(arrivals) - min(arrivals) if len(arrivals) == len(uavs) and arrivals else None
     if spread is not None and spread > fl.max_arrival_spread_s:
-        fail("spread", f"arrival spread {spread:.2f} s exceeds the allowed {fl.max_arrival_spread_s:g} s "
-                        f"(" + ", ".join(f"{u.name} {u.arrival_time_s:.1f} s" for u in uavs) + ")")
+        fail(
+            "spread",
+            f"arrival spread {spread:.2f} s exceeds the allowed {fl.max_arrival_spread_s:g} s "
+            f"(" + ", ".join(f"{u.name} {u.arrival_time_s:.1f} s" for u in uavs) + ")",
+        )
 
     if planned_arrival_s is not None:
         t_ref, source = planned_arrival_s, "schedule"
@@ -167,14 +189,19 @@ def check_flight(traces: list[Trace], scenario: Scenario, planned_arrival_s: flo
         pairs.append(PairResult(ta.name, tb.name, min_e, min_l))
         if min_e is not None and min_e < coop.early_separation_m:
             k = int(np.argmin(np.where(early, d, np.inf)))
-            fail("separation", f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
-                            f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)")
+            fail(
+                "separation",
+                f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
+                f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)",
+            )
         if min_l is not None and min_l < coop.late_separation_m:
             k = int(np.argmin(np.where(~early, d, np.inf)))
-            fail("separation", f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
-                            f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)")
-    return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures),
-                        tuple(causes))
+            fail(
+                "separation",
+                f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
+                f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)",
+            )
+    return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures), tuple(causes))
 
 
 def _common_samples(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -258,9 +258,7 @@ def convergence_figure(folder: PlanFolder) -> Figure | None:
     return fig
 
 
-def _per_uav_curve_figure(
-    folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool
-) -> Figure | None:
+def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool) -> Figure | None:
     curves = {u.get("name"): u.get(key) for u in folder.plan.get("uavs", []) if isinstance(u, dict)}
     curves = {n: np.asarray(v, dtype=float) for n, v in curves.items() if isinstance(v, list) and v}
     if not curves:

@@ -41,8 +41,7 @@ def read_uav_mission(plan_dir: Path, name: str, scenario: Scenario | None = None
     or (given the scenario) if a navigation item lies more than SPACE_MARGIN_M outside the flight space:
     a mission for another place (a target 3,760 km away ran on for minutes, growing past 1.4 GB; one at
     the antipode was "reached" in the local plane) is refused before anything flies."""
-    path = next((plan_dir / f"{name}{ext}" for ext in MISSION_SUFFIXES if (plan_dir / f"{name}{ext}").is_file()),
-                None)
+    path = next((plan_dir / f"{name}{ext}" for ext in MISSION_SUFFIXES if (plan_dir / f"{name}{ext}").is_file()), None)
     if path is None:
         raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
     try:
@@ -73,6 +72,8 @@ def _check_inside(path: Path, mission: Mission, scenario: Scenario) -> None:
     worst = int(np.argmax(away))
     if away[worst] > SPACE_MARGIN_M or not np.isfinite(away[worst]):
         it = nav[worst]
-        raise FlightError(f"{path}: item {it.seq}: ({it.lat_deg:.6f}, {it.lon_deg:.6f}) lies "
-                          f"{away[worst] / 1000:.1f} km outside the flight space of scenario.toml (allowed "
-                          f"{SPACE_MARGIN_M / 1000:g} km); this mission was not made for this scenario")
+        raise FlightError(
+            f"{path}: item {it.seq}: ({it.lat_deg:.6f}, {it.lon_deg:.6f}) lies "
+            f"{away[worst] / 1000:.1f} km outside the flight space of scenario.toml (allowed "
+            f"{SPACE_MARGIN_M / 1000:g} km); this mission was not made for this scenario"
+        )

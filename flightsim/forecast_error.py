@@ -36,8 +36,11 @@ class ForecastError:
     @classmethod
     def draw(cls, flight: FlightChecks, rng: np.random.Generator) -> ForecastError:
         dv, ddir, calm = rng.uniform([-1.0, -1.0, 0.0], [1.0, 1.0, 1.0])
-        return cls(float(dv * flight.forecast_error_speed_mps), float(ddir * flight.forecast_error_dir_deg),
-                   float(calm * 360.0))
+        return cls(
+            float(dv * flight.forecast_error_speed_mps),
+            float(ddir * flight.forecast_error_dir_deg),
+            float(calm * 360.0),
+        )
 
     def _layer(self, from_deg: float, speed_mps: float) -> tuple[float, float]:
         """(from_deg in [0, 360), speed_mps) of one forecast level's truth (the rule above)."""

@@ -121,13 +121,19 @@ class FlightReport:
     def monte_carlo(self) -> dict | None:
         if len(self.runs) < 2:
             return None
-        return {**statistics(list(self.runs)), "schedule_keeping": self.keep_schedule,
-                "csv": CSV_NAME, "figure": MC_FIGURE}
+        return {
+            **statistics(list(self.runs)),
+            "schedule_keeping": self.keep_schedule,
+            "csv": CSV_NAME,
+            "figure": MC_FIGURE,
+        }
 
     def table(self) -> str:
         res = self.result
-        lines = [f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'target':>6} {'clear m':>8} "
-                 f"{'wind s':>7} {'xtrack rms m':>12} {'alt rms m':>9} {'spd rms m/s':>11}"]
+        lines = [
+            f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'target':>6} {'clear m':>8} "
+            f"{'wind s':>7} {'xtrack rms m':>12} {'alt rms m':>9} {'spd rms m/s':>11}"
+        ]
         for u in res.uavs:
             planned = self.planned_s.get(u.name)
             err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
@@ -135,24 +141,31 @@ class FlightReport:
                 f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
                 f"{'yes' if u.reached_target else 'NO':>6} "
                 f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7} "
-                f"{_f(u.xtrack.rms, 1):>12} {_f(u.altitude.rms, 1):>9} {_f(u.airspeed.rms, 2):>11}")
+                f"{_f(u.xtrack.rms, 1):>12} {_f(u.altitude.rms, 1):>9} {_f(u.airspeed.rms, 2):>11}"
+            )
         for p in res.pairs:
-            lines.append(f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
-                         f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after")
+            lines.append(
+                f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
+                f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after"
+            )
         lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s")
         if any(self.waypoint_times.values()):
             lines.append("waypoint times (route clock, s): planned / flown / difference")
             for name, rows in self.waypoint_times.items():
-                cells = [f"{r['seq']}: {r['predicted_s']:.1f}/{_f(r['flown_s'], 1)}/"
-                         f"{_f(None if r['flown_s'] is None else r['flown_s'] - r['predicted_s'], 2)}"
-                         for r in rows]
+                cells = [
+                    f"{r['seq']}: {r['predicted_s']:.1f}/{_f(r['flown_s'], 1)}/"
+                    f"{_f(None if r['flown_s'] is None else r['flown_s'] - r['predicted_s'], 2)}"
+                    for r in rows
+                ]
                 lines.append(f"  {name}: " + ", ".join(cells))
         lines.append(f"schedule keeping {'on' if self.keep_schedule else 'off'}")
         mc = self.monte_carlo
         if mc and self.flight_checks is not None:
             lines.extend(table_lines(mc, self.flight_checks, self.keep_schedule))
-            lines.append(f"  written: {self.plan_dir / CSV_NAME} (and {PARQUET_NAME}, {TRACKS_NAME}), "
-                         f"{self.plan_dir / MC_FIGURE}")
+            lines.append(
+                f"  written: {self.plan_dir / CSV_NAME} (and {PARQUET_NAME}, {TRACKS_NAME}), "
+                f"{self.plan_dir / MC_FIGURE}"
+            )
         lines.extend(f"FAIL: {f}" for f in res.failures)
         lines.append("PASSED" if self.passed else "FAILED")
         return "\n".join(lines)
@@ -214,9 +227,21 @@ def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False
         keeper = None
         if keep_schedule and route is not None and name in schedules:
             keeper = keeper_setup(name, schedules[name], route, params, uav.profile)
-        setups.append(UavSetup(name=name, sysid=i + 1, aircraft=ac, profile=uav.profile, route=route, seed=0,
-                               route_error=why, params=params, target_radius_m=target_radius,
-                               temperature_offset_k=dtemp, keeper=keeper))
+        setups.append(
+            UavSetup(
+                name=name,
+                sysid=i + 1,
+                aircraft=ac,
+                profile=uav.profile,
+                route=route,
+                seed=0,
+                route_error=why,
+                params=params,
+                target_radius_m=target_radius,
+                temperature_offset_k=dtemp,
+                keeper=keeper,
+            )
+        )
         homes[name] = mission.home_alt_amsl_m
         n_items[name] = len(mission.items)
     planned = max(arrivals) if arrivals else None
@@ -231,17 +256,26 @@ def _hold_start(scenario: Scenario, sched: dict, rng: np.random.Generator) -> Ho
     if not isinstance(st, dict):
         return None
     try:
-        k = float(eas2tas(scenario.origin.base_altitude_msl_m + float(st["hold_centre_m"][2]),
-                          scenario.atmosphere.temperature_offset_k))
-        geom = HoldGeometry(tuple(float(v) for v in st["hold_centre_m"][:2]), float(st["hold_radius_m"]),
-                            1 if st["hold_direction"] == "cw" else -1, tuple(float(v) for v in st["gate_m"][:2]),
-                            tuple(float(v) for v in st.get("hold_wind_mps", (0.0, 0.0))))
+        k = float(
+            eas2tas(
+                scenario.origin.base_altitude_msl_m + float(st["hold_centre_m"][2]),
+                scenario.atmosphere.temperature_offset_k,
+            )
+        )
+        geom = HoldGeometry(
+            tuple(float(v) for v in st["hold_centre_m"][:2]),
+            float(st["hold_radius_m"]),
+            1 if st["hold_direction"] == "cw" else -1,
+            tuple(float(v) for v in st["gate_m"][:2]),
+            tuple(float(v) for v in st.get("hold_wind_mps", (0.0, 0.0))),
+        )
         nominal = float(sched["legs"][0]["speed_tas_mps"])
         lo, hi = (float(v) * k for v in st["hold_speed_range_eas_mps"])
         run_in = float(st["run_in_s"])
     except (KeyError, IndexError, TypeError, ValueError) as err:
-        raise FlightError(f"{sched.get('name', '?')}.schedule.json: start block: {err!r} is missing or "
-                          f"malformed") from None
+        raise FlightError(
+            f"{sched.get('name', '?')}.schedule.json: start block: {err!r} is missing or malformed"
+        ) from None
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
     laps = HOLD_LAPS + float(rng.uniform(0.0, 1.0))
     lap_s = 2.0 * math.pi * geom.radius_m / nominal
@@ -261,8 +295,9 @@ def _check_wind_scale(wind_scale: float) -> float:
 # ---------------------------------------------------------------- flying
 
 
-def _fly(plan: _Plan, draws: RunDraws, rng: np.random.Generator, progress=None,
-         loiter_check_s: float = LOITER_CHECK_S) -> tuple[list[Trace], FlightResult]:
+def _fly(
+    plan: _Plan, draws: RunDraws, rng: np.random.Generator, progress=None, loiter_check_s: float = LOITER_CHECK_S
+) -> tuple[list[Trace], FlightResult]:
     seeds = rng.integers(1, 2**31 - 1, size=len(plan.setups))
     setups = []
     for i, s in enumerate(plan.setups):
@@ -270,10 +305,12 @@ def _fly(plan: _Plan, draws: RunDraws, rng: np.random.Generator, progress=None,
         start = None if sched is None else _hold_start(plan.scenario, sched, rng)
         setups.append(replace(s, seed=int(seeds[i]), start=start))
     truth = draws.forecast_error.truth(plan.scenario.wind)
-    wind = WindField.for_flight(plan.scenario, truth, draws.zone_wind_scale,
-                                background_turbulence=draws.background_turbulence)
-    traces = simulate(setups, plan.scenario, wind, plan.max_time_s + loiter_check_s, progress=progress,
-                      loiter_check_s=loiter_check_s)
+    wind = WindField.for_flight(
+        plan.scenario, truth, draws.zone_wind_scale, background_turbulence=draws.background_turbulence
+    )
+    traces = simulate(
+        setups, plan.scenario, wind, plan.max_time_s + loiter_check_s, progress=progress, loiter_check_s=loiter_check_s
+    )
     return traces, check_flight(traces, plan.scenario, plan.planned_arrival_s, plan.planned_by_uav)
 
 
@@ -321,8 +358,9 @@ def track_of(traces: list[Trace]) -> RunTracks:
     return {tr.name: UavTrack.of(tr.t_s, tr.xyz_m) for tr in traces}
 
 
-def fly_monte_carlo_run(shared: MonteCarloInputs,
-                        item: tuple[int, np.random.SeedSequence]) -> tuple[RunSummary, RunTracks]:
+def fly_monte_carlo_run(
+    shared: MonteCarloInputs, item: tuple[int, np.random.SeedSequence]
+) -> tuple[RunSummary, RunTracks]:
     """One Monte Carlo run, on whatever worker the executor picks: a function of its arguments only."""
     run, seq = item
     plan = _worker_plan(shared)
@@ -342,39 +380,61 @@ def monte_carlo_estimate_s(plan: _Plan, runs: int, workers: int, loiter_check_s:
 def _check_monte_carlo_time(plan_dir: Path, plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> None:
     est = monte_carlo_estimate_s(plan, runs, workers, loiter_check_s)
     if est > MAX_MONTE_CARLO_S:
-        raise FlightError(f"{plan_dir}: --runs {runs}: {runs} flights of {len(plan.setups)} UAVs take about "
-                          f"{est / 3600:.1f} h on {min(workers, runs)} worker(s); allowed "
-                          f"{MAX_MONTE_CARLO_S / 3600:g} h; fly fewer runs, or pass --force (an interrupted "
-                          "Monte Carlo resumes where it stopped)")
+        raise FlightError(
+            f"{plan_dir}: --runs {runs}: {runs} flights of {len(plan.setups)} UAVs take about "
+            f"{est / 3600:.1f} h on {min(workers, runs)} worker(s); allowed "
+            f"{MAX_MONTE_CARLO_S / 3600:g} h; fly fewer runs, or pass --force (an interrupted "
+            "Monte Carlo resumes where it stopped)"
+        )
 
 
-def _fly_runs(executor, shared: MonteCarloInputs, seqs: list[np.random.SeedSequence], journal: Journal,
-              meter: RunMeter, nominal_s: float) -> None:
+def _fly_runs(
+    executor,
+    shared: MonteCarloInputs,
+    seqs: list[np.random.SeedSequence],
+    journal: Journal,
+    meter: RunMeter,
+    nominal_s: float,
+) -> None:
     """Runs 1..N-1: those the journal lacks are flown by the executor and journaled as each one finishes
     (a worker that dies has its runs flown again: executors/)."""
     runs = len(seqs)
     missing = {k: (k, seqs[k]) for k in range(1, runs) if k not in journal.done}
     if missing:  # the estimate: the nominal flight's wall time per run (the others add turbulence: a bit more)
         n = min(executor.workers, len(missing))
-        meter.say(f"Monte Carlo: {len(missing)} runs to fly on {executor.description}, about "
-                  f"{nominal_s * len(missing) / n / 60:.0f} min (the nominal flight took {nominal_s:.0f} s)")
+        meter.say(
+            f"Monte Carlo: {len(missing)} runs to fly on {executor.description}, about "
+            f"{nominal_s * len(missing) / n / 60:.0f} min (the nominal flight took {nominal_s:.0f} s)"
+        )
     try:
         for _, (summary, tracks) in executor.map_unordered(fly_monte_carlo_run, shared, missing):
             journal.add(summary, tracks)
             meter.tick(summary.passed)
     except ExecutorError as err:
-        raise FlightError(f"Monte Carlo: {err}; the finished runs are kept in {journal.path} and the same "
-                          "command resumes") from None
+        raise FlightError(
+            f"Monte Carlo: {err}; the finished runs are kept in {journal.path} and the same command resumes"
+        ) from None
     except KeyboardInterrupt:
-        meter.say(f"Monte Carlo: interrupted; {len(journal.done)} finished runs are kept in {journal.path}, "
-                  "the same command flies only the rest")
+        meter.say(
+            f"Monte Carlo: interrupted; {len(journal.done)} finished runs are kept in {journal.path}, "
+            "the same command flies only the rest"
+        )
         raise
 
 
-def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float = 1.0, runs: int = 1,
-                 seed: int = 0, progress: bool = True, loiter_check_s: float = LOITER_CHECK_S,
-                 keep_schedule: bool = False, workers: int = MC_WORKERS, force: bool = False,
-                 scheduler: str | None = None) -> FlightReport:
+def fly_plan_dir(
+    plan_dir: Path,
+    aircraft: str | None = None,
+    wind_scale: float = 1.0,
+    runs: int = 1,
+    seed: int = 0,
+    progress: bool = True,
+    loiter_check_s: float = LOITER_CHECK_S,
+    keep_schedule: bool = False,
+    workers: int = MC_WORKERS,
+    force: bool = False,
+    scheduler: str | None = None,
+) -> FlightReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
     estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs 1..N-1 fly on a
     local pool of `workers` processes, or on the Dask cluster whose scheduler is at `scheduler` (else
@@ -391,8 +451,9 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
         raise FlightError(f"workers: {workers!r} must be an integer in [1, {MAX_WORKERS}]")
     plan = _load_plan(plan_dir, aircraft, bool(keep_schedule))
     if runs == 1:
-        return _fly_and_write(plan_dir, plan, aircraft, ws, 1, seed, progress, float(loiter_check_s),
-                              bool(keep_schedule), None)
+        return _fly_and_write(
+            plan_dir, plan, aircraft, ws, 1, seed, progress, float(loiter_check_s), bool(keep_schedule), None
+        )
     say = _Forward()
     try:
         executor = open_executor(scheduler, workers, say=say, max_restarts=MAX_POOL_RESTARTS)
@@ -401,8 +462,19 @@ def fly_plan_dir(plan_dir: Path, aircraft: str | None = None, wind_scale: float 
     with executor:
         if not force:
             _check_monte_carlo_time(plan_dir, plan, runs, executor.workers, float(loiter_check_s))
-        return _fly_and_write(plan_dir, plan, aircraft, ws, runs, seed, progress, float(loiter_check_s),
-                              bool(keep_schedule), executor, say)
+        return _fly_and_write(
+            plan_dir,
+            plan,
+            aircraft,
+            ws,
+            runs,
+            seed,
+            progress,
+            float(loiter_check_s),
+            bool(keep_schedule),
+            executor,
+            say,
+        )
 
 
 class _Forward:
@@ -416,9 +488,19 @@ class _Forward:
             self.to(text)
 
 
-def _fly_and_write(plan_dir: Path, plan: _Plan, aircraft: str | None, ws: float, runs: int, seed: int,
-                   progress: bool, loiter_check_s: float, keep_schedule: bool, executor,
-                   say: _Forward | None = None) -> FlightReport:
+def _fly_and_write(
+    plan_dir: Path,
+    plan: _Plan,
+    aircraft: str | None,
+    ws: float,
+    runs: int,
+    seed: int,
+    progress: bool,
+    loiter_check_s: float,
+    keep_schedule: bool,
+    executor,
+    say: _Forward | None = None,
+) -> FlightReport:
     seqs = np.random.SeedSequence(seed).spawn(runs)
     bar = None
     if progress:
@@ -454,34 +536,43 @@ def _fly_and_write(plan_dir: Path, plan: _Plan, aircraft: str | None, ws: float,
         summaries.extend(journal.done[k] for k in range(1, runs))
     planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}
-    report = FlightReport(plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight,
-                          keep_schedule)
+    report = FlightReport(
+        plan_dir, res, tuple(summaries), (), planned_by, wp_times, plan.scenario.flight, keep_schedule
+    )
     aircraft_names = {s.name: s.aircraft for s in plan.setups}
-    flight = flight_dict(res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo,
-                         plan_sha256=plan_digest_or_none(plan_dir))
+    flight = flight_dict(
+        res, plan.scenario.name, aircraft_names, ws, seed, report.monte_carlo, plan_sha256=plan_digest_or_none(plan_dir)
+    )
     flight["passed"] = report.passed
     flight["engine"] = "jsbsim"
     flight["schedule_keeping"] = keep_schedule
     flight["loiter_check_s"] = loiter_check_s
-    flight["releases"] = {tr.name: {"released_s": _r(tr.released_s), "release_error_s": _r(tr.release_error_s)}
-                          for tr in traces}
+    flight["releases"] = {
+        tr.name: {"released_s": _r(tr.released_s), "release_error_s": _r(tr.release_error_s)} for tr in traces
+    }
     flight["waypoint_times"] = wp_times
     extra = []
     if runs > 1:
         tracks = {0: track_of(traces), **{k: journal.tracks[k] for k in range(1, runs)}}
-        extra = [(plan_dir / CSV_NAME, csv_bytes(summaries)), (plan_dir / PARQUET_NAME, parquet_bytes(summaries)),
-                 (plan_dir / TRACKS_NAME, tracks_parquet_bytes(tracks, flight["plan_sha256"]))]
+        extra = [
+            (plan_dir / CSV_NAME, csv_bytes(summaries)),
+            (plan_dir / PARQUET_NAME, parquet_bytes(summaries)),
+            (plan_dir / TRACKS_NAME, tracks_parquet_bytes(tracks, flight["plan_sha256"])),
+        ]
     written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra)
     if runs > 1:
-        title = (f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
-                 f"{'on' if keep_schedule else 'off'}")
+        title = (
+            f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
+            f"{'on' if keep_schedule else 'off'}"
+        )
         written.append(write_monte_carlo_figure(plan_dir / MC_FIGURE, summaries, plan.scenario.flight, title))
         journal.remove()  # every run is in monte_carlo.csv now
     else:  # a single flight: no Monte Carlo files of an earlier call left to contradict flight.json
         for stale in (plan_dir / CSV_NAME, plan_dir / PARQUET_NAME, plan_dir / TRACKS_NAME, plan_dir / MC_FIGURE):
             stale.unlink(missing_ok=True)
-    return FlightReport(plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times,
-                        plan.scenario.flight, keep_schedule)
+    return FlightReport(
+        plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times, plan.scenario.flight, keep_schedule
+    )
 
 
 def _r(x: float | None) -> float | None:
@@ -492,5 +583,7 @@ def _waypoint_times(sched: dict | None, tr: Trace) -> list[dict]:
     """Per scheduled waypoint: the schedule's time and when the autopilot completed it (route clock)."""
     if sched is None:
         return []
-    return [{"seq": int(w["seq"]), "predicted_s": float(w["eta_s"]), "flown_s": _r(tr.reached_s.get(int(w["seq"])))}
-            for w in sched.get("waypoints", [])]
+    return [
+        {"seq": int(w["seq"]), "predicted_s": float(w["eta_s"]), "flown_s": _r(tr.reached_s.get(int(w["seq"])))}
+        for w in sched.get("waypoints", [])
+    ]

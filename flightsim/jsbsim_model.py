@@ -59,8 +59,10 @@ def _aircraft_root(name: str) -> Path:
         if (root / "aircraft" / name / f"{name}.xml").is_file():
             return root
     own = sorted(p.name for p in (MODELS_DIR / "aircraft").iterdir() if p.is_dir())
-    raise FlightError(f"aircraft {name!r}: no such JSBSim model; cmpio's own: {', '.join(own)}, "
-                      f"or a bundled JSBSim aircraft such as c172p")
+    raise FlightError(
+        f"aircraft {name!r}: no such JSBSim model; cmpio's own: {', '.join(own)}, "
+        f"or a bundled JSBSim aircraft such as c172p"
+    )
 
 
 def check_aircraft(name: str) -> None:
@@ -104,11 +106,21 @@ class TrimResult:
 
 
 _STATE_PROPS = (
-    "position/lat-geod-deg", "position/long-gc-deg", "position/geod-alt-ft",
-    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
-    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
-    "velocities/vt-fps", "aero/alpha-rad", "aero/beta-rad",
-    "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
+    "position/lat-geod-deg",
+    "position/long-gc-deg",
+    "position/geod-alt-ft",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "velocities/vt-fps",
+    "aero/alpha-rad",
+    "aero/beta-rad",
+    "velocities/v-north-fps",
+    "velocities/v-east-fps",
+    "velocities/v-down-fps",
     "fcs/throttle-pos-norm",
 )
 
@@ -148,8 +160,9 @@ class JsbsimAircraft:
 
     # ------------------------------------------------------------------ setup
 
-    def _set_ic(self, lat_deg: float, lon_deg: float, alt_msl_m: float, heading_rad: float,
-                tas_mps: float, gamma_rad: float) -> None:
+    def _set_ic(
+        self, lat_deg: float, lon_deg: float, alt_msl_m: float, heading_rad: float, tas_mps: float, gamma_rad: float
+    ) -> None:
         f = self.fdm
         f["ic/lat-geod-deg"] = lat_deg
         f["ic/long-gc-deg"] = lon_deg
@@ -163,8 +176,16 @@ class JsbsimAircraft:
             f[f"atmosphere/wind-{a}-fps"] = 0.0
         f.run_ic()
 
-    def init_in_flight(self, lat_deg: float, lon_deg: float, alt_msl_m: float, heading_rad: float,
-                       tas_mps: float, gamma_rad: float = 0.0, throttle_guess: float = 0.5) -> TrimResult:
+    def init_in_flight(
+        self,
+        lat_deg: float,
+        lon_deg: float,
+        alt_msl_m: float,
+        heading_rad: float,
+        tas_mps: float,
+        gamma_rad: float = 0.0,
+        throttle_guess: float = 0.5,
+    ) -> TrimResult:
         """Release the aircraft in flight and trim it (full trim, wings level, flight-path angle gamma).
 
         An electric motor starts at 0 rpm, where JSBSim's reaction torque (power / rpm) is huge: the
@@ -189,9 +210,12 @@ class JsbsimAircraft:
             except jsbsim.TrimFailureError:
                 ok = False
         self._t0_s = f["simulation/sim-time-sec"]
-        return TrimResult(ok=ok, throttle=float(f["fcs/throttle-cmd-norm"]),
-                          pitch_rad=float(f["attitude/theta-rad"]),
-                          elevator_trim=float(f["fcs/pitch-trim-cmd-norm"]))
+        return TrimResult(
+            ok=ok,
+            throttle=float(f["fcs/throttle-cmd-norm"]),
+            pitch_rad=float(f["attitude/theta-rad"]),
+            elevator_trim=float(f["fcs/pitch-trim-cmd-norm"]),
+        )
 
     def _lean(self) -> None:
         """Piston engines: best-power mixture for the current density (1.14 x delta, jsbsim notes)."""
@@ -232,10 +256,20 @@ class JsbsimAircraft:
         v = [node.get_double_value() for node in self._nodes]
         return AircraftState(
             t_s=self.fdm.get_sim_time() - self._t0_s,
-            lat_deg=v[0], lon_deg=v[1], alt_msl_m=v[2] * FT_M,
-            roll_rad=v[3], pitch_rad=v[4], yaw_rad=v[5],
-            p_radps=v[6], q_radps=v[7], r_radps=v[8],
-            tas_mps=v[9] * FT_M, alpha_rad=v[10], beta_rad=v[11],
-            v_north_mps=v[12] * FT_M, v_east_mps=v[13] * FT_M, v_down_mps=v[14] * FT_M,
+            lat_deg=v[0],
+            lon_deg=v[1],
+            alt_msl_m=v[2] * FT_M,
+            roll_rad=v[3],
+            pitch_rad=v[4],
+            yaw_rad=v[5],
+            p_radps=v[6],
+            q_radps=v[7],
+            r_radps=v[8],
+            tas_mps=v[9] * FT_M,
+            alpha_rad=v[10],
+            beta_rad=v[11],
+            v_north_mps=v[12] * FT_M,
+            v_east_mps=v[13] * FT_M,
+            v_down_mps=v[14] * FT_M,
             throttle=v[15],
         )

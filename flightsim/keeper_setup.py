@@ -32,9 +32,14 @@ class KeeperSetup:
     reached_before_m: tuple[float, ...] = ()  # per waypoint: switch distance (target: acceptance radius)
 
     def new(self) -> ScheduleKeeper:
-        return ScheduleKeeper(np.array(self.waypoints_xy_m), np.array(self.eta_s), np.array(self.leg_eas_mps),
-                              self.arrival_s, self.eas_range_mps,
-                              reached_before_m=np.array(self.reached_before_m) if self.reached_before_m else None)
+        return ScheduleKeeper(
+            np.array(self.waypoints_xy_m),
+            np.array(self.eta_s),
+            np.array(self.leg_eas_mps),
+            self.arrival_s,
+            self.eas_range_mps,
+            reached_before_m=np.array(self.reached_before_m) if self.reached_before_m else None,
+        )
 
     def leg(self, wp_seq: int) -> int | None:
         """The keeper's leg (index of the waypoint being flown to) while the autopilot flies to NAV item
@@ -52,12 +57,16 @@ def keeper_setup(name: str, schedule: dict, route: Route, params: VehicleParams,
         legs = tuple(float(leg["speed_eas_mps"]) for leg in schedule["legs"])
         arrival = float(schedule["arrival_time_s"])
     except (KeyError, TypeError, ValueError) as err:
-        raise FlightError(f"{name}.schedule.json: {err!r} is missing or malformed (schedule keeping needs "
-                          f"waypoints, legs and arrival_time_s)") from None
+        raise FlightError(
+            f"{name}.schedule.json: {err!r} is missing or malformed (schedule keeping needs "
+            f"waypoints, legs and arrival_time_s)"
+        ) from None
     missing = [s for s in seqs if s not in by_seq]
     if missing or len(legs) != len(seqs) - 1 or len(seqs) < 2:
-        raise FlightError(f"{name}.schedule.json: its waypoints {list(seqs)} and {len(legs)} legs do not match "
-                          f"the mission's NAV_WAYPOINTs {sorted(by_seq)} (run `cmpio mission` again)")
+        raise FlightError(
+            f"{name}.schedule.json: its waypoints {list(seqs)} and {len(legs)} legs do not match "
+            f"the mission's NAV_WAYPOINTs {sorted(by_seq)} (run `cmpio mission` again)"
+        )
     # Without AIRSPEED_MIN/MAX in the .parm the profile's speed range bounds the trim.
     lo = params.airspeed_min_eas_mps if params.airspeed_min_eas_mps is not None else profile.min_mps
     hi = params.airspeed_max_eas_mps if params.airspeed_max_eas_mps is not None else profile.max_mps
@@ -73,5 +82,3 @@ def reached_before_m(schedule: dict) -> tuple[float, ...]:
     out[0] = 0.0
     out[-1] = float(schedule.get("target_acceptance_radius_m", out[-1]))
     return tuple(out)
-
-

@@ -62,8 +62,16 @@ class L1Controller:
             return self.last_nu
         return nu
 
-    def waypoint(self, a_xy: tuple[float, float], b_xy: tuple[float, float], x: float, y: float,
-                 v_east: float, v_north: float, yaw_rad: float) -> float:
+    def waypoint(
+        self,
+        a_xy: tuple[float, float],
+        b_xy: tuple[float, float],
+        x: float,
+        y: float,
+        v_east: float,
+        v_north: float,
+        yaw_rad: float,
+    ) -> float:
         """Track the line from A to B (local x, y); returns the lateral acceleration demand."""
         vg = (v_north, v_east)
         gs = math.hypot(*vg)
@@ -108,8 +116,17 @@ class L1Controller:
         self.lat_acc_mps2 = k_l1 * gs * gs / l1 * math.sin(nu)
         return self.lat_acc_mps2
 
-    def loiter(self, c_xy: tuple[float, float], radius_m: float, direction: int, x: float, y: float,
-               v_east: float, v_north: float, yaw_rad: float) -> float:
+    def loiter(
+        self,
+        c_xy: tuple[float, float],
+        radius_m: float,
+        direction: int,
+        x: float,
+        y: float,
+        v_east: float,
+        v_north: float,
+        yaw_rad: float,
+    ) -> float:
         """Circle (local x, y) centre at `radius_m` (already the flown radius), direction +1 clockwise."""
         omega = 2.0 * math.pi / self.period
         kx, kv = omega * omega, 2.0 * self.damping * omega

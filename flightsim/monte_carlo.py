@@ -37,10 +37,24 @@ from planner.scenario import FlightChecks
 
 CSV_NAME = "monte_carlo.csv"
 PARQUET_NAME = "monte_carlo.parquet"  # the same table, typed (flightsim/monte_carlo.py `parquet_bytes`)
-CSV_HEAD = ("run", "wind_speed_error_mps", "wind_dir_error_deg", "calm_wind_from_deg", "zone_wind_scale",
-            "tailwind_error_mps")
-CSV_TAIL = ("arrival_spread_s", "min_separation_early_m", "min_separation_late_m", "min_clearance_m",
-            "max_time_in_wind_zone_s", "passed", "failure_causes", "failures")
+CSV_HEAD = (
+    "run",
+    "wind_speed_error_mps",
+    "wind_dir_error_deg",
+    "calm_wind_from_deg",
+    "zone_wind_scale",
+    "tailwind_error_mps",
+)
+CSV_TAIL = (
+    "arrival_spread_s",
+    "min_separation_early_m",
+    "min_separation_late_m",
+    "min_clearance_m",
+    "max_time_in_wind_zone_s",
+    "passed",
+    "failure_causes",
+    "failures",
+)
 
 
 def csv_columns(uav_names: list[str]) -> tuple[str, ...]:
@@ -97,25 +111,49 @@ class RunSummary:
         clear = [u.min_clearance_m for u in res.uavs if math.isfinite(u.min_clearance_m)]
         zone = [t for u in res.uavs for t in u.time_in_wind_zones_s]
         return cls(
-            run, draws, tuple((u.name, _r(u.arrival_error_s)) for u in res.uavs), _r(res.arrival_spread_s),
-            _r(min(early)) if early else None, _r(min(late)) if late else None,
-            _r(min(clear)) if clear else None, _r(max(zone, default=0.0)), res.passed,
-            tuple(c for c in CAUSES if c in res.failure_causes), res.failures)
+            run,
+            draws,
+            tuple((u.name, _r(u.arrival_error_s)) for u in res.uavs),
+            _r(res.arrival_spread_s),
+            _r(min(early)) if early else None,
+            _r(min(late)) if late else None,
+            _r(min(clear)) if clear else None,
+            _r(max(zone, default=0.0)),
+            res.passed,
+            tuple(c for c in CAUSES if c in res.failure_causes),
+            res.failures,
+        )
 
     def to_json(self) -> dict:
         """Every field, exactly (the Monte Carlo journal: flightsim/monte_carlo_journal.py)."""
         e, d = self.draws.forecast_error, self.draws
-        return {"run": self.run,
-                "draws": [e.speed_error_mps, e.dir_error_deg, e.calm_from_deg, d.zone_wind_scale,
-                          d.tailwind_error_mps, d.background_turbulence],
-                "arrival_errors_s": [[n, v] for n, v in self.arrival_errors_s],
-                "numbers": [self.arrival_spread_s, self.min_separation_early_m, self.min_separation_late_m,
-                            self.min_clearance_m, self.max_time_in_wind_zone_s],
-                "passed": self.passed, "causes": list(self.causes), "failures": list(self.failures)}
+        return {
+            "run": self.run,
+            "draws": [
+                e.speed_error_mps,
+                e.dir_error_deg,
+                e.calm_from_deg,
+                d.zone_wind_scale,
+                d.tailwind_error_mps,
+                d.background_turbulence,
+            ],
+            "arrival_errors_s": [[n, v] for n, v in self.arrival_errors_s],
+            "numbers": [
+                self.arrival_spread_s,
+                self.min_separation_early_m,
+                self.min_separation_late_m,
+                self.min_clearance_m,
+                self.max_time_in_wind_zone_s,
+            ],
+            "passed": self.passed,
+            "causes": list(self.causes),
+            "failures": list(self.failures),
+        }
 
     @classmethod
     def from_json(cls, obj: dict) -> RunSummary:
         """Inverse of `to_json`; ValueError (or KeyError, TypeError) for anything it did not write."""
+
         def num(x: object, none_ok: bool = True) -> float | None:
             if x is None and none_ok:
                 return None
@@ -137,15 +175,30 @@ class RunSummary:
         if isinstance(run, bool) or not isinstance(run, int) or run < 0:
             raise ValueError(f"run: {run!r}")
         dv, ddir, calm, scale, tail, turb = obj["draws"]
-        draws = RunDraws(ForecastError(num(dv, False), num(ddir, False), num(calm, False)), num(scale, False),
-                         num(tail, False), flag(turb))
+        draws = RunDraws(
+            ForecastError(num(dv, False), num(ddir, False), num(calm, False)),
+            num(scale, False),
+            num(tail, False),
+            flag(turb),
+        )
         errors = tuple((str(n), num(v)) for n, v in obj["arrival_errors_s"] if isinstance(n, str))
         spread, early, late, clear, zone = obj["numbers"]
         causes = texts(obj["causes"])
         if any(c not in CAUSES for c in causes):
             raise ValueError(f"causes: {causes!r}")
-        return cls(run, draws, errors, num(spread), num(early), num(late), num(clear), num(zone, False),
-                   flag(obj["passed"]), causes, texts(obj["failures"]))
+        return cls(
+            run,
+            draws,
+            errors,
+            num(spread),
+            num(early),
+            num(late),
+            num(clear),
+            num(zone, False),
+            flag(obj["passed"]),
+            causes,
+            texts(obj["failures"]),
+        )
 
     @property
     def min_separation_m(self) -> float | None:
@@ -154,12 +207,23 @@ class RunSummary:
 
     def row(self) -> list[str]:
         e = self.draws.forecast_error
-        cells = [self.run, _r(e.speed_error_mps, 4), _r(e.dir_error_deg, 4), _r(e.calm_from_deg, 4),
-                 _r(self.draws.zone_wind_scale, 4), _r(self.draws.tailwind_error_mps, 4),
-                 *(v for _, v in self.arrival_errors_s),
-                 self.arrival_spread_s, self.min_separation_early_m, self.min_separation_late_m,
-                 self.min_clearance_m, self.max_time_in_wind_zone_s, "true" if self.passed else "false",
-                 ";".join(self.causes), " | ".join(self.failures)]
+        cells = [
+            self.run,
+            _r(e.speed_error_mps, 4),
+            _r(e.dir_error_deg, 4),
+            _r(e.calm_from_deg, 4),
+            _r(self.draws.zone_wind_scale, 4),
+            _r(self.draws.tailwind_error_mps, 4),
+            *(v for _, v in self.arrival_errors_s),
+            self.arrival_spread_s,
+            self.min_separation_early_m,
+            self.min_separation_late_m,
+            self.min_clearance_m,
+            self.max_time_in_wind_zone_s,
+            "true" if self.passed else "false",
+            ";".join(self.causes),
+            " | ".join(self.failures),
+        ]
         return ["" if c is None else str(c) for c in cells]
 
 

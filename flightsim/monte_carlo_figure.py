@@ -47,8 +47,10 @@ def monte_carlo_figure(runs: list[RunSummary], flight: FlightChecks, title: str)
     names = [n for n, _ in runs[0].arrival_errors_s]
     colours = [f"C{i + 2}" for i in range(len(names))]
     spread = np.array([r.arrival_spread_s for r in runs if r.arrival_spread_s is not None], dtype=float)
-    errors = {n: np.array([dict(r.arrival_errors_s)[n] for r in runs if dict(r.arrival_errors_s)[n] is not None],
-                          dtype=float) for n in names}
+    errors = {
+        n: np.array([dict(r.arrival_errors_s)[n] for r in runs if dict(r.arrival_errors_s)[n] is not None], dtype=float)
+        for n in names
+    }
     all_abs = np.abs(np.concatenate([*errors.values(), np.zeros(0)]))
 
     ax = axes[0, 0]
@@ -80,8 +82,15 @@ def monte_carlo_figure(runs: list[RunSummary], flight: FlightChecks, title: str)
     sp = np.array([r.arrival_spread_s if r.arrival_spread_s is not None else np.nan for r in runs], dtype=float)
     sc = ax.scatter(tail[has], sp[has], c=dv[has], cmap="coolwarm", vmin=-lim, vmax=lim, s=22, edgecolors="none")
     if (failed & has).any():
-        ax.scatter(tail[failed & has], sp[failed & has], s=60, facecolors="none", edgecolors=FAIL_COLOUR,
-                   linewidths=1.0, label="failed run (any check)")
+        ax.scatter(
+            tail[failed & has],
+            sp[failed & has],
+            s=60,
+            facecolors="none",
+            edgecolors=FAIL_COLOUR,
+            linewidths=1.0,
+            label="failed run (any check)",
+        )
         ax.legend(loc="upper center", fontsize=8)
     ax.axhline(flight.max_arrival_spread_s, color=LIMIT_COLOUR, ls="--", lw=1.2)
     ax.set_xlabel("tailwind error along the routes (m/s)")
@@ -93,8 +102,10 @@ def monte_carlo_figure(runs: list[RunSummary], flight: FlightChecks, title: str)
 
     ax = axes[1, 1]
     for n, c in zip(names, colours, strict=True):
-        e = np.array([dict(r.arrival_errors_s)[n] if dict(r.arrival_errors_s)[n] is not None else np.nan
-                      for r in runs], dtype=float)
+        e = np.array(
+            [dict(r.arrival_errors_s)[n] if dict(r.arrival_errors_s)[n] is not None else np.nan for r in runs],
+            dtype=float,
+        )
         ax.scatter(tail, e, s=14, color=c, label=n, alpha=0.8, edgecolors="none")
     for sign in (-1.0, 1.0):
         ax.axhline(sign * flight.max_arrival_error_s, color=LIMIT_COLOUR, ls="--", lw=1.2)

@@ -51,8 +51,9 @@ class JournalKey:
 class Journal:
     """The finished runs of one Monte Carlo (`done`, their `tracks`), and the append of new ones."""
 
-    def __init__(self, path: Path, key: JournalKey, done: dict[int, RunSummary], tracks: dict[int, RunTracks],
-                 dropped: int) -> None:
+    def __init__(
+        self, path: Path, key: JournalKey, done: dict[int, RunSummary], tracks: dict[int, RunTracks], dropped: int
+    ) -> None:
         self.path, self.key, self.done, self.tracks, self.dropped = path, key, done, tracks, dropped
 
     @classmethod

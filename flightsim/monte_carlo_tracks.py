@@ -72,8 +72,12 @@ class UavTrack:
         t0, flat = obj
         if isinstance(t0, bool) or not isinstance(t0, int | float) or not math.isfinite(t0) or abs(t0) > 86400:
             raise ValueError(f"track t0_s: {t0!r}")
-        if (not isinstance(flat, list) or len(flat) % 3 or len(flat) > 3 * MAX_TRACK_SAMPLES
-                or not all(type(v) is int and abs(v) < 10**8 for v in flat)):
+        if (
+            not isinstance(flat, list)
+            or len(flat) % 3
+            or len(flat) > 3 * MAX_TRACK_SAMPLES
+            or not all(type(v) is int and abs(v) < 10**8 for v in flat)
+        ):
             raise ValueError("track samples must be 3 integers (decimetres, < 10000 km) per sample")
         return cls(float(t0), np.array(flat, dtype=np.int64).reshape(-1, 3))
 
@@ -110,14 +114,16 @@ def tracks_parquet_bytes(runs: dict[int, RunTracks], plan_sha256: str | None) ->
         return np.concatenate(parts) if parts else np.zeros(shape, dtype=dt)
 
     pos = cat(xyz, np.float32, (0, 3))
-    table = pa.table({
-        "run": pa.array(cat(run_col, np.int32, (0,)), type=pa.int32()),
-        "uav": pa.array(uav_col, type=pa.string()).dictionary_encode(),
-        "t_s": pa.array(cat(t_col, np.float32, (0,)), type=pa.float32()),
-        "east_m": pa.array(pos[:, 0], type=pa.float32()),
-        "north_m": pa.array(pos[:, 1], type=pa.float32()),
-        "up_m": pa.array(pos[:, 2], type=pa.float32()),
-    }).replace_schema_metadata({PLAN_KEY: plan_sha256 or ""})
+    table = pa.table(
+        {
+            "run": pa.array(cat(run_col, np.int32, (0,)), type=pa.int32()),
+            "uav": pa.array(uav_col, type=pa.string()).dictionary_encode(),
+            "t_s": pa.array(cat(t_col, np.float32, (0,)), type=pa.float32()),
+            "east_m": pa.array(pos[:, 0], type=pa.float32()),
+            "north_m": pa.array(pos[:, 1], type=pa.float32()),
+            "up_m": pa.array(pos[:, 2], type=pa.float32()),
+        }
+    ).replace_schema_metadata({PLAN_KEY: plan_sha256 or ""})
     buf = io.BytesIO()
     pq.write_table(table, buf, compression="zstd")
     return buf.getvalue()
@@ -160,12 +166,18 @@ def read_tracks(path: Path, limit_m: float) -> MonteCarloTracks:
         xyz = np.column_stack([table[c].to_numpy().astype(float) for c in ("east_m", "north_m", "up_m")])
     except (OSError, ValueError, TypeError, KeyError, UnicodeDecodeError, pa.ArrowException) as err:
         raise FlightError(f"{path}: not a Monte Carlo tracks file cmpio wrote ({err})") from None
-    if len(run) and (not np.isfinite(t).all() or not np.isfinite(xyz).all() or (run < 0).any()
-                     or any(not isinstance(u, str) for u in uav)):
+    if len(run) and (
+        not np.isfinite(t).all()
+        or not np.isfinite(xyz).all()
+        or (run < 0).any()
+        or any(not isinstance(u, str) for u in uav)
+    ):
         raise FlightError(f"{path}: a track holds a missing, negative or non-finite value")
     if len(run) and (np.abs(xyz).max() > limit_m or np.abs(t).max() > 86400.0):
-        raise FlightError(f"{path}: a track lies more than {limit_m:g} m from the origin or beyond a day; "
-                          "allowed: inside the scenario's flight space")
+        raise FlightError(
+            f"{path}: a track lies more than {limit_m:g} m from the origin or beyond a day; "
+            "allowed: inside the scenario's flight space"
+        )
     out: dict[int, dict[str, FlownTrack]] = {}
     if not len(run):
         return MonteCarloTracks(digest, out)

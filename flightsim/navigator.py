@@ -61,8 +61,15 @@ class NavDemand:
 
 
 class Navigator:
-    def __init__(self, route: Route, params: VehicleParams, l1: L1Controller, start: HoldStart | None,
-                 target_radius_m: float, name: str) -> None:
+    def __init__(
+        self,
+        route: Route,
+        params: VehicleParams,
+        l1: L1Controller,
+        start: HoldStart | None,
+        target_radius_m: float,
+        name: str,
+    ) -> None:
         self.route = route
         self.p = params
         self.l1 = l1
@@ -75,8 +82,9 @@ class Navigator:
         wps = route.waypoints
         if start is not None and route.hold is not None:
             self.phase = "hold"
-            self.release = ReleaseController(start.geometry, start.gate_time_s, start.nominal_tas_mps,
-                                             start.min_tas_mps, start.max_tas_mps)
+            self.release = ReleaseController(
+                start.geometry, start.gate_time_s, start.nominal_tas_mps, start.min_tas_mps, start.max_tas_mps
+            )
             self.eas_mps = route.hold.eas_mps
             self.wp_seq = route.hold.seq
             self.prev_xyz = route.hold.xyz_m
@@ -103,8 +111,9 @@ class Navigator:
         if wp.acceptance_m > 0:
             return min(wp.acceptance_m, ARDUPLANE_MAX_ACCEPTANCE_M)
         nxt = wps[self.idx + 1].xyz_m[:2] if self.idx + 1 < len(wps) else self.route.end_loiter.xyz_m[:2]
-        return default_acceptance_m(self.p.wp_radius_m, eas2tas, self.l1.l1_dist_m,
-                                    turn_deg(self.prev_xyz[:2], wp.xyz_m[:2], nxt))
+        return default_acceptance_m(
+            self.p.wp_radius_m, eas2tas, self.l1.l1_dist_m, turn_deg(self.prev_xyz[:2], wp.xyz_m[:2], nxt)
+        )
 
     def _start_leg(self, t_s: float, prev_xyz: tuple[float, float, float]) -> None:
         wp = self.route.waypoints[self.idx]
@@ -115,8 +124,9 @@ class Navigator:
 
     # ---------------------------------------------------------------- the step
 
-    def step(self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float, yaw_rad: float,
-             eas2tas: float) -> NavDemand:
+    def step(
+        self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float, yaw_rad: float, eas2tas: float
+    ) -> NavDemand:
         if self.phase == "hold":
             return self._hold(t_s, x, y, z, v_east, v_north, yaw_rad, eas2tas)
         if self.phase == "route":
@@ -141,9 +151,11 @@ class Navigator:
             self.arrival.update(t_s, x, y)
             done_s = self.reached[self.route.target.seq]
             if self.arrival.arrival_s is None and t_s > done_s + ARRIVAL_GRACE_S and self.failure is None:
-                self.failure = (f"{self.name}: completed the target (seq {self.route.target.seq}) at "
-                                f"t = {done_s:.1f} s without coming within its {self.arrival.radius:.0f} m "
-                                f"acceptance radius along the last leg")
+                self.failure = (
+                    f"{self.name}: completed the target (seq {self.route.target.seq}) at "
+                    f"t = {done_s:.1f} s without coming within its {self.arrival.radius:.0f} m "
+                    f"acceptance radius along the last leg"
+                )
             lo = self.route.end_loiter
             acc = self.l1.loiter(lo.xyz_m[:2], lo.radius_m, lo.direction, x, y, v_east, v_north, yaw_rad)
             return NavDemand(acc, lo.xyz_m[2], 0.0, self.eas_mps, False)
@@ -156,8 +168,9 @@ class Navigator:
         hdot_ff = (b[2] - a[2]) / leg * math.hypot(v_east, v_north) if 0.0 <= frac <= 1.0 else 0.0
         return NavDemand(acc, h_dem, hdot_ff, self.eas_mps, True)
 
-    def _hold(self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float,
-              yaw_rad: float, eas2tas: float) -> NavDemand:
+    def _hold(
+        self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float, yaw_rad: float, eas2tas: float
+    ) -> NavDemand:
         hold, st = self.route.hold, self.start
         cmd = self.release.update(t_s, x, y, math.hypot(v_east, v_north))
         if cmd.speed_tas_mps is not None:

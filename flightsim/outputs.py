@@ -21,8 +21,22 @@ from flightsim.tlog import tlog_bytes
 from planner.atomic import write_many_atomic
 
 TRAJECTORY_COLUMNS = (
-    "t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_msl_m", "roll_deg", "pitch_deg", "yaw_deg",
-    "airspeed_mps", "groundspeed_mps", "wind_east_mps", "wind_north_mps", "wind_up_mps", "wp_seq",
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "lat_deg",
+    "lon_deg",
+    "alt_msl_m",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "airspeed_mps",
+    "groundspeed_mps",
+    "wind_east_mps",
+    "wind_north_mps",
+    "wind_up_mps",
+    "wp_seq",
     "height_above_terrain_m",
 )
 TRAJECTORY_HZ = 10.0
@@ -55,8 +69,15 @@ def _r(x: float | None, nd: int = 3) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), nd)
 
 
-def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, str], wind_scale: float,
-                seed: int, monte_carlo: dict | None = None, plan_sha256: str | None = None) -> dict:
+def flight_dict(
+    result: FlightResult,
+    scenario_name: str,
+    aircraft: dict[str, str],
+    wind_scale: float,
+    seed: int,
+    monte_carlo: dict | None = None,
+    plan_sha256: str | None = None,
+) -> dict:
     """The content of flight.json (see flightsim/jsbsim_engine.py for the meaning of every key). `plan_sha256`:
     the plan.json the flown missions were made from (mission.reader.plan_digest), so a reader can tell a
     flight of an earlier plan from one of the plan in the folder."""
@@ -92,8 +113,7 @@ def flight_dict(result: FlightResult, scenario_name: str, aircraft: dict[str, st
             for u in result.uavs
         ],
         "pairs": [
-            {"a": p.a, "b": p.b, "min_early_m": _r(p.min_early_m), "min_late_m": _r(p.min_late_m)}
-            for p in result.pairs
+            {"a": p.a, "b": p.b, "min_early_m": _r(p.min_early_m), "min_late_m": _r(p.min_late_m)} for p in result.pairs
         ],
     }
     if monte_carlo is not None:
@@ -111,13 +131,20 @@ def with_flight_json(plan_dir: Path, flight: dict, files: list[tuple[Path, bytes
     return [*files, (plan_dir / "flight.json", (json.dumps(body, indent=2, allow_nan=False) + "\n").encode("utf-8"))]
 
 
-def write_outputs(plan_dir: Path, traces: list[Trace], flight: dict, home_alt_amsl_m: dict[str, float],
-                  n_items: dict[str, int], extra: list[tuple[Path, bytes]] | None = None) -> list[Path]:
+def write_outputs(
+    plan_dir: Path,
+    traces: list[Trace],
+    flight: dict,
+    home_alt_amsl_m: dict[str, float],
+    n_items: dict[str, int],
+    extra: list[tuple[Path, bytes]] | None = None,
+) -> list[Path]:
     """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch."""
     files: list[tuple[Path, bytes]] = [*(extra or [])]
     boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
     for tr in traces:
         files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
-        files.append((plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name],
-                                                              boot_at_s=boot)))
+        files.append(
+            (plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name], boot_at_s=boot))
+        )
     return write_many_atomic(with_flight_json(plan_dir, flight, files))

@@ -115,8 +115,10 @@ def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
         raise FlightError(str(err)) from None
     if flown_from == digest:
         return None
-    return (f"{plan_dir / 'flight.json'} and the trajectories were flown from another plan.json than the one in "
-            f"{plan_dir} (planned again since): left out; `cmpio mission` and `cmpio fly` replace them")
+    return (
+        f"{plan_dir / 'flight.json'} and the trajectories were flown from another plan.json than the one in "
+        f"{plan_dir} (planned again since): left out; `cmpio mission` and `cmpio fly` replace them"
+    )
 
 
 def output_matches(plan_dir: Path, flight: dict[str, Any], name: str, kind: str) -> bool:
@@ -137,8 +139,10 @@ def _mixed(plan_dir: Path, flight: dict[str, Any], names: list[str]) -> str | No
     odd = [n for n in names if (plan_dir / n).exists() and not output_matches(plan_dir, flight, n, "trajectory")]
     if not odd:
         return None
-    return (f"{plan_dir / odd[0]} is not the file {plan_dir / 'flight.json'} was written with (an interrupted write "
-            f"or a file of another flight): the flight is left out; `cmpio fly` writes it again")
+    return (
+        f"{plan_dir / odd[0]} is not the file {plan_dir / 'flight.json'} was written with (an interrupted write "
+        f"or a file of another flight): the flight is left out; `cmpio fly` writes it again"
+    )
 
 
 def stale_flight(plan_dir: Path) -> str | None:
@@ -147,8 +151,11 @@ def stale_flight(plan_dir: Path) -> str | None:
     flight = _read_json(plan_dir / "flight.json", required=False)
     stale = _stale(plan_dir, flight)
     if stale is None and flight is not None and isinstance(flight.get("uavs"), list):
-        names = [f"{u['name']}.trajectory.csv" for u in flight["uavs"] if isinstance(u, dict)
-                 and isinstance(u.get("name"), str) and "/" not in u["name"]]
+        names = [
+            f"{u['name']}.trajectory.csv"
+            for u in flight["uavs"]
+            if isinstance(u, dict) and isinstance(u.get("name"), str) and "/" not in u["name"]
+        ]
         stale = _mixed(plan_dir, flight, names)
     return stale
 
@@ -183,6 +190,7 @@ def _is_num(x: object) -> bool:
 
 def _check_flight(flight: dict[str, Any], path: Path) -> None:
     """The parts of flight.json the replay and the figures use have the types cmpio writes."""
+
     def bad(key: str, want: str) -> FlightError:
         return FlightError(f"{path}: {key}: must be {want}; not a flight.json cmpio wrote (fly again)")
 
@@ -219,10 +227,13 @@ def _check_convergence(conv: dict[str, Any], path: Path) -> None:
     uavs = conv.get("uavs", {})
     ok = isinstance(uavs, dict) and all(
         isinstance(curves, dict) and all(isinstance(v, list) and all(_is_num(x) for x in v) for v in curves.values())
-        for curves in uavs.values())
+        for curves in uavs.values()
+    )
     if not ok:
-        raise FlightError(f"{path}: uavs: must be an object of UAV name -> curves (lists of finite numbers); not a "
-                          "convergence.json cmpio wrote (cmpio run writes it)")
+        raise FlightError(
+            f"{path}: uavs: must be an object of UAV name -> curves (lists of finite numbers); not a "
+            "convergence.json cmpio wrote (cmpio run writes it)"
+        )
 
 
 def read_plan_folder(plan_dir: Path) -> PlanFolder:
@@ -345,9 +356,7 @@ def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list
         elif isinstance(t_arr, int | float) and np.isfinite(t_arr):
             events.append(Event(float(t_arr), "INFO", f"{name} arrived at its target at t = {t_arr:.1f} s"))
         else:
-            events.append(
-                Event(float(tr.t_s[-1]), "INFO", f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s")
-            )
+            events.append(Event(float(tr.t_s[-1]), "INFO", f"{name} trajectory ends at t = {tr.t_s[-1]:.1f} s"))
     if folder.flight is not None:
         t_end = max((float(tr.t_s[-1]) for tr in folder.trajectories.values()), default=0.0)
         for text in folder.flight.get("failures", []):

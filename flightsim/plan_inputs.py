@@ -35,10 +35,12 @@ class PlanInputs:
 
     @classmethod
     def read(cls, plan_dir: Path) -> PlanInputs:
-        names = sorted(p.name for p in plan_dir.iterdir()
-                       if p.is_file() and (p.name in INPUT_NAMES or p.name.endswith(INPUT_SUFFIXES)))
-        return cls(tuple((n, read_regular_bytes(plan_dir / n, "flight input", _kind(n), FlightError))
-                         for n in names))
+        names = sorted(
+            p.name
+            for p in plan_dir.iterdir()
+            if p.is_file() and (p.name in INPUT_NAMES or p.name.endswith(INPUT_SUFFIXES))
+        )
+        return cls(tuple((n, read_regular_bytes(plan_dir / n, "flight input", _kind(n), FlightError)) for n in names))
 
     @property
     def digest(self) -> str:

@@ -78,8 +78,15 @@ class ReleaseController:
     update on the circle (the one whose average speed is closest to nominal), and then counted down
     at every gate passage, so the speed command never jumps between lap choices."""
 
-    def __init__(self, hold: HoldGeometry, gate_time_s: float, nominal_tas_mps: float, min_tas_mps: float,
-                 max_tas_mps: float, command_every_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        hold: HoldGeometry,
+        gate_time_s: float,
+        nominal_tas_mps: float,
+        min_tas_mps: float,
+        max_tas_mps: float,
+        command_every_s: float = 1.0,
+    ) -> None:
         self.hold = hold
         self.gate_time_s = gate_time_s
         self.nominal = nominal_tas_mps
@@ -120,8 +127,7 @@ class ReleaseController:
         rho = self._radius_est
         if self.laps_left is None:
             self.laps_left = self._choose_laps(rem, rho, left_s)
-        elif (self._last_rem is not None and self._last_rem < 0.5 * math.pi and rem > 1.5 * math.pi
-              and self._pass_armed):
+        elif self._last_rem is not None and self._last_rem < 0.5 * math.pi and rem > 1.5 * math.pi and self._pass_armed:
             self.laps_left -= 1  # passed the gate
             self._pass_armed = False  # position noise near the gate must not count a second pass
         if rem < math.pi:
@@ -165,8 +171,7 @@ class ReleaseController:
         wx, wy = self._wind
         return np.full(n, total / n), wx * ux + wy * uy, wx * uy - wy * ux
 
-    def _solve_tas(self, share: np.ndarray, along: np.ndarray, cross: np.ndarray, rho: float,
-                   time_s: float) -> float:
+    def _solve_tas(self, share: np.ndarray, along: np.ndarray, cross: np.ndarray, rho: float, time_s: float) -> float:
         """The TAS that flies the nodes' arc in `time_s`: Newton's method on t(V) = sum(share·rho / g(V)),
         g = sqrt(V² - cross²) + along (the time falls with V), from the still-air answer; clamped to
         [|w| + 1, 3 · nominal] (outside the band anyway: the caller clips to it)."""

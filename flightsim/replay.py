@@ -139,9 +139,7 @@ def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
         rgb = folder.color(name)
         # The plan is drawn thin and translucent so the flown trail (opaque, thicker) stands out.
         rec.log(f"world/plan/{name}", rr.LineStrips3D([wps], colors=[(*rgb, 140)], radii=[-1.0]), static=True)
-        rec.log(
-            f"world/plan/{name}/waypoints", rr.Points3D(wps, colors=[(*rgb, 170)], radii=[-2.5]), static=True
-        )
+        rec.log(f"world/plan/{name}/waypoints", rr.Points3D(wps, colors=[(*rgb, 170)], radii=[-2.5]), static=True)
         u = by_name.get(name)
         ends = [u.start_m, u.target_m] if u is not None else [wps[0], wps[-1]]
         rec.log(
@@ -261,9 +259,7 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
     plots = []
     if separations:
         plots.append(
-            rrb.TimeSeriesView(
-                origin="/plots/separation", name="Separation (m)", axis_x=full_range, plot_legend=legend
-            )
+            rrb.TimeSeriesView(origin="/plots/separation", name="Separation (m)", axis_x=full_range, plot_legend=legend)
         )
     if folder.trajectories:
         plots += [
@@ -307,43 +303,60 @@ def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> Mon
         return None
     if not path.exists() and not path.is_symlink():
         if monte_carlo != "all":
-            raise FlightError(f"{path}: no such file; --monte-carlo {monte_carlo} needs a Monte Carlo flight "
-                              "(cmpio fly DIR --runs N)")
+            raise FlightError(
+                f"{path}: no such file; --monte-carlo {monte_carlo} needs a Monte Carlo flight (cmpio fly DIR --runs N)"
+            )
         return None
     flown_from = (folder.flight or {}).get("plan_sha256") if folder.stale_flight is None else None
     tracks = read_tracks(path, MAX_COORD_M)
-    if (not flown_from or tracks.plan_sha256 != flown_from
-            or not output_matches(folder.path, folder.flight, TRACKS_NAME, "trajectory")):
-        why = (f"{path}: not of the flight in flight.json (another plan, a later single flight, or an "
-               "interrupted write): left out; `cmpio fly DIR --runs N` replaces it")
+    if (
+        not flown_from
+        or tracks.plan_sha256 != flown_from
+        or not output_matches(folder.path, folder.flight, TRACKS_NAME, "trajectory")
+    ):
+        why = (
+            f"{path}: not of the flight in flight.json (another plan, a later single flight, or an "
+            "interrupted write): left out; `cmpio fly DIR --runs N` replaces it"
+        )
         if monte_carlo != "all":
             raise FlightError(why)
         warn(why)
         return None
     if monte_carlo != "all" and monte_carlo not in tracks.runs:
         have = sorted(tracks.runs)
-        raise FlightError(f"--monte-carlo {monte_carlo}: no such run in {path}; allowed 0..{have[-1] if have else 0} "
-                          "or all or none")
+        raise FlightError(
+            f"--monte-carlo {monte_carlo}: no such run in {path}; allowed 0..{have[-1] if have else 0} or all or none"
+        )
     return tracks
 
 
-def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteCarloTracks,
-                     chosen: int | None) -> None:
+def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteCarloTracks, chosen: int | None) -> None:
     for name in folder.names:
         rgb = folder.color(name)
         strips = [runs[name].xyz_m for k, runs in sorted(tracks.runs.items()) if k != 0 and name in runs]
         if strips:
-            rec.log(f"world/monte_carlo/all/{name}",
-                    rr.LineStrips3D(strips, colors=[(*rgb, MC_ALL_ALPHA)], radii=[-0.75]), static=True)
+            rec.log(
+                f"world/monte_carlo/all/{name}",
+                rr.LineStrips3D(strips, colors=[(*rgb, MC_ALL_ALPHA)], radii=[-0.75]),
+                static=True,
+            )
     if chosen is None:
         return
     for name, tr in tracks.runs[chosen].items():
         rgb = folder.color(name) if name in folder.names else (255, 255, 255)
         entity = f"world/monte_carlo/run_{chosen}/{name}"
-        rec.log(entity, rr.LineStrips3D([tr.xyz_m], colors=[(*rgb, 220)], radii=[-1.5],
-                                        labels=[f"{name} run {chosen}"], show_labels=False), static=True)
-        rec.send_columns(f"{entity}/position", indexes=[rr.TimeColumn(TIMELINE, duration=tr.t_s)],
-                         columns=rr.Points3D.columns(positions=tr.xyz_m))
+        rec.log(
+            entity,
+            rr.LineStrips3D(
+                [tr.xyz_m], colors=[(*rgb, 220)], radii=[-1.5], labels=[f"{name} run {chosen}"], show_labels=False
+            ),
+            static=True,
+        )
+        rec.send_columns(
+            f"{entity}/position",
+            indexes=[rr.TimeColumn(TIMELINE, duration=tr.t_s)],
+            columns=rr.Points3D.columns(positions=tr.xyz_m),
+        )
         rec.log(f"{entity}/position", rr.Points3D.from_fields(colors=[rgb], radii=[-5.0]), static=True)
 
 
@@ -365,8 +378,7 @@ def write_replay(plan_dir: Path, monte_carlo: str | int = "all", warn=None) -> P
     out = folder.path / "replay.rrd"
     plan = folder.plan
     rec_id = "-".join(
-        str(plan.get(k, d))
-        for k, d in (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0))
+        str(plan.get(k, d)) for k, d in (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0))
     )
     # The recording is encoded in memory (a few MB) and written by our own atomic writer: Rerun's file
     # sink once hung for good in flush() on a full disk; an in-memory stream has no I/O to hang on, and
@@ -386,8 +398,9 @@ def write_replay(plan_dir: Path, monte_carlo: str | int = "all", warn=None) -> P
     finally:
         rec.disconnect()
     if not data:
-        raise FlightError(f"{out}: Rerun did not finish encoding the replay within {REPLAY_ENCODE_TIMEOUT_S:g} s; "
-                          "nothing was written")
+        raise FlightError(
+            f"{out}: Rerun did not finish encoding the replay within {REPLAY_ENCODE_TIMEOUT_S:g} s; nothing was written"
+        )
     try:
         write_bytes_atomic(out, data)
     except OSError as err:

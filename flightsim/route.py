@@ -106,9 +106,13 @@ class Route:
         return float(sum(math.dist(a, b) for a, b in itertools.pairwise(pts)))
 
 
-def route_from_mission(mission: Mission, origin: Origin, default_eas_mps: float,
-                       temperature_offset_k: float = 0.0,
-                       default_loiter_radius_m: float = DEFAULT_LOITER_RADIUS_M) -> Route:
+def route_from_mission(
+    mission: Mission,
+    origin: Origin,
+    default_eas_mps: float,
+    temperature_offset_k: float = 0.0,
+    default_loiter_radius_m: float = DEFAULT_LOITER_RADIUS_M,
+) -> Route:
     """Interpret a mission (see the module docstring). Raises RouteError if it cannot be flown."""
     items = mission.items
     if len(items) < 2:
@@ -121,8 +125,7 @@ def route_from_mission(mission: Mission, origin: Origin, default_eas_mps: float,
             return it.alt_m + home_amsl_m
         if it.frame == FRAME_GLOBAL:
             return it.alt_m
-        raise RouteError(f"item {it.seq}: altitude frame {it.frame} is not supported "
-                         f"(allowed 0 AMSL, 3 relative)")
+        raise RouteError(f"item {it.seq}: altitude frame {it.frame} is not supported (allowed 0 AMSL, 3 relative)")
 
     def loiter(it, eas: float) -> tuple:
         written = abs(float(it.param3)) if it.param3 != 0 else default_loiter_radius_m
@@ -164,8 +167,7 @@ def route_from_mission(mission: Mission, origin: Origin, default_eas_mps: float,
             else:
                 end = loiter(it, eas)
         else:
-            raise RouteError(f"item {it.seq}: command {it.command} is not supported "
-                             f"(allowed 16, 17, 22, 178)")
+            raise RouteError(f"item {it.seq}: command {it.command} is not supported (allowed 16, 17, 22, 178)")
     if not nav:
         raise RouteError("mission has no NAV_WAYPOINT to fly to")
     if hold is not None and release_seq is None:
@@ -174,25 +176,39 @@ def route_from_mission(mission: Mission, origin: Origin, default_eas_mps: float,
         start_lla = (home.lat_deg, home.lon_deg, home_amsl_m)  # no takeoff item: over home, at its altitude
     if end is None:
         last = nav[-1]
-        end = (last[0], last[1], default_loiter_radius_m * float(eas2tas(last[1][2], temperature_offset_k)) ** 2,
-               1, last[3])
+        end = (
+            last[0],
+            last[1],
+            default_loiter_radius_m * float(eas2tas(last[1][2], temperature_offset_k)) ** 2,
+            1,
+            last[3],
+        )
     pts = [start_lla] + [n[1] for n in nav] + [end[1]] + ([hold[1]] if hold else [])
     xyz = geodetic_to_local(origin, np.array(pts, dtype=float))
     wps = tuple(
-        Waypoint(seq=n[0], xyz_m=tuple(float(v) for v in xyz[i + 1]), lla=tuple(float(v) for v in n[1]),
-                 acceptance_m=n[2], eas_mps=n[3])
+        Waypoint(
+            seq=n[0],
+            xyz_m=tuple(float(v) for v in xyz[i + 1]),
+            lla=tuple(float(v) for v in n[1]),
+            acceptance_m=n[2],
+            eas_mps=n[3],
+        )
         for i, n in enumerate(nav)
     )
     if hold is None and math.dist(xyz[0][:2], xyz[1][:2]) < 1.0:
         raise RouteError(f"item {nav[0][0]}: the first waypoint lies on the start point (no heading)")
 
     def as_loiter(spec: tuple, p: np.ndarray) -> Loiter:
-        return Loiter(seq=spec[0], xyz_m=tuple(float(v) for v in p), radius_m=spec[2], direction=spec[3],
-                      eas_mps=spec[4])
+        return Loiter(
+            seq=spec[0], xyz_m=tuple(float(v) for v in p), radius_m=spec[2], direction=spec[3], eas_mps=spec[4]
+        )
 
     return Route(
-        start_xyz_m=tuple(float(v) for v in xyz[0]), start_lla=tuple(float(v) for v in start_lla),
+        start_xyz_m=tuple(float(v) for v in xyz[0]),
+        start_lla=tuple(float(v) for v in start_lla),
         initial_eas_mps=initial_eas if hold is None else hold[4],
-        hold=None if hold is None else as_loiter(hold, xyz[-1]), release_seq=release_seq,
-        waypoints=wps, end_loiter=as_loiter(end, xyz[len(nav) + 1]),
+        hold=None if hold is None else as_loiter(hold, xyz[-1]),
+        release_seq=release_seq,
+        waypoints=wps,
+        end_loiter=as_loiter(end, xyz[len(nav) + 1]),
     )

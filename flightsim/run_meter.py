@@ -24,8 +24,7 @@ class RunMeter:
         if enabled and _is_tty(self.stream):
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=already, unit="run", desc="Monte Carlo", leave=False,
-                            file=self.stream)
+            self.bar = tqdm(total=total, initial=already, unit="run", desc="Monte Carlo", leave=False, file=self.stream)
         if enabled and already:
             self.say(f"Monte Carlo: {already} of {total} runs taken from the journal of an earlier command")
 
@@ -54,8 +53,9 @@ class RunMeter:
     def line(self, now: float) -> str:
         elapsed = now - self.t0
         left = (self.total - self.done) * elapsed / max(self.flown, 1)
-        return (f"Monte Carlo: {self.done}/{self.total} runs ({self.failed} failed), {elapsed / 60:.1f} min"
-                + (f", about {left / 60:.0f} min left" if self.done < self.total else ""))
+        return f"Monte Carlo: {self.done}/{self.total} runs ({self.failed} failed), {elapsed / 60:.1f} min" + (
+            f", about {left / 60:.0f} min left" if self.done < self.total else ""
+        )
 
     def close(self) -> None:
         if self.bar is not None:

@@ -39,16 +39,25 @@ class ScheduleKeeper:
     `eta_s` (n,): the schedule's time at each; `leg_eas_mps` (n - 1,): the EAS item of each leg;
     `arrival_s`: T; `eas_range_mps`: the vehicle's (AIRSPEED_MIN, AIRSPEED_MAX)."""
 
-    def __init__(self, waypoints_xy_m: np.ndarray, eta_s: np.ndarray, leg_eas_mps: np.ndarray, arrival_s: float,
-                 eas_range_mps: tuple[float, float], max_scale: float = 0.08, stop_before_s: float = 15.0,
-                 resend_s: float = 10.0, rho_tau_s: float = 20.0, rho_window_s: float = 2.0,
-                 reached_before_m: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        waypoints_xy_m: np.ndarray,
+        eta_s: np.ndarray,
+        leg_eas_mps: np.ndarray,
+        arrival_s: float,
+        eas_range_mps: tuple[float, float],
+        max_scale: float = 0.08,
+        stop_before_s: float = 15.0,
+        resend_s: float = 10.0,
+        rho_tau_s: float = 20.0,
+        rho_window_s: float = 2.0,
+        reached_before_m: np.ndarray | None = None,
+    ) -> None:
         self.p = np.asarray(waypoints_xy_m, dtype=float)
         # The schedule's eta of a waypoint is when it is *reached*: its switch distance before it (the
         # target: its acceptance radius). Timing the leg to the waypoint itself made the keeper see
         # every UAV late by that much and arrive 0.4-0.6 s early.
-        self.before = (np.zeros(len(self.p)) if reached_before_m is None
-                       else np.asarray(reached_before_m, dtype=float))
+        self.before = np.zeros(len(self.p)) if reached_before_m is None else np.asarray(reached_before_m, dtype=float)
         self.eta = np.asarray(eta_s, dtype=float)
         self.eas = np.asarray(leg_eas_mps, dtype=float)
         self.T = float(arrival_s)
@@ -89,8 +98,7 @@ class ScheduleKeeper:
         scale = min(max(scale, 1.0 - self.max_scale), 1.0 + self.max_scale)
         eas = round(min(max(float(self.eas[leg - 1]) * scale, self.lo), self.hi), 2)
         new_leg = leg != self._last_leg
-        if (new_leg or self._last is None or abs(eas - self._last) >= 0.05
-                or t_s - self._last_t >= self.resend_s):
+        if new_leg or self._last is None or abs(eas - self._last) >= 0.05 or t_s - self._last_t >= self.resend_s:
             self._last, self._last_leg, self._last_t = eas, leg, t_s
             return KeeperCommand(eas)
         return KeeperCommand(None)

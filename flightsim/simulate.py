@@ -108,8 +108,12 @@ class Trace:
 def _params(setup: UavSetup) -> VehicleParams:
     if setup.params is not None:
         return setup.params
-    return VehicleParams(roll_limit_deg=setup.profile.max_bank_deg, airspeed_min_eas_mps=None,
-                         airspeed_max_eas_mps=None, airspeed_cruise_eas_mps=None)
+    return VehicleParams(
+        roll_limit_deg=setup.profile.max_bank_deg,
+        airspeed_min_eas_mps=None,
+        airspeed_max_eas_mps=None,
+        airspeed_cruise_eas_mps=None,
+    )
 
 
 class _Flight:
@@ -134,8 +138,10 @@ class _Flight:
             return
         r, p, dtemp = setup.route, setup.profile, setup.temperature_offset_k
         if r.hold is not None and st is None:
-            self.failure = (f"{setup.name}: mission cannot be flown: it has a hold but its schedule has no "
-                            f"start block (run `cmpio mission` again)")
+            self.failure = (
+                f"{setup.name}: mission cannot be flown: it has a hold but its schedule has no "
+                f"start block (run `cmpio mission` again)"
+            )
             return
         if st is not None and r.hold is not None:
             # On the hold circle at the drawn phase, heading along it in the hold direction.
@@ -152,8 +158,10 @@ class _Flight:
         self.ac = JsbsimAircraft(setup.aircraft, seed=setup.seed, temperature_offset_k=dtemp)
         trim = self.ac.init_in_flight(lat, lon, alt, heading, tas)
         if not trim.ok:
-            self.failure = (f"{setup.name}: mission cannot be flown: {setup.aircraft} does not trim at "
-                            f"{tas:.1f} m/s, {alt:.0f} m MSL")
+            self.failure = (
+                f"{setup.name}: mission cannot be flown: {setup.aircraft} does not trim at "
+                f"{tas:.1f} m/s, {alt:.0f} m MSL"
+            )
             return
         vp = _params(setup)
         lim = limits_from_profile(vp.roll_limit_deg, p.max_climb_deg, p.max_dive_deg, p.min_mps, p.max_mps)
@@ -161,8 +169,16 @@ class _Flight:
         self.l1 = L1Controller(vp.navl1_period_s, vp.navl1_damping, vp.navl1_xtrack_i, dt_s)
         radius = setup.target_radius_m if setup.target_radius_m is not None else (r.target.acceptance_m or 20.0)
         self.nav = Navigator(r, vp, self.l1, st if r.hold is not None else None, radius, setup.name)
-        self.speed = SpeedDemand(vp.tecs_clmb_max_mps, vp.tecs_sink_min_mps, dt_s, dtemp,
-                                 vp.airspeed_min_eas_mps, vp.airspeed_max_eas_mps, p.min_mps, p.max_mps)
+        self.speed = SpeedDemand(
+            vp.tecs_clmb_max_mps,
+            vp.tecs_sink_min_mps,
+            dt_s,
+            dtemp,
+            vp.airspeed_min_eas_mps,
+            vp.airspeed_max_eas_mps,
+            p.min_mps,
+            p.max_mps,
+        )
         self.base_m = scenario.origin.base_altitude_msl_m
         self.keeper = setup.keeper.new() if setup.keeper is not None else None
 
@@ -183,8 +199,7 @@ class _Flight:
         tx, ty = self.setup.route.target.xyz_m[:2]
         if nav.phase == "route":
             self.closest_target_m = min(self.closest_target_m, math.hypot(tx - x, ty - y))
-        errs = ((self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route
-                else (math.nan, math.nan, math.nan))
+        errs = (self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route else (math.nan, math.nan, math.nan)
         return ctl, errs
 
     @property
@@ -192,9 +207,14 @@ class _Flight:
         return None if self.nav is None else self.nav.arrival.arrival_s
 
 
-def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_time_s: float,
-             progress: Callable[[float], None] | None = None,
-             loiter_check_s: float = LOITER_CHECK_S) -> list[Trace]:
+def simulate(
+    setups: list[UavSetup],
+    scenario: Scenario,
+    wind: WindField,
+    max_time_s: float,
+    progress: Callable[[float], None] | None = None,
+    loiter_check_s: float = LOITER_CHECK_S,
+) -> list[Trace]:
     """Fly every UAV; returns one Trace per setup, in order. `max_time_s` is on the route clock."""
     dt = 1.0 / CONTROL_HZ
     flights = [_Flight(s, scenario, dt) for s in setups]
@@ -230,11 +250,31 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
             ok = all(math.isfinite(v) for v in (x, y, z, s.roll_rad, s.pitch_rad, s.tas_mps))
             ctl, errs = f.control(t, x, y, z, s) if ok else (None, (math.nan,) * 3)
             we, wn, wu, sev = wind.sample_point(x, y, z) if ok else (0.0, 0.0, 0.0, 0)
-            f.rows.append((  # ROW_COLUMNS, in its order; errs = (xtrack_m, alt_err_m, speed_err_mps)
-                t, s.lat_deg, s.lon_deg, s.alt_msl_m, s.roll_rad, s.pitch_rad, s.yaw_rad, s.tas_mps,
-                s.groundspeed_mps, -s.v_down_mps, s.throttle, we, wn, wu, f.nav.wp_seq, *errs,
-                s.v_north_mps, s.v_east_mps, s.p_radps, s.q_radps, s.r_radps,
-            ))
+            f.rows.append(
+                (  # ROW_COLUMNS, in its order; errs = (xtrack_m, alt_err_m, speed_err_mps)
+                    t,
+                    s.lat_deg,
+                    s.lon_deg,
+                    s.alt_msl_m,
+                    s.roll_rad,
+                    s.pitch_rad,
+                    s.yaw_rad,
+                    s.tas_mps,
+                    s.groundspeed_mps,
+                    -s.v_down_mps,
+                    s.throttle,
+                    we,
+                    wn,
+                    wu,
+                    f.nav.wp_seq,
+                    *errs,
+                    s.v_north_mps,
+                    s.v_east_mps,
+                    s.p_radps,
+                    s.q_radps,
+                    s.r_radps,
+                )
+            )
             f.failure = _check(f, t, x, y, z, float(ground[i]) if fresh_ground else -math.inf, s, ok, dt)
             if f.failure is not None:
                 continue
@@ -254,32 +294,53 @@ def simulate(setups: list[UavSetup], scenario: Scenario, wind: WindField, max_ti
     return [_trace(f, scenario, wind) for f in flights]
 
 
-def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s, ok: bool,
-           dt: float) -> str | None:
+def _check(f: _Flight, t: float, x: float, y: float, z: float, ground: float, s, ok: bool, dt: float) -> str | None:
     name = f.setup.name
     if not ok:
         return f"{name}: loss of control at t = {t:.1f} s (the flight dynamics diverged)"
     if z <= ground:
         return f"{name}: terrain contact at t = {t:.1f} s at ({x:.0f}, {y:.0f}) m, ground {ground:.0f} m"
-    f.stall_s = f.stall_s + dt if (s.alpha_rad > f.alpha_stall or
-                                   s.tas_mps < 0.7 * f.setup.profile.min_mps) else 0.0
+    f.stall_s = f.stall_s + dt if (s.alpha_rad > f.alpha_stall or s.tas_mps < 0.7 * f.setup.profile.min_mps) else 0.0
     if f.stall_s >= PERSIST_S:
-        return (f"{name}: stall at t = {t:.1f} s (alpha {math.degrees(s.alpha_rad):.1f} deg, "
-                f"airspeed {s.tas_mps:.1f} m/s)")
-    f.upset_s = f.upset_s + dt if (abs(s.roll_rad) > UPSET_ROLL_RAD or
-                                   abs(s.pitch_rad) > UPSET_PITCH_RAD) else 0.0
+        return (
+            f"{name}: stall at t = {t:.1f} s (alpha {math.degrees(s.alpha_rad):.1f} deg, airspeed {s.tas_mps:.1f} m/s)"
+        )
+    f.upset_s = f.upset_s + dt if (abs(s.roll_rad) > UPSET_ROLL_RAD or abs(s.pitch_rad) > UPSET_PITCH_RAD) else 0.0
     if f.upset_s >= PERSIST_S:
-        return (f"{name}: loss of control at t = {t:.1f} s (roll {math.degrees(s.roll_rad):.0f} deg, "
-                f"pitch {math.degrees(s.pitch_rad):.0f} deg)")
+        return (
+            f"{name}: loss of control at t = {t:.1f} s (roll {math.degrees(s.roll_rad):.0f} deg, "
+            f"pitch {math.degrees(s.pitch_rad):.0f} deg)"
+        )
     return f.nav.failure
 
 
 # The columns of the row recorded at every control step (a plain tuple appended in the loop, for speed),
 # in order; `_trace` reads them back by these names, never by position.
-ROW_COLUMNS = ("t_s", "lat_deg", "lon_deg", "alt_msl_m", "roll_rad", "pitch_rad", "yaw_rad", "tas_mps",
-               "groundspeed_mps", "climb_mps", "throttle", "wind_east_mps", "wind_north_mps", "wind_up_mps",
-               "wp_seq", "xtrack_m", "alt_err_m", "speed_err_mps", "v_north_mps", "v_east_mps", "p_radps",
-               "q_radps", "r_radps")
+ROW_COLUMNS = (
+    "t_s",
+    "lat_deg",
+    "lon_deg",
+    "alt_msl_m",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "tas_mps",
+    "groundspeed_mps",
+    "climb_mps",
+    "throttle",
+    "wind_east_mps",
+    "wind_north_mps",
+    "wind_up_mps",
+    "wp_seq",
+    "xtrack_m",
+    "alt_err_m",
+    "speed_err_mps",
+    "v_north_mps",
+    "v_east_mps",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+)
 _COLUMN = {name: k for k, name in enumerate(ROW_COLUMNS)}
 
 
@@ -287,7 +348,7 @@ def _columns(a: np.ndarray, first: str, last: str | None = None) -> np.ndarray:
     """Column `first` of the rows, or the columns `first` to `last` inclusive."""
     if last is None:
         return a[:, _COLUMN[first]]
-    return a[:, _COLUMN[first]:_COLUMN[last] + 1]
+    return a[:, _COLUMN[first] : _COLUMN[last] + 1]
 
 
 def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
@@ -302,12 +363,23 @@ def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
     xyz = geodetic_to_local(scenario.origin, lla) if len(a) else np.zeros((0, 3))
     nav = f.nav
     return Trace(
-        name=f.setup.name, sysid=f.setup.sysid, t_s=c("t_s"), lla=lla, xyz_m=xyz,
-        att_rad=c("roll_rad", "yaw_rad"), tas_mps=c("tas_mps"), gs_mps=c("groundspeed_mps"),
-        vz_mps=c("climb_mps"), throttle=c("throttle"), wind_mps=c("wind_east_mps", "wind_up_mps"),
+        name=f.setup.name,
+        sysid=f.setup.sysid,
+        t_s=c("t_s"),
+        lla=lla,
+        xyz_m=xyz,
+        att_rad=c("roll_rad", "yaw_rad"),
+        tas_mps=c("tas_mps"),
+        gs_mps=c("groundspeed_mps"),
+        vz_mps=c("climb_mps"),
+        throttle=c("throttle"),
+        wind_mps=c("wind_east_mps", "wind_up_mps"),
         wp_seq=c("wp_seq").astype(int),
-        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]), xtrack_m=c("xtrack_m"),
-        alt_err_m=c("alt_err_m"), speed_err_mps=c("speed_err_mps"), v_ne_mps=c("v_north_mps", "v_east_mps"),
+        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]),
+        xtrack_m=c("xtrack_m"),
+        alt_err_m=c("alt_err_m"),
+        speed_err_mps=c("speed_err_mps"),
+        v_ne_mps=c("v_north_mps", "v_east_mps"),
         rates_radps=c("p_radps", "r_radps"),
         inside=wind.inside(xyz),
         arrival_time_s=f.arrival_s,
@@ -333,14 +405,24 @@ class _LocalFix:
         d = 1e-4
         rows = []
         for s in states:
-            rows += [(s.lat_deg, s.lon_deg, self.base_m), (s.lat_deg + d, s.lon_deg, self.base_m),
-                     (s.lat_deg, s.lon_deg + d, self.base_m)]
+            rows += [
+                (s.lat_deg, s.lon_deg, self.base_m),
+                (s.lat_deg + d, s.lon_deg, self.base_m),
+                (s.lat_deg, s.lon_deg + d, self.base_m),
+            ]
         xyz = geodetic_to_local(self.origin, np.array(rows))
         for i, (f, s) in enumerate(zip(flights, states, strict=True)):
             p0, pl, po = xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]
-            self.fix[id(f)] = (s.lat_deg, s.lon_deg, float(p0[0]), float(p0[1]),
-                               float(pl[0] - p0[0]) / d, float(po[0] - p0[0]) / d,
-                               float(pl[1] - p0[1]) / d, float(po[1] - p0[1]) / d)
+            self.fix[id(f)] = (
+                s.lat_deg,
+                s.lon_deg,
+                float(p0[0]),
+                float(p0[1]),
+                float(pl[0] - p0[0]) / d,
+                float(po[0] - p0[0]) / d,
+                float(pl[1] - p0[1]) / d,
+                float(po[1] - p0[1]) / d,
+            )
 
     def local(self, f: _Flight, s) -> tuple[float, float, float]:
         lat0, lon0, x0, y0, xl, xo, yl, yo = self.fix[id(f)]

@@ -22,9 +22,17 @@ G_MPS2 = 9.80665
 class SpeedDemand:
     """Rate-limited TAS demand. `update` once per control step."""
 
-    def __init__(self, clmb_max_mps: float, sink_min_mps: float, dt_s: float, temperature_offset_k: float = 0.0,
-                 min_eas_mps: float | None = None, max_eas_mps: float | None = None,
-                 min_tas_mps: float = 0.0, max_tas_mps: float = 1e9) -> None:
+    def __init__(
+        self,
+        clmb_max_mps: float,
+        sink_min_mps: float,
+        dt_s: float,
+        temperature_offset_k: float = 0.0,
+        min_eas_mps: float | None = None,
+        max_eas_mps: float | None = None,
+        min_tas_mps: float = 0.0,
+        max_tas_mps: float = 1e9,
+    ) -> None:
         self.ste_dot_max = clmb_max_mps * G_MPS2
         self.ste_dot_min = sink_min_mps * G_MPS2
         self.dt = dt_s

@@ -30,8 +30,9 @@ def path_proportion(prev_xy: tuple[float, float], wp_xy: tuple[float, float], x:
     return ((x - prev_xy[0]) * lx + (y - prev_xy[1]) * ly) / d2
 
 
-def waypoint_complete(prev_xy: tuple[float, float], wp_xy: tuple[float, float], x: float, y: float,
-                      acceptance_m: float) -> str | None:
+def waypoint_complete(
+    prev_xy: tuple[float, float], wp_xy: tuple[float, float], x: float, y: float, acceptance_m: float
+) -> str | None:
     """'reached' (within the acceptance distance), 'passed' (past the finish line) or None."""
     if math.hypot(wp_xy[0] - x, wp_xy[1] - y) <= acceptance_m:
         return "reached"
@@ -40,8 +41,7 @@ def waypoint_complete(prev_xy: tuple[float, float], wp_xy: tuple[float, float], 
     return None
 
 
-def turn_deg(prev_xy: tuple[float, float], wp_xy: tuple[float, float],
-             next_xy: tuple[float, float] | None) -> float:
+def turn_deg(prev_xy: tuple[float, float], wp_xy: tuple[float, float], next_xy: tuple[float, float] | None) -> float:
     """Heading change at wp from the leg prev -> wp to wp -> next (90 when there is no next item)."""
     if next_xy is None:
         return 90.0

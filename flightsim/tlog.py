@@ -37,8 +37,9 @@ class _Recorder(io.RawIOBase):
         return len(data)
 
 
-def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_hz: float = 4.0,
-               boot_at_s: float | None = None) -> bytes:
+def tlog_bytes(
+    trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_hz: float = 4.0, boot_at_s: float | None = None
+) -> bytes:
     """The tlog of one trace (see the module docstring). `time_boot_ms` counts from `boot_at_s` on the
     trace's clock (default: its first sample if that is negative, else 0): the route clock starts
     negative during the hold, and the writer gives every UAV of a flight the same boot instant so equal
@@ -52,9 +53,13 @@ def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.05
     every = max(1, round(1.0 / (rate_hz * dt)))
     hb_every = max(1, round(1.0 / dt))
-    base_mode = (mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink2.MAV_MODE_FLAG_AUTO_ENABLED
-                 | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
-                 | mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+    base_mode = (
+        mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | mavlink2.MAV_MODE_FLAG_AUTO_ENABLED
+        | mavlink2.MAV_MODE_FLAG_GUIDED_ENABLED
+        | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
+        | mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    )
     last_seq = None
     for k in range(t.size):
         seq = int(trace.wp_seq[k])
@@ -64,8 +69,13 @@ def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_
         rec.t_us = EPOCH_US + round(t[k] * 1e6)
         boot_ms = round((t[k] - boot) * 1000.0)
         if heartbeat:
-            mav.heartbeat_send(mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode,
-                               ARDUPLANE_AUTO, mavlink2.MAV_STATE_ACTIVE)
+            mav.heartbeat_send(
+                mavlink2.MAV_TYPE_FIXED_WING,
+                mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                base_mode,
+                ARDUPLANE_AUTO,
+                mavlink2.MAV_STATE_ACTIVE,
+            )
         if heartbeat or seq != last_seq:
             mav.mission_current_send(seq, n_mission_items)
             last_seq = seq
@@ -78,15 +88,39 @@ def tlog_bytes(trace: Trace, home_alt_amsl_m: float, n_mission_items: int, rate_
         lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
         hdg_deg = math.degrees(yaw) % 360.0
         cog_deg = math.degrees(math.atan2(ve, vn)) % 360.0
-        mav.global_position_int_send(boot_ms, lat_e7, lon_e7, round(alt * 1000.0),
-                                     round((alt - home_alt_amsl_m) * 1000.0), round(vn * 100.0),
-                                     round(ve * 100.0), round(-vz * 100.0), round(hdg_deg * 100.0) % 36000)
+        mav.global_position_int_send(
+            boot_ms,
+            lat_e7,
+            lon_e7,
+            round(alt * 1000.0),
+            round((alt - home_alt_amsl_m) * 1000.0),
+            round(vn * 100.0),
+            round(ve * 100.0),
+            round(-vz * 100.0),
+            round(hdg_deg * 100.0) % 36000,
+        )
         p, q, r = trace.rates_radps[k]
         mav.attitude_send(boot_ms, float(roll), float(pitch), float(_wrap(yaw)), float(p), float(q), float(r))
-        mav.vfr_hud_send(float(trace.tas_mps[k]), float(trace.gs_mps[k]), round(hdg_deg) % 360,
-                         round(100.0 * float(trace.throttle[k])), float(alt), float(vz))
-        mav.gps_raw_int_send(round(t[k] * 1e6) + EPOCH_US, 3, lat_e7, lon_e7, round(alt * 1000.0), 80, 120,
-                             round(float(trace.gs_mps[k]) * 100.0), round(cog_deg * 100.0) % 36000, 14)
+        mav.vfr_hud_send(
+            float(trace.tas_mps[k]),
+            float(trace.gs_mps[k]),
+            round(hdg_deg) % 360,
+            round(100.0 * float(trace.throttle[k])),
+            float(alt),
+            float(vz),
+        )
+        mav.gps_raw_int_send(
+            round(t[k] * 1e6) + EPOCH_US,
+            3,
+            lat_e7,
+            lon_e7,
+            round(alt * 1000.0),
+            80,
+            120,
+            round(float(trace.gs_mps[k]) * 100.0),
+            round(cog_deg * 100.0) % 36000,
+            14,
+        )
     return rec.buf.getvalue()
 
 

@@ -42,28 +42,45 @@ class VehicleParams:
 
 
 _NAMES = {
-    "ROLL_LIMIT_DEG": "roll_limit_deg", "AIRSPEED_MIN": "airspeed_min_eas_mps",
-    "AIRSPEED_MAX": "airspeed_max_eas_mps", "AIRSPEED_CRUISE": "airspeed_cruise_eas_mps",
-    "WP_RADIUS": "wp_radius_m", "WP_LOITER_RAD": "wp_loiter_rad_m", "NAVL1_PERIOD": "navl1_period_s",
-    "NAVL1_DAMPING": "navl1_damping", "NAVL1_XTRACK_I": "navl1_xtrack_i",
-    "TECS_CLMB_MAX": "tecs_clmb_max_mps", "TECS_SINK_MIN": "tecs_sink_min_mps",
+    "ROLL_LIMIT_DEG": "roll_limit_deg",
+    "AIRSPEED_MIN": "airspeed_min_eas_mps",
+    "AIRSPEED_MAX": "airspeed_max_eas_mps",
+    "AIRSPEED_CRUISE": "airspeed_cruise_eas_mps",
+    "WP_RADIUS": "wp_radius_m",
+    "WP_LOITER_RAD": "wp_loiter_rad_m",
+    "NAVL1_PERIOD": "navl1_period_s",
+    "NAVL1_DAMPING": "navl1_damping",
+    "NAVL1_XTRACK_I": "navl1_xtrack_i",
+    "TECS_CLMB_MAX": "tecs_clmb_max_mps",
+    "TECS_SINK_MIN": "tecs_sink_min_mps",
 }
 
 
 # What makes physical sense for a fixed-wing UAV (ArduPilot's own ranges are narrower for most): airspeeds
 # under Mach 1, a bank under 90 deg, radii under 100 km; a value outside is a damaged or foreign file.
 _RANGES = {
-    "roll_limit_deg": (1.0, 89.0), "airspeed_min_eas_mps": (0.0, 340.0), "airspeed_max_eas_mps": (0.0, 340.0),
-    "airspeed_cruise_eas_mps": (0.0, 340.0), "wp_radius_m": (0.0, 100_000.0),
-    "wp_loiter_rad_m": (-100_000.0, 100_000.0), "navl1_period_s": (1.0, 120.0), "navl1_damping": (0.1, 2.0),
-    "navl1_xtrack_i": (0.0, 1.0), "tecs_clmb_max_mps": (0.1, 100.0), "tecs_sink_min_mps": (0.1, 100.0),
+    "roll_limit_deg": (1.0, 89.0),
+    "airspeed_min_eas_mps": (0.0, 340.0),
+    "airspeed_max_eas_mps": (0.0, 340.0),
+    "airspeed_cruise_eas_mps": (0.0, 340.0),
+    "wp_radius_m": (0.0, 100_000.0),
+    "wp_loiter_rad_m": (-100_000.0, 100_000.0),
+    "navl1_period_s": (1.0, 120.0),
+    "navl1_damping": (0.1, 2.0),
+    "navl1_xtrack_i": (0.0, 1.0),
+    "tecs_clmb_max_mps": (0.1, 100.0),
+    "tecs_sink_min_mps": (0.1, 100.0),
 }
 
 
 def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehicleParams:
     """Defaults from the profile and plane-jet, overridden by the `.parm` if it exists."""
-    p = VehicleParams(roll_limit_deg=profile.max_bank_deg, airspeed_min_eas_mps=None,
-                      airspeed_max_eas_mps=None, airspeed_cruise_eas_mps=None)
+    p = VehicleParams(
+        roll_limit_deg=profile.max_bank_deg,
+        airspeed_min_eas_mps=None,
+        airspeed_max_eas_mps=None,
+        airspeed_cruise_eas_mps=None,
+    )
     if parm_path is None or not Path(parm_path).is_file():
         return p
     try:

@@ -52,21 +52,30 @@ class WindField:
     def __post_init__(self) -> None:
         zones = tuple(
             (*(float(v) for v in c), float(r), float(t), *(float(v) for v in w), int(sv))
-            for c, r, t, w, sv in zip(self.centres_m, self.radii_m, self.tapers_m, self.vectors_mps,
-                                      self.severities, strict=True)
+            for c, r, t, w, sv in zip(
+                self.centres_m, self.radii_m, self.tapers_m, self.vectors_mps, self.severities, strict=True
+            )
         )
         object.__setattr__(self, "_zones", zones)
 
     @classmethod
-    def from_scenario(cls, scenario: Scenario, wind_scale: float = 1.0, turbulence: bool = True,
-                      background: bool = True) -> WindField:
+    def from_scenario(
+        cls, scenario: Scenario, wind_scale: float = 1.0, turbulence: bool = True, background: bool = True
+    ) -> WindField:
         """The scenario's forecast and wind zones, both scaled by `wind_scale`."""
-        return cls._build(scenario, scenario.wind if background else WindForecast(), wind_scale, wind_scale,
-                          turbulence, background)
+        return cls._build(
+            scenario, scenario.wind if background else WindForecast(), wind_scale, wind_scale, turbulence, background
+        )
 
     @classmethod
-    def for_flight(cls, scenario: Scenario, truth: WindForecast, zone_scale: float = 1.0,
-                   turbulence: bool = True, background_turbulence: bool = True) -> WindField:
+    def for_flight(
+        cls,
+        scenario: Scenario,
+        truth: WindForecast,
+        zone_scale: float = 1.0,
+        turbulence: bool = True,
+        background_turbulence: bool = True,
+    ) -> WindField:
         """What one flight flies in: the truth's background wind as it is (the forecast itself in the
         nominal run, flightsim/forecast_error.py in a Monte Carlo run) plus the zones scaled by
         `zone_scale`; the scenario's background turbulence only with `background_turbulence` (the
@@ -74,8 +83,15 @@ class WindField:
         return cls._build(scenario, truth, zone_scale, 1.0, turbulence, background_turbulence)
 
     @classmethod
-    def _build(cls, scenario: Scenario, fc: WindForecast, zone_scale: float, background_scale: float,
-               turbulence: bool, background_turbulence: bool) -> WindField:
+    def _build(
+        cls,
+        scenario: Scenario,
+        fc: WindForecast,
+        zone_scale: float,
+        background_scale: float,
+        turbulence: bool,
+        background_turbulence: bool,
+    ) -> WindField:
         zones = scenario.wind_zones
         fl = scenario.flight
         steady = fc.vector_mps(0.0) if not fc.layers else np.zeros(2)
@@ -88,13 +104,14 @@ class WindField:
             centres_m=np.array([[z.x_m, z.y_m, z.z_m] for z in zones], dtype=float).reshape(-1, 3),
             radii_m=np.array([z.radius_m for z in zones], dtype=float),
             tapers_m=np.array([z.taper_m for z in zones], dtype=float),
-            vectors_mps=zone_scale * np.array([[z.wind_east_mps, z.wind_north_mps, z.wind_up_mps]
-                                               for z in zones], dtype=float).reshape(-1, 3),
+            vectors_mps=zone_scale
+            * np.array([[z.wind_east_mps, z.wind_north_mps, z.wind_up_mps] for z in zones], dtype=float).reshape(-1, 3),
             severities=np.array([z.turbulence_severity for z in zones], dtype=int),
             background_mps=background_scale * bg,
             turbulence=turbulence,
             background_severity=int(fl.background_turbulence_severity) if background_turbulence else 0,
-            layer_z_m=layer_z, layer_mps=background_scale * layer_mps,
+            layer_z_m=layer_z,
+            layer_mps=background_scale * layer_mps,
         )
 
     def _layer_wind(self, z_m: np.ndarray) -> np.ndarray:
@@ -136,6 +153,9 @@ class WindField:
         if len(self.layer_z_m):
             wind = wind + self._layer_wind(xyz_m[:, 2])
         inside = depth > 0
-        sev = (np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=self.background_severity)
-               if self.turbulence else np.zeros(len(xyz_m), dtype=int))
+        sev = (
+            np.max(np.where(inside, self.severities[None, :], 0), axis=1, initial=self.background_severity)
+            if self.turbulence
+            else np.zeros(len(xyz_m), dtype=int)
+        )
         return wind, sev, inside

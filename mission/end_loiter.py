@@ -105,8 +105,9 @@ def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
     return best
 
 
-def _entry_track_m(req: EndRequest, circle: Circle, speed_mps: float, skew_s: float = max(ENTRY_SKEW_S),
-                   step_s: float = ENTRY_STEP_S) -> np.ndarray:
+def _entry_track_m(
+    req: EndRequest, circle: Circle, speed_mps: float, skew_s: float = max(ENTRY_SKEW_S), step_s: float = ENTRY_STEP_S
+) -> np.ndarray:
     """(n, 3) positions from skew_s before to ENTRY_S + skew_s after the arrival, every step_s: before
     the arrival back along the last leg; after it along the circle from the target when the circle is
     tangent there, else the way L1 joins a circle it is outside of (`_join_xy_m`); the altitude moving
@@ -185,8 +186,9 @@ def _shifted_distance_m(a: np.ndarray, b: np.ndarray, k: int) -> float:
     return float(np.linalg.norm(pa - pb, axis=1).min())
 
 
-def skew_tolerance_s(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
-                     late_separation_m: float) -> list[tuple[str, str, float, float]]:
+def skew_tolerance_s(
+    requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float], late_separation_m: float
+) -> list[tuple[str, str, float, float]]:
     """Per pair of UAVs: how far apart in time they may arrive and still keep `late_separation_m` in the
     first ENTRY_S on their end loiters (the entry model above, in TOLERANCE_STEP_S steps up to
     TOLERANCE_MAX_S; -1 when not even simultaneous arrivals keep it), and the smallest distance at
@@ -194,11 +196,18 @@ def skew_tolerance_s(requests: list[EndRequest], circles: list[Circle], speeds_m
     apart (the paper's are 200 m) can make this a second or less, tighter than the mission files alone
     fly (ArduPlane SITL: arrivals 0.1-1.9 s apart)."""
     step = TOLERANCE_STEP_S
-    tracks = [_entry_track_m(r, c, v, TOLERANCE_MAX_S, step) for r, c, v in zip(requests, circles, speeds_mps,
-                                                                                strict=True)]
-    return [(requests[i].name, requests[j].name, _tolerated_skew_s(tracks[i], tracks[j], late_separation_m),
-             _shifted_distance_m(tracks[i], tracks[j], 0))
-            for i, j in itertools.combinations(range(len(tracks)), 2)]
+    tracks = [
+        _entry_track_m(r, c, v, TOLERANCE_MAX_S, step) for r, c, v in zip(requests, circles, speeds_mps, strict=True)
+    ]
+    return [
+        (
+            requests[i].name,
+            requests[j].name,
+            _tolerated_skew_s(tracks[i], tracks[j], late_separation_m),
+            _shifted_distance_m(tracks[i], tracks[j], 0),
+        )
+        for i, j in itertools.combinations(range(len(tracks)), 2)
+    ]
 
 
 def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
@@ -212,8 +221,13 @@ def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
     return tolerated
 
 
-def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_mps: list[float],
-                     terrain: Terrain, late_separation_m: float = 0.0) -> list[Circle]:
+def entry_directions(
+    requests: list[EndRequest],
+    circles: list[Circle],
+    speeds_mps: list[float],
+    terrain: Terrain,
+    late_separation_m: float = 0.0,
+) -> list[Circle]:
     """The stacked circles with each UAV's turning direction, and which UAV takes which of the levels
     the stack assigned, chosen so that the first minute after the common arrival keeps the UAVs
     farthest apart (see the module docstring). A circle that breaks the terrain clearance or the ceiling
@@ -233,8 +247,11 @@ def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_m
                 cand = Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
                 own = direction == c.direction and k == i
                 if own or not clearance_problem(cand.samples_m(), terrain, req.profile):
-                    opts[direction, k] = (cand, _entry_track_m(req, cand, v),
-                                          _entry_track_m(req, cand, v, TOLERANCE_MAX_S, TOLERANCE_STEP_S))
+                    opts[direction, k] = (
+                        cand,
+                        _entry_track_m(req, cand, v),
+                        _entry_track_m(req, cand, v, TOLERANCE_MAX_S, TOLERANCE_STEP_S),
+                    )
         options.append(opts)
     cache: dict[tuple, tuple[float, float]] = {}
 
@@ -250,8 +267,11 @@ def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_m
 
     def score(combo: tuple) -> tuple[float, float, int]:
         pairs = [dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n)]
-        return (min(p[0] for p in pairs), min(p[1] for p in pairs),
-                -sum(a != b for a, b in zip(combo, greedy, strict=True)))
+        return (
+            min(p[0] for p in pairs),
+            min(p[1] for p in pairs),
+            -sum(a != b for a, b in zip(combo, greedy, strict=True)),
+        )
 
     def combos():
         for perm in itertools.permutations(range(n)) if permute else [tuple(range(n))]:
@@ -269,14 +289,18 @@ def entry_directions(requests: list[EndRequest], circles: list[Circle], speeds_m
             improved = False
             for i in range(n):
                 for direction in ("cw", "ccw"):
-                    trial = (*best[:i], (direction, i), *best[i + 1:])
+                    trial = (*best[:i], (direction, i), *best[i + 1 :])
                     if trial[i] in options[i] and score(trial) > score(best):
                         best, improved = trial, True
     return [options[i][o][0] for i, o in enumerate(best)]
 
 
 def place_end_loiters(
-    requests: list[EndRequest], mode: str, stack_m: float, late_separation_m: float, terrain: Terrain,
+    requests: list[EndRequest],
+    mode: str,
+    stack_m: float,
+    late_separation_m: float,
+    terrain: Terrain,
     speeds_mps: list[float] | None = None,
 ) -> tuple[list[Circle], list[tuple[list[str], str]]]:
     """End-loiter circles in request order and the problems found: (names concerned, sentence).
@@ -323,4 +347,3 @@ def place_end_loiters(
             if why:
                 problems.append(([requests[i].name, requests[j].name], why))
     return circles, problems
-

@@ -192,8 +192,17 @@ def _route(
     try:
         if plan["mode"] == "cooperative":
             arrival = float(plan["arrival_time_s"])
-            sol, route = solve_route_speed(wps, arrival, prof.min_mps, prof.max_mps, prof.max_bank_deg,
-                                           scenario.origin, dt_k, scenario.wind, climb_limits_of(prof))
+            sol, route = solve_route_speed(
+                wps,
+                arrival,
+                prof.min_mps,
+                prof.max_mps,
+                prof.max_bank_deg,
+                scenario.origin,
+                dt_k,
+                scenario.wind,
+                climb_limits_of(prof),
+            )
             feasible = sol.feasible
             if not feasible:
                 if not allow_infeasible:
@@ -207,8 +216,17 @@ def _route(
                 reasons.append(sol.reason)
         else:
             speed = min(max(float(raw["speed_mps"]), prof.min_mps), prof.max_mps)
-            route = route_for_tas(wps, speed, prof.min_mps, prof.max_mps, prof.max_bank_deg, scenario.origin,
-                                  dt_k, scenario.wind, climb_limits_of(prof))
+            route = route_for_tas(
+                wps,
+                speed,
+                prof.min_mps,
+                prof.max_mps,
+                prof.max_bank_deg,
+                scenario.origin,
+                dt_k,
+                scenario.wind,
+                climb_limits_of(prof),
+            )
             feasible = True
             arrival = route.path.arrival_s  # independent: the UAV's own arrival at its speed
     except ValueError as err:  # geometry the timing model cannot fly (e.g. a vertical leg)
@@ -216,9 +234,13 @@ def _route(
             raise
         raise _fail(plan_path, f"{key}.waypoints_m", f"{uav.name}: {err}") from None
     if not math.isfinite(route.path.arrival_s):
-        raise _fail(plan_path, f"{key}.waypoints_m", f"{uav.name}: the forecast wind of scenario.toml [wind] does "
-                    f"not let it hold its track on every leg at {float(route.tas_mps.max()):.2f} m/s TAS; allowed "
-                    f"airspeeds [{prof.min_mps:g}, {prof.max_mps:g}] m/s")
+        raise _fail(
+            plan_path,
+            f"{key}.waypoints_m",
+            f"{uav.name}: the forecast wind of scenario.toml [wind] does "
+            f"not let it hold its track on every leg at {float(route.tas_mps.max()):.2f} m/s TAS; allowed "
+            f"airspeeds [{prof.min_mps:g}, {prof.max_mps:g}] m/s",
+        )
     if not prof.min_mps <= raw["speed_mps"] <= prof.max_mps:
         feasible = False
         reasons.append(f"plan speed_mps {raw['speed_mps']:g} is outside [{prof.min_mps:g}, {prof.max_mps:g}]")
@@ -273,11 +295,16 @@ def _start_and_end(
         alt_a, alt_b, alt_t, _ = min(skew_tolerance_s(ends_req, alt, speeds, d), key=lambda row: row[2])
         alt_text = f"{_skew_text(alt_t)} (its tightest pair, {alt_a} and {alt_b})"
         for a, b, tolerated, _closest in tight:
-            when = (f"only if they arrive within {tolerated:.2f} s of each other" if tolerated >= 0
-                    else "not even if they arrive at the same instant")
-            why = (f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters {when} "
-                   f"(mission files alone fly 0.1-1.9 s apart in ArduPlane SITL); [mission] end_loiter = "
-                   f"\"{other}\" tolerates {alt_text} here")
+            when = (
+                f"only if they arrive within {tolerated:.2f} s of each other"
+                if tolerated >= 0
+                else "not even if they arrive at the same instant"
+            )
+            why = (
+                f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters {when} "
+                f"(mission files alone fly 0.1-1.9 s apart in ArduPlane SITL); [mission] end_loiter = "
+                f'"{other}" tolerates {alt_text} here'
+            )
             warnings[a].append(why)
             warnings[b].append(why)
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
@@ -302,11 +329,13 @@ def _long_route_warning(arrival_s: float, scenario) -> str | None:
     allowed = scenario.flight.max_arrival_error_s
     if not math.isfinite(arrival_s) or reach_s <= allowed:
         return None
-    return (f"the route takes {arrival_s:.0f} s; an autopilot holds its airspeed to about "
-            f"+-{100 * SPEED_HOLD_FRACTION:.1f} % (ArduPlane SITL: 0.11-0.15 m/s TAS), so from the mission files "
-            f"alone it can arrive {reach_s:.1f} s off T, more than [flight] max_arrival_error_s = {allowed:g} s: "
-            "fly it with schedule keeping (cmpio fly --keep-schedule; on a real vehicle the ground station's "
-            "speed trims) or plan shorter routes")
+    return (
+        f"the route takes {arrival_s:.0f} s; an autopilot holds its airspeed to about "
+        f"+-{100 * SPEED_HOLD_FRACTION:.1f} % (ArduPlane SITL: 0.11-0.15 m/s TAS), so from the mission files "
+        f"alone it can arrive {reach_s:.1f} s off T, more than [flight] max_arrival_error_s = {allowed:g} s: "
+        "fly it with schedule keeping (cmpio fly --keep-schedule; on a real vehicle the ground station's "
+        "speed trims) or plan shorter routes"
+    )
 
 
 SKEW_WARN_S = 2.0  # end loiters that tolerate less arrival skew than this are warned about
@@ -347,8 +376,10 @@ def _run_in_s(route: RouteTiming, hold: Hold, scenario: Scenario) -> float:
     wind = true_to_local_en(scenario.origin, middle, scenario.wind.vector_mps(wind_alt))[0]
     gs = float(climbing_ground_speed_mps(tas, grade, track, wind))
     if not gs > 0:
-        raise MissionError(f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
-                           f"to the route start be flown at {tas:.1f} m/s TAS")
+        raise MissionError(
+            f"scenario.toml: wind: the forecast wind at the hold altitude does not let the run-in "
+            f"to the route start be flown at {tas:.1f} m/s TAS"
+        )
     return hold.run_in_m / gs
 
 
@@ -401,8 +432,9 @@ def _files(
     schedule["plan_sha256"] = plan_sha256
     if not scenario.wind.is_calm:
         # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
-        w = true_to_local_en(scenario.origin, np.asarray(hold.centre_m, dtype=float),
-                             scenario.wind.vector_mps(base + hold.centre_m[2]))[0]
+        w = true_to_local_en(
+            scenario.origin, np.asarray(hold.centre_m, dtype=float), scenario.wind.vector_mps(base + hold.centre_m[2])
+        )[0]
         schedule["start"]["hold_wind_mps"] = [round(float(w[0]), 3) + 0.0, round(float(w[1]), 3) + 0.0]
     sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]

@@ -145,15 +145,22 @@ def place_holds(
         key = (i, j, a, b)
         if key not in dist:
             hi, hj = options[i][a].circle, options[j][b].circle
-            dist[key] = min(circle_distance_m(hi, hj),
-                            float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))),
-                            climb_out_gap_m(requests[i].start_m, hi, hj), climb_out_gap_m(requests[j].start_m, hj, hi))
+            dist[key] = min(
+                circle_distance_m(hi, hj),
+                float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))),
+                climb_out_gap_m(requests[i].start_m, hi, hj),
+                climb_out_gap_m(requests[j].start_m, hj, hi),
+            )
         return dist[key]
 
     def score(combo: tuple) -> tuple:
         pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
-        return (-sum(bad[i][k] for i, k in enumerate(combo)), -sum(p < early_separation_m for p in pairs),
-                -sum(abs(math.log2(k[1])) for k in combo), min(pairs, default=math.inf))
+        return (
+            -sum(bad[i][k] for i, k in enumerate(combo)),
+            -sum(p < early_separation_m for p in pairs),
+            -sum(abs(math.log2(k[1])) for k in combo),
+            min(pairs, default=math.inf),
+        )
 
     def greedy(order: list[tuple]) -> list[tuple]:
         out: list[tuple] = []
@@ -167,7 +174,7 @@ def place_holds(
         for _ in range(8):
             before = score(tuple(combo))
             for i in range(n):
-                combo[i] = max(keys, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1:])))
+                combo[i] = max(keys, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1 :])))
             if score(tuple(combo)) <= before:
                 break
         return combo
@@ -203,15 +210,19 @@ def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
     # Where the aircraft goes between its launch and the circle is up to the runway heading and the
     # turns (in SITL it passed 1.4 km south of the line from the launch site to the hold centre): take
     # a corridor CLIMB_OUT_CORRIDOR_M wide on either side of that line, and the circle itself.
-    line = segment_samples_m(np.array([req.start_m[0], req.start_m[1], 0.0]),
-                             np.array([c.centre_m[0], c.centre_m[1], 0.0]), 100.0)
+    line = segment_samples_m(
+        np.array([req.start_m[0], req.start_m[1], 0.0]), np.array([c.centre_m[0], c.centre_m[1], 0.0]), 100.0
+    )
     ring = np.linspace(-CLIMB_OUT_CORRIDOR_M, CLIMB_OUT_CORRIDOR_M, 13)
     gx, gy = np.meshgrid(ring, ring)
     disk = np.hypot(gx, gy) <= CLIMB_OUT_CORRIDOR_M
     corridor = (line[:, None, :2] + np.column_stack([gx[disk], gy[disk]])[None, :, :]).reshape(-1, 2)
     way = np.vstack([corridor, c.samples_m()[:, :2], segment_samples_m(np.array(hold.gate_m), req.start_m)[:, :2]])
-    need = (float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1]))) + req.profile.min_clearance_m
-            + HOLD_ALTITUDE_MARGIN_M)
+    need = (
+        float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1])))
+        + req.profile.min_clearance_m
+        + HOLD_ALTITUDE_MARGIN_M
+    )
     if need <= c.centre_m[2]:
         return hold
     z = float(math.ceil(need))
@@ -270,9 +281,12 @@ def _problems(
     for i in range(len(requests)):
         for j in range(i + 1, len(requests)):
             a_, b_ = options[i][sides[i]], options[j][sides[j]]
-            dist = min(circle_distance_m(a_.circle, b_.circle),
-                       float(np.min(np.linalg.norm(_final_track_m(requests[i], a_) - _final_track_m(requests[j], b_),
-                                                   axis=1))))
+            dist = min(
+                circle_distance_m(a_.circle, b_.circle),
+                float(
+                    np.min(np.linalg.norm(_final_track_m(requests[i], a_) - _final_track_m(requests[j], b_), axis=1))
+                ),
+            )
             if dist < early_separation_m:
                 a, b = requests[i].name, requests[j].name
                 problems.append(([a, b], f"hold circles and run-ins of {a} and {b} come {dist:.0f} m close, less than "

@@ -80,7 +80,8 @@ def parse_parm(data: bytes, source: str) -> dict[str, float]:
         except (IndexError, ValueError):
             raise MissionError(f"{source}: line {n}: expected `NAME VALUE`, got {line[:80]!r}") from None
         if not math.isfinite(value):
-            raise MissionError(f"{source}: line {n}: {parts[0][:40]} = {parts[1][:20]}; a parameter must be a finite "
-                               "number")
+            raise MissionError(
+                f"{source}: line {n}: {parts[0][:40]} = {parts[1][:20]}; a parameter must be a finite number"
+            )
         out[parts[0]] = value
     return out

@@ -100,8 +100,10 @@ def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
             raise MissionError(f"{path}: {full}: wrong type {type(val).__name__}")
         if isinstance(val, float) and not math.isfinite(val):
             raise MissionError(f"{path}: {full}: must be finite")
-        if key.endswith("_m") and isinstance(val, list) and (
-            len(val) != 3 or not all(isinstance(c, _NUMBER) and not isinstance(c, bool) for c in val)
+        if (
+            key.endswith("_m")
+            and isinstance(val, list)
+            and (len(val) != 3 or not all(isinstance(c, _NUMBER) and not isinstance(c, bool) for c in val))
         ):
             raise MissionError(f"{path}: {full}: must be [x, y, z] in metres")
         _check_physical(path, full, key, val)
@@ -139,8 +141,10 @@ def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str,
     obj = read_json_object(path, "schedule")
     made_from = obj.get("plan_sha256")
     if plan_sha256 is not None and made_from is not None and made_from != plan_sha256:
-        raise MissionError(f"{path}: plan_sha256: written for another plan.json than the one in {path.parent}; "
-                           f"run `cmpio mission {path.parent}` to write the missions of this plan")
+        raise MissionError(
+            f"{path}: plan_sha256: written for another plan.json than the one in {path.parent}; "
+            f"run `cmpio mission {path.parent}` to write the missions of this plan"
+        )
     if obj.get("format") != SCHEDULE_FORMAT:
         raise MissionError(f"{path}: format: expected {SCHEDULE_FORMAT!r}, got {obj.get('format')!r}")
     if obj.get("version") != SCHEDULE_VERSION:
@@ -163,4 +167,3 @@ def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str,
         ):
             raise MissionError(f"{path}: waypoints[{i}]: must be an object with integer seq and number eta_s")
     return obj
-

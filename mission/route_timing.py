@@ -113,8 +113,9 @@ def route_timing(
     ideal = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
-    path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written,
-                       leg_wind_mps(p, origin, forecast), climb_limits)
+    path = fly_by_path(
+        p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, leg_wind_mps(p, origin, forecast), climb_limits
+    )
     return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
@@ -149,8 +150,15 @@ def solve_route_speed(
     """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
     items fly."""
     sol = solve_common_airspeed(
-        waypoints_m, arrival_s, min_mps, max_mps, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M,
-        leg_wind_mps=leg_wind_mps(waypoints_m, origin, forecast), climb_limits=climb_limits,
+        waypoints_m,
+        arrival_s,
+        min_mps,
+        max_mps,
+        max_bank_deg,
+        TARGET_ACCEPTANCE_RADIUS_M,
+        ARDUPLANE_MAX_RADIUS_M,
+        leg_wind_mps=leg_wind_mps(waypoints_m, origin, forecast),
+        climb_limits=climb_limits,
     )
 
     def route(v: float) -> RouteTiming:

@@ -190,8 +190,9 @@ def fly_by_path(
     )
 
 
-def _arc_times_s(heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, grade: np.ndarray,
-                 wind: np.ndarray) -> np.ndarray:
+def _arc_times_s(
+    heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, grade: np.ndarray, wind: np.ndarray
+) -> np.ndarray:
     """Time (n_wp,) of the arc at every interior waypoint k in wind: ∫ r dχ / g(χ) over each half, the
     first half (track from leg k-1's heading to the middle) on leg k-1's grade and wind, the second on
     leg k's, both at leg k's TAS; +inf where the track cannot be held. heading (n_leg,), radius and turn
@@ -244,14 +245,19 @@ def solve_common_airspeed(
     with V; a path the wind does not let the aircraft fly even at `max_mps` arrives at +inf."""
 
     def arrival(speed: float) -> float:
-        path = fly_by_path(waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m,
-                           leg_wind_mps, climb_limits)
+        path = fly_by_path(
+            waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m, leg_wind_mps, climb_limits
+        )
         return path.arrival_s
 
     slowest, fastest = arrival(min_mps), arrival(max_mps)
     if not math.isfinite(fastest):
-        return SpeedSolution(max_mps, False, f"the forecast wind does not let it hold its track even at max_mps "
-                                             f"({max_mps:g} m/s): crosswind or headwind at or above the airspeed")
+        return SpeedSolution(
+            max_mps,
+            False,
+            f"the forecast wind does not let it hold its track even at max_mps "
+            f"({max_mps:g} m/s): crosswind or headwind at or above the airspeed",
+        )
     if arrival_s > slowest:
         return SpeedSolution(
             min_mps,

@@ -100,8 +100,9 @@ def flown_profile(waypoints_m: np.ndarray, speeds_mps: np.ndarray, limits: Climb
         z[k + 1] = z0 + sum(length * q for length, q in pieces)
         if s < h[k] and abs(z[k + 1] - p[k + 1, 2]) < 1e-6:
             z[k + 1] = p[k + 1, 2]  # met and tracked: no rounding residue
-    return FlownProfile(slope=slope, flown_z_m=z, behind_m=z - p[:, 2], grade=grade, speeds_mps=v,
-                        max_grade_up=up, max_grade_down=down)
+    return FlownProfile(
+        slope=slope, flown_z_m=z, behind_m=z - p[:, 2], grade=grade, speeds_mps=v, max_grade_up=up, max_grade_down=down
+    )
 
 
 def climb_limits_of(profile: Profile) -> ClimbLimits | None:
@@ -122,8 +123,11 @@ def rate_limited_legs(waypoints_m: np.ndarray, speeds_mps: np.ndarray, limits: C
         up = g > prof.max_grade_up[k]
         if not up and -g <= prof.max_grade_down[k]:
             continue
-        name, rate, lim = ("climbs", limits.climb_mps, prof.max_grade_up[k]) if up else \
-            ("dives", limits.sink_mps, prof.max_grade_down[k])
+        name, rate, lim = (
+            ("climbs", limits.climb_mps, prof.max_grade_up[k])
+            if up
+            else ("dives", limits.sink_mps, prof.max_grade_down[k])
+        )
         out.append(
             f"leg {k} (waypoint {k} to {k + 1}) {name} at {math.degrees(math.atan(abs(g))):.1f} deg; at "
             f"{v[k]:.1f} m/s TAS the profile's {'climb_rate_max_mps' if up else 'sink_rate_max_mps'} {rate:g} m/s "

@@ -51,8 +51,9 @@ def common_arrival_time(windows: np.ndarray, cruise_times_s: np.ndarray) -> Arri
     feasible = lo <= hi
     target = float(np.mean(cruise_times_s))
     T = float(np.clip(target, lo, hi)) if feasible else 0.5 * (lo + hi)
-    return ArrivalTime(time_s=T, overlap_s=(lo, hi), feasible=feasible, gap_s=max(0.0, lo - hi),
-                       late_uav=lo_i, early_uav=hi_i)
+    return ArrivalTime(
+        time_s=T, overlap_s=(lo, hi), feasible=feasible, gap_s=max(0.0, lo - hi), late_uav=lo_i, early_uav=hi_i
+    )
 
 
 def _fractions(wp: np.ndarray) -> np.ndarray:
@@ -113,8 +114,8 @@ def min_separation(
     ts = np.broadcast_to(np.asarray(split_s, dtype=float), lead)
     t_end = np.maximum(ta, tb)
     bps = np.concatenate(
-        [_fractions(wp_a) * ta[..., None], _fractions(wp_b) * tb[..., None],
-         ts[..., None], t_end[..., None]], axis=-1)
+        [_fractions(wp_a) * ta[..., None], _fractions(wp_b) * tb[..., None], ts[..., None], t_end[..., None]], axis=-1
+    )
     bps = np.sort(np.clip(bps, 0.0, t_end[..., None]), axis=-1)  # (..., K)
     tau_a = np.clip(bps / np.where(ta > 0, ta, 1.0)[..., None], 0.0, 1.0)
     tau_b = np.clip(bps / np.where(tb > 0, tb, 1.0)[..., None], 0.0, 1.0)
@@ -147,10 +148,14 @@ def min_separation_common(cand: np.ndarray, ref: np.ndarray, split: float) -> tu
     R = ref.shape[0]
     fc = _fractions(cand)  # (F, M, n)
     fr = _fractions(ref)  # (R, n)
-    bps = np.concatenate([
-        np.broadcast_to(fc[:, :, None, :], (F, M, R, n)),
-        np.broadcast_to(fr[None, None, :, :], (F, M, R, n)),
-        np.full((F, M, R, 1), split)], axis=-1)
+    bps = np.concatenate(
+        [
+            np.broadcast_to(fc[:, :, None, :], (F, M, R, n)),
+            np.broadcast_to(fr[None, None, :, :], (F, M, R, n)),
+            np.full((F, M, R, 1), split),
+        ],
+        axis=-1,
+    )
     bps = np.sort(bps, axis=-1)  # (F, M, R, K)
     K = bps.shape[-1]
     pos_c = positions_at_fractions(cand.reshape(F * M, n, 3), bps.reshape(F * M, R * K)).reshape(F, M, R, K, 3)
@@ -162,14 +167,14 @@ def min_separation_common(cand: np.ndarray, ref: np.ndarray, split: float) -> tu
     return np.where(early, dmin, np.inf).min(-1), np.where(late, dmin, np.inf).min(-1)
 
 
-def time_coefficient_from_gap(gap_s: np.ndarray, n_s: float, overlap: np.ndarray,
-                              floor_s: float = 1.0) -> np.ndarray:
+def time_coefficient_from_gap(gap_s: np.ndarray, n_s: float, overlap: np.ndarray, floor_s: float = 1.0) -> np.ndarray:
     """Eq 38 given the largest cruise-time gap to the other UAVs (see time_coefficient)."""
     return np.where(overlap, n_s / np.maximum(gap_s, floor_s), 0.0)
 
 
-def time_coefficient(t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float,
-                     overlap: np.ndarray, floor_s: float = 1.0) -> np.ndarray:
+def time_coefficient(
+    t_self_s: np.ndarray, t_others_s: np.ndarray, n_s: float, overlap: np.ndarray, floor_s: float = 1.0
+) -> np.ndarray:
     """Eq 38, as we read it: f_time = N / |T1 - T2| when the arrival windows overlap (the printed
     condition says "spatial" but this is the temporal requirement), else 0. |T1 - T2| is the gap
     between the cruise-speed arrival times; it is floored at floor_s so that equal times give the
@@ -192,8 +197,15 @@ def run_out_velocity_mps(wp: np.ndarray, time_s: np.ndarray | float) -> np.ndarr
     return horiz / np.where(norm > 0, norm, 1.0) * speed[..., None]
 
 
-def run_out_separation_m(target_a: np.ndarray, vel_a: np.ndarray, target_b: np.ndarray, vel_b: np.ndarray,
-                         run_out_s: float, skew_s: float, skew_step_s: float = 0.5) -> np.ndarray:
+def run_out_separation_m(
+    target_a: np.ndarray,
+    vel_a: np.ndarray,
+    target_b: np.ndarray,
+    vel_b: np.ndarray,
+    run_out_s: float,
+    skew_s: float,
+    skew_step_s: float = 0.5,
+) -> np.ndarray:
     """Smallest distance between two UAVs flying straight on past their targets (the run-out), the
     first `run_out_s` after A's arrival, B arriving up to `skew_s` earlier or later than A: A at
     target_a + vel_a t, B at target_b + vel_b (t + s), t in [0, run_out_s], s in [-skew_s, skew_s]

@@ -100,13 +100,15 @@ class CooperativeFlocks(IndependentFlocks):
         self.ref_T = co.common_arrival_time(self.ref_win, self.ref_cruise).time_s
         self.ref_run_out_vel = co.run_out_velocity_mps(self.ref_wp, self.ref_T)  # (F, 3)
 
-    def _times(self, wp: np.ndarray, vmin: np.ndarray, vmax: np.ndarray,
-               vcruise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _times(
+        self, wp: np.ndarray, vmin: np.ndarray, vmax: np.ndarray, vcruise: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Arrival windows (..., 2) and cruise-speed times (...) of paths wp (..., n_wp, 3) in the wind."""
         fc, base = self.forecast, self.base_alt_m
         winds = None if fc.is_calm else wt.leg_winds_mps(wp, fc, base)
-        window = np.stack([wt.path_time_s(wp, vmax, fc, base, winds), wt.path_time_s(wp, vmin, fc, base, winds)],
-                          axis=-1)
+        window = np.stack(
+            [wt.path_time_s(wp, vmax, fc, base, winds), wt.path_time_s(wp, vmin, fc, base, winds)], axis=-1
+        )
         cruise = wt.path_time_s(wp, vcruise, fc, base, winds)
         if fc.is_calm:
             return window, cruise
@@ -127,16 +129,24 @@ class CooperativeFlocks(IndependentFlocks):
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
             e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
             # Past the targets: straight run-outs at the mean ground speed of the reference's common T.
-            r_min = co.run_out_separation_m(wp[:, :, None, -1], co.run_out_velocity_mps(wp, self.ref_T)[:, :, None],
-                                            self.ref_wp[None, None, :, -1], self.ref_run_out_vel[None, None],
-                                            self.run_out_s, self.skew_s)  # (F, M, F)
-            short_pair = (np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
-                          + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0)
-                          + np.maximum(0.0, self.d_run_out_m - r_min) / max(self.d_run_out_m, 1.0))
+            r_min = co.run_out_separation_m(
+                wp[:, :, None, -1],
+                co.run_out_velocity_mps(wp, self.ref_T)[:, :, None],
+                self.ref_wp[None, None, :, -1],
+                self.ref_run_out_vel[None, None],
+                self.run_out_s,
+                self.skew_s,
+            )  # (F, M, F)
+            short_pair = (
+                np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)
+                + np.maximum(0.0, self.d_m - l_min) / max(self.d_m, 1.0)
+                + np.maximum(0.0, self.d_run_out_m - r_min) / max(self.d_run_out_m, 1.0)
+            )
             short = np.where(other[:, None, :], short_pair, 0.0).sum(-1)
             closest = np.where(other[:, None, :], np.minimum(e_min, l_min), np.inf).min(-1)
-            gaps = np.where(other[:, None, :], np.abs(cruise_self[:, :, None] - self.ref_cruise[None, None, :]),
-                            0.0).max(-1)
+            gaps = np.where(
+                other[:, None, :], np.abs(cruise_self[:, :, None] - self.ref_cruise[None, None, :]), 0.0
+            ).max(-1)
         else:
             short = np.zeros_like(t_min)
             closest = np.zeros_like(t_min)

@@ -140,6 +140,10 @@ def minimize(
     e_obj, _ = problem.evaluate(elite_X[:, None, :])
     evaluations += F
     return OptimizeResult(
-        X=elite_X, objective=e_obj[:, 0], best_objective_per_iteration=best_hist,
-        coordination_per_iteration=coop_hist, evaluations=evaluations, iterations=total,
+        X=elite_X,
+        objective=e_obj[:, 0],
+        best_objective_per_iteration=best_hist,
+        coordination_per_iteration=coop_hist,
+        evaluations=evaluations,
+        iterations=total,
     )

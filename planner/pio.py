@@ -38,9 +38,7 @@ def landmark_keep(n_current: int, n_min: int) -> int:
     return max(int(np.ceil(n_current / 2)), n_min)
 
 
-def landmark_update(
-    X: np.ndarray, objective: np.ndarray, n_keep: int, rng: np.random.Generator
-) -> np.ndarray:
+def landmark_update(X: np.ndarray, objective: np.ndarray, n_keep: int, rng: np.random.Generator) -> np.ndarray:
     """Landmark operator: keep the n_keep best pigeons of each flock, move them towards the
     fitness-weighted centre.
 

@@ -69,9 +69,13 @@ class PlanResult:
             "reasons": self.reasons,
             "arrival_time_s": None if self.arrival_time_s is None else r(self.arrival_time_s),
             "separation": [
-                {"a": s["a"], "b": s["b"], "min_early_m": r(s["min_early_m"], 2),
-                 "min_late_m": r(s["min_late_m"], 2),
-                 **({"min_run_out_m": r(s["min_run_out_m"], 2)} if "min_run_out_m" in s else {})}
+                {
+                    "a": s["a"],
+                    "b": s["b"],
+                    "min_early_m": r(s["min_early_m"], 2),
+                    "min_late_m": r(s["min_late_m"], 2),
+                    **({"min_run_out_m": r(s["min_run_out_m"], 2)} if "min_run_out_m" in s else {}),
+                }
                 for s in self.separation
             ],
             "uavs": [
@@ -101,12 +105,18 @@ def build_problems(scenario: Scenario) -> tuple[list[PathProblem], list[Encoding
     for i, u in enumerate(scenario.uavs):
         problem = PathProblem(scenario, i, grid)
         problems.append(problem)
-        encodings.append(Encoding(
-            start_m=np.array(u.start_m, dtype=float), target_m=np.array(u.target_m, dtype=float),
-            n_wp=a.waypoints, lateral_limit_m=a.lateral_limit_m, z_min_m=0.0,
-            z_max_m=u.profile.ceiling_m, floor_m=problem.floor_m,
-            space_xy_m=(scenario.space.x_max_m, scenario.space.y_max_m),
-        ))
+        encodings.append(
+            Encoding(
+                start_m=np.array(u.start_m, dtype=float),
+                target_m=np.array(u.target_m, dtype=float),
+                n_wp=a.waypoints,
+                lateral_limit_m=a.lateral_limit_m,
+                z_min_m=0.0,
+                z_max_m=u.profile.ceiling_m,
+                floor_m=problem.floor_m,
+                space_xy_m=(scenario.space.x_max_m, scenario.space.y_max_m),
+            )
+        )
     return problems, encodings
 
 
@@ -125,8 +135,7 @@ def plan_scenario(
     if algorithm not in ALGORITHMS + ABLATIONS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
     problems, encodings = build_problems(scenario)
-    flocks = (CooperativeFlocks(scenario, problems, encodings) if cooperative
-              else IndependentFlocks(problems, encodings))
+    flocks = CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
     result = minimize(flocks, algorithm, scenario.algorithm, seed_generator(seed), callback)
     waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
     return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
@@ -139,25 +148,25 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
     reasons: list[str] = []
     evals = [p.evaluate(w) for p, w in zip(problems, waypoints, strict=True)]
     lengths = np.array([float(e.length_m) for e in evals])
-    vmin, vmax = co.planning_speed_range(np.array([p.min_mps for p in prof]),
-                                         np.array([p.max_mps for p in prof]))
+    vmin, vmax = co.planning_speed_range(np.array([p.min_mps for p in prof]), np.array([p.max_mps for p in prof]))
     vcruise = np.array([p.cruise_mps for p in prof])
     fc, base = scenario.wind, scenario.origin.base_altitude_msl_m
     if fc.is_calm:
         windows = co.arrival_window(lengths, vmin, vmax)
         cruise_times = lengths / vcruise
     else:  # eq 34 in the forecast wind (planner.wind_timing)
-        windows = np.stack([wt.arrival_window_s(w, lo, hi, fc, base) for w, lo, hi
-                            in zip(waypoints, vmin, vmax, strict=True)])
-        cruise_times = np.array([float(wt.path_time_s(w, v, fc, base))
-                                 for w, v in zip(waypoints, vcruise, strict=True)])
+        windows = np.stack(
+            [wt.arrival_window_s(w, lo, hi, fc, base) for w, lo, hi in zip(waypoints, vmin, vmax, strict=True)]
+        )
+        cruise_times = np.array(
+            [float(wt.path_time_s(w, v, fc, base)) for w, v in zip(waypoints, vcruise, strict=True)]
+        )
         reasons.extend(_unflyable_legs(uavs, waypoints, vmax, fc, base))
         # An unflyable path (+inf) is written as UNFLYABLE_TIME_S: plan.json holds finite numbers only.
         windows, cruise_times = np.minimum(windows, UNFLYABLE_TIME_S), np.minimum(cruise_times, UNFLYABLE_TIME_S)
     for u, e, prob, w in zip(uavs, evals, problems, waypoints, strict=True):
         if not bool(e.feasible):
-            reasons.extend(describe_violations(prob, w, u.name)
-                           or [f"{u.name}: path violates its constraints"])
+            reasons.extend(describe_violations(prob, w, u.name) or [f"{u.name}: path violates its constraints"])
 
     if cooperative:
         arr = co.common_arrival_time(windows, cruise_times)
@@ -174,8 +183,12 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
         if fc.is_calm:
             speeds = lengths / T
         else:
-            speeds = np.array([float(wt.tas_for_time_mps(w, T, lo, hi, fc, base))
-                               for w, lo, hi in zip(waypoints, vmin, vmax, strict=True)])
+            speeds = np.array(
+                [
+                    float(wt.tas_for_time_mps(w, T, lo, hi, fc, base))
+                    for w, lo, hi in zip(waypoints, vmin, vmax, strict=True)
+                ]
+            )
         times = np.full(len(uavs), T)
     else:
         T = None
@@ -190,48 +203,73 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
     D_plan, d_plan = c.early_separation_m + sep_margin, c.late_separation_m + sep_margin
     separation = []
     for a, b in combinations(range(len(uavs)), 2):
-        e_min, l_min = (float(v) for v in co.min_separation(
-            waypoints[a], times[a], waypoints[b], times[b], split))
+        e_min, l_min = (float(v) for v in co.min_separation(waypoints[a], times[a], waypoints[b], times[b], split))
         row = {"a": uavs[a].name, "b": uavs[b].name, "min_early_m": e_min, "min_late_m": l_min}
         separation.append(row)
         if cooperative:
             m = scenario.margins
-            r_min = float(co.run_out_separation_m(
-                waypoints[a][-1], co.run_out_velocity_mps(waypoints[a], times[a]),
-                waypoints[b][-1], co.run_out_velocity_mps(waypoints[b], times[b]), m.run_out_s, m.arrival_skew_s))
+            r_min = float(
+                co.run_out_separation_m(
+                    waypoints[a][-1],
+                    co.run_out_velocity_mps(waypoints[a], times[a]),
+                    waypoints[b][-1],
+                    co.run_out_velocity_mps(waypoints[b], times[b]),
+                    m.run_out_s,
+                    m.arrival_skew_s,
+                )
+            )
             row["min_run_out_m"] = r_min
             if r_min < c.late_separation_m:
-                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {r_min:.0f} m close flying straight on "
-                               f"for margins.run_out_s = {m.run_out_s:g} s past their targets, arriving up to "
-                               f"margins.arrival_skew_s = {m.arrival_skew_s:g} s apart; d = {c.late_separation_m:g} m")
+                reasons.append(
+                    f"{uavs[a].name} and {uavs[b].name} come {r_min:.0f} m close flying straight on "
+                    f"for margins.run_out_s = {m.run_out_s:g} s past their targets, arriving up to "
+                    f"margins.arrival_skew_s = {m.arrival_skew_s:g} s apart; d = {c.late_separation_m:g} m"
+                )
             if e_min < D_plan:
-                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "
-                               f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m "
-                               f"+ margins.separation_m = {sep_margin:g} m")
+                reasons.append(
+                    f"{uavs[a].name} and {uavs[b].name} come {e_min:.0f} m close before "
+                    f"{c.early_phase_fraction:.0%} of the flight time; D = {c.early_separation_m:g} m "
+                    f"+ margins.separation_m = {sep_margin:g} m"
+                )
             if l_min < d_plan:
-                reasons.append(f"{uavs[a].name} and {uavs[b].name} come {l_min:.0f} m close after "
-                               f"{c.early_phase_fraction:.0%} of the flight time; d = {c.late_separation_m:g} m "
-                               f"+ margins.separation_m = {sep_margin:g} m")
+                reasons.append(
+                    f"{uavs[a].name} and {uavs[b].name} come {l_min:.0f} m close after "
+                    f"{c.early_phase_fraction:.0%} of the flight time; d = {c.late_separation_m:g} m "
+                    f"+ margins.separation_m = {sep_margin:g} m"
+                )
 
     n_iter = result.best_objective_per_iteration.shape[1] if result is not None else 0
     plans = []
     for i, (u, e) in enumerate(zip(uavs, evals, strict=True)):
-        plans.append(UavPlan(
-            name=u.name, profile=u.profile.name, waypoints_m=waypoints[i], length_m=float(e.length_m),
-            cost={"distance_m": float(e.distance_m), "altitude_m": float(e.altitude_m),
-                  "threat": float(e.threat)},
-            fitness=float(e.fitness), feasible=bool(e.feasible),
-            violations={k: float(v) for k, v in e.violations.items() if float(v) > 0},
-            speed_mps=float(speeds[i]), window_s=(float(windows[i, 0]), float(windows[i, 1])),
-            best_fitness_per_iteration=(result.best_objective_per_iteration[i].tolist() if n_iter else []),
-            coordination_per_iteration=(result.coordination_per_iteration[i].tolist()
-                                        if n_iter and cooperative else []),
-        ))
+        plans.append(
+            UavPlan(
+                name=u.name,
+                profile=u.profile.name,
+                waypoints_m=waypoints[i],
+                length_m=float(e.length_m),
+                cost={"distance_m": float(e.distance_m), "altitude_m": float(e.altitude_m), "threat": float(e.threat)},
+                fitness=float(e.fitness),
+                feasible=bool(e.feasible),
+                violations={k: float(v) for k, v in e.violations.items() if float(v) > 0},
+                speed_mps=float(speeds[i]),
+                window_s=(float(windows[i, 0]), float(windows[i, 1])),
+                best_fitness_per_iteration=(result.best_objective_per_iteration[i].tolist() if n_iter else []),
+                coordination_per_iteration=(
+                    result.coordination_per_iteration[i].tolist() if n_iter and cooperative else []
+                ),
+            )
+        )
     return PlanResult(
-        scenario=scenario.name, algorithm=algorithm, seed=seed,
+        scenario=scenario.name,
+        algorithm=algorithm,
+        seed=seed,
         mode="cooperative" if cooperative else "independent",
         evaluations=int(result.evaluations) if result is not None else 0,
-        feasible=not reasons, reasons=reasons, arrival_time_s=T, separation=separation, uavs=plans,
+        feasible=not reasons,
+        reasons=reasons,
+        arrival_time_s=T,
+        separation=separation,
+        uavs=plans,
     )
 
 
@@ -248,8 +286,10 @@ def _unflyable_legs(uavs, waypoints, vmax, forecast, base_altitude_msl_m) -> lis
         gs = ground_speed_mps(v * h / np.maximum(np.hypot(h, d[:, 2]), 1e-9), track, wind)
         for k in np.flatnonzero(np.isnan(gs) & (h > 0)):
             cross = abs(float(wind[k, 0] * track[k, 1] - wind[k, 1] * track[k, 0]))
-            out.append(f"{u.name}: leg {k} cannot be flown in the forecast wind at {v:.1f} m/s "
-                       f"(crosswind {cross:.1f} m/s, wind {float(np.hypot(*wind[k])):.1f} m/s)")
+            out.append(
+                f"{u.name}: leg {k} cannot be flown in the forecast wind at {v:.1f} m/s "
+                f"(crosswind {cross:.1f} m/s, wind {float(np.hypot(*wind[k])):.1f} m/s)"
+            )
     return out
 
 
@@ -258,9 +298,13 @@ def _outside_windows(uavs, windows: np.ndarray, arrival_s: float) -> list[str]:
     out = []
     for u, (lo, hi) in zip(uavs, windows, strict=True):
         if lo > arrival_s:
-            out.append(f"{u.name}: in the forecast wind it cannot arrive before {lo:.1f} s, "
-                       f"{lo - arrival_s:.1f} s after T = {arrival_s:.1f} s")
+            out.append(
+                f"{u.name}: in the forecast wind it cannot arrive before {lo:.1f} s, "
+                f"{lo - arrival_s:.1f} s after T = {arrival_s:.1f} s"
+            )
         elif hi < arrival_s:
-            out.append(f"{u.name}: in the forecast wind it must arrive by {hi:.1f} s, "
-                       f"{arrival_s - hi:.1f} s before T = {arrival_s:.1f} s")
+            out.append(
+                f"{u.name}: in the forecast wind it must arrive by {hi:.1f} s, "
+                f"{arrival_s - hi:.1f} s before T = {arrival_s:.1f} s"
+            )
     return out

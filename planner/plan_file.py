@@ -76,9 +76,12 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
             if not isinstance(w, list) or len(w) != 3 or not all(_finite(c) for c in w):
                 raise _fail(path, f"{key}.waypoints_m[{j}]", f"must be [x, y, z], finite metres, got {w!r}"[:200])
             if max(abs(c) for c in w) > MAX_COORD_M:
-                raise _fail(path, f"{key}.waypoints_m[{j}]",
-                            f"a coordinate of {max(abs(c) for c in w):.3g} m; allowed within ±{MAX_COORD_M:g} m of "
-                            "the origin (the largest flight space)")
+                raise _fail(
+                    path,
+                    f"{key}.waypoints_m[{j}]",
+                    f"a coordinate of {max(abs(c) for c in w):.3g} m; allowed within ±{MAX_COORD_M:g} m of "
+                    "the origin (the largest flight space)",
+                )
     return plan
 
 

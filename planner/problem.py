@@ -94,8 +94,12 @@ class PathProblem:
         h2 = leg[..., 0] ** 2 + leg[..., 1] ** 2
         return leg, np.sqrt(h2 + leg[..., 2] ** 2), np.sqrt(h2)
 
-    def violations(self, wp: np.ndarray, zone_dist: np.ndarray | None = None,
-                   legs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    def violations(
+        self,
+        wp: np.ndarray,
+        zone_dist: np.ndarray | None = None,
+        legs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> dict[str, np.ndarray]:
         """Amount of each hard-constraint violation per path (0 where satisfied)."""
         p = self.profile
         leg, leg_len, horiz = self.legs(wp) if legs is None else legs
@@ -112,8 +116,7 @@ class PathProblem:
         # eq 4, with separate climb and dive limits (the paper's single angle is both).
         gamma = np.arctan2(leg[..., 2], horiz)
         out["climb_rad"] = (
-            np.maximum(0.0, gamma - np.radians(p.max_climb_deg))
-            + np.maximum(0.0, -gamma - np.radians(p.max_dive_deg))
+            np.maximum(0.0, gamma - np.radians(p.max_climb_deg)) + np.maximum(0.0, -gamma - np.radians(p.max_dive_deg))
         ).sum(-1)
         out["ceiling_m"] = np.maximum(0.0, wp[..., 2] - p.ceiling_m).sum(-1)  # eq 5
         sx, sy = self.space.x_max_m, self.space.y_max_m
@@ -121,8 +124,10 @@ class PathProblem:
         # BOUNDS_TOLERANCE_M absorbs that, nothing more.
         tol = BOUNDS_TOLERANCE_M
         out["bounds_m"] = (
-            np.maximum(0.0, -wp[..., 0] - tol) + np.maximum(0.0, wp[..., 0] - sx - tol)
-            + np.maximum(0.0, -wp[..., 1] - tol) + np.maximum(0.0, wp[..., 1] - sy - tol)
+            np.maximum(0.0, -wp[..., 0] - tol)
+            + np.maximum(0.0, wp[..., 0] - sx - tol)
+            + np.maximum(0.0, -wp[..., 1] - tol)
+            + np.maximum(0.0, wp[..., 1] - sy - tol)
             + np.maximum(0.0, -wp[..., 2] - tol)
         ).sum(-1)
         out["terrain_m"] = self._terrain_violation(wp, horiz)
@@ -219,8 +224,10 @@ class PathProblem:
             return np.concatenate(values).reshape(lead)
 
         return Evaluation(
-            **{f: join([getattr(p, f) for p in parts]) for f in
-               ("objective", "fitness", "distance_m", "altitude_m", "threat", "feasible", "length_m")},
+            **{
+                f: join([getattr(p, f) for p in parts])
+                for f in ("objective", "fitness", "distance_m", "altitude_m", "threat", "feasible", "length_m")
+            },
             violations={k: join([p.violations[k] for p in parts]) for k in parts[0].violations},
         )
 
@@ -240,5 +247,13 @@ class PathProblem:
         badness = sum(viol[k] / VIOLATION_SCALES[k] for k in VIOLATION_SCALES)
         feasible = badness == 0
         objective = np.where(feasible, fitness, fitness + c.threat_epsilon * (1.0 + badness))
-        return Evaluation(objective=objective, fitness=fitness, distance_m=f_l, altitude_m=f_h,
-                          threat=f_safe, feasible=feasible, violations=viol, length_m=f_l)
+        return Evaluation(
+            objective=objective,
+            fitness=fitness,
+            distance_m=f_l,
+            altitude_m=f_h,
+            threat=f_safe,
+            feasible=feasible,
+            violations=viol,
+            length_m=f_l,
+        )

@@ -63,23 +63,30 @@ def _gb(x: float) -> str:
     return f"{x / 1e9:.1f} GB"
 
 
-def check_plan_resources(scenario: Scenario, path: str, force: bool = False,
-                         memory_bytes: float | None = None) -> PlanEstimate:
+def check_plan_resources(
+    scenario: Scenario, path: str, force: bool = False, memory_bytes: float | None = None
+) -> PlanEstimate:
     """The estimate; ScenarioError (one line) if it is over a limit and not `force`."""
     est = plan_estimate(scenario)
     if force:
         return est
     have = physical_memory_bytes() if memory_bytes is None else memory_bytes
     alg = scenario.algorithm
-    what = (f"{len(scenario.uavs)} UAVs x population {alg.population} x {alg.waypoints} waypoints over a "
-            f"{scenario.space.x_max_m / 1000:g} x {scenario.space.y_max_m / 1000:g} km space")
+    what = (
+        f"{len(scenario.uavs)} UAVs x population {alg.population} x {alg.waypoints} waypoints over a "
+        f"{scenario.space.x_max_m / 1000:g} x {scenario.space.y_max_m / 1000:g} km space"
+    )
     if est.memory_bytes > MEMORY_FRACTION * have:
-        raise ScenarioError(f"{path}: algorithm: {what} needs about {_gb(est.memory_bytes)} of memory; allowed "
-                            f"{_gb(MEMORY_FRACTION * have)} (half of this machine's {_gb(have)}); lower "
-                            "algorithm.population or algorithm.waypoints, or pass --force")
+        raise ScenarioError(
+            f"{path}: algorithm: {what} needs about {_gb(est.memory_bytes)} of memory; allowed "
+            f"{_gb(MEMORY_FRACTION * have)} (half of this machine's {_gb(have)}); lower "
+            "algorithm.population or algorithm.waypoints, or pass --force"
+        )
     if est.seconds > MAX_PLAN_S:
-        raise ScenarioError(f"{path}: algorithm: {what} and {alg.map_compass_iterations + alg.landmark_iterations} "
-                            f"iterations ({est.evaluations} path evaluations) take about {est.seconds / 3600:.1f} h; "
-                            f"allowed {MAX_PLAN_S / 3600:g} h; lower algorithm.population, the iterations or "
-                            "algorithm.waypoints, or pass --force")
+        raise ScenarioError(
+            f"{path}: algorithm: {what} and {alg.map_compass_iterations + alg.landmark_iterations} "
+            f"iterations ({est.evaluations} path evaluations) take about {est.seconds / 3600:.1f} h; "
+            f"allowed {MAX_PLAN_S / 3600:g} h; lower algorithm.population, the iterations or "
+            "algorithm.waypoints, or pass --force"
+        )
     return est

@@ -337,9 +337,9 @@ FLIGHT = {
 # Keys that moved out of [flight]: the one-line error says where to.
 FLIGHT_MOVED = {
     "background_wind_east_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
-                                "missions and flights all use)",
+    "missions and flights all use)",
     "background_wind_north_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
-                                 "missions and flights all use)",
+    "missions and flights all use)",
 }
 WIND = {
     "from_deg": ("float", 0.0, 360.0, 0.0),
@@ -424,8 +424,10 @@ class _Checker:
             try:
                 raw = float(raw)
             except OverflowError:  # an integer beyond 1.8e308
-                self.fail(key, f"must be a finite number in {_fmt_range(lo, hi)}, got an integer of "
-                               f"{len(str(abs(raw)))} digits")
+                self.fail(
+                    key,
+                    f"must be a finite number in {_fmt_range(lo, hi)}, got an integer of {len(str(abs(raw)))} digits",
+                )
             if not math.isfinite(raw):
                 self.fail(key, f"must be a finite number in {_fmt_range(lo, hi)}, got {raw!r}")
         if not lo <= raw <= hi:
@@ -503,13 +505,18 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     for name, p in v["profiles"].items():
         key = f"profiles.{name}"
         if not p["min_mps"] <= p["cruise_mps"] <= p["max_mps"]:
-            chk.fail(f"{key}.cruise_mps", f"{p['cruise_mps']:g} must lie in [min_mps, max_mps] = "
-                     f"[{p['min_mps']:g}, {p['max_mps']:g}]")
+            chk.fail(
+                f"{key}.cruise_mps",
+                f"{p['cruise_mps']:g} must lie in [min_mps, max_mps] = [{p['min_mps']:g}, {p['max_mps']:g}]",
+            )
         if p["min_mps"] >= p["max_mps"]:
             chk.fail(f"{key}.min_mps", f"{p['min_mps']:g} must be below max_mps = {p['max_mps']:g}")
         if p["ceiling_m"] > v["space"]["z_max_m"]:
-            chk.fail(f"{key}.ceiling_m", f"{p['ceiling_m']:g} is above space.z_max_m = "
-                     f"{v['space']['z_max_m']:g}; allowed [10, {v['space']['z_max_m']:g}]")
+            chk.fail(
+                f"{key}.ceiling_m",
+                f"{p['ceiling_m']:g} is above space.z_max_m = "
+                f"{v['space']['z_max_m']:g}; allowed [10, {v['space']['z_max_m']:g}]",
+            )
         profiles[name] = Profile(name=name, **p)
 
     space = Space(**v["space"])
@@ -521,16 +528,21 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     alg = Algorithm(**v["algorithm"])
     coop = Cooperation(**v["cooperation"])
     if coop.leader_candidates > alg.population:
-        chk.fail("cooperation.leader_candidates", f"{coop.leader_candidates} exceeds algorithm.population = "
-                 f"{alg.population}; allowed [1, {alg.population}]")
+        chk.fail(
+            "cooperation.leader_candidates",
+            f"{coop.leader_candidates} exceeds algorithm.population = {alg.population}; allowed [1, {alg.population}]",
+        )
 
     ms = v["mission"]
     if ms["end_loiter"] not in END_LOITER_MODES:
         chk.fail("mission.end_loiter", f"{ms['end_loiter']!r} is not allowed; allowed {', '.join(END_LOITER_MODES)}")
 
     if not SCENARIO_NAME.fullmatch(v["name"]):
-        chk.fail("name", f"{v['name'][:40]!r} may hold only ASCII letters, digits, spaces and '_-.,()', "
-                         f"at most {SCENARIO_NAME_MAX} characters")
+        chk.fail(
+            "name",
+            f"{v['name'][:40]!r} may hold only ASCII letters, digits, spaces and '_-.,()', "
+            f"at most {SCENARIO_NAME_MAX} characters",
+        )
     uavs = []
     names = set()
     for i, u in enumerate(v["uavs"]):
@@ -538,21 +550,34 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         if u["name"] in names:
             chk.fail(f"{key}.name", f"duplicate UAV name {u['name']!r}")
         if not UAV_NAME.fullmatch(u["name"]):
-            chk.fail(f"{key}.name", f"{u['name'][:40]!r} may hold only ASCII letters, digits, '-' and '_', "
-                                    f"at most {UAV_NAME_MAX} characters (it names files)")
+            chk.fail(
+                f"{key}.name",
+                f"{u['name'][:40]!r} may hold only ASCII letters, digits, '-' and '_', "
+                f"at most {UAV_NAME_MAX} characters (it names files)",
+            )
         names.add(u["name"])
         if u["profile"] not in profiles:
             chk.fail(f"{key}.profile", f"unknown profile {u['profile']!r}; defined: {', '.join(sorted(profiles))}")
-        uavs.append(Uav(name=u["name"], profile=profiles[u["profile"]], start_m=u["start_m"],
-                        target_m=u["target_m"]))
+        uavs.append(Uav(name=u["name"], profile=profiles[u["profile"]], start_m=u["start_m"], target_m=u["target_m"]))
 
     scenario = Scenario(
-        name=v["name"], description=v["description"], source=v["source"],
-        origin=Origin(**v["origin"]), space=space, terrain=terrain, wind_zones=wind_zones,
-        profiles=tuple(profiles.values()), uavs=tuple(uavs), cost=Cost(**v["cost"]),
-        cooperation=coop, algorithm=alg, flight=FlightChecks(**fl),
-        atmosphere=Atmosphere(**v["atmosphere"]), mission=MissionSettings(**ms),
-        wind=wind, margins=Margins(**v["margins"]),
+        name=v["name"],
+        description=v["description"],
+        source=v["source"],
+        origin=Origin(**v["origin"]),
+        space=space,
+        terrain=terrain,
+        wind_zones=wind_zones,
+        profiles=tuple(profiles.values()),
+        uavs=tuple(uavs),
+        cost=Cost(**v["cost"]),
+        cooperation=coop,
+        algorithm=alg,
+        flight=FlightChecks(**fl),
+        atmosphere=Atmosphere(**v["atmosphere"]),
+        mission=MissionSettings(**ms),
+        wind=wind,
+        margins=Margins(**v["margins"]),
     )
     _check_geometry(scenario, chk)
     return scenario
@@ -562,8 +587,11 @@ def _wind_forecast(w: dict, chk: _Checker) -> WindForecast:
     layers = tuple(WindLayer(**la) for la in w["layers"])
     for i in range(1, len(layers)):
         if layers[i].alt_msl_m <= layers[i - 1].alt_msl_m:
-            chk.fail(f"wind.layers[{i}].alt_msl_m", f"{layers[i].alt_msl_m:g} must be above the previous "
-                     f"layer's {layers[i - 1].alt_msl_m:g}; allowed ({layers[i - 1].alt_msl_m:g}, 20000]")
+            chk.fail(
+                f"wind.layers[{i}].alt_msl_m",
+                f"{layers[i].alt_msl_m:g} must be above the previous "
+                f"layer's {layers[i - 1].alt_msl_m:g}; allowed ({layers[i - 1].alt_msl_m:g}, 20000]",
+            )
     return WindForecast(from_deg=w["from_deg"], speed_mps=w["speed_mps"], layers=layers)
 
 
@@ -577,26 +605,42 @@ def _check_geometry(s: Scenario, chk: _Checker) -> None:
             x, y, z = getattr(u, which)
             key = f"uavs[{i}].{which}"
             if not (0.0 <= x <= s.space.x_max_m and 0.0 <= y <= s.space.y_max_m):
-                chk.fail(key, f"({x:g}, {y:g}) lies outside the flight space; allowed x in "
-                         f"[0, {s.space.x_max_m:g}], y in [0, {s.space.y_max_m:g}]")
+                chk.fail(
+                    key,
+                    f"({x:g}, {y:g}) lies outside the flight space; allowed x in "
+                    f"[0, {s.space.x_max_m:g}], y in [0, {s.space.y_max_m:g}]",
+                )
             ground = float(terrain_height_m(s.terrain, np.array([x]), np.array([y]))[0])
             low = ground + p.min_clearance_m
             if z < low:
-                chk.fail(key, f"z = {z:g} m lies inside the terrain or below its clearance "
-                         f"(ground {ground:.1f} m + min_clearance_m {p.min_clearance_m:g}); "
-                         f"allowed [{low:.1f}, {p.ceiling_m:g}]")
+                chk.fail(
+                    key,
+                    f"z = {z:g} m lies inside the terrain or below its clearance "
+                    f"(ground {ground:.1f} m + min_clearance_m {p.min_clearance_m:g}); "
+                    f"allowed [{low:.1f}, {p.ceiling_m:g}]",
+                )
             if z > p.ceiling_m:
-                chk.fail(key, f"z = {z:g} m is above the ceiling of profile {p.name!r}; "
-                         f"allowed [{low:.1f}, {p.ceiling_m:g}]")
+                chk.fail(
+                    key, f"z = {z:g} m is above the ceiling of profile {p.name!r}; allowed [{low:.1f}, {p.ceiling_m:g}]"
+                )
             for k, w in enumerate(s.wind_zones):
                 dist = math.dist((x, y, z), (w.x_m, w.y_m, w.z_m))
                 if dist <= w.radius_m:
-                    chk.fail(key, f"({x:g}, {y:g}, {z:g}) lies inside wind_zones[{k}] "
-                             f"({dist:.0f} m from its centre, radius {w.radius_m:g} m)")
+                    chk.fail(
+                        key,
+                        f"({x:g}, {y:g}, {z:g}) lies inside wind_zones[{k}] "
+                        f"({dist:.0f} m from its centre, radius {w.radius_m:g} m)",
+                    )
                 if dist < w.radius_m + s.margins.wind_zone_m:
-                    chk.fail(key, f"({x:g}, {y:g}, {z:g}) lies {dist - w.radius_m:.0f} m outside wind_zones[{k}]; "
-                             f"allowed at least margins.wind_zone_m = {s.margins.wind_zone_m:g} m outside")
+                    chk.fail(
+                        key,
+                        f"({x:g}, {y:g}, {z:g}) lies {dist - w.radius_m:.0f} m outside wind_zones[{k}]; "
+                        f"allowed at least margins.wind_zone_m = {s.margins.wind_zone_m:g} m outside",
+                    )
         direct = math.dist(u.start_m, u.target_m)
         if direct > p.max_length_m:
-            chk.fail(f"uavs[{i}].target_m", f"is {direct:.0f} m from the start, farther than "
-                     f"profiles.{p.name}.max_length_m = {p.max_length_m:g} allows")
+            chk.fail(
+                f"uavs[{i}].target_m",
+                f"is {direct:.0f} m from the start, farther than "
+                f"profiles.{p.name}.max_length_m = {p.max_length_m:g} allows",
+            )

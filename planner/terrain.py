@@ -109,8 +109,8 @@ class TerrainGrid:
         exact = np.empty((ny, nx))
         rows = max(1, BUILD_BAND_NODES // nx)
         for j in range(0, ny, rows):
-            gx, gy = np.meshgrid(xs, ys[j:j + rows])
-            exact[j:j + rows] = terrain_height_m(t, gx, gy)
+            gx, gy = np.meshgrid(xs, ys[j : j + rows])
+            exact[j : j + rows] = terrain_height_m(t, gx, gy)
         # 3x3 max filter of node heights (edge nodes repeated), then add the worst-case rise within the block.
         block = maximum_filter(exact, size=3, mode="nearest")
         del exact
@@ -119,8 +119,13 @@ class TerrainGrid:
         upper = block
         k = coarse_factor
         coarse = maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k]
-        return cls(cell_m=cell_m, upper_m=upper, margin_m=float(margin), coarse_cell_m=cell_m * k,
-                   coarse_upper_m=np.ascontiguousarray(coarse))
+        return cls(
+            cell_m=cell_m,
+            upper_m=upper,
+            margin_m=float(margin),
+            coarse_cell_m=cell_m * k,
+            coarse_upper_m=np.ascontiguousarray(coarse),
+        )
 
     def lookup(self, x_m: np.ndarray, y_m: np.ndarray, coarse: bool = False) -> np.ndarray:
         """Upper bound of the terrain height near (x, y); points outside the grid are clamped."""

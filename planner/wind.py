@@ -71,8 +71,9 @@ class WindForecast:
             steady = wind_vector_mps(self.from_deg, self.speed_mps)
             return np.broadcast_to(steady, (*alt.shape, 2)).copy()
         alts = np.array([layer.alt_msl_m for layer in self.layers])
-        vec = wind_vector_mps(np.array([layer.from_deg for layer in self.layers]),
-                              np.array([layer.speed_mps for layer in self.layers]))  # (k, 2)
+        vec = wind_vector_mps(
+            np.array([layer.from_deg for layer in self.layers]), np.array([layer.speed_mps for layer in self.layers])
+        )  # (k, 2)
         east = np.interp(alt, alts, vec[:, 0])  # np.interp holds the end values outside the range
         north = np.interp(alt, alts, vec[:, 1])
         return np.stack([east, north], axis=-1)
@@ -80,9 +81,11 @@ class WindForecast:
     def as_dict(self) -> dict:
         """The forecast as written in a schedule: {from_deg, speed_mps, layers: [{alt_msl_m, ...}]}."""
         return {
-            "from_deg": self.from_deg, "speed_mps": self.speed_mps,
-            "layers": [{"alt_msl_m": la.alt_msl_m, "from_deg": la.from_deg, "speed_mps": la.speed_mps}
-                       for la in self.layers],
+            "from_deg": self.from_deg,
+            "speed_mps": self.speed_mps,
+            "layers": [
+                {"alt_msl_m": la.alt_msl_m, "from_deg": la.from_deg, "speed_mps": la.speed_mps} for la in self.layers
+            ],
         }
 
 
@@ -92,6 +95,6 @@ def describe(forecast: WindForecast) -> str:
         return "calm"
     if not forecast.layers:
         return f"from {forecast.from_deg:g}° at {forecast.speed_mps:g} m/s"
-    return "layers: " + ", ".join(f"{la.alt_msl_m:g} m MSL from {la.from_deg:g}° at {la.speed_mps:g} m/s"
-                                  for la in forecast.layers)
-
+    return "layers: " + ", ".join(
+        f"{la.alt_msl_m:g} m MSL from {la.from_deg:g}° at {la.speed_mps:g} m/s" for la in forecast.layers
+    )

@@ -27,8 +27,13 @@ def leg_winds_mps(waypoints_m: np.ndarray, forecast: WindForecast, base_altitude
     return forecast.vector_mps(mean_alt)
 
 
-def path_time_s(waypoints_m: np.ndarray, tas_mps: np.ndarray, forecast: WindForecast,
-                base_altitude_msl_m: float, leg_wind_mps: np.ndarray | None = None) -> np.ndarray:
+def path_time_s(
+    waypoints_m: np.ndarray,
+    tas_mps: np.ndarray,
+    forecast: WindForecast,
+    base_altitude_msl_m: float,
+    leg_wind_mps: np.ndarray | None = None,
+) -> np.ndarray:
     """Time (...) to fly each polyline at its TAS (...) in the forecast wind (+inf if a leg cannot be
     flown). `leg_wind_mps` (..., n_leg, 2) may be passed when already evaluated."""
     wp = np.asarray(waypoints_m, dtype=float)
@@ -37,12 +42,20 @@ def path_time_s(waypoints_m: np.ndarray, tas_mps: np.ndarray, forecast: WindFore
         return np.linalg.norm(np.diff(wp, axis=-2), axis=-1).sum(-1) / v
     winds = leg_winds_mps(wp, forecast, base_altitude_msl_m) if leg_wind_mps is None else leg_wind_mps
     lead = np.broadcast_shapes(wp.shape[:-2], v.shape)
-    return leg_times_s(np.broadcast_to(wp, (*lead, *wp.shape[-2:])), np.broadcast_to(v, lead),
-                       np.broadcast_to(winds, (*lead, *winds.shape[-2:]))).sum(-1)
+    return leg_times_s(
+        np.broadcast_to(wp, (*lead, *wp.shape[-2:])),
+        np.broadcast_to(v, lead),
+        np.broadcast_to(winds, (*lead, *winds.shape[-2:])),
+    ).sum(-1)
 
 
-def arrival_window_s(waypoints_m: np.ndarray, vmin_mps: np.ndarray, vmax_mps: np.ndarray,
-                     forecast: WindForecast, base_altitude_msl_m: float) -> np.ndarray:
+def arrival_window_s(
+    waypoints_m: np.ndarray,
+    vmin_mps: np.ndarray,
+    vmax_mps: np.ndarray,
+    forecast: WindForecast,
+    base_altitude_msl_m: float,
+) -> np.ndarray:
     """Eq 34 in the wind: [time at Vmax, time at Vmin] per path, (..., 2)."""
     wp = np.asarray(waypoints_m, dtype=float)
     winds = None if forecast.is_calm else leg_winds_mps(wp, forecast, base_altitude_msl_m)
@@ -51,9 +64,15 @@ def arrival_window_s(waypoints_m: np.ndarray, vmin_mps: np.ndarray, vmax_mps: np
     return np.stack([fast, slow], axis=-1)
 
 
-def tas_for_time_mps(waypoints_m: np.ndarray, time_s: float | np.ndarray, vmin_mps: np.ndarray,
-                     vmax_mps: np.ndarray, forecast: WindForecast, base_altitude_msl_m: float,
-                     iterations: int = 80) -> np.ndarray:
+def tas_for_time_mps(
+    waypoints_m: np.ndarray,
+    time_s: float | np.ndarray,
+    vmin_mps: np.ndarray,
+    vmax_mps: np.ndarray,
+    forecast: WindForecast,
+    base_altitude_msl_m: float,
+    iterations: int = 80,
+) -> np.ndarray:
     """The TAS (...) that flies each polyline in `time_s`, clipped into [vmin, vmax]. Calm: length / T,
     as the still-air model. In wind: bisection (the time falls strictly with the TAS: every leg's
     ground speed rises with it)."""

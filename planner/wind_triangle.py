@@ -40,8 +40,9 @@ def ground_speed_mps(airspeed_mps: np.ndarray, track_unit: np.ndarray, wind_mps:
 CLIMB_ITERATIONS = 4  # fixed-point steps of climbing_ground_speed_mps: each shrinks the error by ~grade²
 
 
-def climbing_ground_speed_mps(airspeed_mps: np.ndarray, grade: np.ndarray, track_unit: np.ndarray,
-                              wind_mps: np.ndarray) -> np.ndarray:
+def climbing_ground_speed_mps(
+    airspeed_mps: np.ndarray, grade: np.ndarray, track_unit: np.ndarray, wind_mps: np.ndarray
+) -> np.ndarray:
     """Along-track ground speed (...) at TAS V (...) on a ground path of grade γ = dz / (horizontal
     ground distance) (...) along tracks (..., 2) in horizontal winds (..., 2); NaN as ground_speed_mps.
 

@@ -61,8 +61,15 @@ SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boot
 # simulated time, no terrain database (the simulated world is flat; clearance is checked against the
 # scenario's terrain here), no automatic landing after RTL.
 SITL_PARAMS = {
-    "MAV1_POSITION": 10, "MAV1_EXTRA1": 10, "MAV1_EXTRA2": 10, "MAV1_EXT_STAT": 2, "MAV1_EXTRA3": 2,
-    "TERRAIN_ENABLE": 0, "RTL_AUTOLAND": 0, "SIM_WIND_SPD": 0, "SIM_WIND_TURB": 0,
+    "MAV1_POSITION": 10,
+    "MAV1_EXTRA1": 10,
+    "MAV1_EXTRA2": 10,
+    "MAV1_EXT_STAT": 2,
+    "MAV1_EXTRA3": 2,
+    "TERRAIN_ENABLE": 0,
+    "RTL_AUTOLAND": 0,
+    "SIM_WIND_SPD": 0,
+    "SIM_WIND_TURB": 0,
     # SITL gives its simulated pitot SIM_ARSPD_RATIO 1.99 against the vehicle's ARSPD_RATIO 2: a 0.25 %
     # miscalibrated airspeed sensor (measured: 0.33 % slow, 2 s late over 550 s). A real airframe is
     # calibrated (ARSPD_AUTOCAL); give the simulated sensor the vehicle's ratio.
@@ -93,9 +100,11 @@ def default_params(binary: Path, model: str = SITL_MODEL) -> list[Path]:
         files = [folder / n for n in names]
         if all(f.is_file() for f in files):
             return files
-    raise FlightError(f"{binary}: ArduPilot's default parameter files {', '.join(names)} were not found in "
-                      f"{binary.parent / 'params'} (copy them there from ArduPilot's "
-                      "Tools/autotest/default_params/)")
+    raise FlightError(
+        f"{binary}: ArduPilot's default parameter files {', '.join(names)} were not found in "
+        f"{binary.parent / 'params'} (copy them there from ArduPilot's "
+        "Tools/autotest/default_params/)"
+    )
 
 
 @dataclass(frozen=True)
@@ -125,22 +134,30 @@ class SitlReport:
         """Per UAV: arrival vs plan, clearance, wind-zone time; per pair: separation; per waypoint: the
         schedule's time beside ArduPlane's; then the failures."""
         res = self.result
-        lines = [f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'sphere s':>8} {'clear m':>8} "
-                 f"{'wind s':>7}"]
+        lines = [
+            f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'sphere s':>8} {'clear m':>8} {'wind s':>7}"
+        ]
         for u in res.uavs:
             planned = self.planned_s.get(u.name)
             err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
-            lines.append(f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
-                         f"{_f(self.earth_shift_s.get(u.name), 2):>8} "
-                         f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7}")
+            lines.append(
+                f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
+                f"{_f(self.earth_shift_s.get(u.name), 2):>8} "
+                f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7}"
+            )
         for p in res.pairs:
-            lines.append(f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
-                         f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)")
-        lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s "
-                     "of simulated time")
-        lines.append("sphere s: what SITL's spherical Earth adds to an arrival flown on the mission files alone (a "
-                     "real aircraft flies the WGS84 distance; schedule keeping trims it away); the checks use the "
-                     "flown times as they are")
+            lines.append(
+                f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
+                f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after (loiters included)"
+            )
+        lines.append(
+            f"arrival spread {_f(res.arrival_spread_s, 2)} s; route start t0 = {_f(self.t0_s, 1)} s of simulated time"
+        )
+        lines.append(
+            "sphere s: what SITL's spherical Earth adds to an arrival flown on the mission files alone (a "
+            "real aircraft flies the WGS84 distance; schedule keeping trims it away); the checks use the "
+            "flown times as they are"
+        )
         lines.append("waypoint times (route clock, s): planned / ArduPlane / difference")
         for name, rows in self.waypoint_times.items():
             cells = [f"{seq}: {p:.1f}/{_f(f, 1)}/{_f(None if f is None else f - p, 2)}" for seq, p, f in rows]
@@ -170,8 +187,10 @@ def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
         except MissionError as err:
             raise FlightError(str(err)) from None
         if not isinstance(schedule.get("start"), dict):
-            raise FlightError(f"{plan_dir / (name + '.schedule.json')}: start: missing; the mission has no "
-                              f"hold to start from (run `cmpio mission {plan_dir}` again)")
+            raise FlightError(
+                f"{plan_dir / (name + '.schedule.json')}: start: missing; the mission has no "
+                f"hold to start from (run `cmpio mission {plan_dir}` again)"
+            )
         uavs.append(SitlUav(name, mission, schedule, plan_dir / f"{name}.parm"))
     return scenario, uavs
 
@@ -202,8 +221,15 @@ def _last_leg(scenario: Scenario, u: SitlUav) -> tuple[np.ndarray, np.ndarray]:
     return _item_local(scenario, u.mission, seqs[-2]), _item_local(scenario, u.mission, seqs[-1])
 
 
-def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, speedup: int,
-         loiter_check_s: float, keep_schedule: bool) -> dict:
+def _job(
+    scenario: Scenario,
+    uavs: list[SitlUav],
+    binary: Path,
+    work: Path,
+    speedup: int,
+    loiter_check_s: float,
+    keep_schedule: bool,
+) -> dict:
     from mission.atmosphere import eas2tas
 
     o = scenario.origin
@@ -217,29 +243,48 @@ def _job(scenario: Scenario, uavs: list[SitlUav], binary: Path, work: Path, spee
         home = u.mission.items[0]
         target = _last_leg(scenario, u)[1]
         nominal = float(sch["legs"][0]["speed_tas_mps"])
-        job_uavs.append({
-            "name": u.name, "instance": i, "sysid": i + 1,
-            "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, _first_heading_deg(scenario, u)],
-            "parm": str(u.parm.resolve()), "items": items,
-            "hold": {"centre_xy_m": st["hold_centre_m"][:2], "radius_m": st["hold_radius_m"],
-                     "direction": 1 if st["hold_direction"] == "cw" else -1, "gate_xy_m": st["gate_m"][:2],
-                     "wind_mps": st.get("hold_wind_mps", [0.0, 0.0])},
-            "hold_seq": st["hold_seq"], "release_seq": st["release_seq"],
-            "nominal_tas_mps": nominal,
-            "min_tas_mps": _hold_floor_tas_mps(u, k, nominal, st), "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
-            "eas2tas_hold": k, "run_in_s": st["run_in_s"],
-            "target_xy_m": [float(target[0]), float(target[1])], "target_radius_m": sch["target_acceptance_radius_m"],
-            "keeper": _keeper_job(scenario, u) if keep_schedule else None,
-        })
+        job_uavs.append(
+            {
+                "name": u.name,
+                "instance": i,
+                "sysid": i + 1,
+                "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, _first_heading_deg(scenario, u)],
+                "parm": str(u.parm.resolve()),
+                "items": items,
+                "hold": {
+                    "centre_xy_m": st["hold_centre_m"][:2],
+                    "radius_m": st["hold_radius_m"],
+                    "direction": 1 if st["hold_direction"] == "cw" else -1,
+                    "gate_xy_m": st["gate_m"][:2],
+                    "wind_mps": st.get("hold_wind_mps", [0.0, 0.0]),
+                },
+                "hold_seq": st["hold_seq"],
+                "release_seq": st["release_seq"],
+                "nominal_tas_mps": nominal,
+                "min_tas_mps": _hold_floor_tas_mps(u, k, nominal, st),
+                "max_tas_mps": st["hold_speed_range_eas_mps"][1] * k,
+                "eas2tas_hold": k,
+                "run_in_s": st["run_in_s"],
+                "target_xy_m": [float(target[0]), float(target[1])],
+                "target_radius_m": sch["target_acceptance_radius_m"],
+                "keeper": _keeper_job(scenario, u) if keep_schedule else None,
+            }
+        )
         horizon = max(horizon, float(sch["arrival_time_s"]))
     return {
-        "binary": str(binary), "defaults": [str(p) for p in default_params(binary)], "model": SITL_MODEL,
-        "speedup": speedup, "release_speedup": RELEASE_SPEEDUP, "start_time_unix": SITL_START_TIME_UNIX,
+        "binary": str(binary),
+        "defaults": [str(p) for p in default_params(binary)],
+        "model": SITL_MODEL,
+        "speedup": speedup,
+        "release_speedup": RELEASE_SPEEDUP,
+        "start_time_unix": SITL_START_TIME_UNIX,
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
-        "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs)}, "loiter_check_s": loiter_check_s,
+        "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs)},
+        "loiter_check_s": loiter_check_s,
         # launches one after the other (~2 min each) + the hold + the route + the loiter check
         "max_time_s": 1200.0 + 150.0 * len(uavs) + 1.5 * horizon + loiter_check_s,
-        "max_wall_s": 3000.0, "uavs": job_uavs,
+        "max_wall_s": 3000.0,
+        "uavs": job_uavs,
     }
 
 
@@ -270,11 +315,15 @@ def _keeper_job(scenario: Scenario, u: SitlUav) -> dict:
     parm = parse_parm(u.parm.read_bytes(), str(u.parm))
     from flightsim.keeper_setup import reached_before_m
 
-    return {"seqs": seqs, "waypoints_xy_m": xy, "eta_s": [float(w["eta_s"]) for w in sch["waypoints"]],
-            "reached_before_m": list(reached_before_m(sch)),
-            "leg_eas_mps": [float(leg["speed_eas_mps"]) for leg in sch["legs"]],
-            "arrival_s": float(sch["arrival_time_s"]),
-            "eas_range_mps": [parm.get("AIRSPEED_MIN", 0.0), parm.get("AIRSPEED_MAX", 1e3)]}
+    return {
+        "seqs": seqs,
+        "waypoints_xy_m": xy,
+        "eta_s": [float(w["eta_s"]) for w in sch["waypoints"]],
+        "reached_before_m": list(reached_before_m(sch)),
+        "leg_eas_mps": [float(leg["speed_eas_mps"]) for leg in sch["legs"]],
+        "arrival_s": float(sch["arrival_time_s"]),
+        "eas_range_mps": [parm.get("AIRSPEED_MIN", 0.0), parm.get("AIRSPEED_MAX", 1e3)],
+    }
 
 
 def _hold_floor_tas_mps(u: SitlUav, eas2tas_hold: float, nominal_tas_mps: float, start: dict) -> float:
@@ -293,13 +342,21 @@ def _namespace_command(job_path: Path) -> list[str]:
     inner = f"ip link set lo up && exec {sys.executable} -m flightsim.ardupilot.worker {job_path}"
     flag = "-n" if os.geteuid() == 0 else "-rn"
     if shutil.which("unshare") is None or shutil.which("ip") is None:
-        raise FlightError("--engine ardupilot needs `unshare` and `ip` (util-linux, iproute2) to run SITL in a "
-                          "private loopback-only network namespace")
+        raise FlightError(
+            "--engine ardupilot needs `unshare` and `ip` (util-linux, iproute2) to run SITL in a "
+            "private loopback-only network namespace"
+        )
     return ["unshare", flag, "sh", "-c", inner]
 
 
-def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_check_s: float = LOITER_CHECK_S,
-             progress: bool = True, keep_schedule: bool = False) -> SitlReport:
+def fly_sitl(
+    plan_dir: Path,
+    binary: Path,
+    speedup: int | None = None,
+    loiter_check_s: float = LOITER_CHECK_S,
+    progress: bool = True,
+    keep_schedule: bool = False,
+) -> SitlReport:
     plan_dir = Path(plan_dir).resolve()
     scenario, uavs = _load(plan_dir)
     if speedup is None:
@@ -320,10 +377,16 @@ def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_ch
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=round(job["max_time_s"]), unit="sim s", desc=f"ArduPlane SITL {plan_dir.name}",
-                   leave=False, disable=None)
-    proc = subprocess.Popen(_namespace_command(job_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=env, text=True)
+        bar = tqdm(
+            total=round(job["max_time_s"]),
+            unit="sim s",
+            desc=f"ArduPlane SITL {plan_dir.name}",
+            leave=False,
+            disable=None,
+        )
+    proc = subprocess.Popen(
+        _namespace_command(job_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True
+    )
     log = []
     for line in proc.stdout:
         if line.startswith("progress ") and bar is not None:
@@ -344,8 +407,9 @@ def fly_sitl(plan_dir: Path, binary: Path, speedup: int | None = None, loiter_ch
     return _report(plan_dir, scenario, uavs, work, result, keep_schedule)
 
 
-def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, res: dict,
-           grid: np.ndarray, wind: WindField) -> Trace:
+def _trace(
+    scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, res: dict, grid: np.ndarray, wind: WindField
+) -> Trace:
     t = data["t_boot_s"] - t0
     keep = np.concatenate([[True], np.diff(t) > 0])
     t = t[keep]
@@ -359,9 +423,14 @@ def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, re
     lla = on_grid(data["lla"])
     # Only instants with every value known (attitude and airspeed arrive in their own messages, so the
     # first samples after boot may lack them): the CSV and the replay take finite numbers only.
-    ok = (np.isfinite(lla).all(axis=1) & np.isfinite(on_grid(data["att_rad"])).all(axis=1)
-          & np.isfinite(on_grid(data["airspeed_mps"])) & np.isfinite(on_grid(data["groundspeed_mps"]))
-          & np.isfinite(on_grid(data["throttle"])) & np.isfinite(on_grid(data["v_ned_mps"])).all(axis=1))
+    ok = (
+        np.isfinite(lla).all(axis=1)
+        & np.isfinite(on_grid(data["att_rad"])).all(axis=1)
+        & np.isfinite(on_grid(data["airspeed_mps"]))
+        & np.isfinite(on_grid(data["groundspeed_mps"]))
+        & np.isfinite(on_grid(data["throttle"]))
+        & np.isfinite(on_grid(data["v_ned_mps"])).all(axis=1)
+    )
     lla_ok = lla[ok]
     xyz = np.full((grid.size, 3), np.nan)
     xyz[ok] = geodetic_to_local(scenario.origin, lla_ok)
@@ -375,15 +444,31 @@ def _trace(scenario: Scenario, u: SitlUav, sysid: int, data: dict, t0: float, re
     arrival = _arrival_s(xyz, gi, prev, target, float(u.schedule["target_acceptance_radius_m"]))
     failure = res.get("failure")
     return Trace(
-        name=u.name, sysid=sysid, t_s=gi, lla=lla_ok, xyz_m=xyz, att_rad=att,
-        tas_mps=on_grid(data["airspeed_mps"])[ok], gs_mps=on_grid(data["groundspeed_mps"])[ok],
-        vz_mps=-v_ned[:, 2], throttle=on_grid(data["throttle"])[ok], wind_mps=np.zeros((gi.size, 3)),
-        wp_seq=seq, terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]),
-        v_ne_mps=v_ned[:, :2], rates_radps=np.zeros((gi.size, 3)), inside=wind.inside(xyz),
-        xtrack_m=np.full(gi.size, np.nan), alt_err_m=np.full(gi.size, np.nan),
-        speed_err_mps=np.full(gi.size, np.nan), arrival_time_s=arrival,
-        closest_target_m=float(np.min(np.hypot(xyz[:, 0] - target[0], xyz[:, 1] - target[1]))) if xyz.size else
-        math.inf, failure=failure, airborne_from_s=_takeoff_done_s(gi, seq, u),
+        name=u.name,
+        sysid=sysid,
+        t_s=gi,
+        lla=lla_ok,
+        xyz_m=xyz,
+        att_rad=att,
+        tas_mps=on_grid(data["airspeed_mps"])[ok],
+        gs_mps=on_grid(data["groundspeed_mps"])[ok],
+        vz_mps=-v_ned[:, 2],
+        throttle=on_grid(data["throttle"])[ok],
+        wind_mps=np.zeros((gi.size, 3)),
+        wp_seq=seq,
+        terrain_m=terrain_height_m(scenario.terrain, xyz[:, 0], xyz[:, 1]),
+        v_ne_mps=v_ned[:, :2],
+        rates_radps=np.zeros((gi.size, 3)),
+        inside=wind.inside(xyz),
+        xtrack_m=np.full(gi.size, np.nan),
+        alt_err_m=np.full(gi.size, np.nan),
+        speed_err_mps=np.full(gi.size, np.nan),
+        arrival_time_s=arrival,
+        closest_target_m=float(np.min(np.hypot(xyz[:, 0] - target[0], xyz[:, 1] - target[1])))
+        if xyz.size
+        else math.inf,
+        failure=failure,
+        airborne_from_s=_takeoff_done_s(gi, seq, u),
     )
 
 
@@ -393,8 +478,7 @@ def _takeoff_done_s(t: np.ndarray, seq: np.ndarray, u: SitlUav) -> float:
     return float(t[int(np.argmax(past))]) if past.any() else math.inf
 
 
-def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndarray,
-               radius: float) -> float | None:
+def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndarray, radius: float) -> float | None:
     """First time after the route start that the aircraft is within the target's acceptance radius
     of it along the last leg (the remaining along-track distance), as the schedule predicts it."""
     d = target[:2] - prev[:2]
@@ -413,8 +497,9 @@ def _arrival_s(xyz: np.ndarray, t: np.ndarray, prev: np.ndarray, target: np.ndar
     return float(t[k - 1] + a0 / (a0 - a1) * (t[k] - t[k - 1]))
 
 
-def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict,
-            job_keeper: bool = False) -> SitlReport:
+def _report(
+    plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path, result: dict, job_keeper: bool = False
+) -> SitlReport:
     t0 = result.get("t0_s")
     wind = WindField.from_scenario(scenario, 0.0)
     datas = {u.name: dict(np.load(work / f"{u.name}.samples.npz")) for u in uavs}
@@ -423,26 +508,37 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
     lo = min(float(d["t_boot_s"][0]) for d in datas.values() if d["t_boot_s"].size) - t0
     hi = max(float(d["t_boot_s"][-1]) for d in datas.values() if d["t_boot_s"].size) - t0
     grid = np.round(np.arange(math.ceil(lo * TRACE_HZ), math.floor(hi * TRACE_HZ) + 1) / TRACE_HZ, 3)
-    traces = [_trace(scenario, u, i + 1, datas[u.name], t0, result["uavs"][u.name], grid, wind)
-              for i, u in enumerate(uavs)]
+    traces = [
+        _trace(scenario, u, i + 1, datas[u.name], t0, result["uavs"][u.name], grid, wind) for i, u in enumerate(uavs)
+    ]
     traces = _common_span(traces)
     planned = max(float(u.schedule["arrival_time_s"]) for u in uavs)
     res = check_flight(traces, scenario, planned, {u.name: float(u.schedule["arrival_time_s"]) for u in uavs})
     latency = {u.name: result["uavs"][u.name].get("release_latency_s") for u in uavs}
     res = _judge_latency(res, latency)
     wp_times = {u.name: _waypoint_times(u, result["uavs"][u.name], t0) for u in uavs}
-    flight = flight_dict(res, scenario.name, {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs}, 1.0, 0,
-                         plan_sha256=plan_digest_or_none(plan_dir))
+    flight = flight_dict(
+        res,
+        scenario.name,
+        {u.name: f"ArduPlane SITL {SITL_MODEL}" for u in uavs},
+        1.0,
+        0,
+        plan_sha256=plan_digest_or_none(plan_dir),
+    )
     flight["engine"] = "ardupilot"
     flight["schedule_keeping"] = bool(job_keeper)
     flight["route_start_t0_s"] = round(t0, 3)
-    flight["releases"] = {u.name: {k: result["uavs"][u.name].get(k) for k in ("captured_s", "released_s",
-                                                                               "release_error_s",
-                                                                               "release_latency_s")}
-                          for u in uavs}
+    flight["releases"] = {
+        u.name: {
+            k: result["uavs"][u.name].get(k)
+            for k in ("captured_s", "released_s", "release_error_s", "release_latency_s")
+        }
+        for u in uavs
+    }
     flight["sitl_earth_shift_s"] = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
-    flight["waypoint_times"] = {n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v]
-                                for n, v in wp_times.items()}
+    flight["waypoint_times"] = {
+        n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v] for n, v in wp_times.items()
+    }
     files = []
     for tr in traces:
         files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
@@ -451,8 +547,9 @@ def _report(plan_dir: Path, scenario: Scenario, uavs: list[SitlUav], work: Path,
             files.append((plan_dir / f"{tr.name}.tlog", tlog.read_bytes()))
     written = write_many_atomic(with_flight_json(plan_dir, flight, files))
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
-    return SitlReport(plan_dir, res, tuple(written), t0, wp_times, planned_by, latency,
-                      dict(flight["sitl_earth_shift_s"]))
+    return SitlReport(
+        plan_dir, res, tuple(written), t0, wp_times, planned_by, latency, dict(flight["sitl_earth_shift_s"])
+    )
 
 
 def sitl_earth_shift_s(mission: Mission, schedule: dict) -> float:
@@ -487,11 +584,15 @@ def _judge_latency(res: FlightResult, latency_s: dict) -> FlightResult:
     late = [(n, v) for n, v in latency_s.items() if v is not None and v > MAX_RELEASE_LATENCY_S]
     if not late:
         return res
-    text = [f"{n}: the vehicle took its release {v:.1f} s of simulated time after the ground station sent it "
-            f"(limit {MAX_RELEASE_LATENCY_S:g} s; a loaded machine): this flight does not judge the mission, "
-            "fly it again on a quieter machine or with a lower --speedup" for n, v in late]
-    return dataclasses.replace(res, failures=(*res.failures, *text),
-                               failure_causes=(*res.failure_causes, *("other",) * len(text)))
+    text = [
+        f"{n}: the vehicle took its release {v:.1f} s of simulated time after the ground station sent it "
+        f"(limit {MAX_RELEASE_LATENCY_S:g} s; a loaded machine): this flight does not judge the mission, "
+        "fly it again on a quieter machine or with a lower --speedup"
+        for n, v in late
+    ]
+    return dataclasses.replace(
+        res, failures=(*res.failures, *text), failure_causes=(*res.failure_causes, *("other",) * len(text))
+    )
 
 
 def _common_span(traces: list[Trace]) -> list[Trace]:

@@ -40,16 +40,16 @@ class _Cancelled(Exception):
 class VehicleLink:
     """One TCP MAVLink connection to one SITL vehicle (its sysid, component 1)."""
 
-    def __init__(self, name: str, port: int, sysid: int, tlog_path: str | None = None,
-                 timeout_s: float = 60.0) -> None:
+    def __init__(self, name: str, port: int, sysid: int, tlog_path: str | None = None, timeout_s: float = 60.0) -> None:
         self.name = name
         self.sysid = sysid
         deadline = time.monotonic() + timeout_s
         last: Exception | None = None
         while time.monotonic() < deadline:
             try:
-                self.m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=GCS_SYSID,
-                                                    autoreconnect=False)
+                self.m = mavutil.mavlink_connection(
+                    f"tcp:127.0.0.1:{port}", source_system=GCS_SYSID, autoreconnect=False
+                )
                 break
             except OSError as err:
                 last = err
@@ -85,8 +85,10 @@ class VehicleLink:
                 return self._upload_once(items, timeout_s)
             except _Cancelled:
                 if attempt == attempts:
-                    raise LinkError(f"{self.name}: mission upload cancelled by the vehicle {attempts} times "
-                                    "(MISSION_ACK type 15: it timed out waiting for items)") from None
+                    raise LinkError(
+                        f"{self.name}: mission upload cancelled by the vehicle {attempts} times "
+                        "(MISSION_ACK type 15: it timed out waiting for items)"
+                    ) from None
 
     def _upload_once(self, items: list[MissionItem], timeout_s: float) -> None:
         self.m.mav.mission_count_send(self.sysid, 1, len(items), 0)
@@ -109,9 +111,22 @@ class VehicleLink:
                 raise LinkError(f"{self.name}: vehicle asked for item {msg.seq} of {len(items)}")
             it = items[msg.seq]
             self.m.mav.mission_item_int_send(
-                self.sysid, 1, msg.seq, it.frame, it.command, it.current, it.autocontinue,
-                it.param1, it.param2, it.param3, it.param4,
-                round(it.lat_deg * 1e7), round(it.lon_deg * 1e7), it.alt_m, 0)
+                self.sysid,
+                1,
+                msg.seq,
+                it.frame,
+                it.command,
+                it.current,
+                it.autocontinue,
+                it.param1,
+                it.param2,
+                it.param3,
+                it.param4,
+                round(it.lat_deg * 1e7),
+                round(it.lon_deg * 1e7),
+                it.alt_m,
+                0,
+            )
         raise LinkError(f"{self.name}: mission upload did not finish within {timeout_s:g} s")
 
     def download(self, timeout_s: float = 60.0) -> list:
@@ -138,12 +153,10 @@ class VehicleLink:
         return out
 
     def set_param(self, name: str, value: float) -> None:
-        self.m.mav.param_set_send(self.sysid, 1, name.encode(), float(value),
-                                  mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        self.m.mav.param_set_send(self.sysid, 1, name.encode(), float(value), mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
 
     def set_auto(self) -> None:
-        self.m.mav.set_mode_send(self.sysid, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                 ARDUPLANE_MODE_AUTO)
+        self.m.mav.set_mode_send(self.sysid, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_AUTO)
 
     def arm(self, timeout_s: float = 120.0) -> None:
         deadline = time.monotonic() + timeout_s

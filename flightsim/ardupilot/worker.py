@@ -71,14 +71,32 @@ def _launch(job: dict, uav: dict, folder: Path) -> subprocess.Popen:
     overrides.write_text("".join(f"{k} {v}\n" for k, v in job["sitl_params"].items()))
     defaults = [*job["defaults"], uav["parm"], str(overrides)]
     lat, lon, alt, hdg = uav["home"]
-    cmd = [job["binary"], "-w", "--model", job["model"], "--speedup", str(job["speedup"]),
-           "-I", str(uav["instance"]), "--sysid", str(uav["sysid"]),
-           "--home", f"{lat:.8f},{lon:.8f},{alt:.3f},{hdg:.1f}",
-           "--defaults", ",".join(defaults)]
+    cmd = [
+        job["binary"],
+        "-w",
+        "--model",
+        job["model"],
+        "--speedup",
+        str(job["speedup"]),
+        "-I",
+        str(uav["instance"]),
+        "--sysid",
+        str(uav["sysid"]),
+        "--home",
+        f"{lat:.8f},{lon:.8f},{alt:.3f},{hdg:.1f}",
+        "--defaults",
+        ",".join(defaults),
+    ]
     if job.get("start_time_unix") is not None:
         cmd += ["--start-time", str(job["start_time_unix"])]
-    return subprocess.Popen(cmd, cwd=folder, stdout=open(folder / "sitl.out", "wb"), stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, preexec_fn=_yield_to_the_ground_station)
+    return subprocess.Popen(
+        cmd,
+        cwd=folder,
+        stdout=open(folder / "sitl.out", "wb"),
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        preexec_fn=_yield_to_the_ground_station,
+    )
 
 
 def _yield_to_the_ground_station() -> None:
@@ -108,8 +126,13 @@ class _Vehicle:
         self.arrived_at: float | None = None
         self.controller: ReleaseController | None = None
         h = uav["hold"]
-        self.hold = HoldGeometry(tuple(h["centre_xy_m"]), h["radius_m"], h["direction"], tuple(h["gate_xy_m"]),
-                                 tuple(h.get("wind_mps", (0.0, 0.0))))
+        self.hold = HoldGeometry(
+            tuple(h["centre_xy_m"]),
+            h["radius_m"],
+            h["direction"],
+            tuple(h["gate_xy_m"]),
+            tuple(h.get("wind_mps", (0.0, 0.0))),
+        )
         self.link: VehicleLink | None = None
         self.job_speedup = float(job["speedup"])
         self.release_speedup = float(job.get("release_speedup", 1))
@@ -125,15 +148,24 @@ class _Vehicle:
         self.keeper: ScheduleKeeper | None = None
         k = uav.get("keeper")
         if k:
-            self.keeper = ScheduleKeeper(np.array(k["waypoints_xy_m"]), np.array(k["eta_s"]),
-                                         np.array(k["leg_eas_mps"]), k["arrival_s"], tuple(k["eas_range_mps"]),
-                                         reached_before_m=np.array(k["reached_before_m"]))
+            self.keeper = ScheduleKeeper(
+                np.array(k["waypoints_xy_m"]),
+                np.array(k["eta_s"]),
+                np.array(k["leg_eas_mps"]),
+                k["arrival_s"],
+                tuple(k["eas_range_mps"]),
+                reached_before_m=np.array(k["reached_before_m"]),
+            )
             self.keeper_seqs = list(k["seqs"])
 
     def connect(self) -> None:
         try:
-            self.link = VehicleLink(self.name, BASE_PORT + 10 * self.uav["instance"], self.uav["sysid"],
-                                    str(self.folder / f"{self.name}.tlog"))
+            self.link = VehicleLink(
+                self.name,
+                BASE_PORT + 10 * self.uav["instance"],
+                self.uav["sysid"],
+                str(self.folder / f"{self.name}.tlog"),
+            )
         except LinkError as err:
             out = self.folder / "sitl.out"
             lines = out.read_text(errors="replace").splitlines() if out.is_file() else []
@@ -158,8 +190,20 @@ class _Vehicle:
         typ = msg.get_type()
         if typ == "GLOBAL_POSITION_INT":
             self.t_s = msg.time_boot_ms / 1000.0
-            self.rows.append((self.t_s, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0, *self.att, *self.hud,
-                              msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0, self.seq))
+            self.rows.append(
+                (
+                    self.t_s,
+                    msg.lat / 1e7,
+                    msg.lon / 1e7,
+                    msg.alt / 1000.0,
+                    *self.att,
+                    *self.hud,
+                    msg.vx / 100.0,
+                    msg.vy / 100.0,
+                    msg.vz / 100.0,
+                    self.seq,
+                )
+            )
             self._navigate(msg)
         elif typ == "ATTITUDE":
             self.att = (msg.roll, msg.pitch, msg.yaw)
@@ -179,8 +223,14 @@ class _Vehicle:
             self.events.append((self.t_s, f"reached item {msg.seq}"))
         elif typ == "STATUSTEXT":
             self.events.append((self.t_s, f"statustext: {msg.text}"))
-        elif (typ == "HEARTBEAT" and msg.get_srcSystem() == self.uav["sysid"] and self.arrived_at is None
-              and self.armed and msg.custom_mode != 10 and self.failure is None):
+        elif (
+            typ == "HEARTBEAT"
+            and msg.get_srcSystem() == self.uav["sysid"]
+            and self.arrived_at is None
+            and self.armed
+            and msg.custom_mode != 10
+            and self.failure is None
+        ):
             self.failure = f"{self.name}: the autopilot left AUTO (mode {msg.custom_mode}) at t_boot = {self.t_s:.1f} s"
 
     def _set_clock(self, speedup: float, why: str) -> None:
@@ -193,9 +243,13 @@ class _Vehicle:
     def _pace(self) -> None:
         """Slow this vehicle's clock for its release (module docstring), and ask again until SITL confirms."""
         c = self.controller
-        if (c is not None and c.released_at_s is None and self.seq == self.uav["hold_seq"]
-                and self.speedup != self.release_speedup
-                and self.t0 - self.uav["run_in_s"] - self.t_s < RELEASE_SLOW_S):
+        if (
+            c is not None
+            and c.released_at_s is None
+            and self.seq == self.uav["hold_seq"]
+            and self.speedup != self.release_speedup
+            and self.t0 - self.uav["run_in_s"] - self.t_s < RELEASE_SLOW_S
+        ):
             self._set_clock(self.release_speedup, "release ahead: clock at")
         elif not self._speedup_confirmed and self.t_s - self._speedup_sent_s > SPEEDUP_RESEND_S:
             self._set_clock(self.speedup, "clock asked again at")
@@ -213,45 +267,67 @@ class _Vehicle:
             cmd = self.controller.update(self.t_s, x, y, gs)
             if cmd.speed_tas_mps is not None:
                 lo, hi = (v / self.uav["eas2tas_hold"] for v in (self.uav["min_tas_mps"], self.uav["max_tas_mps"]))
-                eas = min(max(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2), math.ceil(lo * 100) / 100),
-                          math.floor(hi * 100) / 100)
+                eas = min(
+                    max(round(cmd.speed_tas_mps / self.uav["eas2tas_hold"], 2), math.ceil(lo * 100) / 100),
+                    math.floor(hi * 100) / 100,
+                )
                 # A command per update (5-10 a simulated second) answered by an ACK and a STATUSTEXT each
                 # loaded the link of six vehicles at 8x; a change under SPEED_DEADBAND_MPS is not sent
                 # (0.1 % of the speed for at most SPEED_REFRESH_S).
-                if (abs(eas - self._last_eas) >= SPEED_DEADBAND_MPS
-                        or self.t_s - self._last_eas_s >= SPEED_REFRESH_S):
+                if abs(eas - self._last_eas) >= SPEED_DEADBAND_MPS or self.t_s - self._last_eas_s >= SPEED_REFRESH_S:
                     self.link.command_airspeed(eas)
                     self._last_eas, self._last_eas_s = eas, self.t_s
             if cmd.release:
                 self.link.set_current(self.uav["release_seq"])
                 self._release_sent_s = self._first_release_s = self.t_s
-                self.events.append((self.t_s, f"released (predicted gate error "
-                                              f"{self.controller.release_error_s:+.2f} s)"))
-        elif (self.controller is not None and self.controller.released_at_s is not None
-              and self.seq == self.uav["hold_seq"] and self.t_s - self._release_sent_s > RELEASE_RESEND_S):
+                self.events.append(
+                    (self.t_s, f"released (predicted gate error {self.controller.release_error_s:+.2f} s)")
+                )
+        elif (
+            self.controller is not None
+            and self.controller.released_at_s is not None
+            and self.seq == self.uav["hold_seq"]
+            and self.t_s - self._release_sent_s > RELEASE_RESEND_S
+        ):
             # The vehicle is still holding: the jump was lost or not taken yet (measured once: taken
             # 12 s of simulated time late on a loaded machine). Ask again.
             self.link.set_current(self.uav["release_seq"])
             self._release_sent_s = self.t_s
             self.events.append((self.t_s, "release sent again (the vehicle was still holding)"))
-        if (self.keeper is not None and self.t0 is not None and self.controller is not None
-                and self.controller.released_at_s is not None and self.seq > self.keeper_seqs[0]
-                and self.arrived_at is None):
+        if (
+            self.keeper is not None
+            and self.t0 is not None
+            and self.controller is not None
+            and self.controller.released_at_s is not None
+            and self.seq > self.keeper_seqs[0]
+            and self.arrived_at is None
+        ):
             leg = next((i for i, s in enumerate(self.keeper_seqs) if s >= self.seq), len(self.keeper_seqs))
             cmd = self.keeper.update(self.t_s - self.t0, x, y, leg)
             if cmd.eas_mps is not None:
                 self.link.command_airspeed(cmd.eas_mps)
         tx, ty = self.uav["target_xy_m"]
-        if (self.arrived_at is None and self.controller is not None and self.controller.released_at_s is not None
-                and math.hypot(x - tx, y - ty) <= self.uav["target_radius_m"]):
+        if (
+            self.arrived_at is None
+            and self.controller is not None
+            and self.controller.released_at_s is not None
+            and math.hypot(x - tx, y - ty) <= self.uav["target_radius_m"]
+        ):
             self.arrived_at = self.t_s
             self.events.append((self.t_s, "arrived at the target"))
 
     def samples(self) -> dict[str, np.ndarray]:
         a = np.array(self.rows, dtype=float).reshape(-1, 14)
-        return {"t_boot_s": a[:, 0], "lla": a[:, 1:4], "att_rad": a[:, 4:7], "airspeed_mps": a[:, 7],
-                "groundspeed_mps": a[:, 8], "throttle": a[:, 9], "v_ned_mps": a[:, 10:13],
-                "wp_seq": a[:, 13].astype(int)}
+        return {
+            "t_boot_s": a[:, 0],
+            "lla": a[:, 1:4],
+            "att_rad": a[:, 4:7],
+            "airspeed_mps": a[:, 7],
+            "groundspeed_mps": a[:, 8],
+            "throttle": a[:, 9],
+            "v_ned_mps": a[:, 10:13],
+            "wp_seq": a[:, 13].astype(int),
+        }
 
 
 def run(job_path: Path) -> int:
@@ -269,8 +345,10 @@ def run(job_path: Path) -> int:
         readback = {}
         for v in vehicles:
             back = v.prepare()
-            readback[v.name] = [[m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4,
-                                 m.x / 1e7, m.y / 1e7, m.z] for m in back]
+            readback[v.name] = [
+                [m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4, m.x / 1e7, m.y / 1e7, m.z]
+                for m in back
+            ]
         # One launch at a time, the next when the previous one circles its hold: the climb-outs from
         # neighbouring launch sites to the holds are not deconflicted (in SITL, six simultaneous
         # launches of crossing_6uav brought two UAVs within 284 m on the way to their holds).
@@ -296,8 +374,9 @@ def run(job_path: Path) -> int:
                 for v in vehicles:
                     u = v.uav
                     v.t0 = t0
-                    v.controller = ReleaseController(v.hold, t0 - u["run_in_s"], u["nominal_tas_mps"],
-                                                     u["min_tas_mps"], u["max_tas_mps"])
+                    v.controller = ReleaseController(
+                        v.hold, t0 - u["run_in_s"], u["nominal_tas_mps"], u["min_tas_mps"], u["max_tas_mps"]
+                    )
                     v.events.append((v.t_s, f"route start t0 = {t0:.2f} s (simulated time since boot)"))
             now_sim = min(v.t_s for v in vehicles)
             if t0 is not None:
@@ -331,10 +410,13 @@ def run(job_path: Path) -> int:
             np.savez(out / f"{v.name}.samples.npz", **v.samples())
             c = v.controller
             result["uavs"][v.name] = {
-                "failure": v.failure, "events": v.events, "captured_s": v.captured_at,
+                "failure": v.failure,
+                "events": v.events,
+                "captured_s": v.captured_at,
                 "released_s": None if c is None else c.released_at_s,
                 "release_error_s": None if c is None else c.release_error_s,
-                "arrived_s": v.arrived_at, "release_latency_s": v.release_latency_s,
+                "arrived_s": v.arrived_at,
+                "release_latency_s": v.release_latency_s,
             }
         (out / "result.json").write_text(json.dumps(result, indent=1))
     except LinkError as err:

@@ -83,16 +83,33 @@ def minimize_de(
         record = _recorder(best_seen)
 
         res = differential_evolution(
-            cost, bounds, maxiter=maxiter, popsize=S, init=x0, tol=0.0, atol=0.0, polish=False,
-            vectorized=True, updating="deferred", rng=rng, callback=record,
+            cost,
+            bounds,
+            maxiter=maxiter,
+            popsize=S,
+            init=x0,
+            tol=0.0,
+            atol=0.0,
+            polish=False,
+            vectorized=True,
+            updating="deferred",
+            rng=rng,
+            callback=record,
         )
         h = np.minimum.accumulate(np.array(best_seen[:n_iter]))
         hist[f, : len(h)] = h
-        hist[f, len(h):] = h[-1]
+        hist[f, len(h) :] = h[-1]
         X_best.append(res.x)
         obj_best.append(float(res.fun))
         total += counter[0]
         messages.append(str(res.message))
     evals = S * np.arange(1, n_iter + 1, dtype=np.int64)
-    return DeResult(X=np.array(X_best), objective=np.array(obj_best), best_objective_per_iteration=hist,
-                    evaluations_per_iteration=evals, evaluations=total, iterations=maxiter, messages=messages)
+    return DeResult(
+        X=np.array(X_best),
+        objective=np.array(obj_best),
+        best_objective_per_iteration=hist,
+        evaluations_per_iteration=evals,
+        evaluations=total,
+        iterations=maxiter,
+        messages=messages,
+    )

@@ -99,6 +99,10 @@ def minimize_pso(
 
     best = np.argmin(P_obj, axis=1)
     return PsoResult(
-        X=P[rows, best].copy(), objective=P_obj[rows, best].copy(), best_objective_per_iteration=hist,
-        evaluations_per_iteration=evals, evaluations=int(F * evals[-1]), iterations=n_iter,
+        X=P[rows, best].copy(),
+        objective=P_obj[rows, best].copy(),
+        best_objective_per_iteration=hist,
+        evaluations_per_iteration=evals,
+        evaluations=int(F * evals[-1]),
+        iterations=n_iter,
     )

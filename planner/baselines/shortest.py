@@ -209,9 +209,11 @@ def shortest_path(
         ps = parent[s]
         pc = coords[cand]
         # Path 1: s -> s'. Path 2 (Theta*): parent(s) -> s', skipping s.
-        both = chk.legs(np.concatenate([np.broadcast_to(coords[s], pc.shape), np.broadcast_to(coords[ps], pc.shape)]),
-                        np.concatenate([pc, pc]))
-        ok1, ok2 = both[: len(cand)], both[len(cand):]
+        both = chk.legs(
+            np.concatenate([np.broadcast_to(coords[s], pc.shape), np.broadcast_to(coords[ps], pc.shape)]),
+            np.concatenate([pc, pc]),
+        )
+        ok1, ok2 = both[: len(cand)], both[len(cand) :]
         if ps == s:
             ok2[:] = False
         if enforce_turn:

@@ -18,8 +18,9 @@ from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     scenario = load_scenario(PAPER_TOML)
-    folder = write_plan_dir(tmp_path_factory.mktemp("agree") / "run", PAPER_TOML, dogleg_paths(scenario),
-                            scenario=scenario)
+    folder = write_plan_dir(
+        tmp_path_factory.mktemp("agree") / "run", PAPER_TOML, dogleg_paths(scenario), scenario=scenario
+    )
     export_missions(folder)
     return folder
 
@@ -33,6 +34,7 @@ def _edit(change):
         obj = json.loads(text)
         change(obj)
         return json.dumps(obj)
+
     return apply
 
 

@@ -56,8 +56,10 @@ def test_an_unexpected_exception_is_one_line_and_exit_1(monkeypatch, capsys):
         cli.main()
     assert ex.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["cmpio: error: unexpected RuntimeError: something no check caught (please report it with "
-                   "the command; --debug shows the traceback)"]
+    assert err == [
+        "cmpio: error: unexpected RuntimeError: something no check caught (please report it with "
+        "the command; --debug shows the traceback)"
+    ]
     monkeypatch.setattr(sys, "argv", ["cmpio", "--debug", "plan", "x.toml"])
     with pytest.raises(RuntimeError, match="no check caught"):
         cli.main()
@@ -78,7 +80,7 @@ def test_a_plan_too_big_for_the_machine_is_refused_before_the_folder_is_touched(
     big = tmp_path / "big.toml"
     lines = [ln for ln in text.splitlines() if not ln.startswith(("population", "waypoints"))]
     i = lines.index("[algorithm]")
-    big.write_text("\n".join([*lines[:i + 1], "population = 100000", "waypoints = 1000", *lines[i + 1:]]) + "\n")
+    big.write_text("\n".join([*lines[: i + 1], "population = 100000", "waypoints = 1000", *lines[i + 1 :]]) + "\n")
     out = tmp_path / "out"
     line = one_line_error(cmpio("plan", big, "--out", out))
     assert line.startswith(f"cmpio: error: {big}: algorithm: ") and "GB of memory" in line and "--force" in line

@@ -20,8 +20,9 @@ SKIP = {"timing.json", ".cmpio.lock"}  # timing.json holds the wall time: it dif
 
 
 def _files(d):
-    return {p.name: p.read_bytes() for p in d.iterdir() if p.is_file() and p.name not in SKIP
-            and not p.name.startswith(".")}
+    return {
+        p.name: p.read_bytes() for p in d.iterdir() if p.is_file() and p.name not in SKIP and not p.name.startswith(".")
+    }
 
 
 @pytest.mark.slow
@@ -38,8 +39,11 @@ def test_kill_9_at_any_moment_never_leaves_a_partial_file_or_an_unannounced_mix(
     for k, delay in enumerate(sorted(rng.uniform(0.1 * full_s, 1.05 * full_s, 24))):
         out = tmp_path / f"out{k}"
         shutil.copytree(ref_a, out)
-        proc = subprocess.Popen([sys.executable, "-m", "cmpio.cli", "plan", str(scenario), "--out", str(out),
-                                 "--seed", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "cmpio.cli", "plan", str(scenario), "--out", str(out), "--seed", "2"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=60)

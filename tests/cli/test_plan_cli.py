@@ -12,15 +12,18 @@ PAPER = ROOT / "scenarios" / "plateau_3uav_paper.toml"
 
 
 def cmpio(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "cmpio.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "cmpio.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def small(tmp_path: Path, **replace) -> Path:
     text = PAPER.read_text()
-    text = text.replace("population = 50", "population = 12").replace(
-        "map_compass_iterations = 100", "map_compass_iterations = 10").replace(
-        "landmark_iterations = 50", "landmark_iterations = 5")
+    text = (
+        text.replace("population = 50", "population = 12")
+        .replace("map_compass_iterations = 100", "map_compass_iterations = 10")
+        .replace("landmark_iterations = 50", "landmark_iterations = 5")
+    )
     for old, new in replace.items():
         assert old in text
         text = text.replace(old, new)
@@ -48,10 +51,13 @@ def test_missing_scenario(tmp_path):
     [
         ("population = 12", "population = 2", "algorithm.population: 2 is out of range; allowed [4, 100000]"),
         ("k1 = 0.4", "k1 = 'a lot'", "cost.k1: must be a number"),
-        ("start_m = [0.0, 0.0, 300.0]", "start_m = [0.0, 0.0, 0.0]",
-         "uavs[0].start_m: z = 0 m lies inside the terrain"),
+        (
+            "start_m = [0.0, 0.0, 300.0]",
+            "start_m = [0.0, 0.0, 0.0]",
+            "uavs[0].start_m: z = 0 m lies inside the terrain",
+        ),
         ("ceiling_m = 1200.0", "ceiling_m = 1200.0\nwingspan_m = 3.0", "profiles.paper.wingspan_m: unknown key"),
-        ("name = \"UAV2\"", "", "uavs[1].name: missing required key"),
+        ('name = "UAV2"', "", "uavs[1].name: missing required key"),
     ],
 )
 def test_bad_scenarios_exit_2_with_their_message(tmp_path, old, new, fragment):
@@ -88,8 +94,16 @@ def test_same_seed_gives_byte_identical_plan(tmp_path):
     assert plan["mode"] == "independent" and plan["seed"] == 4 and plan["algorithm"] == "cm-pio"
     assert plan["evaluations"] > 0
     u = plan["uavs"][0]
-    assert set(u) >= {"name", "waypoints_m", "length_m", "cost", "fitness", "feasible", "violations",
-                      "best_fitness_per_iteration"}
+    assert set(u) >= {
+        "name",
+        "waypoints_m",
+        "length_m",
+        "cost",
+        "fitness",
+        "feasible",
+        "violations",
+        "best_fitness_per_iteration",
+    }
     assert u["waypoints_m"][0] == [0.0, 0.0, 300.0]
     assert (tmp_path / "a" / "timing.json").exists()
 

@@ -67,13 +67,26 @@ def test_run_end_to_end_on_the_default_scenario(tmp_path):
         for suffix in (".waypoints", ".plan", ".schedule.json", ".trajectory.csv", ".tlog"):
             assert (out / f"{n}{suffix}").stat().st_size > 0
     assert (out / "replay.rrd").stat().st_size > 100_000
-    for fig in ("map.png", "view3d.png", "convergence.png", "cooperative_fitness.png", "coordination.png",
-                "separation.png"):
+    for fig in (
+        "map.png",
+        "view3d.png",
+        "convergence.png",
+        "cooperative_fitness.png",
+        "coordination.png",
+        "separation.png",
+    ):
         assert (out / "figures" / fig).stat().st_size > 10_000
     assert flight["arrival_spread_s"] <= 3.0
     assert "flight checks PASSED" in res.stdout
-    for listed in ("UAV1.waypoints", "UAV1.plan", "UAV1.schedule.json", "UAV1.parm", "UAV1.tlog",
-                   "UAV1.trajectory.csv", "replay.rrd"):
+    for listed in (
+        "UAV1.waypoints",
+        "UAV1.plan",
+        "UAV1.schedule.json",
+        "UAV1.parm",
+        "UAV1.tlog",
+        "UAV1.trajectory.csv",
+        "replay.rrd",
+    ):
         assert listed in res.stdout.split("outputs:")[1]
     rerun = Path(sys.executable).with_name("rerun")
     if rerun.exists():
@@ -125,9 +138,13 @@ def test_a_scheduler_that_cannot_be_reached_is_a_one_line_error_before_anything_
     line = one_line_error(cmpio("fly", out, "--runs", "3", "--scheduler", "tcp://127.0.0.1:9"))
     assert "--scheduler: cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in line
     assert _folder_bytes(out) == before
-    env_res = subprocess.run([sys.executable, "-m", "cmpio.cli", "fly", str(out), "--runs", "3"],
-                             capture_output=True, text=True, timeout=300,
-                             env={**os.environ, "CMPIO_SCHEDULER": "tcp://127.0.0.1:9"})
+    env_res = subprocess.run(
+        [sys.executable, "-m", "cmpio.cli", "fly", str(out), "--runs", "3"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "CMPIO_SCHEDULER": "tcp://127.0.0.1:9"},
+    )
     assert "$CMPIO_SCHEDULER" in one_line_error(env_res)
     line = one_line_error(cmpio("fly", out, "--engine", "ardupilot", "--scheduler", "tcp://127.0.0.1:9"))
     assert "--scheduler are for the JSBSim engine" in line

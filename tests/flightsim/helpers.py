@@ -24,9 +24,14 @@ from planner.scenario import Origin, Scenario, load_scenario
 PAPER = "scenarios/plateau_3uav_paper.toml"
 
 
-def make_mission(origin: Origin, points_m: list[tuple[float, float, float]], speeds_mps: list[float],
-                 radius_m: float = 30.0, loiter_radius_m: float = 200.0,
-                 home_ground_m: float = 0.0) -> Mission:
+def make_mission(
+    origin: Origin,
+    points_m: list[tuple[float, float, float]],
+    speeds_mps: list[float],
+    radius_m: float = 30.0,
+    loiter_radius_m: float = 200.0,
+    home_ground_m: float = 0.0,
+) -> Mission:
     """A plain mission (no hold): home, takeoff at points[0], then per leg a DO_CHANGE_SPEED and the
     NAV_WAYPOINT, then a loiter at the last point. Frame 3 altitudes. `speeds_mps` are the TAS wanted
     per leg; the items say EAS (as ArduPlane reads them) at the leg's mean altitude (ISA)."""
@@ -41,10 +46,17 @@ def make_mission(origin: Origin, points_m: list[tuple[float, float, float]], spe
     for k in range(1, len(points_m)):
         mean_alt = 0.5 * (lla[k - 1, 2] + lla[k, 2])
         add(FRAME_MISSION, DO_CHANGE_SPEED, 0, speeds_mps[k - 1] / float(eas2tas(mean_alt)), -1, 0.0, 0.0, 0.0)
-        add(FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, 0, radius_m, 0, lla[k, 0], lla[k, 1],
-            lla[k, 2] - home_amsl)
-    add(FRAME_GLOBAL_RELATIVE_ALT, NAV_LOITER_UNLIM, 0, 0, loiter_radius_m, lla[-1, 0], lla[-1, 1],
-        lla[-1, 2] - home_amsl)
+        add(FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, 0, radius_m, 0, lla[k, 0], lla[k, 1], lla[k, 2] - home_amsl)
+    add(
+        FRAME_GLOBAL_RELATIVE_ALT,
+        NAV_LOITER_UNLIM,
+        0,
+        0,
+        loiter_radius_m,
+        lla[-1, 0],
+        lla[-1, 1],
+        lla[-1, 2] - home_amsl,
+    )
     return Mission(items=tuple(items), home_alt_amsl_m=home_amsl)
 
 
@@ -72,8 +84,10 @@ def flat_toml(n_uav: int, spacing_m: float = 1500.0) -> str:
     uavs = []
     for i in range(n_uav):
         y0 = spacing_m * i
-        uavs.append(f'[[uavs]]\nname = "UAV{i + 1}"\nprofile = "paper"\nstart_m = [0.0, {y0}, 300.0]\n'
-                    f'target_m = [19000.0, {min(19800.0, y0 + 1000.0)}, 600.0]\n')
+        uavs.append(
+            f'[[uavs]]\nname = "UAV{i + 1}"\nprofile = "paper"\nstart_m = [0.0, {y0}, 300.0]\n'
+            f"target_m = [19000.0, {min(19800.0, y0 + 1000.0)}, 600.0]\n"
+        )
     return text.replace("[cost]", "\n".join(uavs) + "\n[cost]")
 
 

@@ -168,9 +168,7 @@ def make_plan_folder(
     separation = []
     for a in range(len(uavs)):
         for b in range(a + 1, len(uavs)):
-            separation.append(
-                {"a": uavs[a]["name"], "b": uavs[b]["name"], "min_early_m": 900.0, "min_late_m": 180.0}
-            )
+            separation.append({"a": uavs[a]["name"], "b": uavs[b]["name"], "min_early_m": 900.0, "min_late_m": 180.0})
     plan = {
         "format": PLAN_FORMAT,
         "version": PLAN_VERSION,

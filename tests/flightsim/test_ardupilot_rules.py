@@ -79,12 +79,20 @@ def test_a_waypoint_passed_wide_completes_at_its_finish_line_in_flight():
     from flightsim.wind import WindField
     from tests.flightsim.helpers import make_mission
 
-    pts = [(0, 0, 300), (3000, 0, 300), (3000 - 3000 * math.cos(math.radians(80)), 3000 * math.sin(math.radians(80)),
-                                          300)]
+    pts = [
+        (0, 0, 300),
+        (3000, 0, 300),
+        (3000 - 3000 * math.cos(math.radians(80)), 3000 * math.sin(math.radians(80)), 300),
+    ]
     m = make_mission(s.origin, pts, [55.0, 55.0], radius_m=1.0)
     route = route_from_mission(m, s.origin, 45.0)
-    (tr,) = simulate([UavSetup("A", 1, "cmpio_uav", s.profiles[0], route, 1)], s, WindField.from_scenario(s), 200.0,
-                     loiter_check_s=0.0)
+    (tr,) = simulate(
+        [UavSetup("A", 1, "cmpio_uav", s.profiles[0], route, 1)],
+        s,
+        WindField.from_scenario(s),
+        200.0,
+        loiter_check_s=0.0,
+    )
     t_done = tr.reached_s[route.waypoints[0].seq]
     k = int(np.searchsorted(tr.t_s, t_done))
     assert tr.xyz_m[k, 0] == pytest.approx(3000.0, abs=3.0)  # on the finish line x = 3000

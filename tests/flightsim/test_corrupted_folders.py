@@ -24,17 +24,25 @@ from mission.reader import plan_digest, read_schedule
 from planner.scenario import load_scenario
 from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
 
-HOSTILE = st.one_of(st.none(), st.booleans(), st.integers(-10**40, 10**40), st.floats(),
-                    st.text(max_size=8), st.just("1" + "0" * 400), st.just([[[[[[[[[[]]]]]]]]]]),
-                    st.lists(st.integers(), max_size=3),
-                    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+HOSTILE = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**40), 10**40),
+    st.floats(),
+    st.text(max_size=8),
+    st.just("1" + "0" * 400),
+    st.just([[[[[[[[[[]]]]]]]]]]),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
 
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> Path:
     scenario = load_scenario(PAPER_TOML)
-    folder = write_plan_dir(tmp_path_factory.mktemp("exported") / "run", PAPER_TOML, dogleg_paths(scenario),
-                            scenario=scenario)
+    folder = write_plan_dir(
+        tmp_path_factory.mktemp("exported") / "run", PAPER_TOML, dogleg_paths(scenario), scenario=scenario
+    )
     export_missions(folder)
     return folder
 
@@ -109,8 +117,9 @@ def _corrupt(exported, tmp_path_factory, data, only=None) -> tuple[Path, Path, s
 
 
 @pytest.mark.slow
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(st.data())
 def test_corrupted_run_folders_give_one_line_errors(exported, tmp_path_factory, data):
     folder, victim, how = _corrupt(exported, tmp_path_factory, data)
@@ -135,8 +144,11 @@ def _snapshot(folder: Path) -> dict:
             continue
         st_ = p.lstat()
         kind = "link" if p.is_symlink() else "fifo" if p.is_fifo() else "dir" if p.is_dir() else "file"
-        out[str(p.relative_to(folder))] = (kind, st_.st_mode, os.readlink(p) if kind == "link"
-                                           else p.read_bytes() if kind == "file" else None)
+        out[str(p.relative_to(folder))] = (
+            kind,
+            st_.st_mode,
+            os.readlink(p) if kind == "link" else p.read_bytes() if kind == "file" else None,
+        )
     return out
 
 
@@ -154,8 +166,11 @@ def _cmpio(argv: list[str], seconds: int) -> tuple[int, str]:
     signal.alarm(seconds)
     try:
         sys.argv = ["cmpio", *argv]
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
-                pytest.raises(SystemExit) as done:
+        with (
+            contextlib.redirect_stderr(err),
+            contextlib.redirect_stdout(io.StringIO()),
+            pytest.raises(SystemExit) as done,
+        ):
             main()
             sys.exit(0)
     except _Hang:
@@ -175,11 +190,13 @@ def _exit_2_leaves_the_folder(folder: Path, before: dict, status: int, err: str,
 
 
 @pytest.mark.slow
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(st.data())
-def test_cmpio_mission_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(exported,
-                                                                                        tmp_path_factory, data):
+def test_cmpio_mission_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(
+    exported, tmp_path_factory, data
+):
     # the files `cmpio mission` reads (it rewrites the others)
     folder, victim, how = _corrupt(exported, tmp_path_factory, data, only=("plan.json", "scenario.toml"))
     before = _snapshot(folder)
@@ -195,11 +212,13 @@ class _ReachedFlight(BaseException):
 
 
 @pytest.mark.slow
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(data=st.data())
 def test_cmpio_fly_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_gets_to_the_flight(
-        exported, tmp_path_factory, data, monkeypatch):
+    exported, tmp_path_factory, data, monkeypatch
+):
     """Every file `cmpio fly` reads, broken; the flight itself is replaced by a sentinel (what is tested is
     the reading: a flight of accepted inputs is the flight tests' business)."""
     import flightsim.jsbsim_engine
@@ -232,11 +251,13 @@ def flown(exported, tmp_path_factory) -> Path:
 
 
 @pytest.mark.slow
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                 HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(st.data())
-def test_cmpio_replay_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(flown,
-                                                                                       tmp_path_factory, data):
+def test_cmpio_replay_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_succeeds(
+    flown, tmp_path_factory, data
+):
     folder, victim, how = _corrupt(flown, tmp_path_factory, data)
     before = _snapshot(folder)
     status, err = _cmpio(["replay", str(folder)], 120)

@@ -27,8 +27,9 @@ REPO = Path(__file__).resolve().parents[2]
 RADIUS_M = 30.0
 
 
-def fly(scenario, legs: dict[str, tuple[list, list]], max_time_s: float = 400.0, seed: int = 1,
-        aircraft: str = "cmpio_uav"):
+def fly(
+    scenario, legs: dict[str, tuple[list, list]], max_time_s: float = 400.0, seed: int = 1, aircraft: str = "cmpio_uav"
+):
     prof = scenario.profiles[0]
     setups = []
     for i, (name, (pts, speeds)) in enumerate(legs.items()):
@@ -62,8 +63,12 @@ def test_do_change_speed_applies_on_its_leg():
 
 def test_mission_into_a_hill_is_a_terrain_contact_failure():
     s = flat_scenario()
-    s = dataclasses.replace(s, terrain=dataclasses.replace(
-        s.terrain, peaks=(Peak(x_m=4000.0, y_m=0.0, height_m=800.0, x_scale_m=800.0, y_scale_m=800.0),)))
+    s = dataclasses.replace(
+        s,
+        terrain=dataclasses.replace(
+            s.terrain, peaks=(Peak(x_m=4000.0, y_m=0.0, height_m=800.0, x_scale_m=800.0, y_scale_m=800.0),)
+        ),
+    )
     traces, res = fly(s, {"A": ([(0, 0, 300), (8000, 0, 300)], [50.0])})
     assert not res.passed
     assert not traces[0].reached_target
@@ -72,8 +77,17 @@ def test_mission_into_a_hill_is_a_terrain_contact_failure():
 
 def test_crosswind_sphere_makes_the_aircraft_crab_and_hold_the_track():
     calm = flat_scenario()
-    zone = WindZone(x_m=5000.0, y_m=0.0, z_m=300.0, radius_m=2500.0, wind_east_mps=0.0, wind_north_mps=10.0,
-                    wind_up_mps=0.0, turbulence_severity=0, taper_m=300.0)
+    zone = WindZone(
+        x_m=5000.0,
+        y_m=0.0,
+        z_m=300.0,
+        radius_m=2500.0,
+        wind_east_mps=0.0,
+        wind_north_mps=10.0,
+        wind_up_mps=0.0,
+        turbulence_severity=0,
+        taper_m=300.0,
+    )
     windy = dataclasses.replace(calm, wind_zones=(zone,))
     legs = {"A": ([(0, 0, 300), (10000, 0, 300)], [50.0])}
     (t_calm,), _ = fly(calm, legs)
@@ -93,8 +107,11 @@ def test_crosswind_sphere_makes_the_aircraft_crab_and_hold_the_track():
 
 def test_head_on_uavs_are_a_separation_failure():
     s = flat_scenario()
-    _, res = fly(s, {"A": ([(0, 0, 300), (8000, 0, 300)], [50.0]),
-                     "B": ([(8000, 60, 300), (0, 60, 300)], [50.0])}, max_time_s=250.0)
+    _, res = fly(
+        s,
+        {"A": ([(0, 0, 300), (8000, 0, 300)], [50.0]), "B": ([(8000, 60, 300), (0, 60, 300)], [50.0])},
+        max_time_s=250.0,
+    )
     pair = res.pairs[0]
     assert pair.min_early_m < 100.0
     assert any("A and B came within" in f for f in res.failures)
@@ -126,8 +143,17 @@ def test_tlog_reads_back_with_pymavlink(tmp_path):
 
 
 def test_same_seed_same_flight_with_turbulence():
-    zone = WindZone(x_m=1500.0, y_m=0.0, z_m=300.0, radius_m=1000.0, wind_east_mps=3.0, wind_north_mps=5.0,
-                    wind_up_mps=0.0, turbulence_severity=4, taper_m=200.0)
+    zone = WindZone(
+        x_m=1500.0,
+        y_m=0.0,
+        z_m=300.0,
+        radius_m=1000.0,
+        wind_east_mps=3.0,
+        wind_north_mps=5.0,
+        wind_up_mps=0.0,
+        turbulence_severity=4,
+        taper_m=200.0,
+    )
     s = dataclasses.replace(flat_scenario(), wind_zones=(zone,))
     legs = {"A": ([(0, 0, 300), (3000, 0, 300)], [50.0])}
     (a,), _ = fly(s, legs, seed=7)
@@ -186,9 +212,11 @@ def test_a_mission_for_another_place_is_refused_before_flying(tmp_path, lat_lon)
     root = Path(__file__).resolve().parents[2]
     scenario = load_scenario(root / "scenarios" / "plateau_3uav_paper.toml")
     lat, lon = lat_lon
-    lines = ["QGC WPL 110",
-             f"0\t1\t0\t16\t0\t0\t0\t0\t{scenario.origin.lat_deg:.8f}\t{scenario.origin.lon_deg:.8f}\t4000\t1",
-             f"1\t0\t3\t16\t0\t0\t0\t0\t{lat:.8f}\t{lon:.8f}\t500\t1"]
+    lines = [
+        "QGC WPL 110",
+        f"0\t1\t0\t16\t0\t0\t0\t0\t{scenario.origin.lat_deg:.8f}\t{scenario.origin.lon_deg:.8f}\t4000\t1",
+        f"1\t0\t3\t16\t0\t0\t0\t0\t{lat:.8f}\t{lon:.8f}\t500\t1",
+    ]
     (tmp_path / "UAV1.waypoints").write_text("\n".join(lines) + "\n")
     assert read_uav_mission(tmp_path, "UAV1").items[1].lat_deg == lat  # without the scenario: no check
     with pytest.raises(FlightError, match=r"UAV1\.waypoints: item 1: .* km outside the flight space of scenario\.toml"):

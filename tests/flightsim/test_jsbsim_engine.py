@@ -15,8 +15,10 @@ from flightsim.jsbsim_engine import fly_plan_dir
 from flightsim.outputs import TRAJECTORY_COLUMNS
 from tests.flightsim.helpers import flat_toml, write_plan
 
-COLUMNS = ("t_s,x_m,y_m,z_m,lat_deg,lon_deg,alt_msl_m,roll_deg,pitch_deg,yaw_deg,airspeed_mps,groundspeed_mps,"
-           "wind_east_mps,wind_north_mps,wind_up_mps,wp_seq,height_above_terrain_m")
+COLUMNS = (
+    "t_s,x_m,y_m,z_m,lat_deg,lon_deg,alt_msl_m,roll_deg,pitch_deg,yaw_deg,airspeed_mps,groundspeed_mps,"
+    "wind_east_mps,wind_north_mps,wind_up_mps,wp_seq,height_above_terrain_m"
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +39,16 @@ def test_plan_folder_flies_to_the_schedule_and_passes(flown):
     assert [p.keys() >= {"a", "b", "min_early_m", "min_late_m"} for p in flight["pairs"]] == [True] * 3
     planned = max(json.loads((d / f"UAV{i}.schedule.json").read_text())["arrival_time_s"] for i in (1, 2, 3))
     for u in flight["uavs"]:
-        assert u.keys() >= {"name", "arrival_time_s", "reached_target", "min_clearance_m", "time_in_wind_zones_s",
-                            "cross_track_error_m", "altitude_error_m", "airspeed_error_mps"}
+        assert u.keys() >= {
+            "name",
+            "arrival_time_s",
+            "reached_target",
+            "min_clearance_m",
+            "time_in_wind_zones_s",
+            "cross_track_error_m",
+            "altitude_error_m",
+            "airspeed_error_mps",
+        }
         assert u["reached_target"] and abs(u["arrival_time_s"] - planned) < 1.0
     assert flight["arrival_spread_s"] <= 1.0
     assert flight["reference_time_source"] == "schedule"

@@ -26,14 +26,20 @@ from planner.scenario import WindZone
 from planner.wind import WindForecast, WindLayer, wind_vector_mps
 from tests.flightsim.helpers import flat_scenario, flat_toml, write_plan
 
-BOUNDS = {"forecast_error_speed_mps": 2.0, "forecast_error_dir_deg": 20.0,
-          "monte_carlo_wind_scale_min": 0.5, "monte_carlo_wind_scale_max": 1.5}
+BOUNDS = {
+    "forecast_error_speed_mps": 2.0,
+    "forecast_error_dir_deg": 20.0,
+    "monte_carlo_wind_scale_min": 0.5,
+    "monte_carlo_wind_scale_max": 1.5,
+}
 
 
 def _draws(seed: int, runs: int) -> list[RunDraws]:
     flight = flat_scenario(**BOUNDS).flight
-    return [draw_run(k, np.random.default_rng(s), flight, 1.0)
-            for k, s in enumerate(np.random.SeedSequence(seed).spawn(runs))]
+    return [
+        draw_run(k, np.random.default_rng(s), flight, 1.0)
+        for k, s in enumerate(np.random.SeedSequence(seed).spawn(runs))
+    ]
 
 
 def _draw_one(args: tuple[int, np.random.SeedSequence]) -> RunDraws:
@@ -78,14 +84,27 @@ def test_nominal_run_flies_no_background_turbulence_but_the_zones_own():
     """The nominal flight is the prediction of the SITL flight, which flies the forecast without
     turbulence (SIM_WIND_TURB 0): the scenario's background severity is off in it, a zone's own
     severity is kept; a Monte Carlo run flies the background severity everywhere."""
-    zone = WindZone(x_m=5000.0, y_m=0.0, z_m=300.0, radius_m=1000.0, wind_east_mps=0.0, wind_north_mps=5.0,
-                    wind_up_mps=0.0, turbulence_severity=4, taper_m=200.0)
+    zone = WindZone(
+        x_m=5000.0,
+        y_m=0.0,
+        z_m=300.0,
+        radius_m=1000.0,
+        wind_east_mps=0.0,
+        wind_north_mps=5.0,
+        wind_up_mps=0.0,
+        turbulence_severity=4,
+        taper_m=200.0,
+    )
     s = dataclasses.replace(flat_scenario(background_turbulence_severity=2), wind_zones=(zone,))
     out = (0.0, 0.0, 300.0)
     for run, expected_out in ((0, 0), (1, 2)):
         draws = draw_run(run, np.random.default_rng(3), s.flight, 1.0)
-        wind = WindField.for_flight(s, draws.forecast_error.truth(s.wind), draws.zone_wind_scale,
-                                    background_turbulence=draws.background_turbulence)
+        wind = WindField.for_flight(
+            s,
+            draws.forecast_error.truth(s.wind),
+            draws.zone_wind_scale,
+            background_turbulence=draws.background_turbulence,
+        )
         assert wind.sample_point(*out)[3] == expected_out
         assert wind.sample_point(5000.0, 0.0, 300.0)[3] == 4
 
@@ -113,10 +132,30 @@ def _trace(name: str, arrival_s: float | None, y_m: float) -> Trace:
     n = t.size
     xyz = np.column_stack([50.0 * t, np.full(n, y_m), np.full(n, 500.0)])
     z3, z1 = np.zeros((n, 3)), np.zeros(n)
-    return Trace(name=name, sysid=1, t_s=t, lla=z3, xyz_m=xyz, att_rad=z3, tas_mps=z1 + 50.0, gs_mps=z1 + 50.0,
-                 vz_mps=z1, throttle=z1, wind_mps=z3, wp_seq=z1.astype(int), terrain_m=z1, v_ne_mps=z3[:, :2],
-                 rates_radps=z3, inside=np.zeros((n, 0), dtype=bool), xtrack_m=z1, alt_err_m=z1,
-                 speed_err_mps=z1, arrival_time_s=arrival_s, closest_target_m=0.0, failure=None)
+    return Trace(
+        name=name,
+        sysid=1,
+        t_s=t,
+        lla=z3,
+        xyz_m=xyz,
+        att_rad=z3,
+        tas_mps=z1 + 50.0,
+        gs_mps=z1 + 50.0,
+        vz_mps=z1,
+        throttle=z1,
+        wind_mps=z3,
+        wp_seq=z1.astype(int),
+        terrain_m=z1,
+        v_ne_mps=z3[:, :2],
+        rates_radps=z3,
+        inside=np.zeros((n, 0), dtype=bool),
+        xtrack_m=z1,
+        alt_err_m=z1,
+        speed_err_mps=z1,
+        arrival_time_s=arrival_s,
+        closest_target_m=0.0,
+        failure=None,
+    )
 
 
 def test_arrival_error_check_names_the_uav_and_the_seconds():
@@ -142,13 +181,26 @@ def _summaries(n: int, seed: int = 3) -> list[RunSummary]:
         if k == 4:
             errs = (("UAV1", None), errs[1])  # did not arrive: no spread in that run
         spread = None if k == 4 else round(abs(errs[0][1] - errs[1][1]), 3)
-        causes = tuple(c for c in CAUSES if (c == "arrival error" and any(abs(e or 0) > 3 for _, e in errs))
-                       or (c == "other" and k == 4))
-        out.append(RunSummary(
-            k, RunDraws(ForecastError(round(float(rng.uniform(-2, 2)), 4), 1.0, 2.0), 1.0 + 0.01 * k, 0.1 * k),
-            errs, spread, round(float(rng.uniform(500, 900)), 3), round(float(rng.uniform(100, 300)), 3),
-            round(float(rng.uniform(60, 200)), 3), 0.0, not causes, causes,
-            tuple(f"failure {c}, with a comma" for c in causes)))
+        causes = tuple(
+            c
+            for c in CAUSES
+            if (c == "arrival error" and any(abs(e or 0) > 3 for _, e in errs)) or (c == "other" and k == 4)
+        )
+        out.append(
+            RunSummary(
+                k,
+                RunDraws(ForecastError(round(float(rng.uniform(-2, 2)), 4), 1.0, 2.0), 1.0 + 0.01 * k, 0.1 * k),
+                errs,
+                spread,
+                round(float(rng.uniform(500, 900)), 3),
+                round(float(rng.uniform(100, 300)), 3),
+                round(float(rng.uniform(60, 200)), 3),
+                0.0,
+                not causes,
+                causes,
+                tuple(f"failure {c}, with a comma" for c in causes),
+            )
+        )
     return out
 
 
@@ -164,8 +216,9 @@ def test_csv_has_the_columns_and_its_rows_give_the_statistics():
         return float(r[k]) if r[k] != "" else None
 
     spreads = [num(r, "arrival_spread_s") for r in rows if r["arrival_spread_s"] != ""]
-    errs = [abs(num(r, f"arrival_error_s_{u}")) for r in rows for u in ("UAV1", "UAV2")
-            if r[f"arrival_error_s_{u}"] != ""]
+    errs = [
+        abs(num(r, f"arrival_error_s_{u}")) for r in rows for u in ("UAV1", "UAV2") if r[f"arrival_error_s_{u}"] != ""
+    ]
     assert len(spreads) == 24 and len(errs) == 49 and stats["runs_without_spread"] == 1
     assert stats["median_spread_s"] == round(float(np.median(spreads)), 3)
     assert stats["p95_spread_s"] == round(float(np.percentile(spreads, 95)), 3)
@@ -182,8 +235,9 @@ def test_csv_has_the_columns_and_its_rows_give_the_statistics():
 
 
 def test_monte_carlo_figure_is_a_png(tmp_path):
-    path = write_monte_carlo_figure(tmp_path / "figures" / "monte_carlo.png", _summaries(30),
-                                    flat_scenario(**BOUNDS).flight, "synthetic")
+    path = write_monte_carlo_figure(
+        tmp_path / "figures" / "monte_carlo.png", _summaries(30), flat_scenario(**BOUNDS).flight, "synthetic"
+    )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 30_000
 
 
@@ -195,7 +249,8 @@ def test_monte_carlo_flights_are_the_same_for_one_and_two_workers(tmp_path):
     from flightsim.jsbsim_engine import fly_plan_dir
 
     text = flat_toml(2, spacing_m=8000.0).replace(
-        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0")
+        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0"
+    )
     d = write_plan(tmp_path, "flat2", text)
     out = {}
     for workers in (1, 2):
@@ -239,8 +294,10 @@ def test_nominal_flight_in_a_low_steady_wind_arrives_as_scheduled_whatever_the_b
 
     errs = {}
     for sev in (2, 0):
-        text = (flat_toml(1).replace("base_altitude_msl_m = 4000.0", "base_altitude_msl_m = 300.0")
-                + f"\n[flight]\nbackground_turbulence_severity = {sev}\n\n[wind]\nfrom_deg = 45.0\nspeed_mps = 3.0\n")
+        text = (
+            flat_toml(1).replace("base_altitude_msl_m = 4000.0", "base_altitude_msl_m = 300.0")
+            + f"\n[flight]\nbackground_turbulence_severity = {sev}\n\n[wind]\nfrom_deg = 45.0\nspeed_mps = 3.0\n"
+        )
         d = write_plan(tmp_path, f"low_sev{sev}", text)
         rep = fly_plan_dir(d, progress=False, seed=1, loiter_check_s=0.0)
         errs[sev] = rep.result.uavs[0].arrival_error_s
@@ -257,7 +314,10 @@ def test_a_monte_carlo_estimated_over_the_limit_is_refused_before_it_flies(tmp_p
     one = monte_carlo_estimate_s(plan, 1, 2, 120.0)
     assert monte_carlo_estimate_s(plan, 100, 2, 120.0) == pytest.approx(50 * one)  # 2 workers share them
     runs = int(MAX_MONTE_CARLO_S / one * 2) + 10
-    with pytest.raises(FlightError, match=rf"--runs {runs}: {runs} flights of 2 UAVs take about [0-9.]+ h on 2 "
-                                          r"worker\(s\); allowed 6 h; fly fewer runs, or pass --force"):
+    with pytest.raises(
+        FlightError,
+        match=rf"--runs {runs}: {runs} flights of 2 UAVs take about [0-9.]+ h on 2 "
+        r"worker\(s\); allowed 6 h; fly fewer runs, or pass --force",
+    ):
         fly_plan_dir(d, runs=runs, progress=False)
     assert not (d / "flight.json").exists()  # nothing flown, nothing written

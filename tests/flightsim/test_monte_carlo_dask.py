@@ -18,7 +18,8 @@ OUTPUTS = ("monte_carlo.csv", "monte_carlo.parquet", "monte_carlo_tracks.parquet
 
 def _folder(tmp_path):
     text = flat_toml(2, spacing_m=8000.0).replace(
-        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0")
+        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0"
+    )
     return write_plan(tmp_path, "flat2", text)
 
 
@@ -33,8 +34,9 @@ def test_a_local_cluster_monte_carlo_writes_the_local_pools_bytes(tmp_path, loca
     d = _folder(tmp_path)
     local = fly_plan_dir(d, progress=False, seed=4, runs=3, loiter_check_s=0.0)
     on_pool = _outputs(d)
-    dask = fly_plan_dir(d, progress=False, seed=4, runs=3, loiter_check_s=0.0,
-                        scheduler=local_cluster.scheduler_address)
+    dask = fly_plan_dir(
+        d, progress=False, seed=4, runs=3, loiter_check_s=0.0, scheduler=local_cluster.scheduler_address
+    )
     assert _outputs(d) == on_pool
     assert dask.monte_carlo == local.monte_carlo and len(dask.runs) == 3
 

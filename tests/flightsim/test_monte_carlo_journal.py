@@ -36,8 +36,7 @@ def _tracks(run: int) -> dict:
 
 
 def _same_tracks(a: dict, b: dict) -> bool:
-    return a.keys() == b.keys() and all(
-        a[n].t0_s == b[n].t0_s and np.array_equal(a[n].xyz_dm, b[n].xyz_dm) for n in a)
+    return a.keys() == b.keys() and all(a[n].t0_s == b[n].t0_s and np.array_equal(a[n].xyz_dm, b[n].xyz_dm) for n in a)
 
 
 def test_a_track_is_every_2_s_to_the_decimetre_and_survives_json_exactly():
@@ -48,17 +47,34 @@ def test_a_track_is_every_2_s_to_the_decimetre_and_survives_json_exactly():
     assert _same_tracks(tracks_from_json(json.loads(json.dumps(tracks_json(tr)))), tr)
 
 
-@pytest.mark.parametrize("bad", [{"UAV1": [0.0, [1, 2]]}, {"UAV1": [0.0, [1.5, 2, 3]]}, {"UAV1": [1e9, []]},
-                                 {"UAV1": "x"}, [1, 2], {"UAV1": [0.0, [10**9, 0, 0]]}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"UAV1": [0.0, [1, 2]]},
+        {"UAV1": [0.0, [1.5, 2, 3]]},
+        {"UAV1": [1e9, []]},
+        {"UAV1": "x"},
+        [1, 2],
+        {"UAV1": [0.0, [10**9, 0, 0]]},
+    ],
+)
 def test_a_track_it_did_not_write_is_refused(bad):
     with pytest.raises(ValueError):
         tracks_from_json(bad)
 
 
-@pytest.mark.parametrize("change", [
-    ("run", True), ("run", -1), ("passed", 1), ("causes", ["weather"]), ("numbers", [float("nan")] * 5),
-    ("draws", [0.0, 0.0, 0.0, 1.0, 0.0]), ("failures", "text"),
-])
+@pytest.mark.parametrize(
+    "change",
+    [
+        ("run", True),
+        ("run", -1),
+        ("passed", 1),
+        ("causes", ["weather"]),
+        ("numbers", [float("nan")] * 5),
+        ("draws", [0.0, 0.0, 0.0, 1.0, 0.0]),
+        ("failures", "text"),
+    ],
+)
 def test_a_row_it_did_not_write_is_refused(change):
     obj = _summaries(3)[1].to_json()
     obj[change[0]] = change[1]
@@ -102,7 +118,8 @@ def test_the_inputs_digest_follows_the_mission_files(tmp_path):
 
 def _folder(tmp_path):
     text = flat_toml(2, spacing_m=8000.0).replace(
-        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0")
+        "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0"
+    )
     return write_plan(tmp_path, "flat2", text)
 
 

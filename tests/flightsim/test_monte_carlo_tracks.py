@@ -30,9 +30,10 @@ def _runs(n: int, names=("UAV1", "UAV2", "UAV3")) -> dict:
     out = {}
     for k in range(n):
         t = np.arange(-20.0, 300.0 + k, 0.1)
-        out[k] = {name: UavTrack.of(t, np.column_stack([50.0 * t + 100 * i, 2000.0 * i + 30.0 * k + 0 * t,
-                                                         800.0 + 0.1 * t]))
-                  for i, name in enumerate(names)}
+        out[k] = {
+            name: UavTrack.of(t, np.column_stack([50.0 * t + 100 * i, 2000.0 * i + 30.0 * k + 0 * t, 800.0 + 0.1 * t]))
+            for i, name in enumerate(names)
+        }
     return out
 
 

@@ -37,17 +37,20 @@ def _edited(tmp_path, name: str, edit):
     return d
 
 
-@pytest.mark.parametrize("name, edit, key", [
-    ("flight.json", lambda o: o.update(failures=5), "failures"),
-    ("flight.json", lambda o: o.update(uavs=5), "uavs"),
-    ("flight.json", lambda o: o.update(uavs=[{"name": 3}]), "uavs"),
-    ("flight.json", lambda o: o.update(passed="yes"), "passed"),
-    ("flight.json", lambda o: o.update(arrival_spread_s="x"), "arrival_spread_s"),
-    ("flight.json", lambda o: o["uavs"][0].update(reached_target=1), "uavs[0].reached_target"),
-    ("flight.json", lambda o: o.update(pairs="x"), "pairs"),
-    ("convergence.json", lambda o: o["uavs"]["UAV1"].update(pio=["a", "b"]), "uavs"),
-    ("convergence.json", lambda o: o.update(uavs=[1, 2]), "uavs"),
-])
+@pytest.mark.parametrize(
+    "name, edit, key",
+    [
+        ("flight.json", lambda o: o.update(failures=5), "failures"),
+        ("flight.json", lambda o: o.update(uavs=5), "uavs"),
+        ("flight.json", lambda o: o.update(uavs=[{"name": 3}]), "uavs"),
+        ("flight.json", lambda o: o.update(passed="yes"), "passed"),
+        ("flight.json", lambda o: o.update(arrival_spread_s="x"), "arrival_spread_s"),
+        ("flight.json", lambda o: o["uavs"][0].update(reached_target=1), "uavs[0].reached_target"),
+        ("flight.json", lambda o: o.update(pairs="x"), "pairs"),
+        ("convergence.json", lambda o: o["uavs"]["UAV1"].update(pio=["a", "b"]), "uavs"),
+        ("convergence.json", lambda o: o.update(uavs=[1, 2]), "uavs"),
+    ],
+)
 def test_wrong_types_in_files_cmpio_wrote_itself_are_one_line_errors(tmp_path, name, edit, key):
     """Once `"failures": 5` or `"uavs": 5` in flight.json and a string in convergence.json reached the
     replay as an unexpected TypeError / ValueError (exit 1)."""

@@ -102,8 +102,14 @@ def test_schedule_keeper_counts_a_waypoint_reached_where_the_schedule_does():
     assert plain.schedule_time_s(1, 980.0, 0.0) == pytest.approx(19.6 * 0.98)
 
 
-def _fly_in_wind(ctrl: ReleaseController, wind: tuple[float, float], phase0_rad: float, t_end_s: float,
-                 lag_s: float = 5.0, dt: float = 0.1):
+def _fly_in_wind(
+    ctrl: ReleaseController,
+    wind: tuple[float, float],
+    phase0_rad: float,
+    t_end_s: float,
+    lag_s: float = 5.0,
+    dt: float = 0.1,
+):
     """The circle flown over the ground in a steady wind: the TAS follows the command with a lag, the
     ground speed along the circle is the wind triangle's on the circle's track."""
     hold = ctrl.hold
@@ -135,8 +141,9 @@ def test_in_wind_the_lock_times_the_gate_with_the_ground_speed(wind, direction, 
     lap_s = 2 * math.pi * R / V
     gate_time = 3.5 * lap_s
     told = HoldGeometry((1000.0, 2000.0), R, direction, (1000.0, 2000.0 - R), wind)
-    at_gate = _fly_in_wind(ReleaseController(told, gate_time, V, 40.0, 60.0), wind, math.radians(phase_deg),
-                           gate_time + 2 * lap_s)
+    at_gate = _fly_in_wind(
+        ReleaseController(told, gate_time, V, 40.0, 60.0), wind, math.radians(phase_deg), gate_time + 2 * lap_s
+    )
     assert at_gate is not None and abs(at_gate - gate_time) < 0.1
 
 
@@ -147,8 +154,9 @@ def test_taking_the_tas_for_the_ground_speed_is_late_in_a_crosswind_at_the_gate(
     kinematic hold: 3.8 s; JSBSim on crosswind_75km: 2.0-3.5 s)."""
     lap_s = 2 * math.pi * R / V
     gate_time = 3.5 * lap_s
-    blind = _fly_in_wind(ReleaseController(_hold(direction), gate_time, V, 40.0, 60.0), (0.0, 12.0), 0.0,
-                         gate_time + 2 * lap_s)
+    blind = _fly_in_wind(
+        ReleaseController(_hold(direction), gate_time, V, 40.0, 60.0), (0.0, 12.0), 0.0, gate_time + 2 * lap_s
+    )
     assert blind is not None and blind - gate_time > 3.0
 
 

@@ -125,10 +125,18 @@ def _paced_vehicle(tmp_path):
     from flightsim.ardupilot.worker import _Vehicle
     from flightsim.release import ReleaseController
 
-    job = {"origin": {"lat_deg": 34.0, "lon_deg": 100.0, "base_altitude_msl_m": 4000.0}, "speedup": 8,
-           "release_speedup": 1}
-    uav = {"name": "UAV1", "hold": {"centre_xy_m": [0.0, 0.0], "radius_m": 1000.0, "direction": 1,
-                                   "gate_xy_m": [0.0, 1000.0]}, "hold_seq": 3, "release_seq": 4, "run_in_s": 20.0}
+    job = {
+        "origin": {"lat_deg": 34.0, "lon_deg": 100.0, "base_altitude_msl_m": 4000.0},
+        "speedup": 8,
+        "release_speedup": 1,
+    }
+    uav = {
+        "name": "UAV1",
+        "hold": {"centre_xy_m": [0.0, 0.0], "radius_m": 1000.0, "direction": 1, "gate_xy_m": [0.0, 1000.0]},
+        "hold_seq": 3,
+        "release_seq": 4,
+        "run_in_s": 20.0,
+    }
     v = _Vehicle(job, uav, tmp_path)
     v.link = _FakeLink()
     v.seq, v.t0 = 3, 500.0
@@ -187,8 +195,10 @@ def test_sitl_earth_shift_of_east_and_north_legs():
     from mission.items import Mission, MissionItem
 
     def leg(lat1, lon1, lat2, lon2):
-        items = (MissionItem(0, 0, 0, 16, 0, 0, 0, 0, lat1, lon1, 4300.0, 1),
-                 MissionItem(1, 0, 0, 16, 0, 0, 0, 0, lat2, lon2, 4300.0, 1))
+        items = (
+            MissionItem(0, 0, 0, 16, 0, 0, 0, 0, lat1, lon1, 4300.0, 1),
+            MissionItem(1, 0, 0, 16, 0, 0, 0, 0, lat2, lon2, 4300.0, 1),
+        )
         sched = {"legs": [{"from_seq": 0, "to_seq": 1, "mean_alt_amsl_m": 4300.0, "start_s": 0.0, "end_s": 1000.0}]}
         return sitl_earth_shift_s(Mission(items, 0.0), sched)
 

@@ -39,8 +39,23 @@ def _link(vehicle: _ScriptedVehicle) -> VehicleLink:
     return link
 
 
-ITEMS = [MissionItem(seq=k, frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0,
-                     param4=0.0, lat_deg=34.0, lon_deg=92.0, alt_m=300.0) for k in range(3)]
+ITEMS = [
+    MissionItem(
+        seq=k,
+        frame=3,
+        command=16,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        lat_deg=34.0,
+        lon_deg=92.0,
+        alt_m=300.0,
+    )
+    for k in range(3)
+]
 ALL = [("MISSION_REQUEST_INT", 0), ("MISSION_REQUEST_INT", 1), ("MISSION_REQUEST_INT", 2), ("MISSION_ACK", 0)]
 
 

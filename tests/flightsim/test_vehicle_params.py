@@ -27,8 +27,15 @@ def test_the_parm_cmpio_writes_is_read_back(tmp_path):
     assert (p.airspeed_min_eas_mps, p.airspeed_max_eas_mps, p.wp_loiter_rad_m) == (22.0, 29.0, 200.0)
 
 
-@pytest.mark.parametrize("line, name", [("AIRSPEED_MAX 1e9", "AIRSPEED_MAX"), ("ROLL_LIMIT_DEG 180", "ROLL_LIMIT_DEG"),
-                                        ("WP_LOITER_RAD -1e7", "WP_LOITER_RAD"), ("NAVL1_PERIOD 0", "NAVL1_PERIOD")])
+@pytest.mark.parametrize(
+    "line, name",
+    [
+        ("AIRSPEED_MAX 1e9", "AIRSPEED_MAX"),
+        ("ROLL_LIMIT_DEG 180", "ROLL_LIMIT_DEG"),
+        ("WP_LOITER_RAD -1e7", "WP_LOITER_RAD"),
+        ("NAVL1_PERIOD 0", "NAVL1_PERIOD"),
+    ],
+)
 def test_an_absurd_parameter_names_the_file_the_parameter_and_the_range(tmp_path, line, name):
     path = tmp_path / "UAV1.parm"
     path.write_text(f"# cmpio\n{line}\n")

@@ -73,8 +73,14 @@ def write_plan_dir(
     elif mode == "cooperative" and arrival_time_s is None:  # in the forecast wind: the planner's choice of T
         from planner.wind_timing import path_time_s
 
-        arrival_time_s = float(np.mean([path_time_s(np.array(p), prof[n].cruise_mps, scenario.wind,
-                                                    scenario.origin.base_altitude_msl_m) for n, p in paths.items()]))
+        arrival_time_s = float(
+            np.mean(
+                [
+                    path_time_s(np.array(p), prof[n].cruise_mps, scenario.wind, scenario.origin.base_altitude_msl_m)
+                    for n, p in paths.items()
+                ]
+            )
+        )
     uavs = []
     for name, pts in paths.items():
         length = polyline_length_m(pts)
@@ -82,8 +88,16 @@ def write_plan_dir(
         if mode == "cooperative" and not scenario.wind.is_calm:
             from planner.wind_timing import tas_for_time_mps
 
-            speed = float(tas_for_time_mps(np.array(pts), arrival_time_s, prof[name].min_mps, prof[name].max_mps,
-                                           scenario.wind, scenario.origin.base_altitude_msl_m))
+            speed = float(
+                tas_for_time_mps(
+                    np.array(pts),
+                    arrival_time_s,
+                    prof[name].min_mps,
+                    prof[name].max_mps,
+                    scenario.wind,
+                    scenario.origin.base_altitude_msl_m,
+                )
+            )
         if speeds and name in speeds:
             speed = speeds[name]
         uavs.append(

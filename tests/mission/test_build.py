@@ -42,7 +42,8 @@ def test_layout_home_takeoff_hold_release_start_route_loiter() -> None:
     # Loiter radii: whole metres, flown radius = written * eas2tas^2.
     assert abs(hold_item.param3) == built.hold_radius_written_m
     assert built.hold_radius_written_m * float(eas2tas(BASE + PATH[0, 2])) ** 2 == pytest.approx(
-        hold.circle.radius_m, abs=1.0)
+        hold.circle.radius_m, abs=1.0
+    )
     assert (hold_item.param3 > 0) == (hold.circle.direction == "cw")
     last = items[-1]
     assert abs(last.param3) * float(eas2tas(BASE + end.centre_m[2])) ** 2 == pytest.approx(end.radius_m, abs=1.0)

@@ -112,8 +112,11 @@ def test_the_converging_pair_takes_the_opposite_levels() -> None:
         h = np.radians(heading_deg)
         return EndRequest(name, np.array([*xy, 800.0]), np.array([np.sin(h), np.cos(h)]), radius_m, PROFILE)
 
-    reqs = [req("UAV1", (20000.0, 19800.0), 22.6, 598.0), req("UAV2", (19800.0, 19800.0), 45.4, 509.0),
-            req("UAV3", (19800.0, 20000.0), 87.4, 550.0)]
+    reqs = [
+        req("UAV1", (20000.0, 19800.0), 22.6, 598.0),
+        req("UAV2", (19800.0, 19800.0), 45.4, 509.0),
+        req("UAV3", (19800.0, 20000.0), 87.4, 550.0),
+    ]
     speeds = [52.0, 48.0, 49.9]
     in_order, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN)
     chosen, _ = place_end_loiters(reqs, "stacked", 150.0, 100.0, TERRAIN, speeds)

@@ -107,8 +107,9 @@ def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
         s = read_schedule(folder / f"{u['name']}.schedule.json")
         p = profiles[u["name"]]
         long_route = SPEED_HOLD_FRACTION * s["arrival_time_s"] > scenario.flight.max_arrival_error_s
-        assert s["feasible"] is True and s["warnings"] == ([_long_route_warning(s["arrival_time_s"], scenario)]
-                                                           if long_route else [])
+        assert s["feasible"] is True and s["warnings"] == (
+            [_long_route_warning(s["arrival_time_s"], scenario)] if long_route else []
+        )
         assert s["arrival_time_s"] == pytest.approx(plan["arrival_time_s"], abs=1e-3)
         assert abs(s["predicted_arrival_s"] - plan["arrival_time_s"]) < 0.05
         assert all(p.min_mps <= leg["speed_tas_mps"] <= p.max_mps for leg in s["legs"])
@@ -125,7 +126,7 @@ def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
         mission = read_mission(folder / f"{u['name']}.waypoints")
         st = s["start"]
         assert mission.items[st["release_seq"]].param2 == s["legs"][0]["speed_eas_mps"]
-        route_items = [it.param2 for it in mission.items[st["route_start_seq"]:] if it.command == DO_CHANGE_SPEED]
+        route_items = [it.param2 for it in mission.items[st["route_start_seq"] :] if it.command == DO_CHANGE_SPEED]
         eas = [leg["speed_eas_mps"] for leg in s["legs"]]
         changes = [b for a, b in itertools.pairwise(eas) if a != b]
         assert route_items == changes
@@ -237,12 +238,17 @@ def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
     # UAV2 started 900 m from UAV1 and run-ins of 300-900 m: whichever sides and run-ins, their holds
     # come closer than D = 500 m.
     toml = tmp_path / "close.toml"
-    toml.write_text(PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]")
-                    + "\n[mission]\nrun_in_m = 300.0\n")
+    toml.write_text(
+        PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]")
+        + "\n[mission]\nrun_in_m = 300.0\n"
+    )
     scenario = load_scenario(toml)
     folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
-    msg = _refused(folder, r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 come "
-                           r"\d+ m close")
+    msg = _refused(
+        folder,
+        r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 come "
+        r"\d+ m close",
+    )
     assert "early_separation_m = 500" in msg and "--allow-infeasible" in msg
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
@@ -448,8 +454,9 @@ def test_missions_of_another_plan_are_refused(tmp_path) -> None:
         fly_plan_dir(folder, progress=False)
 
 
-@pytest.mark.parametrize("key, value", [("arrival_time_s", 1.7e308), ("predicted_arrival_s", -1e9),
-                                        ("flown_length_m", 1e12)])
+@pytest.mark.parametrize(
+    "key, value", [("arrival_time_s", 1.7e308), ("predicted_arrival_s", -1e9), ("flown_length_m", 1e12)]
+)
 def test_absurd_schedule_numbers_are_refused(tmp_path, key, value) -> None:
     folder = _plan(tmp_path)
     export_missions(folder)
@@ -483,8 +490,10 @@ def test_no_climb_out_comes_within_d_of_another_uavs_hold(tmp_path, toml) -> Non
     starts = {}
     for u in scenario.uavs:
         st = read_schedule(folder / f"{u.name}.schedule.json")["start"]
-        starts[u.name] = (np.array(u.start_m), Circle(tuple(st["hold_centre_m"]), st["hold_radius_m"],
-                                                      st["hold_direction"]))
+        starts[u.name] = (
+            np.array(u.start_m),
+            Circle(tuple(st["hold_centre_m"]), st["hold_radius_m"], st["hold_direction"]),
+        )
     for a, (s_a, hold_a) in starts.items():
         for b, (_, hold_b) in starts.items():
             if a != b:

@@ -123,8 +123,9 @@ def test_climb_out_gap_is_zero_across_a_ring_and_the_distance_outside_or_inside_
 
     own = Circle((-2000.0, 0.0, 300.0), 500.0, "cw")
     assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own, Circle((-1000.0, 0.0, 300.0), 300.0, "cw")) == 0.0
-    assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own,
-                           Circle((-1000.0, 900.0, 300.0), 300.0, "cw")) == pytest.approx(600.0)
+    assert climb_out_gap_m(
+        np.array([0.0, 0.0, 300.0]), own, Circle((-1000.0, 900.0, 300.0), 300.0, "cw")
+    ) == pytest.approx(600.0)
     # a line wholly inside a big ring: its distance to the ring
     big = Circle((-750.0, 0.0, 300.0), 2000.0, "cw")
     assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own, big) == pytest.approx(2000.0 - 750.0)

@@ -34,10 +34,12 @@ def test_a_parm_that_is_not_text_or_not_finite_is_a_one_line_error() -> None:
 
     from mission.items import MissionError
 
-    for data, fragment in ((b"\x80AIRSPEED_MIN 20\n", "not UTF-8 text"),
-                           (b"AIRSPEED_MIN nan\n", "must be a finite number"),
-                           (b"AIRSPEED_MIN inf\n", "must be a finite number"),
-                           (b"AIRSPEED_MIN\n", "expected `NAME VALUE`")):
+    for data, fragment in (
+        (b"\x80AIRSPEED_MIN 20\n", "not UTF-8 text"),
+        (b"AIRSPEED_MIN nan\n", "must be a finite number"),
+        (b"AIRSPEED_MIN inf\n", "must be a finite number"),
+        (b"AIRSPEED_MIN\n", "expected `NAME VALUE`"),
+    ):
         with pytest.raises(MissionError, match=fragment) as err:
             parse_parm(data, "UAV1.parm")
         assert str(err.value).startswith("UAV1.parm: ") and "\n" not in str(err.value)

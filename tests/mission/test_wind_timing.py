@@ -17,8 +17,9 @@ ORIGIN = Origin(34.0, 92.0, 4000.0)
 BASE = ORIGIN.base_altitude_msl_m
 # east 6 km, then a 90 deg left turn north 6 km, level
 L_TURN = np.array([[0.0, 0.0, 500.0], [6000.0, 0.0, 500.0], [6000.0, 6000.0, 500.0]])
-ZIGZAG = np.array([[0.0, 0.0, 300.0], [4000.0, 1000.0, 350.0], [8000.0, 0.0, 420.0], [12000.0, 1500.0, 400.0],
-                   [16000.0, 0.0, 500.0]])
+ZIGZAG = np.array(
+    [[0.0, 0.0, 300.0], [4000.0, 1000.0, 350.0], [8000.0, 0.0, 420.0], [12000.0, 1500.0, 400.0], [16000.0, 0.0, 500.0]]
+)
 
 
 def gs(v, track_deg, wind):
@@ -58,7 +59,8 @@ def test_a_climb_in_wind_is_flown_at_the_ground_speeds_climb_rate():
         along = wind[1]
         assert (got < split) if along > 0 else (got > split)
     assert float(climbing_ground_speed_mps(v, grade, track, np.zeros(2))) == pytest.approx(
-        v / math.sqrt(1 + grade * grade), rel=1e-12)
+        v / math.sqrt(1 + grade * grade), rel=1e-12
+    )
     # A straight climbing leg of the mission timing takes its horizontal length (up to the target's 20 m
     # acceptance radius) over that ground speed.
     wp = np.array([[0.0, 0.0, 300.0], [0.0, 4000.0, 300.0 + 4000.0 * grade]])
@@ -223,8 +225,7 @@ def test_holds_end_loiters_and_run_ins_in_a_layered_wind(tmp_path):
         w_hold = float(np.hypot(*s.wind.vector_mps(base + u.start_m[2])))
         assert st["hold_radius_m"] == math.ceil(s.mission.hold_radius_factor * turn_radius_m(top + w_hold, 30.0))
         hold_alt = base + st["hold_centre_m"][2]
-        local = true_to_local_en(s.origin, np.array(st["hold_centre_m"]),
-                                 s.wind.vector_mps(hold_alt))[0]
+        local = true_to_local_en(s.origin, np.array(st["hold_centre_m"]), s.wind.vector_mps(hold_alt))[0]
         assert st["hold_wind_mps"] == pytest.approx(local.tolist(), abs=1e-3)
         w_end = float(np.hypot(*s.wind.vector_mps(base + u.target_m[2])))
         assert sch["loiter"]["radius_m"] >= math.ceil(1.25 * turn_radius_m(legs[-1]["speed_tas_mps"] + w_end, 30.0))

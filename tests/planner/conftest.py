@@ -20,11 +20,20 @@ def flat_dict(**algorithm) -> dict:
         "name": "flat",
         "origin": {"lat_deg": 34.0, "lon_deg": 92.0, "base_altitude_msl_m": 4000.0},
         "space": {"x_max_m": 10000.0, "y_max_m": 10000.0, "z_max_m": 3000.0},
-        "terrain": {"a": 0.0, "b": 0.0, "c": 0.0, "d": 0.0, "e": 0.0, "f": 0.0, "g": 0.0,
-                    "datum_scale_m": 0.0},
-        "profiles": {"p": {"max_length_m": 30000.0, "min_leg_m": 200.0, "max_turn_deg": 60.0,
-                           "max_climb_deg": 10.0, "max_dive_deg": 10.0, "ceiling_m": 1000.0,
-                           "cruise_mps": 50.0, "min_mps": 40.0, "max_mps": 60.0}},
+        "terrain": {"a": 0.0, "b": 0.0, "c": 0.0, "d": 0.0, "e": 0.0, "f": 0.0, "g": 0.0, "datum_scale_m": 0.0},
+        "profiles": {
+            "p": {
+                "max_length_m": 30000.0,
+                "min_leg_m": 200.0,
+                "max_turn_deg": 60.0,
+                "max_climb_deg": 10.0,
+                "max_dive_deg": 10.0,
+                "ceiling_m": 1000.0,
+                "cruise_mps": 50.0,
+                "min_mps": 40.0,
+                "max_mps": 60.0,
+            }
+        },
         "uavs": [
             {"name": "A", "profile": "p", "start_m": [0.0, 1000.0, 300.0], "target_m": [9000.0, 1000.0, 300.0]},
             {"name": "B", "profile": "p", "start_m": [0.0, 5000.0, 300.0], "target_m": [9000.0, 5000.0, 300.0]},
@@ -51,5 +60,6 @@ def paper(paper_dict) -> Scenario:
 def small_budget(raw: dict, population: int = 20, mc: int = 20, lm: int = 10) -> dict:
     raw = copy.deepcopy(raw)
     raw.setdefault("algorithm", {}).update(
-        {"population": population, "map_compass_iterations": mc, "landmark_iterations": lm})
+        {"population": population, "map_compass_iterations": mc, "landmark_iterations": lm}
+    )
     return raw

@@ -36,8 +36,9 @@ def test_velocity_and_position_limits():
     X = np.zeros((1, 1, 2))
     V = np.zeros((1, 1, 2))
     Xg = np.array([[5000.0, -5000.0]])
-    X1, V1 = pio.map_compass_update(X, V, Xg, 1, 0.3, 1200.0, np.array([[-1e4, -500.0]]), np.array([[1e4, 1e4]]),
-                                    FixedRng(1.0))
+    X1, V1 = pio.map_compass_update(
+        X, V, Xg, 1, 0.3, 1200.0, np.array([[-1e4, -500.0]]), np.array([[1e4, 1e4]]), FixedRng(1.0)
+    )
     np.testing.assert_allclose(V1[0, 0], [1200.0, -1200.0])  # Table 4 speed range
     np.testing.assert_allclose(X1[0, 0], [1200.0, -500.0])  # clipped into the box
 

@@ -82,8 +82,9 @@ def test_windows_that_do_not_overlap_name_the_uav_at_fault():
 
 
 def test_eq38_time_coefficient():
-    f = co.time_coefficient(np.array([100.0, 100.0, 100.0]), np.array([110.0, 95.0]), 300.0,
-                            np.array([True, True, False]))
+    f = co.time_coefficient(
+        np.array([100.0, 100.0, 100.0]), np.array([110.0, 95.0]), 300.0, np.array([True, True, False])
+    )
     np.testing.assert_allclose(f, [30.0, 30.0, 0.0])  # largest gap 10 s -> N / 10; no overlap -> 0
     f0 = co.time_coefficient(np.array([100.0]), np.array([100.0]), 300.0, np.array([True]))
     assert float(f0[0]) == 300.0  # equal times: floored at 1 s, no division by zero
@@ -129,8 +130,9 @@ def test_run_out_separation_is_the_exact_minimum_over_time_and_skew():
         va, vb = np.append(rng.uniform(-60, 60, 2), 0.0), np.append(rng.uniform(-60, 60, 2), 0.0)
         got = float(co.run_out_separation_m(pa, va, pb, vb, 6.0, 2.0))
         t = np.linspace(0.0, 6.0, 6001)[:, None]
-        brute = min(float(np.linalg.norm(pa + va * t - (pb + vb * (t + s)), axis=1).min())
-                    for s in np.arange(-2.0, 2.01, 0.5))
+        brute = min(
+            float(np.linalg.norm(pa + va * t - (pb + vb * (t + s)), axis=1).min()) for s in np.arange(-2.0, 2.01, 0.5)
+        )
         assert got == pytest.approx(brute, abs=0.05)
 
 
@@ -167,8 +169,11 @@ def test_the_plan_reports_run_outs_that_cross_past_the_targets():
     pair = r.to_dict()["separation"][0]
     assert pair["min_late_m"] >= 150.0  # the planned paths themselves keep d + margin up to the arrival
     assert pair["min_run_out_m"] < 100.0
-    assert any("flying straight on for margins.run_out_s = 6 s past their targets, arriving up to "
-               "margins.arrival_skew_s = 2 s apart; d = 100 m" in x for x in r.reasons), r.reasons
+    assert any(
+        "flying straight on for margins.run_out_s = 6 s past their targets, arriving up to "
+        "margins.arrival_skew_s = 2 s apart; d = 100 m" in x
+        for x in r.reasons
+    ), r.reasons
     assert not r.feasible
     raw["margins"] = {"run_out_s": 0.0, "arrival_skew_s": 0.0}  # the check switched off: the targets' 200 m
     s = scenario_from_dict(raw)

@@ -56,17 +56,25 @@ def test_no_planned_leg_comes_closer_than_the_wind_zone_margin(path):
             if i == j:
                 continue
             (pa, va), (pb, vb) = run_out[i], run_out[j]
-            closest = min(math.dist((pa[0] + va[0] * t, pa[1] + va[1] * t, pa[2]),
-                                    (pb[0] + vb[0] * (t + sk), pb[1] + vb[1] * (t + sk), pb[2]))
-                          for t in times for sk in skews)
+            closest = min(
+                math.dist(
+                    (pa[0] + va[0] * t, pa[1] + va[1] * t, pa[2]),
+                    (pb[0] + vb[0] * (t + sk), pb[1] + vb[1] * (t + sk), pb[2]),
+                )
+                for t in times
+                for sk in skews
+            )
             assert closest >= d - 0.5, (r.uavs[i].name, r.uavs[j].name, closest)
 
 
 def test_start_inside_the_zone_margin_is_refused():
     raw = flat_dict()
     raw["wind_zones"] = [{"x_m": 0.0, "y_m": 1000.0, "z_m": 500.0, "radius_m": 100.0}]  # A starts 200 m away
-    with pytest.raises(ScenarioError, match=r"uavs\[0\]\.start_m: .* lies 100 m outside wind_zones\[0\]; "
-                                            r"allowed at least margins.wind_zone_m = 150 m outside"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"uavs\[0\]\.start_m: .* lies 100 m outside wind_zones\[0\]; "
+        r"allowed at least margins.wind_zone_m = 150 m outside",
+    ):
         scenario_from_dict(raw, "m.toml")
     raw["margins"] = {"wind_zone_m": 50.0}
     scenario_from_dict(raw, "m.toml")

@@ -37,14 +37,16 @@ def test_eq10_11_12_16_by_hand(flat):
     # no threats in the flat world: avgR is huge, f_safe = K / avgR is tiny
     assert float(ev.threat) < 1e-3
     c = flat.cost
-    assert float(ev.fitness) == pytest.approx(c.k1 * float(ev.distance_m) + c.k2 * float(ev.altitude_m)
-                                              + c.k3 * float(ev.threat))  # eq 16
+    assert float(ev.fitness) == pytest.approx(
+        c.k1 * float(ev.distance_m) + c.k2 * float(ev.altitude_m) + c.k3 * float(ev.threat)
+    )  # eq 16
 
 
 def test_eq12_13_threat_cost_uses_mean_leg_distance_to_nearest_threat():
     raw = flat_dict()
-    raw["terrain"]["peaks"] = [{"x_m": 4500.0, "y_m": 3000.0, "height_m": 100.0, "x_scale_m": 300.0,
-                                "y_scale_m": 300.0}]
+    raw["terrain"]["peaks"] = [
+        {"x_m": 4500.0, "y_m": 3000.0, "height_m": 100.0, "x_scale_m": 300.0, "y_scale_m": 300.0}
+    ]
     s = scenario_from_dict(raw)
     p = PathProblem(s, 0)
     wp = np.array([[0, 1000, 300], [4500, 1000, 300], [9000, 1000, 300.0]])

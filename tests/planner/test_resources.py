@@ -36,8 +36,11 @@ def test_the_estimate_grows_with_the_flocks_the_space_and_the_iterations():
 def test_a_plan_beyond_the_memory_or_the_time_limit_is_refused_unless_forced():
     sc = load_scenario(SCENARIOS[0])
     huge = _with(sc, population=100_000, waypoints=1000)
-    with pytest.raises(ScenarioError, match=r"^x\.toml: algorithm: .* needs about [0-9.]+ GB of memory; allowed "
-                                            r"4\.0 GB .*--force$"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"^x\.toml: algorithm: .* needs about [0-9.]+ GB of memory; allowed "
+        r"4\.0 GB .*--force$",
+    ):
         check_plan_resources(huge, "x.toml", memory_bytes=8e9)
     assert check_plan_resources(huge, "x.toml", force=True, memory_bytes=8e9).memory_bytes > 8e9
     slow = _with(sc, population=3000, map_compass_iterations=50_000)

@@ -48,7 +48,7 @@ def test_an_integer_too_large_for_a_float_in_a_float_key(tmp_path):
 
 @pytest.mark.parametrize("value", ["[" * 1000 + "]" * 1000, "{a = " * 400 + "1" + "}" * 400])
 def test_deep_nesting_in_a_toml_value(tmp_path, value):
-    p = _scenario(tmp_path, 'name = "', f"deep = {value}\nname = \"")
+    p = _scenario(tmp_path, 'name = "', f'deep = {value}\nname = "')
     with pytest.raises(ScenarioError) as err:
         load_scenario(p)
     assert "nested too deeply" in _one_line(err) or "not valid TOML" in str(err.value)
@@ -93,13 +93,16 @@ def test_a_fifo_in_place_of_a_trajectory_does_not_hang(tmp_path):
     assert "is not a regular file" in box["err"]
 
 
-@pytest.mark.parametrize("text, why", [
-    ('{"a": ' + "1" + "0" * 400 + "}", "an integer of 401 digits is not allowed"),
-    ('{"a": 1e400}', "does not fit a float"),
-    ('{"a": NaN}', "NaN is not allowed"),
-    ('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}", "nested too deeply"),
-    ('{"a": ' + "[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1) + "}", "nested too deeply"),
-])
+@pytest.mark.parametrize(
+    "text, why",
+    [
+        ('{"a": ' + "1" + "0" * 400 + "}", "an integer of 401 digits is not allowed"),
+        ('{"a": 1e400}', "does not fit a float"),
+        ('{"a": NaN}', "NaN is not allowed"),
+        ('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}", "nested too deeply"),
+        ('{"a": ' + "[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1) + "}", "nested too deeply"),
+    ],
+)
 def test_json_numbers_and_nesting_no_reader_can_use(tmp_path, text, why):
     p = tmp_path / "x.schedule.json"
     p.write_text(text)
@@ -150,9 +153,13 @@ def test_uav_names_outside_the_safe_set(tmp_path, name):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
-                    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4),
-                    max_leaves=30))
+@given(
+    st.recursive(
+        st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+        lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4),
+        max_leaves=30,
+    )
+)
 def test_any_json_value_is_an_object_or_the_one_line_error(tmp_path_factory, value):
     p = tmp_path_factory.mktemp("j") / "x.json"
     p.write_text(json.dumps(value))

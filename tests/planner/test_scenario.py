@@ -22,17 +22,30 @@ def test_bundled_scenarios_load():
 
 def test_paper_scenario_matches_the_tables(paper):
     assert [(p.x_m, p.y_m, p.height_m) for p in paper.terrain.peaks] == [
-        (5000, 4000, 800), (11500, 9000, 1500), (5000, 16000, 1200), (15000, 16000, 700)]
+        (5000, 4000, 800),
+        (11500, 9000, 1500),
+        (5000, 16000, 1200),
+        (15000, 16000, 700),
+    ]
     assert [(w.x_m, w.y_m, w.z_m, w.radius_m) for w in paper.wind_zones] == [
-        (6000, 14000, 800, 1000), (15000, 12000, 600, 500)]
+        (6000, 14000, 800, 1000),
+        (15000, 12000, 600, 500),
+    ]
     p = paper.uavs[0].profile
     assert (p.max_turn_deg, p.max_length_m, p.min_leg_m, p.ceiling_m, p.max_climb_deg) == (120, 50000, 200, 1200, 80)
     assert (p.cruise_mps, p.min_mps, p.max_mps) == (50, 40, 60)
-    assert (paper.algorithm.population, paper.algorithm.map_compass_iterations,
-            paper.algorithm.landmark_iterations, paper.algorithm.waypoints) == (50, 100, 50, 11)
+    assert (
+        paper.algorithm.population,
+        paper.algorithm.map_compass_iterations,
+        paper.algorithm.landmark_iterations,
+        paper.algorithm.waypoints,
+    ) == (50, 100, 50, 11)
     assert (paper.cost.k1, paper.cost.k2, paper.cost.k3) == (0.4, 0.2, 0.4)
-    assert (paper.cooperation.early_separation_m, paper.cooperation.late_separation_m,
-            paper.cooperation.time_coefficient_s) == (500, 100, 300)
+    assert (
+        paper.cooperation.early_separation_m,
+        paper.cooperation.late_separation_m,
+        paper.cooperation.time_coefficient_s,
+    ) == (500, 100, 300)
 
 
 def bad(raw, fragment):
@@ -143,8 +156,14 @@ def test_file_level_errors(tmp_path):
         load_scenario(tmp_path)
 
 
-scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
-                    st.text(max_size=5), st.lists(st.integers(), max_size=4))
+scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True),
+    st.text(max_size=5),
+    st.lists(st.integers(), max_size=4),
+)
 
 
 @st.composite
@@ -187,7 +206,11 @@ def test_atmosphere_and_mission_tables_default_and_load():
     s = scenario_from_dict(flat_dict(), "ok.toml")
     assert s.atmosphere.temperature_offset_k == 0.0
     assert (s.mission.run_in_m, s.mission.end_loiter, s.mission.loiter_stack_m, s.mission.hold_radius_factor) == (
-        1500.0, "stacked", 150.0, 1.1)
+        1500.0,
+        "stacked",
+        150.0,
+        1.1,
+    )
     raw = flat_dict()
     raw["atmosphere"] = {"temperature_offset_k": 15}
     raw["mission"] = {"run_in_m": 2500.0, "end_loiter": "spread", "loiter_stack_m": 0, "hold_radius_factor": 2}
@@ -210,9 +233,14 @@ def test_atmosphere_and_mission_keys_are_checked(table, key, value, fragment):
     bad(raw, fragment)
 
 
-hostile_scalars = st.one_of(scalars, st.integers(-10**400, 10**400), st.just(10**309), st.just(float("inf")),
-                            st.text(alphabet="$\\{}\n\t\x00", max_size=6),
-                            st.recursive(st.integers(), lambda kids: st.lists(kids, max_size=2), max_leaves=40))
+hostile_scalars = st.one_of(
+    scalars,
+    st.integers(-(10**400), 10**400),
+    st.just(10**309),
+    st.just(float("inf")),
+    st.text(alphabet="$\\{}\n\t\x00", max_size=6),
+    st.recursive(st.integers(), lambda kids: st.lists(kids, max_size=2), max_leaves=40),
+)
 
 
 @st.composite

@@ -13,7 +13,7 @@ README = Path(__file__).resolve().parents[2] / "README.md"
 
 def test_the_readme_table_is_the_generated_one():
     text = README.read_text(encoding="utf-8")
-    inside = text[text.index(BEGIN) + len(BEGIN):text.index(END)].strip()
+    inside = text[text.index(BEGIN) + len(BEGIN) : text.index(END)].strip()
     assert inside == reference_table(), "run: python -m planner.scenario_keys --write README.md"
 
 

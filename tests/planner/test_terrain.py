@@ -10,8 +10,20 @@ from planner.terrain import TerrainGrid, datum_height_m, peak_height_m, terrain_
 
 
 def terrain(**kw) -> Terrain:
-    base = dict(a=10.0, b=0.2, c=0.1, d=0.6, e=1.0, f=1.0, g=0.1, datum_unit_m=1000.0, datum_scale_m=100.0,
-                datum_offset_m=0.0, z0_m=0.0, peaks=())
+    base = dict(
+        a=10.0,
+        b=0.2,
+        c=0.1,
+        d=0.6,
+        e=1.0,
+        f=1.0,
+        g=0.1,
+        datum_unit_m=1000.0,
+        datum_scale_m=100.0,
+        datum_offset_m=0.0,
+        z0_m=0.0,
+        peaks=(),
+    )
     base.update(kw)
     return Terrain(**base)
 
@@ -22,8 +34,9 @@ def test_eq6_by_hand_at_origin_and_a_point():
     assert datum_height_m(t, np.array(0.0), np.array(0.0)) == pytest.approx(100 * (math.sin(10) + 1.2))
     # x = 3 km, y = 4 km: r = 5
     x, y, r = 3.0, 4.0, 5.0
-    want = (math.sin(y + 10) + 0.2 * math.sin(x) + 0.1 * math.cos(0.6 * r) + math.cos(x) + math.sin(r)
-            + 0.1 * math.cos(y))
+    want = (
+        math.sin(y + 10) + 0.2 * math.sin(x) + 0.1 * math.cos(0.6 * r) + math.cos(x) + math.sin(r) + 0.1 * math.cos(y)
+    )
     assert datum_height_m(t, np.array(3000.0), np.array(4000.0)) == pytest.approx(100 * want)
 
 
@@ -73,7 +86,7 @@ def test_the_grid_built_in_bands_is_the_whole_grid_built_at_once(paper, monkeypa
     gx, gy = np.meshgrid(xs, ys)
     padded = np.pad(terrain_height_m(t, gx, gy), 1, mode="edge")
     ny, nx = gx.shape
-    block = np.max([padded[j:j + ny, i:i + nx] for j in range(3) for i in range(3)], axis=0)
+    block = np.max([padded[j : j + ny, i : i + nx] for j in range(3) for i in range(3)], axis=0)
     np.testing.assert_array_equal(whole.upper_m, block + whole.margin_m)
     monkeypatch.setattr(terrain, "BUILD_BAND_NODES", 1000)  # bands of 2 rows and a last short one
     banded = TerrainGrid.build(t, space)

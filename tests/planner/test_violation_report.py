@@ -44,10 +44,18 @@ def test_through_a_peak_says_how_many_metres_too_low_where(problem):
 
 def test_climb_dive_turn_ceiling_zone_and_length_are_in_degrees_and_metres():
     prob = build_problems(load_scenario(PAPER))[0][0]  # its own: the profile is changed below
-    prob.profile = dataclasses.replace(prob.profile, max_climb_deg=5.0, max_dive_deg=4.0, max_turn_deg=30.0,
-                                       max_length_m=5000.0)
-    wp = np.array([[1000.0, 1000.0, 300.0], [2000.0, 1000.0, 400.0], [2000.0, 2000.0, 300.0],
-                   [6000.0, 14000.0, 800.0], [6500.0, 14500.0, 1300.0]])
+    prob.profile = dataclasses.replace(
+        prob.profile, max_climb_deg=5.0, max_dive_deg=4.0, max_turn_deg=30.0, max_length_m=5000.0
+    )
+    wp = np.array(
+        [
+            [1000.0, 1000.0, 300.0],
+            [2000.0, 1000.0, 400.0],
+            [2000.0, 2000.0, 300.0],
+            [6000.0, 14000.0, 800.0],
+            [6500.0, 14500.0, 1300.0],
+        ]
+    )
     reasons = describe_violations(prob, wp, "UAV1")
     text = "\n".join(reasons)
     assert "leg 4 climbs at 35.3 deg (the worst of 2 legs over the limit); allowed 5 deg" in text
@@ -72,8 +80,12 @@ def test_the_plans_reasons_are_these_sentences(tmp_path):
     from planner.plan import plan_scenario
 
     text = Path("scenarios/narrow_passage.toml").read_text()
-    for key, value in (("population", 6), ("map_compass_iterations", 2), ("landmark_iterations", 1),
-                       ("leader_candidates", 3)):
+    for key, value in (
+        ("population", 6),
+        ("map_compass_iterations", 2),
+        ("landmark_iterations", 1),
+        ("leader_candidates", 3),
+    ):
         text = re.sub(rf"{key} = \d+", f"{key} = {value}", text)
     path = tmp_path / "tiny.toml"
     path.write_text(text)

@@ -31,8 +31,11 @@ def test_wind_and_margins_tables_are_read():
     s = load(raw)
     assert s.wind == WindForecast(270.0, 3.0)
     assert s.margins == Margins(200.0, 0.0)
-    assert (s.flight.forecast_error_speed_mps, s.flight.forecast_error_dir_deg, s.flight.max_arrival_error_s) \
-        == (2.0, 20.0, 5.0)
+    assert (s.flight.forecast_error_speed_mps, s.flight.forecast_error_dir_deg, s.flight.max_arrival_error_s) == (
+        2.0,
+        20.0,
+        5.0,
+    )
 
 
 @pytest.mark.parametrize("key", ["background_wind_east_mps", "background_wind_north_mps"])
@@ -46,15 +49,18 @@ def test_old_background_wind_keys_say_where_they_moved(key):
     assert "[wind] speed_mps and from_deg" in msg
 
 
-@pytest.mark.parametrize(("table", "key", "value", "fragment"), [
-    ("wind", "from_deg", 361.0, "wind.from_deg: 361.0 is out of range; allowed [0, 360]"),
-    ("wind", "speed_mps", -1.0, "wind.speed_mps: -1.0 is out of range; allowed [0, 60]"),
-    ("margins", "wind_zone_m", -1.0, "margins.wind_zone_m: -1.0 is out of range; allowed [0, 10000]"),
-    ("margins", "separation_m", 1e5, "margins.separation_m: 100000.0 is out of range; allowed [0, 10000]"),
-    ("flight", "forecast_error_speed_mps", 31.0, "allowed [0, 30]"),
-    ("flight", "forecast_error_dir_deg", 181.0, "allowed [0, 180]"),
-    ("flight", "max_arrival_error_s", -1.0, "allowed [0, 10000]"),
-])
+@pytest.mark.parametrize(
+    ("table", "key", "value", "fragment"),
+    [
+        ("wind", "from_deg", 361.0, "wind.from_deg: 361.0 is out of range; allowed [0, 360]"),
+        ("wind", "speed_mps", -1.0, "wind.speed_mps: -1.0 is out of range; allowed [0, 60]"),
+        ("margins", "wind_zone_m", -1.0, "margins.wind_zone_m: -1.0 is out of range; allowed [0, 10000]"),
+        ("margins", "separation_m", 1e5, "margins.separation_m: 100000.0 is out of range; allowed [0, 10000]"),
+        ("flight", "forecast_error_speed_mps", 31.0, "allowed [0, 30]"),
+        ("flight", "forecast_error_dir_deg", 181.0, "allowed [0, 180]"),
+        ("flight", "max_arrival_error_s", -1.0, "allowed [0, 10000]"),
+    ],
+)
 def test_ranges(table, key, value, fragment):
     raw = flat_dict()
     raw[table] = {key: value}
@@ -68,8 +74,12 @@ def test_layers_must_be_complete_and_rising():
     raw["wind"] = {"layers": [{"alt_msl_m": 4000.0, "from_deg": 0.0}]}
     with pytest.raises(ScenarioError, match=r"wind\.layers\[0\]\.speed_mps: missing required key"):
         load(raw)
-    raw["wind"] = {"layers": [{"alt_msl_m": 4000.0, "from_deg": 0.0, "speed_mps": 1.0},
-                              {"alt_msl_m": 4000.0, "from_deg": 0.0, "speed_mps": 2.0}]}
+    raw["wind"] = {
+        "layers": [
+            {"alt_msl_m": 4000.0, "from_deg": 0.0, "speed_mps": 1.0},
+            {"alt_msl_m": 4000.0, "from_deg": 0.0, "speed_mps": 2.0},
+        ]
+    }
     with pytest.raises(ScenarioError, match=r"wind\.layers\[1\]\.alt_msl_m: 4000 must be above"):
         load(raw)
     raw["wind"] = {"layers": [{"alt_msl_m": 30000.0, "from_deg": 0.0, "speed_mps": 1.0}]}
@@ -77,21 +87,23 @@ def test_layers_must_be_complete_and_rising():
         load(raw)
 
 
-@pytest.mark.parametrize(("from_deg", "east", "north"), [
-    (270.0, 1.0, 0.0),  # from the west: towards +east
-    (90.0, -1.0, 0.0),
-    (0.0, 0.0, -1.0),  # from the north: towards -north
-    (360.0, 0.0, -1.0),
-    (180.0, 0.0, 1.0),
-    (225.0, np.sqrt(0.5), np.sqrt(0.5)),  # south-west wind blows towards the north-east
-])
+@pytest.mark.parametrize(
+    ("from_deg", "east", "north"),
+    [
+        (270.0, 1.0, 0.0),  # from the west: towards +east
+        (90.0, -1.0, 0.0),
+        (0.0, 0.0, -1.0),  # from the north: towards -north
+        (360.0, 0.0, -1.0),
+        (180.0, 0.0, 1.0),
+        (225.0, np.sqrt(0.5), np.sqrt(0.5)),  # south-west wind blows towards the north-east
+    ],
+)
 def test_direction_convention_is_meteorological(from_deg, east, north):
     v = WindForecast(from_deg, 10.0).vector_mps(1234.0)
     assert v.shape == (2,)
     assert np.allclose(v, [10.0 * east, 10.0 * north], atol=1e-12)
     back_deg, back_speed = wind_from_deg_speed(v)
-    assert np.isclose(back_speed, 10.0) and np.isclose(np.mod(back_deg - from_deg + 180, 360) - 180, 0.0,
-                                                        atol=1e-9)
+    assert np.isclose(back_speed, 10.0) and np.isclose(np.mod(back_deg - from_deg + 180, 360) - 180, 0.0, atol=1e-9)
 
 
 def test_steady_wind_has_the_shape_of_the_altitudes():
@@ -101,10 +113,14 @@ def test_steady_wind_has_the_shape_of_the_altitudes():
 
 
 def test_layers_interpolate_components_and_hold_outside():
-    fc = WindForecast(from_deg=90.0, speed_mps=30.0, layers=(  # the top-level wind is ignored
-        WindLayer(1000.0, 270.0, 10.0),  # towards +east 10
-        WindLayer(3000.0, 180.0, 20.0),  # towards +north 20
-    ))
+    fc = WindForecast(
+        from_deg=90.0,
+        speed_mps=30.0,
+        layers=(  # the top-level wind is ignored
+            WindLayer(1000.0, 270.0, 10.0),  # towards +east 10
+            WindLayer(3000.0, 180.0, 20.0),  # towards +north 20
+        ),
+    )
     alts = np.array([0.0, 1000.0, 1500.0, 2000.0, 3000.0, 8000.0])
     v = fc.vector_mps(alts)
     assert v.shape == (6, 2)
@@ -128,8 +144,12 @@ def test_flight_simulation_background_is_the_forecast():
     from flightsim.wind import WindField
 
     raw = flat_dict()  # base altitude 4000 m MSL
-    raw["wind"] = {"layers": [{"alt_msl_m": 4000.0, "from_deg": 270.0, "speed_mps": 4.0},
-                              {"alt_msl_m": 5000.0, "from_deg": 270.0, "speed_mps": 12.0}]}
+    raw["wind"] = {
+        "layers": [
+            {"alt_msl_m": 4000.0, "from_deg": 270.0, "speed_mps": 4.0},
+            {"alt_msl_m": 5000.0, "from_deg": 270.0, "speed_mps": 12.0},
+        ]
+    }
     s = load(raw)
     wf = WindField.from_scenario(s, turbulence=False)
     xyz = np.array([[0.0, 0.0, -50.0], [0.0, 0.0, 500.0], [0.0, 0.0, 2000.0]])

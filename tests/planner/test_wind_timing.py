@@ -121,8 +121,10 @@ def test_wind_that_breaks_the_common_arrival_names_the_uav_and_the_seconds():
     a, b = (u.window_s for u in r.uavs)
     assert a[1] == pytest.approx(9000 / 56, rel=0.01) and b[0] == pytest.approx(9000 / 44, rel=0.01)
     assert f"A: in the forecast wind it must arrive by {a[1]:.1f} s, {T - a[1]:.1f} s before T = {T:.1f} s" in r.reasons
-    assert f"B: in the forecast wind it cannot arrive before {b[0]:.1f} s, {b[0] - T:.1f} s after T = {T:.1f} s" \
+    assert (
+        f"B: in the forecast wind it cannot arrive before {b[0]:.1f} s, {b[0] - T:.1f} s after T = {T:.1f} s"
         in r.reasons
+    )
 
 
 def test_wind_stronger_than_the_aircraft_is_reported_per_leg():
