@@ -26,6 +26,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from flightsim.errors import FlightError
 from flightsim.plan_folder import PlanFolder, pair_separations, read_plan_folder
@@ -43,7 +44,18 @@ def _rgb(folder: PlanFolder, name: str) -> tuple[float, float, float]:
     return (r / 255, g / 255, b / 255)
 
 
+def _plain_log_ticks(fig: Figure) -> None:
+    """Log axes labelled 100, 1000, 10000: matplotlib's own log labels are mathtext, which the figures
+    switch off (names are never TeX), so they came out as the raw `$\\mathdefault{10^{4}}$`."""
+    for ax in fig.axes:
+        for axis, scale in ((ax.yaxis, ax.get_yscale()), (ax.xaxis, ax.get_xscale())):
+            if scale == "log":
+                axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+                axis.set_minor_formatter(NullFormatter())
+
+
 def _save(fig: Figure, path: Path) -> Path:
+    _plain_log_ticks(fig)
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
     # A 3D axes keeps a wide empty margin inside its box; cropping to the drawn content removes it.
@@ -70,10 +82,15 @@ def _title(folder: PlanFolder, what: str) -> str:
     )
 
 
+SHOWN_PAIRS = 6  # the separation figure colours and labels this many closest pairs
+
+
 def map_figure(folder: PlanFolder) -> Figure:
     """Top-down map: terrain, peaks, wind zones, planned and flown paths, starts and targets."""
     s = folder.scenario
-    fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+    # The figure follows the flight space's shape (a 75 x 20 km space sat in a mostly empty square).
+    aspect = s.space.y_max_m / s.space.x_max_m
+    fig = Figure(figsize=(11.0, float(np.clip(8.0 * aspect, 3.6, 9.0)) + 1.2), layout="constrained")
     ax = fig.add_subplot()
     gx, gy, gz = _terrain_grid(folder, 100.0)
     filled = ax.contourf(gx / KM, gy / KM, gz, levels=16, cmap=TERRAIN_CMAP, alpha=0.9)
@@ -122,7 +139,8 @@ def map_figure(folder: PlanFolder) -> Figure:
         Line2D([], [], color="k", ls="", marker="^", label="peak"),
         Patch(facecolor=(0.2, 0.45, 1.0, 0.25), edgecolor=(0.1, 0.25, 0.8), hatch="//", label="wind zone"),
     ]
-    ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
+    # Outside the map: inside, it covered starts and targets on the space's edges.
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8, ncols=1 + len(folder.names) // 16)
     pad_x, pad_y = 0.02 * s.space.x_max_m / KM, 0.02 * s.space.y_max_m / KM  # starts and targets sit on edges
     ax.set(
         xlim=(-pad_x, s.space.x_max_m / KM + pad_x),
@@ -195,7 +213,7 @@ def view3d_figure(folder: PlanFolder) -> Figure:
     )
     ax.set_box_aspect((1.0, s.space.y_max_m / s.space.x_max_m, 0.35))
     ax.view_init(elev=28, azim=-115)
-    ax.legend(loc="upper left", fontsize=8)
+    _legend(fig, ax, len(folder.names), loc="upper left")
     ax.set_title(_title(folder, "3D view (heights exaggerated): planned dashed, flown solid"), fontsize=10)
     return fig
 
@@ -273,7 +291,7 @@ def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str,
         _log_if_wide(ax, list(curves.values()), ylabel)
     else:
         ax.set_ylabel(ylabel)
-    ax.legend(fontsize=8)
+    _legend(fig, ax, len(curves))
     ax.set_title(_title(folder, title), fontsize=10)
     return fig
 
@@ -285,19 +303,31 @@ def separation_figure(folder: PlanFolder) -> Figure | None:
         return None
     c = folder.scenario.cooperation
     t_end = max(float(s.t_s[-1]) for s in seps)
+    # From the first sample: with holds the flight starts before the route clock's 0, and a pair's
+    # closest approach can be there (its marker fell outside an axis that began at 0).
+    t_start = min(0.0, min(float(s.t_s[0]) for s in seps))
     t_switch = min(folder.phase_switch_s, t_end)
     fig = Figure(figsize=(8.5, 4.5), layout="constrained")
     ax = fig.add_subplot()
     palette = ("tab:purple", "tab:green", "tab:pink", "tab:brown", "tab:cyan", "tab:olive")
-    for k, sep in enumerate(seps):
-        color = palette[k % len(palette)]
+    # With many UAVs (28 pairs at 8) every pair is drawn thin and grey and only the SHOWN closest pairs
+    # get a colour, a label and their minimum marked: a legend of every pair ran off the image.
+    closest = sorted(range(len(seps)), key=lambda k: float(np.min(seps[k].distance_m)))[:SHOWN_PAIRS]
+    if len(seps) > SHOWN_PAIRS:
+        for k, sep in enumerate(seps):
+            if k not in closest:
+                ax.plot(sep.t_s, sep.distance_m, color="0.7", lw=0.7, alpha=0.8)
+        ax.plot([], [], color="0.7", lw=0.7, label=f"the other {len(seps) - SHOWN_PAIRS} pairs")
+    for rank, k in enumerate(sorted(closest)):
+        sep = seps[k]
+        color = palette[rank % len(palette)]
         ax.plot(sep.t_s, sep.distance_m, color=color, lw=1.6, label=sep.label)
         i = int(np.argmin(sep.distance_m))
         ax.plot(sep.t_s[i], sep.distance_m[i], "o", color=color, ms=5)
         ax.annotate(
             f"min {sep.distance_m[i]:.0f} m",
             (sep.t_s[i], sep.distance_m[i]),
-            xytext=(-10, 8 + 11 * k),
+            xytext=(-10, 8 + 11 * rank),
             textcoords="offset points",
             fontsize=7,
             color=color,
@@ -305,7 +335,18 @@ def separation_figure(folder: PlanFolder) -> Figure | None:
         )
     ax.axvspan(t_switch, t_end, color="0.85", alpha=0.6, lw=0)
     D, d = c.early_separation_m, c.late_separation_m
-    ax.plot([0, t_switch], [D, D], "k--", lw=1.3, label=f"D = {D:g} m (early phase)")
+    ax.plot([t_start, t_switch], [D, D], "k--", lw=1.3, label=f"D = {D:g} m (early phase)")
+    if t_start < 0:
+        ax.axvline(0.0, color="0.4", lw=0.8, ls="-.")
+        ax.annotate(
+            "route start",
+            (0.0, 0.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=8,
+            color="0.3",
+        )
     ax.plot([t_switch, t_end], [d, d], "k:", lw=1.5, label=f"d = {d:g} m (late phase)")
     ax.annotate(
         "late phase",
@@ -317,11 +358,27 @@ def separation_figure(folder: PlanFolder) -> Figure | None:
         color="0.3",
     )
     ax.set_yscale("log")
-    ax.set(xlim=(0, t_end), xlabel="time (s)", ylabel="separation (m, log scale)")
+    ax.set(xlim=(t_start, t_end), xlabel="time on the route clock (s)", ylabel="separation (m, log scale)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="best")
+    if len(seps) > SHOWN_PAIRS:
+        fig.legend(fontsize=8, loc="outside right upper", title=f"closest {SHOWN_PAIRS} pairs", title_fontsize=8)
+    else:
+        ax.legend(fontsize=8, loc="best")
     ax.set_title(_title(folder, "Pairwise separation of the flown paths"), fontsize=10)
     return fig
+
+
+LEGEND_INSIDE_MAX = 8  # more UAVs than this: the legend goes beside the axes, in columns of 20
+
+
+def _legend(fig: Figure, ax, n_uav: int, **inside) -> None:
+    """The axes' legend inside it for a few UAVs, else beside the figure (24 entries inside collapsed
+    the flight profile's axes to strips)."""
+    if n_uav <= LEGEND_INSIDE_MAX:
+        ax.legend(fontsize=8, **inside)
+    else:
+        handles, labels = ax.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside right upper", fontsize=7, ncols=1 + (len(labels) - 1) // 20)
 
 
 def flight_profile_figure(folder: PlanFolder) -> Figure | None:
@@ -335,12 +392,15 @@ def flight_profile_figure(folder: PlanFolder) -> Figure | None:
         top.plot(tr.t_s, tr.cols["height_above_terrain_m"], color=c, lw=1.4, label=name)
         bottom.plot(tr.t_s, tr.cols["airspeed_mps"], color=c, lw=1.4, label=name)
     clearance = folder.scenario.flight.min_clearance_m
-    top.axhline(clearance, color="k", ls="--", lw=1, label=f"min clearance {clearance:g} m")
+    top.axhline(clearance, color="k", ls="--", lw=1, label=f"flight check: min clearance {clearance:g} m")
+    planned = sorted({u.profile.min_clearance_m for u in folder.scenario.uavs})
+    for value in planned:  # what the planner kept (the profile's), above the flight check's floor
+        top.axhline(value, color="0.3", ls=":", lw=1.2, label=f"planning clearance {value:g} m (profile)")
     top.set_ylabel("height above terrain (m)")
-    bottom.set(ylabel="airspeed (m/s)", xlabel="time (s)")
+    bottom.set(ylabel="airspeed (m/s)", xlabel="time on the route clock (s)")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+    _legend(fig, top, len(folder.trajectories), loc="best")
     top.set_title(_title(folder, "Flight profile"), fontsize=10)
     return fig
 

@@ -24,11 +24,33 @@ from planner.plan_file import read_plan_file
 from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
-UAV_COLORS = ((230, 75, 60), (40, 120, 230), (250, 190, 30), (150, 80, 200), (30, 170, 110), (240, 120, 200))
+UAV_COLORS = (
+    (230, 75, 60),
+    (40, 120, 230),
+    (250, 190, 30),
+    (150, 80, 200),
+    (30, 170, 110),
+    (240, 120, 200),
+    (120, 80, 40),
+    (20, 190, 210),
+    (140, 140, 140),
+    (170, 200, 40),
+    (255, 140, 30),
+    (30, 40, 140),
+)
 
 
 def uav_color(index: int) -> tuple[int, int, int]:
-    return UAV_COLORS[index % len(UAV_COLORS)]
+    """The UAV's colour in every figure and the replay: twelve distinct ones, then hues a golden angle
+    apart (no two UAVs of a 24-UAV plan share a colour; with six colours F1 and F7 were both red)."""
+    if index < len(UAV_COLORS):
+        return UAV_COLORS[index]
+    import colorsys
+
+    h = (index * 0.618033988749895) % 1.0
+    lightness = 0.45 if (index // len(UAV_COLORS)) % 2 else 0.6
+    r, g, b = colorsys.hls_to_rgb(h, lightness, 0.75)
+    return round(255 * r), round(255 * g), round(255 * b)
 
 
 # ---------------------------------------------------------------- reading a plan folder

@@ -61,3 +61,39 @@ def test_folder_without_plan_is_a_one_line_error(tmp_path: Path) -> None:
         write_figures(tmp_path)
     assert "\n" not in str(err.value)
     assert not (tmp_path / "figures").exists()
+
+
+def test_24_uavs_get_24_colours():
+    from flightsim.plan_folder import uav_color
+
+    assert len({uav_color(i) for i in range(24)}) == 24  # with six colours F1 and F7 were both red
+
+
+def test_log_axes_are_labelled_in_plain_numbers(plan_folder: Path):
+    """Math text is off in the figures (names are never TeX), so matplotlib's log labels showed as
+    `$\\mathdefault{10^{4}}$`; the separation figure's log axis now reads 100, 1000, 10000."""
+    from flightsim.figures import _plain_log_ticks, separation_figure
+    from flightsim.plan_folder import read_plan_folder
+
+    fig = separation_figure(read_plan_folder(plan_folder))
+    _plain_log_ticks(fig)
+    ax = fig.axes[0]
+    labels = [ax.yaxis.get_major_formatter()(v, 0) for v in (100.0, 1000.0, 10000.0)]
+    assert labels == ["100", "1000", "10000"]
+
+
+def test_many_uavs_put_the_legend_beside_the_axes(plan_folder: Path):
+    from flightsim.figures import LEGEND_INSIDE_MAX, flight_profile_figure
+    from flightsim.plan_folder import read_plan_folder
+
+    folder = read_plan_folder(plan_folder)
+    few = flight_profile_figure(folder)
+    assert few.axes[0].get_legend() is not None and not few.legends
+    many, wps = dict(folder.trajectories), dict(folder.waypoints_m)
+    for k in range(LEGEND_INSIDE_MAX + 1):  # the same tracks under more names: only the count matters here
+        many[f"X{k}"] = next(iter(folder.trajectories.values()))
+        wps[f"X{k}"] = next(iter(folder.waypoints_m.values()))
+    import dataclasses
+
+    fig = flight_profile_figure(dataclasses.replace(folder, trajectories=many, waypoints_m=wps))
+    assert fig.axes[0].get_legend() is None and len(fig.legends) == 1
