@@ -259,7 +259,15 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
     plots = []
     if separations:
         plots.append(
-            rrb.TimeSeriesView(origin="/plots/separation", name="Separation (m)", axis_x=full_range, plot_legend=legend)
+            rrb.TimeSeriesView(
+                origin="/plots/separation",
+                name="Separation (m)",
+                axis_x=full_range,
+                # Rerun's plots are linear: to 10 km the D and d lines sat on the axis. The view opens on
+                # 0 to 4 D, where the thresholds and the close approaches are; zoom out for the rest.
+                axis_y=rrb.ScalarAxis(range=(0.0, 4.0 * folder.scenario.cooperation.early_separation_m)),
+                plot_legend=legend,
+            )
         )
     if folder.trajectories:
         plots += [
