@@ -85,3 +85,26 @@ def test_a_plan_too_big_for_the_machine_is_refused_before_the_folder_is_touched(
     line = one_line_error(cmpio("plan", big, "--out", out))
     assert line.startswith(f"cmpio: error: {big}: algorithm: ") and "GB of memory" in line and "--force" in line
     assert not out.exists()
+
+
+def test_fly_after_an_infeasible_replan_refuses_the_old_missions(tmp_path):
+    """Issue 16: after an infeasible re-plan into a folder with the missions of an earlier plan, `cmpio fly`
+    flew the old missions and said PASSED. The schedules name the plan.json they were made from."""
+    from tests.cli.test_plan_cli import PAPER
+
+    out = tmp_path / "run"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    old = (out / "UAV1.waypoints").read_bytes()
+    tiny = tmp_path / "tiny.toml"
+    tiny.write_text(
+        PAPER.read_text()
+        .replace("population = 50", "population = 6")
+        .replace("map_compass_iterations = 100", "map_compass_iterations = 2")
+        .replace("landmark_iterations = 50", "landmark_iterations = 1")
+        .replace("leader_candidates = 5", "leader_candidates = 3")
+    )
+    assert cmpio("plan", tiny, "--out", out, "--seed", "3").returncode == 3  # infeasible: no missions written
+    assert (out / "UAV1.waypoints").read_bytes() == old  # the old missions are still there
+    line = one_line_error(cmpio("fly", out))
+    assert "UAV1.schedule.json: plan_sha256: written for another plan.json" in line
+    assert not (out / "flight.json").exists()
