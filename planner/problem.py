@@ -47,12 +47,16 @@ class Evaluation:
 
     objective: np.ndarray  # what the optimizer minimizes
     fitness: np.ndarray  # eq 16
-    distance_m: np.ndarray  # f_L, eq 10
     altitude_m: np.ndarray  # f_H, eq 11
     threat: np.ndarray  # f_safe, eq 12
     feasible: np.ndarray  # bool
     violations: dict[str, np.ndarray]  # name -> amount (unit in the name)
-    length_m: np.ndarray
+    length_m: np.ndarray  # the path's 3D length
+
+    @property
+    def distance_m(self) -> np.ndarray:
+        """f_L of eq 10: the path length itself (one array, two names: the paper's and the plain one)."""
+        return self.length_m
 
 
 def segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -226,7 +230,7 @@ class PathProblem:
         return Evaluation(
             **{
                 f: join([getattr(p, f) for p in parts])
-                for f in ("objective", "fitness", "distance_m", "altitude_m", "threat", "feasible", "length_m")
+                for f in ("objective", "fitness", "altitude_m", "threat", "feasible", "length_m")
             },
             violations={k: join([p.violations[k] for p in parts]) for k in parts[0].violations},
         )
@@ -250,7 +254,6 @@ class PathProblem:
         return Evaluation(
             objective=objective,
             fitness=fitness,
-            distance_m=f_l,
             altitude_m=f_h,
             threat=f_safe,
             feasible=feasible,
