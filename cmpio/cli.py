@@ -419,15 +419,9 @@ def replay(plan_dir, monte_carlo) -> None:
 
 def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
     """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
-    from planner.plan import plan_scenario
+    from planner.convergence import convergence_curves
 
-    scenario = load_scenario(scenario_path)
-    curves: dict[str, dict[str, list[float]]] = {u.name: {} for u in scenario.uavs}
-    for alg in ("pio", "cm-pio"):
-        r = plan_scenario(scenario, algorithm=alg, seed=seed, cooperative=False)
-        for u in r.uavs:
-            curves[u.name][alg] = [round(v, 3) for v in u.best_fitness_per_iteration]
-    return write_json_atomic(out / "convergence.json", {"seed": seed, "uavs": curves})
+    return write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
 
 
 @cli.command()

@@ -1,0 +1,20 @@
+"""convergence.json (Figure 6): the best objective per iteration of PIO and CM-PIO, each UAV planned on
+its own from the same seed. Two extra planning runs; `cmpio run` writes it for the figures, and the
+replay's folder reader checks it (flightsim/plan_folder.py)."""
+
+from __future__ import annotations
+
+from planner.plan import plan_scenario
+from planner.scenario import Scenario
+
+ALGORITHMS = ("pio", "cm-pio")
+
+
+def convergence_curves(scenario: Scenario, seed: int) -> dict:
+    """{"seed": seed, "uavs": {name: {"pio": [...], "cm-pio": [...]}}}, values rounded to 1e-3."""
+    curves: dict[str, dict[str, list[float]]] = {u.name: {} for u in scenario.uavs}
+    for alg in ALGORITHMS:
+        r = plan_scenario(scenario, algorithm=alg, seed=seed, cooperative=False)
+        for u in r.uavs:
+            curves[u.name][alg] = [round(v, 3) for v in u.best_fitness_per_iteration]
+    return {"seed": seed, "uavs": curves}
