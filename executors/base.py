@@ -51,4 +51,4 @@ def open_executor(
         return LocalPool(workers, say=say, max_restarts=max_restarts)
     from executors.dask_cluster import DaskCluster
 
-    return DaskCluster(addr, say=say)
+    return DaskCluster(addr)  # Dask's scheduler reschedules lost work itself: nothing to say

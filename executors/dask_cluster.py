@@ -37,9 +37,7 @@ def _probe(address: str, timeout_s: float) -> None:
 
 
 class DaskCluster:
-    def __init__(
-        self, address: str, say: Callable[[str], None] | None = None, connect_timeout_s: float = CONNECT_TIMEOUT_S
-    ) -> None:
+    def __init__(self, address: str, connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         try:
             from distributed import Client
         except ImportError:
@@ -47,7 +45,6 @@ class DaskCluster:
                 f"a scheduler address ({address}) needs Dask distributed, which is not installed: "
                 "pip install 'cmpio[cluster]'"
             ) from None
-        self._say = say or (lambda _msg: None)
         _probe(address, connect_timeout_s)
         try:
             self._client = Client(address, timeout=f"{connect_timeout_s:g}s", set_as_default=False)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from flightsim.outputs import TRAJECTORY_COLUMNS
 from mission.items import MissionError
 from mission.reader import plan_digest
 from planner.plan_file import read_plan_file
-from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
+from planner.safe_read import decode_utf8, is_finite_number, loads_json, read_regular_bytes
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
 UAV_COLORS = (
@@ -167,19 +166,20 @@ def _mixed(plan_dir: Path, flight: dict[str, Any], names: list[str]) -> str | No
     )
 
 
+def _flight_staleness(plan_dir: Path, flight: dict[str, Any] | None, names: list[str]) -> str | None:
+    """Why flight.json and the trajectories of the UAVs `names` do not belong to the folder's plan.json
+    or to each other (PlanFolder.stale_flight), or None."""
+    stale = _stale(plan_dir, flight)
+    if stale is None and flight is not None:
+        stale = _mixed(plan_dir, flight, [f"{n}.trajectory.csv" for n in names])
+    return stale
+
+
 def stale_flight(plan_dir: Path) -> str | None:
     """Why the folder's flight outputs do not belong to its plan.json (see PlanFolder.stale_flight), or None."""
     plan_dir = Path(plan_dir)
-    flight = _read_json(plan_dir / "flight.json", required=False)
-    stale = _stale(plan_dir, flight)
-    if stale is None and flight is not None and isinstance(flight.get("uavs"), list):
-        names = [
-            f"{u['name']}.trajectory.csv"
-            for u in flight["uavs"]
-            if isinstance(u, dict) and isinstance(u.get("name"), str) and "/" not in u["name"]
-        ]
-        stale = _mixed(plan_dir, flight, names)
-    return stale
+    names = [u["name"] for u in read_plan_file(plan_dir / "plan.json", FlightError)["uavs"]]
+    return _flight_staleness(plan_dir, _read_json(plan_dir / "flight.json", required=False), names)
 
 
 def _read_waypoints(plan: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -206,10 +206,6 @@ def read_trajectory(path: Path, name: str) -> Trajectory:
     return Trajectory(name=name, path=path, cols={c: table[:, k] for k, c in enumerate(TRAJECTORY_COLUMNS)})
 
 
-def _is_num(x: object) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def _check_flight(flight: dict[str, Any], path: Path) -> None:
     """The parts of flight.json the replay and the figures use have the types cmpio writes."""
 
@@ -222,7 +218,7 @@ def _check_flight(flight: dict[str, Any], path: Path) -> None:
     if "passed" in flight and not isinstance(flight["passed"], bool):
         raise bad("passed", "true or false")
     for key in ("arrival_spread_s", "phase_switch_s"):
-        if flight.get(key) is not None and not _is_num(flight[key]):
+        if flight.get(key) is not None and not is_finite_number(flight[key]):
             raise bad(key, "a finite number or null")
     if flight.get("plan_sha256") is not None and not isinstance(flight["plan_sha256"], str):
         raise bad("plan_sha256", "a string")
@@ -234,7 +230,7 @@ def _check_flight(flight: dict[str, Any], path: Path) -> None:
             raise bad(f"uavs[{i}].reached_target", "true or false")
         if u.get("failure") is not None and not isinstance(u["failure"], str):
             raise bad(f"uavs[{i}].failure", "a sentence or null")
-        if u.get("arrival_time_s") is not None and not _is_num(u["arrival_time_s"]):
+        if u.get("arrival_time_s") is not None and not is_finite_number(u["arrival_time_s"]):
             raise bad(f"uavs[{i}].arrival_time_s", "a finite number or null")
     outputs = flight.get("outputs", {})
     if not isinstance(outputs, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in outputs.items()):
@@ -248,7 +244,8 @@ def _check_convergence(conv: dict[str, Any], path: Path) -> None:
     """convergence.json: {"uavs": {name: {"pio": [numbers], "cm-pio": [numbers]}}}."""
     uavs = conv.get("uavs", {})
     ok = isinstance(uavs, dict) and all(
-        isinstance(curves, dict) and all(isinstance(v, list) and all(_is_num(x) for x in v) for v in curves.values())
+        isinstance(curves, dict)
+        and all(isinstance(v, list) and all(is_finite_number(x) for x in v) for v in curves.values())
         for curves in uavs.values()
     )
     if not ok:
@@ -277,9 +274,7 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
     convergence = _read_json(plan_dir / "convergence.json", required=False)
     if convergence is not None:
         _check_convergence(convergence, plan_dir / "convergence.json")
-    stale = _stale(plan_dir, flight)
-    if stale is None and flight is not None:
-        stale = _mixed(plan_dir, flight, [f"{n}.trajectory.csv" for n in waypoints])
+    stale = _flight_staleness(plan_dir, flight, list(waypoints))
     if stale is not None:
         flight = None
     trajectories = {}

@@ -15,6 +15,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from flightsim.errors import FlightError
@@ -42,7 +43,7 @@ class PlanInputs:
         )
         return cls(tuple((n, read_regular_bytes(plan_dir / n, "flight input", _kind(n), FlightError)) for n in names))
 
-    @property
+    @cached_property  # once per value: a worker's plan cache asks for it at every run
     def digest(self) -> str:
         """SHA-256 over the names and bytes (length-prefixed: no two file sets hash alike by shifting)."""
         h = hashlib.sha256()

@@ -166,7 +166,9 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
         windows, cruise_times = np.minimum(windows, UNFLYABLE_TIME_S), np.minimum(cruise_times, UNFLYABLE_TIME_S)
     for u, e, prob, w in zip(uavs, evals, problems, waypoints, strict=True):
         if not bool(e.feasible):
-            reasons.extend(describe_violations(prob, w, u.name) or [f"{u.name}: path violates its constraints"])
+            reasons.extend(
+                describe_violations(prob, w, u.name, e.violations) or [f"{u.name}: path violates its constraints"]
+            )
 
     if cooperative:
         arr = co.common_arrival_time(windows, cruise_times)

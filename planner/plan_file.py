@@ -11,11 +11,10 @@ does depend on the scenario (the UAV names, start and target, speeds) is checked
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
-from planner.safe_read import decode_utf8, loads_json, read_regular_bytes
+from planner.safe_read import decode_utf8, is_finite_number, loads_json, read_regular_bytes
 
 PLAN_FORMAT = "cmpio-plan"
 PLAN_VERSION = 1
@@ -32,10 +31,6 @@ def _fail(path: Path, key: str, why: str) -> PlanFileError:
     return PlanFileError(f"{path}: {key}: {why}")
 
 
-def _finite(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def check_plan(plan: Any, path: Path) -> dict[str, Any]:
     """`plan` if it is a plan.json cmpio wrote (see the module docstring), else PlanFileError."""
     if not isinstance(plan, dict):
@@ -49,7 +44,7 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
     if not isinstance(plan.get("feasible"), bool):
         raise _fail(path, "feasible", f"must be true or false, got {plan.get('feasible')!r}")
     t = plan.get("arrival_time_s")
-    if plan["mode"] == "cooperative" and not (_finite(t) and 1e-3 <= t <= MAX_ARRIVAL_S):
+    if plan["mode"] == "cooperative" and not (is_finite_number(t) and 1e-3 <= t <= MAX_ARRIVAL_S):
         raise _fail(path, "arrival_time_s", f"must be a finite number in [0.001, {MAX_ARRIVAL_S:g}], got {t!r}")
     if plan["mode"] == "independent" and t is not None:
         raise _fail(path, "arrival_time_s", "must be null in independent mode")
@@ -73,7 +68,7 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
         if not isinstance(wps, list) or len(wps) < 2:
             raise _fail(path, f"{key}.waypoints_m", "must be a list of at least 2 points [x, y, z] (start ... target)")
         for j, w in enumerate(wps):
-            if not isinstance(w, list) or len(w) != 3 or not all(_finite(c) for c in w):
+            if not isinstance(w, list) or len(w) != 3 or not all(is_finite_number(c) for c in w):
                 raise _fail(path, f"{key}.waypoints_m[{j}]", f"must be [x, y, z], finite metres, got {w!r}"[:200])
             if max(abs(c) for c in w) > MAX_COORD_M:
                 raise _fail(

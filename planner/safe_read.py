@@ -68,6 +68,11 @@ def read_regular_bytes(path: str | Path, what: str, kind: str, error: type[Excep
         os.close(fd)
 
 
+def is_finite_number(x: Any) -> bool:
+    """A JSON number a reader can use: an int or float (not a bool), finite."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
 def decode_utf8(data: bytes, path: str | Path, error: type[Exception]) -> str:
     try:
         return data.decode("utf-8")

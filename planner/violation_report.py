@@ -17,10 +17,13 @@ from planner.problem import PathProblem
 TERRAIN_STEP_M = 25.0
 
 
-def describe_violations(problem: PathProblem, wp: np.ndarray, name: str) -> list[str]:
+def describe_violations(
+    problem: PathProblem, wp: np.ndarray, name: str, violations: dict[str, np.ndarray] | None = None
+) -> list[str]:
+    """The sentences for path `wp`; `violations`: its PathProblem.violations, if already evaluated."""
     p = problem.profile
     wp = np.asarray(wp, dtype=float)
-    v = {k: float(x) for k, x in problem.violations(wp).items()}
+    v = {k: float(x) for k, x in (problem.violations(wp) if violations is None else violations).items()}
     leg, leg_len, horiz = problem.legs(wp)
     out: list[str] = []
     if v["length_m"] > 0:
