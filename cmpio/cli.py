@@ -8,7 +8,7 @@ Domain errors print one line `cmpio: error: ...`, never a traceback.
 from __future__ import annotations
 
 import fcntl
-import json
+import hashlib
 import os
 import sys
 import tempfile
@@ -19,7 +19,9 @@ import click
 
 from flightsim.errors import FlightError
 from mission.items import MissionError
-from planner.atomic import write_bytes_atomic, write_json_atomic
+from planner.atomic import json_bytes as _json_bytes
+from planner.atomic import write_json_atomic, write_many_atomic
+from planner.run_manifest import record_step, step_outputs
 from planner.scenario import ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
@@ -76,7 +78,7 @@ def _lock(folder: Path) -> None:
         raise CliError(f"{folder}: in use by {holder}; wait for it to finish or choose another folder") from None
     # Holding the lock, no other cmpio writes here: temporary files left by a killed command (kill -9
     # between staging and renaming) are removed.
-    for stale in [*folder.glob(".*.tmp"), *folder.glob(".cmpio-write-test.*")]:
+    for stale in [*folder.glob(".*.tmp"), *folder.glob("figures/.*.tmp"), *folder.glob(".cmpio-write-test.*")]:
         if stale.is_file() and not stale.is_symlink():
             stale.unlink(missing_ok=True)
     os.ftruncate(fd, 0)
@@ -114,6 +116,36 @@ def _progress(desc: str):
 
 # ---------------------------------------------------------------------------- steps
 
+PLAN_FILES = ("scenario.toml", "plan.json")
+
+
+def _record(out: Path, step: str, outputs, inputs) -> None:
+    """Note in OUT/manifest.json what `step` wrote from what, and say which outputs of an older run
+    that no longer belong were removed (planner/run_manifest.py)."""
+    removed = record_step(out, step, outputs, inputs, warn=lambda text: click.echo(f"  warning: {text}", err=True))
+    if removed:
+        shown = ", ".join(removed[:6]) + (f" and {len(removed) - 6} more" if len(removed) > 6 else "")
+        click.echo(f"  removed {len(removed)} outputs of an older run that no longer belong here: {shown}")
+
+
+def _mission_inputs(out: Path) -> list[str]:
+    """What a flight is made from: the plan and the missions of its UAVs."""
+    from planner.plan_file import read_plan_file
+
+    missions = step_outputs(out, "mission")
+    if not missions:  # a folder from before manifests: the mission files of the plan's UAVs
+        names = [u["name"] for u in read_plan_file(out / "plan.json", FlightError)["uavs"]]
+        missions = [f"{n}{s}" for n in names for s in (".waypoints", ".plan", ".schedule.json", ".parm")]
+    return [*PLAN_FILES, *missions]
+
+
+def record_flight(out: Path, written) -> None:
+    _record(out, "flight", written, _mission_inputs(out))
+
+
+def record_replay(out: Path, written) -> None:
+    _record(out, "replay", written, [*PLAN_FILES, "flight.json", "convergence.json", "monte_carlo_tracks.parquet"])
+
 
 def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool, force: bool = False) -> dict:
     """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
@@ -131,13 +163,19 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
         bar.close()
     wall = time.perf_counter() - t0
     plan = result.to_dict()
+    scenario_bytes = scenario_path.read_bytes()
     plan["scenario_file"] = scenario_path.name
-    write_bytes_atomic(out / "scenario.toml", scenario_path.read_bytes())
-    write_json_atomic(out / "plan.json", plan)
-    write_json_atomic(
-        out / "timing.json",
-        {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)},
+    plan["scenario_sha256"] = hashlib.sha256(scenario_bytes).hexdigest()  # the scenario.toml beside it
+    timing = {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)}
+    # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
+    write_many_atomic(
+        [
+            (out / "scenario.toml", scenario_bytes),
+            (out / "timing.json", _json_bytes(timing)),
+            (out / "plan.json", _json_bytes(plan)),
+        ]
     )
+    _record(out, "plan", [*PLAN_FILES, "timing.json"], [])
     return plan
 
 
@@ -168,6 +206,7 @@ def do_missions(
     files = export_missions(
         plan_dir, alt_frame=alt_frame, firmware=firmware, allow_infeasible=allow_infeasible, start_time_utc=start_time
     )
+    _record(plan_dir, "mission", files, PLAN_FILES)
     schedules = [read_schedule(f) for f in files if f.name.endswith(".schedule.json")]
     names = {sched["name"] for sched in schedules}
     seen: set[str] = set()  # a pair's warning is in both schedules and starts with a name: printed once
@@ -281,10 +320,20 @@ def cli(debug: bool) -> None:
 @FIRMWARE_OPT
 @START_TIME_OPT
 @FORCE_OPT
-def plan(scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time, force) -> None:
+@click.option(
+    "--convergence",
+    is_flag=True,
+    help="Also plan every UAV alone with PIO and with CM-PIO (two more planning runs) into "
+    "OUT/convergence.json, for the replay's convergence.png (paper Fig. 6); `cmpio run` always does.",
+)
+def plan(
+    scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time, force, convergence
+) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
     p = do_plan(scenario, out, seed, algorithm, independent, force)
     _print_plan(p, out)
+    if convergence:
+        click.echo(f"  convergence: {write_convergence(scenario, out, seed)}")
     if p["feasible"] or allow_infeasible:
         files = do_missions(out, alt_frame, firmware, allow_infeasible, start_time)
         click.echo(f"  missions: {len(files)} files in {out}")
@@ -376,6 +425,7 @@ def fly(
             force=force,
             scheduler=scheduler,
         )
+    record_flight(d, report.written)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
@@ -405,23 +455,32 @@ def _monte_carlo_choice(ctx, param, value: str) -> str | int:
 def replay(plan_dir, monte_carlo) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
-    from flightsim.plan_folder import stale_flight
+    from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay
 
     d = _plan_dir(plan_dir)
-    stale = stale_flight(d)
-    if stale is not None:
-        click.echo(f"  warning: {stale}", err=True)
-    click.echo(str(write_replay(d, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))))
-    for f in write_figures(d):
+    folder = read_plan_folder(d)  # read once for the replay and the figures
+    if folder.stale_flight is not None:
+        click.echo(f"  warning: {folder.stale_flight}", err=True)
+    rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
+    figures = write_figures(folder)
+    record_replay(d, [rrd, *figures])
+    for f in [rrd, *figures]:
         click.echo(str(f))
+    if folder.convergence is None:
+        click.echo(
+            "  (no convergence.png: it needs DIR/convergence.json, which `cmpio run` and "
+            "`cmpio plan --convergence` write)"
+        )
 
 
 def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
     """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
     from planner.convergence import convergence_curves
 
-    return write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
+    path = write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
+    _record(out, "convergence", [path], PLAN_FILES)
+    return path
 
 
 @cli.command()
@@ -443,6 +502,7 @@ def run(
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
     from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay
 
     load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
@@ -458,13 +518,16 @@ def run(
     report = fly_plan_dir(
         out, aircraft=aircraft, progress=True, runs=runs, keep_schedule=keep_schedule, scheduler=scheduler, force=force
     )
+    record_flight(out, report.written)
     click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
     write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
-    rrd = write_replay(out)
-    figures = write_figures(out)
+    folder = read_plan_folder(out)
+    rrd = write_replay(folder)
+    figures = write_figures(folder)
+    record_replay(out, [rrd, *figures])
     click.echo("")
-    click.echo(_summary(out, p, report))
+    click.echo(_summary(p, report))
     click.echo("")
     if report.monte_carlo and report.flight_checks is not None:
         from flightsim.monte_carlo import table_lines
@@ -494,32 +557,38 @@ def run(
         sys.exit(EXIT_FLIGHT_FAILED)
 
 
-def _summary(out: Path, plan: dict, report) -> str:
-    flight = json.loads((out / "flight.json").read_text())
-    by_name = {u["name"]: u for u in flight["uavs"]}
+def _summary(plan: dict, report) -> str:
+    """The closing table of `cmpio run`, from the plan and the flight just flown (the report that
+    flight.json was written from: not read back)."""
+    res = report.result
+    by_name = {u.name: u for u in res.uavs}
     min_sep: dict[str, float] = {}
-    for pair in flight.get("pairs", []):
-        m = min(pair["min_early_m"], pair["min_late_m"])
-        for n in (pair["a"], pair["b"]):
+    for pair in res.pairs:
+        vals = [v for v in (pair.min_early_m, pair.min_late_m) if v is not None]
+        if not vals:
+            continue  # the pair never flew at the same time
+        m = min(vals)
+        for n in (pair.a, pair.b):
             min_sep[n] = min(min_sep.get(n, float("inf")), m)
     lines = [f"{'UAV':<8} {'length km':>9} {'L/T m/s':>9} {'arrival s':>9} {'min sep m':>9} {'clearance m':>11}"]
     for u in plan["uavs"]:
-        f = by_name.get(u["name"], {})
-        arr = f.get("arrival_time_s")
+        f = by_name.get(u["name"])
+        arr = None if f is None else f.arrival_time_s
+        clearance = float("nan") if f is None or f.min_clearance_m is None else f.min_clearance_m
         lines.append(
             f"{u['name']:<8} {u['length_m'] / 1000:>9.3f} {u['speed_mps']:>9.2f} "
             f"{(f'{arr:.1f}' if arr is not None else '-'):>9} "
-            f"{min_sep.get(u['name'], float('nan')):>9.0f} {f.get('min_clearance_m', float('nan')):>11.0f}"
+            f"{min_sep.get(u['name'], float('nan')):>9.0f} {clearance:>11.0f}"
         )
     lines.append(
         "L/T: the plan's mean ground speed; the missions command each leg's airspeed (EAS, in <UAV>.schedule.json)"
     )
-    spread = flight.get("arrival_spread_s")
+    spread = res.arrival_spread_s
     lines.append(
         f"arrival spread {'-' if spread is None else f'{spread:.2f}'} s; flight checks "
         f"{'PASSED' if report.passed else 'FAILED'}"
     )
-    lines.extend(f"  failure: {s}" for s in flight.get("failures", []))
+    lines.extend(f"  failure: {s}" for s in res.failures)
     return "\n".join(lines)
 
 

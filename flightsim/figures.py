@@ -73,12 +73,14 @@ def _terrain_grid(folder: PlanFolder, cell_m: float) -> tuple[np.ndarray, np.nda
 
 
 def _title(folder: PlanFolder, what: str) -> str:
+    """The figure's title, its scenario, algorithm and seed; an infeasible plan says so in every figure."""
     plan = folder.plan
     algo = plan.get("algorithm", "")
     return (
         f"{what}\n{folder.scenario.name}"
         + (f", {algo}" if algo else "")
         + (f", seed {plan['seed']}" if "seed" in plan else "")
+        + ("" if plan.get("feasible", True) else " - INFEASIBLE PLAN (see plan.json's reasons)")
     )
 
 
@@ -187,12 +189,16 @@ def view3d_figure(folder: PlanFolder) -> Figure:
         _sphere(ax, w, (0.1, 0.3, 0.9))
     for name, wps in folder.waypoints_m.items():
         c = _rgb(folder, name)
-        ax.plot(wps[:, 0] / KM, wps[:, 1] / KM, wps[:, 2], "--", color=c, lw=1.3, marker=".", zorder=5)
+        # The flown track lies on the plan: it is drawn wide and pale underneath, the plan dark, thin
+        # and dashed on top with its waypoints (drawn the other way round the plan could not be seen).
+        dark = tuple(0.55 * v for v in c)
         if name in folder.trajectories:
             xyz = folder.trajectories[name].xyz_m
-            ax.plot(xyz[:, 0] / KM, xyz[:, 1] / KM, xyz[:, 2], "-", color=c, lw=2.0, zorder=6, label=name)
+            ax.plot(xyz[:, 0] / KM, xyz[:, 1] / KM, xyz[:, 2], "-", color=c, lw=3.2, alpha=0.55, zorder=5, label=name)
         else:
-            ax.plot([], [], "-", color=c, label=name)
+            ax.plot([], [], "-", color=c, lw=3.2, alpha=0.55, label=name)
+        ax.plot(wps[:, 0] / KM, wps[:, 1] / KM, wps[:, 2], ls=(0, (4, 2)), color=dark, lw=1.1, zorder=6)
+        ax.scatter(wps[1:-1, 0] / KM, wps[1:-1, 1] / KM, wps[1:-1, 2], color=dark, s=9, zorder=6, depthshade=False)
         ax.scatter(
             *(np.array([wps[0, :2] / KM, wps[-1, :2] / KM]).T),
             [wps[0, 2], wps[-1, 2]],
@@ -214,7 +220,10 @@ def view3d_figure(folder: PlanFolder) -> Figure:
     ax.set_box_aspect((1.0, s.space.y_max_m / s.space.x_max_m, 0.35))
     ax.view_init(elev=28, azim=-115)
     _legend(fig, ax, len(folder.names), loc="upper left")
-    ax.set_title(_title(folder, "3D view (heights exaggerated): planned dashed, flown solid"), fontsize=10)
+    ax.set_title(
+        _title(folder, "3D view (heights exaggerated): planned dark dashed with its waypoints, flown wide"),
+        fontsize=10,
+    )
     return fig
 
 
@@ -405,9 +414,10 @@ def flight_profile_figure(folder: PlanFolder) -> Figure | None:
     return fig
 
 
-def write_figures(plan_dir: Path) -> list[Path]:
-    """Write every figure the folder's files allow into `plan_dir/figures/`; return their paths."""
-    folder = read_plan_folder(Path(plan_dir))
+def write_figures(plan_dir: Path | PlanFolder) -> list[Path]:
+    """Write every figure the folder's files allow into `plan_dir/figures/`; return their paths.
+    `plan_dir`: the folder, or the PlanFolder already read from it."""
+    folder = plan_dir if isinstance(plan_dir, PlanFolder) else read_plan_folder(Path(plan_dir))
     out_dir = folder.path / "figures"
     if out_dir.is_symlink():  # a link planted there would take the figures outside the folder
         raise FlightError(f"{out_dir}: is a symbolic link; remove it (the figures go into a real folder)")
@@ -421,15 +431,15 @@ def write_figures(plan_dir: Path) -> list[Path]:
         "convergence.png": lambda: convergence_figure(folder),
         "cooperative_fitness.png": lambda: _per_uav_curve_figure(
             folder,
-            "best_fitness_per_iteration",
-            "cooperative fitness",
+            "best_objective_per_iteration",
+            "objective (fitness + penalties)",
             "Cooperative fitness of the best path per iteration (paper Fig. 8)",
             log_ok=True,
         ),
         "coordination.png": lambda: _per_uav_curve_figure(
             folder,
             "coordination_per_iteration",
-            "coordination coefficient",
+            "f_co = f_space (m) + f_time (UAVs/s)",
             "Coordination coefficient per iteration (paper Fig. 9)",
             log_ok=False,
         ),

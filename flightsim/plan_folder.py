@@ -175,13 +175,6 @@ def _flight_staleness(plan_dir: Path, flight: dict[str, Any] | None, names: list
     return stale
 
 
-def stale_flight(plan_dir: Path) -> str | None:
-    """Why the folder's flight outputs do not belong to its plan.json (see PlanFolder.stale_flight), or None."""
-    plan_dir = Path(plan_dir)
-    names = [u["name"] for u in read_plan_file(plan_dir / "plan.json", FlightError)["uavs"]]
-    return _flight_staleness(plan_dir, _read_json(plan_dir / "flight.json", required=False), names)
-
-
 def _read_waypoints(plan: dict[str, Any]) -> dict[str, np.ndarray]:
     """The planned paths of a plan.json read_plan_file has checked."""
     return {u["name"]: np.asarray(u["waypoints_m"], dtype=float) for u in plan["uavs"]}

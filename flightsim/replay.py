@@ -51,8 +51,8 @@ REPLAY_ENCODE_TIMEOUT_S = 120.0  # a 6-UAV replay encodes in well under a second
 TIMELINE = "sim_time"
 TRAIL_S = 60.0
 TERRAIN_CELL_M = 100.0
-# One colour per UAV (RGB), reused by the figures; cycles beyond six UAVs.
 THRESHOLD_COLORS = {"D": (255, 255, 255), "d": (160, 160, 160)}
+ZONE_LABEL_COLOR = (150, 210, 255)  # the wind zones' labels: light blue text, readable on Rerun's dark label box
 
 
 def _height_colors(z: np.ndarray) -> np.ndarray:
@@ -127,11 +127,30 @@ def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
                 half_sizes=[[w.radius_m] * 3 for w in s.wind_zones],
                 colors=[(70, 150, 255, 70)] * len(s.wind_zones),
                 fill_mode="solid",
+            ),
+            static=True,
+        )
+        # The labels on points of their own above each sphere, in an opaque light colour: Rerun draws a
+        # label's text in its object's colour, and the translucent sphere's colour gave dim grey text.
+        rec.log(
+            "world/wind_zones/labels",
+            rr.Points3D(
+                [np.add(w.centre_m, (0.0, 0.0, w.radius_m)) for w in s.wind_zones],
+                colors=[ZONE_LABEL_COLOR] * len(s.wind_zones),
+                radii=[-3.0],
                 labels=[
                     f"wind zone {k + 1}: ({w.wind_east_mps:g}, {w.wind_north_mps:g}, {w.wind_up_mps:g}) m/s"
                     for k, w in enumerate(s.wind_zones)
                 ],
+                show_labels=True,
             ),
+            static=True,
+        )
+    if not folder.plan.get("feasible", True):
+        reasons = folder.plan.get("reasons") or ["plan.json gives no reason"]
+        rec.log(
+            "events/plan",
+            rr.TextLog("INFEASIBLE PLAN, not for flight: " + "; ".join(reasons), level="ERROR"),
             static=True,
         )
     by_name = {u.name: u for u in s.uavs}
@@ -247,7 +266,8 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
     centre = np.array([sp.x_max_m / 2, 0.42 * sp.y_max_m, 0.0])
     view3d = rrb.Spatial3DView(
         origin="/world",
-        name="Terrain, wind zones, plans and flights",
+        name="Terrain, wind zones, plans and flights"
+        + ("" if folder.plan.get("feasible", True) else " - INFEASIBLE PLAN"),
         overrides={f"/world/trails/{name}": trail for name in folder.trajectories},
         eye_controls=rrb.EyeControls3D(
             position=centre + np.array([0.42, -0.8, 0.62]) * sp.x_max_m,
@@ -368,13 +388,14 @@ def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteC
         rec.log(f"{entity}/position", rr.Points3D.from_fields(colors=[rgb], radii=[-5.0]), static=True)
 
 
-def write_replay(plan_dir: Path, monte_carlo: str | int = "all", warn=None) -> Path:
-    """Write `plan_dir/replay.rrd` (atomically) and return its path. `monte_carlo`: "all", "none" or a
-    run number (see the module docstring); `warn` gets one-line warnings (default: ignored).
+def write_replay(plan_dir: Path | PlanFolder, monte_carlo: str | int = "all", warn=None) -> Path:
+    """Write `plan_dir/replay.rrd` (atomically) and return its path. `plan_dir`: the folder, or the
+    PlanFolder already read from it. `monte_carlo`: "all", "none" or a run number (see the module
+    docstring); `warn` gets one-line warnings (default: ignored).
 
     Raises FlightError (one line) when the folder holds no readable plan, or when Rerun logging is
     switched off in the environment (the file would be empty)."""
-    folder = read_plan_folder(Path(plan_dir))
+    folder = plan_dir if isinstance(plan_dir, PlanFolder) else read_plan_folder(Path(plan_dir))
     mc_tracks = _monte_carlo_tracks(folder, monte_carlo, warn or (lambda _text: None))
     if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
         raise FlightError(

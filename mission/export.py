@@ -109,7 +109,8 @@ def export_missions(
     try:
         return write_many_atomic(files)
     except OSError as err:
-        raise MissionError(f"{err.filename or plan_dir}: cannot write ({err.strerror}); nothing was written") from None
+        where = err.filename or plan_dir
+        raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
 
 
 # ---------------------------------------------------------------- plan.json

@@ -58,9 +58,14 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return write_bytes_atomic(path, text.encode("utf-8"))
 
 
+def json_bytes(obj: object) -> bytes:
+    """Deterministic JSON as cmpio writes it (sorted keys are not used: key order is the writer's, which
+    is fixed), indented, LF, UTF-8."""
+    return (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
 def write_json_atomic(path: str | Path, obj: object) -> Path:
-    """Deterministic JSON (sorted keys are not used: key order is the writer's, which is fixed)."""
-    return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    return write_bytes_atomic(path, json_bytes(obj))
 
 
 def write_many_atomic(files: Iterable[tuple[str | Path, bytes]]) -> list[Path]:

@@ -16,5 +16,5 @@ def convergence_curves(scenario: Scenario, seed: int) -> dict:
     for alg in ALGORITHMS:
         r = plan_scenario(scenario, algorithm=alg, seed=seed, cooperative=False)
         for u in r.uavs:
-            curves[u.name][alg] = [round(v, 3) for v in u.best_fitness_per_iteration]
+            curves[u.name][alg] = [round(v, 3) for v in u.best_objective_per_iteration]
     return {"seed": seed, "uavs": curves}

@@ -36,7 +36,7 @@ class UavPlan:
     violations: dict[str, float]
     speed_mps: float
     window_s: tuple[float, float]
-    best_fitness_per_iteration: list[float]
+    best_objective_per_iteration: list[float]
     coordination_per_iteration: list[float]
 
 
@@ -90,7 +90,7 @@ class PlanResult:
                     "violations": {k: r(v, 4) for k, v in u.violations.items()},
                     "speed_mps": r(u.speed_mps, 4),
                     "window_s": [r(u.window_s[0]), r(u.window_s[1])],
-                    "best_fitness_per_iteration": [r(v, 3) for v in u.best_fitness_per_iteration],
+                    "best_objective_per_iteration": [r(v, 3) for v in u.best_objective_per_iteration],
                     "coordination_per_iteration": [r(v, 4) for v in u.coordination_per_iteration],
                 }
                 for u in self.uavs
@@ -255,7 +255,7 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
                 violations={k: float(v) for k, v in e.violations.items() if float(v) > 0},
                 speed_mps=float(speeds[i]),
                 window_s=(float(windows[i, 0]), float(windows[i, 1])),
-                best_fitness_per_iteration=(result.best_objective_per_iteration[i].tolist() if n_iter else []),
+                best_objective_per_iteration=(result.best_objective_per_iteration[i].tolist() if n_iter else []),
                 coordination_per_iteration=(
                     result.coordination_per_iteration[i].tolist() if n_iter and cooperative else []
                 ),

@@ -11,13 +11,19 @@ does depend on the scenario (the UAV names, start and target, speeds) is checked
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import Any
 
 from planner.safe_read import decode_utf8, is_finite_number, loads_json, read_regular_bytes
 
 PLAN_FORMAT = "cmpio-plan"
-PLAN_VERSION = 1
+PLAN_VERSION = 2
+# Version 1 called the per-iteration curve `best_fitness_per_iteration`; it holds the penalised
+# objective (fitness plus constraint penalties), hence the rename. A version 1 plan is still read: the
+# reader gives it the new key.
+READABLE_VERSIONS = (1, 2)
+RENAMED_KEYS = {1: {"best_fitness_per_iteration": "best_objective_per_iteration"}}
 MODES = ("cooperative", "independent")
 MAX_COORD_M = 250_000.0  # the largest flight space (200 km, scenario.space) and its holds, with room
 MAX_ARRIVAL_S = 1e7
@@ -37,8 +43,9 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
         raise PlanFileError(f"{path}: must hold a JSON object, got {type(plan).__name__}")
     if plan.get("format") != PLAN_FORMAT:
         raise _fail(path, "format", f"expected {PLAN_FORMAT!r}, got {plan.get('format')!r}")
-    if plan.get("version") != PLAN_VERSION:
-        raise _fail(path, "version", f"expected {PLAN_VERSION}, got {plan.get('version')!r}")
+    version = plan.get("version")
+    if type(version) is not int or version not in READABLE_VERSIONS:
+        raise _fail(path, "version", f"expected {PLAN_VERSION} (or 1), got {version!r}")
     if plan.get("mode") not in MODES:
         raise _fail(path, "mode", f"expected one of {', '.join(MODES)}, got {plan.get('mode')!r}")
     if not isinstance(plan.get("feasible"), bool):
@@ -62,6 +69,9 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
         if u["name"] in seen:
             raise _fail(path, f"{key}.name", f"duplicate UAV {u['name']!r}")
         seen.add(u["name"])
+        for old, new in RENAMED_KEYS.get(version, {}).items():
+            if old in u and new not in u:
+                u[new] = u.pop(old)
         if not isinstance(u.get("feasible", True), bool):
             raise _fail(path, f"{key}.feasible", f"must be true or false, got {u.get('feasible')!r}")
         wps = u.get("waypoints_m")
@@ -87,6 +97,30 @@ def read_plan_file(path: str | Path, error: type[Exception]) -> dict[str, Any]:
         raise error(f"{path}: no such file; run `cmpio plan` first to write it")
     try:
         data = read_regular_bytes(path, "plan", "json", PlanFileError)
-        return check_plan(loads_json(decode_utf8(data, path, PlanFileError), path, PlanFileError), path)
+        plan = check_plan(loads_json(decode_utf8(data, path, PlanFileError), path, PlanFileError), path)
+        _check_scenario_beside(plan, path)
+        return plan
     except PlanFileError as err:
         raise error(str(err)) from None
+
+
+def _check_scenario_beside(plan: dict[str, Any], path: Path) -> None:
+    """A plan records the SHA-256 of the scenario.toml written beside it (`cmpio plan` writes both in one
+    batch): a plan.json next to another scenario.toml (a copy, an edit, a write cut short) is refused
+    instead of being read against a scenario it was not made from."""
+    digest = plan.get("scenario_sha256")
+    if digest is None:  # a plan.json from before the key, or one written by a test
+        return
+    if not isinstance(digest, str) or len(digest) != 64:
+        raise _fail(path, "scenario_sha256", "must be the SHA-256 (64 hex digits) of the scenario it was made from")
+    scenario = path.parent / "scenario.toml"
+    if not scenario.exists():
+        return  # the callers that need the scenario say it is missing
+    data = read_regular_bytes(scenario, "scenario", "scenario", PlanFileError)
+    if hashlib.sha256(data).hexdigest() != digest:
+        raise _fail(
+            path,
+            "scenario_sha256",
+            f"planned from another scenario than {scenario} (edited or copied in since, or a write cut "
+            "short); run `cmpio plan` again",
+        )

@@ -87,14 +87,18 @@ def test_a_plan_too_big_for_the_machine_is_refused_before_the_folder_is_touched(
     assert not out.exists()
 
 
-def test_fly_after_an_infeasible_replan_refuses_the_old_missions(tmp_path):
+@pytest.mark.parametrize("manifest", [True, False], ids=["manifest", "folder-from-before-manifests"])
+def test_fly_after_an_infeasible_replan_refuses_the_old_missions(tmp_path, manifest):
     """Issue 16: after an infeasible re-plan into a folder with the missions of an earlier plan, `cmpio fly`
-    flew the old missions and said PASSED. The schedules name the plan.json they were made from."""
+    flew the old missions and said PASSED. Now the re-plan removes them (the run manifest); in a folder
+    without a manifest they stay, and the schedules' plan SHA-256 makes `fly` refuse them."""
     from tests.cli.test_plan_cli import PAPER
 
     out = tmp_path / "run"
     assert cmpio("plan", PAPER, "--out", out).returncode == 0
     old = (out / "UAV1.waypoints").read_bytes()
+    if not manifest:
+        (out / "manifest.json").unlink()
     tiny = tmp_path / "tiny.toml"
     tiny.write_text(
         PAPER.read_text()
@@ -103,8 +107,73 @@ def test_fly_after_an_infeasible_replan_refuses_the_old_missions(tmp_path):
         .replace("landmark_iterations = 50", "landmark_iterations = 1")
         .replace("leader_candidates = 5", "leader_candidates = 3")
     )
-    assert cmpio("plan", tiny, "--out", out, "--seed", "3").returncode == 3  # infeasible: no missions written
-    assert (out / "UAV1.waypoints").read_bytes() == old  # the old missions are still there
+    res = cmpio("plan", tiny, "--out", out, "--seed", "3")
+    assert res.returncode == 3  # infeasible: no missions written
     line = one_line_error(cmpio("fly", out))
-    assert "UAV1.schedule.json: plan_sha256: written for another plan.json" in line
+    if manifest:
+        assert "removed 12 outputs of an older run" in res.stdout
+        assert not any(out.glob("UAV*"))
+        assert "no mission file for UAV1" in line, line
+    else:
+        assert (out / "UAV1.waypoints").read_bytes() == old  # the old missions are still there
+        assert "UAV1.schedule.json: plan_sha256: written for another plan.json" in line
     assert not (out / "flight.json").exists()
+
+
+def _two_uavs(tmp_path):
+    """The paper scenario with UAV3 left out and a small flock (a different plan, fewer UAVs)."""
+    from tests.cli.test_plan_cli import PAPER
+
+    text = PAPER.read_text()
+    start = text.index('[[uavs]]\nname = "UAV3"')
+    end = text.index("[cost]")
+    p = tmp_path / "two.toml"
+    p.write_text(text[:start] + text[end:])
+    return p
+
+
+def _names(folder) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.name != ".cmpio.lock")
+
+
+def test_planning_another_scenario_into_a_used_folder_leaves_no_file_of_the_old_run(tmp_path):
+    """Issue 15: planning another scenario into a folder left the old UAVs' missions next to the new
+    plan.json. The run manifest records what each step wrote from what; a step whose inputs changed has
+    its outputs removed."""
+    from tests.cli.test_plan_cli import PAPER
+
+    out = tmp_path / "run"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    assert cmpio("replay", out).returncode == 0
+    assert (out / "UAV3.waypoints").exists() and (out / "replay.rrd").exists()
+    res = cmpio("plan", _two_uavs(tmp_path), "--out", out)
+    assert res.returncode == 0, res.stderr
+    assert "outputs of an older run that no longer belong here" in res.stdout
+    expected = ["manifest.json", "plan.json", "scenario.toml", "timing.json"] + [
+        f"UAV{i}{s}" for i in (1, 2) for s in (".parm", ".plan", ".schedule.json", ".waypoints")
+    ]
+    assert _names(out) == sorted(expected)  # the old replay and figures (and figures/) are gone too
+    res = cmpio("replay", out)
+    assert res.returncode == 0 and "warning" not in res.stderr, res.stderr
+
+
+@pytest.mark.slow
+def test_no_command_mixes_two_runs_after_a_flown_folder_is_planned_again(tmp_path):
+    """Issue 15 with a real flight: `cmpio run` of the paper scenario, then a 2-UAV plan into the same
+    folder: the flight of the 3-UAV plan (flight.json, trajectories, tlogs, replay, figures) is gone, and
+    flying and replaying the new plan writes only its own UAVs' files."""
+    from tests.cli.test_plan_cli import PAPER
+
+    out = tmp_path / "run"
+    assert cmpio("run", PAPER, "--out", out).returncode == 0
+    assert (out / "UAV3.trajectory.csv").exists() and (out / "convergence.json").exists()
+    assert cmpio("plan", _two_uavs(tmp_path), "--out", out).returncode == 0
+    assert not any(n.startswith("UAV3") for n in _names(out))
+    for gone in ("flight.json", "UAV1.tlog", "UAV1.trajectory.csv", "replay.rrd", "convergence.json"):
+        assert not (out / gone).exists(), gone
+    assert cmpio("fly", out).returncode == 0
+    res = cmpio("replay", out)
+    assert res.returncode == 0 and "warning" not in res.stderr, res.stderr
+    assert not any(n.startswith("UAV3") for n in _names(out))
+    flown = [u["name"] for u in __import__("json").loads((out / "flight.json").read_text())["uavs"]]
+    assert flown == ["UAV1", "UAV2"]

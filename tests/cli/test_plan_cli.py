@@ -93,6 +93,8 @@ def test_same_seed_gives_byte_identical_plan(tmp_path):
     plan = json.loads(a)
     assert plan["mode"] == "independent" and plan["seed"] == 4 and plan["algorithm"] == "cm-pio"
     assert plan["evaluations"] > 0
+    assert plan["scenario_sha256"] == __import__("hashlib").sha256(path.read_bytes()).hexdigest()
+    assert (tmp_path / "a" / "scenario.toml").read_bytes() == path.read_bytes()
     u = plan["uavs"][0]
     assert set(u) >= {
         "name",
@@ -102,7 +104,7 @@ def test_same_seed_gives_byte_identical_plan(tmp_path):
         "fitness",
         "feasible",
         "violations",
-        "best_fitness_per_iteration",
+        "best_objective_per_iteration",
     }
     assert u["waypoints_m"][0] == [0.0, 0.0, 300.0]
     assert (tmp_path / "a" / "timing.json").exists()

@@ -158,7 +158,7 @@ def make_plan_folder(
                 "feasible": True,
                 "speed_mps": round(length / duration_s, 4),
                 "window_s": [duration_s - 20.0, duration_s + 20.0],
-                "best_fitness_per_iteration": _convergence(n_iter, 60.0 + 5 * i, length / 1000.0, 0.05),
+                "best_objective_per_iteration": _convergence(n_iter, 60.0 + 5 * i, length / 1000.0, 0.05),
                 "coordination_per_iteration": _convergence(n_iter, 0.9 - 0.1 * i, 0.02, 0.04),
             }
         )

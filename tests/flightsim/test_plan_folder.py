@@ -8,7 +8,7 @@ import json
 import pytest
 
 from flightsim.errors import FlightError
-from flightsim.plan_folder import read_plan_folder, stale_flight
+from flightsim.plan_folder import read_plan_folder
 from tests.flightsim.replay_fixtures import make_plan_folder
 
 
@@ -17,16 +17,16 @@ def test_a_flight_of_another_plan_is_left_out_of_the_replay(tmp_path):
     flight = json.loads((d / "flight.json").read_text())
     flight["plan_sha256"] = hashlib.sha256((d / "plan.json").read_bytes()).hexdigest()  # as the engines write it
     (d / "flight.json").write_text(json.dumps(flight))
-    assert stale_flight(d) is None and read_plan_folder(d).trajectories
+    assert read_plan_folder(d).stale_flight is None and read_plan_folder(d).trajectories
     plan = json.loads((d / "plan.json").read_text())
     plan["arrival_time_s"] = plan["arrival_time_s"] + 1.0  # planned again: another plan.json
     (d / "plan.json").write_text(json.dumps(plan))
     folder = read_plan_folder(d)
     assert folder.flight is None and folder.trajectories == {}
-    assert "flown from another plan.json" in folder.stale_flight and folder.stale_flight == stale_flight(d)
+    assert "flown from another plan.json" in folder.stale_flight
     del flight["plan_sha256"]  # a flight.json from before the key: taken as it is
     (d / "flight.json").write_text(json.dumps(flight))
-    assert stale_flight(d) is None and read_plan_folder(d).flight is not None
+    assert read_plan_folder(d).stale_flight is None and read_plan_folder(d).flight is not None
 
 
 def _edited(tmp_path, name: str, edit):
@@ -83,5 +83,4 @@ def test_a_trajectory_flight_json_was_not_written_with_leaves_the_flight_out(tmp
     mixed = read_plan_folder(d)
     assert mixed.flight is None and mixed.trajectories == {}
     assert "UAV2.trajectory.csv is not the file" in mixed.stale_flight and "\n" not in mixed.stale_flight
-    assert stale_flight(d) == mixed.stale_flight
     assert np.isfinite(mixed.waypoints_m["UAV1"]).all()  # the plan is still shown

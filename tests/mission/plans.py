@@ -12,6 +12,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
 
+from planner.plan_file import PLAN_VERSION
 from planner.scenario import Origin, Profile, Scenario, Terrain, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -112,13 +113,13 @@ def write_plan_dir(
                 "violations": {},
                 "speed_mps": speed,
                 "window_s": [length / prof[name].max_mps, length / prof[name].min_mps],
-                "best_fitness_per_iteration": [1.0],
+                "best_objective_per_iteration": [1.0],
                 "coordination_per_iteration": [1.0],
             }
         )
     plan = {
         "format": "cmpio-plan",
-        "version": 1,
+        "version": PLAN_VERSION,
         "scenario": scenario.name,
         "algorithm": "cm-pio",
         "seed": 1,

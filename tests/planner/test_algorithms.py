@@ -109,7 +109,7 @@ def test_cm_pio_finds_feasible_paths_on_the_paper_scenario(paper):
     for u in r.uavs:
         direct = np.linalg.norm(u.waypoints_m[-1] - u.waypoints_m[0])
         assert direct <= u.length_m < 1.25 * direct
-        hist = np.array(u.best_fitness_per_iteration)
+        hist = np.array(u.best_objective_per_iteration)
         assert (np.diff(hist) <= 1e-9).all()  # elitist: the best never gets worse
     assert r.evaluations > 0
 
