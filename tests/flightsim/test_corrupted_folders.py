@@ -22,6 +22,7 @@ from mission.export import export_missions
 from mission.items import MissionError
 from mission.reader import plan_digest, read_schedule
 from planner.scenario import load_scenario
+from tests.cli.in_process import run_cmpio
 from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
 
 HOSTILE = st.one_of(
@@ -153,33 +154,7 @@ def _snapshot(folder: Path) -> dict:
 
 
 def _cmpio(argv: list[str], seconds: int) -> tuple[int, str]:
-    """Run the command line in-process: (exit status, stderr); pytest.fail if it hangs."""
-    import contextlib
-    import io
-    import sys
-
-    from cmpio.cli import main
-
-    err = io.StringIO()
-    old_argv = sys.argv
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(seconds)
-    try:
-        sys.argv = ["cmpio", *argv]
-        with (
-            contextlib.redirect_stderr(err),
-            contextlib.redirect_stdout(io.StringIO()),
-            pytest.raises(SystemExit) as done,
-        ):
-            main()
-            sys.exit(0)
-    except _Hang:
-        pytest.fail(f"cmpio {' '.join(argv)} hung")
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
-        sys.argv = old_argv
-    return done.value.code or 0, err.getvalue()
+    return run_cmpio(argv, seconds)
 
 
 def _exit_2_leaves_the_folder(folder: Path, before: dict, status: int, err: str, what: str) -> None:
