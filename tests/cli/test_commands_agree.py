@@ -58,3 +58,28 @@ def test_every_command_gives_the_same_answer_to_a_damaged_plan(exported, tmp_pat
     assert fragment in lines["mission"] and str(folder / "plan.json") in lines["mission"]
     after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name != ".cmpio.lock"}
     assert after == before
+
+
+SCHEDULE_CASES = {
+    "nan": (lambda t: t.replace('"legs": ', '"legs": NaN, "x": ', 1), "NaN is not allowed"),
+    "legs": (_edit(lambda o: o.update(legs=5)), "legs: wrong type int"),
+    "deep": (lambda t: "[" * 100_000 + "]" * 100_000, "nested too deeply"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SCHEDULE_CASES))
+def test_both_flight_engines_give_the_same_answer_to_a_damaged_schedule(exported, tmp_path, case):
+    """The schedules' one reader (mission/reader.py) serves both engines: the same line before either
+    flies (/bin/true stands in for ArduPlane: the schedules are read before it would start)."""
+    damage, fragment = SCHEDULE_CASES[case]
+    folder = tmp_path / "run"
+    shutil.copytree(exported, folder)
+    sched = folder / "UAV2.schedule.json"
+    sched.write_text(damage(sched.read_text()))
+    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name != ".cmpio.lock"}
+    jsbsim = one_line_error(cmpio("fly", folder))
+    sitl = one_line_error(cmpio("fly", folder, "--engine", "ardupilot", "--ardupilot", "/bin/true"))
+    assert jsbsim == sitl, (jsbsim, sitl)
+    assert fragment in jsbsim and str(sched) in jsbsim
+    after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name != ".cmpio.lock"}
+    assert after == before

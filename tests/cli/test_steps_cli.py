@@ -149,3 +149,21 @@ def test_a_scheduler_that_cannot_be_reached_is_a_one_line_error_before_anything_
     line = one_line_error(cmpio("fly", out, "--engine", "ardupilot", "--scheduler", "tcp://127.0.0.1:9"))
     assert "--scheduler are for the JSBSim engine" in line
     assert _folder_bytes(out) == before
+
+
+def test_plan_convergence_writes_what_the_replay_draws_convergence_png_from(tmp_path):
+    """Issue 15: convergence.png silently appeared only after `cmpio run`."""
+    from tests.cli.test_plan_cli import small
+
+    scenario = small(tmp_path)
+    plain, conv = tmp_path / "plain", tmp_path / "conv"
+    assert cmpio("plan", scenario, "--out", plain).returncode == 0
+    res = cmpio("replay", plain)
+    assert res.returncode == 0 and "no convergence.png" in res.stdout and "--convergence" in res.stdout
+    res = cmpio("plan", scenario, "--out", conv, "--convergence")
+    assert res.returncode == 0 and f"convergence: {conv / 'convergence.json'}" in res.stdout, res.stdout
+    res = cmpio("replay", conv)
+    assert res.returncode == 0 and (conv / "figures" / "convergence.png").exists()
+    assert "no convergence.png" not in res.stdout
+    manifest = json.loads((conv / "manifest.json").read_text())
+    assert list(manifest["steps"]["convergence"]["outputs"]) == ["convergence.json"]

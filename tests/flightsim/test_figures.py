@@ -97,3 +97,21 @@ def test_many_uavs_put_the_legend_beside_the_axes(plan_folder: Path):
 
     fig = flight_profile_figure(dataclasses.replace(folder, trajectories=many, waypoints_m=wps))
     assert fig.axes[0].get_legend() is None and len(fig.legends) == 1
+
+
+def test_an_infeasible_plan_says_so_in_every_figure(tmp_path: Path, plan_only_folder: Path) -> None:
+    import json
+    import shutil
+
+    from flightsim.figures import map_figure, view3d_figure
+    from flightsim.plan_folder import read_plan_folder
+
+    folder = tmp_path / "infeasible"
+    shutil.copytree(plan_only_folder, folder)
+    plan = json.loads((folder / "plan.json").read_text())
+    plan["feasible"] = False
+    (folder / "plan.json").write_text(json.dumps(plan))
+    read = read_plan_folder(folder)
+    for make in (map_figure, view3d_figure):
+        assert "INFEASIBLE PLAN" in make(read).axes[0].get_title()
+    assert "INFEASIBLE" not in map_figure(read_plan_folder(plan_only_folder)).axes[0].get_title()

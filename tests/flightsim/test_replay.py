@@ -248,3 +248,19 @@ def test_an_absurd_but_finite_coordinate_in_the_plan_is_refused(tmp_path: Path, 
     (folder / "plan.json").write_text(json.dumps(plan))
     with pytest.raises(FlightError, match=r"uavs\[0\]\.waypoints_m\[1\]: a coordinate of 1e\+308 m; allowed within"):
         write_replay(folder)
+
+
+def test_an_infeasible_plan_says_so_in_the_replay(tmp_path: Path, plan_only_folder: Path) -> None:
+    """Issue 15: a replay of an infeasible plan looked like any other."""
+    folder = tmp_path / "infeasible"
+    shutil.copytree(plan_only_folder, folder)
+    plan = json.loads((folder / "plan.json").read_text())
+    plan.update(feasible=False, reasons=["UAV2: its target is unreachable under the ceiling"])
+    (folder / "plan.json").write_text(json.dumps(plan))
+    store = RrdReader(write_replay(folder)).store()
+    text, _ = rows(store, "/events/plan", "TextLog:text", static=True)
+    level, _ = rows(store, "/events/plan", "TextLog:level", static=True)
+    assert text == [["INFEASIBLE PLAN, not for flight: UAV2: its target is unreachable under the ceiling"]]
+    assert level == [["ERROR"]]
+    feasible = RrdReader(write_replay(plan_only_folder)).store()
+    assert rows(feasible, "/events/plan", "TextLog:text", static=True)[0] == []
