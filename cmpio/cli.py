@@ -225,7 +225,7 @@ def do_missions(
 
 ALT_FRAMES = click.Choice(["relative", "amsl"])
 FIRMWARES = click.Choice(["ardupilot", "px4"])
-ALGORITHMS = click.Choice(["cm-pio", "pio"])
+ALGORITHMS = click.Choice(["cm-pio", "pio", "route+cm-pio", "route+pio", "route+cma", "cma"])
 
 # Options shared by several commands.
 SCENARIO_ARG = click.argument("scenario", type=click.Path(path_type=Path))
@@ -242,7 +242,8 @@ ALGORITHM_OPT = click.option(
     default="cm-pio",
     show_default=True,
     type=ALGORITHMS,
-    help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO.",
+    help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO; route+... starts from a grid "
+    "route per UAV; cma is CMA-ES refinement (route+cma: the shortest paths in the README's benchmarks).",
 )
 ALLOW_INFEASIBLE_OPT = click.option(
     "--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan."

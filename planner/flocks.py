@@ -43,9 +43,26 @@ class IndependentFlocks:
     def set_reference(self, elite_X: np.ndarray) -> None:
         pass
 
+    # Seeded variants (planner/route.py): per flock a route position that replaces the first pigeon,
+    # and SEED_SHARE of the flock drawn around it (SEED_SPREAD of the search box); the rest random.
+    seed_positions: list[np.ndarray | None] | None = None
+    SEED_SHARE = 0.2
+    SEED_SPREAD = 0.03
+
     def initial(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """Step 3: (F, n, D) random starting positions."""
-        return np.stack([e.random_positions(rng, n) for e in self.encodings])
+        """Step 3: (F, n, D) random starting positions (a seeded variant: some around the route)."""
+        X = np.stack([e.random_positions(rng, n) for e in self.encodings])
+        if self.seed_positions is None:
+            return X
+        n_near = max(0, min(n - 1, round(self.SEED_SHARE * n) - 1))
+        for f, pos in enumerate(self.seed_positions):
+            if pos is None:
+                continue
+            width = self.upper[f] - self.lower[f]
+            near = pos + rng.normal(0.0, 1.0, size=(n_near, pos.size)) * self.SEED_SPREAD * width
+            X[f, 0] = pos
+            X[f, 1 : 1 + n_near] = np.clip(near, self.lower[f], self.upper[f])
+        return X
 
     def decode(self, X: np.ndarray) -> np.ndarray:
         """(F, M, D) -> waypoints (F, M, n_wp, 3)."""

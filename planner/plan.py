@@ -125,6 +125,10 @@ def seed_generator(seed: int, stream: int = 0) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
 
 
+ROUTE_PREFIX = "route+"  # a seeded variant: the route stage seeds the flocks (planner/route.py)
+CMA = "cma"  # CMA-ES refinement (planner/cmaes.py), from the route with route+cma
+
+
 def plan_scenario(
     scenario: Scenario,
     algorithm: str = "cm-pio",
@@ -132,11 +136,27 @@ def plan_scenario(
     cooperative: bool = True,
     callback: Callable[[int, int], None] | None = None,
 ) -> PlanResult:
-    if algorithm not in ALGORITHMS + ABLATIONS:
-        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+    base = algorithm.removeprefix(ROUTE_PREFIX)
+    if base not in ALGORITHMS + ABLATIONS + (CMA,):
+        choices = [*ALGORITHMS, CMA, *(ROUTE_PREFIX + a for a in (*ALGORITHMS, CMA))]
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(choices)}")
     problems, encodings = build_problems(scenario)
     flocks = CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
-    result = minimize(flocks, algorithm, scenario.algorithm, seed_generator(seed), callback)
+    rng = seed_generator(seed)
+    seeds = None
+    if algorithm.startswith(ROUTE_PREFIX):
+        from planner.route import route_position
+
+        seeds = [route_position(p, e) for p, e in zip(problems, encodings, strict=True)]
+        flocks.seed_positions = seeds
+    if base == CMA:
+        from planner.cmaes import SIGMA0, SIGMA0_RANDOM, refine
+
+        start = flocks.initial(rng, 1)[:, 0]  # the route where there is one, else a random position
+        sigma0 = SIGMA0 if seeds is not None and all(s is not None for s in seeds) else SIGMA0_RANDOM
+        result = refine(flocks, start, rng, sigma0, callback=callback)
+    else:
+        result = minimize(flocks, base, scenario.algorithm, rng, callback)
     waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
     return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
 

@@ -1,0 +1,87 @@
+"""CMA-ES refinement on the planner's encoding, cost and cooperative penalties (the `cma` package).
+
+One CMA-ES per flock (per UAV), in the flock's search box scaled to [0, 1]^D. Every generation all
+flocks ask for their candidates, which are evaluated in one call of the flock problem (the same
+objective as PIO/CM-PIO: each path's cost and constraint penalties, plus the cooperative penalties
+against the other flocks' current best paths), and told their objectives. As in planner/optimizer.py
+the elites (each flock's best so far) are rescored every generation against the current reference,
+and a candidate better than its flock's elite replaces it.
+
+Why CMA-ES after the route stage: the route has found the corridor; what is left is a smooth local
+problem of 18 coordinates per UAV (turn, climb and clearance limits, separation and timing), which a
+covariance-adapting evolution strategy solves in far fewer evaluations than a flock. `cma` is the
+reference implementation by its author (N. Hansen), maintained on PyPI.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import cma
+import numpy as np
+
+from planner.optimizer import FlockProblem, OptimizeResult
+
+GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
+SIGMA0 = 0.05  # initial step size, as a fraction of each coordinate's box width (the route is close)
+SIGMA0_RANDOM = 0.3  # the same from a random start
+
+
+def refine(
+    problem: FlockProblem,
+    x0: np.ndarray,
+    rng: np.random.Generator,
+    sigma0: float = SIGMA0,
+    generations: int = GENERATIONS,
+    callback: Callable[[int, int], None] | None = None,
+) -> OptimizeResult:
+    """CMA-ES from x0 (F, D) for every flock; the best position per flock and its history."""
+    lower, upper = problem.lower, problem.upper
+    F = lower.shape[0]
+    width = np.where(upper > lower, upper - lower, 1.0)
+
+    def to_box(z: np.ndarray, f: int) -> np.ndarray:
+        return lower[f] + np.clip(z, 0.0, 1.0) * width[f]
+
+    strategies = [
+        cma.CMAEvolutionStrategy(
+            np.clip((x0[f] - lower[f]) / width[f], 0.0, 1.0),
+            sigma0,
+            {"bounds": [0.0, 1.0], "seed": int(rng.integers(1, 2**31 - 1)), "verbose": -9, "maxiter": generations},
+        )
+        for f in range(F)
+    ]
+    elite_X = np.clip(x0, lower, upper)  # the start itself (not through the [0, 1] scaling)
+    problem.set_reference(elite_X)
+    e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
+    evaluations = F
+    best_hist = np.empty((F, generations))
+    coop_hist = np.empty((F, generations))
+    for g in range(generations):
+        asked = [s.ask() for s in strategies]
+        lam = min(len(a) for a in asked)
+        X = np.stack([np.stack([to_box(np.asarray(z), f) for z in asked[f][:lam]]) for f in range(F)])
+        o, c = problem.evaluate(np.concatenate([X, elite_X[:, None, :]], axis=1))
+        evaluations += F * (lam + 1)
+        obj, fco, e_obj, e_fco = o[:, :-1], c[:, :-1], o[:, -1], c[:, -1]
+        for f, s in enumerate(strategies):
+            s.tell(asked[f][:lam], obj[f].tolist())
+        best = np.argmin(obj, axis=1)
+        better = obj[np.arange(F), best] < e_obj
+        elite_X = np.where(better[:, None], X[np.arange(F), best], elite_X)
+        best_hist[:, g] = np.where(better, obj[np.arange(F), best], e_obj)
+        coop_hist[:, g] = np.where(better, fco[np.arange(F), best], e_fco)
+        problem.set_reference(elite_X)
+        if callback:
+            callback(g + 1, generations)
+    problem.set_reference(elite_X)
+    e_obj, _ = problem.evaluate(elite_X[:, None, :])
+    evaluations += F
+    return OptimizeResult(
+        X=elite_X,
+        objective=e_obj[:, 0],
+        best_objective_per_iteration=best_hist,
+        coordination_per_iteration=coop_hist,
+        evaluations=evaluations,
+        iterations=generations,
+    )
