@@ -100,6 +100,7 @@ def test_a_full_disk_while_planning_over_an_earlier_run_leaves_that_run_whole(tm
     assert hashes == before
 
 
+@pytest.mark.slow
 def test_a_full_disk_during_the_replay_loses_nothing_and_does_not_hang(tmp_path):
     """The folder holds a plan and its missions; the replay (several MB) cannot fit: exit 2, one line
     naming replay.rrd or a figure, every file that was there before unchanged."""

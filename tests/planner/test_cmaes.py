@@ -28,6 +28,7 @@ def test_independent_refinement_only_improves_and_is_reproducible():
     assert a.evaluations == 3 * (1 + 25 * (12 + 1) + 1)  # cma's 12 candidates + the elite, per generation
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["plateau_3uav", "narrow_passage"])
 def test_route_cma_plans_feasible_sets_shorter_than_cm_pio(name):
     scenario = load_scenario(ROOT / "scenarios" / f"{name}.toml")
@@ -43,3 +44,9 @@ def test_route_cma_plans_feasible_sets_shorter_than_cm_pio(name):
 def test_an_unknown_algorithm_names_the_choices():
     with pytest.raises(ValueError, match="route\\+cma"):
         plan_scenario(load_scenario(PAPER), "route+pso", 1)
+
+
+def test_route_cma_plans_a_feasible_cooperative_set_of_the_paper_scenario():
+    r = plan_scenario(load_scenario(PAPER), "route+cma", 2)
+    assert r.feasible, r.reasons
+    assert 79.0 < sum(u.length_m for u in r.uavs) / 1000 < 80.0  # the Theta* sum is 79.07 km
