@@ -120,3 +120,13 @@ def test_impossible_scenario_exits_3_and_records_reasons(tmp_path):
     assert any("UAV1 and UAV2" in r and "d = 100 m" in r for r in plan["reasons"])
     assert not list((tmp_path / "o").glob("*.waypoints"))
     assert "no mission files written" in res.stdout
+
+
+def test_route_cma_from_the_command_line(tmp_path):
+    res = cmpio("plan", PAPER, "--out", tmp_path / "o", "--algorithm", "route+cma")
+    assert res.returncode == 0, res.stderr
+    plan = json.loads((tmp_path / "o" / "plan.json").read_text())
+    assert plan["algorithm"] == "route+cma" and plan["feasible"]
+    assert (tmp_path / "o" / "UAV1.waypoints").exists()
+    line = one_line_error(cmpio("plan", PAPER, "--out", tmp_path / "p", "--algorithm", "route+pso"))
+    assert "--algorithm" in line and "route+cma" in line
