@@ -66,7 +66,8 @@ def data_mutation(draw) -> bytes:
                 table[draw(st.text(min_size=1, max_size=6))] = draw(HOSTILE_VALUES)
             break
     if draw(st.integers(0, 4)) == 0:  # a path-like name for the scenario or a UAV
-        target = raw if draw(st.booleans()) or not isinstance(raw.get("uavs"), list) else raw["uavs"][0]
+        uavs = raw.get("uavs")
+        target = raw if draw(st.booleans()) or not (isinstance(uavs, list) and uavs) else uavs[0]
         if isinstance(target, dict):
             target["name"] = draw(st.sampled_from(PATH_NAMES))
     return tomli_w.dumps(raw).encode("utf-8")
