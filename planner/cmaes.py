@@ -20,7 +20,7 @@ from collections.abc import Callable
 import cma
 import numpy as np
 
-from planner.optimizer import FlockProblem, OptimizeResult
+from planner.optimizer import FlockProblem, OptimizeResult, final_result
 
 GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
 SIGMA0 = 0.05  # initial step size, as a fraction of each coordinate's box width (the route is close)
@@ -74,14 +74,4 @@ def refine(
         problem.set_reference(elite_X)
         if callback:
             callback(g + 1, generations)
-    problem.set_reference(elite_X)
-    e_obj, _ = problem.evaluate(elite_X[:, None, :])
-    evaluations += F
-    return OptimizeResult(
-        X=elite_X,
-        objective=e_obj[:, 0],
-        best_objective_per_iteration=best_hist,
-        coordination_per_iteration=coop_hist,
-        evaluations=evaluations,
-        iterations=generations,
-    )
+    return final_result(problem, elite_X, best_hist, coop_hist, evaluations, generations)

@@ -136,14 +136,25 @@ def minimize(
         if callback:
             callback(it, total)
 
+    return final_result(problem, elite_X, best_hist, coop_hist, evaluations, total)
+
+
+def final_result(
+    problem: FlockProblem,
+    elite_X: np.ndarray,
+    best_hist: np.ndarray,
+    coop_hist: np.ndarray,
+    evaluations: int,
+    iterations: int,
+) -> OptimizeResult:
+    """The elites scored once more against each other (the final reference), as the result."""
     problem.set_reference(elite_X)
     e_obj, _ = problem.evaluate(elite_X[:, None, :])
-    evaluations += F
     return OptimizeResult(
         X=elite_X,
         objective=e_obj[:, 0],
         best_objective_per_iteration=best_hist,
         coordination_per_iteration=coop_hist,
-        evaluations=evaluations,
-        iterations=total,
+        evaluations=evaluations + elite_X.shape[0],
+        iterations=iterations,
     )

@@ -46,17 +46,20 @@ class _Grid:
         self.xs = np.linspace(0.0, sp.x_max_m, self.nx)
         self.ys = np.linspace(0.0, sp.y_max_m, self.ny)
         gx, gy = np.meshgrid(self.xs, self.ys, indexing="ij")  # (nx, ny)
-        self.floor = problem.floor_m(gx.ravel(), gy.ravel()).reshape(gx.shape)
-        blocked = self.floor > enc.z_max_m
+        blocked = problem.floor_m(gx.ravel(), gy.ravel()).reshape(gx.shape) > enc.z_max_m
         for c, r in zip(problem.zone_centres_m, problem.zone_keepout_m, strict=True):
             blocked |= np.hypot(gx - c[0], gy - c[1]) < r
         self.blocked = blocked
-        self.problem = problem
+
+    def cells(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest node (i, j) of every point of `pts` (n, 2)."""
+        i = np.clip(np.rint(pts[:, 0] / (self.xs[1] - self.xs[0])).astype(int), 0, self.nx - 1)
+        j = np.clip(np.rint(pts[:, 1] / (self.ys[1] - self.ys[0])).astype(int), 0, self.ny - 1)
+        return i, j
 
     def index(self, xy: np.ndarray) -> tuple[int, int]:
-        i = int(np.clip(np.rint(xy[0] / (self.xs[1] - self.xs[0])), 0, self.nx - 1))
-        j = int(np.clip(np.rint(xy[1] / (self.ys[1] - self.ys[0])), 0, self.ny - 1))
-        return i, j
+        i, j = self.cells(np.asarray(xy, dtype=float)[None, :2])
+        return int(i[0]), int(j[0])
 
     def point(self, k: int) -> np.ndarray:
         i, j = divmod(k, self.ny)
@@ -81,12 +84,14 @@ class _Grid:
         return coo_matrix((np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n))
 
     def segment_free(self, p: np.ndarray, q: np.ndarray) -> bool:
-        n = max(2, int(np.ceil(np.hypot(*(q - p)) / (0.25 * self.cell_m))) + 1)
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        pts = p + t * (q - p)
-        i = np.clip(np.rint(pts[:, 0] / (self.xs[1] - self.xs[0])).astype(int), 0, self.nx - 1)
-        j = np.clip(np.rint(pts[:, 1] / (self.ys[1] - self.ys[0])).astype(int), 0, self.ny - 1)
+        i, j = self.cells(_samples(p, q, self.cell_m))
         return not bool(self.blocked[i, j].any())
+
+
+def _samples(p: np.ndarray, q: np.ndarray, cell_m: float) -> np.ndarray:
+    """Points from p to q (both included) at most a quarter cell apart, (n, 2)."""
+    n = max(2, int(np.ceil(np.hypot(*(q - p)) / (0.25 * cell_m))) + 1)
+    return p + np.linspace(0.0, 1.0, n)[:, None] * (q - p)
 
 
 def _pull(grid: _Grid, pts: np.ndarray) -> np.ndarray:
@@ -170,9 +175,7 @@ def route_position(problem: PathProblem, enc: Encoding, cell_m: float = DEFAULT_
     # Heights: the highest floor along each waypoint's two legs, sampled every quarter cell.
     leg_max = []
     for p, q in itertools.pairwise(xy):
-        n = max(2, int(np.ceil(np.hypot(*(q - p)) / (0.25 * cell_m))) + 1)
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        pts = p + t * (q - p)
+        pts = _samples(p, q, cell_m)
         leg_max.append(float(problem.floor_m(pts[:, 0], pts[:, 1]).max()))
     z = np.maximum(np.array(leg_max[:-1]), np.array(leg_max[1:]))  # per free waypoint
     z = _slope_limited(z, xy, enc, problem)

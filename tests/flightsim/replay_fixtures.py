@@ -15,31 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flightsim.outputs import TRAJECTORY_COLUMNS
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.scenario import Scenario, load_scenario
 from planner.terrain import terrain_height_m
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER_SCENARIO = REPO / "scenarios" / "plateau_3uav_paper.toml"
-COLUMNS = (
-    "t_s",
-    "x_m",
-    "y_m",
-    "z_m",
-    "lat_deg",
-    "lon_deg",
-    "alt_msl_m",
-    "roll_deg",
-    "pitch_deg",
-    "yaw_deg",
-    "airspeed_mps",
-    "groundspeed_mps",
-    "wind_east_mps",
-    "wind_north_mps",
-    "wind_up_mps",
-    "wp_seq",
-    "height_above_terrain_m",
-)
+COLUMNS = TRAJECTORY_COLUMNS  # the synthetic CSVs are written in the flight step's format
 EARTH_RADIUS_M = 6_371_000.0
 RATE_HZ = 10.0
 # Lateral bow of each synthetic path (m, to the left of the start-target line), so the paths differ.
