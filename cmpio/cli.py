@@ -19,8 +19,8 @@ import click
 
 from flightsim.errors import FlightError
 from mission.items import MissionError
-from planner.atomic import json_bytes as _json_bytes
-from planner.atomic import write_json_atomic, write_many_atomic
+from planner.atomic import json_bytes, write_json_atomic, write_many_atomic
+from planner.optimizer import PLANNERS
 from planner.run_manifest import record_step, step_outputs
 from planner.scenario import ScenarioError, load_scenario
 
@@ -130,12 +130,13 @@ def _record(out: Path, step: str, outputs, inputs) -> None:
 
 def _mission_inputs(out: Path) -> list[str]:
     """What a flight is made from: the plan and the missions of its UAVs."""
+    from flightsim.plan_inputs import INPUT_SUFFIXES
     from planner.plan_file import read_plan_file
 
     missions = step_outputs(out, "mission")
     if not missions:  # a folder from before manifests: the mission files of the plan's UAVs
         names = [u["name"] for u in read_plan_file(out / "plan.json", FlightError)["uavs"]]
-        missions = [f"{n}{s}" for n in names for s in (".waypoints", ".plan", ".schedule.json", ".parm")]
+        missions = [f"{n}{s}" for n in names for s in INPUT_SUFFIXES]
     return [*PLAN_FILES, *missions]
 
 
@@ -171,8 +172,8 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     write_many_atomic(
         [
             (out / "scenario.toml", scenario_bytes),
-            (out / "timing.json", _json_bytes(timing)),
-            (out / "plan.json", _json_bytes(plan)),
+            (out / "timing.json", json_bytes(timing)),
+            (out / "plan.json", json_bytes(plan)),
         ]
     )
     _record(out, "plan", [*PLAN_FILES, "timing.json"], [])
@@ -225,7 +226,7 @@ def do_missions(
 
 ALT_FRAMES = click.Choice(["relative", "amsl"])
 FIRMWARES = click.Choice(["ardupilot", "px4"])
-ALGORITHMS = click.Choice(["cm-pio", "pio", "route+cm-pio", "route+pio", "route+cma", "cma"])
+ALGORITHMS = click.Choice(list(PLANNERS))
 
 # Options shared by several commands.
 SCENARIO_ARG = click.argument("scenario", type=click.Path(path_type=Path))

@@ -20,6 +20,11 @@ from planner import cauchy, pio
 from planner.scenario import Algorithm
 
 ALGORITHMS = ("cm-pio", "pio")
+# What `cmpio plan --algorithm` offers (planner/plan.py runs them): the flock algorithms, CMA-ES
+# (planner/cmaes.py), and each seeded by the route stage (planner/route.py).
+ROUTE_PREFIX = "route+"
+CMA = "cma"
+PLANNERS = (*ALGORITHMS, *(ROUTE_PREFIX + a for a in ALGORITHMS), ROUTE_PREFIX + CMA, CMA)
 # Ablations of CM-PIO: the Cauchy mutation in one stage only (the other stage as in plain PIO).
 ABLATIONS = ("cm-pio-mc", "cm-pio-lm")
 _CAUCHY_MAP_COMPASS = {"cm-pio", "cm-pio-mc"}

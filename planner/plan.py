@@ -16,7 +16,7 @@ from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
-from planner.optimizer import ABLATIONS, ALGORITHMS, minimize
+from planner.optimizer import ABLATIONS, CMA, PLANNERS, ROUTE_PREFIX, minimize
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
 from planner.scenario import Scenario
@@ -125,10 +125,6 @@ def seed_generator(seed: int, stream: int = 0) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
 
 
-ROUTE_PREFIX = "route+"  # a seeded variant: the route stage seeds the flocks (planner/route.py)
-CMA = "cma"  # CMA-ES refinement (planner/cmaes.py), from the route with route+cma
-
-
 def plan_scenario(
     scenario: Scenario,
     algorithm: str = "cm-pio",
@@ -137,9 +133,8 @@ def plan_scenario(
     callback: Callable[[int, int], None] | None = None,
 ) -> PlanResult:
     base = algorithm.removeprefix(ROUTE_PREFIX)
-    if base not in ALGORITHMS + ABLATIONS + (CMA,):
-        choices = [*ALGORITHMS, CMA, *(ROUTE_PREFIX + a for a in (*ALGORITHMS, CMA))]
-        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(choices)}")
+    if algorithm not in PLANNERS + ABLATIONS:
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(PLANNERS)}")
     problems, encodings = build_problems(scenario)
     flocks = CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
     rng = seed_generator(seed)
