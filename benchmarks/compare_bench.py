@@ -24,12 +24,16 @@ parameters (50 + 100 * (2 * 50 + 1) + 50 * (50 + 1) + 1 = 12 702 per UAV). Algor
 - `cm-pio-mc`, `cm-pio-lm`: the ablations, Nc1max raised to the budget in the same way.
 - `pso`: planner/baselines/pso.py, 50 particles, budget // 50 - 1 iterations.
 - `de`: planner/baselines/de.py (scipy), 50 vectors, budget // 50 - 1 generations.
+- `route+cma`: the product's default planner (planner/route.py, then planner/cmaes.py), on its own budget
+  (about 1 000 evaluations per UAV, 1/12 of CM-PIO's): its start is the route, not the Step-3 flock.
+- `cma`: CMA-ES alone, from the Step-3 flock's first position (same first draws), wider initial step.
 
 Per run and scenario: the summed objective over UAVs (equal to the eq 16 fitness when every path is
 feasible; an infeasible path adds the penalty), the length ratio sum(L) / sum(L_shortest) and per UAV
 L / L_shortest, wall time of the optimizer (problems built beforehand) and evaluations per second.
-Paired test: Wilcoxon signed-rank (two-sided) of CM-PIO against each other algorithm on the summed
-objective, paired by seed (same initial flock), Holm-corrected over the comparisons of one scenario.
+Paired test: Wilcoxon signed-rank (two-sided) of CM-PIO, and of route+cma, against each other algorithm on
+the summed objective, paired by seed (same initial flock), Holm-corrected over the comparisons of one
+scenario and reference.
 """
 
 from __future__ import annotations
@@ -46,7 +50,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-ALGORITHMS = ("cm-pio", "pio", "pio-table4", "cm-pio-mc", "cm-pio-lm", "pso", "de")
+ALGORITHMS = ("cm-pio", "pio", "pio-table4", "cm-pio-mc", "cm-pio-lm", "pso", "de", "route+cma", "cma")
+# Algorithms that run on their own, smaller budget (planner/cmaes.py's generations), not CM-PIO's.
+OWN_BUDGET = ("route+cma", "cma")
+# Each algorithm here is tested against every other one of the scenario (Wilcoxon, Holm).
+REFERENCES = ("cm-pio", "route+cma")
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 CURVE = np.linspace(0.02, 1.0, 50)
 _CACHE: dict[str, tuple] = {}
@@ -149,6 +157,26 @@ def shortest_job(args, texts: dict[str, str] | None = None):
     }
 
 
+def _cma_job(algorithm, problems, encodings, flocks, rng):
+    """CMA-ES as `plan_scenario` runs it, independent: from the route (route+cma) or from the Step-3
+    flock's first position (cma). Returns the result and the evaluations per flock after each generation."""
+    from planner import cmaes
+    from planner.route import route_position
+
+    if algorithm == "route+cma":
+        flocks.seed_positions = [route_position(p, e) for p, e in zip(problems, encodings, strict=True)]
+        sigma0 = cmaes.SIGMA0 if all(x is not None for x in flocks.seed_positions) else cmaes.SIGMA0_RANDOM
+    else:
+        flocks.seed_positions, sigma0 = None, cmaes.SIGMA0_RANDOM
+    try:
+        start = flocks.initial(rng, 1)[:, 0]
+        r = cmaes.refine(flocks, start, rng, sigma0)
+    finally:
+        flocks.seed_positions = None  # the flocks are cached per worker and shared with the other algorithms
+    per_generation = (r.evaluations // len(problems) - 2) // r.iterations  # lambda + 1 (elite rescore)
+    return r, 1 + per_generation * np.arange(1, r.iterations + 1)
+
+
 def run_job(args, texts: dict[str, str] | None = None):
     from planner.baselines.de import minimize_de
     from planner.baselines.pso import minimize_pso
@@ -161,7 +189,9 @@ def run_job(args, texts: dict[str, str] | None = None):
     M = s.algorithm.population
     rng = seed_generator(seed)
     t0 = time.perf_counter()
-    if algorithm == "pso":
+    if algorithm in OWN_BUDGET:
+        r, schedule = _cma_job(algorithm, problems, encodings, flocks, rng)
+    elif algorithm == "pso":
         r = minimize_pso(flocks, budget, rng)
         schedule = r.evaluations_per_iteration
     elif algorithm == "de":
@@ -236,9 +266,43 @@ def fmt_med(values, scale=1.0, nd=1) -> str:
     return f"{med:.{nd}f} | {q3 - q1:.{nd}f} | {v.min():.{nd}f}"
 
 
-def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorithms: list[str]) -> str:
+def _paired_table(name: str, ref_alg: str, sub: dict, checks: list[str]) -> list[str]:
+    """Wilcoxon signed-rank (two-sided) of `ref_alg` against every other algorithm on the summed
+    objective, paired by seed, Holm-corrected over the rows."""
     from scipy.stats import wilcoxon
 
+    ref = {r["seed"]: sum(u["objective"] for u in r["uavs"]) for r in sub[ref_alg]}
+    tests = []
+    for a, rs in sub.items():
+        if a == ref_alg:
+            continue
+        other = {r["seed"]: sum(u["objective"] for u in r["uavs"]) for r in rs}
+        seeds = sorted(set(ref) & set(other))
+        d = np.array([other[k] - ref[k] for k in seeds])  # > 0: the reference is better
+        if np.all(d == 0):
+            w, p = float("nan"), 1.0
+        else:
+            res = wilcoxon([other[k] for k in seeds], [ref[k] for k in seeds])
+            w, p = float(res.statistic), float(res.pvalue)
+        tests.append((a, len(seeds), float(np.median(d)), int((d > 0).sum()), w, p))
+    adj = holm([t[5] for t in tests])
+    R = "CM-PIO" if ref_alg == "cm-pio" else ref_alg
+    out = [
+        f"\nPaired Wilcoxon signed-rank test (two-sided), {R} against each algorithm on the summed "
+        f"objective, paired by seed; Holm-corrected over the rows. Difference = other - {R} "
+        f"(> 0: {R} better).\n",
+        f"| {R} vs | pairs | median difference | {R} better in | W | p | p (Holm) | verdict |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (a, n, md, wins, w, p), pa in zip(tests, adj, strict=True):
+        verdict = (f"{R} better" if md > 0 else f"{R} worse") if pa < 0.05 else "no significant difference"
+        out.append(f"| {a} | {n} | {md:.2f} | {wins}/{n} | {w:.0f} | {p:.2g} | {pa:.2g} | {verdict} |")
+        if ref_alg == "route+cma" or (name.startswith("plateau") and a in ("pio", "pio-table4", "pso", "de")):
+            checks.append(f"- {name}: {R} vs {a}: median difference {md:.2f}, Holm p = {pa:.2g} ({verdict})")
+    return out
+
+
+def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorithms: list[str]) -> str:
     out = []
     checks = []
     for name in scenarios:
@@ -254,7 +318,8 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
         out.append(f"\n## {name}\n")
         out.append(
             f"{n_seeds} seeds per algorithm, independent planning, budget {budget} fitness evaluations per UAV "
-            f"(CM-PIO's). Objective summed over the {len(sp)} UAVs (= eq 16 fitness when feasible); length "
+            f"(CM-PIO's; {', '.join(OWN_BUDGET)} on their own, smaller budget). Objective summed over the "
+            f"{len(sp)} UAVs (= eq 16 fitness when feasible); length "
             "ratio = sum of path lengths / sum of shortest feasible lengths. Median | IQR | best.\n"
         )
         out.append(
@@ -298,43 +363,22 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
             at = np.median([r["at_fractions"] for r in rs], axis=0)
             out.append(f"| {a} | " + " | ".join(f"{v:.1f}" for v in at) + " |")
 
-        if "cm-pio" in sub:
-            ref = {r["seed"]: sum(u["objective"] for u in r["uavs"]) for r in sub["cm-pio"]}
-            tests = []
-            for a, rs in sub.items():
-                if a == "cm-pio":
-                    continue
-                other = {r["seed"]: sum(u["objective"] for u in r["uavs"]) for r in rs}
-                seeds = sorted(set(ref) & set(other))
-                d = np.array([other[k] - ref[k] for k in seeds])  # > 0: CM-PIO better
-                if np.all(d == 0):
-                    w, p = float("nan"), 1.0
-                else:
-                    res = wilcoxon([other[k] for k in seeds], [ref[k] for k in seeds])
-                    w, p = float(res.statistic), float(res.pvalue)
-                tests.append((a, len(seeds), float(np.median(d)), int((d > 0).sum()), w, p))
-            adj = holm([t[5] for t in tests])
-            out.append(
-                "\nPaired Wilcoxon signed-rank test (two-sided), CM-PIO against each algorithm on the summed "
-                "objective, paired by seed; Holm-corrected over the rows. Difference = other - CM-PIO "
-                "(> 0: CM-PIO better).\n"
+        for ref_alg in (r for r in REFERENCES if r in sub):
+            out.extend(_paired_table(name, ref_alg, sub, checks))
+        if name.startswith("plateau") and "cm-pio" in sub:
+            worst = max(
+                np.median([r["uavs"][i]["length_m"] / x["length_m"] for r in sub["cm-pio"]]) for i, x in enumerate(sp)
             )
-            out.append("| CM-PIO vs | pairs | median difference | CM-PIO better in | W | p | p (Holm) | verdict |")
-            out.append("|---|---|---|---|---|---|---|---|")
-            for (a, n, md, wins, w, p), pa in zip(tests, adj, strict=True):
-                verdict = ("CM-PIO better" if md > 0 else "CM-PIO worse") if pa < 0.05 else "no significant difference"
-                out.append(f"| {a} | {n} | {md:.2f} | {wins}/{n} | {w:.0f} | {p:.2g} | {pa:.2g} | {verdict} |")
-                if name.startswith("plateau") and a in ("pio", "pio-table4", "pso", "de"):
-                    checks.append(f"- {name}: CM-PIO vs {a}: median difference {md:.2f}, Holm p = {pa:.2g} ({verdict})")
-            if name.startswith("plateau"):
-                worst = max(
-                    np.median([r["uavs"][i]["length_m"] / x["length_m"] for r in sub["cm-pio"]])
-                    for i, x in enumerate(sp)
-                )
-                checks.append(
-                    f"- {name}: CM-PIO's worst per-UAV median length ratio {worst:.4f} "
-                    f"({(worst - 1) * 100:.2f} % above the shortest; target 2 %, limit 5 %)"
-                )
+            checks.append(
+                f"- {name}: CM-PIO's worst per-UAV median length ratio {worst:.4f} "
+                f"({(worst - 1) * 100:.2f} % above the shortest; target 2 %, limit 5 %)"
+            )
+        if "route+cma" in sub:
+            ratios = [sum(u["length_m"] for u in r["uavs"]) / sp_len.sum() for r in sub["route+cma"]]
+            checks.append(
+                f"- {name}: route+cma summed length ratio median {np.median(ratios):.4f}, worst seed "
+                f"{max(ratios):.4f} (target 1.01, limit median 1.02 and worst 1.05)"
+            )
 
     out.append("\n## Shortest feasible paths (the yardstick)\n")
     out.append(
@@ -355,7 +399,7 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
             f"{x['expansions']} | {x['wall_s']:.2f} |"
         )
     if checks:
-        out.append("\n## Done-when checks (plateau scenarios)\n")
+        out.append("\n## Done-when checks\n")
         out.extend(checks)
     return "\n".join(out)
 
