@@ -5,6 +5,7 @@ Heights are in the local frame: metres above the scenario's base altitude.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,8 +47,12 @@ def terrain_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray
     return np.maximum(datum_height_m(t, x_m, y_m), peak_height_m(t, x_m, y_m))
 
 
+@functools.lru_cache(maxsize=16)
 def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
     """An upper estimate of |grad Z| (m/m) over the flight space.
+
+    Cached per terrain and space (both frozen, so equal scenarios share it): it is an eighth of a 3-UAV
+    plan's time, and `cmpio run`, the convergence curves and the benchmarks plan one scenario repeatedly.
 
     The largest central-difference gradient on a grid of `step_m`, plus an allowance for the gradient
     growing between grid points (second derivative bound times step), times a 10 % safety factor.
@@ -100,6 +105,12 @@ class TerrainGrid:
 
     @classmethod
     def build(cls, t: Terrain, space: Space, cell_m: float = 50.0, coarse_factor: int = 8) -> TerrainGrid:
+        """The envelope of `t` over `space`; the last few are kept (read-only: the planner's problems of
+        one scenario share it)."""
+        return _build_grid(cls, t, space, cell_m, coarse_factor)
+
+    @classmethod
+    def _build(cls, t: Terrain, space: Space, cell_m: float, coarse_factor: int) -> TerrainGrid:
         nx = int(np.ceil(space.x_max_m / cell_m)) + 1
         ny = int(np.ceil(space.y_max_m / cell_m)) + 1
         xs = np.arange(nx) * cell_m
@@ -118,13 +129,15 @@ class TerrainGrid:
         block += margin
         upper = block
         k = coarse_factor
-        coarse = maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k]
+        coarse = np.ascontiguousarray(maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k])
+        upper.flags.writeable = False
+        coarse.flags.writeable = False
         return cls(
             cell_m=cell_m,
             upper_m=upper,
             margin_m=float(margin),
             coarse_cell_m=cell_m * k,
-            coarse_upper_m=np.ascontiguousarray(coarse),
+            coarse_upper_m=coarse,
         )
 
     def lookup(self, x_m: np.ndarray, y_m: np.ndarray, coarse: bool = False) -> np.ndarray:
@@ -135,3 +148,8 @@ class TerrainGrid:
         i = np.clip((np.asarray(x_m) * inv + 0.5).astype(np.intp), 0, nx - 1)  # round half up
         j = np.clip((np.asarray(y_m) * inv + 0.5).astype(np.intp), 0, ny - 1)
         return grid.ravel()[j * nx + i]
+
+
+@functools.lru_cache(maxsize=2)  # the largest allowed space (200 km square) holds 130 MB
+def _build_grid(cls: type[TerrainGrid], t: Terrain, space: Space, cell_m: float, coarse_factor: int) -> TerrainGrid:
+    return cls._build(t, space, cell_m, coarse_factor)

@@ -89,7 +89,10 @@ def test_the_grid_built_in_bands_is_the_whole_grid_built_at_once(paper, monkeypa
     block = np.max([padded[j : j + ny, i : i + nx] for j in range(3) for i in range(3)], axis=0)
     np.testing.assert_array_equal(whole.upper_m, block + whole.margin_m)
     monkeypatch.setattr(terrain, "BUILD_BAND_NODES", 1000)  # bands of 2 rows and a last short one
+    terrain._build_grid.cache_clear()  # built again, not the cached envelope
+    terrain.slope_bound.cache_clear()
     banded = TerrainGrid.build(t, space)
+    assert banded is not whole
     np.testing.assert_array_equal(banded.upper_m, whole.upper_m)
     np.testing.assert_array_equal(banded.coarse_upper_m, whole.coarse_upper_m)
 
@@ -105,5 +108,30 @@ def test_the_slope_bound_in_bands_is_the_slope_bound_of_the_whole_grid(paper, mo
     bound = terrain.slope_bound(t, space)
     for band_nodes in (xs.size, 3 * xs.size + 7, 1 << 30):  # one row per band, ragged bands, one band
         monkeypatch.setattr(terrain, "BUILD_BAND_NODES", band_nodes)
+        terrain.slope_bound.cache_clear()  # computed again in these bands, not the cached value
         assert terrain.slope_bound(t, space) == bound
     assert bound > 1.1 * grad  # the whole-grid gradient, plus the curvature allowance
+
+
+def test_the_envelope_is_built_once_per_terrain_and_space_and_is_read_only(paper):
+    """The envelope and its slope bound are cached (equal frozen scenarios share them); nothing can
+    change a shared envelope, and another terrain or space gets its own."""
+    import dataclasses
+
+    import planner.terrain as terrain
+
+    terrain._build_grid.cache_clear()
+    terrain.slope_bound.cache_clear()
+    t, space = paper.terrain, paper.space
+    first = TerrainGrid.build(t, space)
+    again = TerrainGrid.build(dataclasses.replace(t), dataclasses.replace(space))  # equal, not the same objects
+    assert again is first
+    assert terrain._build_grid.cache_info().hits == 1 and terrain.slope_bound.cache_info().currsize == 1
+    with pytest.raises(ValueError):
+        first.upper_m[0, 0] = 0.0
+    with pytest.raises(ValueError):
+        first.coarse_upper_m[0, 0] = 0.0
+    higher = TerrainGrid.build(dataclasses.replace(t, z0_m=t.z0_m + 100.0), space)
+    assert higher is not first and higher.upper_m.min() >= first.upper_m.min()
+    smaller = TerrainGrid.build(t, dataclasses.replace(space, x_max_m=space.x_max_m / 2))
+    assert smaller.upper_m.shape[1] < first.upper_m.shape[1]
