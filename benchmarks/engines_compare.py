@@ -1,14 +1,14 @@
 """The schedule, our JSBSim engine and the real ArduPlane flight code (SITL) side by side.
 
     python benchmarks/engines_compare.py --ardupilot PATH [--scenarios plateau_3uav ...] [--seed 1]
-        [--keep-schedule] [--out benchmarks/results/engines]
+        [--algorithm route+cma] [--keep-schedule] [--out benchmarks/results/engines]
 
-For each scenario: plan (cooperative CM-PIO, the seed), write the missions, fly them in JSBSim, then
-in ArduPlane SITL (all UAVs at once), and print per UAV the planned arrival T, each engine's arrival
-and error, the difference between the engines, and per waypoint the schedule's time beside both
-engines' (route clock: t = 0 when the UAV reaches its route start). The flight.json of each engine
-is kept as flight-jsbsim.json / flight-ardupilot.json in the run folder; the tables also go to
-OUT/engines.md (or engines-keep-schedule.md).
+For each scenario: plan (cooperative, the planner's default algorithm unless --algorithm, the seed),
+write the missions, fly them in JSBSim, then in ArduPlane SITL (all UAVs at once), and print per UAV
+the planned arrival T, each engine's arrival and error, the difference between the engines, and per
+waypoint the schedule's time beside both engines' (route clock: t = 0 when the UAV reaches its route
+start). The flight.json of each engine is kept as flight-jsbsim.json / flight-ardupilot.json in the
+run folder; the tables also go to OUT/engines.md (or engines-keep-schedule.md).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 from flightsim.ardupilot.engine import find_binary, fly_sitl  # noqa: E402
 from flightsim.jsbsim_engine import fly_plan_dir  # noqa: E402
 from mission.export import export_missions  # noqa: E402
+from planner.optimizer import DEFAULT_PLANNER, PLANNERS  # noqa: E402
 from planner.plan import plan_scenario  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
 
@@ -40,17 +41,17 @@ def _verdict(passed: bool) -> str:
     return "PASSED" if passed else "FAILED"
 
 
-def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int | None) -> list[str]:
+def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int | None, algorithm: str) -> list[str]:
     scen = ROOT / "scenarios" / f"{name}.toml"
     d = out / name
     if d.exists():
         shutil.rmtree(d)
     d.mkdir(parents=True)
-    result = plan_scenario(load_scenario(scen), algorithm="cm-pio", seed=seed, cooperative=True)
+    result = plan_scenario(load_scenario(scen), algorithm=algorithm, seed=seed, cooperative=True)
     (d / "scenario.toml").write_bytes(scen.read_bytes())
     (d / "plan.json").write_text(json.dumps(result.to_dict()))
     lines = [
-        f"### {name} (seed {seed}, {'feasible' if result.feasible else 'INFEASIBLE'} plan, "
+        f"### {name} (seed {seed}, {algorithm}, {'feasible' if result.feasible else 'INFEASIBLE'} plan, "
         f"T = {result.arrival_time_s:.1f} s)",
         "",
     ]
@@ -108,6 +109,7 @@ def main() -> None:
     ap.add_argument("--ardupilot", default=None, help="ArduPlane SITL binary (default: $CMPIO_ARDUPLANE)")
     ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--algorithm", choices=PLANNERS, default=DEFAULT_PLANNER)
     ap.add_argument("--keep-schedule", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "engines")
     ap.add_argument("--speedup", type=int, default=None, help="SITL speed-up (default: the engine's, 60 / n)")
@@ -117,13 +119,15 @@ def main() -> None:
     lines = [
         f"# Schedule vs JSBSim vs ArduPlane SITL ({'with' if args.keep_schedule else 'without'} schedule keeping)",
         "",
-        f"`python benchmarks/engines_compare.py --seed {args.seed}{' --keep-schedule' if args.keep_schedule else ''}`",
+        f"`python benchmarks/engines_compare.py --seed {args.seed} --algorithm {args.algorithm}"
+        f"{' --keep-schedule' if args.keep_schedule else ''}` (a section names its plan's algorithm; sections "
+        "without one were planned with cm-pio)",
         "",
     ]
     md = args.out / ("engines-keep-schedule.md" if args.keep_schedule else "engines.md")
     sections = _sections(md.read_text()) if md.exists() else {}
     for name in args.scenarios:
-        block = run(name, args.seed, args.out / "runs", binary, args.keep_schedule, args.speedup)
+        block = run(name, args.seed, args.out / "runs", binary, args.keep_schedule, args.speedup, args.algorithm)
         print("\n".join(block), flush=True)
         sections[name] = block
     # Scenarios not flown this time keep their earlier sections, in the bundled order.

@@ -1,15 +1,16 @@
 """How cooperative planning time grows with the number of UAVs and of waypoints.
 
-    python benchmarks/scaling_bench.py [--seeds 3] [--uavs 3 6 12 24] [--waypoints 11 21 41]
+    python benchmarks/scaling_bench.py [--seeds 3] [--uavs 3 6 12 24] [--waypoints 11 21 41] [--algorithm cm-pio]
 
 UAV scaling: scenarios generated in code from the paper world (plateau_3uav_paper: terrain, wind
 zones, profile, Table 4 parameters): N UAVs start on the west edge (x = 0) at y = 1, 2, ..., N km
 and fly to targets on the east edge (x = 20 km) at the same y, 1 km apart; the flight space grows
 north to (N + 1) km when N > 19. Start heights: 300 m, or the floor + 20 m where the terrain is
 higher; targets at 1000 m (or floor + 20 m). Waypoint scaling: the paper scenario with 11, 21 and 41
-waypoints. Every run is CM-PIO, cooperative (the co-evolution of Figure 3), with Table 4's
-population and iterations; wall time covers `plan_scenario` (problem set-up, optimization and the
-judgement of the plan). Target: 24 UAVs in under a minute.
+waypoints. Every run is cooperative (the co-evolution of Figure 3), with `--algorithm` (default: the
+planner's default; `cm-pio` and `pio` use Table 4's population and iterations); wall time covers
+`plan_scenario` (problem set-up, optimization and the judgement of the plan). Targets: 24 UAVs in
+under a minute (CM-PIO), under 10 s (the default planner).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.optimizer import DEFAULT_PLANNER, PLANNERS
 from planner.plan import plan_scenario
 from planner.scenario import scenario_from_dict
 from planner.terrain import terrain_height_m
@@ -52,11 +54,11 @@ def west_east(n: int, spacing_m: float = 1000.0) -> dict:
     return raw
 
 
-def timed(scenario, seeds: int) -> dict:
+def timed(scenario, seeds: int, algorithm: str) -> dict:
     walls, evals, feas = [], [], 0
     for seed in range(seeds):
         t0 = time.perf_counter()
-        r = plan_scenario(scenario, "cm-pio", seed, cooperative=True)
+        r = plan_scenario(scenario, algorithm, seed, cooperative=True)
         walls.append(time.perf_counter() - t0)
         evals.append(r.evaluations)
         feas += r.feasible
@@ -81,13 +83,14 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--uavs", type=int, nargs="*", default=[3, 6, 12, 24])
     ap.add_argument("--waypoints", type=int, nargs="*", default=[11, 21, 41])
+    ap.add_argument("--algorithm", choices=PLANNERS, default=DEFAULT_PLANNER)
     a = ap.parse_args()
-    print(f"# Scaling of cooperative CM-PIO (median of {a.seeds} seeds, one process)\n")
+    print(f"# Scaling of cooperative {a.algorithm} (median of {a.seeds} seeds, one process)\n")
     print("| UAVs | evaluations | wall median s | wall max s | evaluations/s | s per UAV | plans feasible |")
     print("|---|---|---|---|---|---|---|")
     res = []
     for n in a.uavs:
-        r = timed(scenario_from_dict(west_east(n), f"west_east_{n}.toml"), a.seeds)
+        r = timed(scenario_from_dict(west_east(n), f"west_east_{n}.toml"), a.seeds, a.algorithm)
         res.append(r)
         print(
             f"| {n} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "
@@ -108,7 +111,7 @@ def main() -> None:
     for n_wp in a.waypoints:
         r_ = copy.deepcopy(raw)
         r_["algorithm"]["waypoints"] = n_wp
-        r = timed(scenario_from_dict(r_, PAPER), a.seeds)
+        r = timed(scenario_from_dict(r_, PAPER), a.seeds, a.algorithm)
         res.append(r)
         print(
             f"| {n_wp} | {r['evaluations']:,} | {r['wall_s']:.2f} | {r['max_s']:.2f} | {r['eps']:,.0f} | "

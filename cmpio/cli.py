@@ -20,7 +20,7 @@ import click
 from flightsim.errors import FlightError
 from mission.items import MissionError
 from planner.atomic import json_bytes, write_json_atomic, write_many_atomic
-from planner.optimizer import PLANNERS
+from planner.optimizer import DEFAULT_PLANNER, PLANNERS
 from planner.run_manifest import record_step, step_outputs
 from planner.scenario import ScenarioError, load_scenario
 
@@ -240,11 +240,12 @@ SEED_PLAN_OPT = click.option(
 )
 ALGORITHM_OPT = click.option(
     "--algorithm",
-    default="cm-pio",
+    default=DEFAULT_PLANNER,
     show_default=True,
     type=ALGORITHMS,
-    help="Planner: CM-PIO (the paper's Cauchy mutant PIO) or plain PIO; route+... starts from a grid "
-    "route per UAV; cma is CMA-ES refinement (route+cma: the shortest paths in the README's benchmarks).",
+    help="Planner. route+cma (default): a grid route per UAV refined by CMA-ES, the shortest feasible sets "
+    "in the README's benchmarks; cm-pio: the paper's Cauchy mutant PIO; pio: plain PIO; route+cm-pio, "
+    "route+pio: those seeded by the route; cma: CMA-ES from a random start.",
 )
 ALLOW_INFEASIBLE_OPT = click.option(
     "--allow-infeasible", is_flag=True, help="Write mission files even for an infeasible plan."

@@ -25,6 +25,9 @@ ALGORITHMS = ("cm-pio", "pio")
 ROUTE_PREFIX = "route+"
 CMA = "cma"
 PLANNERS = (*ALGORITHMS, *(ROUTE_PREFIX + a for a in ALGORITHMS), ROUTE_PREFIX + CMA, CMA)
+# The default of `plan_scenario` and `cmpio plan/run`: the shortest feasible sets in the cooperative
+# benchmarks (benchmarks/route_bench.py; README: Beyond the paper). CM-PIO stays as the paper has it.
+DEFAULT_PLANNER = ROUTE_PREFIX + CMA
 # Ablations of CM-PIO: the Cauchy mutation in one stage only (the other stage as in plain PIO).
 ABLATIONS = ("cm-pio-mc", "cm-pio-lm")
 _CAUCHY_MAP_COMPASS = {"cm-pio", "cm-pio-mc"}

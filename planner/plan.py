@@ -16,7 +16,7 @@ from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
-from planner.optimizer import ABLATIONS, CMA, PLANNERS, ROUTE_PREFIX, minimize
+from planner.optimizer import ABLATIONS, CMA, DEFAULT_PLANNER, PLANNERS, ROUTE_PREFIX, minimize
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
 from planner.scenario import Scenario
@@ -127,7 +127,7 @@ def seed_generator(seed: int, stream: int = 0) -> np.random.Generator:
 
 def plan_scenario(
     scenario: Scenario,
-    algorithm: str = "cm-pio",
+    algorithm: str = DEFAULT_PLANNER,
     seed: int = 0,
     cooperative: bool = True,
     callback: Callable[[int, int], None] | None = None,

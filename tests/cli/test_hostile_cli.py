@@ -107,8 +107,8 @@ def test_fly_after_an_infeasible_replan_refuses_the_old_missions(tmp_path, manif
         .replace("landmark_iterations = 50", "landmark_iterations = 1")
         .replace("leader_candidates = 5", "leader_candidates = 3")
     )
-    res = cmpio("plan", tiny, "--out", out, "--seed", "3")
-    assert res.returncode == 3  # infeasible: no missions written
+    res = cmpio("plan", tiny, "--out", out, "--seed", "3", "--algorithm", "cm-pio")
+    assert res.returncode == 3  # infeasible (CM-PIO cut short): no missions written
     line = one_line_error(cmpio("fly", out))
     if manifest:
         assert "removed 12 outputs of an older run" in res.stdout

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from planner.optimizer import DEFAULT_PLANNER
+
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "plateau_3uav_paper.toml"
 
@@ -91,7 +93,7 @@ def test_same_seed_gives_byte_identical_plan(tmp_path):
     a = (tmp_path / "a" / "plan.json").read_bytes()
     assert a == (tmp_path / "b" / "plan.json").read_bytes()
     plan = json.loads(a)
-    assert plan["mode"] == "independent" and plan["seed"] == 4 and plan["algorithm"] == "cm-pio"
+    assert plan["mode"] == "independent" and plan["seed"] == 4 and plan["algorithm"] == DEFAULT_PLANNER
     assert plan["evaluations"] > 0
     assert plan["scenario_sha256"] == __import__("hashlib").sha256(path.read_bytes()).hexdigest()
     assert (tmp_path / "a" / "scenario.toml").read_bytes() == path.read_bytes()

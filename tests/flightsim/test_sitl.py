@@ -79,7 +79,8 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     from planner.scenario import load_scenario
 
     scen_path = ROOT / "scenarios" / "plateau_3uav.toml"
-    result = plan_scenario(load_scenario(scen_path), algorithm="cm-pio", seed=1, cooperative=True)
+    # The default planner's plan: what `cmpio run` on the README's scenario produces.
+    result = plan_scenario(load_scenario(scen_path), seed=1, cooperative=True)
     assert result.feasible
     (tmp_path / "scenario.toml").write_bytes(scen_path.read_bytes())
     (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))

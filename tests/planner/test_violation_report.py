@@ -75,7 +75,7 @@ def test_a_target_above_what_the_ceiling_allows_is_called_unreachable(problem):
 
 
 def test_the_plans_reasons_are_these_sentences(tmp_path):
-    """A plan cut short (population 6, 3 iterations) on narrow_passage is infeasible; every path reason
+    """A CM-PIO plan cut short (population 6, 3 iterations) on narrow_passage is infeasible; every path reason
     in plan.json is a sentence of this module, none a penalty number."""
     from planner.plan import plan_scenario
 
@@ -89,7 +89,7 @@ def test_the_plans_reasons_are_these_sentences(tmp_path):
         text = re.sub(rf"{key} = \d+", f"{key} = {value}", text)
     path = tmp_path / "tiny.toml"
     path.write_text(text)
-    r = plan_scenario(load_scenario(path), seed=1)
+    r = plan_scenario(load_scenario(path), "cm-pio", seed=1)
     path_reasons = [x for x in r.reasons if "close" not in x and "arrival windows" not in x]
     assert not r.feasible and path_reasons
     for x in path_reasons:
