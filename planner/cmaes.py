@@ -7,6 +7,12 @@ against the other flocks' current best paths), and told their objectives. As in 
 the elites (each flock's best so far) are rescored every generation against the current reference,
 and a candidate better than its flock's elite replaces it.
 
+The result is the best whole set seen, not simply the last one: all flocks move their elites in the
+same generation, so two UAVs can each step to a path that clears the other's old best and not its
+new one (altiplano_tailwind, seed 27: 519 m apart where D + margin is 550 m). The rescoring of the
+elites is the score of the set they form (each against the others), so the set with the least summed
+objective -- in which a missed separation or timing counts the cooperative penalty -- is kept.
+
 Why CMA-ES after the route stage: the route has found the corridor; what is left is a smooth local
 problem of 18 coordinates per UAV (turn, climb and clearance limits, separation and timing), which a
 covariance-adapting evolution strategy solves in far fewer evaluations than a flock. `cma` is the
@@ -54,6 +60,8 @@ def refine(
     elite_X = np.clip(x0, lower, upper)  # the start itself (not through the [0, 1] scaling)
     problem.set_reference(elite_X)
     e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
+    e_obj, e_fco = e_obj[:, 0], e_fco[:, 0]
+    best_set, best_total = elite_X, float(e_obj.sum())  # the set elite_X as a whole, scored against itself
     evaluations = F
     best_hist = np.empty((F, generations))
     coop_hist = np.empty((F, generations))
@@ -64,6 +72,8 @@ def refine(
         o, c = problem.evaluate(np.concatenate([X, elite_X[:, None, :]], axis=1))
         evaluations += F * (lam + 1)
         obj, fco, e_obj, e_fco = o[:, :-1], c[:, :-1], o[:, -1], c[:, -1]
+        if e_obj.sum() < best_total:  # the reference is elite_X: this is its score as a whole set
+            best_set, best_total = elite_X, float(e_obj.sum())
         for f, s in enumerate(strategies):
             s.tell(asked[f][:lam], obj[f].tolist())
         best = np.argmin(obj, axis=1)
@@ -74,4 +84,7 @@ def refine(
         problem.set_reference(elite_X)
         if callback:
             callback(g + 1, generations)
-    return final_result(problem, elite_X, best_hist, coop_hist, evaluations, generations)
+    result = final_result(problem, elite_X, best_hist, coop_hist, evaluations, generations)
+    if result.objective.sum() <= best_total:
+        return result
+    return final_result(problem, best_set, best_hist, coop_hist, result.evaluations, generations)

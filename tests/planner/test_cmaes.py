@@ -50,3 +50,32 @@ def test_route_cma_plans_a_feasible_cooperative_set_of_the_paper_scenario():
     r = plan_scenario(load_scenario(PAPER), "route+cma", 2)
     assert r.feasible, r.reasons
     assert 79.0 < sum(u.length_m for u in r.uavs) / 1000 < 80.0  # the Theta* sum is 79.07 km
+
+
+def test_the_result_is_the_best_whole_set_seen_not_the_last_one():
+    """altiplano_tailwind, seed 27: the last generation's elites came 519 m apart (D + margin 550 m)
+    because two flocks stepped at once; an earlier set, feasible as a whole, is the plan now."""
+    from planner.flocks import CooperativeFlocks
+
+    scenario = load_scenario(ROOT / "scenarios" / "altiplano_tailwind.toml")
+    r = plan_scenario(scenario, "route+cma", 27)
+    assert r.feasible, r.reasons
+
+    # The rule itself: no set of elites scored as a whole (each against the others: the last column
+    # of an evaluation whose reference is those elites) has a lower summed objective than the result.
+    problems, encodings = build_problems(scenario)
+    flocks = CooperativeFlocks(scenario, problems, encodings)
+    wholes: list[float] = []
+    evaluate = flocks.evaluate
+
+    def recording(X):
+        o, c = evaluate(X)
+        if np.array_equal(X[:, -1, :], flocks.ref_X):
+            wholes.append(float(o[:, -1].sum()))
+        return o, c
+
+    flocks.evaluate = recording
+    x0 = np.stack([route_position(p, e) for p, e in zip(problems, encodings, strict=True)])
+    result = refine(flocks, x0, seed_generator(27), generations=30)
+    assert len(wholes) >= 30
+    assert result.objective.sum() <= min(wholes) + 1e-9
