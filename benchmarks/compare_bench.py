@@ -410,8 +410,12 @@ def plot(rows: list[dict], scenarios: list[str], algorithms: list[str], path: Pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(5 * len(scenarios), 4), squeeze=False)
-    for ax, name in zip(axes[0], scenarios, strict=True):
+    ncols = min(4, len(scenarios))
+    nrows = -(-len(scenarios) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5 * ncols, 4 * nrows), squeeze=False)
+    for ax in axes.flat[len(scenarios) :]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat[: len(scenarios)], scenarios, strict=True):
         for a in algorithms:
             rs = [r for r in rows if r["scenario"] == name and r["algorithm"] == a]
             if rs:
@@ -425,7 +429,8 @@ def plot(rows: list[dict], scenarios: list[str], algorithms: list[str], path: Pa
         ax.set_title(name)
         ax.set_xlabel("% of the evaluation budget")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel("median summed best objective")
+    for row in axes:
+        row[0].set_ylabel("median summed best objective")
     axes[0][-1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
