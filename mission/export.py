@@ -283,7 +283,7 @@ def _start_and_end(
                                                    END_LOITER_RADIUS_FACTOR, _wind_speed_mps(scenario, levels)),
                                    prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
-                                       scenario.terrain)  # fmt: skip
+                                       scenario.terrain, scenario.margins.separation_m)  # fmt: skip
     speeds = [float(r.route.tas_mps[-1]) for r in routes]  # the last legs' TAS, the end loiters' entry speed
     d = scenario.cooperation.late_separation_m
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m, d, scenario.terrain,

@@ -119,9 +119,17 @@ def climb_out_gap_m(start_m: np.ndarray, own: Circle, other: Circle) -> float:
 
 
 def place_holds(
-    requests: list[HoldRequest], run_in_m: float, early_separation_m: float, terrain: Terrain
+    requests: list[HoldRequest],
+    run_in_m: float,
+    early_separation_m: float,
+    terrain: Terrain,
+    margin_m: float = 0.0,
 ) -> tuple[list[Hold], list[tuple[list[str], str]]]:
     """Holds in request order and the problems found: (names of the UAVs concerned, sentence).
+
+    Two UAVs' start phases must be D + `margin_m` apart (the scenario's margins.separation_m, as for the
+    planned routes: ArduPlane flies a hold circle tens of metres wide of the planned one; crossing_6uav's
+    holds 554 m apart as planned came 462 m apart in SITL).
 
     Each UAV may hold on either side of its first leg and with a run-in of 1, 1/2, 2, 1/4 or 3 times
     `run_in_m` (preferred in that order).
@@ -157,7 +165,7 @@ def place_holds(
         pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
         return (
             -sum(bad[i][k] for i, k in enumerate(combo)),
-            -sum(p < early_separation_m for p in pairs),
+            -sum(p < early_separation_m + margin_m for p in pairs),
             -sum(abs(math.log2(k[1])) for k in combo),
             min(pairs, default=math.inf),
         )
@@ -192,7 +200,7 @@ def place_holds(
     for i, h in enumerate(holds):
         options[i][chosen[i]] = h
         pts[i][chosen[i]] = h.circle.samples_m()
-    return holds, _problems(requests, options, pts, chosen, early_separation_m, terrain)
+    return holds, _problems(requests, options, pts, chosen, early_separation_m, terrain, margin_m)
 
 
 CLIMB_OUT_CORRIDOR_M = 2000.0
@@ -274,8 +282,15 @@ def _problems(
     sides: list[tuple],
     early_separation_m: float,
     terrain: Terrain,
+    margin_m: float = 0.0,
 ) -> list[tuple[list[str], str]]:
     problems: list[tuple[list[str], str]] = []
+    need = early_separation_m + margin_m
+    needed = (
+        f"cooperation.early_separation_m + margins.separation_m = {early_separation_m:g} + {margin_m:g} m"
+        if margin_m
+        else f"cooperation.early_separation_m = {early_separation_m:g} m"
+    )
     for i, req in enumerate(requests):
         problems.extend(([req.name], why) for why in _clearance(req, options[i][sides[i]], pts[i][sides[i]], terrain))
     for i in range(len(requests)):
@@ -287,8 +302,8 @@ def _problems(
                     np.min(np.linalg.norm(_final_track_m(requests[i], a_) - _final_track_m(requests[j], b_), axis=1))
                 ),
             )
-            if dist < early_separation_m:
+            if dist < need:
                 a, b = requests[i].name, requests[j].name
                 problems.append(([a, b], f"hold circles and run-ins of {a} and {b} come {dist:.0f} m close, less than "
-                                 f"cooperation.early_separation_m = {early_separation_m:g} m"))  # fmt: skip
+                                 f"{needed}"))  # fmt: skip
     return problems

@@ -236,7 +236,7 @@ def test_start_time_in_the_past_or_without_zone_is_refused(tmp_path) -> None:
 
 def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
     # UAV2 started 900 m from UAV1 and run-ins of 300-900 m: whichever sides and run-ins, their holds
-    # come closer than D = 500 m.
+    # come closer than D = 500 m (+ the 50 m margin).
     toml = tmp_path / "close.toml"
     toml.write_text(
         PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]")
@@ -249,7 +249,7 @@ def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
         r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 come "
         r"\d+ m close",
     )
-    assert "early_separation_m = 500" in msg and "--allow-infeasible" in msg
+    assert "early_separation_m + margins.separation_m = 500 + 50 m" in msg and "--allow-infeasible" in msg
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert any("hold circles and run-ins of UAV1 and UAV2" in w for w in s["warnings"])

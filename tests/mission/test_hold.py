@@ -129,3 +129,26 @@ def test_climb_out_gap_is_zero_across_a_ring_and_the_distance_outside_or_inside_
     # a line wholly inside a big ring: its distance to the ring
     big = Circle((-750.0, 0.0, 300.0), 2000.0, "cw")
     assert climb_out_gap_m(np.array([0.0, 0.0, 300.0]), own, big) == pytest.approx(2000.0 - 750.0)
+
+
+def test_holds_keep_the_separation_margin_over_d() -> None:
+    """Holds are placed D + margins.separation_m apart, as the planned routes are: ArduPlane flies a
+    hold circle wide of the planned one (crossing_6uav: holds 554 m apart as planned came 462 m apart
+    in SITL, D = 500 m). Two UAVs heading north 1624 m apart: side by side, their circles are 520 m
+    apart, enough for D alone but not for D + 50 m, so one of them holds further back."""
+    from mission.circles import circle_distance_m
+
+    a, b = _req("A", [0.0, 0.0, 300.0], 0.0), _req("B", [1624.0, 0.0, 300.0], 0.0)
+    holds, problems = place_holds([a, b], 1500.0, 500.0, TERRAIN)
+    assert problems == [] and [h.run_in_m for h in holds] == [1500.0, 1500.0]
+    assert circle_distance_m(holds[0].circle, holds[1].circle) == pytest.approx(520.0, abs=1.0)
+    holds, problems = place_holds([a, b], 1500.0, 500.0, TERRAIN, margin_m=50.0)
+    assert problems == []
+    assert sorted(h.run_in_m for h in holds) != [1500.0, 1500.0]
+    assert circle_distance_m(holds[0].circle, holds[1].circle) >= 550.0
+
+
+def test_a_hold_pair_short_of_the_margin_names_it() -> None:
+    reqs = [_req(f"U{k}", [100.0 * k, 0.0, 300.0], 0.0) for k in range(7)]
+    _, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN, margin_m=50.0)
+    assert any("early_separation_m + margins.separation_m = 500 + 50 m" in why for _, why in problems)
