@@ -1,6 +1,10 @@
 """Planning wall time on one core, serially (no other work on the machine): median over seeds.
 
-python benchmarks/planner_timing.py [--seeds 10]
+python benchmarks/planner_timing.py [--seeds 10] [--scenarios plateau_3uav ...]
+
+Every case runs in this one process: the first call of a scenario also builds its terrain envelope
+(cached for the calls after it, planner/terrain.py) and, for the first CMA-ES plan, imports `cma`;
+its time is printed on its own ("first call"), the median and max are over all seeds.
 """
 
 from __future__ import annotations
@@ -11,24 +15,30 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.optimizer import DEFAULT_PLANNER
 from planner.plan import plan_scenario
 from planner.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+ALGORITHMS = ("pio", "cm-pio", DEFAULT_PLANNER)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--scenarios", nargs="*", default=sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")))
     a = ap.parse_args()
-    print("| scenario | UAVs | mode | algorithm | evaluations | wall median s | wall max s | evaluations/s |")
-    print("|---|---|---|---|---|---|---|---|")
-    for path in sorted((ROOT / "scenarios").glob("*.toml")):
-        s = load_scenario(path)
+    print(
+        "| scenario | UAVs | mode | algorithm | evaluations | first call s | wall median s | wall max s "
+        "| evaluations/s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name in a.scenarios:
+        s = load_scenario(ROOT / "scenarios" / f"{name}.toml")
         one = s.__class__(**{**s.__dict__, "uavs": s.uavs[:1]})
         cases = [(one, "1 of them", False), (s, "all", False), (s, "all", True)]
         for sc, label, coop in cases:
-            for alg in ("pio", "cm-pio"):
+            for alg in ALGORITHMS:
                 walls, evals = [], 0
                 for seed in range(a.seeds):
                     t0 = time.perf_counter()
@@ -37,8 +47,8 @@ def main() -> None:
                     evals = r.evaluations
                 mode = "cooperative" if coop else "independent"
                 print(
-                    f"| {s.name} | {len(sc.uavs)} ({label}) | {mode} | {alg} | {evals} | {np.median(walls):.2f} | "
-                    f"{max(walls):.2f} | {evals / np.median(walls):,.0f} |",
+                    f"| {s.name} | {len(sc.uavs)} ({label}) | {mode} | {alg} | {evals} | {walls[0]:.2f} | "
+                    f"{np.median(walls):.2f} | {max(walls):.2f} | {evals / np.median(walls):,.0f} |",
                     flush=True,
                 )
 
