@@ -157,20 +157,14 @@ def shortest_job(args, texts: dict[str, str] | None = None):
     }
 
 
-def _cma_job(algorithm, problems, encodings, flocks, rng):
-    """CMA-ES as `plan_scenario` runs it, independent: from the route (route+cma) or from the Step-3
-    flock's first position (cma). Returns the result and the evaluations per flock after each generation."""
-    from planner import cmaes
-    from planner.route import route_position
+def _cma_job(algorithm, problems, encodings, flocks, params, rng):
+    """CMA-ES as `plan_scenario` runs it (planner.plan.optimize), independent: from the route (route+cma)
+    or from the Step-3 flock's first position (cma). Returns the result and the evaluations per flock
+    after each generation."""
+    from planner.plan import optimize
 
-    if algorithm == "route+cma":
-        flocks.seed_positions = [route_position(p, e) for p, e in zip(problems, encodings, strict=True)]
-        sigma0 = cmaes.SIGMA0 if all(x is not None for x in flocks.seed_positions) else cmaes.SIGMA0_RANDOM
-    else:
-        flocks.seed_positions, sigma0 = None, cmaes.SIGMA0_RANDOM
     try:
-        start = flocks.initial(rng, 1)[:, 0]
-        r = cmaes.refine(flocks, start, rng, sigma0)
+        r = optimize(flocks, problems, encodings, algorithm, params, rng)
     finally:
         flocks.seed_positions = None  # the flocks are cached per worker and shared with the other algorithms
     per_generation = (r.evaluations // len(problems) - 2) // r.iterations  # lambda + 1 (elite rescore)
@@ -190,7 +184,7 @@ def run_job(args, texts: dict[str, str] | None = None):
     rng = seed_generator(seed)
     t0 = time.perf_counter()
     if algorithm in OWN_BUDGET:
-        r, schedule = _cma_job(algorithm, problems, encodings, flocks, rng)
+        r, schedule = _cma_job(algorithm, problems, encodings, flocks, s.algorithm, rng)
     elif algorithm == "pso":
         r = minimize_pso(flocks, budget, rng)
         schedule = r.evaluations_per_iteration

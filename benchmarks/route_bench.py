@@ -35,20 +35,13 @@ from scipy.stats import wilcoxon
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from compare_bench import holm  # noqa: E402  (benchmarks/, this script's folder, is on the path)
+
 from planner.plan import build_problems, plan_scenario  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
 
 ALGORITHMS = ("route+cma", "cm-pio", "route+cm-pio")
 REFERENCE = ALGORITHMS[0]
-
-
-def holm(p: list[float]) -> list[float]:
-    """Holm-Bonferroni adjusted p-values (step-down, monotone)."""
-    adj, running = np.empty(len(p)), 0.0
-    for rank, i in enumerate(np.argsort(p)):
-        running = max(running, min(1.0, (len(p) - rank) * p[i]))
-        adj[i] = running
-    return adj.tolist()
 
 
 def plan_job(job: tuple[str, str, int]) -> dict:

@@ -16,10 +16,10 @@ from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
-from planner.optimizer import ABLATIONS, CMA, DEFAULT_PLANNER, PLANNERS, ROUTE_PREFIX, minimize
+from planner.optimizer import ABLATIONS, CMA, DEFAULT_PLANNER, PLANNERS, ROUTE_PREFIX, OptimizeResult, minimize
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
-from planner.scenario import Scenario
+from planner.scenario import Algorithm, Scenario
 from planner.terrain import TerrainGrid
 from planner.violation_report import describe_violations
 
@@ -132,28 +132,40 @@ def plan_scenario(
     cooperative: bool = True,
     callback: Callable[[int, int], None] | None = None,
 ) -> PlanResult:
-    base = algorithm.removeprefix(ROUTE_PREFIX)
     if algorithm not in PLANNERS + ABLATIONS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(PLANNERS)}")
     problems, encodings = build_problems(scenario)
     flocks = CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
-    rng = seed_generator(seed)
+    result = optimize(flocks, problems, encodings, algorithm, scenario.algorithm, seed_generator(seed), callback)
+    waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
+    return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
+
+
+def optimize(
+    flocks: IndependentFlocks,
+    problems: list[PathProblem],
+    encodings: list[Encoding],
+    algorithm: str,
+    params: Algorithm,
+    rng: np.random.Generator,
+    callback: Callable[[int, int], None] | None = None,
+) -> OptimizeResult:
+    """Run one of PLANNERS (or an ablation) on the flocks: for route+... the route stage first seeds
+    them (`flocks.seed_positions`), then CMA-ES refines or the flock algorithm runs."""
+    base = algorithm.removeprefix(ROUTE_PREFIX)
     seeds = None
     if algorithm.startswith(ROUTE_PREFIX):
         from planner.route import route_position
 
         seeds = [route_position(p, e) for p, e in zip(problems, encodings, strict=True)]
-        flocks.seed_positions = seeds
+    flocks.seed_positions = seeds
     if base == CMA:
         from planner.cmaes import SIGMA0, SIGMA0_RANDOM, refine
 
         start = flocks.initial(rng, 1)[:, 0]  # the route where there is one, else a random position
         sigma0 = SIGMA0 if seeds is not None and all(s is not None for s in seeds) else SIGMA0_RANDOM
-        result = refine(flocks, start, rng, sigma0, callback=callback)
-    else:
-        result = minimize(flocks, base, scenario.algorithm, rng, callback)
-    waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
-    return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
+        return refine(flocks, start, rng, sigma0, callback=callback)
+    return minimize(flocks, base, params, rng, callback)
 
 
 def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=None) -> PlanResult:
