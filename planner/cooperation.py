@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import compiled
+
 # The planner keeps the planned speed this fraction of the speed range inside [Vmin, Vmax], so that
 # the mission step (which shortens the path by flying turns as fly-by arcs) can still honour T.
 SPEED_MARGIN_FRACTION = 0.05
@@ -139,12 +141,23 @@ def _segment_minima(rel: np.ndarray) -> np.ndarray:
     return np.linalg.norm(r0 + s[..., None] * dr, axis=-1)
 
 
-def min_separation_common(cand: np.ndarray, ref: np.ndarray, split: float) -> tuple[np.ndarray, np.ndarray]:
+def min_separation_common(
+    cand: np.ndarray, ref: np.ndarray, split: float, use_compiled: bool | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """`min_separation` for the cooperative case, all UAVs arriving together (T = 1, split = 0.8),
     of every flock's candidates against every reference path, without broadcasting copies.
 
-    cand (F, M, n_wp, 3), ref (R, n_wp, 3) -> (min_early, min_late), each (F, M, R)."""
+    cand (F, M, n_wp, 3), ref (R, n_wp, 3) -> (min_early, min_late), each (F, M, R). With the compiled
+    kernel (planner.kernels, where numba is installed; `use_compiled=False` asks for this numpy reference)
+    one loop per pair, no (F, M, R, K, 3) temporaries."""
     F, M, n, _ = cand.shape
+    if compiled.ENABLED if use_compiled is None else use_compiled:
+        flat = np.ascontiguousarray(cand.reshape(F * M, n, 3), dtype=float)
+        e, late_min = compiled.kernels().min_separation_common(
+            flat, np.ascontiguousarray(ref, dtype=float), float(split)
+        )
+        R = ref.shape[0]
+        return e.reshape(F, M, R), late_min.reshape(F, M, R)
     R = ref.shape[0]
     fc = _fractions(cand)  # (F, M, n)
     fr = _fractions(ref)  # (R, n)

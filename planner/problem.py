@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import compiled
 from planner.scenario import Cost, Profile, Scenario, Space, WindZone
 from planner.terrain import TerrainGrid
 
@@ -84,6 +85,21 @@ class PathProblem:
         self.zone_centres_m = np.array([w.centre_m for w in scenario.wind_zones]).reshape(-1, 3)
         self.zone_radii_m = np.array([w.radius_m for w in scenario.wind_zones])
         self.zone_keepout_m = self.zone_radii_m + scenario.margins.wind_zone_m  # (n_zone,)
+        p = self.profile
+        self._kernel_args = (
+            np.array([p.max_length_m, p.min_leg_m, np.radians(p.max_turn_deg), np.radians(p.max_climb_deg),
+                      np.radians(p.max_dive_deg), p.ceiling_m, p.min_clearance_m, self.space.x_max_m,
+                      self.space.y_max_m, BOUNDS_TOLERANCE_M]),
+            np.ascontiguousarray(self.grid.upper_m),
+            float(self.grid.cell_m),
+            np.ascontiguousarray(self.grid.coarse_upper_m),
+            float(self.grid.coarse_cell_m),
+            np.ascontiguousarray(self.zone_centres_m, dtype=float),
+            np.ascontiguousarray(self.zone_keepout_m, dtype=float),
+            np.ascontiguousarray(self.peaks_xy_m, dtype=float),
+            np.array([self.cost.k1, self.cost.k2, self.cost.k3, self.cost.threat_k_m2, self.cost.threat_epsilon]),
+            np.array([VIOLATION_SCALES[k] for k in VIOLATION_SCALES]),
+        )  # fmt: skip
 
     def floor_m(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """Lowest height a waypoint at (x, y) may have: terrain envelope + min clearance."""
@@ -212,13 +228,16 @@ class PathProblem:
         nearest = both.min(-1, initial=1e9)
         return nearest.mean(-1)
 
-    def evaluate(self, wp: np.ndarray) -> Evaluation:
-        """Cost and constraints of every path in wp (..., n_wp, 3). Large batches are cut into chunks
-        of CHUNK_PATHS paths: the flat terrain-sample arrays then stay in cache (measured: 104k paths/s
-        at 1000 paths per call, 62k at 10 000)."""
+    def evaluate(self, wp: np.ndarray, use_compiled: bool | None = None) -> Evaluation:
+        """Cost and constraints of every path in wp (..., n_wp, 3). With the compiled kernel
+        (planner.kernels, the default where numba is installed) in one call; otherwise, in numpy,
+        large batches are cut into chunks of CHUNK_PATHS paths so the flat terrain-sample arrays stay
+        in cache. `use_compiled=False` asks for the numpy reference."""
         wp = np.asarray(wp, dtype=float)
         lead = wp.shape[:-2]
         n = int(np.prod(lead, dtype=np.int64))
+        if compiled.ENABLED if use_compiled is None else use_compiled:
+            return self._evaluate_compiled(wp)
         if n <= CHUNK_PATHS:
             return self._evaluate(wp)
         flat = wp.reshape(n, *wp.shape[-2:])
@@ -235,7 +254,24 @@ class PathProblem:
             violations={k: join([p.violations[k] for p in parts]) for k in parts[0].violations},
         )
 
+    def _evaluate_compiled(self, wp: np.ndarray) -> Evaluation:
+        lead = wp.shape[:-2]
+        flat = np.ascontiguousarray(wp.reshape(-1, *wp.shape[-2:]))
+        objective, fitness, f_h, f_safe, feasible, length, viol = compiled.kernels().evaluate_paths(
+            flat, *self._kernel_args
+        )
+        return Evaluation(
+            objective=objective.reshape(lead),
+            fitness=fitness.reshape(lead),
+            altitude_m=f_h.reshape(lead),
+            threat=f_safe.reshape(lead),
+            feasible=feasible.reshape(lead),
+            violations={k: viol[:, i].reshape(lead) for i, k in enumerate(VIOLATION_SCALES)},
+            length_m=length.reshape(lead),
+        )
+
     def _evaluate(self, wp: np.ndarray) -> Evaluation:
+        """The numpy reference of the cost and constraints (planner.kernels computes the same)."""
         zone_dist = self.zone_distances_m(wp)
         legs = self.legs(wp)
         viol = self.violations(wp, zone_dist, legs)

@@ -1,0 +1,95 @@
+"""The compiled path cost (planner/kernels.py) against the numpy reference (PathProblem._evaluate):
+every output equal to 1e-9 relative on random populations and on perturbed planned paths, in every
+bundled scenario (formula and raster terrain, with and without wind zones and peaks)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner import compiled
+from planner.plan import plan_scenario
+from planner.problem import PathProblem
+from planner.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+pytestmark = pytest.mark.skipif(not compiled.ENABLED, reason="numba is not installed or CMPIO_KERNELS=0")
+
+
+def _assert_same(problem: PathProblem, wp: np.ndarray) -> None:
+    a = problem.evaluate(wp, use_compiled=True)
+    b = problem.evaluate(wp, use_compiled=False)
+    for field in ("objective", "fitness", "altitude_m", "threat", "length_m"):
+        np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-9, atol=1e-9, err_msg=field)
+    np.testing.assert_array_equal(a.feasible, b.feasible)
+    assert list(a.violations) == list(b.violations)
+    for key in a.violations:
+        np.testing.assert_allclose(a.violations[key], b.violations[key], rtol=1e-9, atol=1e-7, err_msg=key)
+
+
+@pytest.mark.parametrize("toml", SCENARIOS, ids=lambda p: p.stem)
+def test_random_populations(toml):
+    s = load_scenario(toml)
+    rng = np.random.default_rng(7)
+    for i, u in enumerate(s.uavs[:2]):
+        problem = PathProblem(s, i)
+        start, target = np.array(u.start_m), np.array(u.target_m)
+        m = s.algorithm.waypoints
+        base = start + np.linspace(0.0, 1.0, m)[:, None] * (target - start)
+        wp = base[None] + rng.normal(0.0, 1.0, (400, m, 3)) * np.array([1500.0, 1500.0, 300.0])
+        wp[:, 0], wp[:, -1] = start, target
+        wp[:5, 3] = wp[:5, 2]  # zero-length legs
+        wp[5:10, 4, :2] = wp[5:10, 3, :2]  # vertical legs
+        _assert_same(problem, wp.reshape(20, 20, m, 3))  # any leading shape
+
+
+@pytest.mark.parametrize("toml", [ROOT / "scenarios" / n for n in ("plateau_3uav.toml", "jacksboro_dem.toml")],
+                         ids=lambda p: p.stem)  # fmt: skip
+def test_planned_paths_and_their_neighbours(toml):
+    s = load_scenario(toml)
+    plan = plan_scenario(s, seed=1).to_dict()
+    rng = np.random.default_rng(3)
+    for i, u in enumerate(plan["uavs"]):
+        wp = np.asarray(u["waypoints_m"])
+        near = wp[None] + rng.normal(0.0, 1.0, (300, *wp.shape)) * np.array([60.0, 60.0, 40.0])
+        near[:, 0], near[:, -1] = wp[0], wp[-1]
+        near[0] = wp
+        problem = PathProblem(s, i)
+        _assert_same(problem, near)
+        assert problem.evaluate(near, use_compiled=True).feasible.sum() >= 1  # the plan itself, at least
+
+
+@pytest.mark.parametrize("split", [0.0, 0.3, 0.8, 1.0])
+def test_separation_kernel_equals_the_numpy_reference(split):
+    from planner import cooperation as co
+
+    rng = np.random.default_rng(11)
+    F, M, n = 4, 60, 9
+    base = np.linspace(0.0, 1.0, n)[:, None] * np.array([20000.0, 15000.0, 600.0])
+    cand = base[None, None] + rng.normal(0.0, 1.0, (F, M, n, 3)) * np.array([1500.0, 1500.0, 100.0])
+    ref = base[None] + rng.normal(0.0, 1.0, (F, n, 3)) * np.array([1500.0, 1500.0, 100.0])
+    cand[0, 0] = ref[0]  # the same path: distance 0 throughout
+    cand[1, 1, 3] = cand[1, 1, 2]  # a zero-length leg
+    cand[2, 2] = ref[2] + np.array([300.0, 0.0, 0.0])  # parallel at 300 m
+    ref[3] = ref[3, :1]  # a path that never moves (all fractions 0)
+    a = co.min_separation_common(cand, ref, split, use_compiled=True)
+    b = co.min_separation_common(cand, ref, split, use_compiled=False)
+    for x, y in zip(a, b, strict=True):
+        assert x.shape == (F, M, F)
+        np.testing.assert_array_equal(np.isinf(x), np.isinf(y))
+        finite = np.isfinite(y)
+        np.testing.assert_allclose(x[finite], y[finite], rtol=1e-9, atol=1e-6)
+    if split < 1.0:
+        assert a[1][2, 2, 2] == pytest.approx(300.0)
+    if split > 0.0:
+        assert a[0][0, 0, 0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_kernel_violations_are_the_problems_in_its_order():
+    from planner import kernels
+    from planner.problem import VIOLATION_SCALES
+
+    assert len(VIOLATION_SCALES) == kernels.N_VIOLATIONS
