@@ -218,6 +218,7 @@ def run_out_separation_m(
     run_out_s: float,
     skew_s: float,
     skew_step_s: float = 0.5,
+    within_m: float | None = None,
 ) -> np.ndarray:
     """Smallest distance between two UAVs flying straight on past their targets (the run-out), the
     first `run_out_s` after A's arrival, B arriving up to `skew_s` earlier or later than A: A at
@@ -231,7 +232,22 @@ def run_out_separation_m(
     UAVs' last legs met 100-250 m past their targets, and any arrival skew over 1.25 s broke d there
     (ArduPlane SITL, files alone: 78 m, d = 100 m), before any end-loiter turn or stack level could
     take effect. A UAV turns only 20-60 m off its straight line in the first 5-10 s, so the straight
-    run-out is what the end loiter inherits."""
+    run-out is what the end loiter inherits.
+
+    within_m: compute only the pairs that could come closer than within_m, +inf for the rest. A pair is
+    skipped when its targets are too far apart for the run-outs to meet: A stays within |vel_a| run_out_s
+    of target_a and B within |vel_b| (run_out_s + skew_s) of target_b, so the distance is at least
+    |target_a - target_b| minus both reaches. Whoever only asks whether the distance falls below within_m
+    (the planner's run-out shortfall) gets the same answer; with many UAVs, whose targets lie kilometres
+    apart, most pairs are skipped."""
+    if within_m is not None:
+        ta, va, tb, vb = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (target_a, vel_a, target_b, vel_b)))
+        reach = np.linalg.norm(va, axis=-1) * run_out_s + np.linalg.norm(vb, axis=-1) * (run_out_s + skew_s)
+        near = np.linalg.norm(ta - tb, axis=-1) - reach < within_m
+        out = np.full(near.shape, np.inf)
+        if near.any():
+            out[near] = run_out_separation_m(ta[near], va[near], tb[near], vb[near], run_out_s, skew_s, skew_step_s)
+        return out
     n = max(1, round(2 * skew_s / skew_step_s)) if skew_s > 0 else 0
     skews = np.linspace(-skew_s, skew_s, n + 1) if n else np.zeros(1)
     dp = (np.asarray(target_a, dtype=float) - np.asarray(target_b, dtype=float))[..., None, :]

@@ -146,6 +146,7 @@ class CooperativeFlocks(IndependentFlocks):
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
             e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
             # Past the targets: straight run-outs at the mean ground speed of the reference's common T.
+            # (only the pairs whose run-outs can come within d_run_out are computed: the rest add no shortfall)
             r_min = co.run_out_separation_m(
                 wp[:, :, None, -1],
                 co.run_out_velocity_mps(wp, self.ref_T)[:, :, None],
@@ -153,6 +154,7 @@ class CooperativeFlocks(IndependentFlocks):
                 self.ref_run_out_vel[None, None],
                 self.run_out_s,
                 self.skew_s,
+                within_m=self.d_run_out_m,
             )  # (F, M, F)
             short_pair = (
                 np.maximum(0.0, self.D_m - e_min) / max(self.D_m, 1.0)

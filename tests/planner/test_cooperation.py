@@ -180,3 +180,21 @@ def test_the_plan_reports_run_outs_that_cross_past_the_targets():
     r = judge(s, "cm-pio", 0, True, [a, b], build_problems(s)[0])
     assert r.to_dict()["separation"][0]["min_run_out_m"] == pytest.approx(200.0)
     assert not any("run_out_s" in x for x in r.reasons)
+
+
+def test_run_out_pruning_skips_only_pairs_that_stay_apart():
+    """The pruned run-out separation equals the exact one wherever that is below the threshold, and
+    skips (inf) only pairs whose exact separation is at least the threshold; targets spread over 6 km
+    so that both kinds occur."""
+    rng = np.random.default_rng(11)
+    n = 4000
+    ta, tb = rng.uniform(0, 6000, (n, 3)), rng.uniform(0, 6000, (n, 3))
+    va, vb = rng.normal(0, 40, (n, 3)), rng.normal(0, 40, (n, 3))
+    exact = co.run_out_separation_m(ta, va, tb, vb, 10.0, 2.0)
+    pruned = co.run_out_separation_m(ta, va, tb, vb, 10.0, 2.0, within_m=1500.0)
+    below = exact < 1500.0
+    assert np.array_equal(pruned[below], exact[below])
+    skipped = np.isinf(pruned)
+    assert skipped.sum() > n // 4 and below.sum() > n // 20  # both cases exercised
+    assert np.all(exact[skipped] >= 1500.0)
+    assert np.array_equal(pruned[~skipped], exact[~skipped])
