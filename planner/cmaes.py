@@ -25,12 +25,49 @@ from collections.abc import Callable
 
 import cma
 import numpy as np
+from cma.boundary_handler import BoundTransform
 
 from planner.optimizer import FlockProblem, OptimizeResult, final_result
 
 GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
 SIGMA0 = 0.05  # initial step size, as a fraction of each coordinate's box width (the route is close)
 SIGMA0_RANDOM = 0.3  # the same from a random start
+MAXSTD = 1 / 3  # what cma sets for bounds [0, 1] (its option maxstd_boundrange: 1/3 of the range)
+
+
+# The unit box [0, 1]^D the strategies search, through cma's own box transform (the one its
+# "bounds" option uses). The strategies run unbounded in the transform's genotype space and every
+# flock's candidates go through the transform in one call, instead of one Python call per candidate
+# inside ask() and the inverse lookups in tell() that {"bounds": [0, 1]} costs: the same search
+# (tests/planner/test_cmaes.py checks the candidates are identical), a third less planning time.
+UNIT_BOX = BoundTransform([0.0, 1.0])
+
+
+def start_strategies(
+    x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int
+) -> list[cma.CMAEvolutionStrategy]:
+    """One strategy per flock from x0_unit (F, D) in [0, 1], each drawing its samples from its own
+    generator seeded from rng. cma's default draws from numpy's global generator, which its "seed"
+    option reseeds (every strategy made reseeds all of them, and anything else using np.random
+    shifts the plan); its "randn" option takes our generator instead, and "seed": nan leaves the
+    global one alone."""
+    options = {"verbose": -9, "maxiter": generations, "maxstd": MAXSTD, "seed": np.nan}
+    return [
+        cma.CMAEvolutionStrategy(UNIT_BOX.inverse(x), sigma0, {**options, "randn": normal_draws(rng)}) for x in x0_unit
+    ]
+
+
+def normal_draws(rng: np.random.Generator) -> Callable[[int, int], np.ndarray]:
+    gen = np.random.default_rng(int(rng.integers(1, 2**63 - 1)))
+    return lambda lam, n: gen.standard_normal((lam, n))
+
+
+def ask_unit(strategies: list[cma.CMAEvolutionStrategy]) -> tuple[list[list[np.ndarray]], np.ndarray]:
+    """Every strategy's candidates (the genotypes to tell back) and their points in [0, 1], (F, lam, D)."""
+    asked = [s.ask() for s in strategies]
+    lam = min(len(a) for a in asked)
+    genotypes = np.stack([np.stack(a[:lam]) for a in asked])
+    return asked, UNIT_BOX.repair(genotypes.ravel()).reshape(genotypes.shape)
 
 
 def refine(
@@ -46,17 +83,7 @@ def refine(
     F = lower.shape[0]
     width = np.where(upper > lower, upper - lower, 1.0)
 
-    def to_box(z: np.ndarray, f: int) -> np.ndarray:
-        return lower[f] + np.clip(z, 0.0, 1.0) * width[f]
-
-    strategies = [
-        cma.CMAEvolutionStrategy(
-            np.clip((x0[f] - lower[f]) / width[f], 0.0, 1.0),
-            sigma0,
-            {"bounds": [0.0, 1.0], "seed": int(rng.integers(1, 2**31 - 1)), "verbose": -9, "maxiter": generations},
-        )
-        for f in range(F)
-    ]
+    strategies = start_strategies(np.clip((x0 - lower) / width, 0.0, 1.0), sigma0, rng, generations)
     elite_X = np.clip(x0, lower, upper)  # the start itself (not through the [0, 1] scaling)
     problem.set_reference(elite_X)
     e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
@@ -66,9 +93,9 @@ def refine(
     best_hist = np.empty((F, generations))
     coop_hist = np.empty((F, generations))
     for g in range(generations):
-        asked = [s.ask() for s in strategies]
-        lam = min(len(a) for a in asked)
-        X = np.stack([np.stack([to_box(np.asarray(z), f) for z in asked[f][:lam]]) for f in range(F)])
+        asked, unit = ask_unit(strategies)
+        lam = unit.shape[1]
+        X = lower[:, None, :] + np.clip(unit, 0.0, 1.0) * width[:, None, :]
         o, c = problem.evaluate(np.concatenate([X, elite_X[:, None, :]], axis=1))
         evaluations += F * (lam + 1)
         obj, fco, e_obj, e_fco = o[:, :-1], c[:, :-1], o[:, -1], c[:, -1]

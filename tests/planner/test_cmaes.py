@@ -3,10 +3,11 @@ its own), and from the route it plans feasible, short sets."""
 
 from __future__ import annotations
 
+import cma
 import numpy as np
 import pytest
 
-from planner.cmaes import refine
+from planner.cmaes import ask_unit, normal_draws, refine, start_strategies
 from planner.flocks import IndependentFlocks
 from planner.plan import build_problems, plan_scenario, seed_generator
 from planner.route import route_position
@@ -79,3 +80,43 @@ def test_the_result_is_the_best_whole_set_seen_not_the_last_one():
     result = refine(flocks, x0, seed_generator(27), generations=30)
     assert len(wholes) >= 30
     assert result.objective.sum() <= min(wholes) + 1e-9
+
+
+@pytest.mark.parametrize("sigma0", [0.05, 0.3, 2.0])
+def test_the_unbounded_strategies_search_exactly_as_cma_with_bounds(sigma0):
+    """ask_unit + tell(genotypes) is cma's own {"bounds": [0, 1]} search, without its per-candidate
+    cost: same candidates every generation, to the bit. The objective pulls half the coordinates
+    past the box (the boundary transform at work); sigma0 = 2 starts beyond cma's maxstd cap, which
+    "bounds" sets from the range and MAXSTD must equal."""
+    x0 = np.random.default_rng(7).uniform(0, 1, (3, 18))
+    x0[:, 0], x0[:, 1] = 0.0, 1.0  # starts on the faces, as clipped route positions can be
+    ours = start_strategies(x0, sigma0, seed_generator(5), generations=60)
+    seeds = seed_generator(5)
+    options = {"bounds": [0.0, 1.0], "verbose": -9, "maxiter": 60, "seed": np.nan}
+    theirs = [cma.CMAEvolutionStrategy(x, sigma0, {**options, "randn": normal_draws(seeds)}) for x in x0]
+
+    def f(u: np.ndarray) -> list[float]:
+        return (((u[:, :9] - 1.3) ** 2).sum(axis=1) - u[:, 9:].sum(axis=1)).tolist()
+
+    for _ in range(60):
+        asked, unit = ask_unit(ours)
+        for k, (mine, other) in enumerate(zip(ours, theirs, strict=True)):
+            pheno = np.stack(other.ask())
+            assert np.array_equal(unit[k], pheno)
+            mine.tell(asked[k], f(unit[k]))
+            other.tell(list(pheno), f(pheno))
+    assert all(np.array_equal(a.mean, b.mean) for a, b in zip(ours, theirs, strict=True))
+
+
+def test_planning_leaves_numpys_global_generator_alone():
+    """cma draws from np.random and reseeds it unless told otherwise: a plan would then reset the
+    caller's global stream, and anything drawing from it between generations would shift the plan.
+    Every draw here comes from the plan's seed."""
+    scenario = load_scenario(PAPER)
+    np.random.seed(1)  # noqa: NPY002 (the legacy global generator is what this test watches)
+    state = np.random.get_state()[1].copy()  # noqa: NPY002
+    a = plan_scenario(scenario, "route+cma", 2, cooperative=False)
+    assert np.array_equal(np.random.get_state()[1], state)  # noqa: NPY002
+    np.random.standard_normal(17)  # noqa: NPY002
+    b = plan_scenario(scenario, "route+cma", 2, cooperative=False)
+    assert [u.waypoints_m.tolist() for u in a.uavs] == [u.waypoints_m.tolist() for u in b.uavs]
