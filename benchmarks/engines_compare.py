@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 from flightsim.ardupilot.engine import find_binary, fly_sitl  # noqa: E402
 from flightsim.jsbsim_engine import fly_plan_dir  # noqa: E402
 from mission.export import export_missions  # noqa: E402
+from planner.dem import scenario_folder_files  # noqa: E402
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS  # noqa: E402
 from planner.plan import plan_scenario  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
@@ -47,8 +48,10 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int 
     if d.exists():
         shutil.rmtree(d)
     d.mkdir(parents=True)
-    result = plan_scenario(load_scenario(scen), algorithm=algorithm, seed=seed, cooperative=True)
-    (d / "scenario.toml").write_bytes(scen.read_bytes())
+    scenario = load_scenario(scen)
+    result = plan_scenario(scenario, algorithm=algorithm, seed=seed, cooperative=True)
+    for file_name, data in scenario_folder_files(scen, scenario.terrain.dem):  # scenario.toml (+ its raster)
+        (d / file_name).write_bytes(data)
     (d / "plan.json").write_text(json.dumps(result.to_dict()))
     lines = [
         f"### {name} (seed {seed}, {algorithm}, {'feasible' if result.feasible else 'INFEASIBLE'} plan, "

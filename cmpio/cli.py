@@ -150,6 +150,7 @@ def record_replay(out: Path, written) -> None:
 
 def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool, force: bool = False) -> dict:
     """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
+    from planner.dem import scenario_folder_files
     from planner.plan import plan_scenario
     from planner.resources import check_plan_resources
 
@@ -164,19 +165,20 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
         bar.close()
     wall = time.perf_counter() - t0
     plan = result.to_dict()
-    scenario_bytes = scenario_path.read_bytes()
+    inputs = scenario_folder_files(scenario_path, scenario.terrain.dem)  # scenario.toml (+ its raster)
+    scenario_bytes = dict(inputs)["scenario.toml"]
     plan["scenario_file"] = scenario_path.name
     plan["scenario_sha256"] = hashlib.sha256(scenario_bytes).hexdigest()  # the scenario.toml beside it
     timing = {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)}
     # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
     write_many_atomic(
         [
-            (out / "scenario.toml", scenario_bytes),
+            *((out / name, data) for name, data in inputs),
             (out / "timing.json", json_bytes(timing)),
             (out / "plan.json", json_bytes(plan)),
         ]
     )
-    _record(out, "plan", [*PLAN_FILES, "timing.json"], [])
+    _record(out, "plan", [*PLAN_FILES, "timing.json", *(n for n, _ in inputs if n != "scenario.toml")], [])
     return plan
 
 
@@ -224,7 +226,7 @@ def do_missions(
 
 # ---------------------------------------------------------------------------- commands
 
-ALT_FRAMES = click.Choice(["relative", "amsl"])
+ALT_FRAMES = click.Choice(["relative", "amsl", "terrain"])
 FIRMWARES = click.Choice(["ardupilot", "px4"])
 ALGORITHMS = click.Choice(list(PLANNERS))
 
@@ -255,7 +257,9 @@ ALT_FRAME_OPT = click.option(
     default="relative",
     show_default=True,
     type=ALT_FRAMES,
-    help="Mission altitudes above home (MAV_FRAME_GLOBAL_RELATIVE_ALT) or above mean sea level (MAV_FRAME_GLOBAL).",
+    help="Mission altitudes above home (MAV_FRAME_GLOBAL_RELATIVE_ALT), above mean sea level (MAV_FRAME_GLOBAL) "
+    "or above the scenario's terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT: the vehicle needs terrain data; cmpio's "
+    "simulators do not fly these).",
 )
 FIRMWARE_OPT = click.option(
     "--firmware",
@@ -397,13 +401,33 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
     type=click.IntRange(1, 200),
     help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).",
 )
+@click.option(
+    "--sitl-terrain",
+    is_flag=True,
+    help="--engine ardupilot: serve the scenario's terrain to the vehicles (TERRAIN_DATA), which SITL "
+    "then takes as its ground (default: SITL's ground is flat at each home's altitude). Experimental: "
+    "see the README.",
+)
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
 @SCHEDULER_OPT
 def fly(
-    plan_dir, aircraft, wind_scale, runs, seed, engine, ardupilot, speedup, keep_schedule, force, scheduler
+    plan_dir,
+    aircraft,
+    wind_scale,
+    runs,
+    seed,
+    engine,
+    ardupilot,
+    speedup,
+    sitl_terrain,
+    keep_schedule,
+    force,
+    scheduler,
 ) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
+    if sitl_terrain and engine != "ardupilot":
+        raise CliError("--sitl-terrain is for --engine ardupilot (JSBSim flies over the scenario's terrain)")
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
@@ -413,7 +437,14 @@ def fly(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
                 "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine"
             )
-        report = fly_sitl(d, find_binary(ardupilot), speedup=speedup, progress=True, keep_schedule=keep_schedule)
+        report = fly_sitl(
+            d,
+            find_binary(ardupilot),
+            speedup=speedup,
+            progress=True,
+            keep_schedule=keep_schedule,
+            serve_terrain=sitl_terrain,
+        )
     else:
         from flightsim.jsbsim_engine import fly_plan_dir
 
@@ -458,6 +489,7 @@ def _monte_carlo_choice(ctx, param, value: str) -> str | int:
 def replay(plan_dir, monte_carlo) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
     from flightsim.figures import write_figures
+    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay
 
@@ -467,8 +499,9 @@ def replay(plan_dir, monte_carlo) -> None:
         click.echo(f"  warning: {folder.stale_flight}", err=True)
     rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
     figures = write_figures(folder)
-    record_replay(d, [rrd, *figures])
-    for f in [rrd, *figures]:
+    maps = write_map_exports(folder)
+    record_replay(d, [rrd, *figures, *maps])
+    for f in [rrd, *figures, *maps]:
         click.echo(str(f))
     if folder.convergence is None:
         click.echo(
@@ -505,6 +538,7 @@ def run(
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
     from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay
 
@@ -528,7 +562,8 @@ def run(
     folder = read_plan_folder(out)
     rrd = write_replay(folder)
     figures = write_figures(folder)
-    record_replay(out, [rrd, *figures])
+    maps = write_map_exports(folder)
+    record_replay(out, [rrd, *figures, *maps])
     click.echo("")
     click.echo(_summary(p, report))
     click.echo("")
@@ -556,8 +591,32 @@ def run(
     )
     click.echo(f"  replay:    {rrd}   (open with: rerun {rrd})")
     click.echo(f"  figures:   {', '.join(str(f) for f in figures)}")
+    click.echo(f"  maps:      {', '.join(str(f) for f in maps)}   (GeoJSON for QGIS, KML for Google Earth)")
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
+
+
+@cli.command(context_settings={"ignore_unknown_options": True})  # a negative LON is not an option
+@click.argument("lat_deg", type=click.FloatRange(-90.0, 90.0), metavar="LAT")
+@click.argument("lon_deg", type=click.FloatRange(-180.0, 180.0), metavar="LON")
+@click.option(
+    "--grid",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Geoid grid file (egm96_15.gtx, us_nga_egm96_15.tif, egm08_25.gtx, ...); default: $CMPIO_GEOID_GRID, "
+    "then PROJ's data folders.",
+)
+def geoid(lat_deg, lon_deg, grid) -> None:
+    """Print the geoid undulation N at LAT LON (degrees), for a scenario's origin.geoid_undulation_m."""
+    from planner.geoid import GeoidError, find_grid, undulation_m
+
+    try:
+        path = find_grid(grid)
+        n = undulation_m(lat_deg, lon_deg, path)
+    except GeoidError as err:
+        raise CliError(str(err)) from None
+    click.echo(f"N = {n:.2f} m at ({lat_deg:g}, {lon_deg:g}) from {path} (bilinear)")
+    click.echo(f"  scenario: [origin] geoid_undulation_m = {n:.1f}")
 
 
 def _summary(plan: dict, report) -> str:

@@ -138,9 +138,13 @@ def map_figure(folder: PlanFolder) -> Figure:
         Line2D([], [], color="0.2", ls="-", lw=2, label="flown path"),
         Line2D([], [], color="0.5", ls="", marker="o", mec="k", label="start"),
         Line2D([], [], color="0.5", ls="", marker="*", mec="k", ms=12, label="target"),
-        Line2D([], [], color="k", ls="", marker="^", label="peak"),
-        Patch(facecolor=(0.2, 0.45, 1.0, 0.25), edgecolor=(0.1, 0.25, 0.8), hatch="//", label="wind zone"),
     ]
+    if s.terrain.peaks:  # a raster terrain may have none
+        handles.append(Line2D([], [], color="k", ls="", marker="^", label="peak"))
+    if s.wind_zones:
+        handles.append(
+            Patch(facecolor=(0.2, 0.45, 1.0, 0.25), edgecolor=(0.1, 0.25, 0.8), hatch="//", label="wind zone")
+        )
     # Outside the map: inside, it covered starts and targets on the space's edges.
     fig.legend(handles=handles, loc="outside right upper", fontsize=8, ncols=1 + len(folder.names) // 16)
     pad_x, pad_y = 0.02 * s.space.x_max_m / KM, 0.02 * s.space.y_max_m / KM  # starts and targets sit on edges

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 from flightsim.errors import FlightError
-from mission.geodesy import geodetic_to_local
-from mission.items import NAV_COMMANDS, Mission, MissionError
+from mission.items import FRAME_GLOBAL_TERRAIN_ALT, NAV_COMMANDS, Mission, MissionError
 from mission.reader import read_mission
+from planner.geodesy import geodetic_to_local
 from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, load_scenario
 
@@ -48,6 +48,13 @@ def read_uav_mission(plan_dir: Path, name: str, scenario: Scenario | None = None
         mission = read_mission(path)
     except MissionError as err:
         raise FlightError(str(err)) from None
+    terrain_items = [it.seq for it in mission.items if it.frame == FRAME_GLOBAL_TERRAIN_ALT]
+    if terrain_items:
+        raise FlightError(
+            f"{path}: item {terrain_items[0]}: frame 10 (above terrain) is for the vehicle, which follows its own "
+            "terrain data between such items; cmpio's simulators do not model that: write the missions with "
+            f"`cmpio mission {plan_dir} --alt-frame amsl` (the same route) to fly them here"
+        )
     if scenario is not None:
         _check_inside(path, mission, scenario)
     return mission

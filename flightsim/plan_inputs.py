@@ -19,9 +19,11 @@ from functools import cached_property
 from pathlib import Path
 
 from flightsim.errors import FlightError
+from planner.dem import dem_key
 from planner.safe_read import read_regular_bytes
 
-# The files a flight reads (flightsim/jsbsim_engine.py `_load_plan`): their bytes are the plan being flown.
+# The files a flight reads (flightsim/jsbsim_engine.py `_load_plan`): their bytes are the plan being flown;
+# and a raster scenario's DEM (the name its scenario.toml gives).
 INPUT_SUFFIXES = (".waypoints", ".plan", ".schedule.json", ".parm")
 INPUT_NAMES = ("plan.json", "scenario.toml", "timing.json")
 
@@ -30,18 +32,38 @@ def _kind(name: str) -> str:
     return {".waypoints": "mission", ".parm": "parameters", ".toml": "scenario"}.get(Path(name).suffix, "json")
 
 
+def _raster_name(plan_dir: Path) -> str | None:
+    """The raster a raster scenario's folder copy names (`terrain.dem`, a plain name beside it as `cmpio
+    plan` writes it), so that it travels with the other inputs; None for eq 6-8's terrain."""
+    path = plan_dir / "scenario.toml"
+    if not path.is_file():
+        return None
+    try:
+        dem = dem_key(read_regular_bytes(path, "scenario", "scenario", FlightError))
+    except FlightError:
+        return None  # the flight's own loading says what is wrong with it
+    return dem if dem is not None and Path(dem).name == dem else None
+
+
 @dataclass(frozen=True)
 class PlanInputs:
     files: tuple[tuple[str, bytes], ...]  # (file name, bytes), sorted by name
 
     @classmethod
     def read(cls, plan_dir: Path) -> PlanInputs:
+        raster = _raster_name(plan_dir)
         names = sorted(
             p.name
             for p in plan_dir.iterdir()
-            if p.is_file() and (p.name in INPUT_NAMES or p.name.endswith(INPUT_SUFFIXES))
+            if p.is_file() and (p.name in INPUT_NAMES or p.name.endswith(INPUT_SUFFIXES) or p.name == raster)
         )
-        return cls(tuple((n, read_regular_bytes(plan_dir / n, "flight input", _kind(n), FlightError)) for n in names))
+        kinds = {raster: "raster"}
+        return cls(
+            tuple(
+                (n, read_regular_bytes(plan_dir / n, "flight input", kinds.get(n) or _kind(n), FlightError))
+                for n in names
+            )
+        )
 
     @cached_property  # once per value: a worker's plan cache asks for it at every run
     def digest(self) -> str:

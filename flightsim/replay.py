@@ -31,6 +31,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from flightsim.errors import FlightError
+from flightsim.map_export import features
 from flightsim.monte_carlo_tracks import TRACKS_NAME, MonteCarloTracks, read_tracks
 from flightsim.plan_folder import (
     Event,
@@ -43,6 +44,7 @@ from flightsim.plan_folder import (
     uav_color,
 )
 from planner.atomic import write_bytes_atomic
+from planner.geodesy import local_to_geodetic
 from planner.plan_file import MAX_COORD_M
 from planner.terrain import terrain_height_m
 
@@ -172,6 +174,55 @@ def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
             ),
             static=True,
         )
+
+
+def _latlon(folder: PlanFolder, xyz_m: np.ndarray) -> np.ndarray:
+    return local_to_geodetic(folder.scenario.origin, np.asarray(xyz_m, dtype=float).reshape(-1, 3))[:, :2]
+
+
+MAP_STYLE = {
+    "flight_space": ((20, 20, 20), 2.0),
+    "wind_zone": ((40, 80, 255), 2.0),
+    "wind_zone_margin": ((40, 80, 255), 1.0),
+}
+
+
+def _log_map(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+    """The map view's entities under /map, in latitude and longitude: the same features as map.geojson
+    (flightsim.map_export), the flown tracks faint, and each UAV's position over time."""
+    for f in features(folder):
+        kind, local = f["geometry"]
+        path = f"map/{f['kind']}/{f['name'].replace(' ', '_').replace('+', 'and')}"
+        if f["kind"] in MAP_STYLE:
+            rgb, width = MAP_STYLE[f["kind"]]
+        else:
+            rgb, width = folder.color(f["name"]), 3.0
+        latlon = _latlon(folder, local)
+        if kind == "Point":
+            rec.log(path, rr.GeoPoints(lat_lon=latlon, colors=[rgb], radii=[-6.0]), static=True)
+        elif f["kind"] == "flown_track":
+            rec.log(path, rr.GeoLineStrings(lat_lon=[latlon], colors=[(*rgb, 150)], radii=[-1.5]), static=True)
+        else:
+            rec.log(path, rr.GeoLineStrings(lat_lon=[latlon], colors=[rgb], radii=[-width]), static=True)
+    for name, tr in folder.trajectories.items():
+        rec.send_columns(
+            f"map/uavs/{name}",
+            indexes=[rr.TimeColumn(TIMELINE, duration=tr.t_s)],
+            columns=rr.GeoPoints.columns(positions=_latlon(folder, tr.xyz_m)),
+        )
+        rec.log(f"map/uavs/{name}", rr.GeoPoints.from_fields(colors=[folder.color(name)], radii=[-7.0]), static=True)
+
+
+def map_zoom(folder: PlanFolder, width_px: float = 400.0) -> float:
+    """The web-map zoom level at which the flight space (with a fifth around it) spans `width_px`: at zoom
+    z a pixel covers 156 543 m * cos(latitude) / 2^z (the spherical Web Mercator tiles). In Rerun 0.41's
+    map view the space then fills about 300 logical pixels of the default layout (looked at in a
+    screenshot of the viewer on a 1600 x 900 window)."""
+    sp = folder.scenario.space
+    span = 1.2 * max(sp.x_max_m, sp.y_max_m)
+    return float(
+        np.clip(np.log2(156_543.03 * np.cos(np.radians(folder.scenario.origin.lat_deg)) * width_px / span), 1, 18)
+    )
 
 
 def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
@@ -311,8 +362,10 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
             ],
         ),
     )
-    # The events go under the 3D view, where their sentences have room; the plots share the right column.
-    left = rrb.Vertical(view3d, events, row_shares=[3, 1])
+    map_view = rrb.MapView(origin="/map", name="Map (latitude, longitude)", zoom=map_zoom(folder))
+    # The events go under the 3D view and the map, where their sentences have room; the plots share the
+    # right column.
+    left = rrb.Vertical(rrb.Horizontal(view3d, map_view, column_shares=[3, 2]), events, row_shares=[3, 1])
     layout = rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]) if plots else left
     return rrb.Blueprint(
         layout,
@@ -418,6 +471,7 @@ def write_replay(plan_dir: Path | PlanFolder, monte_carlo: str | int = "all", wa
         rec.send_blueprint(_blueprint(folder, separations), make_active=False, make_default=True)
         _log_static_scene(rec, folder)
         _log_flights(rec, folder)
+        _log_map(rec, folder)
         if mc_tracks is not None:
             _log_monte_carlo(rec, folder, mc_tracks, None if monte_carlo == "all" else int(monte_carlo))
         _log_separation(rec, folder, separations)

@@ -36,16 +36,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.atmosphere import eas2tas
-from mission.geodesy import geodetic_to_local
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT,
     NAV_LOITER_UNLIM,
     NAV_TAKEOFF,
     NAV_WAYPOINT,
     Mission,
 )
+from planner.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
 DEFAULT_LOITER_RADIUS_M = 150.0  # used only when neither the item nor the .parm gives one
@@ -125,6 +126,12 @@ def route_from_mission(
             return it.alt_m + home_amsl_m
         if it.frame == FRAME_GLOBAL:
             return it.alt_m
+        if it.frame == FRAME_GLOBAL_TERRAIN_ALT:
+            raise RouteError(
+                f"item {it.seq}: altitude frame 10 (above terrain): the vehicle follows its own terrain data "
+                "between such items, which cmpio's simulators do not model; fly the missions written with "
+                "--alt-frame amsl or relative (same route), and load the terrain-frame files into the vehicle"
+            )
         raise RouteError(f"item {it.seq}: altitude frame {it.frame} is not supported (allowed 0 AMSL, 3 relative)")
 
     def loiter(it, eas: float) -> tuple:

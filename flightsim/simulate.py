@@ -34,7 +34,7 @@ from flightsim.speed_demand import SpeedDemand
 from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas_at
-from mission.geodesy import geodetic_to_local, local_to_geodetic
+from planner.geodesy import geodetic_to_local, local_to_geodetic
 from planner.scenario import Profile, Scenario
 from planner.terrain import terrain_height_m
 

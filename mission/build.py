@@ -23,7 +23,11 @@ Item layout (README, "Item layout"):
             level; param3 as for the hold. ArduPlane switches to RTL only after the last item, which an
             unlimited loiter never completes.
 
-Altitudes are relative to home (frame 3) by default or AMSL (frame 0) with alt_frame="amsl".
+Altitudes are relative to home (frame 3) by default, AMSL (frame 0) with alt_frame="amsl", or above the
+terrain (frame 10, MAV_FRAME_GLOBAL_TERRAIN_ALT) with alt_frame="terrain": the planned AMSL altitude
+minus the scenario's terrain (its DEM) under each item; the takeoff then climbs to the hold's altitude in
+frame 3. The vehicle reads frame 10 against its own terrain data, and flies the legs between such items
+following the terrain (see the README's terrain-frame section); neither of cmpio's simulators does.
 Numbers are rounded to what the `.waypoints` writer prints (lat/lon 8 decimals, the rest 6), so a
 mission read back from either file equals the one built.
 """
@@ -36,11 +40,11 @@ import numpy as np
 
 from mission.atmosphere import eas2tas
 from mission.circles import Circle
-from mission.geodesy import local_to_geodetic
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT,
     FRAME_MISSION,
     NAV_LOITER_UNLIM,
     NAV_TAKEOFF,
@@ -50,10 +54,11 @@ from mission.items import (
     MissionItem,
 )
 from mission.route_timing import TARGET_ACCEPTANCE_RADIUS_M, RouteTiming
+from planner.geodesy import local_to_geodetic
 from planner.scenario import Origin, Terrain
 from planner.terrain import terrain_height_m
 
-ALT_FRAMES = {"relative": FRAME_GLOBAL_RELATIVE_ALT, "amsl": FRAME_GLOBAL}
+ALT_FRAMES = {"relative": FRAME_GLOBAL_RELATIVE_ALT, "amsl": FRAME_GLOBAL, "terrain": FRAME_GLOBAL_TERRAIN_ALT}
 TAKEOFF_PITCH_DEG = 15.0
 ROUTE_START_RADIUS_M = TARGET_ACCEPTANCE_RADIUS_M  # S: a straight pass, the smallest radius
 LATLON_DECIMALS = 8
@@ -106,7 +111,12 @@ def build_mission(
     lla = local_to_geodetic(origin, points)
     lat = np.round(lla[:, 0], LATLON_DECIMALS)
     lon = np.round(lla[:, 1], LATLON_DECIMALS)
-    alt = np.round(lla[:, 2] - home_amsl if frame == FRAME_GLOBAL_RELATIVE_ALT else lla[:, 2], OTHER_DECIMALS)
+    if frame == FRAME_GLOBAL_RELATIVE_ALT:
+        alt = np.round(lla[:, 2] - home_amsl, OTHER_DECIMALS)
+    elif frame == FRAME_GLOBAL_TERRAIN_ALT:  # above the scenario's terrain (the DEM) under each point
+        alt = np.round(lla[:, 2] - base - terrain_height_m(terrain, points[:, 0], points[:, 1]), OTHER_DECIMALS)
+    else:
+        alt = np.round(lla[:, 2], OTHER_DECIMALS)
     i_hold, i_end = len(p), len(p) + 1
 
     items: list[MissionItem] = []
@@ -126,7 +136,10 @@ def build_mission(
     items.append(MissionItem(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, float(lat[0]), float(lon[0]),
                              home_amsl, 1))  # fmt: skip
     takeoff_alt = alt[i_hold]  # the hold altitude (S's, or higher where the way to the hold needs it)
-    items.append(MissionItem(1, 0, frame, NAV_TAKEOFF, TAKEOFF_PITCH_DEG, 0.0, 0.0, 0.0, float(lat[0]),
+    takeoff_frame = frame
+    if frame == FRAME_GLOBAL_TERRAIN_ALT:  # the climb-out is to the hold's altitude, not its height above ground
+        takeoff_frame, takeoff_alt = FRAME_GLOBAL_RELATIVE_ALT, round(float(lla[i_hold, 2]) - home_amsl, OTHER_DECIMALS)
+    items.append(MissionItem(1, 0, takeoff_frame, NAV_TAKEOFF, TAKEOFF_PITCH_DEG, 0.0, 0.0, 0.0, float(lat[0]),
                              float(lon[0]), float(takeoff_alt), 1))  # fmt: skip
     speed(hold_eas_mps)
     hold_written = written_loiter_radius_m(hold.radius_m, base + hold.centre_m[2], temperature_offset_k)

@@ -31,20 +31,22 @@ from mission.end_loiter import (
     skew_tolerance_s,
     stack_offsets_m,
 )
-from mission.geodesy import true_to_local_en
+from mission.geofence import build_fence
 from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.precheck import validate_mission, validate_start_time
-from mission.qgc_plan import format_plan, parse_plan
+from mission.qgc_plan import format_plan, parse_plan, parse_plan_fence
 from mission.reader import plan_digest
 from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, solve_route_speed
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
 from planner.atomic import write_many_atomic
+from planner.geodesy import geodetic_to_local, true_to_local_en
 from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
+from planner.terrain import terrain_height_m
 from planner.wind_triangle import climbing_ground_speed_mps
 
 # The end loiter is flown at the last leg's speed, 25 % above its minimum turn radius (about 25 deg of
@@ -420,13 +422,23 @@ def _files(
     out_dir = plan_path.parent
     wpl_path = out_dir / f"{uav.name}.waypoints"
     plan_file = out_dir / f"{uav.name}.plan"
-    validate_mission(built.mission, prof, base, str(wpl_path), (params["AIRSPEED_MIN"], params["AIRSPEED_MAX"]))
+
+    def ground_amsl_m(lat: float, lon: float) -> float:  # the reference of frame-10 altitudes
+        xy = geodetic_to_local(scenario.origin, np.array([[lat, lon, base]]))
+        return base + float(terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])[0])
+
+    airspeeds = (params["AIRSPEED_MIN"], params["AIRSPEED_MAX"])
+    validate_mission(built.mission, prof, base, str(wpl_path), airspeeds, ground_amsl_m)
     wpl_bytes = format_waypoints(built.mission)
-    plan_bytes = format_plan(built.mission, FIRMWARES[firmware], float(route.eas_mps[0]))
+    fence, fence_warnings = build_fence(scenario, built.mission, uav.name)
+    warnings.extend(fence_warnings)
+    plan_bytes = format_plan(built.mission, FIRMWARES[firmware], float(route.eas_mps[0]), fence)
     # Read what we are about to write: the files must say exactly what was built and validated.
     for data, parse, where in ((wpl_bytes, parse_waypoints, wpl_path), (plan_bytes, parse_plan, plan_file)):
         if parse(data, where) != built.mission:
             raise MissionError(f"{where}: internal error: the written file does not read back as built")
+    if parse_plan_fence(plan_bytes, plan_file) != fence:
+        raise MissionError(f"{plan_file}: internal error: the geofence does not read back as built")
     schedule = schedule_dict(plan, uav, built, start, end_loiter, r.arrival_s, r.feasible, r.reasons, warnings,
                              alt_frame, firmware, base, dt_k, scenario.wind.as_dict())  # fmt: skip
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)

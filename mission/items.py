@@ -29,6 +29,7 @@ NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_
 FRAME_GLOBAL = 0  # altitude AMSL
 FRAME_MISSION = 2  # no position (DO commands)
 FRAME_GLOBAL_RELATIVE_ALT = 3  # altitude above home
+FRAME_GLOBAL_TERRAIN_ALT = 10  # altitude above the terrain (the vehicle's own terrain data)
 
 
 # The 12 columns of a QGC WPL 110 line, in order; the reader names them in its messages.

@@ -13,6 +13,7 @@ under the profile's ceiling (ceiling_m is above the base altitude, like every lo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from datetime import UTC, datetime
 
 from mission.items import (
@@ -20,6 +21,7 @@ from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
     FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT,
     FRAME_MISSION,
     NAV_COMMANDS,
     NAV_LOITER_UNLIM,
@@ -42,9 +44,11 @@ def validate_mission(
     base_altitude_msl_m: float,
     source: str,
     airspeed_range_mps: tuple[float, float],
+    ground_amsl_m: Callable[[float, float], float] | None = None,
 ) -> None:
     """Raise MissionError for the first problem found; `source` names the file the mission is for;
-    `airspeed_range_mps` is the `.parm`'s [AIRSPEED_MIN, AIRSPEED_MAX] (EAS)."""
+    `airspeed_range_mps` is the `.parm`'s [AIRSPEED_MIN, AIRSPEED_MAX] (EAS); `ground_amsl_m(lat, lon)`
+    is the terrain's altitude, the reference of frame-10 altitudes (without it frame 10 is refused)."""
 
     def fail(seq: int, field: str, why: str) -> MissionError:
         return MissionError(f"{source}: item {seq}: {field}: {why}")
@@ -65,8 +69,10 @@ def validate_mission(
             raise fail(i, "lat_deg", f"{it.lat_deg:g} is out of range; allowed [-90, 90]")
         if not -180.0 <= it.lon_deg <= 180.0:
             raise fail(i, "lon_deg", f"{it.lon_deg:g} is out of range; allowed [-180, 180]")
-        if it.frame not in (FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT):
-            raise fail(i, "frame", f"{it.frame} is not supported; allowed 0 (AMSL), 2 (mission), 3 (relative)")
+        frames = (FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT)
+        if it.frame not in frames and not (it.frame == FRAME_GLOBAL_TERRAIN_ALT and ground_amsl_m is not None):
+            raise fail(i, "frame", f"{it.frame} is not supported; allowed 0 (AMSL), 2 (mission), 3 (relative)"
+                       + (", 10 (terrain)" if ground_amsl_m is not None else ""))  # fmt: skip
 
     home = items[0]
     if home.command != NAV_WAYPOINT or home.frame != FRAME_GLOBAL:
@@ -122,7 +128,10 @@ def validate_mission(
                            f"1 <= |radius| <= {MAX_LOITER_RADIUS_M:g}")  # fmt: skip
         if it.frame == FRAME_MISSION:
             continue
-        amsl = it.alt_m + (mission.home_alt_amsl_m if it.frame == FRAME_GLOBAL_RELATIVE_ALT else 0.0)
+        if it.frame == FRAME_GLOBAL_TERRAIN_ALT:
+            amsl = it.alt_m + ground_amsl_m(it.lat_deg, it.lon_deg)
+        else:
+            amsl = it.alt_m + (mission.home_alt_amsl_m if it.frame == FRAME_GLOBAL_RELATIVE_ALT else 0.0)
         if amsl > ceiling_amsl + _ALT_TOLERANCE_M:
             raise fail(
                 it.seq,

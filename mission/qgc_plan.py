@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from mission.geofence import Fence, fence_dict, parse_fence
 from mission.items import (
     FRAME_GLOBAL,
     NAV_WAYPOINT,
@@ -33,7 +34,9 @@ GROUND_STATION = "cmpio"
 HOVER_SPEED_MPS = 5.0  # QGroundControl writes it for every vehicle; meaningless for a fixed wing
 
 
-def plan_dict(mission: Mission, firmware_type: int, cruise_speed_mps: float) -> dict[str, Any]:
+def plan_dict(
+    mission: Mission, firmware_type: int, cruise_speed_mps: float, fence: Fence | None = None
+) -> dict[str, Any]:
     home = mission.home
     items = []
     for it in mission.items[1:]:
@@ -49,7 +52,7 @@ def plan_dict(mission: Mission, firmware_type: int, cruise_speed_mps: float) -> 
         )
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": fence_dict(fence or Fence()),
         "groundStation": GROUND_STATION,
         "mission": {
             "cruiseSpeed": cruise_speed_mps,
@@ -65,9 +68,9 @@ def plan_dict(mission: Mission, firmware_type: int, cruise_speed_mps: float) -> 
     }
 
 
-def format_plan(mission: Mission, firmware_type: int, cruise_speed_mps: float) -> bytes:
+def format_plan(mission: Mission, firmware_type: int, cruise_speed_mps: float, fence: Fence | None = None) -> bytes:
     """Deterministic JSON bytes (fixed key order, 4-space indent like QGroundControl, LF)."""
-    text = json.dumps(plan_dict(mission, firmware_type, cruise_speed_mps), indent=4, allow_nan=False)
+    text = json.dumps(plan_dict(mission, firmware_type, cruise_speed_mps, fence), indent=4, allow_nan=False)
     return (text + "\n").encode("utf-8")
 
 
@@ -110,6 +113,12 @@ class _Reader:
 def _short(val: Any) -> str:
     s = json.dumps(val) if not isinstance(val, float) else repr(val)
     return s if len(s) <= 40 else s[:37] + "..."
+
+
+def parse_plan_fence(data: bytes, source: str | Path = "<plan>") -> Fence:
+    """The geofence of `.plan` bytes (mission.geofence); MissionError naming the file if it is not one."""
+    root = parse_json_object(data, source, "in a .plan", "")
+    return parse_fence(root.get("geoFence"), str(source))
 
 
 def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:

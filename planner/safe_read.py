@@ -30,6 +30,7 @@ MAX_BYTES = {
     "trajectory": 512 << 20,  # 10 Hz CSV: about 200 B a row, a 6-UAV hour is ~7 MB a UAV
     "parameters": 1 << 20,  # .parm
     "journal": 256 << 20,  # the Monte Carlo journal: a run's line with its tracks is 20-60 kB
+    "raster": 1 << 30,  # a DEM (terrain.dem): an SRTM 1" tile is 25 MB, a county's 1 m survey a few hundred
 }
 MAX_DEPTH = 64  # nesting of arrays and tables; the files cmpio writes nest 5 deep at most
 MAX_INT_DIGITS = 30  # the largest integer cmpio writes is a seed (< 2**64, 20 digits)

@@ -15,12 +15,15 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from planner.safe_read import decode_utf8, loads_toml, read_regular_bytes
 from planner.wind import WindForecast, WindLayer
+
+if TYPE_CHECKING:
+    from planner.dem import DemSurface
 
 
 class ScenarioError(ValueError):
@@ -34,7 +37,10 @@ class ScenarioError(ValueError):
 class Origin:
     lat_deg: float
     lon_deg: float
-    base_altitude_msl_m: float
+    base_altitude_msl_m: float  # above mean sea level (orthometric): what frame-0 mission altitudes mean
+    # N = ellipsoidal height - AMSL height at the origin (EGM96/EGM2008): used where a height above the
+    # WGS84 ellipsoid is written (GeoJSON) or read (an ellipsoidal DEM); 0 takes MSL as the ellipsoid.
+    geoid_undulation_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -70,6 +76,8 @@ class Terrain:
     datum_offset_m: float
     z0_m: float
     peaks: tuple[Peak, ...]
+    # A raster instead of eq 6-8's datum (planner/dem.py): Z = DEM + the Gaussian peaks of eq 7.
+    dem: DemSurface | None = None
 
 
 @dataclass(frozen=True)
@@ -207,6 +215,7 @@ class MissionSettings:
 
 
 END_LOITER_MODES = ("stacked", "spread")
+DEM_VERTICAL_DATUMS = ("amsl", "ellipsoid")  # what a raster's values are heights above
 
 
 @dataclass(frozen=True)
@@ -240,10 +249,21 @@ SCENARIO_NAME = re.compile(rf"[A-Za-z0-9 _.,()-]{{1,{SCENARIO_NAME_MAX}}}")  # i
 # key: (kind, low, high, default); default None = required. kind: "float", "int", "str", "vec3".
 _REQ = None
 
+
+class _RequiredUnlessDem:
+    """The default of eq 6's keys: required, unless the terrain is a raster (`terrain.dem`)."""
+
+    def __repr__(self) -> str:
+        return "required unless terrain.dem"
+
+
+REQ_UNLESS_DEM = _RequiredUnlessDem()
+
 ORIGIN = {
     "lat_deg": ("float", -89.0, 89.0, _REQ),
     "lon_deg": ("float", -180.0, 180.0, _REQ),
     "base_altitude_msl_m": ("float", -500.0, 8000.0, _REQ),
+    "geoid_undulation_m": ("float", -110.0, 90.0, 0.0),
 }
 SPACE = {
     "x_max_m": ("float", 1000.0, 200_000.0, _REQ),
@@ -251,13 +271,19 @@ SPACE = {
     "z_max_m": ("float", 100.0, 20_000.0, _REQ),
 }
 TERRAIN = {
-    **{k: ("float", -1000.0, 1000.0, _REQ) for k in "abcdefg"},
+    **{k: ("float", -1000.0, 1000.0, REQ_UNLESS_DEM) for k in "abcdefg"},
     "datum_unit_m": ("float", 1.0, 100_000.0, 1000.0),
-    "datum_scale_m": ("float", 0.0, 10_000.0, _REQ),
+    "datum_scale_m": ("float", 0.0, 10_000.0, REQ_UNLESS_DEM),
     "datum_offset_m": ("float", -10_000.0, 10_000.0, 0.0),
     "z0_m": ("float", -10_000.0, 10_000.0, 0.0),
     "peaks": ("table_list", 0, 1000, ()),
+    "dem": ("text", None, None, ""),
+    "dem_vertical_datum": ("str", None, None, "amsl"),
+    "dem_margin_m": ("float", 0.0, 50_000.0, 5000.0),
+    "dem_sha256": ("text", None, None, ""),
 }
+# Eq 6-8's keys, which a raster terrain replaces (all but the peaks).
+FORMULA_KEYS = (*"abcdefg", "datum_unit_m", "datum_scale_m", "datum_offset_m", "z0_m")
 PEAK = {
     "x_m": ("float", -INF, INF, _REQ),
     "y_m": ("float", -INF, INF, _REQ),
@@ -448,6 +474,9 @@ class _Checker:
             if key not in raw:
                 if default is None:
                     self.fail(full, "missing required key")
+                if default is REQ_UNLESS_DEM:  # checked once the table is read (scenario_from_dict)
+                    out[key] = None
+                    continue
                 if kind == "float" and default == INF:  # an optional limit left unstated: no limit
                     out[key] = INF
                     continue
@@ -493,13 +522,15 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     v = chk.table("", raw, TOP)
 
     t = v["terrain"]
+    dem = _dem_surface(t, v, path, chk)
     terrain = Terrain(
-        **{k: t[k] for k in "abcdefg"},
+        **{k: (0.0 if t[k] is None else t[k]) for k in "abcdefg"},
         datum_unit_m=t["datum_unit_m"],
-        datum_scale_m=t["datum_scale_m"],
+        datum_scale_m=0.0 if t["datum_scale_m"] is None else t["datum_scale_m"],
         datum_offset_m=t["datum_offset_m"],
         z0_m=t["z0_m"],
         peaks=tuple(Peak(**p) for p in t["peaks"]),
+        dem=dem,
     )
     profiles = {}
     for name, p in v["profiles"].items():
@@ -581,6 +612,47 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
     )
     _check_geometry(scenario, chk)
     return scenario
+
+
+def _dem_surface(t: dict, v: dict, path: Path, chk: _Checker) -> DemSurface | None:
+    """The raster of `terrain.dem` (relative to the scenario file), or None for eq 6-8's terrain."""
+    if not t["dem"]:
+        for key in ("dem_vertical_datum", "dem_margin_m", "dem_sha256"):
+            if t[key] != TERRAIN[key][3]:
+                chk.fail(f"terrain.{key}", "applies only to a raster terrain; set terrain.dem too or remove it")
+        for key in FORMULA_KEYS:
+            if t[key] is None:
+                chk.fail(f"terrain.{key}", "missing required key (eq 6's datum relief; or give terrain.dem, a raster)")
+        return None
+    for key in FORMULA_KEYS:
+        if t[key] is not None and t[key] != TERRAIN[key][3]:
+            chk.fail(
+                f"terrain.{key}",
+                "eq 6's datum relief does not apply with terrain.dem (the raster is the datum); remove it",
+            )
+    if t["dem_vertical_datum"] not in DEM_VERTICAL_DATUMS:
+        chk.fail(
+            "terrain.dem_vertical_datum",
+            f"{t['dem_vertical_datum']!r} is not allowed; allowed {', '.join(DEM_VERTICAL_DATUMS)}",
+        )
+    if t["dem_sha256"] and not re.fullmatch(r"[0-9a-f]{64}", t["dem_sha256"]):
+        chk.fail("terrain.dem_sha256", "must be 64 lowercase hex digits (the raster's SHA-256) or absent")
+    if "\0" in t["dem"] or len(t["dem"]) > 1024:
+        chk.fail("terrain.dem", "must be a file path of at most 1024 characters")
+    from planner.dem import load_dem  # imported here: planner.dem reads rasters with rasterio
+
+    o, sp = v["origin"], v["space"]
+    return load_dem(
+        path.parent / t["dem"],
+        f"{path}",
+        Origin(**o),
+        sp["x_max_m"],
+        sp["y_max_m"],
+        t["dem_margin_m"],
+        t["dem_vertical_datum"],
+        o["geoid_undulation_m"],
+        t["dem_sha256"],
+    )
 
 
 def _wind_forecast(w: dict, chk: _Checker) -> WindForecast:

@@ -41,7 +41,10 @@ TABLES: tuple[tuple[str, dict], ...] = (
     ("mission", sc.MISSION),
 )
 # Allowed values the schema's (low, high) cannot say: checked by the loader against these constants.
-ALLOWED = {("mission", "end_loiter"): ", ".join(f'`"{m}"`' for m in sc.END_LOITER_MODES)}
+ALLOWED = {
+    ("mission", "end_loiter"): ", ".join(f'`"{m}"`' for m in sc.END_LOITER_MODES),
+    ("terrain", "dem_vertical_datum"): ", ".join(f'`"{m}"`' for m in sc.DEM_VERTICAL_DATUMS),
+}
 # A default that is "no limit" rather than a value.
 DEFAULT_TEXT = {math.inf: "unstated (no limit)"}
 
@@ -51,7 +54,11 @@ MEANINGS: dict[tuple[str, str], str] = {
     ("(top)", "source"): "where the numbers come from",
     ("origin", "lat_deg"): "geodetic latitude of the local frame's origin",
     ("origin", "lon_deg"): "longitude of the origin",
-    ("origin", "base_altitude_msl_m"): "altitude of the terrain datum (z = 0), MSL (taken as WGS84 height)",
+    ("origin", "base_altitude_msl_m"): "altitude of z = 0 above mean sea level (frame-0 mission altitudes are AMSL)",
+    (
+        "origin",
+        "geoid_undulation_m",
+    ): "geoid undulation N at the origin (ellipsoidal height - AMSL, EGM96/EGM2008); used for GeoJSON heights and ellipsoidal DEMs; 0 takes MSL as the ellipsoid",
     ("space", "x_max_m"): "flight space east extent (x in [0, x_max])",
     ("space", "y_max_m"): "flight space north extent",
     ("space", "z_max_m"): "flight space height",
@@ -165,6 +172,22 @@ MEANINGS: dict[tuple[str, str], str] = {
         "mission",
         "hold_radius_factor",
     ): "hold radius over the minimum turn radius at the fastest speed of the phase lock (about 28° of bank there, 20-23° at the first leg's speed)",
+    (
+        "terrain",
+        "dem",
+    ): "a raster (GeoTIFF, SRTM `.hgt`, any GDAL format and CRS), relative to the scenario file: replaces eq 6's datum; peaks are added on top",
+    (
+        "terrain",
+        "dem_vertical_datum",
+    ): '`"amsl"` (SRTM, most national models) or `"ellipsoid"` (heights above WGS84; N is taken off)',
+    (
+        "terrain",
+        "dem_margin_m",
+    ): "the raster must hold data this far around the flight space (holds and run-ins lie there)",
+    (
+        "terrain",
+        "dem_sha256",
+    ): "if given, the raster's SHA-256 must match (`cmpio plan` writes it into the plan folder's copy)",
     ("wind", "layers"): "array of layer tables: a forecast that changes with height (overrides from_deg / speed_mps)",
 }
 
@@ -180,6 +203,8 @@ def _allowed(label: str, key: str, kind: str, lo: Any, hi: Any) -> str:
 def _default(default: Any) -> str:
     if default is None:
         return "required"
+    if default is sc.REQ_UNLESS_DEM:
+        return "required unless `dem`"
     if isinstance(default, float) and default in DEFAULT_TEXT:
         return DEFAULT_TEXT[default]
     if isinstance(default, str):

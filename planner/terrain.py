@@ -6,6 +6,7 @@ Heights are in the local frame: metres above the scenario's base altitude.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,8 +44,17 @@ def peak_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
 
 
 def terrain_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
-    """Eq 8: Z = max(Z1, Z2)."""
+    """Eq 8: Z = max(Z1, Z2). With a raster (`terrain.dem`), Z = DEM + the peaks of eq 7 without Z0:
+    the raster replaces eq 6 and the datum, and peaks stand on it (a max would hide a peak in a valley)."""
+    if t.dem is not None:
+        return t.dem.height_m(x_m, y_m) + peak_height_m(t, x_m, y_m)  # z0_m is 0 with a raster
     return np.maximum(datum_height_m(t, x_m, y_m), peak_height_m(t, x_m, y_m))
+
+
+def peak_slope_bound(t: Terrain) -> float:
+    """Closed-form bound of |grad| of eq 7's peaks summed: a Gaussian h exp(-r^2/s^2) is steepest at
+    r = s/sqrt(2), with slope h sqrt(2/e) / s; per peak the smaller scale is taken."""
+    return sum(p.height_m * math.sqrt(2.0 / math.e) / min(p.x_scale_m, p.y_scale_m) for p in t.peaks)
 
 
 @functools.lru_cache(maxsize=16)
@@ -57,7 +67,12 @@ def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
     The largest central-difference gradient on a grid of `step_m`, plus an allowance for the gradient
     growing between grid points (second derivative bound times step), times a 10 % safety factor.
     The closed-form bound (sum of every term's maximal gradient) is valid but about four times too
-    loose for the paper's terrain, because the peaks' steepest flanks are kilometres apart."""
+    loose for the paper's terrain, because the peaks' steepest flanks are kilometres apart.
+
+    Not for a raster terrain: a cliff makes any slope bound useless; its envelope is built from the
+    raster's pixels instead (TerrainGrid, planner.dem)."""
+    if t.dem is not None:
+        raise ValueError("slope_bound: a raster terrain's envelope comes from its pixels (DemSurface.upper_m)")
     xs = np.arange(0.0, space.x_max_m + step_m, step_m)
     ys = np.arange(0.0, space.y_max_m + step_m, step_m)
     # In bands of rows, each with one row of its neighbours on either side, so the central differences
@@ -115,6 +130,9 @@ class TerrainGrid:
         ny = int(np.ceil(space.y_max_m / cell_m)) + 1
         xs = np.arange(nx) * cell_m
         ys = np.arange(ny) * cell_m
+        if t.dem is not None:
+            upper, exact = _dem_upper(t, xs, ys, cell_m)
+            return cls._from_blocks(upper, exact_nodes_m=exact, cell_m=cell_m, k=coarse_factor)
         # Node heights a band of rows at a time: the terrain formula's temporaries stay a few MB whatever
         # the space (a 200 km square is 16 M nodes; in one piece it took gigabytes). Same values.
         exact = np.empty((ny, nx))
@@ -127,15 +145,21 @@ class TerrainGrid:
         del exact
         margin = slope_bound(t, space) * cell_m * np.sqrt(2.0) * 0.5
         block += margin
-        upper = block
-        k = coarse_factor
+        return cls._from_blocks(block, exact_nodes_m=None, cell_m=cell_m, k=coarse_factor, margin_m=float(margin))
+
+    @classmethod
+    def _from_blocks(
+        cls, upper: np.ndarray, exact_nodes_m: np.ndarray | None, cell_m: float, k: int, margin_m: float = 0.0
+    ) -> TerrainGrid:
+        if exact_nodes_m is not None:  # a raster: the largest over-estimate at a node
+            margin_m = float(np.max(upper - exact_nodes_m))
         coarse = np.ascontiguousarray(maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k])
         upper.flags.writeable = False
         coarse.flags.writeable = False
         return cls(
             cell_m=cell_m,
             upper_m=upper,
-            margin_m=float(margin),
+            margin_m=margin_m,
             coarse_cell_m=cell_m * k,
             coarse_upper_m=coarse,
         )
@@ -148,6 +172,34 @@ class TerrainGrid:
         i = np.clip((np.asarray(x_m) * inv + 0.5).astype(np.intp), 0, nx - 1)  # round half up
         j = np.clip((np.asarray(y_m) * inv + 0.5).astype(np.intp), 0, ny - 1)
         return grid.ravel()[j * nx + i]
+
+
+def _dem_upper(t: Terrain, xs: np.ndarray, ys: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The envelope of a raster terrain at the nodes, and the exact node heights. Two valid bounds of Z
+    over a node's 3 x 3 block, the smaller kept:
+
+    - the raster's largest pixel around the block (`DemSurface.upper_m`, radius 1.5 cell * sqrt 2) plus
+      the peaks at the node and their slope over that radius: tight at cliffs;
+    - as for the formula: the largest of the block's nine node heights plus the local slope bound (the
+      raster's, `slope_near_m`, plus the peaks') times half a cell's diagonal, the farthest any point
+      of the block lies from its nearest node: tight on smooth ground.
+
+    A band of rows at a time (with one row of neighbours either side for the 3 x 3 maximum)."""
+    radius = 1.5 * cell_m * math.sqrt(2.0)
+    half_diag = 0.5 * cell_m * math.sqrt(2.0)
+    peak_slope = peak_slope_bound(t)
+    exact = np.empty((ys.size, xs.size))
+    pixel_bound = np.empty_like(exact)
+    slope = np.empty_like(exact)
+    rows = max(1, BUILD_BAND_NODES // xs.size)
+    for j in range(0, ys.size, rows):
+        gx, gy = np.meshgrid(xs, ys[j : j + rows])
+        peaks = peak_height_m(t, gx, gy)
+        exact[j : j + rows] = t.dem.height_m(gx, gy) + peaks
+        pixel_bound[j : j + rows] = t.dem.upper_m(gx, gy, radius) + peaks + peak_slope * radius
+        slope[j : j + rows] = t.dem.slope_near_m(gx, gy, radius)
+    smooth_bound = maximum_filter(exact, size=3, mode="nearest") + (slope + peak_slope) * half_diag
+    return np.minimum(pixel_bound, smooth_bound), exact
 
 
 @functools.lru_cache(maxsize=2)  # the largest allowed space (200 km square) holds 130 MB

@@ -32,16 +32,17 @@ from pathlib import Path
 
 import numpy as np
 
+from flightsim.ardupilot.terrain_server import terrain_table
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
 from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
 from flightsim.outputs import flight_dict, trajectory_csv, with_flight_json
 from flightsim.simulate import Trace
 from flightsim.wind import WindField
-from mission.geodesy import geodetic_to_local
-from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
+from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, NAV_WAYPOINT, Mission, MissionError
 from mission.reader import plan_digest, plan_digest_or_none, read_schedule
 from planner.atomic import write_many_atomic
+from planner.geodesy import geodetic_to_local
 from planner.scenario import Scenario
 from planner.terrain import terrain_height_m
 
@@ -58,15 +59,22 @@ RELEASE_SPEEDUP = 1  # a vehicle's clock rate from shortly before its release un
 MAX_RELEASE_LATENCY_S = 0.5  # simulated s from the release sent to the vehicle's jump beyond which a flight is void
 SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boots at the same simulated UTC
 # SITL-only parameters (not for a real vehicle, hence not in the UAV's .parm): telemetry at 10 Hz of
-# simulated time, no terrain database (the simulated world is flat; clearance is checked against the
-# scenario's terrain here), no automatic landing after RTL.
+# simulated time; no terrain database unless the terrain is served (then on, filled by our ground
+# station with the scenario's terrain, flightsim/ardupilot/terrain_server.py, which SITL's physics takes
+# as its ground: SIM_TERRAIN, on by default); no automatic landing after RTL.
+# Without terrain data SITL's simulated ground is flat at the home altitude: a mission item closer above
+# home than this, or below it, is flown into that flat ground, which the real terrain (lower there: the
+# planner cleared it) would not be. Measured: crossing_6uav's E08 (plan of 2026-12-22) had a waypoint
+# 5.7 m below home; with TERRAIN_ENABLE 0 the aircraft touched down, rolled at 27 m/s EAS for 20 s at
+# full throttle and arrived 3.2 s late. With --sitl-terrain the terrain server gives SITL the real
+# ground; without it (the default) the report names such items.
+SITL_GROUND_MARGIN_M = 20.0
 SITL_PARAMS = {
     "MAV1_POSITION": 10,
     "MAV1_EXTRA1": 10,
     "MAV1_EXTRA2": 10,
     "MAV1_EXT_STAT": 2,
     "MAV1_EXTRA3": 2,
-    "TERRAIN_ENABLE": 0,
     "RTL_AUTOLAND": 0,
     "SIM_WIND_SPD": 0,
     "SIM_WIND_TURB": 0,
@@ -125,6 +133,7 @@ class SitlReport:
     planned_s: dict  # name -> the schedule's arrival_time_s
     release_latency_s: dict  # name -> simulated s from the ground station's release to the vehicle's jump
     earth_shift_s: dict = dataclasses.field(default_factory=dict)  # name -> sitl_earth_shift_s
+    ground_notes: tuple[str, ...] = ()  # items SITL's flat ground reaches (near_sitl_ground)
 
     @property
     def passed(self) -> bool:
@@ -162,6 +171,7 @@ class SitlReport:
         for name, rows in self.waypoint_times.items():
             cells = [f"{seq}: {p:.1f}/{_f(f, 1)}/{_f(None if f is None else f - p, 2)}" for seq, p, f in rows]
             lines.append(f"  {name}: " + ", ".join(cells))
+        lines.extend(f"note: {n}" for n in self.ground_notes)
         lines.extend(f"FAIL: {f}" for f in res.failures)
         lines.append("PASSED" if self.passed else "FAILED")
         return "\n".join(lines)
@@ -193,6 +203,37 @@ def _load(plan_dir: Path) -> tuple[Scenario, list[SitlUav]]:
             )
         uavs.append(SitlUav(name, mission, schedule, plan_dir / f"{name}.parm"))
     return scenario, uavs
+
+
+def near_sitl_ground(mission: Mission, margin_m: float = SITL_GROUND_MARGIN_M) -> list[tuple[int, float]]:
+    """(seq, height above home m) of the mission's navigation items less than margin_m above home:
+    where SITL's flat ground at the home altitude meets the flight, whatever the real terrain is."""
+    out = []
+    for seq, it in enumerate(mission.items[1:], start=1):
+        if it.command not in NAV_COMMANDS or (it.lat_deg == 0.0 and it.lon_deg == 0.0):
+            continue
+        above = it.alt_m if it.frame == FRAME_GLOBAL_RELATIVE_ALT else it.alt_m - mission.home_alt_amsl_m
+        if above < margin_m:
+            out.append((seq, float(above)))
+    return out
+
+
+def ground_notes(uavs: list[SitlUav], served: dict[str, int] | None = None) -> tuple[str, ...]:
+    """Notes for the UAVs whose missions come near or below home and that were served no terrain
+    (served: name -> TERRAIN_DATA grids our ground station sent it; None: none known)."""
+    notes = []
+    for u in uavs:
+        if served and served.get(u.name):
+            continue  # SITL's ground there is the served terrain
+        low = near_sitl_ground(u.mission)
+        if low:
+            items = ", ".join(f"item {seq} at {above:+.1f} m" for seq, above in low)
+            notes.append(
+                f"{u.name}: {items} above home; SITL's simulated ground is flat at the home altitude, so the "
+                f"aircraft meets it there (the real terrain is lower: the plan clears it); "
+                f"this flight's timing and altitude there are the simulator's, not ArduPlane's"
+            )
+    return tuple(notes)
 
 
 def _item_local(scenario: Scenario, mission: Mission, seq: int) -> np.ndarray:
@@ -229,6 +270,7 @@ def _job(
     speedup: int,
     loiter_check_s: float,
     keep_schedule: bool,
+    serve_terrain: bool = False,
 ) -> dict:
     from mission.atmosphere import eas2tas
 
@@ -279,13 +321,22 @@ def _job(
         "release_speedup": RELEASE_SPEEDUP,
         "start_time_unix": SITL_START_TIME_UNIX,
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
-        "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs)},
+        # the terrain database only where our ground station fills it (--sitl-terrain)
+        "sitl_params": {**SITL_PARAMS, **_sitl_wind(scenario, uavs), "TERRAIN_ENABLE": int(serve_terrain)},
+        "terrain_table": str(_write_terrain_table(scenario, work)) if serve_terrain else None,
         "loiter_check_s": loiter_check_s,
         # launches one after the other (~2 min each) + the hold + the route + the loiter check
         "max_time_s": 1200.0 + 150.0 * len(uavs) + 1.5 * horizon + loiter_check_s,
         "max_wall_s": 3000.0,
         "uavs": job_uavs,
     }
+
+
+def _write_terrain_table(scenario: Scenario, work: Path) -> Path:
+    """The scenario's terrain for the worker's terrain server (flightsim/ardupilot/terrain_server.py)."""
+    path = work / "terrain.npz"
+    terrain_table(scenario).save(path)
+    return path
 
 
 def _sitl_wind(scenario: Scenario, uavs: list[SitlUav]) -> dict[str, float]:
@@ -356,6 +407,7 @@ def fly_sitl(
     loiter_check_s: float = LOITER_CHECK_S,
     progress: bool = True,
     keep_schedule: bool = False,
+    serve_terrain: bool = False,
 ) -> SitlReport:
     plan_dir = Path(plan_dir).resolve()
     scenario, uavs = _load(plan_dir)
@@ -368,7 +420,7 @@ def fly_sitl(
     if work.exists():
         shutil.rmtree(work)
     work.mkdir(parents=True)
-    job = _job(scenario, uavs, binary, work, speedup, loiter_check_s, keep_schedule)
+    job = _job(scenario, uavs, binary, work, speedup, loiter_check_s, keep_schedule, serve_terrain)
     job_path = work / "job.json"
     job_path.write_text(json.dumps(job, indent=1))
     env = dict(os.environ)
@@ -536,6 +588,10 @@ def _report(
         for u in uavs
     }
     flight["sitl_earth_shift_s"] = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
+    served = {u.name: result["uavs"][u.name].get("terrain_grids_sent", 0) for u in uavs}
+    notes = ground_notes(uavs, served)
+    flight["terrain_grids_served"] = served
+    flight["sitl_ground_notes"] = list(notes)
     flight["waypoint_times"] = {
         n: [{"seq": s, "predicted_s": p, "flown_s": f} for s, p, f in v] for n, v in wp_times.items()
     }
@@ -548,7 +604,7 @@ def _report(
     written = write_many_atomic(with_flight_json(plan_dir, flight, files))
     planned_by = {u.name: float(u.schedule["arrival_time_s"]) for u in uavs}
     return SitlReport(
-        plan_dir, res, tuple(written), t0, wp_times, planned_by, latency, dict(flight["sitl_earth_shift_s"])
+        plan_dir, res, tuple(written), t0, wp_times, planned_by, latency, dict(flight["sitl_earth_shift_s"]), notes
     )
 
 

@@ -48,10 +48,11 @@ from pathlib import Path
 import numpy as np
 
 from flightsim.ardupilot.link import LinkError, VehicleLink
+from flightsim.ardupilot.terrain_server import TerrainTable, requested_bits, sub_grid_heights
 from flightsim.release import HoldGeometry, ReleaseController
 from flightsim.schedule_keeper import ScheduleKeeper
-from mission.geodesy import geodetic_to_local
 from mission.items import MissionItem
+from planner.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
 HOLD_LAPS = 6.0  # laps between the last capture and t0: room to shift any phase with speeds well inside the band
@@ -110,8 +111,10 @@ def _yield_to_the_ground_station() -> None:
 
 
 class _Vehicle:
-    def __init__(self, job: dict, uav: dict, folder: Path) -> None:
+    def __init__(self, job: dict, uav: dict, folder: Path, terrain: TerrainTable | None = None) -> None:
         self.uav = uav
+        self.terrain = terrain
+        self.terrain_grids_sent = 0
         self.name = uav["name"]
         self.folder = folder
         self.origin = Origin(**job["origin"])
@@ -219,6 +222,8 @@ class _Vehicle:
                 self._set_clock(self.job_speedup, "released: clock back to")
         elif typ == "PARAM_VALUE" and msg.param_id == "SIM_SPEEDUP":
             self._speedup_confirmed = abs(msg.param_value - self.speedup) < 1e-6
+        elif typ == "TERRAIN_REQUEST" and self.terrain is not None:
+            self._serve_terrain(msg)
         elif typ == "MISSION_ITEM_REACHED":
             self.events.append((self.t_s, f"reached item {msg.seq}"))
         elif typ == "STATUSTEXT":
@@ -232,6 +237,13 @@ class _Vehicle:
             and self.failure is None
         ):
             self.failure = f"{self.name}: the autopilot left AUTO (mode {msg.custom_mode}) at t_boot = {self.t_s:.1f} s"
+
+    def _serve_terrain(self, msg) -> None:
+        """Answer a TERRAIN_REQUEST with the scenario's terrain, one TERRAIN_DATA per requested 4 x 4 grid."""
+        for bit in requested_bits(msg.mask):
+            data = sub_grid_heights(self.terrain, self.origin, msg.lat, msg.lon, msg.grid_spacing, bit)
+            self.link.m.mav.terrain_data_send(msg.lat, msg.lon, msg.grid_spacing, bit, data)
+            self.terrain_grids_sent += 1
 
     def _set_clock(self, speedup: float, why: str) -> None:
         self.speedup = speedup
@@ -335,11 +347,12 @@ def run(job_path: Path) -> int:
     out = job_path.parent
     procs, vehicles = [], []
     status = 0
+    terrain = TerrainTable.load(Path(job["terrain_table"])) if job.get("terrain_table") else None
     try:
         for uav in job["uavs"]:
             folder = out / uav["name"]
             procs.append(_launch(job, uav, folder))
-            vehicles.append(_Vehicle(job, uav, folder))
+            vehicles.append(_Vehicle(job, uav, folder, terrain))
         for v in vehicles:
             v.connect()
         readback = {}
@@ -417,6 +430,7 @@ def run(job_path: Path) -> int:
                 "release_error_s": None if c is None else c.release_error_s,
                 "arrived_s": v.arrived_at,
                 "release_latency_s": v.release_latency_s,
+                "terrain_grids_sent": v.terrain_grids_sent,
             }
         (out / "result.json").write_text(json.dumps(result, indent=1))
     except LinkError as err:

@@ -177,3 +177,8 @@ def test_no_command_mixes_two_runs_after_a_flown_folder_is_planned_again(tmp_pat
     assert not any(n.startswith("UAV3") for n in _names(out))
     flown = [u["name"] for u in __import__("json").loads((out / "flight.json").read_text())["uavs"]]
     assert flown == ["UAV1", "UAV2"]
+
+
+def test_sitl_terrain_with_the_jsbsim_engine_is_one_line(tmp_path):
+    line = one_line_error(cmpio("fly", tmp_path, "--sitl-terrain"))
+    assert "--sitl-terrain is for --engine ardupilot" in line

@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 
 from mission.atmosphere import eas2tas
-from mission.geodesy import local_to_geodetic
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
@@ -19,6 +18,7 @@ from mission.items import (
     Mission,
     MissionItem,
 )
+from planner.geodesy import local_to_geodetic
 from planner.scenario import Origin, Scenario, load_scenario
 
 PAPER = "scenarios/plateau_3uav_paper.toml"

@@ -264,3 +264,30 @@ def test_an_infeasible_plan_says_so_in_the_replay(tmp_path: Path, plan_only_fold
     assert level == [["ERROR"]]
     feasible = RrdReader(write_replay(plan_only_folder)).store()
     assert rows(feasible, "/events/plan", "TextLog:text", static=True)[0] == []
+
+
+def test_map_view_holds_routes_tracks_and_zones_in_latitude_longitude(store, plan_folder: Path) -> None:
+    from planner.geodesy import local_to_geodetic
+
+    scenario = load_scenario(plan_folder / "scenario.toml")
+    plan = json.loads((plan_folder / "plan.json").read_text())
+    for u in plan["uavs"]:
+        (strings,), _ = rows(store, f"/map/planned_route/{u['name']}", "GeoLineStrings:line_strings", static=True)
+        want = local_to_geodetic(scenario.origin, np.asarray(u["waypoints_m"]))[:, :2]
+        np.testing.assert_allclose(strings[0], want, atol=1e-9)
+        traj = trajectory(plan_folder, u["name"])
+        points, t = rows(store, f"/map/uavs/{u['name']}", "GeoPoints:positions", static=False)
+        np.testing.assert_allclose(t, traj["t_s"], atol=1e-9)
+        xyz = np.column_stack([traj["x_m"], traj["y_m"], traj["z_m"]])
+        np.testing.assert_allclose([p[0] for p in points], local_to_geodetic(scenario.origin, xyz)[:, :2], atol=1e-9)
+    (zone,), _ = rows(store, "/map/wind_zone/wind_zone_0", "GeoLineStrings:line_strings", static=True)
+    assert len(zone[0]) > 40  # a traced circle
+    # the default layout holds a map view beside the 3D view
+    reader = RrdReader(plan_folder / "replay.rrd")
+    bp = reader.store(store=reader.blueprints()[0])
+    classes = []
+    for chunk in bp.stream().to_chunks():
+        rb = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in rb.schema.names:
+            classes += [c[0] for c in rb.column("ViewBlueprint:class_identifier").to_pylist()]
+    assert classes.count("Map") == 1 and classes.count("3D") == 1

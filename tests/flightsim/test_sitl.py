@@ -13,8 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flightsim.ardupilot.engine import ENV_BINARY, _arrival_s, default_params, find_binary, fly_sitl
+from flightsim.ardupilot.engine import (
+    ENV_BINARY,
+    SITL_GROUND_MARGIN_M,
+    SitlUav,
+    _arrival_s,
+    default_params,
+    find_binary,
+    fly_sitl,
+    ground_notes,
+    near_sitl_ground,
+)
 from flightsim.errors import FlightError
+from mission.items import NAV_WAYPOINT, Mission, MissionItem
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -97,6 +108,8 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
             f = line.split("\t")
             assert int(got[2]) == int(f[3])  # command
             assert got[7] == pytest.approx(float(f[8]), abs=1e-7) and got[8] == pytest.approx(float(f[9]), abs=1e-7)
+    # the default flight: SITL's own flat ground, no terrain served (--sitl-terrain is opt-in)
+    assert all(u["terrain_grids_sent"] == 0 for u in job_result["uavs"].values()), job_result["uavs"]
     res = report.result
     assert all(u.reached_target for u in res.uavs), res.failures
     for u in res.uavs:
@@ -209,3 +222,31 @@ def test_sitl_earth_shift_of_east_and_north_legs():
     assert east == pytest.approx(1000.0 * (6_378_100.0 / 6_389_122.0 - 1.0), rel=2e-3)  # -1.73 s: shorter
     assert north == pytest.approx(1000.0 * (6_378_100.0 / 6_359_629.0 - 1.0), rel=2e-2)  # +2.9 s: longer
     assert math.copysign(1.0, east) == -1.0 and north > 0
+
+
+def test_items_near_or_below_home_are_named_where_sitls_flat_ground_meets_them():
+    """Without terrain data SITL's ground is flat at the home altitude: a waypoint over a valley below
+    home is flown into it (crossing_6uav's E08 at -5.7 m touched down and rolled for 20 s). Frame 3 is
+    above home, frame 0 AMSL; items without a position (speed commands) are skipped; a vehicle that
+    was served the terrain gets no note."""
+
+    def item(seq, frame, command, lat, alt):
+        return MissionItem(seq, 0, frame, command, 0, 0, 0, 0, lat, 92.0 if lat else 0.0, alt, 1)
+
+    home = item(0, 0, NAV_WAYPOINT, 34.0, 4123.0)
+    items = (
+        home,
+        item(1, 3, NAV_WAYPOINT, 34.01, 276.0),
+        item(2, 2, 178, 0.0, 0.0),  # DO_CHANGE_SPEED: no position, alt 0
+        item(3, 3, NAV_WAYPOINT, 34.02, -5.7),
+        item(4, 0, NAV_WAYPOINT, 34.03, 4123.0 + SITL_GROUND_MARGIN_M - 1.0),  # AMSL, 19 m above home
+        item(5, 0, NAV_WAYPOINT, 34.04, 4123.0 + SITL_GROUND_MARGIN_M + 1.0),
+    )
+    mission = Mission(items, 4123.0)
+    assert near_sitl_ground(mission) == [(3, pytest.approx(-5.7)), (4, pytest.approx(19.0))]
+    (note,) = ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))])
+    assert note.startswith("E08: item 3 at -5.7 m, item 4 at +19.0 m above home")
+    assert ground_notes([SitlUav("E08", Mission(items[:3], 4123.0), {}, Path("E08.parm"))]) == ()
+    # served the terrain, SITL's ground there is the real one: no note
+    assert ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))], {"E08": 56}) == ()
+    assert len(ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))], {"E08": 0})) == 1

@@ -5,13 +5,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
 
+from planner.dem import scenario_folder_files
 from planner.plan_file import PLAN_VERSION
 from planner.scenario import Origin, Profile, Scenario, Terrain, load_scenario
 
@@ -67,7 +67,8 @@ def write_plan_dir(
     cruise-speed times in that wind, as the planner chooses it); speed_mps = L / T per UAV."""
     scenario = scenario or load_scenario(scenario_toml)
     folder.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(scenario_toml, folder / "scenario.toml")
+    for name, data in scenario_folder_files(Path(scenario_toml), scenario.terrain.dem):  # as `cmpio plan` does
+        (folder / name).write_bytes(data)
     prof = {u.name: u.profile for u in scenario.uavs}
     if mode == "cooperative" and arrival_time_s is None and scenario.wind.is_calm:
         arrival_time_s = max(polyline_length_m(p) / prof[n].cruise_mps for n, p in paths.items())

@@ -19,7 +19,6 @@ from pymavlink import mavwp
 from mission.atmosphere import eas2tas
 from mission.circles import Circle
 from mission.export import SPEED_HOLD_FRACTION, _long_route_warning, export_missions
-from mission.geodesy import geodetic_to_local
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
@@ -31,6 +30,7 @@ from mission.items import (
 )
 from mission.parm import parse_parm
 from mission.reader import read_mission, read_schedule
+from planner.geodesy import geodetic_to_local
 from planner.scenario import load_scenario
 from planner.terrain import terrain_height_m
 from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir
@@ -107,7 +107,9 @@ def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
         s = read_schedule(folder / f"{u['name']}.schedule.json")
         p = profiles[u["name"]]
         long_route = SPEED_HOLD_FRACTION * s["arrival_time_s"] > scenario.flight.max_arrival_error_s
-        assert s["feasible"] is True and s["warnings"] == (
+        # (the synthetic doglegs are not the planner's: they may pass over a wind zone, which only its fence says)
+        timing = [w for w in s["warnings"] if not w.startswith("geofence: ")]
+        assert s["feasible"] is True and timing == (
             [_long_route_warning(s["arrival_time_s"], scenario)] if long_route else []
         )
         assert s["arrival_time_s"] == pytest.approx(plan["arrival_time_s"], abs=1e-3)
@@ -278,7 +280,11 @@ def test_plan_file_has_every_key_qgc_requires(tmp_path) -> None:
     export_missions(folder)
     plan = json.loads((folder / "UAV2.plan").read_text())
     assert plan["fileType"] == "Plan" and plan["version"] == 1 and plan["groundStation"]
-    assert plan["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+    fence = plan["geoFence"]  # as QGroundControl's GeoFenceController, QGCFencePolygon and QGCFenceCircle save it
+    assert set(fence) == {"circles", "polygons", "version"} and fence["version"] == 2
+    assert [set(p) for p in fence["polygons"]] == [{"inclusion", "polygon", "version"}]
+    assert all(set(c) == {"circle", "inclusion", "version"} and set(c["circle"]) == {"center", "radius"}
+               for c in fence["circles"])  # fmt: skip
     assert plan["rallyPoints"] == {"points": [], "version": 2}
     m = plan["mission"]
     assert m["version"] == 2 and m["firmwareType"] == 3 and m["vehicleType"] == 1

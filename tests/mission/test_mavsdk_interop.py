@@ -34,8 +34,10 @@ import pytest
 
 from mission.export import export_missions
 from mission.items import FRAME_GLOBAL, MissionItem
+from mission.qgc_plan import parse_plan_fence
 from mission.reader import read_mission
-from tests.mission.plans import PAPER_TOML, dogleg_paths, paper, write_plan_dir
+from planner.scenario import load_scenario
+from tests.mission.plans import PAPER_TOML, REPO, dogleg_paths, write_plan_dir
 
 HAVE_MAVSDK = importlib.util.find_spec("mavsdk") is not None
 
@@ -97,12 +99,35 @@ def _assert_same(got, ours: MissionItem, seq: int, current: int, frame: int | No
     assert abs(got.z - ours.alt_m) <= 1e-3, msg
 
 
+FENCE_VERTEX_INCLUSION = 5001  # MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: param1 = the polygon's vertex count
+FENCE_CIRCLE_EXCLUSION = 5004  # MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: param1 = radius (m)
+
+
+def _assert_fence(got, fence, where: str) -> None:
+    """MAVSDK's fence items (MISSION_TYPE_FENCE) are our polygon's vertices, then our circles."""
+    (polygon,) = fence.polygons
+    assert polygon.inclusion and len(fence.circles) >= 1 and not any(c.inclusion for c in fence.circles), where
+    assert len(got) == len(polygon.vertices) + len(fence.circles), where
+    for item, (lat, lon) in zip(got, polygon.vertices, strict=False):
+        assert item.command == FENCE_VERTEX_INCLUSION and item.param1 == len(polygon.vertices), where
+        assert abs(item.x - lat * 1e7) <= 0.5 + 1e-6 and abs(item.y - lon * 1e7) <= 0.5 + 1e-6, where
+    for item, c in zip(got[len(polygon.vertices) :], fence.circles, strict=True):
+        assert item.command == FENCE_CIRCLE_EXCLUSION and item.param1 == pytest.approx(c.radius_m), where
+        assert abs(item.x - c.lat_deg * 1e7) <= 0.5 + 1e-6 and abs(item.y - c.lon_deg * 1e7) <= 0.5 + 1e-6, where
+
+
 @pytest.mark.skipif(not HAVE_MAVSDK, reason="MAVSDK is not installed (pip install 'mavsdk>=4.1,<5')")
-@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
-@pytest.mark.parametrize("alt_frame", ["relative", "amsl"])
-def test_mavsdk_imports_exactly_our_items(tmp_path: Path, alt_frame: str, firmware: str) -> None:
-    scenario = paper()
-    folder = write_plan_dir(tmp_path / "run", PAPER_TOML, dogleg_paths(scenario), scenario=scenario)
+@pytest.mark.parametrize(
+    ("toml", "firmware", "alt_frame"),
+    [
+        *((PAPER_TOML, fw, frame) for fw in ("ardupilot", "px4") for frame in ("relative", "amsl")),
+        (REPO / "scenarios" / "jacksboro_dem.toml", "ardupilot", "amsl"),  # the raster-terrain scenario
+    ],
+    ids=lambda v: v.stem if isinstance(v, Path) else v,
+)
+def test_mavsdk_imports_exactly_our_items(tmp_path: Path, toml: Path, alt_frame: str, firmware: str) -> None:
+    scenario = load_scenario(toml)
+    folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
     export_missions(folder, alt_frame=alt_frame, firmware=firmware)
     threads_before = _threads()
     drone, mission_raw = _mission_raw(firmware)
@@ -112,7 +137,8 @@ def test_mavsdk_imports_exactly_our_items(tmp_path: Path, alt_frame: str, firmwa
             plan_file = folder / f"{uav.name}.plan"
             ours = read_mission(plan_file).items
             got = mission_raw.import_qgroundcontrol_mission(str(plan_file))
-            assert (got.geofence_items, got.rally_items) == ([], [])
+            _assert_fence(got.geofence_items, parse_plan_fence(plan_file.read_bytes(), plan_file), str(plan_file))
+            assert got.rally_items == []
             got = got.mission_items
             if firmware == "ardupilot":
                 assert len(got) == len(ours), f"{plan_file}: {len(got)} items from MAVSDK, {len(ours)} ours"

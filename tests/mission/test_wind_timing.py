@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from mission.geodesy import true_to_local_en
 from mission.route_timing import leg_wind_mps, route_for_tas, solve_route_speed
 from mission.timing import fly_by_path, solve_common_airspeed, turn_radius_m
+from planner.geodesy import true_to_local_en
 from planner.scenario import Origin
 from planner.wind import WindForecast, WindLayer
 
@@ -182,7 +182,7 @@ def test_the_wind_is_applied_in_true_directions_along_a_long_route():
     Both flight engines apply the forecast in true directions at the aircraft (JSBSim, and ArduPlane SITL:
     measured 1.55 s more over the route than the local-axes timing predicted). Each leg's ground speed
     must be the wind triangle on its true track, computed here from the waypoints' latitude/longitude."""
-    from mission.geodesy import local_to_geodetic
+    from planner.geodesy import local_to_geodetic
 
     route_m = np.column_stack([np.linspace(2000.0, 76000.0, 11), np.full(11, 7000.0), np.full(11, 800.0)])
     fc = WindForecast(180.0, 12.0)

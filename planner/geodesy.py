@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission.items import MissionError
 from planner.scenario import Origin
 
 # WGS84 defining constants (NIMA TR8350.2).
@@ -41,7 +40,7 @@ def _as_rows(a: np.ndarray, what: str) -> np.ndarray:
     if arr.ndim == 1 and arr.shape[0] == 3:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != 3:
-        raise MissionError(f"{what}: expected an array of shape (n, 3), got {np.shape(a)}")
+        raise ValueError(f"{what}: expected an array of shape (n, 3), got {np.shape(a)}")
     return arr
 
 

@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.geodesy import WGS84_A_M, geodetic_to_local, local_to_geodetic, true_to_local_en
-from mission.items import MissionError
+from planner.geodesy import WGS84_A_M, geodetic_to_local, local_to_geodetic, true_to_local_en
 from planner.scenario import Origin
 
 PAPER = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)
@@ -70,7 +69,7 @@ def test_vectorized_equals_row_by_row() -> None:
 
 
 def test_bad_shape_is_a_mission_error() -> None:
-    with pytest.raises(MissionError, match="shape"):
+    with pytest.raises(ValueError, match="shape"):
         local_to_geodetic(PAPER, np.zeros((4, 2)))
 
 
