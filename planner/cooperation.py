@@ -219,6 +219,7 @@ def run_out_separation_m(
     skew_s: float,
     skew_step_s: float = 0.5,
     within_m: float | None = None,
+    use_compiled: bool | None = None,
 ) -> np.ndarray:
     """Smallest distance between two UAVs flying straight on past their targets (the run-out), the
     first `run_out_s` after A's arrival, B arriving up to `skew_s` earlier or later than A: A at
@@ -239,17 +240,26 @@ def run_out_separation_m(
     of target_a and B within |vel_b| (run_out_s + skew_s) of target_b, so the distance is at least
     |target_a - target_b| minus both reaches. Whoever only asks whether the distance falls below within_m
     (the planner's run-out shortfall) gets the same answer; with many UAVs, whose targets lie kilometres
-    apart, most pairs are skipped."""
+    apart, most pairs are skipped.
+
+    With the compiled kernel (planner.kernels, where numba is installed; `use_compiled=False` asks for
+    the numpy version below) one loop per pair, no (..., K, 3) temporaries."""
     if within_m is not None:
         ta, va, tb, vb = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (target_a, vel_a, target_b, vel_b)))
         reach = np.linalg.norm(va, axis=-1) * run_out_s + np.linalg.norm(vb, axis=-1) * (run_out_s + skew_s)
         near = np.linalg.norm(ta - tb, axis=-1) - reach < within_m
         out = np.full(near.shape, np.inf)
         if near.any():
-            out[near] = run_out_separation_m(ta[near], va[near], tb[near], vb[near], run_out_s, skew_s, skew_step_s)
+            out[near] = run_out_separation_m(
+                ta[near], va[near], tb[near], vb[near], run_out_s, skew_s, skew_step_s, use_compiled=use_compiled
+            )
         return out
     n = max(1, round(2 * skew_s / skew_step_s)) if skew_s > 0 else 0
     skews = np.linspace(-skew_s, skew_s, n + 1) if n else np.zeros(1)
+    if compiled.ENABLED if use_compiled is None else use_compiled:
+        ta, va, tb, vb = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (target_a, vel_a, target_b, vel_b)))
+        flat = [np.ascontiguousarray(a.reshape(-1, 3)) for a in (ta, va, tb, vb)]
+        return compiled.kernels().run_out_separation(*flat, skews, float(run_out_s)).reshape(ta.shape[:-1])
     dp = (np.asarray(target_a, dtype=float) - np.asarray(target_b, dtype=float))[..., None, :]
     r0 = dp - np.asarray(vel_b, dtype=float)[..., None, :] * skews[:, None]  # (..., K, 3)
     dr = (np.asarray(vel_a, dtype=float) - np.asarray(vel_b, dtype=float))[..., None, :]

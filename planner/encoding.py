@@ -30,6 +30,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import compiled
+
+
+@dataclass(frozen=True)
+class FloorGrid:
+    upper_m: np.ndarray  # (ny, nx) terrain envelope at the nodes (TerrainGrid.upper_m)
+    cell_m: float
+    clearance_m: float
+
 
 @dataclass(frozen=True)
 class Encoding:
@@ -44,6 +53,9 @@ class Encoding:
     # z = floor + (u - z_min) / (z_max - z_min) * (z_max - floor), so every waypoint clears the ground.
     floor_m: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
     space_xy_m: tuple[float, float] | None = None  # (x_max, y_max) of the flight space
+    # The same floor as a grid for the compiled decode (planner.kernels.decode_positions): floor_m(x, y)
+    # is then grid_lookup(x, y) + clearance_m, with TerrainGrid.lookup's rule on (upper_m, cell_m).
+    floor_grid: FloorGrid | None = None
 
     def _lateral_range(self) -> tuple[np.ndarray, np.ndarray]:
         """Per free waypoint, the lateral offsets that keep it inside [0, x_max] x [0, y_max]."""
@@ -87,14 +99,24 @@ class Encoding:
         left = np.array([-along[1], along[0]])
         return along, left
 
-    def decode(self, positions: np.ndarray) -> np.ndarray:
-        """positions (..., n_dim) -> waypoints (..., n_wp, 3), start and target included."""
+    def decode(self, positions: np.ndarray, use_compiled: bool | None = None) -> np.ndarray:
+        """positions (..., n_dim) -> waypoints (..., n_wp, 3), start and target included. With a
+        floor_grid and the compiled kernels (the default where numba is installed) in one kernel call,
+        the same numbers; `use_compiled=False` asks for this numpy version."""
         positions = np.asarray(positions, dtype=float)
         lead = positions.shape[:-1]
-        pairs = positions.reshape(*lead, self.n_free, 2)
         frac = np.arange(1, self.n_wp - 1) / (self.n_wp - 1)  # (n_free,)
         _, left = self._frame()
         base_xy = self.start_m[:2] + frac[:, None] * (self.target_m[:2] - self.start_m[:2])
+        fg = self.floor_grid
+        if fg is not None and (compiled.ENABLED if use_compiled is None else use_compiled):
+            flat = np.ascontiguousarray(positions.reshape(-1, self.n_dim))
+            wp = compiled.kernels().decode_positions(
+                flat, self.start_m, self.target_m, base_xy, left, float(self.z_min_m), float(self.z_max_m),
+                fg.upper_m, 1.0 / fg.cell_m, float(fg.clearance_m),
+            )  # fmt: skip
+            return wp.reshape(*lead, self.n_wp, 3)
+        pairs = positions.reshape(*lead, self.n_free, 2)
         xy = base_xy + pairs[..., 0:1] * left
         z = pairs[..., 1:2]
         if self.floor_m is not None:

@@ -272,3 +272,50 @@ def min_separation_common(cand, ref, split):
             early[p, r] = e_min
             late[p, r] = l_min
     return early, late
+
+
+@njit(cache=True)
+def decode_positions(X, start, target, base_xy, left, z_min, z_max, grid, inv_cell, clearance):
+    """planner.encoding.Encoding.decode where the floor is the terrain envelope's lookup + clearance:
+    X (P, 2 n_free) -> waypoints (P, n_free + 2, 3), the same operations in the same order (so the
+    same bits: tests/planner/test_kernels.py)."""
+    P = X.shape[0]
+    n_free = base_xy.shape[0]
+    out = np.empty((P, n_free + 2, 3))
+    span = z_max - z_min
+    for p in range(P):
+        for c in range(3):
+            out[p, 0, c] = start[c]
+            out[p, n_free + 1, c] = target[c]
+        for k in range(n_free):
+            lateral = X[p, 2 * k]
+            x = base_xy[k, 0] + lateral * left[0]
+            y = base_xy[k, 1] + lateral * left[1]
+            floor = min(_lookup(grid, inv_cell, x, y) + clearance, z_max)
+            out[p, k + 1, 0] = x
+            out[p, k + 1, 1] = y
+            out[p, k + 1, 2] = floor + (X[p, 2 * k + 1] - z_min) / span * (z_max - floor)
+    return out
+
+
+@njit(cache=True)
+def run_out_separation(ta, va, tb, vb, skews, run_out_s):
+    """planner.cooperation.run_out_separation_m for P pairs (ta, va, tb, vb each (P, 3)) over the
+    given arrival skews, the same operations in the same order: (P,). The dot products add their
+    three terms as numpy's einsum does (x z first, measured with numpy 2.x), so the planner's plans
+    stay bit-identical with and without the kernel; tests/planner/test_kernels.py compares to 1e-9."""
+    P = ta.shape[0]
+    out = np.empty(P)
+    for p in range(P):
+        dx, dy, dz = ta[p, 0] - tb[p, 0], ta[p, 1] - tb[p, 1], ta[p, 2] - tb[p, 2]
+        ex, ey, ez = va[p, 0] - vb[p, 0], va[p, 1] - vb[p, 1], va[p, 2] - vb[p, 2]
+        dd = (ex * ex + ez * ez) + ey * ey  # einsum's order of the three terms (numpy 2.x): the same bits
+        best = np.inf
+        for s in skews:
+            rx, ry, rz = dx - vb[p, 0] * s, dy - vb[p, 1] * s, dz - vb[p, 2] * s
+            t = -((rx * ex + rz * ez) + ry * ey) / (dd if dd > 0 else 1.0)
+            t = min(max(t, 0.0), run_out_s)
+            qx, qy, qz = rx + t * ex, ry + t * ey, rz + t * ez
+            best = min(best, math.sqrt(qx * qx + qy * qy + qz * qz))
+        out[p] = best
+    return out

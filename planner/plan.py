@@ -14,7 +14,7 @@ import numpy as np
 
 from planner import cooperation as co
 from planner import wind_timing as wt
-from planner.encoding import Encoding
+from planner.encoding import Encoding, FloorGrid
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
 from planner.optimizer import ABLATIONS, CMA, DEFAULT_PLANNER, PLANNERS, ROUTE_PREFIX, OptimizeResult, minimize
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
@@ -114,6 +114,7 @@ def build_problems(scenario: Scenario) -> tuple[list[PathProblem], list[Encoding
                 z_min_m=0.0,
                 z_max_m=u.profile.ceiling_m,
                 floor_m=problem.floor_m,
+                floor_grid=FloorGrid(grid.upper_m, grid.cell_m, u.profile.min_clearance_m),
                 space_xy_m=(scenario.space.x_max_m, scenario.space.y_max_m),
             )
         )

@@ -1,6 +1,7 @@
 """The compiled path cost (planner/kernels.py) against the numpy reference (PathProblem._evaluate):
 every output equal to 1e-9 relative on random populations and on perturbed planned paths, in every
-bundled scenario (formula and raster terrain, with and without wind zones and peaks)."""
+bundled scenario (formula and raster terrain, with and without wind zones and peaks); the compiled
+decoding bit for bit equal to Encoding.decode's numpy version."""
 
 from __future__ import annotations
 
@@ -86,6 +87,48 @@ def test_separation_kernel_equals_the_numpy_reference(split):
         assert a[1][2, 2, 2] == pytest.approx(300.0)
     if split > 0.0:
         assert a[0][0, 0, 0] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("toml", SCENARIOS, ids=lambda p: p.stem)
+def test_compiled_decoding_gives_the_numpy_decodings_bits(toml):
+    """Same operations in the same order: the same bits, inside the search box and far outside it
+    (waypoints beyond the terrain grid take its edge, as TerrainGrid.lookup clamps), any leading shape."""
+    from planner.plan import build_problems
+
+    s = load_scenario(toml)
+    _, encodings = build_problems(s)
+    rng = np.random.default_rng(5)
+    for e in encodings[:3]:
+        assert e.floor_grid is not None
+        X = e.random_positions(rng, 240)
+        X[::4] = rng.uniform(e.lower - 3000.0, e.upper + 3000.0, (60, e.n_dim))
+        for shape in ((240, e.n_dim), (4, 60, e.n_dim), (e.n_dim,)):
+            x = X.reshape(shape) if len(shape) > 1 else X[0]
+            a, b = e.decode(x, use_compiled=True), e.decode(x, use_compiled=False)
+            assert a.shape == b.shape == (*shape[:-1], e.n_wp, 3)
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("skew_s", [0.0, 2.0, 2.3])
+def test_run_out_kernel_equals_the_numpy_reference(skew_s):
+    """Pairs flying apart, crossing and parallel (no closing speed), broadcast shapes as the planner
+    passes them, and the pruned call; equal to 1e-9 (the same bits with numpy 2.x's einsum order)."""
+    from planner import cooperation as co
+
+    rng = np.random.default_rng(2)
+    ta, tb = rng.uniform(0, 3000, (500, 3)), rng.uniform(0, 3000, (6, 3))
+    va, vb = rng.normal(0, 40, (500, 3)), rng.normal(0, 40, (6, 3))
+    va[:6] = vb  # parallel pairs on the diagonal below
+    args = (ta[:, None], va[:, None], tb[None], vb[None], 10.0, skew_s)
+    a = co.run_out_separation_m(*args, use_compiled=True)
+    b = co.run_out_separation_m(*args, use_compiled=False)
+    assert a.shape == b.shape == (500, 6)
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+    pa = co.run_out_separation_m(*args, within_m=800.0, use_compiled=True)
+    pb = co.run_out_separation_m(*args, within_m=800.0, use_compiled=False)
+    np.testing.assert_array_equal(np.isinf(pa), np.isinf(pb))
+    np.testing.assert_allclose(pa[np.isfinite(pb)], pb[np.isfinite(pb)], rtol=1e-9, atol=1e-9)
+    assert np.isinf(pb).any() and np.isfinite(pb).any()
 
 
 def test_kernel_violations_are_the_problems_in_its_order():
