@@ -21,6 +21,7 @@ from planner.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("pio", "cm-pio", DEFAULT_PLANNER)
+TARGET_SCENARIO, TARGET_S = "plateau_3uav", 0.3  # the planner issue: a 3-UAV cooperative plan in 0.3 s
 
 
 def main() -> None:
@@ -33,6 +34,7 @@ def main() -> None:
         "| evaluations/s |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
+    verdicts = []
     for name in a.scenarios:
         s = load_scenario(ROOT / "scenarios" / f"{name}.toml")
         one = s.__class__(**{**s.__dict__, "uavs": s.uavs[:1]})
@@ -46,11 +48,19 @@ def main() -> None:
                     walls.append(time.perf_counter() - t0)
                     evals = r.evaluations
                 mode = "cooperative" if coop else "independent"
+                if name == TARGET_SCENARIO and coop and alg == DEFAULT_PLANNER:
+                    met = "met" if np.median(walls) <= TARGET_S else "not met"
+                    verdicts.append(
+                        f"{name}, {len(sc.uavs)} UAVs cooperative, {alg}: median {np.median(walls):.3f} s over "
+                        f"{a.seeds} seeds in-process (target {TARGET_S} s: {met})"
+                    )
                 print(
                     f"| {s.name} | {len(sc.uavs)} ({label}) | {mode} | {alg} | {evals} | {walls[0]:.2f} | "
                     f"{np.median(walls):.2f} | {max(walls):.2f} | {evals / np.median(walls):,.0f} |",
                     flush=True,
                 )
+    for v in verdicts:
+        print(f"\n{v}")
 
 
 if __name__ == "__main__":
