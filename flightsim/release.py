@@ -56,6 +56,26 @@ class HoldGeometry:
     wind_mps: tuple[float, float] = (0.0, 0.0)  # forecast at the hold, local (x, y) components
 
 
+ESTABLISHED_BAND = 0.2  # established on the hold: within this x radius of the circle ...
+ESTABLISHED_COURSE_DEG = 30.0  # ... flying along it (course within this of the circle's tangent) ...
+ESTABLISHED_S = 20.0  # ... for this long without a break (a quarter lap or more at hold speeds)
+
+
+def along_hold_circle(g: HoldGeometry, x_m: float, y_m: float, vx_east_mps: float, vy_north_mps: float) -> bool:
+    """Whether an aircraft at (x, y) with ground velocity (vx, vy) flies along its hold circle, in the
+    hold's direction: near the circle (ESTABLISHED_BAND) and on course (ESTABLISHED_COURSE_DEG).
+    Being near the circle is not enough: a takeoff that climbs straight through the circle crosses
+    that band twice (ArduPlane SITL, plateau_3uav: the climb-out crossed UAV1's circle at the end of
+    the takeoff and overshot it by 1.8 km before the loiter captured it)."""
+    dx, dy = x_m - g.centre_xy_m[0], y_m - g.centre_xy_m[1]
+    r = math.hypot(dx, dy)
+    speed = math.hypot(vx_east_mps, vy_north_mps)
+    if r <= 0.0 or speed < 1.0 or abs(r - g.radius_m) >= ESTABLISHED_BAND * g.radius_m:
+        return False
+    tx, ty = (dy, -dx) if g.direction > 0 else (-dy, dx)  # clockwise seen from above: north point -> east
+    return (vx_east_mps * tx + vy_north_mps * ty) / (speed * r) >= math.cos(math.radians(ESTABLISHED_COURSE_DEG))
+
+
 @dataclass(frozen=True)
 class ReleaseCommand:
     """What the ground station should do now: a new airspeed (TAS, m/s; None = leave it) and/or

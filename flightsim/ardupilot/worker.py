@@ -49,7 +49,7 @@ import numpy as np
 
 from flightsim.ardupilot.link import LinkError, VehicleLink
 from flightsim.ardupilot.terrain_server import TerrainTable, requested_bits, sub_grid_heights
-from flightsim.release import HoldGeometry, ReleaseController
+from flightsim.release import ESTABLISHED_S, HoldGeometry, ReleaseController, along_hold_circle
 from flightsim.schedule_keeper import ScheduleKeeper
 from mission.items import MissionItem
 from planner.geodesy import geodetic_to_local
@@ -125,7 +125,8 @@ class _Vehicle:
         self.seq = 0
         self.att = (math.nan, math.nan, math.nan)
         self.hud = (math.nan, math.nan, math.nan)  # airspeed, groundspeed, throttle
-        self.captured_at: float | None = None
+        self.captured_at: float | None = None  # established on its hold (the next vehicle may launch)
+        self._along_since: float | None = None
         self.arrived_at: float | None = None
         self.controller: ReleaseController | None = None
         h = uav["hold"]
@@ -271,10 +272,15 @@ class _Vehicle:
         x, y, _z = geodetic_to_local(self.origin, np.array([[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0]]))[0]
         gs = math.hypot(msg.vx, msg.vy) / 100.0
         if self.seq == self.uav["hold_seq"] and self.captured_at is None:
-            cx, cy = self.hold.centre_xy_m
-            if abs(math.hypot(x - cx, y - cy) - self.hold.radius_m) < 0.2 * self.hold.radius_m:
-                self.captured_at = self.t_s
-                self.events.append((self.t_s, "hold captured"))
+            # GLOBAL_POSITION_INT: vx north, vy east (cm/s)
+            if along_hold_circle(self.hold, x, y, msg.vy / 100.0, msg.vx / 100.0):
+                if self._along_since is None:
+                    self._along_since = self.t_s
+                elif self.t_s - self._along_since >= ESTABLISHED_S:
+                    self.captured_at = self.t_s
+                    self.events.append((self.t_s, f"hold captured: along its circle for {ESTABLISHED_S:g} s"))
+            else:
+                self._along_since = None
         if self.controller is not None and self.seq == self.uav["hold_seq"]:
             cmd = self.controller.update(self.t_s, x, y, gs)
             if cmd.speed_tas_mps is not None:

@@ -167,3 +167,23 @@ def test_a_calm_hold_wind_is_the_still_air_lock_bit_for_bit():
         ang = 0.3 + V * t / R
         x, y = 1000.0 + R * math.sin(ang), 2000.0 + R * math.cos(ang)
         assert a.update(t, x, y, V) == b.update(t, x, y, V)
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_along_the_circle_only_when_flying_it_in_the_holds_direction(direction):
+    """Established on the hold means near the circle *and* on its course: ArduPlane's takeoff in SITL
+    crossed UAV1's circle straight out of the climb and was taken for captured, so the next UAV launched
+    into its 1.8 km overshoot (194 m apart). A clockwise hold's north point is flown eastwards."""
+    from flightsim.release import ESTABLISHED_BAND, along_hold_circle
+
+    g = _hold(direction)
+    cx, cy = g.centre_xy_m
+    east = V * direction  # the along-circle velocity at the north point
+    assert along_hold_circle(g, cx, cy + R, east, 0.0)
+    assert along_hold_circle(g, cx, cy + R * (1 + 0.9 * ESTABLISHED_BAND), east, 0.2 * V)  # near, 11 deg off
+    assert not along_hold_circle(g, cx, cy + R, -east, 0.0)  # the wrong way round
+    assert not along_hold_circle(g, cx, cy + R, 0.0, V)  # crossing the circle outwards (the climb-out)
+    assert not along_hold_circle(g, cx, cy + R, 0.0, -V)  # crossing it inwards
+    assert not along_hold_circle(g, cx, cy + R * (1 + 1.1 * ESTABLISHED_BAND), east, 0.0)  # too far out
+    assert not along_hold_circle(g, cx, cy + R, 0.5, 0.0)  # standing still
+    assert not along_hold_circle(g, cx, cy, east, 0.0)  # at the centre
