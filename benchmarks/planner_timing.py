@@ -2,6 +2,10 @@
 
 python benchmarks/planner_timing.py [--seeds 10] [--scenarios plateau_3uav ...]
 
+Then (`--process-runs N`, default 5, 0 to skip) the whole `cmpio plan scenarios/plateau_3uav.toml` process
+N times, as a user runs it: wall time (start-up, imports, kernel loading, planning, writing) and the peak
+resident memory of the child processes.
+
 Every case runs in this one process: the first call of a scenario also builds its terrain envelope
 (cached for the calls after it, planner/terrain.py) and, for the first CMA-ES plan, imports `cma`;
 its time is printed on its own ("first call"), the median and max are over all seeds.
@@ -10,6 +14,11 @@ its time is printed on its own ("first call"), the median and max are over all s
 from __future__ import annotations
 
 import argparse
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +37,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--scenarios", nargs="*", default=sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")))
+    ap.add_argument("--process-runs", type=int, default=5, help="runs of the whole `cmpio plan` process (0: none)")
     a = ap.parse_args()
     print(
         "| scenario | UAVs | mode | algorithm | evaluations | first call s | wall median s | wall max s "
@@ -61,6 +71,25 @@ def main() -> None:
                 )
     for v in verdicts:
         print(f"\n{v}")
+    if a.process_runs > 0:
+        print(f"\n{plan_process_time(a.process_runs)}")
+
+
+def plan_process_time(runs: int) -> str:
+    """The whole `cmpio plan` process on plateau_3uav, `runs` times: median/min/max wall s, peak RSS."""
+    exe = shutil.which("cmpio") or str(Path(sys.executable).with_name("cmpio"))
+    walls = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(runs):
+            cmd = [exe, "plan", str(ROOT / "scenarios" / f"{TARGET_SCENARIO}.toml"), "--out", f"{tmp}/run{i}"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # Linux: kB
+    return (
+        f"`cmpio plan scenarios/{TARGET_SCENARIO}.toml --out DIR`, the whole process: median {np.median(walls):.2f} s "
+        f"(min {min(walls):.2f}, max {max(walls):.2f}) over {runs} runs, peak memory {peak_mb:.0f} MB"
+    )
 
 
 if __name__ == "__main__":
