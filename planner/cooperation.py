@@ -142,20 +142,33 @@ def _segment_minima(rel: np.ndarray) -> np.ndarray:
 
 
 def min_separation_common(
-    cand: np.ndarray, ref: np.ndarray, split: float, use_compiled: bool | None = None
+    cand: np.ndarray,
+    ref: np.ndarray,
+    split: float,
+    use_compiled: bool | None = None,
+    within_m: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """`min_separation` for the cooperative case, all UAVs arriving together (T = 1, split = 0.8),
     of every flock's candidates against every reference path, without broadcasting copies.
 
     cand (F, M, n_wp, 3), ref (R, n_wp, 3) -> (min_early, min_late), each (F, M, R). With the compiled
     kernel (planner.kernels, where numba is installed; `use_compiled=False` asks for this numpy reference)
-    one loop per pair, no (F, M, R, K, 3) temporaries."""
+    one loop per pair, no (F, M, R, K, 3) temporaries.
+
+    within_m (the planner's D; flock f's own reference f is then not compared, inf): with the kernel, the
+    pairs whose bounding boxes show them at least within_m apart and no closer than the candidate's
+    closest pair found so far are left inf (see planner.kernels.min_separation_common). Whoever only
+    asks, per candidate, which other UAVs come within within_m and how close the closest one comes (the
+    planner's shortfall and eq 37) gets the exact answer; most pairs of many UAVs are skipped. The numpy
+    version computes every pair."""
     F, M, n, _ = cand.shape
     if compiled.ENABLED if use_compiled is None else use_compiled:
         flat = np.ascontiguousarray(cand.reshape(F * M, n, 3), dtype=float)
+        own = np.repeat(np.arange(F), M) if within_m is not None else np.full(F * M, -1)
         e, late_min = compiled.kernels().min_separation_common(
-            flat, np.ascontiguousarray(ref, dtype=float), float(split)
-        )
+            flat, np.ascontiguousarray(ref, dtype=float), float(split), own,
+            np.inf if within_m is None else float(within_m),
+        )  # fmt: skip
         R = ref.shape[0]
         return e.reshape(F, M, R), late_min.reshape(F, M, R)
     R = ref.shape[0]

@@ -144,7 +144,11 @@ class CooperativeFlocks(IndependentFlocks):
         gap = np.maximum(0.0, np.maximum(t_min, lo_o[:, None]) - np.minimum(t_max, hi_o[:, None]))  # eq 35
         if F > 1:
             # Common arrival: everyone at the same path fraction, so separation is checked with T = 1.
-            e_min, l_min = co.min_separation_common(wp, self.ref_wp, self.early_fraction)  # (F, M, F)
+            # (pairs whose boxes are D apart and no nearer than the closest pair are not computed: exact
+            # shortfalls and closest distances all the same)
+            e_min, l_min = co.min_separation_common(
+                wp, self.ref_wp, self.early_fraction, within_m=max(self.D_m, self.d_m)
+            )  # (F, M, F)
             # Past the targets: straight run-outs at the mean ground speed of the reference's common T.
             # (only the pairs whose run-outs can come within d_run_out are computed: the rest add no shortfall)
             r_min = co.run_out_separation_m(

@@ -221,20 +221,60 @@ def _fractions_rows(wp):
 
 
 @njit(cache=True)
-def min_separation_common(cand, ref, split):
+def _boxes(paths):
+    """Per path the bounding box of its waypoints, (P, 6): x, y, z minima then maxima. A path's legs
+    lie inside it, so two paths are never closer than their boxes."""
+    P, n = paths.shape[0], paths.shape[1]
+    out = np.empty((P, 6))
+    for p in range(P):
+        for c in range(3):
+            lo = hi = paths[p, 0, c]
+            for i in range(1, n):
+                v = paths[p, i, c]
+                lo = min(lo, v)
+                hi = max(hi, v)
+            out[p, c] = lo
+            out[p, c + 3] = hi
+    return out
+
+
+@njit(cache=True)
+def min_separation_common(cand, ref, split, own, within_m):
     """planner.cooperation.min_separation_common in one loop per pair: cand (P, n, 3) candidates, ref
     (R, n, 3) references, all arriving together (T = 1), `split` the phase switch -> (min_early,
-    min_late), each (P, R); inf where a phase is empty."""
+    min_late), each (P, R); inf where a phase is empty.
+
+    Pruned by bounding boxes: own[p] is the reference that candidate p is not compared with (its own
+    UAV; -1 for none: left inf). Per candidate the references are taken nearest box first, and the
+    rest are left inf once a box lies at least within_m away and at least as far as the closest
+    distance found so far: each of those pairs is then at least within_m apart (no shortfall below
+    within_m) and no closer than a pair already computed (the candidate's closest distance stands).
+    within_m = inf computes every pair."""
     P, n = cand.shape[0], cand.shape[1]
     R = ref.shape[0]
     fc = _fractions_rows(cand)
     fr = _fractions_rows(ref)
+    cb = _boxes(cand)
+    rb = _boxes(ref)
     early = np.full((P, R), np.inf)
     late = np.full((P, R), np.inf)
     K = 2 * n + 1
     bps = np.empty(K)
+    gaps = np.empty(R)
     for p in range(P):
         for r in range(R):
+            g2 = 0.0
+            for c in range(3):
+                d = max(cb[p, c] - rb[r, c + 3], rb[r, c] - cb[p, c + 3], 0.0)
+                g2 += d * d
+            gaps[r] = math.sqrt(g2)
+        order = np.argsort(gaps, kind="mergesort")
+        closest = np.inf
+        for r in order:
+            if r == own[p]:
+                continue
+            if gaps[r] >= within_m and gaps[r] >= closest:
+                break
             # the merged, sorted breakpoints: both paths' fractions and the split
             i = j = 0
             placed = False
@@ -271,6 +311,7 @@ def min_separation_common(cand, ref, split):
                 r0x, r0y, r0z = r1x, r1y, r1z
             early[p, r] = e_min
             late[p, r] = l_min
+            closest = min(closest, e_min, l_min)
     return early, late
 
 

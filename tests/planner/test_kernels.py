@@ -89,6 +89,36 @@ def test_separation_kernel_equals_the_numpy_reference(split):
         assert a[0][0, 0, 0] == pytest.approx(0.0, abs=1e-6)
 
 
+def test_box_pruned_separation_keeps_every_shortfall_and_closest_distance():
+    """Eight UAVs spread over 40 km, candidates of each against the others' references: the pruned kernel
+    leaves most pairs uncomputed (inf) yet, per candidate, finds the same pairs closer than D and the
+    same closest distance over the other UAVs as the numpy version that computes them all; what it
+    computes is exact, and its own UAV's pair is never computed."""
+    from planner import cooperation as co
+
+    rng = np.random.default_rng(4)
+    F, M, n, D = 8, 40, 9, 500.0
+    base = np.linspace(0.0, 1.0, n)[:, None] * np.array([20000.0, 0.0, 300.0])
+    offsets = np.arange(F)[:, None] * np.array([0.0, 5000.0, 0.0])  # lanes 5 km apart
+    ref = base[None] + offsets[:, None] + rng.normal(0.0, 1.0, (F, n, 3)) * np.array([300.0, 300.0, 30.0])
+    cand = ref[:, None] + rng.normal(0.0, 1.0, (F, M, n, 3)) * np.array([300.0, 2500.0, 30.0])
+    cand[2, :5] = ref[3][None] + np.array([0.0, 200.0, 0.0])  # some candidates fly next to UAV 4's path
+    e, late = co.min_separation_common(cand, ref, 0.8, use_compiled=True, within_m=D)
+    e0, late0 = co.min_separation_common(cand, ref, 0.8, use_compiled=False)
+    other = ~np.eye(F, dtype=bool)[:, None, :]
+    assert np.isinf(e[~np.broadcast_to(other, e.shape)]).all()  # own pairs left out
+    computed = np.isfinite(e) | np.isfinite(late)
+    assert computed[np.broadcast_to(other, e.shape)].mean() < 0.5  # most pairs pruned
+    np.testing.assert_allclose(e[computed], e0[computed], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(late[computed], late0[computed], rtol=1e-9, atol=1e-6)
+    for a, b in ((e, e0), (late, late0)):
+        np.testing.assert_array_equal(np.where(other, a < D, False), np.where(other, b < D, False))
+    closest = np.where(other, np.minimum(e, late), np.inf).min(-1)
+    closest0 = np.where(other, np.minimum(e0, late0), np.inf).min(-1)
+    np.testing.assert_allclose(closest, closest0, rtol=1e-9, atol=1e-6)
+    assert (closest[2, :5] < D).all()
+
+
 @pytest.mark.parametrize("toml", SCENARIOS, ids=lambda p: p.stem)
 def test_compiled_decoding_gives_the_numpy_decodings_bits(toml):
     """Same operations in the same order: the same bits, inside the search box and far outside it
