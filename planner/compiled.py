@@ -22,6 +22,11 @@ ENABLED = importlib.util.find_spec("numba") is not None and os.environ.get(
 }
 
 
+def wanted(use_compiled: bool | None) -> bool:
+    """Whether a call uses the kernels: the caller's `use_compiled` when given, else ENABLED."""
+    return ENABLED if use_compiled is None else use_compiled
+
+
 def kernels() -> ModuleType:
     """planner.kernels, imported on first use."""
     from planner import kernels as k

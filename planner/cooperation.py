@@ -162,7 +162,7 @@ def min_separation_common(
     planner's shortfall and eq 37) gets the exact answer; most pairs of many UAVs are skipped. The numpy
     version computes every pair."""
     F, M, n, _ = cand.shape
-    if compiled.ENABLED if use_compiled is None else use_compiled:
+    if compiled.wanted(use_compiled):
         flat = np.ascontiguousarray(cand.reshape(F * M, n, 3), dtype=float)
         own = np.repeat(np.arange(F), M) if within_m is not None else np.full(F * M, -1)
         e, late_min = compiled.kernels().min_separation_common(
@@ -269,7 +269,7 @@ def run_out_separation_m(
         return out
     n = max(1, round(2 * skew_s / skew_step_s)) if skew_s > 0 else 0
     skews = np.linspace(-skew_s, skew_s, n + 1) if n else np.zeros(1)
-    if compiled.ENABLED if use_compiled is None else use_compiled:
+    if compiled.wanted(use_compiled):
         ta, va, tb, vb = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (target_a, vel_a, target_b, vel_b)))
         flat = [np.ascontiguousarray(a.reshape(-1, 3)) for a in (ta, va, tb, vb)]
         return compiled.kernels().run_out_separation(*flat, skews, float(run_out_s)).reshape(ta.shape[:-1])

@@ -109,7 +109,7 @@ class Encoding:
         _, left = self._frame()
         base_xy = self.start_m[:2] + frac[:, None] * (self.target_m[:2] - self.start_m[:2])
         fg = self.floor_grid
-        if fg is not None and (compiled.ENABLED if use_compiled is None else use_compiled):
+        if fg is not None and compiled.wanted(use_compiled):
             flat = np.ascontiguousarray(positions.reshape(-1, self.n_dim))
             wp = compiled.kernels().decode_positions(
                 flat, self.start_m, self.target_m, base_xy, left, float(self.z_min_m), float(self.z_max_m),

@@ -236,7 +236,7 @@ class PathProblem:
         wp = np.asarray(wp, dtype=float)
         lead = wp.shape[:-2]
         n = int(np.prod(lead, dtype=np.int64))
-        if compiled.ENABLED if use_compiled is None else use_compiled:
+        if compiled.wanted(use_compiled):
             return self._evaluate_compiled(wp)
         if n <= CHUNK_PATHS:
             return self._evaluate(wp)
