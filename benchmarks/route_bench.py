@@ -1,8 +1,9 @@
 """The route stage's effect: CM-PIO against route-seeded CM-PIO and route + CMA-ES, cooperative, paired by seed.
 
 For every bundled scenario and seeds 0..N-1, plans with `cm-pio`, `route+cm-pio` (same seed, same flock
-size and iterations, the scenario's own) and `route+cma` (planner/cmaes.py, the default planner) and
-prints per scenario and algorithm:
+size and iterations, the scenario's own), `route+cma` (planner/cmaes.py with the stacked strategies of
+planner/batched_cmaes.py, the default planner) and `route+pycma` (the same with the `cma` package's
+strategies) and prints per scenario and algorithm:
 
 - the median and worst summed path length, and both as a ratio to the sum of the UAVs' shortest feasible
   paths (Theta*, planner/baselines/shortest.py, each UAV alone: a lower bound for a cooperative set up
@@ -40,7 +41,7 @@ from compare_bench import holm  # noqa: E402  (benchmarks/, this script's folder
 from planner.plan import build_problems, plan_scenario  # noqa: E402
 from planner.scenario import load_scenario  # noqa: E402
 
-ALGORITHMS = ("route+cma", "cm-pio", "route+cm-pio")
+ALGORITHMS = ("route+cma", "route+pycma", "cm-pio", "route+cm-pio")
 REFERENCE = ALGORITHMS[0]
 
 
@@ -90,13 +91,14 @@ def main() -> None:
             shortest[n] = shortest.get(n, 0.0) + km
         runs = dict(zip(jobs, plan_runs, strict=True))
     lines = [
-        f"# Route stage and CMA-ES: route+cma vs cm-pio and route+cm-pio, cooperative, seeds 0..{a.seeds - 1}",
+        "# Route stage and CMA-ES: route+cma vs route+pycma, cm-pio and route+cm-pio, cooperative, "
+        f"seeds 0..{a.seeds - 1}",
         "",
         f"`python benchmarks/route_bench.py --seeds {a.seeds} --workers {a.workers}` on {platform.node()} "
         f"({a.workers} worker processes; benchmark wall time {time.perf_counter() - t_start:.0f} s); time is the "
         "in-process planning time of one run. Ratio: summed length / sum of the UAVs' Theta* shortest feasible "
         "paths. Wilcoxon (two-sided, paired by seed) of route+cma against the row on the summed fitness (an "
-        "infeasible set + epsilon), Holm over the two rows of a scenario; difference = row - route+cma "
+        "infeasible set + epsilon), Holm over the other rows of a scenario; difference = row - route+cma "
         "(> 0: route+cma better).",
         "",
         "| scenario | algorithm | summed km median | worst | ratio median | worst | feasible | evaluations "

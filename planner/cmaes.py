@@ -1,6 +1,8 @@
-"""CMA-ES refinement on the planner's encoding, cost and cooperative penalties (the `cma` package).
+"""CMA-ES refinement on the planner's encoding, cost and cooperative penalties.
 
-One CMA-ES per flock (per UAV), in the flock's search box scaled to [0, 1]^D. Every generation all
+One CMA-ES per flock (per UAV), in the flock's search box scaled to [0, 1]^D: by default all flocks'
+strategies stacked in arrays (planner/batched_cmaes.py, `route+cma`), or the `cma` package's, one
+object per flock (`route+pycma`); both search the box through cma's boundary transform. Every generation all
 flocks ask for their candidates, which are evaluated in one call of the flock problem (the same
 objective as PIO/CM-PIO: each path's cost and constraint penalties, plus the cooperative penalties
 against the other flocks' current best paths), and told their objectives. As in planner/optimizer.py
@@ -16,7 +18,10 @@ objective -- in which a missed separation or timing counts the cooperative penal
 Why CMA-ES after the route stage: the route has found the corridor; what is left is a smooth local
 problem of 18 coordinates per UAV (turn, climb and clearance limits, separation and timing), which a
 covariance-adapting evolution strategy solves in far fewer evaluations than a flock. `cma` is the
-reference implementation by its author (N. Hansen), maintained on PyPI.
+reference implementation by its author (N. Hansen), maintained on PyPI; its per-object ask/tell were
+three quarters of a 3-UAV plan, which is why the default stacks the strategies. Over 30 seeds on every
+bundled scenario the two gave sets of the same length and fitness (no significant difference, paired
+Wilcoxon; benchmarks/route_bench.py) in half the time (plateau_3uav: 0.14 s against 0.28 s).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import cma
 import numpy as np
 from cma.boundary_handler import BoundTransform
 
+from planner.batched_cmaes import BatchedStrategies
 from planner.optimizer import FlockProblem, OptimizeResult, final_result
 
 GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
@@ -46,7 +52,7 @@ UNIT_BOX = BoundTransform([0.0, 1.0])
 def start_strategies(
     x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int
 ) -> list[cma.CMAEvolutionStrategy]:
-    """One strategy per flock from x0_unit (F, D) in [0, 1], each drawing its samples from its own
+    """One `cma` strategy per flock from x0_unit (F, D) in [0, 1], each drawing its samples from its own
     generator seeded from rng. cma's default draws from numpy's global generator, which its "seed"
     option reseeds (every strategy made reseeds all of them, and anything else using np.random
     shifts the plan); its "randn" option takes our generator instead, and "seed": nan leaves the
@@ -70,6 +76,45 @@ def ask_unit(strategies: list[cma.CMAEvolutionStrategy]) -> tuple[list[list[np.n
     return asked, UNIT_BOX.repair(genotypes.ravel()).reshape(genotypes.shape)
 
 
+class PackageStrategies:
+    """The `cma` package's strategies, one per flock, behind BatchedStrategies' ask/tell (in [0, 1])."""
+
+    def __init__(self, x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int):
+        self.strategies = start_strategies(x0_unit, sigma0, rng, generations)
+        self._asked: list[list[np.ndarray]] = []
+
+    def ask_unit(self) -> np.ndarray:
+        self._asked, unit = ask_unit(self.strategies)
+        return unit
+
+    def tell(self, objective: np.ndarray) -> None:
+        lam = objective.shape[1]
+        for f, s in enumerate(self.strategies):
+            s.tell(self._asked[f][:lam], objective[f].tolist())
+
+
+class StackedStrategies:
+    """planner/batched_cmaes.py's stacked strategies, searching [0, 1] through UNIT_BOX as cma does."""
+
+    def __init__(self, x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int):
+        geno = UNIT_BOX.inverse(np.asarray(x0_unit, dtype=float).ravel()).reshape(np.shape(x0_unit))
+        gen = np.random.default_rng(int(rng.integers(1, 2**63 - 1)))
+        self.strategies = BatchedStrategies(geno, sigma0, gen, MAXSTD)
+        self._asked = np.empty(0)
+
+    def ask_unit(self) -> np.ndarray:
+        self._asked = self.strategies.ask()
+        return UNIT_BOX.repair(self._asked.ravel()).reshape(self._asked.shape)
+
+    def tell(self, objective: np.ndarray) -> None:
+        self.strategies.tell(self._asked, objective)
+
+
+# What refine() may run: the stacked strategies (the default: the same search, a fraction of the
+# time) or the `cma` package's own, one object per flock (`--algorithm route+pycma`).
+STRATEGIES = {"stacked": StackedStrategies, "package": PackageStrategies}
+
+
 def refine(
     problem: FlockProblem,
     x0: np.ndarray,
@@ -77,13 +122,15 @@ def refine(
     sigma0: float = SIGMA0,
     generations: int = GENERATIONS,
     callback: Callable[[int, int], None] | None = None,
+    strategies: str = "stacked",
 ) -> OptimizeResult:
-    """CMA-ES from x0 (F, D) for every flock; the best position per flock and its history."""
+    """CMA-ES from x0 (F, D) for every flock; the best position per flock and its history.
+    `strategies`: a key of STRATEGIES."""
     lower, upper = problem.lower, problem.upper
     F = lower.shape[0]
     width = np.where(upper > lower, upper - lower, 1.0)
 
-    strategies = start_strategies(np.clip((x0 - lower) / width, 0.0, 1.0), sigma0, rng, generations)
+    search = STRATEGIES[strategies](np.clip((x0 - lower) / width, 0.0, 1.0), sigma0, rng, generations)
     elite_X = np.clip(x0, lower, upper)  # the start itself (not through the [0, 1] scaling)
     problem.set_reference(elite_X)
     e_obj, e_fco = problem.evaluate(elite_X[:, None, :])
@@ -93,7 +140,7 @@ def refine(
     best_hist = np.empty((F, generations))
     coop_hist = np.empty((F, generations))
     for g in range(generations):
-        asked, unit = ask_unit(strategies)
+        unit = search.ask_unit()
         lam = unit.shape[1]
         X = lower[:, None, :] + np.clip(unit, 0.0, 1.0) * width[:, None, :]
         o, c = problem.evaluate(np.concatenate([X, elite_X[:, None, :]], axis=1))
@@ -101,8 +148,7 @@ def refine(
         obj, fco, e_obj, e_fco = o[:, :-1], c[:, :-1], o[:, -1], c[:, -1]
         if e_obj.sum() < best_total:  # the reference is elite_X: this is its score as a whole set
             best_set, best_total = elite_X, float(e_obj.sum())
-        for f, s in enumerate(strategies):
-            s.tell(asked[f][:lam], obj[f].tolist())
+        search.tell(obj)
         best = np.argmin(obj, axis=1)
         better = obj[np.arange(F), best] < e_obj
         elite_X = np.where(better[:, None], X[np.arange(F), best], elite_X)

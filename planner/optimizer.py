@@ -21,10 +21,13 @@ from planner.scenario import Algorithm
 
 ALGORITHMS = ("cm-pio", "pio")
 # What `cmpio plan --algorithm` offers (planner/plan.py runs them): the flock algorithms, CMA-ES
-# (planner/cmaes.py), and each seeded by the route stage (planner/route.py).
+# (planner/cmaes.py), and each seeded by the route stage (planner/route.py). "cma" runs the stacked
+# strategies of planner/batched_cmaes.py, "pycma" the same algorithm as the `cma` package has it, one
+# strategy object per flock (the reference the stacked one was measured against; 2-3x slower).
 ROUTE_PREFIX = "route+"
 CMA = "cma"
-PLANNERS = (*ALGORITHMS, *(ROUTE_PREFIX + a for a in ALGORITHMS), ROUTE_PREFIX + CMA, CMA)
+PYCMA = "pycma"
+PLANNERS = (*ALGORITHMS, *(ROUTE_PREFIX + a for a in ALGORITHMS), ROUTE_PREFIX + CMA, CMA, ROUTE_PREFIX + PYCMA)
 # The default of `plan_scenario` and `cmpio plan/run`: the shortest feasible sets in the cooperative
 # benchmarks (benchmarks/route_bench.py; README: Beyond the paper). CM-PIO stays as the paper has it.
 DEFAULT_PLANNER = ROUTE_PREFIX + CMA

@@ -16,7 +16,16 @@ from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding, FloorGrid
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
-from planner.optimizer import ABLATIONS, CMA, DEFAULT_PLANNER, PLANNERS, ROUTE_PREFIX, OptimizeResult, minimize
+from planner.optimizer import (
+    ABLATIONS,
+    CMA,
+    DEFAULT_PLANNER,
+    PLANNERS,
+    PYCMA,
+    ROUTE_PREFIX,
+    OptimizeResult,
+    minimize,
+)
 from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
 from planner.scenario import Algorithm, Scenario
@@ -160,12 +169,13 @@ def optimize(
 
         seeds = [route_position(p, e) for p, e in zip(problems, encodings, strict=True)]
     flocks.seed_positions = seeds
-    if base == CMA:
+    if base in (CMA, PYCMA):
         from planner.cmaes import SIGMA0, SIGMA0_RANDOM, refine
 
         start = flocks.initial(rng, 1)[:, 0]  # the route where there is one, else a random position
         sigma0 = SIGMA0 if seeds is not None and all(s is not None for s in seeds) else SIGMA0_RANDOM
-        return refine(flocks, start, rng, sigma0, callback=callback)
+        kind = "stacked" if base == CMA else "package"
+        return refine(flocks, start, rng, sigma0, callback=callback, strategies=kind)
     return minimize(flocks, base, params, rng, callback)
 
 

@@ -47,10 +47,25 @@ def test_an_unknown_algorithm_names_the_choices():
         plan_scenario(load_scenario(PAPER), "route+pso", 1)
 
 
-def test_route_cma_plans_a_feasible_cooperative_set_of_the_paper_scenario():
-    r = plan_scenario(load_scenario(PAPER), "route+cma", 2)
+@pytest.mark.parametrize("algorithm", ["route+cma", "route+pycma"])
+def test_route_cma_plans_a_feasible_cooperative_set_of_the_paper_scenario(algorithm):
+    """The stacked strategies (the default) and the `cma` package's: two searches, both short and feasible."""
+    r = plan_scenario(load_scenario(PAPER), algorithm, 2)
     assert r.feasible, r.reasons
+    assert r.algorithm == algorithm
     assert 79.0 < sum(u.length_m for u in r.uavs) / 1000 < 80.0  # the Theta* sum is 79.07 km
+
+
+def test_the_stacked_and_the_package_strategies_are_different_searches_from_one_start():
+    scenario = load_scenario(PAPER)
+    problems, encodings = build_problems(scenario)
+    flocks = IndependentFlocks(problems, encodings)
+    x0 = np.stack([route_position(p, e) for p, e in zip(problems, encodings, strict=True)])
+    stacked = refine(flocks, x0, seed_generator(3), generations=10)
+    package = refine(flocks, x0, seed_generator(3), generations=10, strategies="package")
+    assert stacked.evaluations == package.evaluations  # the same budget: 12 candidates + the elite
+    assert not np.array_equal(stacked.X, package.X)
+    assert np.array_equal(np.clip(stacked.X, flocks.lower, flocks.upper), stacked.X)
 
 
 def test_the_result_is_the_best_whole_set_seen_not_the_last_one():
@@ -108,15 +123,16 @@ def test_the_unbounded_strategies_search_exactly_as_cma_with_bounds(sigma0):
     assert all(np.array_equal(a.mean, b.mean) for a, b in zip(ours, theirs, strict=True))
 
 
-def test_planning_leaves_numpys_global_generator_alone():
+@pytest.mark.parametrize("algorithm", ["route+cma", "route+pycma"])
+def test_planning_leaves_numpys_global_generator_alone(algorithm):
     """cma draws from np.random and reseeds it unless told otherwise: a plan would then reset the
     caller's global stream, and anything drawing from it between generations would shift the plan.
     Every draw here comes from the plan's seed."""
     scenario = load_scenario(PAPER)
     np.random.seed(1)  # noqa: NPY002 (the legacy global generator is what this test watches)
     state = np.random.get_state()[1].copy()  # noqa: NPY002
-    a = plan_scenario(scenario, "route+cma", 2, cooperative=False)
+    a = plan_scenario(scenario, algorithm, 2, cooperative=False)
     assert np.array_equal(np.random.get_state()[1], state)  # noqa: NPY002
     np.random.standard_normal(17)  # noqa: NPY002
-    b = plan_scenario(scenario, "route+cma", 2, cooperative=False)
+    b = plan_scenario(scenario, algorithm, 2, cooperative=False)
     assert [u.waypoints_m.tolist() for u in a.uavs] == [u.waypoints_m.tolist() for u in b.uavs]
