@@ -10,8 +10,15 @@ One `NAME VALUE` per line after `#` comment lines. Why each value:
 - ROLL_LIMIT_DEG: the profile's max_bank_deg (the timing's turns assume it).
 - NAVL1_LIM_BANK 0: then ArduPlane scales loiter radii by EAS2TAS², which the written radii undo.
 - WP_LOITER_RAD, RTL_RADIUS: the end loiter's written radius (the RTL after the mission circles alike).
-- WP_RADIUS 20 (the default acceptance radius), TKOFF_THR_MAX 100 (full-throttle takeoff climb),
-  MIS_RESTART 0 (AUTO resumes the mission instead of restarting it).
+- WP_RADIUS 20 (the default acceptance radius), MIS_RESTART 0 (AUTO resumes the mission instead of
+  restarting it).
+- TKOFF_OPTIONS 1, TKOFF_THR_MAX 100: the takeoff climb's throttle is TECS's, up to full (ArduPlane
+  4.5 and later: bit 0, THROTTLE_RANGE, takes effect above TKOFF_LVL_ALT with an airspeed sensor in
+  use; without one, or on older firmware, the climb is at full throttle). At full throttle the SITL
+  aircraft ended its takeoff at 74-94 m/s TAS against a 40-50 m/s hold and swung up to 700 m (one that
+  climbed through its hold: 1.85 km) beyond its hold circle before joining it; plateau_3uav_paper's UAV2
+  so came 303 m from UAV1's hold (D = 500 m). With TECS's throttle: 57 m/s, 480 m, 626 m (README,
+  "ArduPlane SITL").
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ def vehicle_parameters(
         "RTL_RADIUS": end_loiter_written_m,
         "WP_RADIUS": WP_RADIUS_M,
         "TKOFF_THR_MAX": 100,
+        "TKOFF_OPTIONS": 1,
         "MIS_RESTART": 0,
     }
 

@@ -11,6 +11,7 @@ def test_parameters_and_range() -> None:
     assert p["AIRSPEED_MIN"] == 36 and p["AIRSPEED_MAX"] == 43 and p["AIRSPEED_CRUISE"] == 40.27
     assert (p["ROLL_LIMIT_DEG"], p["NAVL1_LIM_BANK"], p["WP_LOITER_RAD"], p["RTL_RADIUS"]) == (30.0, 0, 332, 332)
     assert (p["WP_RADIUS"], p["TKOFF_THR_MAX"], p["MIS_RESTART"]) == (20, 100, 0)
+    assert p["TKOFF_OPTIONS"] == 1  # TECS sets the takeoff climb's throttle: no 90 m/s end of takeoff
 
 
 def test_floor_is_raised_to_the_stall_side_but_never_above_a_command() -> None:
