@@ -12,9 +12,9 @@ One `NAME VALUE` per line after `#` comment lines. Why each value:
 - WP_LOITER_RAD, RTL_RADIUS: the end loiter's written radius (the RTL after the mission circles alike).
 - WP_RADIUS 20 (the default acceptance radius), MIS_RESTART 0 (AUTO resumes the mission instead of
   restarting it).
-- TKOFF_OPTIONS 1, TKOFF_THR_MAX 100: the takeoff climb's throttle is TECS's, up to full (ArduPlane
-  4.5 and later: bit 0, THROTTLE_RANGE, takes effect above TKOFF_LVL_ALT with an airspeed sensor in
-  use; without one, or on older firmware, the climb is at full throttle). At full throttle the SITL
+- TKOFF_OPTIONS 1, TKOFF_THR_MAX 100: the takeoff climb's throttle is TECS's, up to full (bit 0,
+  THROTTLE_RANGE, of ArduPlane 4.7's takeoff: it takes effect above TKOFF_LVL_ALT with an airspeed
+  sensor in use; without one, or on firmware without the option, the climb is at full throttle). At full throttle the SITL
   aircraft ended its takeoff at 74-94 m/s TAS against a 40-50 m/s hold and swung up to 700 m (one that
   climbed through its hold: 1.85 km) beyond its hold circle before joining it; plateau_3uav_paper's UAV2
   so came 303 m from UAV1's hold (D = 500 m). With TECS's throttle: 57 m/s, 480 m, 626 m (README,
