@@ -14,11 +14,11 @@ One `NAME VALUE` per line after `#` comment lines. Why each value:
   restarting it).
 - TKOFF_OPTIONS 1, TKOFF_THR_MAX 100: the takeoff climb's throttle is TECS's, up to full (bit 0,
   THROTTLE_RANGE, of ArduPlane 4.7's takeoff: it takes effect above TKOFF_LVL_ALT with an airspeed
-  sensor in use; without one, or on firmware without the option, the climb is at full throttle). At full throttle the SITL
-  aircraft ended its takeoff at 74-94 m/s TAS against a 40-50 m/s hold and swung up to 700 m (one that
-  climbed through its hold: 1.85 km) beyond its hold circle before joining it; plateau_3uav_paper's UAV2
-  so came 303 m from UAV1's hold (D = 500 m). With TECS's throttle: 57 m/s, 480 m, 626 m (README,
-  "ArduPlane SITL").
+  sensor in use; without one, or on firmware without the option, the climb is at full throttle). At
+  full throttle the SITL aircraft ended its takeoff at 74-94 m/s TAS against a 40-50 m/s hold and
+  swung up to 700 m (one that climbed through its hold: 1.85 km) beyond its hold circle before joining
+  it; plateau_3uav_paper's UAV2 so came 303 m from UAV1's hold (D = 500 m). With TECS's throttle:
+  57 m/s, 480 m, 626 m (README, "ArduPlane SITL").
 """
 
 from __future__ import annotations
