@@ -33,7 +33,7 @@ import numpy as np
 from cma.boundary_handler import BoundTransform
 
 from planner.batched_cmaes import BatchedStrategies
-from planner.optimizer import FlockProblem, OptimizeResult, final_result
+from planner.optimizer import CMA, PYCMA, FlockProblem, OptimizeResult, final_result
 
 GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
 SIGMA0 = 0.05  # initial step size, as a fraction of each coordinate's box width (the route is close)
@@ -72,8 +72,12 @@ def ask_unit(strategies: list[cma.CMAEvolutionStrategy]) -> tuple[list[list[np.n
     """Every strategy's candidates (the genotypes to tell back) and their points in [0, 1], (F, lam, D)."""
     asked = [s.ask() for s in strategies]
     lam = min(len(a) for a in asked)
-    genotypes = np.stack([np.stack(a[:lam]) for a in asked])
-    return asked, UNIT_BOX.repair(genotypes.ravel()).reshape(genotypes.shape)
+    return asked, unit_points(np.stack([np.stack(a[:lam]) for a in asked]))
+
+
+def unit_points(genotypes: np.ndarray) -> np.ndarray:
+    """Genotypes of any shape -> their points in [0, 1] through UNIT_BOX, in one call."""
+    return UNIT_BOX.repair(genotypes.ravel()).reshape(genotypes.shape)
 
 
 class PackageStrategies:
@@ -94,7 +98,8 @@ class PackageStrategies:
 
 
 class StackedStrategies:
-    """planner/batched_cmaes.py's stacked strategies, searching [0, 1] through UNIT_BOX as cma does."""
+    """planner/batched_cmaes.py's stacked strategies, searching [0, 1] through UNIT_BOX as cma does
+    (`generations` is PackageStrategies' maxiter: refine() counts the generations here)."""
 
     def __init__(self, x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int):
         geno = UNIT_BOX.inverse(np.asarray(x0_unit, dtype=float).ravel()).reshape(np.shape(x0_unit))
@@ -104,15 +109,16 @@ class StackedStrategies:
 
     def ask_unit(self) -> np.ndarray:
         self._asked = self.strategies.ask()
-        return UNIT_BOX.repair(self._asked.ravel()).reshape(self._asked.shape)
+        return unit_points(self._asked)
 
     def tell(self, objective: np.ndarray) -> None:
         self.strategies.tell(self._asked, objective)
 
 
-# What refine() may run: the stacked strategies (the default: the same search, a fraction of the
-# time) or the `cma` package's own, one object per flock (`--algorithm route+pycma`).
-STRATEGIES = {"stacked": StackedStrategies, "package": PackageStrategies}
+# What refine() may run, keyed by the planner's names (planner.optimizer): the stacked strategies
+# (`cma`, the default: the same search, a fraction of the time) or the `cma` package's own, one object
+# per flock (`pycma`).
+STRATEGIES = {CMA: StackedStrategies, PYCMA: PackageStrategies}
 
 
 def refine(
@@ -122,7 +128,7 @@ def refine(
     sigma0: float = SIGMA0,
     generations: int = GENERATIONS,
     callback: Callable[[int, int], None] | None = None,
-    strategies: str = "stacked",
+    strategies: str = CMA,
 ) -> OptimizeResult:
     """CMA-ES from x0 (F, D) for every flock; the best position per flock and its history.
     `strategies`: a key of STRATEGIES."""

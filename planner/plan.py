@@ -174,8 +174,7 @@ def optimize(
 
         start = flocks.initial(rng, 1)[:, 0]  # the route where there is one, else a random position
         sigma0 = SIGMA0 if seeds is not None and all(s is not None for s in seeds) else SIGMA0_RANDOM
-        kind = "stacked" if base == CMA else "package"
-        return refine(flocks, start, rng, sigma0, callback=callback, strategies=kind)
+        return refine(flocks, start, rng, sigma0, callback=callback, strategies=base)
     return minimize(flocks, base, params, rng, callback)
 
 

@@ -62,7 +62,7 @@ def test_the_stacked_and_the_package_strategies_are_different_searches_from_one_
     flocks = IndependentFlocks(problems, encodings)
     x0 = np.stack([route_position(p, e) for p, e in zip(problems, encodings, strict=True)])
     stacked = refine(flocks, x0, seed_generator(3), generations=10)
-    package = refine(flocks, x0, seed_generator(3), generations=10, strategies="package")
+    package = refine(flocks, x0, seed_generator(3), generations=10, strategies="pycma")
     assert stacked.evaluations == package.evaluations  # the same budget: 12 candidates + the elite
     assert not np.array_equal(stacked.X, package.X)
     assert np.array_equal(np.clip(stacked.X, flocks.lower, flocks.upper), stacked.X)
