@@ -9,7 +9,7 @@ flightsim/vehicle_params.py). Each UAV flies the aircraft of its profile (`aircr
 all) through the scenario's wind zones scaled by `wind_scale`. With a hold (the schedule's `start`
 block) it begins on its hold circle at a phase and a hold time drawn from the run's generator
 (HOLD_LAPS + U(0, 1) laps before the route start t = 0: takeoffs that went differently), is
-phase-locked and released by the ground-station logic of flightsim/release.py, and flies until
+phase-locked and released by the ground-station logic of flightsim/groundstation/release.py, and flies until
 `loiter_check_s` after the last arrival.
 
 Written into the folder (atomically): `flight.json` (with `engine: "jsbsim"`, per UAV `waypoint_times`
@@ -35,7 +35,7 @@ statistics to the table and flight.json["monte_carlo"], the picture to `figures/
 `passed` requires every run to pass.
 
 Schedule keeping (`keep_schedule`): the ground station trims each UAV's EAS in flight to its
-schedule (flightsim/schedule_keeper.py, set up by flightsim/keeper_setup.py) in every run;
+schedule (flightsim/groundstation/keeper.py, set up by flightsim/keeper_setup.py) in every run;
 flight.json says `schedule_keeping`.
 
 Setup problems (a missing folder or mission file, an unknown aircraft, a bad wind scale, a malformed
@@ -57,6 +57,7 @@ from executors import ExecutorError, open_executor
 from flightsim.checks import FlightResult, check_flight
 from flightsim.errors import FlightError
 from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
+from flightsim.groundstation.release import HoldGeometry
 from flightsim.jsbsim_model import check_aircraft
 from flightsim.keeper_setup import keeper_setup
 from flightsim.monte_carlo import (
@@ -76,7 +77,6 @@ from flightsim.monte_carlo_tracks import TRACKS_NAME, RunTracks, UavTrack, track
 from flightsim.navigator import HoldStart
 from flightsim.outputs import flight_dict, write_outputs
 from flightsim.plan_inputs import PlanInputs
-from flightsim.release import HoldGeometry
 from flightsim.route import RouteError, route_from_mission
 from flightsim.run_meter import RunMeter
 from flightsim.simulate import LOITER_CHECK_S, Trace, UavSetup, simulate

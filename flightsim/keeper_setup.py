@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flightsim.errors import FlightError
+from flightsim.groundstation.keeper import ScheduleKeeper
 from flightsim.route import Route
-from flightsim.schedule_keeper import ScheduleKeeper
 from flightsim.vehicle_params import VehicleParams
 from planner.scenario import Profile
 

@@ -4,7 +4,7 @@ EAS it asks for, as ArduPlane's AUTO mode does with cmpio's mission layout.
 Phases:
 - **hold** (hold layout only): ArduPlane's L1 loiter around the hold centre (AP_L1_Control
   `update_loiter`, radius written · eas2tas²) at the hold altitude, at the hold EAS; the ground-station
-  phase lock (`flightsim.release.ReleaseController`, the same object the SITL engine runs) sends
+  phase lock (`flightsim.groundstation.release.ReleaseController`, the same object the SITL engine runs) sends
   airspeed commands, as EAS rounded to 0.01 m/s inside the hold's speed band like the SITL worker's
   DO_CHANGE_SPEED, and finally says release. Release = MISSION_SET_CURRENT to the release item: its
   DO_CHANGE_SPEED runs at once and the aircraft flies from where it is to S (prev = its position,
@@ -26,8 +26,8 @@ import math
 from dataclasses import dataclass
 
 from flightsim.arrival import ArrivalDetector
+from flightsim.groundstation.release import HoldGeometry, ReleaseController
 from flightsim.l1 import L1Controller
-from flightsim.release import HoldGeometry, ReleaseController
 from flightsim.route import Route
 from flightsim.switching import default_acceptance_m, path_proportion, turn_deg, waypoint_complete
 from flightsim.vehicle_params import VehicleParams

@@ -17,7 +17,7 @@ Two layouts:
 - **hold** (mission.build since schedule version 2): takeoff, speed, NAV_LOITER_UNLIM = the hold,
   DO_CHANGE_SPEED = the release item, NAV_WAYPOINT at the route start S, the route, the end loiter.
   The flight starts airborne on the hold circle (the takeoff is not simulated); the ground station
-  jumps to the release item (flightsim/release.py), then S and the route are flown.
+  jumps to the release item (flightsim/groundstation/release.py), then S and the route are flown.
 - **plain** (no loiter before the first waypoint; tests and hand-written missions): the flight starts
   airborne at the takeoff item's altitude over home, heading for the first waypoint, at t = 0.
 The *target* is the last NAV_WAYPOINT; the last NAV_LOITER_UNLIM is the end loiter (a loiter of

@@ -3,12 +3,12 @@
 The clock is the route clock: t = 0 is the common route start (every UAV should pass its route start
 S then). A UAV with a hold (mission.build's layout) begins airborne on its hold circle at its own
 `start.start_time_s` < 0, trimmed at the hold EAS, and is phase-locked and released by
-flightsim/release.py; a plain mission begins at t = 0 at its start point. Every sample time is a
+flightsim/groundstation/release.py; a plain mission begins at t = 0 at its start point. Every sample time is a
 whole multiple of the control step, so the traces of all UAVs share one grid.
 
 The run ends `loiter_check_s` after the last arrival once every UAV has arrived or failed (the UAVs
 keep flying their end loiters, so separation is checked over them), or at `max_time_s`.
-With a `keeper` (cmpio fly --keep-schedule) the ground station runs flightsim.schedule_keeper per UAV
+With a `keeper` (cmpio fly --keep-schedule) the ground station runs flightsim.groundstation.keeper per UAV
 from S to the arrival, as the SITL worker does: on the route clock, leg = the waypoint being flown
 to; its EAS command replaces the speed in force (a DO_CHANGE_SPEED sent in flight) until the next
 waypoint's own speed item, which the keeper answers at once.

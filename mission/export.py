@@ -444,7 +444,7 @@ def _files(
     schedule["start"]["hold_speed_range_eas_mps"] = list(band_eas)
     schedule["plan_sha256"] = plan_sha256
     if not scenario.wind.is_calm:
-        # the wind the ground station's phase lock flies the hold in (flightsim.release), local components
+        # the wind the ground station's phase lock flies the hold in (flightsim.groundstation.release), local components
         w = true_to_local_en(
             scenario.origin, np.asarray(hold.centre_m, dtype=float), scenario.wind.vector_mps(base + hold.centre_m[2])
         )[0]

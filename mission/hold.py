@@ -58,7 +58,7 @@ class Hold:
     run_in_m: float
 
 
-# The ground station shifts a UAV's phase on its hold with airspeed (flightsim.release) within this
+# The ground station shifts a UAV's phase on its hold with airspeed (flightsim.groundstation.release) within this
 # fraction of the first leg's TAS (and the profile's limits): +-20 % moves the gate passage by half a
 # lap within about 2.5 laps.
 HOLD_SPEED_BAND = 0.2
@@ -238,7 +238,7 @@ def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
     return Hold(circle, (hold.gate_m[0], hold.gate_m[1], z), hold.run_in_m)
 
 
-# The last FINAL_S seconds before the route start are flown at the first leg's speed (flightsim.release
+# The last FINAL_S seconds before the route start are flown at the first leg's speed (flightsim.groundstation.release
 # plans the end of the phase lock so), which puts every UAV at a known point at each moment: on its
 # hold circle, then on its run-in. Their distances are checked at each second of that time.
 FINAL_S = 90.0

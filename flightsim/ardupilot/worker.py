@@ -49,8 +49,8 @@ import numpy as np
 
 from flightsim.ardupilot.link import LinkError, VehicleLink
 from flightsim.ardupilot.terrain_server import TerrainTable, requested_bits, sub_grid_heights
-from flightsim.release import ESTABLISHED_S, HoldGeometry, ReleaseController, along_hold_circle
-from flightsim.schedule_keeper import ScheduleKeeper
+from flightsim.groundstation.keeper import ScheduleKeeper
+from flightsim.groundstation.release import ESTABLISHED_S, HoldGeometry, ReleaseController, along_hold_circle
 from mission.items import MissionItem
 from planner.geodesy import geodetic_to_local
 from planner.scenario import Origin

@@ -137,7 +137,7 @@ class _FakeLink:
 
 def _paced_vehicle(tmp_path):
     from flightsim.ardupilot.worker import _Vehicle
-    from flightsim.release import ReleaseController
+    from flightsim.groundstation.release import ReleaseController
 
     job = {
         "origin": {"lat_deg": 34.0, "lon_deg": 100.0, "base_altitude_msl_m": 4000.0},

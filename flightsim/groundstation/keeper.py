@@ -4,7 +4,7 @@ target at the planned time.
 The mission file alone flies the planned airspeeds (EAS items per leg). Whatever the model did not
 know - a tailwind stronger than forecast, a miscalibrated pitot, how the autopilot's energy control
 handles a climb - shows up as a growing lead or lag on the schedule. Real autopilots have no
-time-of-arrival command, so the ground station that released the UAVs (flightsim.release) can also
+time-of-arrival command, so the ground station that released the UAVs (flightsim.groundstation.release) can also
 close that loop:
 
 - progress: the schedule time tau at the aircraft's position = the planned time at the point of the

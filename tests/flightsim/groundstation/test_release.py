@@ -1,11 +1,11 @@
-"""The timed start's phase lock (flightsim.release) on a kinematic aircraft circling its hold."""
+"""The timed start's phase lock (flightsim.groundstation.release) on a kinematic aircraft circling its hold."""
 
 import math
 
 import numpy as np
 import pytest
 
-from flightsim.release import HoldGeometry, ReleaseController, bearing_rad
+from flightsim.groundstation.release import HoldGeometry, ReleaseController, bearing_rad
 
 R = 650.0
 V = 54.5
@@ -91,7 +91,7 @@ def test_position_noise_at_the_gate_counts_one_pass():
 
 
 def test_schedule_keeper_counts_a_waypoint_reached_where_the_schedule_does():
-    from flightsim.schedule_keeper import ScheduleKeeper
+    from flightsim.groundstation.keeper import ScheduleKeeper
 
     p = np.array([[0.0, 0.0], [1000.0, 0.0]])
     eta = np.array([0.0, 19.6])  # 980 m at 50 m/s: the target is reached 20 m before it
@@ -174,7 +174,7 @@ def test_along_the_circle_only_when_flying_it_in_the_holds_direction(direction):
     """Established on the hold means near the circle *and* on its course: ArduPlane's takeoff in SITL
     crossed UAV1's circle straight out of the climb and was taken for captured, so the next UAV launched
     into its 1.8 km overshoot (194 m apart). A clockwise hold's north point is flown eastwards."""
-    from flightsim.release import ESTABLISHED_BAND, along_hold_circle
+    from flightsim.groundstation.release import ESTABLISHED_BAND, along_hold_circle
 
     g = _hold(direction)
     cx, cy = g.centre_xy_m
