@@ -66,7 +66,7 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int 
     t = time.perf_counter()
     sitl = fly_sitl(d, binary, speedup=speedup, progress=False, keep_schedule=keep)
     t_sitl = time.perf_counter() - t
-    shutil.copy(d / "flight.json", d / "flight-ardupilot.json")
+    shutil.copy(d / "ardupilot" / "flight.json", d / "flight-ardupilot.json")
     fj = json.loads((d / "flight-jsbsim.json").read_text())
     fa = json.loads((d / "flight-ardupilot.json").read_text())
     ja = {u["name"]: u for u in fj["uavs"]}

@@ -1,7 +1,8 @@
 """The `cmpio` command line: thin commands over the library functions.
 
 Exit statuses: 0 success; 1 an unexpected error (one line; `cmpio --debug ...` shows the traceback);
-2 bad input (scenario, mission file, option, folder); 3 no feasible plan; 4 a flight check failed.
+2 bad input (scenario, mission file, option, folder); 3 no feasible plan; 4 a flight check failed
+(or an execution aborted); 5 `cmpio execute`'s pre-flight said no-go (nothing was armed).
 Domain errors print one line `cmpio: error: ...`, never a traceback.
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import math
 import os
 import sys
 import tempfile
@@ -27,6 +29,7 @@ from planner.scenario import ScenarioError, load_scenario
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_FLIGHT_FAILED = 4
+EXIT_NO_GO = 5
 EXIT_INTERNAL = 1
 
 
@@ -140,8 +143,8 @@ def _mission_inputs(out: Path) -> list[str]:
     return [*PLAN_FILES, *missions]
 
 
-def record_flight(out: Path, written) -> None:
-    _record(out, "flight", written, _mission_inputs(out))
+def record_flight(out: Path, written, step: str = "flight") -> None:
+    _record(out, step, written, _mission_inputs(out))
 
 
 def record_replay(out: Path, written) -> None:
@@ -408,6 +411,14 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
     "then takes as its ground (default: SITL's ground is flat at each home's altitude). Experimental: "
     "see the README.",
 )
+@click.option(
+    "--sitl-wind",
+    "sitl_wind",
+    default=None,
+    metavar="SPEED_MPS@FROM_DEG",
+    help="--engine ardupilot: SITL's wind (the truth) instead of the scenario's forecast, e.g. 5@110 "
+    "for 5 m/s from 110 deg: a flight that tests a forecast error (use with --keep-schedule).",
+)
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
 @SCHEDULER_OPT
@@ -421,6 +432,7 @@ def fly(
     ardupilot,
     speedup,
     sitl_terrain,
+    sitl_wind,
     keep_schedule,
     force,
     scheduler,
@@ -428,6 +440,9 @@ def fly(
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
     if sitl_terrain and engine != "ardupilot":
         raise CliError("--sitl-terrain is for --engine ardupilot (JSBSim flies over the scenario's terrain)")
+    if sitl_wind is not None and engine != "ardupilot":
+        raise CliError("--sitl-wind is for --engine ardupilot (a JSBSim Monte Carlo draws forecast errors itself)")
+    wind_truth = _wind_option(sitl_wind) if sitl_wind is not None else None
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
@@ -444,7 +459,13 @@ def fly(
             progress=True,
             keep_schedule=keep_schedule,
             serve_terrain=sitl_terrain,
+            wind_truth=wind_truth,
         )
+        record_flight(d, report.written, "sitl")
+        click.echo(report.table())
+        if not report.passed:
+            sys.exit(EXIT_FLIGHT_FAILED)
+        return
     else:
         from flightsim.jsbsim_engine import fly_plan_dir
 
@@ -463,6 +484,198 @@ def fly(
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
+
+
+@cli.command()
+@PLAN_DIR_ARG
+@click.option(
+    "--link",
+    "link_pairs",
+    multiple=True,
+    metavar="UAV=CONNECTION",
+    help="A UAV's MAVLink connection (pymavlink form): udpin:0.0.0.0:14550, udpout:HOST:PORT, tcp:HOST:PORT, "
+    "/dev/ttyUSB0,57600. Repeat for every UAV; UAVs behind one router may share one connection "
+    "(told apart by sysid = SYSID_THISMAV of their .parm).",
+)
+@click.option(
+    "--links",
+    "links_file",
+    default=None,
+    type=click.Path(path_type=Path, dir_okay=False),
+    help='A TOML file naming each UAV\'s connection: [links] UAV1 = "udpin:0.0.0.0:14551" (--link adds to it).',
+)
+@click.option(
+    "--check-params",
+    is_flag=True,
+    help="Only read the .parm's parameters from each vehicle and compare them; never set them "
+    "(default: set each one and read it back).",
+)
+@click.option(
+    "--no-keep-schedule",
+    "no_keep",
+    is_flag=True,
+    help="Do not trim the airspeed to the schedule after the release (default: keep the schedule).",
+)
+@click.option(
+    "--max-clock-skew",
+    default=1.0,
+    show_default=True,
+    type=click.FloatRange(0.01, 3600.0),
+    help="Pre-flight: the largest difference, in s, between a vehicle's GPS UTC and the fleet's. "
+    "SITL vehicles at a speed-up run their own simulated clocks: give it room (e.g. 120).",
+)
+@click.option(
+    "--hold-laps",
+    default=6.0,
+    show_default=True,
+    type=click.FloatRange(1.0, 50.0),
+    help="Laps of the holds between the last hold capture and the common route start (room for the "
+    "phase lock), when the missions were written without --start-time.",
+)
+@click.option(
+    "--link-lost",
+    "link_lost_s",
+    default=20.0,
+    show_default=True,
+    type=click.FloatRange(1.0, 600.0),
+    help="Seconds of silence after which a vehicle's link is reported lost (its own failsafe decides then).",
+)
+@click.option(
+    "--on-breach",
+    default="warn",
+    show_default=True,
+    type=click.Choice(["warn", "loiter"]),
+    help="A predicted separation breach: report it (warn), or also put the later-scheduled vehicle "
+    "of the pair in LOITER where it is.",
+)
+@click.option(
+    "--predict",
+    "predict_s",
+    default=60.0,
+    show_default=True,
+    type=click.FloatRange(5.0, 600.0),
+    help="The separation monitor's prediction horizon in s (straight-line closest approach).",
+)
+@click.option(
+    "--out",
+    "out",
+    default=None,
+    type=click.Path(path_type=Path, file_okay=False),
+    help="Folder for execution.json, the tlogs and trajectories (default: a new PLAN_DIR/executions/<UTC time>/).",
+)
+@click.option("--yes", is_flag=True, help="Launch without asking once every vehicle is go (for scripts).")
+def execute(
+    plan_dir,
+    link_pairs,
+    links_file,
+    check_params,
+    no_keep,
+    max_clock_skew,
+    hold_laps,
+    link_lost_s,
+    on_breach,
+    predict_s,
+    out,
+    yes,
+) -> None:
+    """Fly PLAN_DIR's missions on real (or SITL) vehicles over MAVLink links: pre-flight every vehicle,
+    then launch, hold, release each at its gate, keep the schedule and watch the separation.
+
+    \b
+    1. Pre-flight, per vehicle: heartbeat (fixed-wing ArduPilot, sysid of its .parm), the .parm's
+       parameters set and read back, the mission uploaded and read back, home, EKF origin, 3D GPS fix,
+       GPS UTC; then a go/no-go table. Nothing is armed unless every vehicle is go and you confirm.
+    2. The operation, on the vehicles' GPS clock: vehicles armed in AUTO one after the other (each when
+       the previous one circles its hold), the common route start fixed when all hold, each released
+       at its gate, its airspeed trimmed to the schedule, one live line per UAV.
+    3. Ctrl-C aborts: vehicles on the ground stay there, holding ones keep holding, released ones are
+       put in LOITER where they are. Ctrl-C twice quits at once.
+    4. execution.json (the flight checks from the telemetry), one .tlog and trajectory per UAV.
+
+    Exit status 0 passed, 4 a check failed or aborted, 5 pre-flight no-go (nothing armed).
+    """
+    from flightsim.groundstation.execute import ExecuteOptions, execution_folder, parse_links
+    from flightsim.groundstation.execute import execute as run_execute
+    from flightsim.groundstation.fleet import FleetOptions
+    from flightsim.groundstation.fleet_plan import load_fleet_plan
+
+    d = _plan_dir(plan_dir)
+    fleet = load_fleet_plan(d)
+    conns = parse_links(link_pairs, links_file, [u.name for u in fleet.uavs])
+    if not yes and not sys.stdin.isatty():
+        raise CliError("execute: no terminal to confirm the launch on; pass --yes to launch when every vehicle is go")
+    folder = execution_folder(d, out)
+    opts = ExecuteOptions(
+        fleet=FleetOptions(
+            keep_schedule=not no_keep,
+            hold_laps=hold_laps,
+            link_lost_s=link_lost_s,
+            on_breach=on_breach,
+            predict_s=predict_s,
+        ),
+        check_params=check_params,
+        max_clock_skew_s=max_clock_skew,
+    )
+    confirm = None if yes else (lambda table: click.confirm(f"Launch {len(fleet.uavs)} vehicles?", default=False))
+    report = run_execute(
+        fleet,
+        conns,
+        opts,
+        folder,
+        confirm=confirm,
+        display=_live_display(),
+        say=lambda s: click.echo(s, err=True),
+        on_fleet=_abort_on_ctrl_c,
+    )
+    click.echo(report.table())
+    if not report.go:
+        sys.exit(EXIT_NO_GO)
+    if not report.passed:
+        sys.exit(EXIT_FLIGHT_FAILED)
+
+
+def _abort_on_ctrl_c(fleet) -> None:
+    """The first Ctrl-C aborts the operation (safe modes, then the report); the second quits at once."""
+    import signal
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        click.echo("\ncmpio: aborting (Ctrl-C again quits without commanding the vehicles)", err=True)
+        fleet.abort()
+
+    signal.signal(signal.SIGINT, handler)
+
+
+def _live_display():
+    """Live lines on a terminal (redrawn in place), else the lines every 10 s."""
+    state = {"n": 0, "last": -math.inf}
+    tty = sys.stderr.isatty()
+
+    def show(lines: list[str]) -> None:
+        if tty:
+            if state["n"]:
+                sys.stderr.write(f"\x1b[{state['n']}F")
+            sys.stderr.write("".join(f"\x1b[2K{ln}\n" for ln in lines))
+            sys.stderr.flush()
+            state["n"] = len(lines)
+        elif time.monotonic() - state["last"] >= 10.0:
+            state["last"] = time.monotonic()
+            click.echo("\n".join(lines), err=True)
+
+    return show
+
+
+def _wind_option(text: str) -> tuple[float, float]:
+    speed, sep, frm = text.partition("@")
+    try:
+        s, f = float(speed), float(frm)
+    except ValueError:
+        s = f = math.nan
+    if not sep or not (0.0 <= s <= 40.0) or not (0.0 <= f <= 360.0):
+        raise CliError(
+            f"--sitl-wind {text}: expected SPEED_MPS@FROM_DEG, speed 0-40 m/s, direction 0-360 deg (e.g. 5@110)"
+        )
+    return s, f
 
 
 def _monte_carlo_choice(ctx, param, value: str) -> str | int:

@@ -16,8 +16,6 @@ import pytest
 from flightsim.ardupilot.engine import (
     ENV_BINARY,
     SITL_GROUND_MARGIN_M,
-    SitlUav,
-    _arrival_s,
     default_params,
     find_binary,
     fly_sitl,
@@ -58,6 +56,8 @@ def test_default_parameters_next_to_the_binary(tmp_path):
 
 
 def test_arrival_is_the_along_track_crossing_of_the_acceptance_radius():
+    from flightsim.groundstation.report import arrival_s as _arrival_s
+
     prev, target = np.array([0.0, 0.0, 0.0]), np.array([1000.0, 0.0, 0.0])
     t = np.arange(0.0, 30.0, 1.0)
     x = 50.0 * t  # 50 m/s along the leg, 30 m to the side
@@ -97,97 +97,92 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))
     export_missions(tmp_path)
     report = fly_sitl(tmp_path, find_binary(None), progress=False)
-    flight = json.loads((tmp_path / "flight.json").read_text())
+    sitl = tmp_path / "ardupilot"
+    flight = json.loads((sitl / "flight.json").read_text())
     assert flight["engine"] == "ardupilot"
-    # the vehicles kept exactly the uploaded missions
-    job_result = json.loads((tmp_path / "ardupilot" / "result.json").read_text())
-    for name, items in job_result["readback"].items():
-        lines = (tmp_path / f"{name}.waypoints").read_text().splitlines()[1:]
-        assert len(items) == len(lines)
-        for got, line in zip(items[1:], lines[1:], strict=True):
-            f = line.split("\t")
-            assert int(got[2]) == int(f[3])  # command
-            assert got[7] == pytest.approx(float(f[8]), abs=1e-7) and got[8] == pytest.approx(float(f[9]), abs=1e-7)
+    # the ground station's pre-flight: every vehicle go, its mission read back as ArduPlane stores it
+    assert all(p["go"] and p["checks"]["mission"] == "ok" for p in flight["preflight"].values()), flight["preflight"]
     # the default flight: SITL's own flat ground, no terrain served (--sitl-terrain is opt-in)
-    assert all(u["terrain_grids_sent"] == 0 for u in job_result["uavs"].values()), job_result["uavs"]
+    assert not any(flight["terrain_grids_served"].values()), flight["terrain_grids_served"]
     res = report.result
     assert all(u.reached_target for u in res.uavs), res.failures
     for u in res.uavs:
         assert abs(u.arrival_time_s - report.planned_s[u.name]) <= 3.0, (u.name, u.arrival_time_s)
     assert res.arrival_spread_s <= 3.0
     assert not [f for f in res.failures if "came within" in f or "clearance" in f or "wind zone" in f], res.failures
-    # every tlog is a real MAVLink log of its vehicle
-    for name in job_result["readback"]:
-        assert (tmp_path / f"{name}.tlog").stat().st_size > 10_000
-    # the replay and the figures read the SITL flight like a JSBSim one (finite trajectories)
-    from flightsim.figures import write_figures
-    from flightsim.replay import write_replay
+    # every tlog is a real MAVLink log of its vehicle, with SYSTEM_TIME (its GPS UTC) in it
+    from pymavlink import mavutil
 
-    assert write_replay(tmp_path).stat().st_size > 100_000
-    assert len(write_figures(tmp_path)) >= 5
+    for name in flight["preflight"]:
+        log = mavutil.mavlink_connection(str(sitl / f"{name}.tlog"))
+        assert log.recv_match(type="SYSTEM_TIME") is not None
+    # the JSBSim flight's files in the plan folder are the engine's own: SITL wrote none there
+    assert not (tmp_path / "flight.json").exists() and not list(tmp_path.glob("*.tlog"))
 
 
 class _FakeLink:
     def __init__(self):
         self.params: list[tuple[str, float]] = []
 
-    def set_param(self, name, value):
+    def send_param(self, name, value):
         self.params.append((name, float(value)))
 
 
-def _paced_vehicle(tmp_path):
-    from flightsim.ardupilot.worker import _Vehicle
-    from flightsim.groundstation.release import ReleaseController
+class _Msg:
+    def __init__(self, typ, **kw):
+        self._typ = typ
+        self.__dict__.update(kw)
 
-    job = {
-        "origin": {"lat_deg": 34.0, "lon_deg": 100.0, "base_altitude_msl_m": 4000.0},
-        "speedup": 8,
-        "release_speedup": 1,
-    }
-    uav = {
-        "name": "UAV1",
-        "hold": {"centre_xy_m": [0.0, 0.0], "radius_m": 1000.0, "direction": 1, "gate_xy_m": [0.0, 1000.0]},
-        "hold_seq": 3,
-        "release_seq": 4,
-        "run_in_s": 20.0,
-    }
-    v = _Vehicle(job, uav, tmp_path)
-    v.link = _FakeLink()
-    v.seq, v.t0 = 3, 500.0
-    v.controller = ReleaseController(v.hold, v.t0 - 20.0, 60.0, 50.0, 70.0)
-    return v
+    def get_type(self):
+        return self._typ
 
 
-def test_a_vehicle_clock_runs_slow_from_shortly_before_its_release_until_it_jumps(tmp_path):
+def _paced_vehicle():
+    from types import SimpleNamespace
+
+    from flightsim.ardupilot.worker import SitlHooks
+    from flightsim.groundstation.release import HoldGeometry, ReleaseController
+
+    hold = HoldGeometry((0.0, 0.0), 1000.0, 1, (0.0, 1000.0))
+    plan = SimpleNamespace(name="UAV1", hold_seq=3, release_seq=4, run_in_s=20.0)
+    v = SimpleNamespace(
+        name="UAV1",
+        plan=plan,
+        link=_FakeLink(),
+        seq=3,
+        t0=500.0,
+        utc_s=0.0,
+        released_at=None,
+        held=False,
+        failure=None,
+        controller=ReleaseController(hold, -20.0, 60.0, 50.0, 70.0),
+        events=[],
+    )
+    v.event = lambda text: v.events.append(text)
+    return SitlHooks({"speedup": 8, "release_speedup": 1}, {}, None), v
+
+
+def test_a_vehicle_clock_runs_slow_from_shortly_before_its_release_until_it_jumps():
     from flightsim.ardupilot.worker import RELEASE_SLOW_S
 
-    v = _paced_vehicle(tmp_path)
+    hooks, v = _paced_vehicle()
     release_s = v.t0 - 20.0
-    v.t_s = release_s - RELEASE_SLOW_S - 1.0
-    v._pace()
+    v.utc_s = release_s - RELEASE_SLOW_S - 1.0
+    hooks.position(v)
     assert v.link.params == []  # still far from the release: the job's speed-up
-    v.t_s = release_s - RELEASE_SLOW_S + 0.5
-    v._pace()
+    v.utc_s = release_s - RELEASE_SLOW_S + 0.5
+    hooks.position(v)
     assert v.link.params == [("SIM_SPEEDUP", 1.0)]
-    v._pace()  # asked once; not again before SITL had time to confirm
+    hooks.position(v)  # asked once; not again before SITL had time to confirm
     assert len(v.link.params) == 1
-    v.t_s += 3.0  # no PARAM_VALUE came back: asked again
-    v._pace()
+    v.utc_s += 3.0  # no PARAM_VALUE came back: asked again
+    hooks.position(v)
     assert v.link.params[-1] == ("SIM_SPEEDUP", 1.0) and len(v.link.params) == 2
-
-    class _Msg:
-        def __init__(self, typ, **kw):
-            self._typ = typ
-            self.__dict__.update(kw)
-
-        def get_type(self):
-            return self._typ
-
-    v.handle(_Msg("PARAM_VALUE", param_id="SIM_SPEEDUP", param_value=1.0))
-    v.t_s += 3.0
-    v._pace()
+    hooks.message(v, _Msg("PARAM_VALUE", param_id="SIM_SPEEDUP", param_value=1.0))
+    v.utc_s += 3.0
+    hooks.position(v)
     assert len(v.link.params) == 2  # confirmed: nothing more
-    v.handle(_Msg("MISSION_CURRENT", seq=4))  # the vehicle jumped to the release item
+    hooks.message(v, _Msg("MISSION_CURRENT", seq=4))  # the vehicle jumped to the release item
     assert v.link.params[-1] == ("SIM_SPEEDUP", 8.0)
 
 
@@ -244,9 +239,14 @@ def test_items_near_or_below_home_are_named_where_sitls_flat_ground_meets_them()
     )
     mission = Mission(items, 4123.0)
     assert near_sitl_ground(mission) == [(3, pytest.approx(-5.7)), (4, pytest.approx(19.0))]
-    (note,) = ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))])
+    from types import SimpleNamespace
+
+    def uav(m):
+        return SimpleNamespace(name="E08", mission=m)
+
+    (note,) = ground_notes([uav(mission)])
     assert note.startswith("E08: item 3 at -5.7 m, item 4 at +19.0 m above home")
-    assert ground_notes([SitlUav("E08", Mission(items[:3], 4123.0), {}, Path("E08.parm"))]) == ()
+    assert ground_notes([uav(Mission(items[:3], 4123.0))]) == ()
     # served the terrain, SITL's ground there is the real one: no note
-    assert ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))], {"E08": 56}) == ()
-    assert len(ground_notes([SitlUav("E08", mission, {}, Path("E08.parm"))], {"E08": 0})) == 1
+    assert ground_notes([uav(mission)], {"E08": 56}) == ()
+    assert len(ground_notes([uav(mission)], {"E08": 0})) == 1

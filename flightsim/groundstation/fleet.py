@@ -1,0 +1,531 @@
+"""The operation: launch, hold capture, release at the gate, schedule keeping and the separation
+monitor, for every vehicle at once, on the vehicles' common clock (GPS UTC, `clock`).
+
+    result = run_fleet(fleet, links, FleetOptions(keep_schedule=True), hooks=None, display=print_lines)
+
+Per vehicle the phases are: `ground` (in AUTO, not armed) → `takeoff` (armed: the takeoff item and
+the climb to the hold follow by themselves) → `hold` (circling its hold; `captured` once it has flown
+along the circle for ESTABLISHED_S) → `released` (the ground station jumped the mission to the release
+item at the gate) → `route` → `arrived` (inside the target's acceptance radius; the end loiter
+follows by itself). Vehicles are armed one after the other, each when the previous one has captured
+its hold (neighbouring climb-outs are not deconflicted with each other). When every vehicle has
+captured, the common route start t0 (UTC) is fixed `hold_laps` laps after the latest capture, or is
+the schedules' `start_time_utc` when the mission was written with one. The phase lock
+(`release.ReleaseController`) then steers each vehicle's airspeed so that it passes its gate at
+t0 − run-in, and releases it there; after the release the keeper (`keeper.ScheduleKeeper`) trims its
+airspeed to the schedule.
+
+Contingencies, each with a safe default (docs/howto/execute.md):
+- **release missed** (the gate passage came more than `max_release_error_s` off its time, or the
+  vehicle was not released `release_missed_laps` laps after its gate time): the vehicle is *not*
+  released late — it keeps circling its hold (deconflicted for the whole operation), so it never flies
+  its route into another's timed slot; the others carry on.
+- **link silent** longer than `link_lost_s` (wall time): the vehicle is reported lost and taken out
+  of the common clock and the monitor; what it does then is its own failsafe's (FS_GCS_ENABL,
+  FS_LONG_ACTN read at pre-flight; ArduPlane's default 0 = off: it flies its mission on, a held
+  vehicle keeps holding). If the link comes back the ground station takes the vehicle up again.
+- **predicted breach**: the monitor's predicted closest approach within `predict_s` under the
+  separation limit of that time (D before the phase switch, d after) is reported once per pair and
+  episode; with `on_breach="loiter"` the later-scheduled vehicle of the pair is put in LOITER.
+- **operator abort** (`abort()`, Ctrl-C in `cmpio execute`): vehicles not yet armed stay on the ground;
+  vehicles taking off or holding stay in AUTO (they climb to and circle their own, deconflicted
+  holds); released vehicles are put in LOITER where they are (each circles its current place; none
+  flies on into the slots of the others, which stop too); arrived ones keep their end loiter.
+
+Simulator-only work (SITL's clock rate around a release, serving terrain) goes through `hooks`, so
+this module is the same for SITL and real vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flightsim.groundstation.clock import VehicleClock
+from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan
+from flightsim.groundstation.keeper import ScheduleKeeper
+from flightsim.groundstation.link import MODE_NAMES, PLANE_MODES, VehicleLink
+from flightsim.groundstation.monitor import Fix, PairState, nearest, pair_states
+from flightsim.groundstation.release import ESTABLISHED_S, ReleaseController, along_hold_circle
+from planner.geodesy import geodetic_to_local
+
+RELEASE_RESEND_S = 0.3  # vehicle seconds without the jump before the release is sent again
+SPEED_DEADBAND_MPS = 0.05  # the phase lock's EAS commands: smaller changes are not sent ...
+SPEED_REFRESH_S = 2.0  # ... unless this long (vehicle time) has passed since the last one
+SAMPLE_COLUMNS = 14  # utc, lat, lon, alt, roll, pitch, yaw, airspeed, groundspeed, throttle, vn, ve, vd, seq
+
+
+@dataclass(frozen=True)
+class FleetOptions:
+    keep_schedule: bool = True
+    hold_laps: float = 6.0  # laps between the last capture and t0: room to shift any phase
+    loiter_check_s: float = 120.0  # the end loiters are watched this long after the last arrival
+    max_release_error_s: float = 3.0  # a gate passage further off its time is not released
+    release_missed_laps: float = 2.0  # not released this many laps after its gate time: kept holding
+    link_lost_s: float = 20.0  # wall seconds of silence after which a vehicle is reported lost
+    predict_s: float = 60.0  # the monitor's prediction horizon
+    on_breach: str = "warn"  # or "loiter"
+    max_duration_s: float | None = None  # vehicle seconds from the first launch (None: from the schedules)
+    max_wall_s: float = math.inf
+    start_time_utc_s: float | None = None  # t0 given (else fixed when all have captured)
+
+
+class FleetHooks:
+    """Simulator-only additions (SITL): called with the vehicle after each of its messages and positions."""
+
+    def message(self, v: FleetVehicle, msg) -> None:
+        pass
+
+    def position(self, v: FleetVehicle) -> None:
+        pass
+
+
+@dataclass
+class FleetVehicle:
+    plan: UavPlan
+    link: VehicleLink
+    origin: object
+    clock: VehicleClock = field(default_factory=VehicleClock)
+    rows: list = field(default_factory=list)
+    events: list = field(default_factory=list)  # (utc_s, text)
+    phase: str = "ground"
+    failure: str | None = None
+    seq: int = 0
+    mode: int | None = None
+    armed: bool = False
+    utc_s: float | None = None  # of the last position
+    fix: Fix | None = None
+    att: tuple = (math.nan, math.nan, math.nan)
+    hud: tuple = (math.nan, math.nan, math.nan)
+    captured_at: float | None = None
+    along_since: float | None = None
+    controller: ReleaseController | None = None
+    keeper: ScheduleKeeper | None = None
+    released_at: float | None = None  # UTC the release was sent
+    jumped_at: float | None = None  # UTC the vehicle left its hold item
+    release_latency_s: float | None = None
+    release_sent_s: float = math.inf
+    arrived_at: float | None = None
+    held: bool = False  # release missed: kept on its hold
+    lost: bool = False
+    lost_events: int = 0
+    last_eas: float = -math.inf
+    last_eas_s: float = -math.inf
+    lateness_s: float | None = None
+    t0: float | None = None
+    loitering: bool = False  # put in LOITER by the ground station
+
+    @property
+    def name(self) -> str:
+        return self.plan.name
+
+    def event(self, text: str) -> None:
+        self.events.append((self.utc_s, text))
+
+    @property
+    def done(self) -> bool:
+        return self.arrived_at is not None or self.held or self.failure is not None or self.loitering
+
+    def samples(self) -> dict[str, np.ndarray]:
+        a = np.array(self.rows, dtype=float).reshape(-1, SAMPLE_COLUMNS)
+        return {
+            "utc_s": a[:, 0],
+            "lla": a[:, 1:4],
+            "att_rad": a[:, 4:7],
+            "airspeed_mps": a[:, 7],
+            "groundspeed_mps": a[:, 8],
+            "throttle": a[:, 9],
+            "v_ned_mps": a[:, 10:13],
+            "wp_seq": a[:, 13].astype(int),
+        }
+
+
+@dataclass
+class FleetResult:
+    t0_utc_s: float | None
+    vehicles: list[FleetVehicle]
+    breaches: list[dict]
+    aborted: bool
+    ended: str  # why the loop ended
+
+    def summary(self) -> dict:
+        out = {}
+        for v in self.vehicles:
+            c = v.controller
+            out[v.name] = {
+                "phase": v.phase,
+                "failure": v.failure,
+                "captured_utc_s": v.captured_at,
+                "released_utc_s": v.released_at,
+                "release_error_s": None if c is None else c.release_error_s,
+                "release_latency_s": v.release_latency_s,
+                "arrived_utc_s": v.arrived_at,
+                "held": v.held,
+                "link_lost_events": v.lost_events,
+                "put_in_loiter": v.loitering,
+                "events": [[None if t is None else round(t, 3), e] for t, e in v.events],
+            }
+        return out
+
+
+class Fleet:
+    """The loop of `run_fleet`, with `abort()` callable from a signal handler."""
+
+    def __init__(
+        self,
+        fleet: FleetPlan,
+        links: dict[str, VehicleLink],
+        options: FleetOptions,
+        hooks: FleetHooks | None = None,
+        display=None,
+    ) -> None:
+        self.fleet = fleet
+        self.opt = options
+        self.hooks = hooks or FleetHooks()
+        self.display = display
+        self.vehicles = [FleetVehicle(u, links[u.name], fleet.scenario.origin) for u in fleet.uavs]
+        self.t0: float | None = options.start_time_utc_s
+        self.breaches: list[dict] = []
+        self._breach_open: set[tuple[str, str]] = set()
+        self._abort = False
+        self.aborted = False
+        for v in self.vehicles:
+            v.link.observers.append(lambda msg, wall, v=v: self._observe(v, msg))
+            # the keeper measures every vehicle's lateness; it steers only with keep_schedule
+            p = v.plan
+            v.keeper = ScheduleKeeper(
+                p.keeper_waypoints_xy_m,
+                p.keeper_eta_s,
+                p.keeper_leg_eas_mps,
+                p.arrival_s,
+                p.eas_range_mps,
+                reached_before_m=p.keeper_reached_before_m,
+            )
+
+    def abort(self) -> None:
+        self._abort = True
+
+    # ------------------------------------------------------------ messages
+
+    def _observe(self, v: FleetVehicle, msg) -> None:
+        typ = msg.get_type()
+        if typ == "SYSTEM_TIME":
+            v.clock.system_time(msg.time_unix_usec, msg.time_boot_ms)
+        elif typ == "GLOBAL_POSITION_INT":
+            utc = v.clock.utc(msg.time_boot_ms)
+            if utc is None:
+                return
+            if v.utc_s is not None and utc <= v.utc_s:
+                return  # a duplicate or reordered packet (a router, a lossy relay)
+            v.utc_s = utc
+            lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0
+            v.rows.append((utc, lat, lon, alt, *v.att, *v.hud, msg.vx / 100, msg.vy / 100, msg.vz / 100, v.seq))
+            x, y, z = geodetic_to_local(v.origin, np.array([[lat, lon, alt]]))[0]
+            v.fix = Fix(utc, (float(x), float(y), float(z)), (msg.vy / 100, msg.vx / 100, -msg.vz / 100))
+            if v.lost:
+                v.lost = False
+                v.event("link back: the ground station takes the vehicle up again")
+            self._navigate(v)
+            self.hooks.position(v)
+        elif typ == "ATTITUDE":
+            v.att = (msg.roll, msg.pitch, msg.yaw)
+        elif typ == "VFR_HUD":
+            v.hud = (msg.airspeed, msg.groundspeed, msg.throttle / 100.0)
+        elif typ == "MISSION_CURRENT":
+            if msg.seq != v.seq:
+                v.event(f"mission item {msg.seq}")
+                if v.seq == v.plan.hold_seq and msg.seq > v.plan.hold_seq and v.released_at is not None:
+                    v.jumped_at = v.utc_s
+                    v.release_latency_s = None if v.utc_s is None else v.utc_s - v.released_at
+                    v.phase = "route"
+            v.seq = msg.seq
+        elif typ == "MISSION_ITEM_REACHED":
+            v.event(f"reached item {msg.seq}")
+        elif typ == "STATUSTEXT":
+            v.event(f"statustext: {msg.text}")
+        elif typ == "HEARTBEAT":
+            armed = bool(msg.base_mode & 128)  # MAV_MODE_FLAG_SAFETY_ARMED
+            if msg.custom_mode != v.mode:
+                if v.mode is not None:
+                    v.event(f"mode {MODE_NAMES.get(msg.custom_mode, msg.custom_mode)}")
+                v.mode = msg.custom_mode
+            if (
+                v.armed
+                and armed
+                and msg.custom_mode != PLANE_MODES["AUTO"]
+                and not v.loitering
+                and v.arrived_at is None
+                and v.failure is None
+            ):
+                v.failure = (
+                    f"{v.name}: left AUTO for {MODE_NAMES.get(msg.custom_mode, msg.custom_mode)} "
+                    "(a failsafe or the pilot); the ground station no longer times it"
+                )
+                v.event(v.failure)
+            if v.armed and not armed and v.arrived_at is None and v.failure is None:
+                v.failure = f"{v.name}: disarmed in flight phase {v.phase}"
+                v.event(v.failure)
+        self.hooks.message(v, msg)
+
+    # ------------------------------------------------------------ per vehicle
+
+    def _navigate(self, v: FleetVehicle) -> None:
+        p, f = v.plan, v.fix
+        x, y = f.xyz_m[0], f.xyz_m[1]
+        ve, vn = f.v_enu_mps[0], f.v_enu_mps[1]
+        gs = math.hypot(ve, vn)
+        if v.armed and v.phase == "takeoff" and v.seq >= p.hold_seq:
+            v.phase = "hold"
+        if v.phase == "hold" and v.captured_at is None and v.seq == p.hold_seq:
+            if along_hold_circle(p.hold, x, y, ve, vn):
+                if v.along_since is None:
+                    v.along_since = v.utc_s
+                elif v.utc_s - v.along_since >= ESTABLISHED_S:
+                    v.captured_at = v.utc_s
+                    v.event(f"hold captured: along its circle for {ESTABLISHED_S:g} s")
+            else:
+                v.along_since = None
+        if v.lost or v.failure is not None or v.loitering:
+            return
+        t = None if self.t0 is None else v.utc_s - self.t0  # route time
+        if v.controller is not None and v.phase == "hold" and v.seq == p.hold_seq and not v.held:
+            self._hold(v, t, x, y, gs)
+        elif v.released_at is not None and v.seq == p.hold_seq and v.utc_s - v.release_sent_s > RELEASE_RESEND_S:
+            v.link.set_current(p.release_seq)  # the jump was lost or not taken yet: ask again
+            v.release_sent_s = v.utc_s
+            v.event("release sent again (the vehicle was still holding)")
+        if v.released_at is not None and v.seq > p.keeper_seqs[0] and v.arrived_at is None and t is not None:
+            leg = next((i for i, s in enumerate(p.keeper_seqs) if s >= v.seq), len(p.keeper_seqs))
+            cmd = v.keeper.update(t, x, y, leg)
+            v.lateness_s = v.keeper.lateness_s
+            if self.opt.keep_schedule and cmd.eas_mps is not None:
+                v.link.command_airspeed(cmd.eas_mps)
+        tx, ty = p.target_xy_m
+        if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= p.target_radius_m:
+            v.arrived_at = v.utc_s
+            v.phase = "arrived"
+            v.event("arrived at the target")
+
+    def _hold(self, v: FleetVehicle, t: float, x: float, y: float, gs: float) -> None:
+        p = v.plan
+        gate_t = -p.run_in_s
+        if t > gate_t + self.opt.release_missed_laps * p.lap_s:
+            v.held = True
+            v.event(
+                f"release missed: not released {self.opt.release_missed_laps:g} laps after its gate time; "
+                "kept circling its hold (it does not fly its route late into the others' slots)"
+            )
+            return
+        cmd = v.controller.update(t, x, y, gs)
+        if v.controller.laps_left is not None:
+            v.lateness_s = None  # the phase lock works on it; lateness is the release's
+        if cmd.speed_tas_mps is not None:
+            lo, hi = p.hold_eas_limits_mps()
+            eas = min(max(round(cmd.speed_tas_mps / p.eas2tas_hold, 2), lo), hi)
+            if abs(eas - v.last_eas) >= SPEED_DEADBAND_MPS or v.utc_s - v.last_eas_s >= SPEED_REFRESH_S:
+                v.link.command_airspeed(eas)
+                v.last_eas, v.last_eas_s = eas, v.utc_s
+        if cmd.release:
+            err = v.controller.release_error_s
+            if abs(err) > self.opt.max_release_error_s:
+                v.held = True
+                v.event(
+                    f"release refused: the gate passage is {err:+.2f} s off its time (limit "
+                    f"±{self.opt.max_release_error_s:g} s); kept circling its hold"
+                )
+                return
+            v.link.set_current(p.release_seq)
+            v.released_at = v.release_sent_s = v.utc_s
+            v.phase = "released"
+            v.lateness_s = err
+            v.event(f"released (predicted gate error {err:+.2f} s)")
+
+    # ------------------------------------------------------------ the fleet
+
+    def _launch_next(self) -> None:
+        for i, v in enumerate(self.vehicles):
+            if v.armed or v.failure is not None:
+                continue
+            if i > 0:
+                prev = self.vehicles[i - 1]
+                if prev.captured_at is None and prev.failure is None:
+                    return
+            v.link.set_mode("AUTO")
+            result = v.link.arm()
+            if result != 0:
+                v.failure = f"{v.name}: the vehicle refused to arm (COMMAND_ACK result {result}); not launched"
+                v.event(v.failure)
+                continue
+            v.armed = True
+            v.phase = "takeoff"
+            v.event("armed in AUTO: takeoff")
+            return
+
+    def _fix_t0(self) -> None:
+        live = [v for v in self.vehicles if v.failure is None]
+        if self.t0 is None and live and all(v.captured_at is not None for v in live):
+            lap_s = max(v.plan.lap_s for v in live)
+            self.t0 = max(v.utc_s for v in live) + self.opt.hold_laps * lap_s
+        if self.t0 is not None:
+            for v in self.vehicles:
+                if v.controller is None and v.captured_at is not None and v.failure is None:
+                    p = v.plan
+                    v.t0 = self.t0
+                    v.controller = ReleaseController(
+                        p.hold, -p.run_in_s, p.nominal_tas_mps, p.min_tas_mps, p.max_tas_mps
+                    )
+                    v.event(f"route start t0 = UTC {self.t0:.2f} s")
+
+    def _watch_links(self) -> None:
+        for v in self.vehicles:
+            if not v.lost and v.armed and v.link.link_age_s() > self.opt.link_lost_s:
+                v.lost = True
+                v.lost_events += 1
+                fs = v.plan.parm
+                v.event(
+                    f"link lost: silent for {v.link.link_age_s():.0f} s (wall); the vehicle's own failsafe "
+                    f"decides now (FS_GCS_ENABL {fs.get('FS_GCS_ENABL', 'not set in the .parm')}; "
+                    "ArduPlane's default 0: it flies its mission on, on its hold it keeps circling)"
+                )
+
+    def _monitor(self) -> list[PairState]:
+        fixes = {v.name: v.fix for v in self.vehicles if v.fix is not None and not v.lost and v.armed}
+        now, pairs = pair_states(fixes, self.opt.predict_s)
+        if now is None or self.t0 is None:
+            return pairs
+        limit = self.fleet.separation_limit_m(now - self.t0)
+        for ps in pairs:
+            key = (ps.a, ps.b)
+            if ps.closest_m < limit:
+                if key not in self._breach_open:
+                    self._breach_open.add(key)
+                    rec = {
+                        "utc_s": round(now, 3),
+                        "route_t_s": round(now - self.t0, 2),
+                        "a": ps.a,
+                        "b": ps.b,
+                        "distance_m": round(ps.distance_m, 1),
+                        "predicted_closest_m": round(ps.closest_m, 1),
+                        "in_s": round(ps.in_s, 1),
+                        "limit_m": limit,
+                        "action": self.opt.on_breach,
+                    }
+                    self.breaches.append(rec)
+                    for v in self.vehicles:
+                        if v.name in key:
+                            v.event(
+                                f"separation warning: {ps.a}-{ps.b} predicted {ps.closest_m:.0f} m in "
+                                f"{ps.in_s:.0f} s (limit {limit:.0f} m), now {ps.distance_m:.0f} m"
+                            )
+                    if self.opt.on_breach == "loiter":
+                        later = max(
+                            (v for v in self.vehicles if v.name in key and v.released_at is not None),
+                            key=lambda v: v.plan.arrival_s,
+                            default=None,
+                        )
+                        if later is not None and not later.loitering:
+                            later.link.set_mode("LOITER")
+                            later.loitering = True
+                            later.event("put in LOITER where it is (predicted separation breach)")
+            elif ps.closest_m > 1.1 * limit:
+                self._breach_open.discard(key)
+        return pairs
+
+    def _do_abort(self) -> None:
+        self.aborted = True
+        for v in self.vehicles:
+            if not v.armed:
+                v.event("operator abort: not launched")
+            elif v.released_at is not None and v.arrived_at is None and not v.loitering:
+                v.link.set_mode("LOITER")
+                v.loitering = True
+                v.event("operator abort: put in LOITER where it is")
+            else:
+                v.event(f"operator abort: left in AUTO ({v.phase}: it circles its own hold or end loiter)")
+        t_end = time.monotonic() + 3.0
+        while time.monotonic() < t_end:  # let the mode changes go out and their heartbeats come back
+            self.vehicles[0].link.hub.pump()
+            time.sleep(0.01)
+
+    def max_duration_s(self) -> float:
+        if self.opt.max_duration_s is not None:
+            return self.opt.max_duration_s
+        horizon = max(u.arrival_s for u in self.fleet.uavs)
+        lap = max(u.lap_s for u in self.fleet.uavs)
+        return 300.0 * len(self.vehicles) + (self.opt.hold_laps + 3) * lap + 1.5 * horizon + self.opt.loiter_check_s
+
+    def run(self) -> FleetResult:
+        hub = self.vehicles[0].link.hub
+        wall_end = time.monotonic() + self.opt.max_wall_s
+        start_utc: float | None = None
+        last_ui = -math.inf
+        pairs: list[PairState] = []
+        ended = ""
+        while True:
+            if not hub.pump():
+                time.sleep(0.002)
+            if self._abort:
+                self._do_abort()
+                ended = "operator abort"
+                break
+            self._launch_next()
+            if start_utc is None:
+                start_utc = next((v.utc_s for v in self.vehicles if v.armed and v.utc_s is not None), None)
+            self._fix_t0()
+            self._watch_links()
+            if time.monotonic() - last_ui >= 1.0:
+                pairs = self._monitor()
+                if self.display is not None:
+                    self.display(self.status_lines(pairs))
+                last_ui = time.monotonic()
+            live = [v for v in self.vehicles if not v.lost and v.utc_s is not None]
+            now = min((v.utc_s for v in live), default=None)
+            if now is not None and all(v.done or v.lost for v in self.vehicles):
+                last = max((v.arrived_at for v in self.vehicles if v.arrived_at is not None), default=now)
+                if now >= last + self.opt.loiter_check_s:
+                    ended = "every vehicle done"
+                    break
+            if all(v.done or v.lost for v in self.vehicles) and all(v.lost or v.failure for v in self.vehicles):
+                ended = "no vehicle left to fly"
+                break
+            if start_utc is not None and now is not None and now - start_utc > self.max_duration_s():
+                for v in self.vehicles:
+                    if not v.done:
+                        v.failure = f"{v.name}: not arrived {self.max_duration_s():.0f} s after the first launch"
+                        v.event(v.failure)
+                ended = "time limit"
+                break
+            if time.monotonic() > wall_end:
+                for v in self.vehicles:
+                    if not v.done:
+                        v.failure = f"{v.name}: stopped after {self.opt.max_wall_s:.0f} s of wall time"
+                ended = "wall-time limit"
+                break
+        for v in self.vehicles:
+            if v.lost and v.arrived_at is None and v.failure is None:
+                v.failure = f"{v.name}: link lost (phase {v.phase}); not seen to arrive"
+        return FleetResult(self.t0, self.vehicles, self.breaches, self.aborted, ended)
+
+    def status_lines(self, pairs: list[PairState]) -> list[str]:
+        """One line per UAV (phase, lateness, nearest UAV, link age) and one for the operation."""
+        lines = []
+        for v in self.vehicles:
+            other, dist = nearest(pairs, v.name)
+            late = "-" if v.lateness_s is None else f"{v.lateness_s:+.1f} s"
+            if v.controller is not None and v.released_at is None and v.controller.laps_left is not None:
+                late = f"{v.controller.laps_left} laps to gate"
+            state = v.phase + (" HELD" if v.held else "") + (" LOST" if v.lost else "") + (" FAIL" if v.failure else "")
+            near = "-" if other is None else f"{other} {dist:.0f} m"
+            lines.append(f"{v.name:<8} {state:<16} {late:>16}  nearest {near:<14} link {v.link.link_age_s():5.1f} s")
+        ref = min((v.utc_s for v in self.vehicles if v.utc_s is not None and not v.lost), default=None)
+        arrived = sum(v.arrived_at is not None for v in self.vehicles)
+        when = "t0 not fixed yet" if self.t0 is None or ref is None else f"route time {ref - self.t0:+.1f} s"
+        lines.append(f"{when}; arrived {arrived}/{len(self.vehicles)}")
+        return lines
+
+
+def run_fleet(fleet: FleetPlan, links: dict[str, VehicleLink], options: FleetOptions, hooks=None, display=None):
+    return Fleet(fleet, links, options, hooks, display).run()
