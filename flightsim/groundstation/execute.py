@@ -38,6 +38,7 @@ class ExecuteOptions:
     fleet: FleetOptions = field(default_factory=FleetOptions)
     check_params: bool = False  # only read and compare the .parm's parameters, never set them
     max_clock_skew_s: float = 1.0
+    identify_timeout_s: float = 30.0  # the wait for each vehicle's heartbeat
     engine: str = "execute"  # or "ardupilot" (SITL): named in execution.json
 
 
@@ -146,7 +147,9 @@ def execute(
     out_dir.mkdir(parents=True, exist_ok=True)
     hub, links = open_links(fleet, conns, out_dir)
     try:
-        checks = check_fleet(fleet, links, options.check_params, options.max_clock_skew_s, progress=say)
+        checks = check_fleet(
+            fleet, links, options.check_params, options.max_clock_skew_s, say, options.identify_timeout_s
+        )
         table = go_table(checks)
         go = all(c.go for c in checks)
         report = ExecutionReport(out_dir, checks, go)
@@ -165,6 +168,7 @@ def execute(
         runner = Fleet(fleet, links, fopt, hooks, display)
         for v, c in zip(runner.vehicles, checks, strict=True):
             v.clock = c.clock  # the clock the pre-flight already set
+            v.failsafe = c.failsafe
         if on_fleet is not None:
             on_fleet(runner)
         fr = runner.run()

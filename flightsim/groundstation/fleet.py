@@ -117,6 +117,7 @@ class FleetVehicle:
     lateness_s: float | None = None
     t0: float | None = None
     loitering: bool = False  # put in LOITER by the ground station
+    failsafe: dict = field(default_factory=dict)  # the vehicle's FS_* parameters, read at pre-flight
 
     @property
     def name(self) -> str:
@@ -224,7 +225,8 @@ class Fleet:
             lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0
             v.rows.append((utc, lat, lon, alt, *v.att, *v.hud, msg.vx / 100, msg.vy / 100, msg.vz / 100, v.seq))
             x, y, z = geodetic_to_local(v.origin, np.array([[lat, lon, alt]]))[0]
-            v.fix = Fix(utc, (float(x), float(y), float(z)), (msg.vy / 100, msg.vx / 100, -msg.vz / 100))
+            vel = (msg.vy / 100, msg.vx / 100, -msg.vz / 100)
+            v.fix = Fix(utc, (float(x), float(y), float(z)), vel, _turn_rate(v.fix, utc, vel))
             if v.lost:
                 v.lost = False
                 v.event("link back: the ground station takes the vehicle up again")
@@ -288,8 +290,8 @@ class Fleet:
                     v.event(f"hold captured: along its circle for {ESTABLISHED_S:g} s")
             else:
                 v.along_since = None
-        if v.lost or v.failure is not None or v.loitering:
-            return
+        if v.lost or v.failure is not None or v.loitering or self.aborted:
+            return  # after an abort the ground station commands nothing more
         t = None if self.t0 is None else v.utc_s - self.t0  # route time
         if v.controller is not None and v.phase == "hold" and v.seq == p.hold_seq and not v.held:
             self._hold(v, t, x, y, gs)
@@ -384,12 +386,7 @@ class Fleet:
             if not v.lost and v.armed and v.link.link_age_s() > self.opt.link_lost_s:
                 v.lost = True
                 v.lost_events += 1
-                fs = v.plan.parm
-                v.event(
-                    f"link lost: silent for {v.link.link_age_s():.0f} s (wall); the vehicle's own failsafe "
-                    f"decides now (FS_GCS_ENABL {fs.get('FS_GCS_ENABL', 'not set in the .parm')}; "
-                    "ArduPlane's default 0: it flies its mission on, on its hold it keeps circling)"
-                )
+                v.event(f"link lost: silent for {v.link.link_age_s():.0f} s (wall); {failsafe_text(v.failsafe)}")
 
     def _monitor(self) -> list[PairState]:
         fixes = {v.name: v.fix for v in self.vehicles if v.fix is not None and not v.lost and v.armed}
@@ -435,7 +432,7 @@ class Fleet:
         return pairs
 
     def _do_abort(self) -> None:
-        self.aborted = True
+        self.aborted = True  # from here on no release, no speed command (_navigate)
         for v in self.vehicles:
             if not v.armed:
                 v.event("operator abort: not launched")
@@ -525,6 +522,32 @@ class Fleet:
         when = "t0 not fixed yet" if self.t0 is None or ref is None else f"route time {ref - self.t0:+.1f} s"
         lines.append(f"{when}; arrived {arrived}/{len(self.vehicles)}")
         return lines
+
+
+def failsafe_text(fs: dict) -> str:
+    """What the vehicle does without its ground station, from its FS_* parameters (ArduPlane)."""
+    enabled = fs.get("FS_GCS_ENABL")
+    if enabled is None:
+        return "its own failsafe decides now (FS_GCS_ENABL was not read)"
+    if int(enabled) == 0:
+        return (
+            "its own failsafe decides now: FS_GCS_ENABL 0 (off), so it flies its mission on in AUTO (on its "
+            "hold it keeps circling; released, it flies its files at the planned speeds)"
+        )
+    return (
+        f"its own failsafe decides now: FS_GCS_ENABL {enabled:g}, FS_LONG_ACTN {fs.get('FS_LONG_ACTN')}, after "
+        f"FS_LONG_TIMEOUT {fs.get('FS_LONG_TIMEOUT')} s (ArduPlane: FS_LONG_ACTN 0 continues AUTO, 1 RTL)"
+    )
+
+
+def _turn_rate(prev: Fix | None, utc_s: float, v_enu: tuple) -> float:
+    """The course's rate of change since the previous fix, low-passed (rad/s, clockwise positive)."""
+    if prev is None or not 0.0 < utc_s - prev.utc_s <= 2.0 or math.hypot(*v_enu[:2]) < 5.0:
+        return 0.0 if prev is None else prev.turn_radps
+    d = math.atan2(v_enu[0], v_enu[1]) - math.atan2(prev.v_enu_mps[0], prev.v_enu_mps[1])
+    d = (d + math.pi) % (2 * math.pi) - math.pi
+    rate = d / (utc_s - prev.utc_s)
+    return prev.turn_radps + 0.3 * (rate - prev.turn_radps)
 
 
 def run_fleet(fleet: FleetPlan, links: dict[str, VehicleLink], options: FleetOptions, hooks=None, display=None):

@@ -4,9 +4,9 @@ Each vehicle's last GLOBAL_POSITION_INT (local position and ground velocity) is 
 GPS UTC (`clock.VehicleClock`). The monitor brings every vehicle to one common instant (the latest
 instant all live vehicles have reported, so nothing is extrapolated further than one telemetry gap),
 and for each pair computes the distance then and the closest approach within `horizon_s` if both kept
-their velocity (closed form: t* = -(dp . dv) / |dv|^2, clipped to [0, horizon]). Straight-line
-prediction is pessimistic in turns and blind to a turn that is about to start; it is a warning with
-`horizon_s` of lead, not a guarantee (the plan's separation is). Pure logic, no I/O.
+their velocity and turn rate (`ahead`: a vehicle circling its hold is predicted on its circle, one on
+a leg along the leg). A turn that is about to start is not foreseen: it is a warning with `horizon_s`
+of lead, not a guarantee (the plan's separation is). Pure logic, no I/O.
 """
 
 from __future__ import annotations
@@ -20,11 +20,13 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Fix:
-    """One vehicle's last position: UTC (s), local xyz (m), ground velocity east/north/up (m/s)."""
+    """One vehicle's last position: UTC (s), local xyz (m), ground velocity east/north/up (m/s), and
+    its turn rate (rad/s, positive clockwise seen from above)."""
 
     utc_s: float
     xyz_m: tuple[float, float, float]
     v_enu_mps: tuple[float, float, float]
+    turn_radps: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -36,24 +38,40 @@ class PairState:
     in_s: float  # when (from the common instant)
 
 
-def at(fix: Fix, utc_s: float) -> np.ndarray:
-    """The fix moved along its velocity to `utc_s`."""
-    return np.asarray(fix.xyz_m) + np.asarray(fix.v_enu_mps) * (utc_s - fix.utc_s)
+def ahead(fix: Fix, dt_s: np.ndarray) -> np.ndarray:
+    """Positions (k, 3) `dt_s` (k,) after the fix, turning at its turn rate at constant speed and
+    climb (a coordinated turn: on a hold or an end loiter the prediction stays on the circle; on a
+    straight leg it is the straight line)."""
+    x, y, z = fix.xyz_m
+    ve, vn, vu = fix.v_enu_mps
+    w = fix.turn_radps
+    if abs(w) < 1e-4:
+        dx, dy = ve * dt_s, vn * dt_s
+    else:
+        # course chi clockwise from north: d(east)/dt = V sin chi, d(north)/dt = V cos chi, chi' = w
+        v = math.hypot(ve, vn)
+        chi = math.atan2(ve, vn)
+        dx = v / w * (np.cos(chi) - np.cos(chi + w * dt_s))
+        dy = v / w * (np.sin(chi + w * dt_s) - np.sin(chi))
+    return np.stack([x + dx, y + dy, z + vu * dt_s], axis=1)
+
+
+PREDICT_STEP_S = 1.0
 
 
 def pair_states(fixes: dict[str, Fix], horizon_s: float = 60.0) -> tuple[float | None, list[PairState]]:
-    """The common instant (None without two fixes) and every pair's distance and closest approach."""
+    """The common instant (None without two fixes) and every pair's distance and closest approach
+    within `horizon_s` (each vehicle predicted by `ahead`, sampled every PREDICT_STEP_S)."""
     if len(fixes) < 2:
         return None, []
     now = min(f.utc_s for f in fixes.values())
-    pos = {n: at(f, now) for n, f in fixes.items()}
+    steps = np.arange(0.0, horizon_s + 1e-9, PREDICT_STEP_S)
+    paths = {n: ahead(f, now - f.utc_s + steps) for n, f in fixes.items()}
     out = []
     for a, b in itertools.combinations(sorted(fixes), 2):
-        dp = pos[b] - pos[a]
-        dv = np.asarray(fixes[b].v_enu_mps) - np.asarray(fixes[a].v_enu_mps)
-        vv = float(dv @ dv)
-        t = 0.0 if vv < 1e-9 else min(max(-float(dp @ dv) / vv, 0.0), horizon_s)
-        out.append(PairState(a, b, float(np.linalg.norm(dp)), float(np.linalg.norm(dp + dv * t)), t))
+        d = np.linalg.norm(paths[b] - paths[a], axis=1)
+        k = int(np.argmin(d))
+        out.append(PairState(a, b, float(d[0]), float(d[k]), float(steps[k])))
     return now, out
 
 

@@ -112,7 +112,7 @@ def compare_mission(uav: UavPlan, back: list) -> str:
     return "ok"
 
 
-def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, upload: bool = True) -> VehicleCheck:
+def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, identify_s: float = 30.0) -> VehicleCheck:
     vc = VehicleCheck(uav.name, link.conn, uav.sysid)
     link.observers.append(
         lambda msg, wall: (
@@ -122,7 +122,7 @@ def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, upl
         )
     )
     try:
-        link.identify()
+        link.identify(identify_s)
         vc.results["link"] = "ok"
     except LinkError as err:
         vc.results["link"] = str(err)
@@ -143,8 +143,7 @@ def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, upl
     for name in FAILSAFE_PARAMS:
         vc.failsafe[name] = link.get_param(name)
     try:
-        if upload:
-            link.upload(list(uav.mission.items))
+        link.upload(list(uav.mission.items))
         vc.results["mission"] = compare_mission(uav, link.download())
     except LinkError as err:
         vc.results["mission"] = str(err)
@@ -186,13 +185,14 @@ def check_fleet(
     check_only: bool = False,
     max_clock_skew_s: float = 1.0,
     progress=None,
+    identify_s: float = 30.0,
 ) -> list[VehicleCheck]:
     """Every vehicle's checks, then the fleet's UTC agreement (into each vehicle's `utc` result)."""
     checks = []
     for u in fleet.uavs:
         if progress is not None:
             progress(f"pre-flight {u.name} on {links[u.name].conn} (sysid {u.sysid})")
-        checks.append(check_vehicle(u, links[u.name], check_only))
+        checks.append(check_vehicle(u, links[u.name], check_only, identify_s))
     links[fleet.uavs[0].name].hub.wait(1.5)  # a couple more SYSTEM_TIMEs for each clock's rate
     skews = skews_s({c.name: c.clock for c in checks})
     for c in checks:
