@@ -1,6 +1,7 @@
 """`cmpio execute` end to end against test doubles of ArduPlane (fake_plane.py) over real UDP sockets:
-pre-flight and its no-go cases, the release at the gate and the common arrival, a shared router link,
-a link gone quiet, a vehicle lost, an operator abort, and the command line's errors."""
+pre-flight and its no-go cases, the release at the gate and the common arrival, and the command line's
+errors; in the slow suite (a minute or two each) a shared router link, a link gone quiet, a vehicle
+lost and an operator abort."""
 
 from __future__ import annotations
 
@@ -113,6 +114,7 @@ def test_the_fleet_is_released_at_its_gates_and_arrives_together(plan_dir, tmp_p
         assert (tmp_path / "exec" / f"{u.name}.trajectory.csv").is_file()
 
 
+@pytest.mark.slow
 def test_vehicles_behind_one_router_port_are_told_apart_by_sysid(plan_dir, tmp_path):
     report, _ = _fly(plan_dir, tmp_path, shared=True)
     assert report.result is not None and report.result.passed, report.table()
@@ -135,6 +137,7 @@ def test_a_mission_that_reads_back_differently_is_no_go(plan_dir, tmp_path):
     assert not any(p.armed for p in planes)
 
 
+@pytest.mark.slow
 def test_a_link_gone_quiet_is_reported_and_taken_up_again(plan_dir, tmp_path):
     # UAV3's link is silent for 5 wall seconds (about 200 simulated) once it flies its route; its own
     # failsafe is off (FS_GCS_ENABL 0): it flies on, and the ground station takes it up again.
@@ -156,6 +159,7 @@ def test_a_link_gone_quiet_is_reported_and_taken_up_again(plan_dir, tmp_path):
     assert v["arrived_utc_s"] is not None
 
 
+@pytest.mark.slow
 def test_a_vehicle_lost_for_good_does_not_hold_the_others(plan_dir, tmp_path):
     def kill_uav2_after_the_releases(fleet, planes):
         def killer():
@@ -178,6 +182,7 @@ def test_a_vehicle_lost_for_good_does_not_hold_the_others(plan_dir, tmp_path):
     assert wall < 200  # judged in the survivors' time, not held to the limit by the lost one
 
 
+@pytest.mark.slow
 def test_an_operator_abort_puts_the_released_vehicles_in_loiter(plan_dir, tmp_path):
     def abort_after_release(fleet, planes):
         def aborter():
