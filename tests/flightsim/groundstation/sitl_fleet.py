@@ -10,10 +10,13 @@ instance number, ArduPilot's default parameters for the airframe, the UAV's `.pa
 - `--via mavproxy`: one `mavproxy.py --master tcp:... --out udp:127.0.0.1:<14550 + 10 i>` per vehicle,
   cmpio on `udpin:` (a router between the vehicle and the ground station);
 - `--via lossy`: a relay of our own between each vehicle (TCP) and cmpio (UDP) that drops `--loss`
-  of the packets in each direction and delays the rest by `--delay-s`;
-- `--silence UAV@T:D`: the relay of that UAV passes nothing for D wall seconds from T wall seconds
-  after cmpio starts (a link that goes quiet; `--via lossy` only);
-- `--kill UAV@T`: that vehicle's arduplane process is killed T wall seconds after cmpio starts.
+  of the packets in each direction and delays the rest by `--delay-s`; `--via relay`: the same
+  relay without loss or delay;
+- `--via UAV1=direct,UAV2=mavproxy,UAV3=lossy`: one way per UAV;
+- `--silence UAV@SEQ:D`: that UAV's relay passes nothing for D wall seconds once the vehicle reports
+  mission item SEQ or later (a link that goes quiet mid-route);
+- `--kill UAV@SEQ`: that vehicle's arduplane process is killed once it reports item SEQ or later
+  (a vehicle lost; its link must be a relay, which watches its MISSION_CURRENT).
 The vehicles' own wind (`--wind SPEED@FROM`) is SITL's SIM_WIND, set like any SITL parameter.
 Prints cmpio's exit status; cmpio's output goes to OUT/cmpio.out.
 """
@@ -64,6 +67,9 @@ class LossyRelay(threading.Thread):
         self.parser = mavutil.mavlink.MAVLink(None)
         self.parser.robust_parsing = True
         self.dropped = self.passed = 0
+        self.seq = 0  # the vehicle's MISSION_CURRENT
+        self.silence_at: tuple[int, float] | None = None  # (seq, wall seconds)
+        self.silenced = False
 
     def run(self) -> None:
         self.sock.setblocking(False)
@@ -72,6 +78,12 @@ class LossyRelay(threading.Thread):
             now = time.monotonic()
             msg = self.veh.recv_msg()
             if msg is not None and msg.get_type() != "BAD_DATA":
+                if msg.get_type() == "MISSION_CURRENT":
+                    self.seq = msg.seq
+                    if self.silence_at and not self.silenced and self.seq >= self.silence_at[0]:
+                        self.silenced = True
+                        self.silent_until = now + self.silence_at[1]
+                        print(f"silenced at item {self.seq} for {self.silence_at[1]:g} s", flush=True)
                 self._put(now, "up", msg.get_msgbuf())
             try:
                 data, _ = self.sock.recvfrom(4096)
@@ -97,12 +109,19 @@ class LossyRelay(threading.Thread):
         self.queue.append((now + self.delay, way, buf))
 
 
-def _at(spec: str | None) -> tuple[str, float, float] | None:
+def _at(spec: str | None) -> tuple[str, int, float] | None:
     if not spec:
         return None
     name, _, rest = spec.partition("@")
-    t, _, d = rest.partition(":")
-    return name, float(t), float(d or 0)
+    seq, _, d = rest.partition(":")
+    return name, int(seq), float(d or 0)
+
+
+def _ways(via: str, names: list[str]) -> dict[str, str]:
+    if "=" not in via:
+        return dict.fromkeys(names, via)
+    ways = dict(kv.split("=") for kv in via.split(","))
+    return {n: ways.get(n, "direct") for n in names}
 
 
 def main() -> int:
@@ -110,7 +129,7 @@ def main() -> int:
     ap.add_argument("plan_dir", type=Path)
     ap.add_argument("--binary", required=True)
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--via", choices=["direct", "mavproxy", "lossy"], default="direct")
+    ap.add_argument("--via", default="direct", help="direct, mavproxy, lossy, relay, or UAV=way,...")
     ap.add_argument("--wind", default=None)
     ap.add_argument("--speedup", type=int, default=5)
     ap.add_argument("--loss", type=float, default=0.10)
@@ -162,12 +181,15 @@ def main() -> int:
                 stderr=subprocess.STDOUT,
             )
         time.sleep(1.0)
+        ways = _ways(args.via, [u.name for u in fleet.uavs])
+        silence, kill = _at(args.silence), _at(args.kill)
         for u in fleet.uavs:
             tcp = 5760 + 10 * u.index
             udp = 14550 + 10 * u.index
-            if args.via == "direct":
+            way = ways[u.name]
+            if way == "direct":
                 links.append(f"{u.name}=tcp:127.0.0.1:{tcp}")
-            elif args.via == "mavproxy":
+            elif way == "mavproxy":
                 log = open(args.out / f"mavproxy-{u.name}.out", "wb")  # noqa: SIM115
                 helpers.append(
                     subprocess.Popen(
@@ -189,26 +211,23 @@ def main() -> int:
                 )
                 links.append(f"{u.name}=udpin:127.0.0.1:{udp}")
             else:
-                relays[u.name] = LossyRelay(tcp, udp, args.loss, args.delay_s, seed=u.index)
-                relays[u.name].start()
+                lossy = way == "lossy"
+                r = LossyRelay(tcp, udp, args.loss if lossy else 0.0, args.delay_s if lossy else 0.0, seed=u.index)
+                if silence and silence[0] == u.name:
+                    r.silence_at = (silence[1], silence[2])
+                relays[u.name] = r
+                r.start()
                 links.append(f"{u.name}=udpin:127.0.0.1:{udp}")
         cmd = [sys.executable, "-m", "cmpio.cli", "execute", str(args.plan_dir), "--yes", "--out", str(args.out)]
         for link in links:
             cmd += ["--link", link]
         cmd += ["--max-clock-skew", "600", *args.extra]
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-        t_start = time.monotonic()
         gs = subprocess.Popen(cmd, stdout=open(args.out / "cmpio.out", "wb"), stderr=subprocess.STDOUT, env=env)  # noqa: SIM115
-        silence, kill = _at(args.silence), _at(args.kill)
         while gs.poll() is None:
-            el = time.monotonic() - t_start
-            if silence and el >= silence[1] and silence[0] in relays:
-                relays[silence[0]].silent_until = time.monotonic() + silence[2]
-                print(f"silenced {silence[0]} for {silence[2]:g} s at {el:.0f} s", flush=True)
-                silence = None
-            if kill and el >= kill[1]:
+            if kill and relays[kill[0]].seq >= kill[1]:
                 procs[kill[0]].kill()
-                print(f"killed {kill[0]} at {el:.0f} s", flush=True)
+                print(f"killed {kill[0]} at item {relays[kill[0]].seq}", flush=True)
                 kill = None
             time.sleep(0.2)
         for name, r in relays.items():
