@@ -18,6 +18,7 @@ README = ROOT / "README.md"
 PAGES = [README, ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
 # Pages other work is writing now: a link to one of them may come before the page does.
 PENDING = {ROOT / "docs" / "howto" / "execute.md"}
+PENDING_COMMANDS = {"execute"}  # `cmpio execute`, being built: the docs may name it before it exists
 # The two commands of the quick start, exactly (CI runs the second).
 QUICK_START = (
     "pip install -e . && cmpio run scenarios/plateau_3uav.toml --out runs/plateau",
@@ -159,14 +160,17 @@ def test_every_command_of_the_docs_parses(page: Path):
         parse(args)
 
 
-def test_every_option_the_readme_names_exists():
-    """Inline `cmpio SUBCOMMAND ... --option` in the README's text: the command and its options exist."""
-    text = prose(README.read_text(encoding="utf-8"))
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_option_the_text_names_exists(page: Path):
+    """Inline `cmpio SUBCOMMAND ... --option` in the text: the command and its options exist."""
+    text = prose(page.read_text(encoding="utf-8"))
     for code in re.findall(r"`(cmpio [^`]+)`", text):
         words = code.split()[1:]
         while words and words[0] == "--debug":
             words = words[1:]
-        if not words or words[0].isupper():  # `cmpio COMMAND ...`
+        if not words or words[0].isupper() or words[0].startswith("<"):  # `cmpio COMMAND ...`
+            continue
+        if words[0] in PENDING_COMMANDS and words[0] not in cli.commands:
             continue
         assert words[0] in cli.commands, code
         command = cli.commands[words[0]]
