@@ -16,9 +16,6 @@ from cmpio.cli import cli
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 PAGES = [README, ROOT / "CHANGELOG.md", *sorted((ROOT / "docs").rglob("*.md"))]
-# Pages other work is writing now: a link to one of them may come before the page does.
-PENDING = {ROOT / "docs" / "howto" / "execute.md"}
-PENDING_COMMANDS = {"execute"}  # `cmpio execute`, being built: the docs may name it before it exists
 # The two commands of the quick start, exactly (CI runs the second).
 QUICK_START = (
     "pip install -e . && cmpio run scenarios/plateau_3uav.toml --out runs/plateau",
@@ -109,8 +106,6 @@ def test_every_relative_link_leads_somewhere(page: Path):
             continue
         path_part, _, anchor = target.partition("#")
         dest = (page.parent / path_part).resolve() if path_part else page
-        if dest in PENDING and not dest.exists():
-            continue
         if not dest.exists():
             broken.append(f"{target}: no such file")
         elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
@@ -169,8 +164,6 @@ def test_every_option_the_text_names_exists(page: Path):
         while words and words[0] == "--debug":
             words = words[1:]
         if not words or words[0].isupper() or words[0].startswith("<"):  # `cmpio COMMAND ...`
-            continue
-        if words[0] in PENDING_COMMANDS and words[0] not in cli.commands:
             continue
         assert words[0] in cli.commands, code
         command = cli.commands[words[0]]

@@ -1,4 +1,4 @@
-"""The README's scenario key table is generated from the loader's schema: one definition of every key's
+"""The scenario key table of docs/reference/scenario-keys.md is generated from the loader's schema: one definition of every key's
 type, range and default (the README had drifted: `[[uavs]].name` was described as the scenario name)."""
 
 from __future__ import annotations
@@ -8,13 +8,13 @@ from pathlib import Path
 from planner import scenario as sc
 from planner.scenario_keys import BEGIN, END, MEANINGS, TABLES, reference_table, rows
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "reference" / "scenario-keys.md"
 
 
-def test_the_readme_table_is_the_generated_one():
-    text = README.read_text(encoding="utf-8")
+def test_the_reference_page_table_is_the_generated_one():
+    text = PAGE.read_text(encoding="utf-8")
     inside = text[text.index(BEGIN) + len(BEGIN) : text.index(END)].strip()
-    assert inside == reference_table(), "run: python -m planner.scenario_keys --write README.md"
+    assert inside == reference_table(), "run: python -m planner.scenario_keys --write docs/reference/scenario-keys.md"
 
 
 def test_every_key_has_a_meaning_and_every_meaning_a_key():
