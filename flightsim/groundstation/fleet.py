@@ -47,8 +47,9 @@ import numpy as np
 from flightsim.groundstation.clock import VehicleClock
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan
 from flightsim.groundstation.keeper import ScheduleKeeper
-from flightsim.groundstation.link import MODE_NAMES, PLANE_MODES, VehicleLink
+from flightsim.groundstation.link import MODE_NAMES, PLANE_MODES, LinkError, VehicleLink
 from flightsim.groundstation.monitor import Fix, PairState, nearest, pair_states
+from flightsim.groundstation.preflight import compare_mission
 from flightsim.groundstation.release import ESTABLISHED_S, ReleaseController, along_hold_circle
 from planner.geodesy import geodetic_to_local
 
@@ -118,6 +119,8 @@ class FleetVehicle:
     t0: float | None = None
     loitering: bool = False  # put in LOITER by the ground station
     failsafe: dict = field(default_factory=dict)  # the vehicle's FS_* parameters, read at pre-flight
+    boot_ms: int = 0  # the last time_boot_ms heard (a smaller one: the vehicle rebooted)
+    recheck: bool = False  # rebooted on the ground: its mission is read back again before its launch
 
     @property
     def name(self) -> str:
@@ -213,6 +216,11 @@ class Fleet:
 
     def _observe(self, v: FleetVehicle, msg) -> None:
         typ = msg.get_type()
+        boot_ms = getattr(msg, "time_boot_ms", None)
+        if boot_ms is not None:
+            if boot_ms + 2000 < v.boot_ms:
+                self._rebooted(v)
+            v.boot_ms = boot_ms
         if typ == "SYSTEM_TIME":
             v.clock.system_time(msg.time_unix_usec, msg.time_boot_ms)
         elif typ == "GLOBAL_POSITION_INT":
@@ -347,6 +355,35 @@ class Fleet:
 
     # ------------------------------------------------------------ the fleet
 
+    def _rebooted(self, v: FleetVehicle) -> None:
+        v.clock = VehicleClock()  # its boot clock starts again: UTC only from its next SYSTEM_TIME
+        v.utc_s = None
+        if v.armed:
+            v.failure = (
+                f"{v.name}: the vehicle rebooted in flight (phase {v.phase}); the ground station no longer times it"
+            )
+            v.event(v.failure)
+        else:
+            v.recheck = True
+            v.event("rebooted on the ground: its mission is read back again before its launch")
+
+    def _recheck_rebooted(self) -> None:
+        """A vehicle that rebooted before its launch keeps its parameters and mission (ArduPilot stores
+        both); they are read back again, and a difference keeps it on the ground."""
+        for v in self.vehicles:
+            if not v.recheck:
+                continue
+            v.recheck = False
+            try:
+                verdict = compare_mission(v.plan, v.link.download())
+            except LinkError as err:
+                verdict = str(err)
+            if verdict != "ok":
+                v.failure = f"{v.name}: after its reboot on the ground, mission: {verdict}; not launched"
+                v.event(v.failure)
+            else:
+                v.event("after its reboot the mission reads back as the file's: still go")
+
     def _launch_next(self) -> None:
         for i, v in enumerate(self.vehicles):
             if v.armed or v.failure is not None:
@@ -468,6 +505,7 @@ class Fleet:
                 self._do_abort()
                 ended = "operator abort"
                 break
+            self._recheck_rebooted()
             self._launch_next()
             if start_utc is None:
                 start_utc = next((v.utc_s for v in self.vehicles if v.armed and v.utc_s is not None), None)

@@ -1,5 +1,6 @@
-"""The scenario key table of docs/reference/scenario-keys.md is generated from the loader's schema: one definition of every key's
-type, range and default (the README had drifted: `[[uavs]].name` was described as the scenario name)."""
+"""The scenario key table of docs/reference/scenario-keys.md is generated from the loader's schema: one
+definition of every key's type, range and default (the README had drifted: `[[uavs]].name` was described
+as the scenario name)."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ radius, the airspeed (EAS) of the last speed command, TAS = EAS x eas2tas at its
 
 It is not ArduPlane (no energy or roll dynamics): the slow tests fly SITL for that. Faults for the
 tests: `go_quiet(s)` (sends and hears nothing for s wall seconds), `mutate_seq` (stores one item with a
-changed param2), `kill()` (stops answering at all).
+changed param2), `reboot()` (on the ground), `kill()` (stops answering at all).
 """
 
 from __future__ import annotations
@@ -87,6 +87,15 @@ class FakePlane(threading.Thread):
         """Send nothing and hear nothing for `wall_s` seconds of wall time (a link that drops)."""
         self.quiet_until = time.monotonic() + wall_s
 
+    def reboot(self) -> None:
+        """A reboot on the ground: the boot clock starts at 0 again (its GPS UTC goes on), the mode is
+        the boot mode; the parameters and the mission are kept, as ArduPilot keeps them."""
+        self.unix0 = self.utc_s()
+        self.t = self._next_pos = self._next_slow = 0.0
+        self.mode = 0
+        self.armed = False
+        self.seq = 0
+
     def kill(self) -> None:
         self._dead = True
 
@@ -101,7 +110,8 @@ class FakePlane(threading.Thread):
     def run(self) -> None:
         self.m = mavutil.mavlink_connection(self.conn_str, source_system=self.sysid, source_component=1)
         last_wall = time.monotonic()
-        next_pos = next_slow = next_hb = 0.0
+        next_hb = 0.0
+        self._next_pos = self._next_slow = 0.0
         while not self._halt.is_set():
             now = time.monotonic()
             dt = min(now - last_wall, 0.02) * self.rate  # a starved thread slows its clock, never skips
@@ -122,12 +132,12 @@ class FakePlane(threading.Thread):
             n = max(1, round(dt / STEP_S))
             for _ in range(n):
                 self._fly(dt / n)
-                if not quiet and self.t >= next_pos:  # every fix at 10 Hz of its clock, as ArduPlane sends
-                    next_pos = self.t + 0.1
+                if not quiet and self.t >= self._next_pos:  # every fix at 10 Hz of its clock, as ArduPlane does
+                    self._next_pos = self.t + 0.1
                     self._send_fast()
             if not quiet:
-                if self.t >= next_slow:
-                    next_slow = self.t + 1.0
+                if self.t >= self._next_slow:
+                    self._next_slow = self.t + 1.0
                     self._send_slow()
                 if now >= next_hb:
                     next_hb = now + 0.25

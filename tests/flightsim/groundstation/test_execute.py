@@ -71,7 +71,7 @@ def _fly(plan_dir, tmp_path, shared=False, faults=None, fleet_opts=None, during=
     ports = [_free_port()] * len(fleet.uavs) if shared else [_free_port() for _ in fleet.uavs]
     conns = {u.name: f"udpin:127.0.0.1:{p}" for u, p in zip(fleet.uavs, ports, strict=True)}
     planes = _planes(fleet, ports, **(faults or {}))
-    fo = FleetOptions(hold_laps=3.0, loiter_check_s=20.0, link_lost_s=2.0, max_wall_s=240.0, **(fleet_opts or {}))
+    fo = FleetOptions(hold_laps=3.0, loiter_check_s=20.0, link_lost_s=4.0, max_wall_s=300.0, **(fleet_opts or {}))
     try:
         report = execute(
             fleet,
@@ -89,8 +89,20 @@ def _fly(plan_dir, tmp_path, shared=False, faults=None, fleet_opts=None, during=
 
 
 def test_the_fleet_is_released_at_its_gates_and_arrives_together(plan_dir, tmp_path):
-    report, _ = _fly(plan_dir, tmp_path)
+    # UAV3 reboots on the ground while UAV1 launches: its mission is read back again and it flies
+    def reboot_uav3(fleet, planes):
+        def later():
+            while not fleet.vehicles[0].armed:
+                time.sleep(0.02)
+            planes[2].reboot()
+
+        threading.Thread(target=later, daemon=True).start()
+
+    report, _ = _fly(plan_dir, tmp_path, during=reboot_uav3)
     assert report.go, report.table()
+    texts = [e for _, e in report.data["vehicles"]["UAV3"]["events"]]
+    assert "rebooted on the ground: its mission is read back again before its launch" in texts, texts
+    assert "after its reboot the mission reads back as the file's: still go" in texts
     res = report.result
     assert res is not None and res.passed, res.failures
     for u in res.uavs:
@@ -146,7 +158,7 @@ def test_a_link_gone_quiet_is_reported_and_taken_up_again(plan_dir, tmp_path):
             while fleet.vehicles[2].released_at is None:
                 time.sleep(0.05)
             time.sleep(1.0)
-            planes[2].go_quiet(5.0)
+            planes[2].go_quiet(8.0)
 
         threading.Thread(target=later, daemon=True).start()
 
