@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import json
 import os
 import sys
 import tempfile
@@ -169,7 +170,21 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     scenario_bytes = dict(inputs)["scenario.toml"]
     plan["scenario_file"] = scenario_path.name
     plan["scenario_sha256"] = hashlib.sha256(scenario_bytes).hexdigest()  # the scenario.toml beside it
-    timing = {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)}
+    # The last stage of planning: the start and end phases (holds, run-ins, end loiters) and every mission
+    # file are built as `cmpio mission` builds them; a plan whose missions cannot be written is infeasible.
+    t1 = time.perf_counter()
+    if plan["feasible"]:
+        from mission.export import mission_problem
+
+        problem = mission_problem(json.loads(json_bytes(plan)), out / "plan.json", scenario, out / "scenario.toml")
+        if problem:
+            plan["feasible"] = False
+            plan["reasons"] = [*plan["reasons"], f"missions: {problem}"]
+    timing = {
+        "planning_wall_s": round(wall, 3),
+        "evaluations_per_s": round(result.evaluations / wall, 1),
+        "phases_wall_s": round(time.perf_counter() - t1, 3),
+    }
     # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
     write_many_atomic(
         [

@@ -85,12 +85,48 @@ def export_missions(
     start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
     plan = _load_plan(plan_path)
-    plan_sha256 = plan_digest(plan_dir)  # the plan these files are made from, in every schedule
     scenario_path = plan_dir / "scenario.toml"
     try:
         scenario = load_scenario(scenario_path)
     except ScenarioError as err:
         raise MissionError(str(err)) from None
+    files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(plan_dir), alt_frame, firmware,
+                          allow_infeasible, start_utc)  # fmt: skip
+    try:
+        return write_many_atomic(files)
+    except OSError as err:
+        where = err.filename or plan_dir
+        raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
+
+
+def mission_problem(plan: dict, plan_path: Path, scenario: Scenario, scenario_path: Path) -> str | None:
+    """Why the missions of a feasible `plan` (plan.json's content) cannot be written, or None: the
+    planner's last stage (`cmpio plan`), so that a plan is reported feasible only when `cmpio mission`
+    writes its files. It builds and checks every file exactly as `export_missions` does (relative
+    altitudes, ArduPilot, no start time), in memory."""
+    try:
+        mission_files(plan, plan_path, scenario, scenario_path, "0" * 64)
+    except MissionError as err:
+        return str(err)
+    return None
+
+
+def mission_files(
+    plan: dict,
+    plan_path: Path,
+    scenario: Scenario,
+    scenario_path: Path,
+    plan_sha256: str,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    allow_infeasible: bool = False,
+    start_utc: str | None = None,
+) -> list[tuple[Path, bytes]]:
+    """Every file of every UAV, built, validated and read back, not yet written: [(path, bytes)]."""
+    if alt_frame not in ALT_FRAMES:
+        raise MissionError(f"alt_frame: {alt_frame!r} is not allowed; allowed {', '.join(ALT_FRAMES)}")
+    if firmware not in FIRMWARES:
+        raise MissionError(f"firmware: {firmware!r} is not allowed; allowed {', '.join(FIRMWARES)}")
     uavs = _check_plan(plan, plan_path, scenario, allow_infeasible)
     routes = [_route(plan, plan_path, i, raw, uav, scenario, allow_infeasible) for i, (raw, uav) in enumerate(uavs)]
     holds, ends, warnings = _start_and_end(routes, scenario, scenario_path, allow_infeasible)
@@ -108,11 +144,7 @@ def export_missions(
                             f"{r.uav.name}.parm" if firmware == "ardupilot" else None)  # fmt: skip
         files.extend(_files(plan, plan_path, i, r, start, ends[i], warnings[r.uav.name], scenario, alt_frame,
                             firmware, plan_sha256))  # fmt: skip
-    try:
-        return write_many_atomic(files)
-    except OSError as err:
-        where = err.filename or plan_dir
-        raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
+    return files
 
 
 # ---------------------------------------------------------------- plan.json
