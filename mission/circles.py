@@ -87,3 +87,45 @@ def min_distance_m(a: np.ndarray, b: np.ndarray) -> float:
         d = np.linalg.norm(a[i : i + 512, None, :] - b[None, :, :], axis=2)
         best = min(best, float(d.min()))
     return best
+
+
+def zone_problem(circle: Circle, zones, margin_m: float, extra_m: float = 0.0) -> str:
+    """'' if the circle (and a band `extra_m` outside it, e.g. the swing of a hold's entry) keeps every wind
+    zone's sphere (eq 9) plus `margin_m` away, else why not. Closed form: at the circle's altitude z the
+    sphere of radius R + margin cuts a disk of radius sqrt((R + margin)² - (z - z_c)²); the ring's (or
+    band's) nearest point to the disk's centre is |c - r| away (0 inside the band)."""
+    cx, cy, z = circle.centre_m
+    for k, zone in enumerate(zones):
+        reach = zone.radius_m + margin_m
+        dz = z - zone.z_m
+        if abs(dz) >= reach:
+            continue
+        disk = math.sqrt(reach * reach - dz * dz)
+        c = math.hypot(zone.x_m - cx, zone.y_m - cy)
+        gap = annulus_gap_m(c, circle.radius_m, circle.radius_m + extra_m, 0.0)
+        if gap < disk:
+            return (
+                f"it passes {gap:.0f} m from the centre of wind zone {k} (at its altitude the zone and "
+                f"margins.wind_zone_m = {margin_m:g} m reach {disk:.0f} m)"
+            )
+    return ""
+
+
+def annulus_gap_m(centre_distance_m: float, inner_m: float, outer_m: float, ring_m: float) -> float:
+    """Horizontal distance between an annulus inner_m <= rho <= outer_m around one centre and a ring of radius
+    ring_m (0: a point) around another centre_distance_m away; 0 where they touch. The ring's points lie
+    at distances |c - r| ... c + r from the annulus' centre."""
+    lo, hi = abs(centre_distance_m - ring_m), centre_distance_m + ring_m
+    if centre_distance_m < ring_m:  # the annulus' centre inside the ring: the ring's points are ring - c ... ring + c
+        lo = ring_m - centre_distance_m
+    if hi < inner_m:
+        return inner_m - hi
+    if lo > outer_m:
+        return lo - outer_m
+    return 0.0
+
+
+def ring_gap_m(a: Circle, b: Circle) -> float:
+    """Exact smallest horizontal distance between two circles' rings (0 where they cross)."""
+    d = math.hypot(a.centre_m[0] - b.centre_m[0], a.centre_m[1] - b.centre_m[1])
+    return max(d - a.radius_m - b.radius_m, abs(a.radius_m - b.radius_m) - d, 0.0)

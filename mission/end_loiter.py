@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.circles import Circle, clearance_problem, min_distance_m, tangent_circle
+from mission.circles import Circle, clearance_problem, ring_gap_m, tangent_circle, zone_problem
 from planner.scenario import Profile, Terrain
 
 SEPARATION_MARGIN_M = 50.0  # on top of the late separation d
@@ -81,8 +81,7 @@ def _pair_problem(a: Circle, b: Circle, sep_m: float, name_a: str, name_b: str) 
     dz = abs(a.centre_m[2] - b.centre_m[2])
     if dz >= sep_m:
         return ""
-    pa, pb = a.samples_m(), b.samples_m()
-    horizontal = min_distance_m(pa[:, :2], pb[:, :2])
+    horizontal = ring_gap_m(a, b)
     if horizontal >= sep_m:
         return ""
     return (f"end loiters of {name_a} and {name_b} come {horizontal:.0f} m close horizontally and "
@@ -90,19 +89,40 @@ def _pair_problem(a: Circle, b: Circle, sep_m: float, name_a: str, name_b: str) 
             f"{SEPARATION_MARGIN_M:g} = {sep_m:g} m")  # fmt: skip
 
 
-def _widest_side(req: EndRequest, placed: list[Circle]) -> Circle:
-    """The tangent circle (turning right or left out of the last leg) farthest, horizontally, from the
-    circles already placed: the stack's vertical spacing is only reached some 20-30 s after the
-    arrival, and until then the UAVs, which arrive together, must not turn into each other's circles
-    (measured in ArduPlane SITL on plateau_3uav: both turning right, 75 m apart 10 s after arrival)."""
-    best, best_d = None, -1.0
+@dataclass(frozen=True)
+class Keepout:
+    """What an end loiter must clear besides the terrain and the ceiling: the scenario's wind zones (eq 9
+    spheres) with margins.wind_zone_m."""
+
+    zones: tuple = ()
+    margin_m: float = 0.0
+
+    def problem(self, circle: Circle, profile: Profile, terrain: Terrain) -> str:
+        why = zone_problem(circle, self.zones, self.margin_m)
+        return why or clearance_problem(circle.samples_m(), terrain, profile)
+
+
+def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
+    """The two tangent circles (turning right or left out of the last leg), the one farther,
+    horizontally, from the circles already placed first: the stack's vertical spacing is only reached
+    some 20-30 s after the arrival, and until then the UAVs, which arrive together, must not turn into
+    each other's circles (measured in ArduPlane SITL on plateau_3uav: both turning right, 75 m apart 10 s
+    after arrival). Ring distances in closed form (`ring_gap_m`)."""
+    out = []
     for direction in ("cw", "ccw"):
         c = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-        pts = c.samples_m()[:, :2]
-        d = min((min_distance_m(pts, o.samples_m()[:, :2]) for o in placed), default=np.inf)
-        if d > best_d + 1e-9:
-            best, best_d = c, d
-    return best
+        out.append((min((_apart_m(c, o) for o in placed), default=math.inf), c))
+    return [out[1][1], out[0][1]] if out[1][0] > out[0][0] + 1e-9 else [out[0][1], out[1][1]]
+
+
+def _apart_m(a: Circle, b: Circle) -> float:
+    """How far apart two rings are horizontally: their gap, or, where they cross, how little they cross (a
+    negative number: the closer their points of crossing are to touching, the nearer to 0)."""
+    gap = ring_gap_m(a, b)
+    if gap > 0.0:
+        return gap
+    d = math.hypot(a.centre_m[0] - b.centre_m[0], a.centre_m[1] - b.centre_m[1])
+    return max(d - a.radius_m - b.radius_m, abs(a.radius_m - b.radius_m) - d)
 
 
 def _entry_track_m(
@@ -227,11 +247,12 @@ def entry_directions(
     speeds_mps: list[float],
     terrain: Terrain,
     late_separation_m: float = 0.0,
+    keepout: Keepout = Keepout(),
 ) -> list[Circle]:
     """The stacked circles with each UAV's turning direction, and which UAV takes which of the levels
     the stack assigned, chosen so that the first minute after the common arrival keeps the UAVs
-    farthest apart (see the module docstring). A circle that breaks the terrain clearance or the ceiling
-    is not offered."""
+    farthest apart (see the module docstring). A circle that breaks the terrain clearance, the ceiling or
+    a wind zone's margin is not offered; each UAV's own circle (as placed, perhaps pushed out) always is."""
     n = len(requests)
     if n < 2:
         return circles
@@ -244,9 +265,9 @@ def entry_directions(
         for direction in ("cw", "ccw"):
             t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
             for k in range(n) if permute else (i,):
-                cand = Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
                 own = direction == c.direction and k == i
-                if own or not clearance_problem(cand.samples_m(), terrain, req.profile):
+                cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
+                if own or not keepout.problem(cand, req.profile, terrain):
                     opts[direction, k] = (
                         cand,
                         _entry_track_m(req, cand, v),
@@ -302,45 +323,64 @@ def place_end_loiters(
     late_separation_m: float,
     terrain: Terrain,
     speeds_mps: list[float] | None = None,
+    keepout: Keepout = Keepout(),
 ) -> tuple[list[Circle], list[tuple[list[str], str]]]:
     """End-loiter circles in request order and the problems found: (names concerned, sentence).
     `speeds_mps`: each UAV's TAS on its last leg, for the choice of the stacked turning directions
-    (None: the greedy choice is kept)."""
+    (None: the greedy choice is kept). `keepout`: the wind zones every circle must clear with their margin
+    (besides the terrain and the ceiling). A circle is static, so a clear one stays clear for however long
+    the UAV loiters after the last arrival.
+
+    Candidates per UAV, first that is clear wins: "stacked": each free level, on the side farther from the
+    circles already placed, then the other side; when a wind zone (or a hill) blocks both sides at every
+    level, the circle is pushed out sideways in SPREAD_STEP_M steps, nearest first, as in "spread".
+    "spread": the target altitude, pushed out until d + margin from every circle already placed."""
     sep = late_separation_m + SEPARATION_MARGIN_M
     circles: list[Circle] = []
     problems: list[tuple[list[str], str]] = []
     taken: set[int] = set()
     offsets = stack_offsets_m(stack_m, MAX_STACK_LEVELS)
+
+    def pushed(req: EndRequest, levels: list[tuple[int, float]], far_from_placed: bool, k0: int):
+        for k in range(k0, MAX_SPREAD_STEPS):
+            for direction in ("cw", "ccw"):
+                t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
+                for level, dz in levels:
+                    c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
+                    if far_from_placed and not all(ring_gap_m(c, o) >= sep for o in circles):
+                        continue
+                    if not keepout.problem(c, req.profile, terrain):
+                        return level, c
+        return None, None
+
     for req in requests:
-        base = _widest_side(req, circles)
+        sides = _sides(req, circles)
         chosen = None
         if mode == "stacked":
-            for level, dz in enumerate(offsets):
-                if level in taken or (stack_m == 0.0 and level > 0):
-                    continue
-                c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m, base.direction)
-                if not clearance_problem(c.samples_m(), terrain, req.profile):
-                    chosen = c
-                    taken.add(level)
-                    break
-        else:
-            for k in range(MAX_SPREAD_STEPS):
-                for direction in ("cw", "ccw"):
-                    c = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
-                    pts = c.samples_m()
-                    far = all(min_distance_m(pts[:, :2], o.samples_m()[:, :2]) >= sep for o in circles)
-                    if far and not clearance_problem(pts, terrain, req.profile):
-                        chosen = c
+            free = [(lv, dz) for lv, dz in enumerate(offsets) if lv not in taken and (stack_m > 0.0 or lv == 0)]
+            level = None
+            for base in sides:  # the farther side at any free level first (as before wind zones were cleared)
+                for lv, dz in free:
+                    c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
+                               base.direction)  # fmt: skip
+                    if not keepout.problem(c, req.profile, terrain):
+                        chosen, level = c, lv
                         break
                 if chosen is not None:
                     break
+            if chosen is None:  # pushed out sideways, at the lowest free levels
+                level, chosen = pushed(req, free[:8], False, 1)
+            if chosen is not None:
+                taken.add(level)
+        else:
+            _, chosen = pushed(req, [(0, 0.0)], True, 0)
         if chosen is None:
-            chosen = base
-            why = clearance_problem(base.samples_m(), terrain, req.profile) or "no free place"
+            chosen = sides[0]
+            why = keepout.problem(chosen, req.profile, terrain) or "no free place"
             problems.append(([req.name], f"{req.name}: no {mode} end loiter found near the target ({why})"))
         circles.append(chosen)
     if mode == "stacked" and speeds_mps is not None:
-        circles = entry_directions(requests, circles, speeds_mps, terrain, late_separation_m)
+        circles = entry_directions(requests, circles, speeds_mps, terrain, late_separation_m, keepout)
     for i in range(len(circles)):
         for j in range(i + 1, len(circles)):
             why = _pair_problem(circles[i], circles[j], sep, requests[i].name, requests[j].name)

@@ -27,12 +27,22 @@ from mission.end_loiter import (
     ENTRY_S,
     TOLERANCE_MAX_S,
     EndRequest,
+    Keepout,
     place_end_loiters,
     skew_tolerance_s,
     stack_offsets_m,
 )
 from mission.geofence import build_fence
-from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
+from mission.hold import (
+    HOLD_ALTITUDE_MARGIN_M,
+    Hold,
+    HoldRequest,
+    Stacking,
+    first_leg_heading,
+    hold_speed_band_tas_mps,
+    loiter_radius_m,
+    place_holds,
+)
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.precheck import validate_mission, validate_start_time
@@ -317,16 +327,18 @@ def _start_and_end(
                                                    END_LOITER_RADIUS_FACTOR, _wind_speed_mps(scenario, levels)),
                                    prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
-                                       scenario.terrain, scenario.margins.separation_m)  # fmt: skip
+                                       scenario.terrain, scenario.margins.separation_m,
+                                       hold_stacking(scenario, routes))  # fmt: skip
     speeds = [float(r.route.tas_mps[-1]) for r in routes]  # the last legs' TAS, the end loiters' entry speed
     d = scenario.cooperation.late_separation_m
+    keepout = Keepout(scenario.wind_zones, scenario.margins.wind_zone_m)
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m, d, scenario.terrain,
-                                           speeds)  # fmt: skip
+                                           speeds, keepout)  # fmt: skip
     warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
     tight = [row for row in skew_tolerance_s(ends_req, ends, speeds, d) if row[2] < SKEW_WARN_S]
     if tight:
         other = "spread" if ms.end_loiter == "stacked" else "stacked"
-        alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds)
+        alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds, keepout)
         alt_a, alt_b, alt_t, _ = min(skew_tolerance_s(ends_req, alt, speeds, d), key=lambda row: row[2])
         alt_text = f"{_skew_text(alt_t)} (its tightest pair, {alt_a} and {alt_b})"
         for a, b, tolerated, _closest in tight:
@@ -350,6 +362,34 @@ def _start_and_end(
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+# The entry into a hold swings this far outside the circle: a full-throttle climb-out (a vehicle without an
+# airspeed sensor, for which TKOFF_OPTIONS 1 does not govern the throttle) ended at 74-94 m/s and swung
+# 700 m out in ArduPlane SITL (plateau_3uav_paper, 2026-12-22); governed, 480 m. The larger one is taken.
+HOLD_ENTRY_SWING_M = 700.0
+HOLD_CLIMB_OUT_DEG = 11.0  # the takeoff's 15 deg pitch climbed 360 m over 1.8 km in SITL
+MAX_HOLD_LEVELS = 6
+
+
+def hold_stacking(scenario: Scenario, routes: list[_UavRoute]) -> Stacking:
+    """Where holds may go besides their sides and run-ins (docs/phases.md): levels d + margins.separation_m
+    apart (the end loiters' stack rule: what the plan allows two UAVs at their closest, plus the margin
+    that covers the autopilots' altitude hold, 20 m in SITL), as many as fit under the lowest ceiling
+    above the highest start with HOLD_ALTITUDE_MARGIN_M to spare; the entries' swing and climb-out; the
+    wind zones with margins.wind_zone_m."""
+    step = scenario.cooperation.late_separation_m + scenario.margins.separation_m
+    room = min(r.uav.profile.ceiling_m - float(r.route.waypoints_m[0, 2]) for r in routes) - HOLD_ALTITUDE_MARGIN_M
+    levels = max(0, min(MAX_HOLD_LEVELS, math.floor(room / step))) if step > 0 else 0
+    return Stacking(
+        levels=levels,
+        step_m=step,
+        swing_m=HOLD_ENTRY_SWING_M,
+        climb_deg=HOLD_CLIMB_OUT_DEG,
+        max_dive_deg=min(r.uav.profile.max_dive_deg for r in routes),
+        zones=scenario.wind_zones,
+        zone_margin_m=scenario.margins.wind_zone_m,
+    )
 
 
 # How closely an autopilot holds the commanded airspeed over a whole route, as a fraction: ArduPlane

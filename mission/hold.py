@@ -31,13 +31,15 @@ import numpy as np
 from mission.circles import (
     DIRECTIONS,
     Circle,
-    circle_distance_m,
+    annulus_gap_m,
     clearance_problem,
+    ring_gap_m,
     segment_samples_m,
     tangent_circle,
+    zone_problem,
 )
 from mission.timing import turn_radius_m
-from planner.scenario import Profile, Terrain
+from planner.scenario import Profile, ScenarioError, Terrain
 from planner.terrain import terrain_height_m
 
 
@@ -85,9 +87,10 @@ def first_leg_heading(waypoints_m: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
-def _hold(req: HoldRequest, run_in_m: float, direction: str) -> Hold:
+def _hold(req: HoldRequest, run_in_m: float, direction: str, raised_m: float = 0.0) -> Hold:
     gate = np.asarray(req.start_m, dtype=float).copy()
     gate[:2] -= run_in_m * req.heading
+    gate[2] += raised_m
     return Hold(tangent_circle(gate, req.heading, req.radius_m, direction), tuple(float(c) for c in gate), run_in_m)
 
 
@@ -96,8 +99,11 @@ def _hold(req: HoldRequest, run_in_m: float, direction: str) -> Hold:
 # hold circle sized for the fastest phase-lock speed).
 # A quarter or half of it brings a hold nearer its start, where the neighbours' first legs, extended
 # backwards, are still apart (crossing_6uav's converge 2-3 km behind the starts).
-RUN_IN_MULTIPLES = (1, 0.5, 2, 0.25, 3)
+RUN_IN_MULTIPLES = (1, 0.5, 2, 0.25, 3, 4, 6)
 MAX_JOINT_COMBINATIONS = 50_000
+REPAIR_SEED = 29
+REPAIR_STEPS_PER_UAV = 40
+REPAIR_NOISE = 0.3  # how often a repair step takes any of the options with the fewest problems
 
 
 def climb_out_gap_m(start_m: np.ndarray, own: Circle, other: Circle) -> float:
@@ -118,46 +124,124 @@ def climb_out_gap_m(start_m: np.ndarray, own: Circle, other: Circle) -> float:
     return 0.0 if nearest <= r <= farthest else (nearest - r if r < nearest else r - farthest)
 
 
+@dataclass(frozen=True)
+class Stacking:
+    """The room a hold may take besides its side and run-in, and what its footprint includes.
+
+    - `levels`: how many altitude levels above the route start a hold may take (0: S's altitude only);
+      level k is k · `step_m` above it, and its run-in descends to S no steeper than `max_dive_deg` (it
+      is lengthened to k · step_m / tan(max_dive_deg) where the chosen run-in is shorter).
+    - `step_m`: the vertical separation of two levels: two holds at least this far apart in height are
+      separated however they lie horizontally (docs/phases.md: d + margins.separation_m).
+    - `swing_m`: how far outside its circle the entry into a hold swings (the takeoff's climb-out ends
+      where it reaches the hold altitude, then the loiter captures the circle: 480 m with TKOFF_OPTIONS
+      governing the climb's throttle, 700 m at full throttle, ArduPlane SITL); `climb_deg`: the
+      climb-out's angle (the takeoff's 15 deg pitch flies 11 deg: 360 m over 1.8 km, SITL; 90: the
+      climb-out is taken as ending where its line meets the circle, the model before the entry was).
+    - `zones`, `zone_margin_m`: wind-zone spheres every hold circle, entry and run-in must clear.
+    """
+
+    levels: int = 0
+    step_m: float = 150.0
+    swing_m: float = 0.0
+    climb_deg: float = 90.0
+    max_dive_deg: float = 6.0
+    zones: tuple = ()
+    zone_margin_m: float = 0.0
+
+
+def separation_equivalent_m(horizontal_m, vertical_m, need_m: float, step_m: float):
+    """A distance that is >= need_m exactly when two aircraft are separated: horizontally need_m apart,
+    or vertically step_m apart (the 3D distance, or need_m · vertical / step_m, whichever is larger).
+    Works on arrays."""
+    h, v = np.asarray(horizontal_m, dtype=float), np.abs(np.asarray(vertical_m, dtype=float))
+    return np.maximum(np.hypot(h, v), need_m * v / step_m)
+
+
+def _segment_ring_gap_m(a: np.ndarray, b: np.ndarray, centre: np.ndarray, r: float) -> float:
+    """Horizontal distance between the segment a -> b and a ring (0 where the segment crosses it)."""
+    ab = b - a
+    t = 0.0 if not ab.any() else float(np.clip((centre - a) @ ab / (ab @ ab), 0.0, 1.0))
+    nearest = float(np.linalg.norm(a + t * ab - centre))
+    farthest = max(float(np.linalg.norm(a - centre)), float(np.linalg.norm(b - centre)))
+    return 0.0 if nearest <= r <= farthest else (nearest - r if r < nearest else r - farthest)
+
+
+def climb_out_end_m(req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float) -> np.ndarray:
+    """(2,) where the takeoff hands over to the loiter: the climb-out runs straight from the launch site
+    (under S) towards the hold centre (the runway points there, mission.build) until it reaches the hold
+    altitude at `climb_deg`, at least to the circle; a climb-out that ends inside the circle crosses it
+    and is handed over where it leaves it on the far side (README, ArduPlane SITL: "a takeoff that ends
+    inside the circle crosses it radially and swings out by about a turn radius")."""
+    a = np.asarray(req.start_m, dtype=float)[:2]
+    c = np.asarray(hold.circle.centre_m, dtype=float)[:2]
+    r = hold.circle.radius_m
+    run = float(np.linalg.norm(c - a))
+    if run < 1e-9:
+        return a
+    ground = float(terrain_height_m(terrain, a[:1], a[1:2])[0])
+    climb = max(hold.circle.centre_m[2] - ground, 0.0) / math.tan(math.radians(climb_deg))
+    along = max(climb, run - r if run > r else 0.0)
+    if abs(along - run) < r and climb_deg < 90.0:  # ends inside the circle: out through its far side
+        along = run + r
+    return a + (c - a) * (along / run)
+
+
 def place_holds(
     requests: list[HoldRequest],
     run_in_m: float,
     early_separation_m: float,
     terrain: Terrain,
     margin_m: float = 0.0,
+    stacking: Stacking = Stacking(),
 ) -> tuple[list[Hold], list[tuple[list[str], str]]]:
     """Holds in request order and the problems found: (names of the UAVs concerned, sentence).
 
     Two UAVs' start phases must be D + `margin_m` apart (the scenario's margins.separation_m, as for the
     planned routes: ArduPlane flies a hold circle tens of metres wide of the planned one; crossing_6uav's
-    holds 554 m apart as planned came 462 m apart in SITL).
+    holds 554 m apart as planned came 462 m apart in SITL), or, at different levels, `stacking.step_m`
+    apart in height (`separation_equivalent_m`).
 
-    Each UAV may hold on either side of its first leg and with a run-in of 1, 1/2, 2, 1/4 or 3 times
-    `run_in_m` (preferred in that order).
+    Each UAV may hold on either side of its first leg, with a run-in of 1, 1/2, 2, 1/4 or 3 times
+    `run_in_m` (4 and 6 times for crowded launches; preferred in that order), and at one of
+    `stacking.levels` levels above S.
     Two UAVs' start phases are apart by the smallest of their hold circles' distance, the smallest
     distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`), and
-    each one's climb-out from its launch site to its hold against the other's hold (`climb_out_gap_m`).
-    The chosen combination has the fewest holds in the terrain or above the ceiling, then the fewest
-    pairs closer than D, then the run-ins nearest `run_in_m`, then the largest smallest distance: UAV
-    by UAV first; when that leaves a problem, all combinations (up to MAX_JOINT_COMBINATIONS) or else
-    one UAV at a time while that improves."""
-    keys = [(d, m) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
-    options = [{k: _hold(req, run_in_m * k[1], k[0]) for k in keys} for req in requests]
-    pts = [{k: h.circle.samples_m() for k, h in o.items()} for o in options]
+    each one's entry (`_entry_gap_m`: climb-out, swing onto the circle) against the other's hold.
+    The chosen combination has the fewest holds in the terrain, a wind zone or above the ceiling, then
+    the fewest pairs closer than D, then the fewest levels, then the run-ins nearest `run_in_m`, then
+    the largest smallest distance: UAV by UAV first; when that leaves a problem, all combinations at S's
+    altitude (up to MAX_JOINT_COMBINATIONS) or else one UAV at a time while that improves."""
+    st = stacking
+    need = early_separation_m + margin_m
+    step = st.step_m if st.levels else math.inf  # without levels, heights count only in the 3D distance
+    flat = [(d, m, 0) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
+    keys = flat + [(d, m, lv) for lv in range(1, st.levels + 1) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
     n = len(requests)
-    bad = [{k: bool(_clearance(requests[i], options[i][k], pts[i][k], terrain)) for k in keys} for i in range(n)]
-    dist: dict[tuple, float] = {}
-
+    options = [{k: _hold(req, _run_in_for(req, run_in_m, k, st), k[0], k[2] * st.step_m) for k in keys}
+               for req in requests]  # fmt: skip
+    bad = [
+        {k: bool(_clearance(requests[i], options[i][k], options[i][k].circle.samples_m(), terrain, st)) for k in keys}
+        for i in range(n)
+    ]
     tracks = [{k: _final_track_m(requests[i], o[k]) for k in keys} for i, o in enumerate(options)]
+    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg) for k in keys} for i, o in enumerate(options)]
+    dist: dict[tuple, float] = {}
 
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
-            hi, hj = options[i][a].circle, options[j][b].circle
+            hi, hj = options[i][a], options[j][b]
+            dz = hi.circle.centre_m[2] - hj.circle.centre_m[2]
+            ti, tj = tracks[i][a], tracks[j][b]
+            final = separation_equivalent_m(
+                np.linalg.norm(ti[:, :2] - tj[:, :2], axis=1), ti[:, 2] - tj[:, 2], need, step
+            )
             dist[key] = min(
-                circle_distance_m(hi, hj),
-                float(np.min(np.linalg.norm(tracks[i][a] - tracks[j][b], axis=1))),
-                climb_out_gap_m(requests[i].start_m, hi, hj),
-                climb_out_gap_m(requests[j].start_m, hj, hi),
+                float(separation_equivalent_m(ring_gap_m(hi.circle, hj.circle), dz, need, step)),
+                float(np.min(final)),
+                _entry_gap_m(requests[i], hi, ends[i][a], hj, i > j, need, step, st.swing_m),
+                _entry_gap_m(requests[j], hj, ends[j][b], hi, j > i, need, step, st.swing_m),
             )
         return dist[key]
 
@@ -165,42 +249,160 @@ def place_holds(
         pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
         return (
             -sum(bad[i][k] for i, k in enumerate(combo)),
-            -sum(p < early_separation_m + margin_m for p in pairs),
+            -sum(p < need for p in pairs),
+            -sum(k[2] for k in combo),
             -sum(abs(math.log2(k[1])) for k in combo),
             min(pairs, default=math.inf),
         )
 
-    def greedy(order: list[tuple]) -> list[tuple]:
+    def added(prefix: tuple, base: tuple, k: tuple) -> tuple:
+        """score((*prefix, k)) from score(prefix) = base: only the new UAV's pairs are new."""
+        i = len(prefix)
+        pairs = [d(j, i, prefix[j], k) for j in range(i)]
+        return (
+            base[0] - bad[i][k],
+            base[1] - sum(p < need for p in pairs),
+            base[2] - k[2],
+            base[3] - abs(math.log2(k[1])),
+            min(base[4], min(pairs, default=math.inf)),
+        )
+
+    def greedy(order: list[tuple], rank: str = "distance") -> list[tuple]:
+        """UAV by UAV (plan order), each the option that keeps the fewest problems with the ones placed,
+        ties broken by `rank`: "all" (the whole score), "distance" (the largest smallest distance) or
+        "first" (the first in `order`)."""
         out: list[tuple] = []
+        base = score(())
+        cut = {"all": slice(None), "first": slice(0, 2)}.get(rank)
         for _ in range(n):  # max keeps the first of equals: `order` breaks the ties
-            out.append(max(order, key=lambda k: (sc := score((*out, k)))[:2] + sc[3:]))
+            if cut is None:
+                k = max(order, key=lambda k: (sc := added(tuple(out), base, k))[:2] + sc[4:])
+            else:
+                k = max(order, key=lambda k: added(tuple(out), base, k)[cut])
+            base = added(tuple(out), base, k)
+            out.append(k)
         return out
 
-    def descend(combo: list[tuple]) -> list[tuple]:
+    def descend(combo: list[tuple], choices: list[tuple]) -> list[tuple]:
         """One UAV at a time to its best option given the others, while that helps."""
         combo = list(combo)
         for _ in range(8):
             before = score(tuple(combo))
             for i in range(n):
-                combo[i] = max(keys, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1 :])))
+                combo[i] = max(choices, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1 :])))
             if score(tuple(combo)) <= before:
                 break
         return combo
 
-    chosen: list[tuple] = []
-    for i in range(n):  # UAV by UAV first; more only when that leaves a problem
-        chosen.append(max(keys, key=lambda k, i=i: score((*chosen, k))))
+    def repair(combo: list[tuple], choices: list[tuple]) -> list[tuple]:
+        """Min-conflicts local search over every option (levels included): a UAV with a problem, drawn
+        at random (a fixed seed: the same holds every time), takes the option with the fewest problems
+        given the others, then the lowest level, then the run-in nearest run_in_m; among equals one at
+        random. Stops when no UAV has a problem or after REPAIR_STEPS_PER_UAV steps per UAV."""
+        rng = np.random.default_rng(REPAIR_SEED)
+        combo = list(combo)
+
+        def conflicts(i: int, k: tuple) -> int:
+            return bad[i][k] + sum(d(min(i, j), max(i, j), *((k, combo[j]) if i < j else (combo[j], k))) < need
+                                   for j in range(n) if j != i)  # fmt: skip
+
+        for _ in range(REPAIR_STEPS_PER_UAV * n):
+            troubled = [i for i in range(n) if conflicts(i, combo[i])]
+            if not troubled:
+                break
+            i = troubled[int(rng.integers(len(troubled)))]
+            ranked = [(conflicts(i, k), k[2], abs(math.log2(k[1]))) for k in choices]
+            best = min(ranked)
+            ties = [k for k, r in zip(choices, ranked, strict=True) if r[0] == best[0]]
+            noisy = rng.random() < REPAIR_NOISE
+            combo[i] = ties[int(rng.integers(len(ties)))] if noisy else choices[ranked.index(best)]
+        return combo
+
+    chosen = greedy(flat, "all")  # UAV by UAV first; more only when that leaves a problem
     if score(tuple(chosen))[:2] != (0, 0):
-        if len(keys) ** n <= MAX_JOINT_COMBINATIONS:
-            chosen = list(max(itertools.product(keys, repeat=n), key=score))
+        if len(flat) ** n <= MAX_JOINT_COMBINATIONS:
+            chosen = list(max(itertools.product(flat, repeat=n), key=score))
         else:  # too many combinations: start UAV by UAV from three preferences, then improve locally
-            starts = [chosen, greedy(sorted(keys, key=lambda k: k[1])), greedy(sorted(keys, key=lambda k: -k[1]))]
-            chosen = max((descend(c) for c in starts), key=lambda c: score(tuple(c)))
+            starts = [chosen, greedy(sorted(flat, key=lambda k: k[1])), greedy(sorted(flat, key=lambda k: -k[1]))]
+            chosen = max((descend(c, flat) for c in starts), key=lambda c: score(tuple(c)))
+            if score(tuple(chosen))[:2] != (0, 0):  # holds further back before any level
+                repaired = descend(repair(chosen, flat), flat)
+                if score(tuple(repaired)) > score(tuple(chosen)):
+                    chosen = repaired
+    if score(tuple(chosen))[:2] != (0, 0) and st.levels:  # no room at S's altitude: levels (docs/phases.md)
+        # Top level first in launch (plan) order: a UAV launched later then climbs to a lower level and
+        # never through an occupied one.
+        top_down = sorted(keys, key=lambda k: (-k[2], abs(math.log2(k[1]))))
+        starts = [greedy(keys, "all"), greedy(top_down, "first")]
+        stacked = max((descend(repair(c, keys), keys) for c in starts), key=lambda c: score(tuple(c)))
+        if score(tuple(stacked)) > score(tuple(chosen)):
+            chosen = stacked
     holds = [_raised_for_transit(requests[i], options[i][k], terrain) for i, k in enumerate(chosen)]
     for i, h in enumerate(holds):
-        options[i][chosen[i]] = h
-        pts[i][chosen[i]] = h.circle.samples_m()
-    return holds, _problems(requests, options, pts, chosen, early_separation_m, terrain, margin_m)
+        if h is not options[i][chosen[i]]:  # raised: its distances are measured again
+            options[i][chosen[i]] = h
+            tracks[i][chosen[i]] = _final_track_m(requests[i], h)
+            ends[i][chosen[i]] = climb_out_end_m(requests[i], h, terrain, st.climb_deg)
+            dist.clear()
+    problems: list[tuple[list[str], str]] = []
+    for i, req in enumerate(requests):
+        problems.extend(
+            ([req.name], why) for why in _clearance(req, holds[i], holds[i].circle.samples_m(), terrain, st)
+        )
+    needed = (
+        f"cooperation.early_separation_m + margins.separation_m = {early_separation_m:g} + {margin_m:g} m"
+        if margin_m
+        else f"cooperation.early_separation_m = {early_separation_m:g} m"
+    )
+    if st.levels:
+        needed += f" (or {st.step_m:g} m in height)"
+    for i in range(n):
+        for j in range(i + 1, n):
+            gap = d(i, j, chosen[i], chosen[j])
+            if gap < need:
+                a, b = requests[i].name, requests[j].name
+                problems.append(([a, b], f"hold circles and run-ins of {a} and {b} (their entries included) come "
+                                 f"{gap:.0f} m close, less than {needed}"))  # fmt: skip
+    return holds, problems
+
+
+def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
+    """The run-in of an option: the multiple of run_in_m, lengthened so that a raised level descends to S no
+    steeper than max_dive_deg."""
+    return max(run_in_m * key[1], key[2] * st.step_m / math.tan(math.radians(st.max_dive_deg)))
+
+
+def _entry_gap_m(
+    req: HoldRequest,
+    own: Hold,
+    end_m: np.ndarray,
+    other: Hold,
+    later: bool,
+    need_m: float,
+    step_m: float,
+    swing_m: float,
+) -> float:
+    """How far a UAV's entry into its hold stays from another UAV's hold (as `separation_equivalent_m`).
+    The entry: the climb-out from the launch site to `end_m` (`climb_out_end_m`), then the swing onto the
+    circle, a disk of radius `swing_m` round `end_m`. It counts only against a UAV
+    launched before this one (`later`; the ground station launches in plan order, each when the one
+    before is established on its hold): at about the same level (less than step_m apart) all of it, at a
+    lower level the climb-out alone, which crosses it; a hold step_m or more above the own is never reached."""
+    if not later:  # the other UAV launches after this one is established: its hold is empty at this entry
+        return math.inf
+    dz = other.circle.centre_m[2] - own.circle.centre_m[2]
+    s = np.asarray(req.start_m, dtype=float)[:2]
+    oc = np.asarray(other.circle.centre_m, dtype=float)[:2]
+    r = other.circle.radius_m
+    climb = _segment_ring_gap_m(s, end_m, oc, r)
+    if abs(dz) < step_m:
+        gaps = [climb]
+        if swing_m > 0.0:  # the loiter captures the circle within about a turn: a disk round the hand-over
+            gaps.append(annulus_gap_m(float(np.linalg.norm(end_m - oc)), 0.0, swing_m, r))
+        return float(separation_equivalent_m(min(gaps), dz, need_m, step_m))
+    if dz < 0 and later:
+        return climb
+    return math.inf
 
 
 CLIMB_OUT_CORRIDOR_M = 2000.0
@@ -226,16 +428,28 @@ def _raised_for_transit(req: HoldRequest, hold: Hold, terrain: Terrain) -> Hold:
     disk = np.hypot(gx, gy) <= CLIMB_OUT_CORRIDOR_M
     corridor = (line[:, None, :2] + np.column_stack([gx[disk], gy[disk]])[None, :, :]).reshape(-1, 2)
     way = np.vstack([corridor, c.samples_m()[:, :2], segment_samples_m(np.array(hold.gate_m), req.start_m)[:, :2]])
-    need = (
-        float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1])))
-        + req.profile.min_clearance_m
-        + HOLD_ALTITUDE_MARGIN_M
-    )
+    try:
+        ground = float(np.max(terrain_height_m(terrain, way[:, 0], way[:, 1])))
+    except ScenarioError:  # the corridor reaches beyond the DEM's window: where there is data
+        ground = float(np.max(terrain_height_m(terrain, *_within(terrain, way).T)))
+    need = ground + req.profile.min_clearance_m + HOLD_ALTITUDE_MARGIN_M
     if need <= c.centre_m[2]:
         return hold
     z = float(math.ceil(need))
     circle = Circle((c.centre_m[0], c.centre_m[1], z), c.radius_m, c.direction)
     return Hold(circle, (hold.gate_m[0], hold.gate_m[1], z), hold.run_in_m)
+
+
+def _within(terrain: Terrain, xy: np.ndarray) -> np.ndarray:
+    """The points of xy (n, 2) where the terrain has data (each looked up alone: a DEM raises outside)."""
+    keep = []
+    for p in xy:
+        try:
+            terrain_height_m(terrain, p[:1], p[1:2])
+            keep.append(p)
+        except ScenarioError:
+            pass
+    return np.array(keep).reshape(-1, 2)
 
 
 # The last FINAL_S seconds before the route start are flown at the first leg's speed (flightsim.groundstation.release
@@ -260,50 +474,43 @@ def _final_track_m(req: HoldRequest, hold: Hold, step_s: float = 1.0) -> np.ndar
     b = g_bearing - sign * (back_m[~on_run] - hold.run_in_m) / c.radius_m
     out[~on_run, 0] = c.centre_m[0] + c.radius_m * np.sin(b)
     out[~on_run, 1] = c.centre_m[1] + c.radius_m * np.cos(b)
-    out[:, 2] = s[2]
+    out[~on_run, 2] = c.centre_m[2]  # on the circle at the hold's altitude, then down (or up) the run-in to S
+    out[on_run, 2] = s[2] + (hold.gate_m[2] - s[2]) * back_m[on_run] / max(hold.run_in_m, 1e-9)
     return out
 
 
-def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain) -> list[str]:
+def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain, st: Stacking = Stacking()) -> list[str]:
+    try:
+        return _clearance_within(req, hold, pts, terrain, st)
+    except ScenarioError as err:  # a hold far back, beyond the DEM's window: not an option
+        return [f"{req.name}: hold circle: outside the terrain data ({err})"]
+
+
+def _clearance_within(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain, st: Stacking) -> list[str]:
     out = []
-    why = clearance_problem(pts, terrain, req.profile)
+    why = zone_problem(hold.circle, st.zones, st.zone_margin_m, st.swing_m) or clearance_problem(
+        pts, terrain, req.profile
+    )
     if why:
-        out.append(f"{req.name}: hold circle: {why}")
-    why = clearance_problem(segment_samples_m(np.array(hold.gate_m), req.start_m), terrain, req.profile)
+        out.append(f"{req.name}: hold circle{' and its entry' if st.swing_m else ''}: {why}")
+    run_in = segment_samples_m(np.array(hold.gate_m), req.start_m)
+    why = _segment_zone_problem(np.array(hold.gate_m), req.start_m, st) or clearance_problem(
+        run_in, terrain, req.profile
+    )
     if why:
         out.append(f"{req.name}: run-in from the gate to the route start: {why}")
     return out
 
 
-def _problems(
-    requests: list[HoldRequest],
-    options: list[dict[tuple, Hold]],
-    pts: list[dict[tuple, np.ndarray]],
-    sides: list[tuple],
-    early_separation_m: float,
-    terrain: Terrain,
-    margin_m: float = 0.0,
-) -> list[tuple[list[str], str]]:
-    problems: list[tuple[list[str], str]] = []
-    need = early_separation_m + margin_m
-    needed = (
-        f"cooperation.early_separation_m + margins.separation_m = {early_separation_m:g} + {margin_m:g} m"
-        if margin_m
-        else f"cooperation.early_separation_m = {early_separation_m:g} m"
-    )
-    for i, req in enumerate(requests):
-        problems.extend(([req.name], why) for why in _clearance(req, options[i][sides[i]], pts[i][sides[i]], terrain))
-    for i in range(len(requests)):
-        for j in range(i + 1, len(requests)):
-            a_, b_ = options[i][sides[i]], options[j][sides[j]]
-            dist = min(
-                circle_distance_m(a_.circle, b_.circle),
-                float(
-                    np.min(np.linalg.norm(_final_track_m(requests[i], a_) - _final_track_m(requests[j], b_), axis=1))
-                ),
-            )
-            if dist < need:
-                a, b = requests[i].name, requests[j].name
-                problems.append(([a, b], f"hold circles and run-ins of {a} and {b} come {dist:.0f} m close, less than "
-                                 f"{needed}"))  # fmt: skip
-    return problems
+def _segment_zone_problem(a: np.ndarray, b: np.ndarray, st: Stacking) -> str:
+    """'' if the straight segment a -> b (3D) keeps every wind zone's sphere plus its margin away."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ab = b - a
+    for k, zone in enumerate(st.zones):
+        c = zone.centre_m
+        t = 0.0 if not ab.any() else float(np.clip((c - a) @ ab / (ab @ ab), 0.0, 1.0))
+        gap = float(np.linalg.norm(a + t * ab - c))
+        if gap < zone.radius_m + st.zone_margin_m:
+            return (f"it passes {gap:.0f} m from the centre of wind zone {k} (radius {zone.radius_m:g} m + "
+                    f"margins.wind_zone_m {st.zone_margin_m:g} m)")  # fmt: skip
+    return ""

@@ -123,11 +123,12 @@ def test_the_converging_pair_takes_the_opposite_levels() -> None:
     assert sorted(c.centre_m[2] for c in chosen) == [650.0, 800.0, 950.0]  # the same three levels
     assert (chosen[0].direction, chosen[2].direction) == ("cw", "ccw")  # each turns away from the other
     # The choice ranks by the arrival skew every pair tolerates (d kept in the first minute): in UAV
-    # order UAV2 and UAV3 keep d only within 0.5 s; chosen, every pair within 1.5 s, and the pair that
-    # converges in the model (UAV1, UAV2) takes the opposite levels.
+    # order (each side chosen by how little its ring crosses the placed ones) one pair does not keep d even
+    # at simultaneous arrivals; chosen, every pair within 1.5 s, and the pair that converges in the model
+    # (UAV1, UAV2) takes the opposite levels.
     from mission.end_loiter import skew_tolerance_s
 
-    assert min(t for *_, t, _ in skew_tolerance_s(reqs, in_order, speeds, 100.0)) == 0.5
+    assert min(t for *_, t, _ in skew_tolerance_s(reqs, in_order, speeds, 100.0)) == -1.0
     assert min(t for *_, t, _ in skew_tolerance_s(reqs, chosen, speeds, 100.0)) == 1.5
     assert {chosen[0].centre_m[2], chosen[1].centre_m[2]} == {650.0, 950.0}
 

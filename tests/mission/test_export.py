@@ -236,9 +236,13 @@ def test_start_time_in_the_past_or_without_zone_is_refused(tmp_path) -> None:
     _refused(folder, "is not an ISO-8601 time", start_time_utc="tomorrow")
 
 
-def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
+def test_hold_circles_too_close_are_stacked_or_refused_or_warned(tmp_path, monkeypatch) -> None:
     # UAV2 started 900 m from UAV1 and run-ins of 300-900 m: whichever sides and run-ins, their holds
-    # come closer than D = 500 m (+ the 50 m margin).
+    # come closer than D = 500 m (+ the 50 m margin) at the starts' altitude, so one is stacked a level
+    # (d + margin = 150 m) above the other or held further back (4 or 6 run-ins).
+    import mission.export
+    import mission.hold
+
     toml = tmp_path / "close.toml"
     toml.write_text(
         PAPER_TOML.read_text().replace("start_m = [0.0, 2000.0, 300.0]", "start_m = [0.0, 900.0, 300.0]")
@@ -246,10 +250,18 @@ def test_hold_circles_too_close_are_refused_or_warned(tmp_path) -> None:
     )
     scenario = load_scenario(toml)
     folder = write_plan_dir(tmp_path / "run", toml, dogleg_paths(scenario), scenario=scenario)
+    export_missions(folder)
+    h1, h2 = (read_schedule(folder / f"UAV{k}.schedule.json")["start"] for k in (1, 2))
+    dz = abs(h1["hold_centre_m"][2] - h2["hold_centre_m"][2])
+    assert dz >= 150.0 - 1e-6 or max(h1["run_in_m"], h2["run_in_m"]) > 900.0
+    # Without levels and with only the run-ins of 1/4 to 3: refused (or written with warnings).
+    monkeypatch.setattr(mission.export, "MAX_HOLD_LEVELS", 0)
+    monkeypatch.setattr(mission.hold, "RUN_IN_MULTIPLES", (1, 0.5, 2, 0.25, 3))
+    folder = write_plan_dir(tmp_path / "run2", toml, dogleg_paths(scenario), scenario=scenario)
     msg = _refused(
         folder,
-        r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 come "
-        r"\d+ m close",
+        r"scenario\.toml: mission\.run_in_m: hold circles and run-ins of UAV1 and UAV2 \(their entries "
+        r"included\) come \d+ m close",
     )
     assert "early_separation_m + margins.separation_m = 500 + 50 m" in msg and "--allow-infeasible" in msg
     export_missions(folder, allow_infeasible=True)
@@ -500,7 +512,11 @@ def test_no_climb_out_comes_within_d_of_another_uavs_hold(tmp_path, toml) -> Non
             np.array(u.start_m),
             Circle(tuple(st["hold_centre_m"]), st["hold_radius_m"], st["hold_direction"]),
         )
+    step_m = scenario.cooperation.late_separation_m + scenario.margins.separation_m
+    names = list(starts)
     for a, (s_a, hold_a) in starts.items():
         for b, (_, hold_b) in starts.items():
-            if a != b:
+            # b's hold is occupied at a's climb-out when b launched first (plan order), and reached
+            # unless it is a level (step_m) or more above a's
+            if names.index(b) < names.index(a) and hold_b.centre_m[2] < hold_a.centre_m[2] + step_m:
                 assert _climb_out_vs_ring_m(s_a, hold_a, hold_b) >= d_m - 3.0, (a, b)
