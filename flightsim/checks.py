@@ -11,6 +11,12 @@ Pass thresholds come from `scenario.flight` (spread, clearance, time in a wind z
 `scenario.cooperation` (D, d). Every violated threshold and every in-flight failure becomes one
 readable sentence in `failures`, and its cause (one of CAUSES) the same place in `failure_causes`.
 
+Every failure names the phase of the flight it happened in (`phase_of`: takeoff, hold, run-in,
+route, end loiter, from the mission item flown and the arrival). Before the phase switch two UAVs
+that are both still in their start phases (takeoff, hold, run-in) are also separated when they are
+at least `hold_level_step_m` apart in height: the hold levels the missions stack
+(mission.hold.Stacking, docs/phases.md: d + margins.separation_m).
+
 Arrival error: with the UAVs' own planned arrivals (`planned_by_uav`, their schedules'
 `arrival_time_s`), each UAV's arrival error is its flown arrival minus its planned one, and
 |error| <= `flight.max_arrival_error_s` is a check. Arriving together (the spread) is not enough: a
@@ -27,7 +33,40 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightsim.simulate import Trace
+from mission.build import HOLD_SEQ, ROUTE_START_SEQ
 from planner.scenario import Scenario
+
+PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
+START_PHASES = (0, 1, 2)  # takeoff, hold, run-in: indexes into PHASES
+
+
+def phase_of(trace: Trace) -> np.ndarray:
+    """(k,) index into PHASES of every sample: the mission item flown (MISSION_CURRENT) before the hold
+    is the takeoff's, the hold's is the hold, the release item's and S's the run-in, the route's the
+    route; from the arrival on, the end loiter. A flight that never flies the hold item (a bare route)
+    is route until its arrival."""
+    seq = np.asarray(trace.wp_seq)
+    out = np.full(seq.shape, 3, dtype=np.int8)
+    # A flight of cmpio's mission layout: released from its hold (JSBSim starts on it), or climbing out
+    # of a takeoff into the hold item (SITL). A bare route (tests, replays) has no start phases.
+    if trace.released_s is not None or (seq.size and seq[0] < HOLD_SEQ and (seq == HOLD_SEQ).any()):
+        out[seq < HOLD_SEQ] = 0
+        out[seq == HOLD_SEQ] = 1
+        out[(seq > HOLD_SEQ) & (seq <= ROUTE_START_SEQ)] = 2
+    if trace.arrival_time_s is not None:
+        out[trace.t_s >= trace.arrival_time_s] = 4
+    return out
+
+
+def hold_level_step_m(scenario: Scenario) -> float:
+    """The vertical separation of stacked holds (mission.export.hold_stacking)."""
+    return scenario.cooperation.late_separation_m + scenario.margins.separation_m
+
+
+def _phases_text(phases: np.ndarray, dt_s: float) -> str:
+    """'hold 12.0 s, end loiter 3.0 s' for the samples given (indexes into PHASES)."""
+    counts = np.bincount(phases.astype(int), minlength=len(PHASES))
+    return ", ".join(f"{PHASES[k]} {c * dt_s:.1f} s" for k, c in enumerate(counts) if c)
 
 
 @dataclass(frozen=True)
@@ -115,10 +154,13 @@ def check_flight(
 
     planned_by_uav = planned_by_uav or {}
     uavs = []
+    phases = {tr.name: phase_of(tr) for tr in traces}
     for tr in traces:
         dt = float(np.median(np.diff(tr.t_s))) if tr.t_s.size > 1 else 0.0
-        clearance = (tr.xyz_m[:, 2] - tr.terrain_m)[tr.t_s >= tr.airborne_from_s]
+        airborne = tr.t_s >= tr.airborne_from_s
+        clearance = (tr.xyz_m[:, 2] - tr.terrain_m)[airborne]
         min_clear = float(clearance.min()) if clearance.size else math.nan
+        clear_phase = PHASES[int(phases[tr.name][airborne][int(np.argmin(clearance))])] if clearance.size else ""
         t_zone = (
             tuple(float(v) for v in tr.inside.sum(axis=0) * dt)
             if tr.inside.size
@@ -147,12 +189,15 @@ def check_flight(
         if math.isfinite(min_clear) and min_clear < fl.min_clearance_m:
             fail(
                 "clearance",
-                f"{tr.name}: terrain clearance {min_clear:.1f} m is below the required {fl.min_clearance_m:g} m",
+                f"{tr.name}: terrain clearance {min_clear:.1f} m ({clear_phase}) is below the required "
+                f"{fl.min_clearance_m:g} m",
             )
         for k, t in enumerate(t_zone):
             if t > fl.max_time_in_wind_zone_s:
+                where = _phases_text(phases[tr.name][tr.inside[:, k]], dt)
                 fail(
-                    "wind zone", f"{tr.name}: {t:.1f} s inside wind zone {k} (allowed {fl.max_time_in_wind_zone_s:g} s)"
+                    "wind zone",
+                    f"{tr.name}: {t:.1f} s inside wind zone {k} ({where}; allowed {fl.max_time_in_wind_zone_s:g} s)",
                 )
         if error is not None and abs(error) > fl.max_arrival_error_s:
             fail(
@@ -178,28 +223,39 @@ def check_flight(
         source = "last arrival"
     t_switch = coop.early_phase_fraction * t_ref
 
+    step_m = hold_level_step_m(scenario)
     pairs = []
     for ta, tb in itertools.combinations(traces, 2):
         ia, ib = _common_samples(ta.t_s, tb.t_s)
         d = np.linalg.norm(ta.xyz_m[ia] - tb.xyz_m[ib], axis=1)
+        pa, pb = phases[ta.name][ia], phases[tb.name][ib]
         t_pair = ta.t_s[ia]
         early = t_pair < t_switch
         min_e = float(d[early].min()) if early.any() else None
         min_l = float(d[~early].min()) if (~early).any() else None
         pairs.append(PairResult(ta.name, tb.name, min_e, min_l))
-        if min_e is not None and min_e < coop.early_separation_m:
-            k = int(np.argmin(np.where(early, d, np.inf)))
+        # stacked holds: both in their start phases and a level apart in height are separated too
+        stacked = np.isin(pa, START_PHASES) & np.isin(pb, START_PHASES)
+        stacked &= np.abs(ta.xyz_m[ia, 2] - tb.xyz_m[ib, 2]) >= step_m
+        short_e = early & (d < coop.early_separation_m) & ~stacked
+        if short_e.any():
+            k = int(np.argmin(np.where(short_e, d, np.inf)))
             fail(
                 "separation",
-                f"{ta.name} and {tb.name} came within {min_e:.0f} m at t = {t_pair[k]:.1f} s, "
-                f"closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)",
+                f"{ta.name} ({PHASES[pa[k]]}) and {tb.name} ({PHASES[pb[k]]}) came within {d[k]:.0f} m at "
+                f"t = {t_pair[k]:.1f} s, closer than D = {coop.early_separation_m:g} m (before {t_switch:.0f} s)"
+                + (
+                    f" and less than {step_m:g} m apart in height"
+                    if pa[k] in START_PHASES and pb[k] in START_PHASES
+                    else ""
+                ),
             )
         if min_l is not None and min_l < coop.late_separation_m:
             k = int(np.argmin(np.where(~early, d, np.inf)))
             fail(
                 "separation",
-                f"{ta.name} and {tb.name} came within {min_l:.0f} m at t = {t_pair[k]:.1f} s, "
-                f"closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)",
+                f"{ta.name} ({PHASES[pa[k]]}) and {tb.name} ({PHASES[pb[k]]}) came within {min_l:.0f} m at "
+                f"t = {t_pair[k]:.1f} s, closer than d = {coop.late_separation_m:g} m (after {t_switch:.0f} s)",
             )
     return FlightResult(tuple(uavs), tuple(pairs), spread, t_switch, t_ref, source, tuple(failures), tuple(causes))
 

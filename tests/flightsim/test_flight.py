@@ -102,7 +102,7 @@ def test_crosswind_sphere_makes_the_aircraft_crab_and_hold_the_track():
     assert np.all(np.abs(t_wind.wind_mps[core, 1] - 10.0) < 1e-9)
     # The incursion is reported (the default threshold allows no time inside a wind zone).
     assert res.uavs[0].time_in_wind_zones_s[0] > 90.0
-    assert any("inside wind zone 0" in f for f in res.failures)
+    assert any("inside wind zone 0 (route " in f for f in res.failures)
 
 
 def test_head_on_uavs_are_a_separation_failure():
@@ -114,7 +114,7 @@ def test_head_on_uavs_are_a_separation_failure():
     )
     pair = res.pairs[0]
     assert pair.min_early_m < 100.0
-    assert any("A and B came within" in f for f in res.failures)
+    assert any("A (route) and B (route) came within" in f for f in res.failures), res.failures
 
 
 def test_tlog_reads_back_with_pymavlink(tmp_path):
