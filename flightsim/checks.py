@@ -14,8 +14,9 @@ readable sentence in `failures`, and its cause (one of CAUSES) the same place in
 Every failure names the phase of the flight it happened in (`phase_of`: takeoff, hold, run-in,
 route, end loiter, from the mission item flown and the arrival). Before the phase switch two UAVs
 that are both still in their start phases (takeoff, hold, run-in) are also separated when they are
-at least `hold_level_step_m` apart in height: the hold levels the missions stack
-(mission.hold.Stacking, docs/phases.md: d + margins.separation_m).
+at least `stacked_minimum_m` (d) apart in height: the missions stack holds d + margins.separation_m
+apart (mission.hold.Stacking, docs/phases.md), as they place them D + margins.separation_m apart
+horizontally and the check asks for D.
 
 Arrival error: with the UAVs' own planned arrivals (`planned_by_uav`, their schedules'
 `arrival_time_s`), each UAV's arrival error is its flown arrival minus its planned one, and
@@ -58,9 +59,9 @@ def phase_of(trace: Trace) -> np.ndarray:
     return out
 
 
-def hold_level_step_m(scenario: Scenario) -> float:
-    """The vertical separation of stacked holds (mission.export.hold_stacking)."""
-    return scenario.cooperation.late_separation_m + scenario.margins.separation_m
+def stacked_minimum_m(scenario: Scenario) -> float:
+    """The least height between two stacked holds in flight: d (planned d + margins.separation_m)."""
+    return scenario.cooperation.late_separation_m
 
 
 def _phases_text(phases: np.ndarray, dt_s: float) -> str:
@@ -223,7 +224,7 @@ def check_flight(
         source = "last arrival"
     t_switch = coop.early_phase_fraction * t_ref
 
-    step_m = hold_level_step_m(scenario)
+    step_m = stacked_minimum_m(scenario)
     pairs = []
     for ta, tb in itertools.combinations(traces, 2):
         ia, ib = _common_samples(ta.t_s, tb.t_s)

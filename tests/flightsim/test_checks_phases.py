@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flightsim.checks import PHASES, check_flight, hold_level_step_m, phase_of
+from flightsim.checks import PHASES, check_flight, phase_of, stacked_minimum_m
 from flightsim.simulate import Trace
 from mission.build import HOLD_SEQ, RELEASE_SEQ, ROUTE_START_SEQ
 from tests.flightsim.helpers import flat_scenario
@@ -38,7 +38,8 @@ def test_phase_of_names_every_part_of_the_flight() -> None:
 
 def test_stacked_holds_a_level_apart_pass_and_a_closer_pair_fails_naming_its_phases() -> None:
     s = flat_scenario(max_arrival_spread_s=100.0)
-    step = hold_level_step_m(s)
+    step = stacked_minimum_m(s)
+    assert step == s.cooperation.late_separation_m
     n = 100
     a = np.column_stack([np.arange(n) * 50.0, np.zeros(n), np.full(n, 500.0)])
     b = a.copy()
@@ -52,8 +53,8 @@ def test_stacked_holds_a_level_apart_pass_and_a_closer_pair_fails_naming_its_pha
     (sentence,) = res.failures
     assert sentence.startswith("A (takeoff) and B (takeoff) came within") or "(hold)" in sentence
     assert f"less than {step:g} m apart in height" in sentence
-    # On the route, height alone does not separate: a pair 150 m apart vertically there fails D.
+    # On the route, height alone does not separate: a pair d apart vertically there fails D.
     b = a.copy()
     b[:, 2] += step
     res = check_flight([_trace("A", a, _seq(n), 99.0), _trace("B", b, _seq(n), 99.0)], s, 1000.0)
-    assert any("(route)" in f and "came within 150 m" in f for f in res.failures), res.failures
+    assert any("(route)" in f and f"came within {step:.0f} m" in f for f in res.failures), res.failures
