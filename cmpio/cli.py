@@ -149,8 +149,25 @@ def record_replay(out: Path, written) -> None:
     _record(out, "replay", written, [*PLAN_FILES, "flight.json", "convergence.json", "monte_carlo_tracks.parquet"])
 
 
-def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool, force: bool = False) -> dict:
-    """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
+# Mission files the planning stage built for a folder (`do_plan`), written by `do_missions` in the same process
+# when asked for with the same options: {out: ((alt_frame, firmware, start_time), files)}.
+_STAGED: dict[Path, tuple[tuple, list]] = {}
+
+
+def do_plan(
+    scenario_path: Path,
+    out: Path,
+    seed: int,
+    algorithm: str,
+    independent: bool,
+    force: bool = False,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    start_time: str | None = None,
+) -> dict:
+    """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content.
+    Its last stage builds every mission file (with alt_frame, firmware, start_time) as `cmpio mission`
+    would: a plan whose missions cannot be written is infeasible, with the reason."""
     from planner.dem import scenario_folder_files
     from planner.plan import plan_scenario
     from planner.resources import check_plan_resources
@@ -173,13 +190,22 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     # The last stage of planning: the start and end phases (holds, run-ins, end loiters) and every mission
     # file are built as `cmpio mission` builds them; a plan whose missions cannot be written is infeasible.
     t1 = time.perf_counter()
+    _STAGED.pop(out.resolve(), None)
     if plan["feasible"]:
+        import gc
+
         from mission.export import mission_problem
 
-        problem = mission_problem(json.loads(json_bytes(plan)), out / "plan.json", scenario, out / "scenario.toml")
+        as_read = json.loads(json_bytes(plan))  # the plan as `cmpio mission` reads it back
+        gc.collect()
+        gc.freeze()  # the planner's objects stay: the stage's many small ones are collected without them
+        problem, files = mission_problem(as_read, out / "plan.json", scenario, out / "scenario.toml", alt_frame,
+                                         firmware, start_time)  # fmt: skip
         if problem:
             plan["feasible"] = False
             plan["reasons"] = [*plan["reasons"], f"missions: {problem}"]
+        else:
+            _STAGED[out.resolve()] = ((alt_frame, firmware, start_time), files)
     timing = {
         "planning_wall_s": round(wall, 3),
         "evaluations_per_s": round(result.evaluations / wall, 1),
@@ -221,9 +247,22 @@ def do_missions(
     from mission.export import export_missions
     from mission.reader import read_schedule
 
-    files = export_missions(
-        plan_dir, alt_frame=alt_frame, firmware=firmware, allow_infeasible=allow_infeasible, start_time_utc=start_time
-    )
+    staged = _STAGED.pop(Path(plan_dir).resolve(), None)
+    if staged is not None and staged[0] == (alt_frame, firmware, start_time):  # built by this run's planning
+        try:
+            files = write_many_atomic(staged[1])
+        except OSError as err:
+            raise MissionError(
+                f"{err.filename or plan_dir}: cannot write ({err.strerror}); no mission file was written"
+            ) from None
+    else:
+        files = export_missions(
+            plan_dir,
+            alt_frame=alt_frame,
+            firmware=firmware,
+            allow_infeasible=allow_infeasible,
+            start_time_utc=start_time,
+        )
     _record(plan_dir, "mission", files, PLAN_FILES)
     schedules = [read_schedule(f) for f in files if f.name.endswith(".schedule.json")]
     names = {sched["name"] for sched in schedules}
@@ -352,7 +391,7 @@ def plan(
     scenario, out, seed, algorithm, independent, allow_infeasible, alt_frame, firmware, start_time, force, convergence
 ) -> None:
     """Plan SCENARIO into OUT/plan.json and, when feasible, write the mission files."""
-    p = do_plan(scenario, out, seed, algorithm, independent, force)
+    p = do_plan(scenario, out, seed, algorithm, independent, force, alt_frame, firmware, start_time)
     _print_plan(p, out)
     if convergence:
         click.echo(f"  convergence: {write_convergence(scenario, out, seed)}")
@@ -559,7 +598,8 @@ def run(
 
     load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
     click.echo(f"[1/5] planning {scenario} ...")
-    p = do_plan(scenario, out, seed, algorithm, independent=independent, force=force)
+    p = do_plan(scenario, out, seed, algorithm, independent=independent, force=force, alt_frame=alt_frame,
+                firmware=firmware)  # fmt: skip
     _print_plan(p, out)
     if not p["feasible"]:
         click.echo("stopping: the plan is infeasible (see the reasons above); no missions written")

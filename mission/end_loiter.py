@@ -98,6 +98,9 @@ class Keepout:
     margin_m: float = 0.0
 
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain) -> str:
+        if circle.centre_m[2] > profile.ceiling_m + 1e-6:  # the cheap checks first: most levels fail here
+            top, ceiling = circle.centre_m[2], profile.ceiling_m
+            return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({ceiling:g} m)"
         why = zone_problem(circle, self.zones, self.margin_m)
         return why or clearance_problem(circle.samples_m(), terrain, profile)
 
@@ -333,7 +336,9 @@ def place_end_loiters(
 
     Candidates per UAV, first that is clear wins: "stacked": each free level, on the side farther from the
     circles already placed, then the other side; when a wind zone (or a hill) blocks both sides at every
-    level, the circle is pushed out sideways in SPREAD_STEP_M steps, nearest first, as in "spread".
+    level, the circle is pushed out sideways in SPREAD_STEP_M steps, nearest first, as in "spread"; when
+    every level is taken (more UAVs than levels under the ceiling), pushed out until d + margin from the
+    circles less than that apart in height.
     "spread": the target altitude, pushed out until d + margin from every circle already placed."""
     sep = late_separation_m + SEPARATION_MARGIN_M
     circles: list[Circle] = []
@@ -347,7 +352,9 @@ def place_end_loiters(
                 t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
                 for level, dz in levels:
                     c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
-                    if far_from_placed and not all(ring_gap_m(c, o) >= sep for o in circles):
+                    if far_from_placed and not all(
+                        ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in circles
+                    ):
                         continue
                     if not keepout.problem(c, req.profile, terrain):
                         return level, c
@@ -357,19 +364,30 @@ def place_end_loiters(
         sides = _sides(req, circles)
         chosen = None
         if mode == "stacked":
-            free = [(lv, dz) for lv, dz in enumerate(offsets) if lv not in taken and (stack_m > 0.0 or lv == 0)]
             level = None
+            zoned: list[tuple[int, float]] = []  # levels a wind zone blocks (pushing out may clear them)
+            clear: list[tuple[int, float]] = []  # levels clear of all but the other circles
             for base in sides:  # the farther side at any free level first (as before wind zones were cleared)
-                for lv, dz in free:
+                for lv, dz in enumerate(offsets):
+                    if stack_m == 0.0 and lv > 0:
+                        break
                     c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
                                base.direction)  # fmt: skip
-                    if not keepout.problem(c, req.profile, terrain):
+                    why = keepout.problem(c, req.profile, terrain)
+                    if not why and lv not in taken:
                         chosen, level = c, lv
                         break
+                    if base is sides[0]:
+                        if not why:
+                            clear.append((lv, dz))
+                        elif zone_problem(c, keepout.zones, keepout.margin_m):
+                            zoned.append((lv, dz))
                 if chosen is not None:
                     break
-            if chosen is None:  # pushed out sideways, at the lowest free levels
-                level, chosen = pushed(req, free[:8], False, 1)
+            if chosen is None:  # pushed out sideways, at the lowest free levels a wind zone blocks
+                level, chosen = pushed(req, [lz for lz in zoned if lz[0] not in taken][:8], False, 1)
+            if chosen is None and stack_m > 0.0:  # every level taken (more UAVs than levels): apart from the
+                level, chosen = pushed(req, sorted(clear + zoned)[:8], True, 0)  # circles near it in height
             if chosen is not None:
                 taken.add(level)
         else:

@@ -12,6 +12,7 @@ problem is a `MissionError` with one line naming the file, the key and the allow
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -52,7 +53,7 @@ from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, so
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
-from planner.atomic import write_many_atomic
+from planner.atomic import json_bytes, write_many_atomic
 from planner.geodesy import geodetic_to_local, true_to_local_en
 from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
@@ -109,16 +110,26 @@ def export_missions(
         raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
 
 
-def mission_problem(plan: dict, plan_path: Path, scenario: Scenario, scenario_path: Path) -> str | None:
-    """Why the missions of a feasible `plan` (plan.json's content) cannot be written, or None: the
-    planner's last stage (`cmpio plan`), so that a plan is reported feasible only when `cmpio mission`
-    writes its files. It builds and checks every file exactly as `export_missions` does (relative
-    altitudes, ArduPilot, no start time), in memory."""
+def mission_problem(
+    plan: dict,
+    plan_path: Path,
+    scenario: Scenario,
+    scenario_path: Path,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    start_time_utc: str | None = None,
+) -> tuple[str | None, list[tuple[Path, bytes]]]:
+    """(why the missions of a feasible `plan`, plan.json's content, cannot be written, or None; and the
+    files, built, validated and read back, ready to write): the planner's last stage (`cmpio plan`), so
+    that a plan is reported feasible only when `cmpio mission` writes its files. It builds and checks every
+    file exactly as `export_missions` does, in memory, with the digest of `plan` as plan.json will hold it."""
     try:
-        mission_files(plan, plan_path, scenario, scenario_path, "0" * 64)
+        start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
+        digest = hashlib.sha256(json_bytes(plan)).hexdigest()
+        return None, mission_files(plan, plan_path, scenario, scenario_path, digest, alt_frame, firmware, False,
+                                   start_utc)  # fmt: skip
     except MissionError as err:
-        return str(err)
-    return None
+        return str(err), []
 
 
 def mission_files(

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,8 +102,11 @@ def _hold(req: HoldRequest, run_in_m: float, direction: str, raised_m: float = 0
 # backwards, are still apart (crossing_6uav's converge 2-3 km behind the starts).
 RUN_IN_MULTIPLES = (1, 0.5, 2, 0.25, 3, 4, 6)
 MAX_JOINT_COMBINATIONS = 50_000
+# Up to this many UAVs every pair's distance is computed exactly (it breaks ties between placements);
+# beyond, a pair whose footprints' bounding disks are D + margin apart counts as that far apart.
+EXACT_UAVS = 8
 REPAIR_SEED = 29
-REPAIR_STEPS_PER_UAV = 40
+REPAIR_STEPS_PER_UAV = 12
 REPAIR_NOISE = 0.3  # how often a repair step takes any of the options with the fewest problems
 
 
@@ -160,10 +164,12 @@ def separation_equivalent_m(horizontal_m, vertical_m, need_m: float, step_m: flo
 
 def _segment_ring_gap_m(a: np.ndarray, b: np.ndarray, centre: np.ndarray, r: float) -> float:
     """Horizontal distance between the segment a -> b and a ring (0 where the segment crosses it)."""
-    ab = b - a
-    t = 0.0 if not ab.any() else float(np.clip((centre - a) @ ab / (ab @ ab), 0.0, 1.0))
-    nearest = float(np.linalg.norm(a + t * ab - centre))
-    farthest = max(float(np.linalg.norm(a - centre)), float(np.linalg.norm(b - centre)))
+    ax, ay, bx, by, cx, cy = float(a[0]), float(a[1]), float(b[0]), float(b[1]), float(centre[0]), float(centre[1])
+    dx, dy = bx - ax, by - ay
+    ll = dx * dx + dy * dy
+    t = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((cx - ax) * dx + (cy - ay) * dy) / ll))
+    nearest = math.hypot(ax + t * dx - cx, ay + t * dy - cy)
+    farthest = max(math.hypot(ax - cx, ay - cy), math.hypot(bx - cx, by - cy))
     return 0.0 if nearest <= r <= farthest else (nearest - r if r < nearest else r - farthest)
 
 
@@ -216,7 +222,13 @@ def place_holds(
     need = early_separation_m + margin_m
     step = st.step_m if st.levels else math.inf  # without levels, heights count only in the 3D distance
     flat = [(d, m, 0) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
-    keys = flat + [(d, m, lv) for lv in range(1, st.levels + 1) for m in RUN_IN_MULTIPLES for d in DIRECTIONS]
+    keys, seen = list(flat), set()
+    for lv in range(1, st.levels + 1):  # a level's run-in is at least its descent: shorter multiples coincide
+        for m in RUN_IN_MULTIPLES:
+            length = max(run_in_m * m, lv * st.step_m / math.tan(math.radians(st.max_dive_deg)))
+            if (lv, length) not in seen:
+                seen.add((lv, length))
+                keys.extend((d, m, lv) for d in DIRECTIONS)
     n = len(requests)
     options = [{k: _hold(req, _run_in_for(req, run_in_m, k, st), k[0], k[2] * st.step_m) for k in keys}
                for req in requests]  # fmt: skip
@@ -228,21 +240,34 @@ def place_holds(
     ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg) for k in keys} for i, o in enumerate(options)]
     dist: dict[tuple, float] = {}
 
+    reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
+             for i, o in enumerate(options)]  # fmt: skip
+    prune = n > EXACT_UAVS
+
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
+            (ci, ri), (cj, rj) = reach[i][a], reach[j][b]
+            gap = math.dist(ci, cj) - ri - rj
+            if prune and gap >= need:  # footprints apart: as far as their bounding disks
+                dist[key] = gap
+                return gap
             hi, hj = options[i][a], options[j][b]
-            dz = hi.circle.centre_m[2] - hj.circle.centre_m[2]
+            dz = abs(hi.circle.centre_m[2] - hj.circle.centre_m[2])
+            h = ring_gap_m(hi.circle, hj.circle)
+            cheap = min(
+                max(math.hypot(h, dz), need * dz / step),  # separation_equivalent_m, scalar
+                _entry_gap_m(requests[i], hi, ends[i][a], hj, i > j, need, step, st.swing_m),
+                _entry_gap_m(requests[j], hj, ends[j][b], hi, j > i, need, step, st.swing_m),
+            )
+            if prune and cheap < need:  # a problem already: the exact smallest distance only breaks ties
+                dist[key] = cheap
+                return cheap
             ti, tj = tracks[i][a], tracks[j][b]
             final = separation_equivalent_m(
                 np.linalg.norm(ti[:, :2] - tj[:, :2], axis=1), ti[:, 2] - tj[:, 2], need, step
             )
-            dist[key] = min(
-                float(separation_equivalent_m(ring_gap_m(hi.circle, hj.circle), dz, need, step)),
-                float(np.min(final)),
-                _entry_gap_m(requests[i], hi, ends[i][a], hj, i > j, need, step, st.swing_m),
-                _entry_gap_m(requests[j], hj, ends[j][b], hi, j > i, need, step, st.swing_m),
-            )
+            dist[key] = min(cheap, float(np.min(final)))
         return dist[key]
 
     def score(combo: tuple) -> tuple:
@@ -283,43 +308,88 @@ def place_holds(
             out.append(k)
         return out
 
+    def pair(i: int, j: int, a: tuple, b: tuple) -> float:
+        return d(i, j, a, b) if i < j else d(j, i, b, a)
+
+    def replaced(combo: list[tuple], i: int) -> Callable[[tuple], tuple]:
+        """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change)."""
+        rest = [pair(a, b, combo[a], combo[b]) for a in range(n) for b in range(a + 1, n) if i not in (a, b)]
+        others = [j for j in range(n) if j != i]
+        base = (
+            -sum(bad[j][combo[j]] for j in others),
+            -sum(p < need for p in rest),
+            -sum(combo[j][2] for j in others),
+            -sum(abs(math.log2(combo[j][1])) for j in others),
+            min(rest, default=math.inf),
+        )
+
+        def of(k: tuple) -> tuple:
+            row = [pair(i, j, k, combo[j]) for j in others]
+            return (
+                base[0] - bad[i][k],
+                base[1] - sum(p < need for p in row),
+                base[2] - k[2],
+                base[3] - abs(math.log2(k[1])),
+                min(base[4], min(row, default=math.inf)),
+            )
+
+        return of
+
     def descend(combo: list[tuple], choices: list[tuple]) -> list[tuple]:
         """One UAV at a time to its best option given the others, while that helps."""
         combo = list(combo)
-        for _ in range(8):
+        for _ in range(8 if n <= EXACT_UAVS else 1):
             before = score(tuple(combo))
             for i in range(n):
-                combo[i] = max(choices, key=lambda k, i=i: score((*combo[:i], k, *combo[i + 1 :])))
+                combo[i] = max(choices, key=replaced(combo, i))
             if score(tuple(combo)) <= before:
                 break
         return combo
 
-    def repair(combo: list[tuple], choices: list[tuple]) -> list[tuple]:
+    def repair(combo: list[tuple], choices: list[tuple], steps_per_uav: int = REPAIR_STEPS_PER_UAV) -> list[tuple]:
         """Min-conflicts local search over every option (levels included): a UAV with a problem, drawn
         at random (a fixed seed: the same holds every time), takes the option with the fewest problems
         given the others, then the lowest level, then the run-in nearest run_in_m; among equals one at
-        random. Stops when no UAV has a problem or after REPAIR_STEPS_PER_UAV steps per UAV."""
+        random. Stops when no UAV has a problem or after `steps_per_uav` steps per UAV."""
         rng = np.random.default_rng(REPAIR_SEED)
         combo = list(combo)
+        ordered = sorted(choices, key=lambda k: (k[2], abs(math.log2(k[1]))))  # the preference, stable
 
         def conflicts(i: int, k: tuple) -> int:
-            return bad[i][k] + sum(d(min(i, j), max(i, j), *((k, combo[j]) if i < j else (combo[j], k))) < need
-                                   for j in range(n) if j != i)  # fmt: skip
+            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in range(n) if j != i)
 
-        for _ in range(REPAIR_STEPS_PER_UAV * n):
-            troubled = [i for i in range(n) if conflicts(i, combo[i])]
+        count = [conflicts(i, combo[i]) for i in range(n)]  # kept up to date as options change
+        for _ in range(steps_per_uav * n):
+            troubled = [i for i in range(n) if count[i]]
             if not troubled:
                 break
             i = troubled[int(rng.integers(len(troubled)))]
-            ranked = [(conflicts(i, k), k[2], abs(math.log2(k[1]))) for k in choices]
-            best = min(ranked)
-            ties = [k for k, r in zip(choices, ranked, strict=True) if r[0] == best[0]]
-            noisy = rng.random() < REPAIR_NOISE
-            combo[i] = ties[int(rng.integers(len(ties)))] if noisy else choices[ranked.index(best)]
+            if rng.random() < REPAIR_NOISE:  # any of the options with the fewest problems
+                ranked = [conflicts(i, k) for k in choices]
+                fewest = min(ranked)
+                ties = [k for k, r in zip(choices, ranked, strict=True) if r == fewest]
+                k_new = ties[int(rng.integers(len(ties)))]
+            else:  # the preferred option with the fewest problems (the first without any ends the look)
+                k_new, fewest = ordered[0], math.inf
+                for k in ordered:
+                    c = conflicts(i, k)
+                    if c < fewest:
+                        k_new, fewest = k, c
+                        if c == 0:
+                            break
+            old, combo[i] = combo[i], k_new
+            for j in range(n):  # only i's pairs change
+                if j != i:
+                    count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
+            count[i] = conflicts(i, k_new)
         return combo
 
     chosen = greedy(flat, "all")  # UAV by UAV first; more only when that leaves a problem
-    if score(tuple(chosen))[:2] != (0, 0):
+    if score(tuple(chosen))[:2] != (0, 0) and n > EXACT_UAVS:  # many UAVs: repair, further back, then levels
+        chosen = repair(chosen, flat, REPAIR_STEPS_PER_UAV // 3)
+        if score(tuple(chosen))[:2] != (0, 0) and st.levels:
+            chosen = descend(repair(chosen, keys), keys)
+    elif score(tuple(chosen))[:2] != (0, 0):
         if len(flat) ** n <= MAX_JOINT_COMBINATIONS:
             chosen = list(max(itertools.product(flat, repeat=n), key=score))
         else:  # too many combinations: start UAV by UAV from three preferences, then improve locally
@@ -329,7 +399,7 @@ def place_holds(
                 repaired = descend(repair(chosen, flat), flat)
                 if score(tuple(repaired)) > score(tuple(chosen)):
                     chosen = repaired
-    if score(tuple(chosen))[:2] != (0, 0) and st.levels:  # no room at S's altitude: levels (docs/phases.md)
+    if score(tuple(chosen))[:2] != (0, 0) and st.levels and n <= EXACT_UAVS:  # no room at S's altitude: levels
         # Top level first in launch (plan) order: a UAV launched later then climbs to a lower level and
         # never through an occupied one.
         top_down = sorted(keys, key=lambda k: (-k[2], abs(math.log2(k[1]))))
@@ -366,6 +436,19 @@ def place_holds(
     return holds, problems
 
 
+def _reach_m(
+    req: HoldRequest, hold: Hold, end_m: np.ndarray, track_m: np.ndarray, swing_m: float
+) -> tuple[tuple[float, float], float]:
+    """A disk (centre, radius) holding an option's whole footprint: circle, run-in, final track, climb-out
+    and swing (for the spatial pruning of place_holds)."""
+    c = np.asarray(hold.circle.centre_m[:2], dtype=float)
+    pts = np.vstack([track_m[:, :2], np.asarray(req.start_m, dtype=float)[None, :2], end_m[None, :]])
+    r = max(
+        hold.circle.radius_m, float(np.max(np.linalg.norm(pts - c, axis=1))), float(np.linalg.norm(end_m - c)) + swing_m
+    )
+    return (float(c[0]), float(c[1])), r
+
+
 def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
     """The run-in of an option: the multiple of run_in_m, lengthened so that a raised level descends to S no
     steeper than max_dive_deg."""
@@ -398,7 +481,7 @@ def _entry_gap_m(
     if abs(dz) < step_m:
         gaps = [climb]
         if swing_m > 0.0:  # the loiter captures the circle within about a turn: a disk round the hand-over
-            gaps.append(annulus_gap_m(float(np.linalg.norm(end_m - oc)), 0.0, swing_m, r))
+            gaps.append(annulus_gap_m(math.hypot(end_m[0] - oc[0], end_m[1] - oc[1]), 0.0, swing_m, r))
         return float(separation_equivalent_m(min(gaps), dz, need_m, step_m))
     if dz < 0 and later:
         return climb

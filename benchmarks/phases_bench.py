@@ -1,0 +1,151 @@
+"""What the start and end phases cost next to the planning, and how the flown phases kept apart.
+
+    python benchmarks/phases_bench.py [--scenarios grid_24uav grid_8uav converging_5uav] [--seed 1]
+    python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
+
+Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
+both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
+(`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
+checked), and the whole `cmpio plan SCENARIO` process (start-up, planning, the stage and the files
+written), with its ratio to the in-process planning (issue 31: at most 3 for 24 UAVs).
+
+Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
+smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
+the two UAVs were in there, and per UAV the seconds inside each wind zone by phase (flightsim.checks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
+
+PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
+
+
+def timing_row(name: str, seed: int) -> dict:
+    from mission.export import mission_problem
+    from planner.atomic import json_bytes
+    from planner.plan import plan_scenario
+    from planner.scenario import load_scenario
+
+    toml = ROOT / "scenarios" / f"{name}.toml"
+    scenario = load_scenario(toml)
+    t0 = time.perf_counter()
+    result = plan_scenario(scenario, seed=seed)
+    planning = time.perf_counter() - t0
+    plan = json.loads(json_bytes(result.to_dict()))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        problem, _files = mission_problem(plan, Path(tmp) / "plan.json", scenario, toml)
+        stage = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        done = subprocess.run(
+            [sys.executable, "-m", "cmpio.cli", "plan", str(toml), "--out", f"{tmp}/run", "--seed", str(seed)],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+        )
+        whole = time.perf_counter() - t0
+        written = len(list(Path(tmp, "run").glob("*.waypoints")))
+    return {
+        "scenario": name,
+        "uavs": len(scenario.uavs),
+        "planning_s": planning,
+        "phases_s": stage,
+        "cmpio_plan_s": whole,
+        "ratio": whole / planning,
+        "feasible": result.feasible and problem is None,
+        "missions": written,
+        "exit": done.returncode,
+    }
+
+
+def _trajectory(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in ("t_s", "x_m", "y_m", "z_m", "wp_seq")}
+    return cols
+
+
+def _phase(cols: dict, arrival_s: float | None, released: bool) -> np.ndarray:
+    seq = cols["wp_seq"].astype(int)
+    out = np.full(seq.shape, 3)
+    if released:
+        out[seq < HOLD_SEQ] = 0
+        out[seq == HOLD_SEQ] = 1
+        out[(seq > HOLD_SEQ) & (seq <= ROUTE_START_SEQ)] = 2
+    if arrival_s is not None:
+        out[cols["t_s"] >= arrival_s] = 4
+    return out
+
+
+def flight_report(run: Path) -> None:
+    flight = json.loads((run / "flight.json").read_text())
+    switch = float(flight["phase_switch_s"])
+    uavs = {u["name"]: u for u in flight["uavs"]}
+    tracks = {}
+    for name, u in uavs.items():
+        cols = _trajectory(run / f"{name}.trajectory.csv")
+        tracks[name] = (cols, _phase(cols, u.get("arrival_time_s"), True))
+    print(f"\n{run}: {flight['scenario']}, passed {flight['passed']}, phase switch {switch:.0f} s")
+    print(f"  {'pair':<12} {'before: 3D m':>12} {'horiz m':>8} {'dz m':>6} {'phases':<22} {'after: 3D m':>11} phases")
+    for a, b in itertools.combinations(tracks, 2):
+        (ca, pa), (cb, pb) = tracks[a], tracks[b]
+        ta, tb = ca["t_s"], cb["t_s"]
+        ia = np.flatnonzero((ta >= tb[0]) & (ta <= tb[-1]))  # a's samples within b's flight, b interpolated
+        ib = np.clip(np.searchsorted(tb, ta[ia]), 0, len(tb) - 1)
+        xa = np.column_stack([ca["x_m"][ia], ca["y_m"][ia], ca["z_m"][ia]])
+        xb = np.column_stack([np.interp(ta[ia], tb, cb[k]) for k in ("x_m", "y_m", "z_m")])
+        d3 = np.linalg.norm(xa - xb, axis=1)
+        dh = np.linalg.norm(xa[:, :2] - xb[:, :2], axis=1)
+        early = ca["t_s"][ia] < switch
+        cells = []
+        for mask in (early, ~early):
+            if not mask.any():
+                cells.append(("-", "-", "-", ""))
+                continue
+            k = int(np.argmin(np.where(mask, d3, np.inf)))
+            cells.append((f"{d3[k]:.0f}", f"{dh[k]:.0f}", f"{abs(xa[k, 2] - xb[k, 2]):.0f}",
+                          f"{PHASES[pa[ia][k]]}/{PHASES[pb[ib][k]]}"))  # fmt: skip
+        (e3, eh, ez, ep), (l3, _, _, lp) = cells
+        print(f"  {a + '-' + b:<12} {e3:>12} {eh:>8} {ez:>6} {ep:<22} {l3:>11} {lp}")
+    for name, u in uavs.items():
+        t = u.get("time_in_wind_zones_s") or []
+        print(f"  {name}: seconds inside each wind zone {t}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", nargs="+", default=["grid_24uav", "grid_8uav", "converging_5uav"])
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--flight", nargs="+", type=Path)
+    args = ap.parse_args()
+    if args.flight:
+        for run in args.flight:
+            flight_report(run)
+        return
+    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8} {'cmpio plan s':>12} {'ratio':>6} "
+          f"{'feasible':>8} {'missions':>8}")  # fmt: skip
+    for name in args.scenarios:
+        r = timing_row(name, args.seed)
+        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f} "
+              f"{r['cmpio_plan_s']:>12.2f} {r['ratio']:>6.2f} {r['feasible']!s:>8} {r['missions']:>8}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
