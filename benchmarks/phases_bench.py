@@ -6,7 +6,7 @@
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
 both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
-checked), and the whole `cmpio plan SCENARIO` process (start-up, planning, the stage and the files
+checked), both after a warm-up plan (the kernels loaded), and the whole `cmpio plan SCENARIO` process (start-up, planning, the stage and the files
 written), with its ratio to the in-process planning (issue 31: at most 3 for 24 UAVs).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
@@ -20,6 +20,7 @@ import argparse
 import csv
 import itertools
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -58,7 +59,7 @@ def timing_row(name: str, seed: int) -> dict:
             capture_output=True,
             text=True,
             cwd=ROOT,
-            env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
         )
         whole = time.perf_counter() - t0
         written = len(list(Path(tmp, "run").glob("*.waypoints")))
@@ -141,6 +142,10 @@ def main() -> None:
         return
     print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8} {'cmpio plan s':>12} {'ratio':>6} "
           f"{'feasible':>8} {'missions':>8}")  # fmt: skip
+    from planner.plan import plan_scenario
+    from planner.scenario import load_scenario
+
+    plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
     for name in args.scenarios:
         r = timing_row(name, args.seed)
         print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f} "
