@@ -6,8 +6,9 @@
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
 both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
-checked), both after a warm-up plan (the kernels loaded), and the whole `cmpio plan SCENARIO` process (start-up, planning, the stage and the files
-written), with its ratio to the in-process planning (issue 31: at most 3 for 24 UAVs).
+checked), both after a warm-up plan (the kernels loaded), and the whole `cmpio plan SCENARIO`
+process (start-up, planning, the stage and the files written), with its ratio to the in-process
+planning (issue 31: at most 3 for 24 UAVs).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
