@@ -89,14 +89,18 @@ def min_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     return best
 
 
-def zone_problem(circle: Circle, zones, margin_m: float, extra_m: float = 0.0) -> str:
+def zone_problem(circle: Circle, zones, margin_m: float, extra_m: float = 0.0, from_z_m: float | None = None) -> str:
     """'' if the circle (and a band `extra_m` outside it, e.g. the swing of a hold's entry) keeps every wind
     zone's sphere (eq 9) plus `margin_m` away, else why not. Closed form: at the circle's altitude z the
     sphere of radius R + margin cuts a disk of radius sqrt((R + margin)² - (z - z_c)²); the ring's (or
-    band's) nearest point to the disk's centre is |c - r| away (0 inside the band)."""
-    cx, cy, z = circle.centre_m
+    band's) nearest point to the disk's centre is |c - r| away (0 inside the band). `from_z_m`: the ring
+    is also flown at every altitude between this one and its own (an end loiter climbing or descending
+    to its level on the circle): the widest cut of that range counts."""
+    cx, cy, z_own = circle.centre_m
+    lo, hi = (z_own, z_own) if from_z_m is None else (min(z_own, from_z_m), max(z_own, from_z_m))
     for k, zone in enumerate(zones):
         reach = zone.radius_m + margin_m
+        z = min(max(zone.z_m, lo), hi)  # the altitude of the range nearest the zone's centre
         dz = z - zone.z_m
         if abs(dz) >= reach:
             continue

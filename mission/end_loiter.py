@@ -97,11 +97,14 @@ class Keepout:
     zones: tuple = ()
     margin_m: float = 0.0
 
-    def problem(self, circle: Circle, profile: Profile, terrain: Terrain) -> str:
+    def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
+        """'' or why not; `from_z_m`: the target's altitude, from which the UAV climbs or descends to the
+        circle's level on the circle (JSBSim, converging_5uav: a loiter stacked 600 m up, clear of a
+        wind zone at its level, climbed through it for 12 s)."""
         if circle.centre_m[2] > profile.ceiling_m + 1e-6:  # the cheap checks first: most levels fail here
             top, ceiling = circle.centre_m[2], profile.ceiling_m
             return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({ceiling:g} m)"
-        why = zone_problem(circle, self.zones, self.margin_m)
+        why = zone_problem(circle, self.zones, self.margin_m, from_z_m=from_z_m)
         return why or clearance_problem(circle.samples_m(), terrain, profile)
 
 
@@ -270,7 +273,7 @@ def entry_directions(
             for k in range(n) if permute else (i,):
                 own = direction == c.direction and k == i
                 cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
-                if own or not keepout.problem(cand, req.profile, terrain):
+                if own or not keepout.problem(cand, req.profile, terrain, req.target_m[2]):
                     opts[direction, k] = (
                         cand,
                         _entry_track_m(req, cand, v),
@@ -356,7 +359,7 @@ def place_end_loiters(
                         ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in circles
                     ):
                         continue
-                    if not keepout.problem(c, req.profile, terrain):
+                    if not keepout.problem(c, req.profile, terrain, req.target_m[2]):
                         return level, c
         return None, None
 
@@ -373,14 +376,14 @@ def place_end_loiters(
                         break
                     c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
                                base.direction)  # fmt: skip
-                    why = keepout.problem(c, req.profile, terrain)
+                    why = keepout.problem(c, req.profile, terrain, req.target_m[2])
                     if not why and lv not in taken:
                         chosen, level = c, lv
                         break
                     if base is sides[0]:
                         if not why:
                             clear.append((lv, dz))
-                        elif zone_problem(c, keepout.zones, keepout.margin_m):
+                        elif zone_problem(c, keepout.zones, keepout.margin_m, from_z_m=req.target_m[2]):
                             zoned.append((lv, dz))
                 if chosen is not None:
                     break
@@ -394,7 +397,7 @@ def place_end_loiters(
             _, chosen = pushed(req, [(0, 0.0)], True, 0)
         if chosen is None:
             chosen = sides[0]
-            why = keepout.problem(chosen, req.profile, terrain) or "no free place"
+            why = keepout.problem(chosen, req.profile, terrain, req.target_m[2]) or "no free place"
             problems.append(([req.name], f"{req.name}: no {mode} end loiter found near the target ({why})"))
         circles.append(chosen)
     if mode == "stacked" and speeds_mps is not None:

@@ -178,3 +178,35 @@ def test_the_entry_to_a_pushed_out_circle_flies_to_it_and_joins_it_in_its_direct
         # and going round it the right way: clockwise = the bearing from the centre grows
         b = np.unwrap(np.arctan2(track[-80:, 0] - 5000.0, track[-80:, 1] - centre_y))
         assert (np.diff(b) > 0).all() if direction == "cw" else (np.diff(b) < 0).all()
+
+
+def _zone(x: float, y: float, z: float, r: float):
+    from planner.scenario import WindZone
+
+    return WindZone(x, y, z, r, 0.0, 10.0, 0.0, 0, 100.0)
+
+
+@pytest.mark.parametrize("mode", ["stacked", "spread"])
+def test_an_end_loiter_clears_a_wind_zone_beside_its_target(mode) -> None:
+    """A UAV heading east to (5000, 5000): its clockwise circle lies south of the target, where a zone
+    sits 800 m away; the loiter takes the north side (or moves away), at every level it climbs through."""
+    from mission.circles import zone_problem
+    from mission.end_loiter import Keepout
+
+    zone = _zone(5000.0, 4200.0, 600.0, 300.0)
+    keep = Keepout((zone,), 150.0)
+    req = _req("A", [5000.0, 5000.0, 600.0])
+    free, _ = place_end_loiters([req], mode, 150.0, 100.0, TERRAIN)
+    assert zone_problem(free[0], (zone,), 150.0)  # without the zones: through it (and its margin)
+    (c,), problems = place_end_loiters([req], mode, 150.0, 100.0, TERRAIN, keepout=keep)
+    assert problems == []
+    assert not zone_problem(c, (zone,), 150.0, from_z_m=600.0)
+
+
+def test_a_level_above_a_zone_is_refused_when_the_climb_to_it_passes_through() -> None:
+    from mission.circles import Circle, zone_problem
+
+    zone = _zone(5000.0, 4200.0, 600.0, 300.0)
+    above = Circle((5000.0, 4500.0, 1100.0), 500.0, "cw")  # its level clears the zone's top + margin
+    assert not zone_problem(above, (zone,), 150.0)
+    assert "wind zone 0" in zone_problem(above, (zone,), 150.0, from_z_m=600.0)  # climbed to from 600 m
