@@ -6,9 +6,10 @@
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
 both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
-checked), both after a warm-up plan (the kernels loaded), and the whole `cmpio plan SCENARIO`
-process (start-up, planning, the stage and the files written), with its ratio to the in-process
-planning (issue 31: at most 3 for 24 UAVs).
+checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan SCENARIO` process
+(start-up, planning, the stage, the files written) with the planning and phase times it records in
+timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
+5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -64,13 +65,16 @@ def timing_row(name: str, seed: int) -> dict:
         )
         whole = time.perf_counter() - t0
         written = len(list(Path(tmp, "run").glob("*.waypoints")))
+        timing = json.loads(Path(tmp, "run", "timing.json").read_text())
     return {
         "scenario": name,
         "uavs": len(scenario.uavs),
         "planning_s": planning,
         "phases_s": stage,
+        "process_planning_s": timing["planning_wall_s"],
+        "process_phases_s": timing.get("phases_wall_s", float("nan")),
         "cmpio_plan_s": whole,
-        "ratio": whole / planning,
+        "ratio": whole / timing["planning_wall_s"],
         "feasible": result.feasible and problem is None,
         "missions": written,
         "exit": done.returncode,
@@ -141,16 +145,18 @@ def main() -> None:
         for run in args.flight:
             flight_report(run)
         return
-    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8} {'cmpio plan s':>12} {'ratio':>6} "
-          f"{'feasible':>8} {'missions':>8}")  # fmt: skip
+    print(f"{'':<21} {'in-process, warm':>19}   {'cmpio plan process':>36}")
+    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8}   {'planning s':>10} {'phases s':>8} "
+          f"{'whole s':>8} {'ratio':>6} {'feasible':>8} {'missions':>8}")  # fmt: skip
     from planner.plan import plan_scenario
     from planner.scenario import load_scenario
 
     plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
     for name in args.scenarios:
         r = timing_row(name, args.seed)
-        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f} "
-              f"{r['cmpio_plan_s']:>12.2f} {r['ratio']:>6.2f} {r['feasible']!s:>8} {r['missions']:>8}")  # fmt: skip
+        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f}   "
+              f"{r['process_planning_s']:>10.2f} {r['process_phases_s']:>8.2f} {r['cmpio_plan_s']:>8.2f} "
+              f"{r['ratio']:>6.2f} {r['feasible']!s:>8} {r['missions']:>8}")  # fmt: skip
 
 
 if __name__ == "__main__":
