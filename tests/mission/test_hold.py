@@ -152,3 +152,50 @@ def test_a_hold_pair_short_of_the_margin_names_it() -> None:
     reqs = [_req(f"U{k}", [100.0 * k, 0.0, 300.0], 0.0) for k in range(7)]
     _, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN, margin_m=50.0)
     assert any("early_separation_m + margins.separation_m = 500 + 50 m" in why for _, why in problems)
+
+
+def test_the_climb_out_is_handed_over_on_the_far_side_of_a_circle_it_ends_inside() -> None:
+    from mission.circles import Circle
+    from mission.hold import Hold, climb_out_end_m
+
+    req = _req("A", [0.0, 0.0, 300.0], 0.0)  # flat ground at 50 m: a 250 m climb, 1286 m at 11 deg
+    inside = Hold(Circle((-1000.0, 0.0, 300.0), 700.0, "cw"), (0.0, 0.0, 300.0), 1500.0)
+    end = climb_out_end_m(req, inside, TERRAIN, 11.0)
+    assert end == pytest.approx([-1700.0, 0.0])  # ends 1286 m out, inside the circle: out on its far side
+    beyond = Hold(Circle((-400.0, 0.0, 300.0), 200.0, "cw"), (0.0, 0.0, 300.0), 1500.0)
+    assert climb_out_end_m(req, beyond, TERRAIN, 11.0)[0] == pytest.approx(-250.0 / math.tan(math.radians(11.0)))
+    short = Hold(Circle((-3000.0, 0.0, 300.0), 700.0, "cw"), (0.0, 0.0, 300.0), 1500.0)
+    assert climb_out_end_m(req, short, TERRAIN, 11.0) == pytest.approx([-2300.0, 0.0])  # at least to the ring
+
+
+def test_an_entry_counts_only_against_uavs_launched_before_and_levels_separate() -> None:
+    from mission.circles import Circle
+    from mission.hold import Hold, _entry_gap_m, climb_out_end_m, separation_equivalent_m
+
+    a = _req("A", [0.0, 0.0, 300.0], 0.0)
+    own = Hold(Circle((-1000.0, 0.0, 300.0), 700.0, "cw"), (0.0, 0.0, 300.0), 1500.0)
+    end = climb_out_end_m(a, own, TERRAIN, 11.0)  # (-1700, 0): its swing reaches 700 m round it
+    other = Hold(Circle((-1700.0, 1200.0, 300.0), 400.0, "ccw"), (0.0, 0.0, 300.0), 1500.0)  # 1200 m north
+    assert _entry_gap_m(a, own, end, other, True, 550.0, 150.0, 700.0) == pytest.approx(100.0)  # 1200-400-700
+    assert _entry_gap_m(a, own, end, other, False, 550.0, 150.0, 700.0) == math.inf  # B launches after A
+    above = Hold(Circle((-1700.0, 1200.0, 450.0), 400.0, "ccw"), (0.0, 0.0, 450.0), 1500.0)
+    assert _entry_gap_m(a, own, end, above, True, 550.0, 150.0, 700.0) == math.inf  # a level up: never reached
+    assert separation_equivalent_m(0.0, 150.0, 550.0, 150.0) == pytest.approx(550.0)  # a level apart
+    assert separation_equivalent_m(0.0, 149.0, 550.0, 150.0) < 550.0
+    assert separation_equivalent_m(600.0, 0.0, 550.0, 150.0) == pytest.approx(600.0)
+
+
+def test_no_room_at_one_altitude_stacks_a_hold_a_level_up_with_a_run_in_it_can_descend() -> None:
+    from mission.hold import Stacking
+
+    # Five parallel starts 600 m apart, all heading north: at one altitude one pair stays close.
+    reqs = [_req(f"U{k}", [600.0 * k, 0.0, 300.0], 0.0) for k in range(5)]
+    _, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN, 50.0, Stacking(swing_m=700.0, climb_deg=11.0))
+    assert len(problems) == 1
+    stack = Stacking(levels=3, swing_m=700.0, climb_deg=11.0)
+    holds, problems = place_holds(reqs, 1500.0, 500.0, TERRAIN, 50.0, stack)
+    assert problems == []
+    z = sorted(h.circle.centre_m[2] for h in holds)
+    assert z[-1] - z[0] >= 150.0
+    for h in holds:  # a raised hold's run-in descends to S no steeper than 6 deg
+        assert h.gate_m[2] - 300.0 <= h.run_in_m * math.tan(math.radians(6.0)) + 1e-6
