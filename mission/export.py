@@ -12,6 +12,7 @@ problem is a `MissionError` with one line naming the file, the key and the allow
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass
@@ -27,12 +28,22 @@ from mission.end_loiter import (
     ENTRY_S,
     TOLERANCE_MAX_S,
     EndRequest,
+    Keepout,
     place_end_loiters,
     skew_tolerance_s,
     stack_offsets_m,
 )
 from mission.geofence import build_fence
-from mission.hold import Hold, HoldRequest, first_leg_heading, hold_speed_band_tas_mps, loiter_radius_m, place_holds
+from mission.hold import (
+    HOLD_ALTITUDE_MARGIN_M,
+    Hold,
+    HoldRequest,
+    Stacking,
+    first_leg_heading,
+    hold_speed_band_tas_mps,
+    loiter_radius_m,
+    place_holds,
+)
 from mission.items import AUTOPILOT_ARDUPILOTMEGA, AUTOPILOT_PX4, MissionError
 from mission.parm import format_parm, parse_parm, vehicle_parameters
 from mission.precheck import validate_mission, validate_start_time
@@ -42,7 +53,7 @@ from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, so
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
-from planner.atomic import write_many_atomic
+from planner.atomic import json_bytes, write_many_atomic
 from planner.geodesy import geodetic_to_local, true_to_local_en
 from planner.plan_file import read_plan_file
 from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
@@ -85,12 +96,58 @@ def export_missions(
     start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
     plan = _load_plan(plan_path)
-    plan_sha256 = plan_digest(plan_dir)  # the plan these files are made from, in every schedule
     scenario_path = plan_dir / "scenario.toml"
     try:
         scenario = load_scenario(scenario_path)
     except ScenarioError as err:
         raise MissionError(str(err)) from None
+    files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(plan_dir), alt_frame, firmware,
+                          allow_infeasible, start_utc)  # fmt: skip
+    try:
+        return write_many_atomic(files)
+    except OSError as err:
+        where = err.filename or plan_dir
+        raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
+
+
+def mission_problem(
+    plan: dict,
+    plan_path: Path,
+    scenario: Scenario,
+    scenario_path: Path,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    start_time_utc: str | None = None,
+) -> tuple[str | None, list[tuple[Path, bytes]]]:
+    """(why the missions of a feasible `plan`, plan.json's content, cannot be written, or None; and the
+    files, built, validated and read back, ready to write): the planner's last stage (`cmpio plan`), so
+    that a plan is reported feasible only when `cmpio mission` writes its files. It builds and checks every
+    file exactly as `export_missions` does, in memory, with the digest of `plan` as plan.json will hold it."""
+    try:
+        start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
+        digest = hashlib.sha256(json_bytes(plan)).hexdigest()
+        return None, mission_files(plan, plan_path, scenario, scenario_path, digest, alt_frame, firmware, False,
+                                   start_utc)  # fmt: skip
+    except MissionError as err:
+        return str(err), []
+
+
+def mission_files(
+    plan: dict,
+    plan_path: Path,
+    scenario: Scenario,
+    scenario_path: Path,
+    plan_sha256: str,
+    alt_frame: str = "relative",
+    firmware: str = "ardupilot",
+    allow_infeasible: bool = False,
+    start_utc: str | None = None,
+) -> list[tuple[Path, bytes]]:
+    """Every file of every UAV, built, validated and read back, not yet written: [(path, bytes)]."""
+    if alt_frame not in ALT_FRAMES:
+        raise MissionError(f"alt_frame: {alt_frame!r} is not allowed; allowed {', '.join(ALT_FRAMES)}")
+    if firmware not in FIRMWARES:
+        raise MissionError(f"firmware: {firmware!r} is not allowed; allowed {', '.join(FIRMWARES)}")
     uavs = _check_plan(plan, plan_path, scenario, allow_infeasible)
     routes = [_route(plan, plan_path, i, raw, uav, scenario, allow_infeasible) for i, (raw, uav) in enumerate(uavs)]
     holds, ends, warnings = _start_and_end(routes, scenario, scenario_path, allow_infeasible)
@@ -108,11 +165,7 @@ def export_missions(
                             f"{r.uav.name}.parm" if firmware == "ardupilot" else None)  # fmt: skip
         files.extend(_files(plan, plan_path, i, r, start, ends[i], warnings[r.uav.name], scenario, alt_frame,
                             firmware, plan_sha256))  # fmt: skip
-    try:
-        return write_many_atomic(files)
-    except OSError as err:
-        where = err.filename or plan_dir
-        raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
+    return files
 
 
 # ---------------------------------------------------------------- plan.json
@@ -285,16 +338,18 @@ def _start_and_end(
                                                    END_LOITER_RADIUS_FACTOR, _wind_speed_mps(scenario, levels)),
                                    prof))  # fmt: skip
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
-                                       scenario.terrain, scenario.margins.separation_m)  # fmt: skip
+                                       scenario.terrain, scenario.margins.separation_m,
+                                       hold_stacking(scenario, routes))  # fmt: skip
     speeds = [float(r.route.tas_mps[-1]) for r in routes]  # the last legs' TAS, the end loiters' entry speed
     d = scenario.cooperation.late_separation_m
+    keepout = Keepout(scenario.wind_zones, scenario.margins.wind_zone_m)
     ends, end_problems = place_end_loiters(ends_req, ms.end_loiter, ms.loiter_stack_m, d, scenario.terrain,
-                                           speeds)  # fmt: skip
+                                           speeds, keepout)  # fmt: skip
     warnings: dict[str, list[str]] = {r.uav.name: [] for r in routes}
     tight = [row for row in skew_tolerance_s(ends_req, ends, speeds, d) if row[2] < SKEW_WARN_S]
     if tight:
         other = "spread" if ms.end_loiter == "stacked" else "stacked"
-        alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds)
+        alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds, keepout)
         alt_a, alt_b, alt_t, _ = min(skew_tolerance_s(ends_req, alt, speeds, d), key=lambda row: row[2])
         alt_text = f"{_skew_text(alt_t)} (its tightest pair, {alt_a} and {alt_b})"
         for a, b, tolerated, _closest in tight:
@@ -318,6 +373,34 @@ def _start_and_end(
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+# The entry into a hold swings this far outside the circle: a full-throttle climb-out (a vehicle without an
+# airspeed sensor, for which TKOFF_OPTIONS 1 does not govern the throttle) ended at 74-94 m/s and swung
+# 700 m out in ArduPlane SITL (plateau_3uav_paper, 2026-12-22); governed, 480 m. The larger one is taken.
+HOLD_ENTRY_SWING_M = 700.0
+HOLD_CLIMB_OUT_DEG = 11.0  # the takeoff's 15 deg pitch climbed 360 m over 1.8 km in SITL
+MAX_HOLD_LEVELS = 6
+
+
+def hold_stacking(scenario: Scenario, routes: list[_UavRoute]) -> Stacking:
+    """Where holds may go besides their sides and run-ins (docs/phases.md): levels d + margins.separation_m
+    apart (the end loiters' stack rule: what the plan allows two UAVs at their closest, plus the margin
+    that covers the autopilots' altitude hold, 20 m in SITL), as many as fit under the lowest ceiling
+    above the highest start with HOLD_ALTITUDE_MARGIN_M to spare; the entries' swing and climb-out; the
+    wind zones with margins.wind_zone_m."""
+    step = scenario.cooperation.late_separation_m + scenario.margins.separation_m
+    room = min(r.uav.profile.ceiling_m - float(r.route.waypoints_m[0, 2]) for r in routes) - HOLD_ALTITUDE_MARGIN_M
+    levels = max(0, min(MAX_HOLD_LEVELS, math.floor(room / step))) if step > 0 else 0
+    return Stacking(
+        levels=levels,
+        step_m=step,
+        swing_m=HOLD_ENTRY_SWING_M,
+        climb_deg=HOLD_CLIMB_OUT_DEG,
+        max_dive_deg=min(r.uav.profile.max_dive_deg for r in routes),
+        zones=scenario.wind_zones,
+        zone_margin_m=scenario.margins.wind_zone_m,
+    )
 
 
 # How closely an autopilot holds the commanded airspeed over a whole route, as a fraction: ArduPlane
