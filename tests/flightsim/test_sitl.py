@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -250,3 +251,44 @@ def test_items_near_or_below_home_are_named_where_sitls_flat_ground_meets_them()
     # served the terrain, SITL's ground there is the real one: no note
     assert ground_notes([uav(mission)], {"E08": 56}) == ()
     assert len(ground_notes([uav(mission)], {"E08": 0})) == 1
+
+
+def test_a_wrong_binary_leaves_the_last_sitl_flight_in_place(tmp_path):
+    """The inputs are checked before anything is replaced: a wrong --ardupilot, or a binary without
+    ArduPilot's default parameters beside it, is a one-line error and DIR/ardupilot/ stays as it was."""
+    from mission.export import export_missions
+    from planner.plan import plan_scenario
+    from planner.scenario import load_scenario
+
+    scen = ROOT / "scenarios" / "plateau_3uav.toml"
+    result = plan_scenario(load_scenario(scen), seed=1, cooperative=True)
+    (tmp_path / "scenario.toml").write_bytes(scen.read_bytes())
+    (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))
+    export_missions(tmp_path)
+    last = tmp_path / "ardupilot"
+    last.mkdir()
+    (last / "flight.json").write_text('{"the": "last SITL flight"}')
+    exe = tmp_path / "bin" / "arduplane"
+    exe.parent.mkdir()
+    exe.write_text("#!/bin/sh\nexit 1\n")
+    exe.chmod(0o755)
+    for binary in (tmp_path / "missing", exe):
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "cmpio.cli",
+                "fly",
+                str(tmp_path),
+                "--engine",
+                "ardupilot",
+                "--ardupilot",
+                str(binary),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert (last / "flight.json").read_text() == '{"the": "last SITL flight"}'
+        assert not list(tmp_path.glob(".ardupilot-new-*"))
