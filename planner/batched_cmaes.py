@@ -14,8 +14,8 @@ recombination weights of its eq 49-53 with the active, negative-weight covarianc
 h_sigma stall of the rank-one path). Two things are `cma`'s
 defaults rather than the tutorial's, kept so the search stays the one the benchmarks measured:
 every coordinate's standard deviation is capped at MAXSTD of the unit box (cma's maxstd for bounds
-[0, 1]), and the strategy searches the box through the same boundary transform (planner/cmaes.py
-`UNIT_BOX`). Not kept: cma's lazy eigendecomposition (here every generation: 18 x 18, stacked,
+[0, 1]), and the strategy searches the box through the same boundary transform (planner/unit_box.py,
+cma's written out). Not kept: cma's lazy eigendecomposition (here every generation: 18 x 18, stacked,
 microseconds) and its many options; the same seed does not give cma's samples.
 """
 

@@ -27,13 +27,16 @@ Wilcoxon; benchmarks/route_bench.py) in half the time (plateau_3uav: 0.14 s agai
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import cma
 import numpy as np
-from cma.boundary_handler import BoundTransform
 
+from planner import unit_box
 from planner.batched_cmaes import BatchedStrategies
 from planner.optimizer import CMA, PYCMA, FlockProblem, OptimizeResult, final_result
+
+if TYPE_CHECKING:
+    import cma
 
 GENERATIONS = 80  # with cma's default population of 4 + 3 ln(18) = 12: ~1000 evaluations per UAV
 SIGMA0 = 0.05  # initial step size, as a fraction of each coordinate's box width (the route is close)
@@ -41,12 +44,13 @@ SIGMA0_RANDOM = 0.3  # the same from a random start
 MAXSTD = 1 / 3  # what cma sets for bounds [0, 1] (its option maxstd_boundrange: 1/3 of the range)
 
 
-# The unit box [0, 1]^D the strategies search, through cma's own box transform (the one its
-# "bounds" option uses). The strategies run unbounded in the transform's genotype space and every
-# flock's candidates go through the transform in one call, instead of one Python call per candidate
-# inside ask() and the inverse lookups in tell() that {"bounds": [0, 1]} costs: the same search
-# (tests/planner/test_cmaes.py checks the candidates are identical), a third less planning time.
-UNIT_BOX = BoundTransform([0.0, 1.0])
+# The unit box [0, 1]^D the strategies search, through cma's box transform (the one its "bounds"
+# option uses), written out in planner/unit_box.py: `import cma` costs 1.2-1.8 s of start-up (its
+# statistics and plotting imports), so only `route+pycma` imports it. The strategies run unbounded in
+# the transform's genotype space and every flock's candidates go through the transform in one call,
+# instead of one Python call per candidate inside ask() and the inverse lookups in tell() that
+# {"bounds": [0, 1]} costs: the same search (tests/planner/test_cmaes.py checks the candidates are
+# identical), a third less planning time.
 
 
 def start_strategies(
@@ -57,9 +61,12 @@ def start_strategies(
     option reseeds (every strategy made reseeds all of them, and anything else using np.random
     shifts the plan); its "randn" option takes our generator instead, and "seed": nan leaves the
     global one alone."""
+    import cma  # here, not at the top: see the unit box above
+
     options = {"verbose": -9, "maxiter": generations, "maxstd": MAXSTD, "seed": np.nan}
     return [
-        cma.CMAEvolutionStrategy(UNIT_BOX.inverse(x), sigma0, {**options, "randn": normal_draws(rng)}) for x in x0_unit
+        cma.CMAEvolutionStrategy(unit_box.to_genotype(x), sigma0, {**options, "randn": normal_draws(rng)})
+        for x in x0_unit
     ]
 
 
@@ -76,8 +83,8 @@ def ask_unit(strategies: list[cma.CMAEvolutionStrategy]) -> tuple[list[list[np.n
 
 
 def unit_points(genotypes: np.ndarray) -> np.ndarray:
-    """Genotypes of any shape -> their points in [0, 1] through UNIT_BOX, in one call."""
-    return UNIT_BOX.repair(genotypes.ravel()).reshape(genotypes.shape)
+    """Genotypes of any shape -> their points in [0, 1] through the box transform, in one call."""
+    return unit_box.to_unit(genotypes)
 
 
 class PackageStrategies:
@@ -98,11 +105,11 @@ class PackageStrategies:
 
 
 class StackedStrategies:
-    """planner/batched_cmaes.py's stacked strategies, searching [0, 1] through UNIT_BOX as cma does
+    """planner/batched_cmaes.py's stacked strategies, searching [0, 1] through cma's box transform
     (`generations` is PackageStrategies' maxiter: refine() counts the generations here)."""
 
     def __init__(self, x0_unit: np.ndarray, sigma0: float, rng: np.random.Generator, generations: int):
-        geno = UNIT_BOX.inverse(np.asarray(x0_unit, dtype=float).ravel()).reshape(np.shape(x0_unit))
+        geno = unit_box.to_genotype(x0_unit)
         gen = np.random.default_rng(int(rng.integers(1, 2**63 - 1)))
         self.strategies = BatchedStrategies(geno, sigma0, gen, MAXSTD)
         self._asked = np.empty(0)
