@@ -10,9 +10,29 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter
 
+from planner.disk_cache import cached_float
 from planner.scenario import Space, Terrain
+
+
+def maximum_filter(a: np.ndarray, size: int) -> np.ndarray:
+    """The largest value of each (size x size) block of `a` (2-D) centred on every element, edge elements
+    repeated beyond the edges: scipy.ndimage.maximum_filter(a, size, mode="nearest") for an odd size,
+    written out because importing scipy.ndimage costs a quarter of a second of every plan's start-up.
+    Separable (rows, then columns), one shifted np.maximum per window offset; a maximum is exact, so
+    the values are the same to the bit."""
+    if size % 2 != 1 or a.ndim != 2:
+        raise ValueError("maximum_filter: an odd size and a 2-D array")
+    r = size // 2
+    out = a
+    for _ in range(2):  # along axis 0, then the transpose's axis 0 (the columns); transposed back at the end
+        n = out.shape[0]
+        padded = np.pad(out, [(r, r), (0, 0)], mode="edge")
+        out = padded[:n].copy()
+        for k in range(1, size):
+            np.maximum(out, padded[k : k + n], out=out)
+        out = out.T
+    return np.ascontiguousarray(out)
 
 
 def datum_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
@@ -63,6 +83,7 @@ def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
 
     Cached per terrain and space (both frozen, so equal scenarios share it): it is an eighth of a 3-UAV
     plan's time, and `cmpio run`, the convergence curves and the benchmarks plan one scenario repeatedly.
+    Also kept on disk between processes (planner/disk_cache.py: 0.15-0.35 s of a plan's start-up).
 
     The largest central-difference gradient on a grid of `step_m`, plus an allowance for the gradient
     growing between grid points (second derivative bound times step), times a 10 % safety factor.
@@ -73,6 +94,10 @@ def slope_bound(t: Terrain, space: Space, step_m: float = 25.0) -> float:
     raster's pixels instead (TerrainGrid, planner.dem)."""
     if t.dem is not None:
         raise ValueError("slope_bound: a raster terrain's envelope comes from its pixels (DemSurface.upper_m)")
+    return cached_float("slope-bound", (t, space, float(step_m)), lambda: _slope_bound(t, space, step_m))
+
+
+def _slope_bound(t: Terrain, space: Space, step_m: float) -> float:
     xs = np.arange(0.0, space.x_max_m + step_m, step_m)
     ys = np.arange(0.0, space.y_max_m + step_m, step_m)
     # In bands of rows, each with one row of its neighbours on either side, so the central differences
@@ -141,7 +166,7 @@ class TerrainGrid:
             gx, gy = np.meshgrid(xs, ys[j : j + rows])
             exact[j : j + rows] = terrain_height_m(t, gx, gy)
         # 3x3 max filter of node heights (edge nodes repeated), then add the worst-case rise within the block.
-        block = maximum_filter(exact, size=3, mode="nearest")
+        block = maximum_filter(exact, 3)
         del exact
         margin = slope_bound(t, space) * cell_m * np.sqrt(2.0) * 0.5
         block += margin
@@ -153,7 +178,7 @@ class TerrainGrid:
     ) -> TerrainGrid:
         if exact_nodes_m is not None:  # a raster: the largest over-estimate at a node
             margin_m = float(np.max(upper - exact_nodes_m))
-        coarse = np.ascontiguousarray(maximum_filter(upper, size=2 * (k + 1) + 1, mode="nearest")[::k, ::k])
+        coarse = np.ascontiguousarray(maximum_filter(upper, 2 * (k + 1) + 1)[::k, ::k])
         upper.flags.writeable = False
         coarse.flags.writeable = False
         return cls(
@@ -198,7 +223,7 @@ def _dem_upper(t: Terrain, xs: np.ndarray, ys: np.ndarray, cell_m: float) -> tup
         exact[j : j + rows] = t.dem.height_m(gx, gy) + peaks
         pixel_bound[j : j + rows] = t.dem.upper_m(gx, gy, radius) + peaks + peak_slope * radius
         slope[j : j + rows] = t.dem.slope_near_m(gx, gy, radius)
-    smooth_bound = maximum_filter(exact, size=3, mode="nearest") + (slope + peak_slope) * half_diag
+    smooth_bound = maximum_filter(exact, 3) + (slope + peak_slope) * half_diag
     return np.minimum(pixel_bound, smooth_bound), exact
 
 

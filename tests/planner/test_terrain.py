@@ -135,3 +135,14 @@ def test_the_envelope_is_built_once_per_terrain_and_space_and_is_read_only(paper
     assert higher is not first and higher.upper_m.min() >= first.upper_m.min()
     smaller = TerrainGrid.build(t, dataclasses.replace(space, x_max_m=space.x_max_m / 2))
     assert smaller.upper_m.shape[1] < first.upper_m.shape[1]
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 5), (7, 3), (50, 41)])
+@pytest.mark.parametrize("size", [1, 3, 19])
+def test_maximum_filter_is_scipys_nearest_mode(shape, size):
+    from scipy.ndimage import maximum_filter as scipy_max
+
+    from planner.terrain import maximum_filter
+
+    a = np.random.default_rng(size).normal(size=shape)
+    assert np.array_equal(maximum_filter(a, size), scipy_max(a, size=size, mode="nearest"))
