@@ -148,15 +148,33 @@ def record_replay(out: Path, written) -> None:
     _record(out, "replay", written, [*PLAN_FILES, "flight.json", "convergence.json", "monte_carlo_tracks.parquet"])
 
 
+def _process_age_s() -> float | None:
+    """Seconds since this process started (Linux: its start time in /proc against the boot clock)."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        ticks = os.sysconf("SC_CLK_TCK")
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - int(fields[19]) / ticks)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
 def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independent: bool, force: bool = False) -> dict:
-    """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content."""
+    """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content.
+
+    timing.json keeps apart the process's start-up (interpreter and imports, up to this call), the
+    one-off work (reading the scenario, the terrain envelope, the planner's modules, the compiled
+    kernels where they are used) and the planning itself."""
     from planner.dem import scenario_folder_files
-    from planner.plan import plan_scenario
+    from planner.plan import plan_scenario, prepare
     from planner.resources import check_plan_resources
 
+    startup = _process_age_s()
+    t_one = time.perf_counter()
     scenario = load_scenario(scenario_path)
     check_plan_resources(scenario, str(scenario_path), force)  # before the folder is touched
     out = _out_dir(out)
+    kernels = prepare(scenario, algorithm, cooperative=not independent)
+    one_off = time.perf_counter() - t_one
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
     try:
@@ -169,7 +187,13 @@ def do_plan(scenario_path: Path, out: Path, seed: int, algorithm: str, independe
     scenario_bytes = dict(inputs)["scenario.toml"]
     plan["scenario_file"] = scenario_path.name
     plan["scenario_sha256"] = hashlib.sha256(scenario_bytes).hexdigest()  # the scenario.toml beside it
-    timing = {"planning_wall_s": round(wall, 3), "evaluations_per_s": round(result.evaluations / wall, 1)}
+    timing = {
+        "startup_s": None if startup is None else round(startup, 3),
+        "one_off_s": round(one_off, 3),
+        "planning_wall_s": round(wall, 3),
+        "evaluations_per_s": round(result.evaluations / wall, 1),
+        "compiled_kernels": kernels,
+    }
     # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
     write_many_atomic(
         [

@@ -6,12 +6,15 @@
 
 from __future__ import annotations
 
+import importlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
 
+from planner import compiled
 from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding, FloorGrid
@@ -144,11 +147,58 @@ def plan_scenario(
 ) -> PlanResult:
     if algorithm not in PLANNERS + ABLATIONS:
         raise ValueError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(PLANNERS)}")
-    problems, encodings = build_problems(scenario)
-    flocks = CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
-    result = optimize(flocks, problems, encodings, algorithm, scenario.algorithm, seed_generator(seed), callback)
-    waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
-    return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
+    with compiled.choose(uses_kernels(scenario, algorithm)):  # the same plan either way, see planner/compiled.py
+        problems, encodings = build_problems(scenario)
+        flocks = (
+            CooperativeFlocks(scenario, problems, encodings) if cooperative else IndependentFlocks(problems, encodings)
+        )
+        result = optimize(flocks, problems, encodings, algorithm, scenario.algorithm, seed_generator(seed), callback)
+        waypoints = [e.decode(x) for e, x in zip(encodings, result.X, strict=True)]
+        return judge(scenario, algorithm, seed, cooperative, waypoints, problems, result)
+
+
+def evaluations_per_uav(scenario: Scenario, algorithm: str) -> int:
+    """About how many candidate paths `algorithm` evaluates per UAV: CMA-ES's generations times its
+    population (4 + 3 ln D) and elite, a flock algorithm's population times its iterations."""
+    a = scenario.algorithm
+    if algorithm.removeprefix(ROUTE_PREFIX) in (CMA, PYCMA):
+        from planner.cmaes import GENERATIONS
+
+        n_dim = 2 * (a.waypoints - 2)  # planner/encoding.py: a lateral offset and a height per free waypoint
+        return GENERATIONS * (4 + int(3 * math.log(n_dim)) + 1)
+    return a.population * (a.map_compass_iterations + a.landmark_iterations)
+
+
+def uses_kernels(scenario: Scenario, algorithm: str = DEFAULT_PLANNER) -> bool:
+    """Whether planning `scenario` with `algorithm` uses the compiled kernels (where they pay, planner/compiled.py)."""
+    return compiled.pays(len(scenario.uavs), evaluations_per_uav(scenario, algorithm))
+
+
+def prepare(scenario: Scenario, algorithm: str = DEFAULT_PLANNER, cooperative: bool = True) -> bool:
+    """The one-off work of planning `scenario`, done ahead so that a caller can time it apart from the
+    planning (timing.json): the terrain envelope (kept for plan_scenario), the planner's modules and,
+    where they are used, the compiled kernels, loaded by one throwaway evaluation with its own generator
+    (the plan's draws are untouched). Returns whether the kernels are used. Nothing it does changes a plan."""
+    use = uses_kernels(scenario, algorithm)
+    TerrainGrid.build(scenario.terrain, scenario.space)
+    base = algorithm.removeprefix(ROUTE_PREFIX)
+    modules = ["planner.route"] if algorithm.startswith(ROUTE_PREFIX) else []
+    modules += ["planner.cmaes"] if base in (CMA, PYCMA) else []
+    modules += ["cma"] if base == PYCMA else []
+    for name in modules:
+        importlib.import_module(name)
+    if use:
+        with compiled.choose(True):
+            problems, encodings = build_problems(scenario)
+            flocks = (
+                CooperativeFlocks(scenario, problems, encodings)
+                if cooperative
+                else IndependentFlocks(problems, encodings)
+            )
+            X = flocks.initial(np.random.default_rng(0), 2)
+            flocks.set_reference(X[:, 0])
+            flocks.evaluate(X)
+    return use
 
 
 def optimize(
