@@ -434,6 +434,13 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 )
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
+@click.option(
+    "--workers",
+    default=None,
+    type=click.IntRange(1, 256),
+    help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
+    "every count gives the same bytes.",
+)
 @SCHEDULER_OPT
 def fly(
     plan_dir,
@@ -447,6 +454,7 @@ def fly(
     sitl_terrain,
     keep_schedule,
     force,
+    workers,
     scheduler,
 ) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
@@ -456,10 +464,10 @@ def fly(
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
 
-        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None:
+        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
             raise CliError(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
-                "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine"
+                "--runs, --wind-scale, --aircraft, --workers and --scheduler are for the JSBSim engine"
             )
         report = fly_sitl(
             d,
@@ -481,6 +489,7 @@ def fly(
             progress=True,
             keep_schedule=keep_schedule,
             force=force,
+            workers=workers,
             scheduler=scheduler,
         )
     record_flight(d, report.written)

@@ -27,9 +27,10 @@ Each UAV's arrival is checked against its own schedule's `arrival_time_s` (|erro
 Monte Carlo (`runs` > 1, flightsim/monte_carlo.py): run 0 is the nominal flight; runs 1..N-1 each
 draw a forecast error (flightsim/forecast_error.py), the zones' wind scale, new turbulence seeds and
 hold starts from their own generator (one `np.random.SeedSequence(seed)` spawns every run's), flown
-by `fly_monte_carlo_run` through one executor call (executors/: a local pool of `workers` (2)
-processes, or the Dask cluster at `scheduler`) from the plan's bytes (flightsim/plan_inputs.py); the
-results do not depend on the executor or the worker count. Every run's numbers go to
+by `fly_monte_carlo_run` through one executor call (executors/: a local pool of `workers` processes,
+by default one per core this process may use, or the Dask cluster at `scheduler`) from the plan's bytes
+(flightsim/plan_inputs.py); run 0, the nominal flight, goes first into the same call, so the runs fill
+every worker from the start. The results do not depend on the executor or the worker count. Every run's numbers go to
 `monte_carlo.csv` and `monte_carlo.parquet`, its tracks to `monte_carlo_tracks.parquet`, the
 statistics to the table and flight.json["monte_carlo"], the picture to `figures/monte_carlo.png`;
 `passed` requires every run to pass.
@@ -46,8 +47,8 @@ failed check.
 from __future__ import annotations
 
 import math
+import os
 import threading
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -89,8 +90,7 @@ from planner.scenario import FlightChecks, Scenario
 from planner.wind import WindForecast
 
 MAX_WIND_SCALE = 10.0
-MC_WORKERS = 2
-MAX_WORKERS = 2  # the local machine's pool (results are the same for any count)
+MAX_WORKERS = 256  # the local pool's largest size (results are the same for any count)
 # The Monte Carlo's time estimate before it starts: simulated UAV-seconds a worker flies per second (the
 # 200-run plateau_3uav Monte Carlo with schedule keeping: about 118 quiet, lower beside other work), the
 # hold before the route start (HOLD_LAPS + 1 laps), and the limit above which --runs needs --force.
@@ -371,10 +371,60 @@ def fly_monte_carlo_run(
     return RunSummary.of(run, draws, res), track_of(traces)
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, which a container or `taskset` narrows)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # no affinity call on this platform
+        return max(1, os.cpu_count() or 1)
+
+
+def default_workers() -> int:
+    """The local pool's size when none is given: one process per usable core."""
+    return min(MAX_WORKERS, usable_cores())
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """Run 0 flown on a worker: what the outputs are written from (trajectories, tlogs, flight.json)."""
+
+    draws: RunDraws
+    traces: list[Trace]
+    result: FlightResult
+
+
+def fly_pool_item(shared: MonteCarloInputs, item: tuple[int, np.random.SeedSequence]):
+    """What the executor flies for `cmpio fly --runs N`: run 0 -> Nominal, run k > 0 -> fly_monte_carlo_run."""
+    run, seq = item
+    if run != 0:
+        return fly_monte_carlo_run(shared, item)
+    plan = _worker_plan(shared)
+    draws, traces, res = _fly_nominal(plan, shared.wind_scale, seq, None, shared.loiter_check_s)
+    return Nominal(draws, traces, res)
+
+
+def _fly_nominal(
+    plan: _Plan, ws: float, seq: np.random.SeedSequence, tick, loiter_check_s: float
+) -> tuple[RunDraws, list[Trace], FlightResult]:
+    """Run 0: the forecast as the truth, its draws from its own generator (flightsim/monte_carlo.py)."""
+    rng0 = np.random.default_rng(seq)
+    draws0 = draw_run(0, rng0, plan.scenario.flight, ws)
+    traces, res = _fly(plan, draws0, rng0, tick, loiter_check_s)
+    return draws0, traces, res
+
+
 def monte_carlo_estimate_s(plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> float:
-    """Wall seconds `runs` flights of the plan take on `workers` processes, by UAV_SECONDS_PER_WORKER_S."""
+    """Wall seconds `runs` flights of the plan take on `workers` processes flying at once (at most
+    one per core: the caller passes min(pool, usable_cores())), by UAV_SECONDS_PER_WORKER_S."""
     per_uav_s = (plan.planned_arrival_s or plan.max_time_s) + loiter_check_s + HOLD_ALLOWANCE_S
     return runs * len(plan.setups) * per_uav_s / UAV_SECONDS_PER_WORKER_S / min(workers, runs)
+
+
+def _at_once(executor) -> int:
+    """How many runs fly at once: a local pool's processes beyond the cores only share them."""
+    from executors.local import LocalPool
+
+    return min(executor.workers, usable_cores()) if isinstance(executor, LocalPool) else executor.workers
 
 
 def _check_monte_carlo_time(plan_dir: Path, plan: _Plan, runs: int, workers: int, loiter_check_s: float) -> None:
@@ -394,20 +444,26 @@ def _fly_runs(
     seqs: list[np.random.SeedSequence],
     journal: Journal,
     meter: RunMeter,
-    nominal_s: float,
-) -> None:
-    """Runs 1..N-1: those the journal lacks are flown by the executor and journaled as each one finishes
-    (a worker that dies has its runs flown again: executors/)."""
+    plan: _Plan,
+) -> Nominal:
+    """Run 0 and the runs 1..N-1 the journal lacks, in one executor call (run 0 first); each run k > 0
+    is journaled as it finishes (a worker that dies has its runs flown again: executors/). Returns run 0."""
     runs = len(seqs)
-    missing = {k: (k, seqs[k]) for k in range(1, runs) if k not in journal.done}
-    if missing:  # the estimate: the nominal flight's wall time per run (the others add turbulence: a bit more)
-        n = min(executor.workers, len(missing))
-        meter.say(
-            f"Monte Carlo: {len(missing)} runs to fly on {executor.description}, about "
-            f"{nominal_s * len(missing) / n / 60:.0f} min (the nominal flight took {nominal_s:.0f} s)"
-        )
+    items = {0: (0, seqs[0])} | {k: (k, seqs[k]) for k in range(1, runs) if k not in journal.done}
+    at_once = _at_once(executor)
+    est_s = monte_carlo_estimate_s(plan, len(items), at_once, shared.loiter_check_s)
+    one_s = monte_carlo_estimate_s(plan, len(items), 1, shared.loiter_check_s)
+    meter.say(
+        f"Monte Carlo: {len(items) - 1} runs and the nominal flight to fly on {executor.description} "
+        f"({min(at_once, len(items))} at once), about {est_s / 60:.1f} min (one worker: {one_s / 60:.1f} min)"
+    )
+    nominal = None
     try:
-        for _, (summary, tracks) in executor.map_unordered(fly_monte_carlo_run, shared, missing):
+        for key, out in executor.map_unordered(fly_pool_item, shared, items):
+            if key == 0:
+                nominal = out
+                continue
+            summary, tracks = out
             journal.add(summary, tracks)
             meter.tick(summary.passed)
     except ExecutorError as err:
@@ -420,6 +476,7 @@ def _fly_runs(
             "the same command flies only the rest"
         )
         raise
+    return nominal
 
 
 def fly_plan_dir(
@@ -431,14 +488,14 @@ def fly_plan_dir(
     progress: bool = True,
     loiter_check_s: float = LOITER_CHECK_S,
     keep_schedule: bool = False,
-    workers: int = MC_WORKERS,
+    workers: int | None = None,
     force: bool = False,
     scheduler: str | None = None,
 ) -> FlightReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
-    estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs 1..N-1 fly on a
-    local pool of `workers` processes, or on the Dask cluster whose scheduler is at `scheduler` (else
-    $CMPIO_SCHEDULER): executors/."""
+    estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs fly on a local
+    pool of `workers` processes (default: one per core this process may use, `default_workers`), or
+    on the Dask cluster whose scheduler is at `scheduler` (else $CMPIO_SCHEDULER): executors/."""
     plan_dir = Path(plan_dir)
     ws = _check_wind_scale(wind_scale)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -447,6 +504,8 @@ def fly_plan_dir(
         raise FlightError(f"seed: {seed!r} must be an integer >= 0")
     if not isinstance(loiter_check_s, int | float) or not 0.0 <= loiter_check_s <= 3600.0:
         raise FlightError(f"loiter_check_s: {loiter_check_s!r} must be a number of seconds in [0, 3600]")
+    if workers is None:
+        workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
         raise FlightError(f"workers: {workers!r} must be an integer in [1, {MAX_WORKERS}]")
     plan = _load_plan(plan_dir, aircraft, bool(keep_schedule))
@@ -461,7 +520,7 @@ def fly_plan_dir(
         raise FlightError(f"--scheduler: {err}") from None
     with executor:
         if not force:
-            _check_monte_carlo_time(plan_dir, plan, runs, executor.workers, float(loiter_check_s))
+            _check_monte_carlo_time(plan_dir, plan, runs, _at_once(executor), float(loiter_check_s))
         return _fly_and_write(
             plan_dir,
             plan,
@@ -502,26 +561,23 @@ def _fly_and_write(
     say: _Forward | None = None,
 ) -> FlightReport:
     seqs = np.random.SeedSequence(seed).spawn(runs)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        total = round(plan.planned_arrival_s or plan.max_time_s) + round(loiter_check_s)
-        bar = tqdm(total=total, unit="route s", desc=f"flying {plan_dir.name}", leave=False, disable=None)
-
-    def tick(t_s: float) -> None:  # the hold (t < 0) shows as 0
-        bar.update(max(0, min(round(t_s), bar.total) - bar.n))
-
-    rng0 = np.random.default_rng(seqs[0])
-    draws0 = draw_run(0, rng0, plan.scenario.flight, ws)
-    t_nominal = time.monotonic()
-    traces, res = _fly(plan, draws0, rng0, tick if bar is not None else None, loiter_check_s)
-    nominal_s = time.monotonic() - t_nominal
-    if bar is not None:
-        bar.close()
-    summaries = [RunSummary.of(0, draws0, res)]
     journal = None
-    if runs > 1:
+    if runs == 1:  # one flight, here, with a bar of its route seconds
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            total = round(plan.planned_arrival_s or plan.max_time_s) + round(loiter_check_s)
+            bar = tqdm(total=total, unit="route s", desc=f"flying {plan_dir.name}", leave=False, disable=None)
+
+        def tick(t_s: float) -> None:  # the hold (t < 0) shows as 0
+            bar.update(max(0, min(round(t_s), bar.total) - bar.n))
+
+        draws0, traces, res = _fly_nominal(plan, ws, seqs[0], tick if bar is not None else None, loiter_check_s)
+        if bar is not None:
+            bar.close()
+        summaries = [RunSummary.of(0, draws0, res)]
+    else:  # run 0 and the others in one executor call
         inputs = PlanInputs.read(plan_dir)
         key = JournalKey(inputs.digest, seed, ws, loiter_check_s, aircraft, keep_schedule)
         journal = Journal.open(plan_dir, key)
@@ -530,9 +586,11 @@ def _fly_and_write(
             say.to = lambda text: meter.say(f"Monte Carlo: {text}")
         try:
             shared = MonteCarloInputs(inputs, aircraft, ws, loiter_check_s, keep_schedule)
-            _fly_runs(executor, shared, seqs, journal, meter, nominal_s)
+            nominal = _fly_runs(executor, shared, seqs, journal, meter, plan)
         finally:
             meter.close()
+        draws0, traces, res = nominal.draws, nominal.traces, nominal.result
+        summaries = [RunSummary.of(0, draws0, res)]
         summaries.extend(journal.done[k] for k in range(1, runs))
     planned_by = plan.planned_by_uav
     wp_times = {tr.name: _waypoint_times(plan.schedules.get(tr.name), tr) for tr in traces}

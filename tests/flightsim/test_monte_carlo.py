@@ -245,18 +245,26 @@ def test_monte_carlo_figure_is_a_png(tmp_path):
 
 
 @pytest.mark.slow
-def test_monte_carlo_flights_are_the_same_for_one_and_two_workers(tmp_path):
+def test_monte_carlo_flights_are_the_same_for_any_worker_count(tmp_path):
+    """1, 2 and 3 workers (3: run 0 and both other runs at once), and the pool's default: the same
+    monte_carlo.csv, flight.json and trajectories, byte for byte; run 0 flown on a worker is the flight
+    a single run flies here."""
     from flightsim.jsbsim_engine import fly_plan_dir
 
     text = flat_toml(2, spacing_m=8000.0).replace(
         "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0"
     )
     d = write_plan(tmp_path, "flat2", text)
-    out = {}
-    for workers in (1, 2):
+    out, files = {}, {}
+    for workers in (1, 2, 3, None):
         rep = fly_plan_dir(d, progress=False, seed=4, runs=3, workers=workers, loiter_check_s=0.0)
         out[workers] = ((d / "monte_carlo.csv").read_bytes(), rep.monte_carlo)
-    assert out[1] == out[2]
+        files[workers] = [(d / n).read_bytes() for n in ("flight.json", "UAV1.trajectory.csv", "UAV2.trajectory.csv")]
+    assert out[1] == out[2] == out[3] == out[None]
+    assert files[1] == files[2] == files[3] == files[None]
+    single = fly_plan_dir(d, progress=False, seed=4, runs=1, loiter_check_s=0.0)
+    assert single.result == rep.result
+    assert (d / "UAV1.trajectory.csv").read_bytes() == files[1][1]
     flight = json.loads((d / "flight.json").read_text())
     assert flight["monte_carlo"] == out[1][1] and flight["schedule_keeping"] is False
     rows = list(csv.DictReader(io.StringIO(out[1][0].decode())))
@@ -321,3 +329,23 @@ def test_a_monte_carlo_estimated_over_the_limit_is_refused_before_it_flies(tmp_p
     ):
         fly_plan_dir(d, runs=runs, progress=False)
     assert not (d / "flight.json").exists()  # nothing flown, nothing written
+
+
+def test_the_default_pool_is_one_process_per_usable_core(monkeypatch):
+    import flightsim.jsbsim_engine as engine
+
+    monkeypatch.setattr(engine.os, "sched_getaffinity", lambda pid: {0, 3, 5})
+    assert engine.usable_cores() == 3 and engine.default_workers() == 3
+    monkeypatch.delattr(engine.os, "sched_getaffinity")
+    monkeypatch.setattr(engine.os, "cpu_count", lambda: None)
+    assert engine.usable_cores() == 1
+
+
+def test_bad_worker_counts_are_one_line_errors(tmp_path):
+    from flightsim.errors import FlightError
+    from flightsim.jsbsim_engine import MAX_WORKERS, fly_plan_dir
+
+    d = write_plan(tmp_path, "flat1", flat_toml(1))
+    for bad in (0, MAX_WORKERS + 1, True, 1.5):
+        with pytest.raises(FlightError, match=r"workers: .* must be an integer in \[1, 256\]"):
+            fly_plan_dir(d, runs=2, workers=bad, progress=False)

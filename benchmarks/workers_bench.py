@@ -1,0 +1,84 @@
+"""`cmpio fly --runs N` on K workers against one worker: whole-command wall time, in turn, in one run.
+
+Plans a bundled scenario once (`cmpio plan`, seed 1) into a temporary folder, copies it per worker
+count, then runs `cmpio fly FOLDER --runs N --workers K` as a subprocess for every K in turn
+(K1, K2, ..., K1, K2, ...: a shared machine's drift falls on both), checks that every worker count
+wrote the same monte_carlo.csv and flight.json bytes, and prints each command's wall times, their
+median, and the median's ratio to the first K (the issue's target: `--runs 8 --workers 2` in at most
+0.6 x `--workers 1` on a 2-core machine).
+
+    python benchmarks/workers_bench.py [--scenario scenarios/plateau_3uav.toml] [--runs 8]
+        [--workers 1 2] [--repeat 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _cmpio(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-m", "cmpio.cli", *args], capture_output=True, text=True, env=env)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default=str(REPO / "scenarios" / "plateau_3uav.toml"))
+    ap.add_argument("--runs", type=int, default=8)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeat", type=int, default=2, help="times each worker count runs (in turn)")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="cmpio-workers-") as tmp:
+        base = Path(tmp) / "plan"
+        res = _cmpio("plan", args.scenario, "--out", str(base), "--seed", "1")
+        if res.returncode != 0:
+            sys.exit(f"cmpio plan failed: {res.stderr.strip()}")
+        walls: dict[int, list[float]] = {k: [] for k in args.workers}
+        digests: dict[int, set[str]] = {k: set() for k in args.workers}
+        for rep in range(args.repeat):
+            for k in args.workers:
+                d = Path(tmp) / f"w{k}-{rep}"
+                shutil.copytree(base, d, ignore=shutil.ignore_patterns(".cmpio.lock"))
+                t0 = time.perf_counter()
+                res = _cmpio("fly", str(d), "--runs", str(args.runs), "--workers", str(k))
+                walls[k].append(time.perf_counter() - t0)
+                if res.returncode not in (0, 4):  # 4: a flight check failed, the outputs are written
+                    sys.exit(f"cmpio fly --workers {k} failed ({res.returncode}): {res.stderr.strip()[-400:]}")
+                h = hashlib.sha256()
+                for name in ("monte_carlo.csv", "flight.json"):
+                    h.update((d / name).read_bytes())
+                digests[k].add(h.hexdigest())
+                print(f"  repeat {rep}: --workers {k}: {walls[k][-1]:.1f} s", flush=True)
+        load = os.getloadavg()
+        print(
+            f"\ncmpio fly {Path(args.scenario).name} --runs {args.runs}; cores usable: {len(os.sched_getaffinity(0))}"
+        )
+        print(f"load average after: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+        print(f"{'workers':>8} {'wall s (each)':>24} {'median s':>9} {'ratio':>6}")
+        ref = statistics.median(walls[args.workers[0]])
+        for k in args.workers:
+            med = statistics.median(walls[k])
+            each = " ".join(f"{w:.1f}" for w in walls[k])
+            print(f"{k:>8} {each:>24} {med:>9.1f} {med / ref:>6.2f}")
+        pairs = [b / a for a, b in zip(walls[args.workers[0]], walls[args.workers[-1]], strict=True)]
+        print(
+            f"pair by pair, --workers {args.workers[-1]} / --workers {args.workers[0]}: "
+            + " ".join(f"{p:.2f}" for p in pairs)
+        )
+        same = len(set().union(*digests.values())) == 1
+        print(f"monte_carlo.csv and flight.json identical for every worker count: {'yes' if same else 'NO'}")
+
+
+if __name__ == "__main__":
+    main()
