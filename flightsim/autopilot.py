@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 G_MPS2 = 9.80665
 
@@ -106,8 +106,7 @@ class Limits:
     max_mps: float
 
 
-@dataclass(frozen=True)
-class Controls:
+class Controls(NamedTuple):  # one per control step: a tuple is cheaper to make than a frozen dataclass
     aileron: float
     elevator: float
     rudder: float

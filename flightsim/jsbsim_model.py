@@ -15,6 +15,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import jsbsim
 
@@ -70,9 +71,10 @@ def check_aircraft(name: str) -> None:
     _aircraft_root(name)
 
 
-@dataclass(frozen=True)
-class AircraftState:
-    """One sample of the simulated aircraft, SI units. Ground velocity is NED (north, east, down)."""
+class AircraftState(NamedTuple):
+    """One sample of the simulated aircraft, SI units. Ground velocity is NED (north, east, down).
+    A named tuple: one is made per aircraft and control step, and a frozen dataclass's __init__ (17
+    fields set one by one) was a measurable part of the flight loop."""
 
     t_s: float
     lat_deg: float

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from flightsim.arrival import ArrivalDetector
 from flightsim.groundstation.release import HoldGeometry, ReleaseController
@@ -51,8 +52,7 @@ class HoldStart:
     phase_rad: float  # bearing of the start point seen from the hold centre
 
 
-@dataclass(frozen=True)
-class NavDemand:
+class NavDemand(NamedTuple):  # one per control step: a tuple is cheaper to make than a frozen dataclass
     lat_acc_mps2: float
     h_dem_m: float  # local z
     hdot_ff_mps: float

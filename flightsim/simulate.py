@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -185,15 +185,16 @@ class _Flight:
     def control(self, t: float, x: float, y: float, z: float, s):
         """One control step: navigation, speed demand, inner loops; the recorded row."""
         nav, ap = self.nav, self.ap
-        k = eas2tas_at(z + self.base_m, self.setup.temperature_offset_k)
+        alt_m = z + self.base_m
+        k = eas2tas_at(alt_m, self.setup.temperature_offset_k)  # once: the speed demand needs the same
         d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
         if self.keeper is not None and nav.phase == "route" and nav.arrival.arrival_s is None:
             leg = self.setup.keeper.leg(nav.wp_seq)
             cmd = self.keeper.update(t, x, y, leg) if leg is not None else None
             if cmd is not None and cmd.eas_mps is not None:
                 nav.eas_mps = cmd.eas_mps
-                d = replace(d, eas_mps=cmd.eas_mps)
-        tas_dem = self.speed.update(d.eas_mps, z + self.base_m, s.tas_mps)
+                d = d._replace(eas_mps=cmd.eas_mps)
+        tas_dem = self.speed.update(d.eas_mps, alt_m, s.tas_mps, k)
         bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
         tx, ty = self.setup.route.target.xyz_m[:2]
@@ -224,6 +225,7 @@ def simulate(
     n_end = math.ceil(max_time_s / dt)
     active: list[_Flight] = []
     fix = _LocalFix(scenario)
+    above = _AboveTerrain(scenario)
     for n in range(n_begin, n_end + 1):
         t = n * dt
         while waiting and starts[id(waiting[0])] <= n:
@@ -242,12 +244,23 @@ def simulate(
             fix.refresh(active, states)
         fresh_ground = (n - n_begin) % GROUND_EVERY == 0
         if fresh_ground:
-            xy = np.array([fix.local(f, s)[:2] for f, s in zip(active, states, strict=True)])
-            ground = terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])
+            pos = [fix.local(f, s) for f, s in zip(active, states, strict=True)]
+            if all(above.clears(*p) for p in pos):  # every aircraft above the envelope: no contact
+                ground = [-math.inf] * len(pos)
+            else:  # the exact heights, of every aircraft in one call as always
+                xy = np.array([p[:2] for p in pos])
+                ground = terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
             x, y, z = fix.local(f, s)
-            ok = all(math.isfinite(v) for v in (x, y, z, s.roll_rad, s.pitch_rad, s.tas_mps))
+            ok = (
+                math.isfinite(x)
+                and math.isfinite(y)
+                and math.isfinite(z)
+                and math.isfinite(s.roll_rad)
+                and math.isfinite(s.pitch_rad)
+                and math.isfinite(s.tas_mps)
+            )
             ctl, errs = f.control(t, x, y, z, s) if ok else (None, (math.nan,) * 3)
             we, wn, wu, sev = wind.sample_point(x, y, z) if ok else (0.0, 0.0, 0.0, 0)
             f.rows.append(
@@ -389,6 +402,32 @@ def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
         released_s=None if nav is None else nav.released_at_s,
         release_error_s=None if nav is None else nav.release_error_s,
     )
+
+
+class _AboveTerrain:
+    """A cheap first test of the terrain-contact check: the planner's upper envelope of the terrain
+    (planner/terrain.py TerrainGrid, never below the terrain inside the flight space) looked up at one
+    node in plain Python. An aircraft above it cannot touch the ground; only when one is not are the
+    exact heights computed (terrain_height_m, as before, so a contact and its message are the same).
+    The formula terrain only (a raster's envelope is costlier to build than the checks it saves)."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.grid = None
+        if scenario.terrain.dem is None:
+            from planner.terrain import TerrainGrid
+
+            g = TerrainGrid.build(scenario.terrain, scenario.space)
+            self.grid, self.inv = g.upper_m, 1.0 / g.cell_m
+            self.x_max, self.y_max = scenario.space.x_max_m, scenario.space.y_max_m
+
+    def clears(self, x: float, y: float, z: float) -> bool:
+        """True if (x, y, z) is certainly above the terrain (False: not known)."""
+        if self.grid is None or not (0.0 <= x <= self.x_max and 0.0 <= y <= self.y_max):
+            return False
+        ny, nx = self.grid.shape
+        i = min(int(x * self.inv + 0.5), nx - 1)  # TerrainGrid.lookup's nearest node
+        j = min(int(y * self.inv + 0.5), ny - 1)
+        return z > self.grid.item(j, i)
 
 
 class _LocalFix:

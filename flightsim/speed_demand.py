@@ -43,18 +43,18 @@ class SpeedDemand:
         self.rate_mps2 = 0.0
         self.eas2tas = 1.0
 
-    def target_tas_mps(self, eas_mps: float, alt_amsl_m: float) -> float:
+    def target_tas_mps(self, eas_mps: float, alt_amsl_m: float, eas2tas: float | None = None) -> float:
         """EAS -> TAS at the current altitude, within the airspeed limits (EAS from the .parm, else the
-        profile's TAS limits)."""
-        k = eas2tas_at(alt_amsl_m, self.dtemp)
+        profile's TAS limits). `eas2tas`: eas2tas_at(alt_amsl_m, ΔT) when the caller has it already."""
+        k = eas2tas_at(alt_amsl_m, self.dtemp) if eas2tas is None else eas2tas
         self.eas2tas = k
         tas = eas_mps * k
         if self.min_eas is not None and self.max_eas is not None:
             return min(max(tas, self.min_eas * k), self.max_eas * k)
         return min(max(tas, self.min_tas), self.max_tas)
 
-    def update(self, eas_mps: float, alt_amsl_m: float, tas_state_mps: float) -> float:
-        target = self.target_tas_mps(eas_mps, alt_amsl_m)
+    def update(self, eas_mps: float, alt_amsl_m: float, tas_state_mps: float, eas2tas: float | None = None) -> float:
+        target = self.target_tas_mps(eas_mps, alt_amsl_m, eas2tas)
         if self.tas_dem_mps is None:  # first call: start on the demand (the aircraft is trimmed at it)
             self.tas_dem_mps = target
             self.rate_mps2 = 0.0

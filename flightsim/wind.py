@@ -48,6 +48,7 @@ class WindField:
     layer_z_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) local z of forecast layers
     layer_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (k, 3) their wind, scaled
     _zones: tuple = field(init=False, repr=False, compare=False)
+    _background: tuple = field(init=False, repr=False, compare=False)  # background_mps as 3 floats
 
     def __post_init__(self) -> None:
         zones = tuple(
@@ -57,6 +58,7 @@ class WindField:
             )
         )
         object.__setattr__(self, "_zones", zones)
+        object.__setattr__(self, "_background", tuple(float(v) for v in self.background_mps))
 
     @classmethod
     def from_scenario(
@@ -126,7 +128,7 @@ class WindField:
     def sample_point(self, x_m: float, y_m: float, z_m: float) -> tuple[float, float, float, int]:
         """`sample` for one point in plain Python (the simulation loop calls it per UAV and step):
         wind east, north, up (m/s) and turbulence severity."""
-        we, wn, wu = (float(v) for v in self.background_mps)
+        we, wn, wu = self._background
         if len(self.layer_z_m):
             le, ln, lu = (float(v) for v in self._layer_wind(np.array([z_m]))[0])
             we, wn, wu = we + le, wn + ln, wu + lu
