@@ -53,7 +53,7 @@ def ours(aircraft: str) -> tuple[float, float]:
 
 def raw(aircraft: str, sim_s: float) -> tuple[float, float]:
     """(simulated s, CPU s) of the same model trimmed at the same start, then run() alone."""
-    s, route, _ = _setup(aircraft)
+    _, route, _ = _setup(aircraft)
     lat, lon, alt = route.start_lla
     c0 = time.process_time()
     ac = JsbsimAircraft(aircraft, seed=1)

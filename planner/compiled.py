@@ -3,12 +3,13 @@
 Importing numba and loading the cached kernels costs 0.6-0.9 s per process (measured: 0.4-0.5 s for
 `import numba`, 0.3-0.5 s for the first calls of the cached kernels), so nothing is imported until the
 first evaluation asks for a kernel: commands that never plan (`cmpio mission`, `fly`, `replay`) do not
-pay it. `CMPIO_KERNELS=0` in the environment selects the numpy reference everywhere.
+pay it. `CMPIO_KERNELS=0` in the environment selects the numpy reference everywhere, `CMPIO_KERNELS=always`
+the kernels for every plan (to measure both ways: benchmarks/startup_bench.py).
 
 The kernels are used only where they pay for their loading (`pays`). A plan's numpy evaluation time
 is close to 5 us per unit of work n_uav * evaluations per UAV * (n_uav + 8) -- the path cost grows
 with the evaluations, the cooperation checks with the other UAVs -- over 3-24 UAVs and route+cma,
-route+cm-pio and cm-pio (benchmarks/planner_timing.py, `--kernels`); the kernels take a third to a
+route+cm-pio and cm-pio (measured in-process, warm, 2026-12-24); the kernels take a third to a
 ninth of that. Loading them pays from about 200 000 units: the default planner's 10 UAVs (3 UAVs:
 0.19 s in numpy, 0.08 s compiled plus 0.7 s of loading), and every CM-PIO plan (3 UAVs: 2.8 s in numpy,
 0.4 s compiled). The two give the same plans (the kernels equal the numpy reference to 1e-9,
@@ -35,13 +36,14 @@ ENABLED = importlib.util.find_spec("numba") is not None and os.environ.get(
 }
 
 PAYS_FROM_WORK = 200_000  # n_uav * evaluations per UAV * (n_uav + 8), see above
+ALWAYS = ENABLED and os.environ.get("CMPIO_KERNELS", "").strip().lower() == "always"  # for measuring
 
 _CHOSEN: contextvars.ContextVar[bool | None] = contextvars.ContextVar("cmpio_kernels_chosen", default=None)
 
 
 def pays(n_uavs: int, evaluations_per_uav: int) -> bool:
     """Whether a plan of this size is faster with the kernels, their loading included (and they exist)."""
-    return ENABLED and n_uavs * evaluations_per_uav * (n_uavs + 8) >= PAYS_FROM_WORK
+    return ALWAYS or (ENABLED and n_uavs * evaluations_per_uav * (n_uavs + 8) >= PAYS_FROM_WORK)
 
 
 @contextlib.contextmanager
