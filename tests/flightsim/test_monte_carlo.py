@@ -246,7 +246,8 @@ def test_monte_carlo_figure_is_a_png(tmp_path):
 
 @pytest.mark.slow
 def test_monte_carlo_flights_are_the_same_for_any_worker_count(tmp_path):
-    """1, 2 and 3 workers (3: run 0 and both other runs at once), and the pool's default: the same
+    """1 and 3 workers (3: run 0 and both other runs at once) and the pool's default (2 on a 2-core
+    machine): the same
     monte_carlo.csv, flight.json and trajectories, byte for byte; run 0 flown on a worker is the flight
     a single run flies here."""
     from flightsim.jsbsim_engine import fly_plan_dir
@@ -256,20 +257,20 @@ def test_monte_carlo_flights_are_the_same_for_any_worker_count(tmp_path):
     )
     d = write_plan(tmp_path, "flat2", text)
     out, files = {}, {}
-    for workers in (1, 2, 3, None):
+    for workers in (1, 3, None):
         rep = fly_plan_dir(d, progress=False, seed=4, runs=3, workers=workers, loiter_check_s=0.0)
         out[workers] = ((d / "monte_carlo.csv").read_bytes(), rep.monte_carlo)
         files[workers] = [(d / n).read_bytes() for n in ("flight.json", "UAV1.trajectory.csv", "UAV2.trajectory.csv")]
-    assert out[1] == out[2] == out[3] == out[None]
-    assert files[1] == files[2] == files[3] == files[None]
-    single = fly_plan_dir(d, progress=False, seed=4, runs=1, loiter_check_s=0.0)
-    assert single.result == rep.result
-    assert (d / "UAV1.trajectory.csv").read_bytes() == files[1][1]
+    assert out[1] == out[3] == out[None]
+    assert files[1] == files[3] == files[None]
     flight = json.loads((d / "flight.json").read_text())
     assert flight["monte_carlo"] == out[1][1] and flight["schedule_keeping"] is False
     rows = list(csv.DictReader(io.StringIO(out[1][0].decode())))
     assert len(rows) == 3 and float(rows[0]["wind_speed_error_mps"]) == 0.0
     assert all(u.keys() >= {"planned_arrival_s", "arrival_error_s"} for u in flight["uavs"])
+    single = fly_plan_dir(d, progress=False, seed=4, runs=1, loiter_check_s=0.0)  # run 0 here, alone
+    assert single.result == rep.result
+    assert (d / "UAV1.trajectory.csv").read_bytes() == files[1][1]
 
 
 @pytest.mark.slow
