@@ -50,17 +50,32 @@ def trajectory_csv(trace: Trace) -> bytes:
     else:
         every = 1
     lines = [",".join(TRAJECTORY_COLUMNS)]
-    deg = np.degrees(trace.att_rad)
-    yaw = deg[:, 2] % 360.0
-    hat = trace.xyz_m[:, 2] - trace.terrain_m
-    for k in range(0, t.size, every):
-        x, y, z = trace.xyz_m[k]
-        lat, lon, alt = trace.lla[k]
-        we, wn, wu = trace.wind_mps[k]
+    # The sampled rows as Python floats first, in whole-array operations: indexing numpy arrays row by row
+    # was most of the writing. The values and their formatting are the same (a numpy float formats as
+    # the Python float it equals).
+    rows = slice(0, t.size, every)
+    deg = np.degrees(trace.att_rad[rows])
+    hat = trace.xyz_m[rows, 2] - trace.terrain_m[rows]
+    cols = np.column_stack(
+        [
+            t[rows],
+            trace.xyz_m[rows],
+            trace.lla[rows],
+            deg[:, 0],
+            deg[:, 1],
+            deg[:, 2] % 360.0,
+            trace.tas_mps[rows],
+            trace.gs_mps[rows],
+            trace.wind_mps[rows],
+        ]
+    ).tolist()
+    for (tk, x, y, z, lat, lon, alt, roll, pitch, yaw, tas, gs, we, wn, wu), seq, h in zip(
+        cols, trace.wp_seq[rows].astype(int).tolist(), hat.tolist(), strict=True
+    ):
         lines.append(
-            f"{t[k]:.2f},{x:.3f},{y:.3f},{z:.3f},{lat:.8f},{lon:.8f},{alt:.3f},"
-            f"{deg[k, 0]:.3f},{deg[k, 1]:.3f},{yaw[k]:.3f},{trace.tas_mps[k]:.3f},{trace.gs_mps[k]:.3f},"
-            f"{we:.3f},{wn:.3f},{wu:.3f},{int(trace.wp_seq[k])},{hat[k]:.3f}"
+            f"{tk:.2f},{x:.3f},{y:.3f},{z:.3f},{lat:.8f},{lon:.8f},{alt:.3f},"
+            f"{roll:.3f},{pitch:.3f},{yaw:.3f},{tas:.3f},{gs:.3f},"
+            f"{we:.3f},{wn:.3f},{wu:.3f},{seq},{h:.3f}"
         )
     return ("\n".join(lines) + "\n").encode("utf-8")
 

@@ -61,13 +61,19 @@ def tlog_bytes(
         | mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
     )
     last_seq = None
+    # Python floats and ints, not numpy scalars, in the loop: indexing the arrays sample by sample was a
+    # third of the writing; the numbers are the same.
+    t_l, seq_l = t.tolist(), trace.wp_seq.astype(int).tolist()
+    lla_l, att_l, vne_l, rates_l = (a.tolist() for a in (trace.lla, trace.att_rad, trace.v_ne_mps, trace.rates_radps))
+    vz_l, tas_l, gs_l, thr_l = (a.tolist() for a in (trace.vz_mps, trace.tas_mps, trace.gs_mps, trace.throttle))
     for k in range(t.size):
-        seq = int(trace.wp_seq[k])
+        seq = seq_l[k]
         heartbeat = k % hb_every == 0
         if not (heartbeat or k % every == 0 or seq != last_seq):
             continue
-        rec.t_us = EPOCH_US + round(t[k] * 1e6)
-        boot_ms = round((t[k] - boot) * 1000.0)
+        tk = t_l[k]
+        rec.t_us = EPOCH_US + round(tk * 1e6)
+        boot_ms = round((tk - boot) * 1000.0)
         if heartbeat:
             mav.heartbeat_send(
                 mavlink2.MAV_TYPE_FIXED_WING,
@@ -81,10 +87,10 @@ def tlog_bytes(
             last_seq = seq
         if k % every:
             continue
-        lat, lon, alt = trace.lla[k]
-        roll, pitch, yaw = trace.att_rad[k]
-        vn, ve = trace.v_ne_mps[k]
-        vz = trace.vz_mps[k]
+        lat, lon, alt = lla_l[k]
+        roll, pitch, yaw = att_l[k]
+        vn, ve = vne_l[k]
+        vz = vz_l[k]
         lat_e7, lon_e7 = round(lat * 1e7), round(lon * 1e7)
         hdg_deg = math.degrees(yaw) % 360.0
         cog_deg = math.degrees(math.atan2(ve, vn)) % 360.0
@@ -99,25 +105,25 @@ def tlog_bytes(
             round(-vz * 100.0),
             round(hdg_deg * 100.0) % 36000,
         )
-        p, q, r = trace.rates_radps[k]
+        p, q, r = rates_l[k]
         mav.attitude_send(boot_ms, float(roll), float(pitch), float(_wrap(yaw)), float(p), float(q), float(r))
         mav.vfr_hud_send(
-            float(trace.tas_mps[k]),
-            float(trace.gs_mps[k]),
+            tas_l[k],
+            gs_l[k],
             round(hdg_deg) % 360,
-            round(100.0 * float(trace.throttle[k])),
+            round(100.0 * thr_l[k]),
             float(alt),
             float(vz),
         )
         mav.gps_raw_int_send(
-            round(t[k] * 1e6) + EPOCH_US,
+            round(tk * 1e6) + EPOCH_US,
             3,
             lat_e7,
             lon_e7,
             round(alt * 1000.0),
             80,
             120,
-            round(float(trace.gs_mps[k]) * 100.0),
+            round(gs_l[k] * 100.0),
             round(cog_deg * 100.0) % 36000,
             14,
         )
