@@ -72,7 +72,6 @@ from flightsim.monte_carlo import (
     statistics,
     table_lines,
 )
-from flightsim.monte_carlo_figure import write_monte_carlo_figure
 from flightsim.monte_carlo_journal import Journal, JournalKey
 from flightsim.monte_carlo_tracks import TRACKS_NAME, RunTracks, UavTrack, tracks_parquet_bytes
 from flightsim.navigator import HoldStart
@@ -619,6 +618,9 @@ def _fly_and_write(
         ]
     written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra)
     if runs > 1:
+        # here, not at the top: matplotlib is 0.2 s of every single flight's and every worker's start-up
+        from flightsim.monte_carlo_figure import write_monte_carlo_figure
+
         title = (
             f"{plan.scenario.name}: {runs} Monte Carlo flights, seed {seed}, schedule keeping "
             f"{'on' if keep_schedule else 'off'}"
