@@ -4,8 +4,9 @@ Plans a bundled scenario once (`cmpio plan`, seed 1) into a temporary folder, co
 count, then runs `cmpio fly FOLDER --runs N --workers K` as a subprocess for every K in turn
 (K1, K2, ..., K1, K2, ...: a shared machine's drift falls on both), checks that every worker count
 wrote the same monte_carlo.csv and flight.json bytes, and prints each command's wall times, their
-median, and the median's ratio to the first K (the issue's target: `--runs 8 --workers 2` in at most
-0.6 x `--workers 1` on a 2-core machine).
+median, the median's ratio to the first K, and the CPU time of the command with its pool (os.wait4: on
+a machine shared with other work, wall time above CPU time / K says the pool did not get its cores).
+The issue's target: `--runs 8 --workers 2` in at most 0.6 x `--workers 1` on a 2-core machine.
 
     python benchmarks/workers_bench.py [--scenario scenarios/plateau_3uav.toml] [--runs 8]
         [--workers 1 2] [--repeat 2]
@@ -27,9 +28,15 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _cmpio(*args: str) -> subprocess.CompletedProcess:
+def _cmpio(*args: str) -> tuple[int, str, float]:
+    """(exit status, stderr, CPU s of the command and the pool processes it waited for: os.wait4)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "cmpio.cli", *args], capture_output=True, text=True, env=env)
+    with tempfile.TemporaryFile() as err:
+        p = subprocess.Popen([sys.executable, "-m", "cmpio.cli", *args], stdout=subprocess.DEVNULL, stderr=err, env=env)
+        _, status, usage = os.wait4(p.pid, 0)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        return p.returncode, err.read().decode(errors="replace"), usage.ru_utime + usage.ru_stime
 
 
 def main() -> None:
@@ -41,36 +48,38 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="cmpio-workers-") as tmp:
         base = Path(tmp) / "plan"
-        res = _cmpio("plan", args.scenario, "--out", str(base), "--seed", "1")
-        if res.returncode != 0:
-            sys.exit(f"cmpio plan failed: {res.stderr.strip()}")
+        status, err, _ = _cmpio("plan", args.scenario, "--out", str(base), "--seed", "1")
+        if status != 0:
+            sys.exit(f"cmpio plan failed: {err.strip()}")
         walls: dict[int, list[float]] = {k: [] for k in args.workers}
+        cpus: dict[int, list[float]] = {k: [] for k in args.workers}
         digests: dict[int, set[str]] = {k: set() for k in args.workers}
         for rep in range(args.repeat):
             for k in args.workers:
                 d = Path(tmp) / f"w{k}-{rep}"
                 shutil.copytree(base, d, ignore=shutil.ignore_patterns(".cmpio.lock"))
                 t0 = time.perf_counter()
-                res = _cmpio("fly", str(d), "--runs", str(args.runs), "--workers", str(k))
+                status, err, cpu = _cmpio("fly", str(d), "--runs", str(args.runs), "--workers", str(k))
                 walls[k].append(time.perf_counter() - t0)
-                if res.returncode not in (0, 4):  # 4: a flight check failed, the outputs are written
-                    sys.exit(f"cmpio fly --workers {k} failed ({res.returncode}): {res.stderr.strip()[-400:]}")
+                cpus[k].append(cpu)
+                if status not in (0, 4):  # 4: a flight check failed, the outputs are written
+                    sys.exit(f"cmpio fly --workers {k} failed ({status}): {err.strip()[-400:]}")
                 h = hashlib.sha256()
                 for name in ("monte_carlo.csv", "flight.json"):
                     h.update((d / name).read_bytes())
                 digests[k].add(h.hexdigest())
-                print(f"  repeat {rep}: --workers {k}: {walls[k][-1]:.1f} s", flush=True)
+                print(f"  repeat {rep}: --workers {k}: {walls[k][-1]:.1f} s wall, {cpu:.1f} s CPU", flush=True)
         load = os.getloadavg()
         print(
             f"\ncmpio fly {Path(args.scenario).name} --runs {args.runs}; cores usable: {len(os.sched_getaffinity(0))}"
         )
         print(f"load average after: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-        print(f"{'workers':>8} {'wall s (each)':>24} {'median s':>9} {'ratio':>6}")
+        print(f"{'workers':>8} {'wall s (each)':>24} {'median s':>9} {'ratio':>6} {'CPU s median':>13}")
         ref = statistics.median(walls[args.workers[0]])
         for k in args.workers:
             med = statistics.median(walls[k])
             each = " ".join(f"{w:.1f}" for w in walls[k])
-            print(f"{k:>8} {each:>24} {med:>9.1f} {med / ref:>6.2f}")
+            print(f"{k:>8} {each:>24} {med:>9.1f} {med / ref:>6.2f} {statistics.median(cpus[k]):>13.1f}")
         pairs = [b / a for a, b in zip(walls[args.workers[0]], walls[args.workers[-1]], strict=True)]
         print(
             f"pair by pair, --workers {args.workers[-1]} / --workers {args.workers[0]}: "
