@@ -252,7 +252,7 @@ def simulate(
                 ground = terrain_height_m(scenario.terrain, xy[:, 0], xy[:, 1])
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
-            x, y, z = fix.local(f, s)
+            x, y, z = pos[i] if fresh_ground else fix.local(f, s)
             ok = (
                 math.isfinite(x)
                 and math.isfinite(y)

@@ -78,10 +78,28 @@ class _Frame:
         return np.stack([_dot(d, self.east), _dot(d, self.north)], axis=-1)
 
 
+_FRAMES: dict[tuple[str, str, str], _Frame] = {}
+
+
+def _frame(origin: Origin) -> _Frame:
+    """The origin's frame, made once per origin (the flight loop converts a few points every second,
+    where making the frame was half the cost). Keyed by the floats' exact bits; its arrays are read-only."""
+    key = (float(origin.lat_deg).hex(), float(origin.lon_deg).hex(), float(origin.base_altitude_msl_m).hex())
+    f = _FRAMES.get(key)
+    if f is None:
+        f = _Frame(origin)
+        for a in (f.o, f.east, f.north):
+            a.flags.writeable = False
+        if len(_FRAMES) >= 64:  # a long-lived process planning many scenarios: keep it small
+            _FRAMES.clear()
+        _FRAMES[key] = f
+    return f
+
+
 def geodetic_to_local(origin: Origin, lla: np.ndarray) -> np.ndarray:
     """(n, 3) [lat_deg, lon_deg, alt_msl_m] -> (n, 3) local [x_m, y_m, z_m]."""
     lla = _as_rows(lla, "geodetic_to_local")
-    f = _Frame(origin)
+    f = _frame(origin)
     en = f.en(np.radians(lla[:, 0]), np.radians(lla[:, 1]))
     return np.column_stack([en, lla[:, 2] - f.h0])
 
@@ -89,7 +107,7 @@ def geodetic_to_local(origin: Origin, lla: np.ndarray) -> np.ndarray:
 def local_to_geodetic(origin: Origin, xyz_m: np.ndarray) -> np.ndarray:
     """(n, 3) local [x_m, y_m, z_m] -> (n, 3) [lat_deg, lon_deg, alt_msl_m]; longitude in [-180, 180)."""
     xyz = _as_rows(xyz_m, "local_to_geodetic")
-    f = _Frame(origin)
+    f = _frame(origin)
     target = xyz[:, :2]
     sl0 = np.sin(f.lat0)
     n0 = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sl0 * sl0)
