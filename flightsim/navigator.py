@@ -78,6 +78,7 @@ class Navigator:
         self.failure: str | None = None
         self.reached: dict[int, float] = {}  # NAV_WAYPOINT seq -> completion time (route clock)
         self.idx = 0
+        self._leg: tuple[float, float] | None = None  # _leg_constants of the leg being flown
         self.leg_t0_s = 0.0
         wps = route.waypoints
         if start is not None and route.hold is not None:
@@ -105,19 +106,26 @@ class Navigator:
         wp = self.route.waypoints[k]
         return math.dist(self.prev_xyz[:2], wp.xyz_m[:2]) / max(wp.eas_mps, 1.0)  # EAS < TAS: generous
 
+    def _leg_constants(self) -> tuple[float, float]:
+        """(turn at the waypoint in degrees, leg time-out base in s) of the leg being flown: functions of
+        the leg alone, computed on its first step (the flight loop asked for them every step)."""
+        if self._leg is None:
+            wps = self.route.waypoints
+            wp = wps[self.idx]
+            nxt = wps[self.idx + 1].xyz_m[:2] if self.idx + 1 < len(wps) else self.route.end_loiter.xyz_m[:2]
+            self._leg = (turn_deg(self.prev_xyz[:2], wp.xyz_m[:2], nxt), self._leg_time_s(self.idx))
+        return self._leg
+
     def _acceptance_m(self, eas2tas: float) -> float:
-        wps = self.route.waypoints
-        wp = wps[self.idx]
+        wp = self.route.waypoints[self.idx]
         if wp.acceptance_m > 0:
             return min(wp.acceptance_m, ARDUPLANE_MAX_ACCEPTANCE_M)
-        nxt = wps[self.idx + 1].xyz_m[:2] if self.idx + 1 < len(wps) else self.route.end_loiter.xyz_m[:2]
-        return default_acceptance_m(
-            self.p.wp_radius_m, eas2tas, self.l1.l1_dist_m, turn_deg(self.prev_xyz[:2], wp.xyz_m[:2], nxt)
-        )
+        return default_acceptance_m(self.p.wp_radius_m, eas2tas, self.l1.l1_dist_m, self._leg_constants()[0])
 
     def _start_leg(self, t_s: float, prev_xyz: tuple[float, float, float]) -> None:
         wp = self.route.waypoints[self.idx]
         self.prev_xyz = prev_xyz
+        self._leg = None
         self.eas_mps = wp.eas_mps  # the DO_CHANGE_SPEED items before this waypoint have just run
         self.wp_seq = wp.seq
         self.leg_t0_s = t_s
@@ -142,7 +150,7 @@ class Navigator:
                 else:
                     self.idx += 1
                     self._start_leg(t_s, wp.xyz_m)
-            elif t_s - self.leg_t0_s > 3.0 * self._leg_time_s(self.idx) + 60.0:
+            elif t_s - self.leg_t0_s > 3.0 * self._leg_constants()[1] + 60.0:
                 self.failure = f"{self.name}: waypoint seq {wp.seq} never reached (leg time-out at t = {t_s:.1f} s)"
         if self.phase == "loiter":
             # The arrival is measured along the last leg whatever completed the target (as the SITL
