@@ -151,6 +151,12 @@ class Autopilot:
         self._i_pitch = 0.0
         self._i_ste = 0.0
         self._i_seb = 0.0
+        # Constants of update(), computed once (the same floats it computed every step).
+        lim = self.lim
+        self._sin_dive = math.sin(lim.max_dive_rad)
+        self._sin_climb = math.sin(lim.max_climb_rad)
+        self._theta_lo = -lim.max_dive_rad - math.radians(3.0)
+        self._theta_hi = lim.max_climb_rad + math.radians(5.0)
 
     def update(
         self, bank_c: float, h_dem: float, hdot_ff: float, v_dem: float, v_dem_rate: float, z_m: float, s: AirState
@@ -176,9 +182,7 @@ class Autopilot:
 
         # --- TECS
         h_err = h_dem - z_m
-        hdot_dem = _clip(
-            hdot_ff + g.height_k * h_err, -tas * math.sin(lim.max_dive_rad), tas * math.sin(lim.max_climb_rad)
-        )
+        hdot_dem = _clip(hdot_ff + g.height_k * h_err, -tas * self._sin_dive, tas * self._sin_climb)
         vdot_dem = _clip(v_dem_rate + g.speed_k * (v_dem - v_f), -g.max_accel_mps2, g.max_accel_mps2)
         ste_dem = G_MPS2 * hdot_dem + v_f * vdot_dem
         ste = G_MPS2 * vu + v_f * vdot_f
@@ -199,7 +203,7 @@ class Autopilot:
         seb_err = seb_dem - seb
         self._i_seb = _clip(self._i_seb + dt * g.seb_ki * seb_err, -G_MPS2 * 10.0, G_MPS2 * 10.0)
         theta_c = self.theta_trim + (seb_dem + g.seb_kp * seb_err + self._i_seb) / (G_MPS2 * v_f)
-        theta_c = _clip(theta_c, -lim.max_dive_rad - math.radians(3.0), lim.max_climb_rad + math.radians(5.0))
+        theta_c = _clip(theta_c, self._theta_lo, self._theta_hi)
 
         # --- inner loops, gains scheduled with dynamic pressure
         sched = _clip((g.v_ref_mps / tas) ** 2, 0.3, 3.0)
