@@ -226,6 +226,7 @@ def simulate(
     active: list[_Flight] = []
     fix = _LocalFix(scenario)
     above = _AboveTerrain(scenario)
+    end_s: float | None = None  # the run's end once every UAV has arrived or failed
     for n in range(n_begin, n_end + 1):
         t = n * dt
         while waiting and starts[id(waiting[0])] <= n:
@@ -233,10 +234,12 @@ def simulate(
             fix.fix.clear()  # a new aircraft: refresh every fix now
         if not active and not waiting:
             break
-        if not waiting and all(f.failure is not None or f.arrival_s is not None for f in flights):
+        # Once every UAV has arrived or failed it stays so (and the last arrival with it): asked until then.
+        if end_s is None and not waiting and all(f.failure is not None or f.arrival_s is not None for f in flights):
             last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
-            if t >= last + loiter_check_s:
-                break
+            end_s = last + loiter_check_s
+        if end_s is not None and t >= end_s:
+            break
         if not active:
             continue
         states = [f.ac.state() for f in active]
