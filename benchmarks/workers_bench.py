@@ -28,6 +28,28 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _burn(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i
+    return total
+
+
+def parallelism(n: int = 20_000_000) -> float:
+    """How many cores two CPU-bound processes get at once right now: the wall time of two pieces of
+    work in one process over their wall time in two (2.0 on an idle 2-core machine, 1.0 when others'
+    work leaves no second core). Printed beside the flights, which cannot beat it."""
+    from multiprocessing import Pool
+
+    walls = {}
+    for k in (1, 2):
+        t0 = time.perf_counter()
+        with Pool(k) as pool:
+            pool.map(_burn, [n, n])
+        walls[k] = time.perf_counter() - t0
+    return walls[1] / walls[2]
+
+
 def _cmpio(*args: str) -> tuple[int, str, float]:
     """(exit status, stderr, CPU s of the command and the pool processes it waited for: os.wait4)."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
@@ -54,6 +76,7 @@ def main() -> None:
         walls: dict[int, list[float]] = {k: [] for k in args.workers}
         cpus: dict[int, list[float]] = {k: [] for k in args.workers}
         digests: dict[int, set[str]] = {k: set() for k in args.workers}
+        cores_free = [parallelism()]
         for rep in range(args.repeat):
             for k in args.workers:
                 d = Path(tmp) / f"w{k}-{rep}"
@@ -69,6 +92,7 @@ def main() -> None:
                     h.update((d / name).read_bytes())
                 digests[k].add(h.hexdigest())
                 print(f"  repeat {rep}: --workers {k}: {walls[k][-1]:.1f} s wall, {cpu:.1f} s CPU", flush=True)
+            cores_free.append(parallelism())
         load = os.getloadavg()
         print(
             f"\ncmpio fly {Path(args.scenario).name} --runs {args.runs}; cores usable: {len(os.sched_getaffinity(0))}"
@@ -84,6 +108,11 @@ def main() -> None:
         print(
             f"pair by pair, --workers {args.workers[-1]} / --workers {args.workers[0]}: "
             + " ".join(f"{p:.2f}" for p in pairs)
+        )
+        print(
+            "cores two CPU-bound processes got at once, before and after each round: "
+            + " ".join(f"{c:.2f}" for c in cores_free)
+            + " (2.00 on an idle 2-core machine)"
         )
         same = len(set().union(*digests.values())) == 1
         print(f"monte_carlo.csv and flight.json identical for every worker count: {'yes' if same else 'NO'}")
