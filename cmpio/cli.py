@@ -157,6 +157,16 @@ def record_replay(out: Path, written) -> None:
 _STAGED: dict[Path, tuple[tuple, list]] = {}
 
 
+def _process_age_s() -> float | None:
+    """Seconds since this process started (Linux: its start time in /proc against the boot clock)."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        ticks = os.sysconf("SC_CLK_TCK")
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - int(fields[19]) / ticks)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
 def do_plan(
     scenario_path: Path,
     out: Path,
@@ -170,14 +180,22 @@ def do_plan(
 ) -> dict:
     """Plan and write scenario.toml, plan.json and timing.json into out. Returns plan.json's content.
     Its last stage builds every mission file (with alt_frame, firmware, start_time) as `cmpio mission`
-    would: a plan whose missions cannot be written is infeasible, with the reason."""
+    would: a plan whose missions cannot be written is infeasible, with the reason.
+
+    timing.json keeps apart the process's start-up (interpreter and imports, up to this call), the
+    one-off work (reading the scenario, the terrain envelope, the planner's modules, the compiled
+    kernels where they are used), the planning itself and the phase stage."""
     from planner.dem import scenario_folder_files
-    from planner.plan import plan_scenario
+    from planner.plan import plan_scenario, prepare
     from planner.resources import check_plan_resources
 
+    startup = _process_age_s()
+    t_one = time.perf_counter()
     scenario = load_scenario(scenario_path)
     check_plan_resources(scenario, str(scenario_path), force)  # before the folder is touched
     out = _out_dir(out)
+    kernels = prepare(scenario, algorithm, cooperative=not independent)
+    one_off = time.perf_counter() - t_one
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
     try:
@@ -210,9 +228,12 @@ def do_plan(
         else:
             _STAGED[out.resolve()] = ((alt_frame, firmware, start_time), files)
     timing = {
+        "startup_s": None if startup is None else round(startup, 3),
+        "one_off_s": round(one_off, 3),
         "planning_wall_s": round(wall, 3),
         "evaluations_per_s": round(result.evaluations / wall, 1),
         "phases_wall_s": round(time.perf_counter() - t1, 3),
+        "compiled_kernels": kernels,
     }
     # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
     write_many_atomic(
@@ -475,6 +496,13 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
 )
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
+@click.option(
+    "--workers",
+    default=None,
+    type=click.IntRange(1, 256),
+    help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
+    "every count gives the same bytes.",
+)
 @SCHEDULER_OPT
 def fly(
     plan_dir,
@@ -489,6 +517,7 @@ def fly(
     sitl_wind,
     keep_schedule,
     force,
+    workers,
     scheduler,
 ) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
@@ -501,10 +530,10 @@ def fly(
     if engine == "ardupilot":
         from flightsim.ardupilot.engine import find_binary, fly_sitl
 
-        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None:
+        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
             raise CliError(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
-                "--runs, --wind-scale, --aircraft and --scheduler are for the JSBSim engine"
+                "--runs, --wind-scale, --aircraft, --workers and --scheduler are for the JSBSim engine"
             )
         report = fly_sitl(
             d,
@@ -532,6 +561,7 @@ def fly(
             progress=True,
             keep_schedule=keep_schedule,
             force=force,
+            workers=workers,
             scheduler=scheduler,
         )
     record_flight(d, report.written)
