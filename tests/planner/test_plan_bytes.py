@@ -25,7 +25,7 @@ RECORDED = {
     ("plateau_3uav", 1, "route+cma"): (
         "6dd51a018a62eebba54dfad81f39a4d84f473469e9046ad3521c41cc1ef92bff",
         # re-recorded when the phase stage landed: it moved UAV3's hold to its other side on purpose
-        # (docs/phases.md); plan.json is unchanged. Before: 673c2ef30c1da3c972c5a129a75e4803df4ed7c390c562f0e483621728bfc5f0
+        # (docs/phases.md); plan.json is unchanged. Before it: 673c2ef30c1da3c972c5a129a75e4803...
         "52ee3c2e1adcc2743ab7a2d7b463fb7beea1f27e8cf7b58669cb88cbb2641185",
     ),
     ("crossing_6uav", 1, "route+cma"): (
