@@ -784,21 +784,37 @@ def _monte_carlo_choice(ctx, param, value: str) -> str | int:
     help="After `cmpio fly --runs N`: draw every run's tracks faintly (all), also run K brightly with "
     "its own markers on the timeline (a run number), or none.",
 )
-def replay(plan_dir, monte_carlo) -> None:
-    """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`) and the figures."""
+@click.option(
+    "--flight",
+    "flight",
+    default=None,
+    metavar="SUBFOLDER",
+    help="Replay another flight of this plan than the JSBSim one: `ardupilot` (cmpio fly --engine "
+    "ardupilot) or `executions/<time>` (cmpio execute); its replay and figures go into that folder.",
+)
+def replay(plan_dir, monte_carlo, flight) -> None:
+    """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`), the figures (figures/*.png)
+    and the maps (map.geojson for QGIS, map.kml for Google Earth). With --flight, of that flight,
+    into its own folder."""
     from flightsim.figures import write_figures
     from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay
 
     d = _plan_dir(plan_dir)
-    folder = read_plan_folder(d)  # read once for the replay and the figures
+    flight_dir = None
+    if flight is not None:
+        flight_dir = (d / flight).resolve()
+        if d.resolve() not in flight_dir.parents:
+            raise CliError(f"--flight {flight}: must be a folder inside {d} (ardupilot, executions/<time>)")
+    folder = read_plan_folder(d, flight_dir)  # read once for the replay and the figures
     if folder.stale_flight is not None:
         click.echo(f"  warning: {folder.stale_flight}", err=True)
     rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
     figures = write_figures(folder)
     maps = write_map_exports(folder)
-    record_replay(d, [rrd, *figures, *maps])
+    if flight_dir is None:  # a sub-flight's replay lives and goes with its flight's folder
+        record_replay(d, [rrd, *figures, *maps])
     for f in [rrd, *figures, *maps]:
         click.echo(str(f))
     if folder.convergence is None:

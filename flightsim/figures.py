@@ -422,7 +422,7 @@ def write_figures(plan_dir: Path | PlanFolder) -> list[Path]:
     """Write every figure the folder's files allow into `plan_dir/figures/`; return their paths.
     `plan_dir`: the folder, or the PlanFolder already read from it."""
     folder = plan_dir if isinstance(plan_dir, PlanFolder) else read_plan_folder(Path(plan_dir))
-    out_dir = folder.path / "figures"
+    out_dir = folder.out_dir / "figures"
     if out_dir.is_symlink():  # a link planted there would take the figures outside the folder
         raise FlightError(f"{out_dir}: is a symbolic link; remove it (the figures go into a real folder)")
     try:

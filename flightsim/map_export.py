@@ -204,5 +204,5 @@ def kml_bytes(folder: PlanFolder) -> bytes:
 def write_map_exports(folder: PlanFolder) -> list[Path]:
     """Write map.geojson and map.kml into the folder (both or neither: one atomic batch)."""
     return write_many_atomic(
-        [(folder.path / GEOJSON_NAME, geojson_bytes(folder)), (folder.path / KML_NAME, kml_bytes(folder))]
+        [(folder.out_dir / GEOJSON_NAME, geojson_bytes(folder)), (folder.out_dir / KML_NAME, kml_bytes(folder))]
     )

@@ -86,6 +86,13 @@ class PlanFolder:
     convergence: dict[str, Any] | None
     # Why flight.json and the trajectories were left out (they were flown from another plan.json), or None.
     stale_flight: str | None = None
+    # Where the flight was read from and its replay and figures go: the plan folder for the JSBSim
+    # flight, DIR/ardupilot/ for a SITL flight, DIR/executions/<time>/ for a `cmpio execute` one.
+    flight_dir: Path | None = None
+
+    @property
+    def out_dir(self) -> Path:
+        return self.path if self.flight_dir is None else self.flight_dir
 
     @property
     def names(self) -> list[str]:
@@ -248,9 +255,20 @@ def _check_convergence(conv: dict[str, Any], path: Path) -> None:
         )
 
 
-def read_plan_folder(plan_dir: Path) -> PlanFolder:
-    """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable."""
+FLIGHT_FILES = ("flight.json", "execution.json")  # a flight's report: a simulated flight's, or an execution's
+
+
+def read_plan_folder(plan_dir: Path, flight_dir: Path | None = None) -> PlanFolder:
+    """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable.
+    `flight_dir`: the folder of the flight to show (default: the plan folder's own JSBSim flight), a
+    SITL flight's `DIR/ardupilot/` or an execution's `DIR/executions/<time>/`."""
     plan_dir = Path(plan_dir)
+    flown = plan_dir if flight_dir is None else Path(flight_dir)
+    if flight_dir is not None:
+        if not flown.is_dir():
+            raise FlightError(f"{flown}: no such flight folder (a SITL flight's DIR/ardupilot, an execution's folder)")
+        if not any((flown / f).is_file() for f in FLIGHT_FILES):
+            raise FlightError(f"{flown}: holds no flight.json or execution.json (not a flight's folder)")
     if not plan_dir.is_dir():
         raise FlightError(f"{plan_dir}: no such folder")
     if not (plan_dir / "plan.json").exists():
@@ -261,18 +279,19 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
     except ScenarioError as err:
         raise FlightError(str(err)) from None
     waypoints = _read_waypoints(plan)
-    flight = _read_json(plan_dir / "flight.json", required=False)
+    report = next((flown / f for f in FLIGHT_FILES if (flown / f).is_file()), flown / "flight.json")
+    flight = _read_json(report, required=False)
     if flight is not None:
-        _check_flight(flight, plan_dir / "flight.json")
+        _check_flight(flight, report)
     convergence = _read_json(plan_dir / "convergence.json", required=False)
     if convergence is not None:
         _check_convergence(convergence, plan_dir / "convergence.json")
-    stale = _flight_staleness(plan_dir, flight, list(waypoints))
+    stale = _flight_staleness(plan_dir, flight, list(waypoints)) if flown == plan_dir else _stale(plan_dir, flight)
     if stale is not None:
         flight = None
     trajectories = {}
     for name in waypoints if stale is None else ():
-        path = plan_dir / f"{name}.trajectory.csv"
+        path = flown / f"{name}.trajectory.csv"
         if path.exists():
             trajectories[name] = read_trajectory(path, name)
     return PlanFolder(
@@ -284,6 +303,7 @@ def read_plan_folder(plan_dir: Path) -> PlanFolder:
         flight=flight,
         convergence=convergence,
         stale_flight=stale,
+        flight_dir=None if flight_dir is None else flown,
     )
 
 

@@ -379,7 +379,7 @@ MC_ALL_ALPHA = 45  # faint enough that 200 runs read as a band, the nominal trai
 
 def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> MonteCarloTracks | None:
     """The folder's Monte Carlo tracks to draw, or None; FlightError for a run asked for but not there."""
-    path = folder.path / TRACKS_NAME
+    path = folder.out_dir / TRACKS_NAME
     if monte_carlo == "none":
         return None
     if not path.exists() and not path.is_symlink():
@@ -393,7 +393,7 @@ def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> Mon
     if (
         not flown_from
         or tracks.plan_sha256 != flown_from
-        or not output_matches(folder.path, folder.flight, TRACKS_NAME, "trajectory")
+        or not output_matches(folder.out_dir, folder.flight, TRACKS_NAME, "trajectory")
     ):
         why = (
             f"{path}: not of the flight in flight.json (another plan, a later single flight, or an "
@@ -453,11 +453,11 @@ def write_replay(plan_dir: Path | PlanFolder, monte_carlo: str | int = "all", wa
     if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
         raise FlightError(
             f"RERUN={os.environ['RERUN']} in the environment disables Rerun logging; unset it "
-            f"to write {folder.path / 'replay.rrd'}"
+            f"to write {folder.out_dir / 'replay.rrd'}"
         )
     separations = pair_separations(folder)
     events = flight_events(folder, separations)
-    out = folder.path / "replay.rrd"
+    out = folder.out_dir / "replay.rrd"
     plan = folder.plan
     rec_id = "-".join(
         str(plan.get(k, d)) for k, d in (("scenario", folder.scenario.name), ("algorithm", "plan"), ("seed", 0))

@@ -291,3 +291,28 @@ def test_map_view_holds_routes_tracks_and_zones_in_latitude_longitude(store, pla
         if "ViewBlueprint:class_identifier" in rb.schema.names:
             classes += [c[0] for c in rb.column("ViewBlueprint:class_identifier").to_pylist()]
     assert classes.count("Map") == 1 and classes.count("3D") == 1
+
+
+def test_another_flight_of_the_plan_is_replayed_into_its_own_folder(tmp_path) -> None:
+    """`cmpio replay DIR --flight ardupilot` (a SITL flight) or `--flight executions/<time>` (cmpio
+    execute, whose report is execution.json): read from that folder, written into it; the plan
+    folder's own flight and replay are left alone."""
+    from tests.cli.in_process import run_cmpio
+    from tests.flightsim.replay_fixtures import make_plan_folder
+
+    d = make_plan_folder(tmp_path / "run")
+    for sub, report in (("ardupilot", "flight.json"), ("executions/20270101T000000Z", "execution.json")):
+        flown = d / sub
+        flown.mkdir(parents=True)
+        for f in d.glob("*.trajectory.csv"):
+            shutil.copy(f, flown / f.name)
+        shutil.copy(d / "flight.json", flown / report)
+        status, out = run_cmpio(["replay", str(d), "--flight", sub], 300)
+        assert status == 0, out
+        assert (flown / "replay.rrd").stat().st_size > 10_000 and (flown / "figures" / "map.png").is_file()
+        assert (flown / "map.geojson").is_file()
+    assert not (d / "replay.rrd").exists()  # the plan folder's own replay was not made
+    status, out = run_cmpio(["replay", str(d), "--flight", "../elsewhere"], 60)
+    assert status == 2 and "must be a folder inside" in out
+    status, out = run_cmpio(["replay", str(d), "--flight", "nothing"], 60)
+    assert status == 2 and "no such flight folder" in out
