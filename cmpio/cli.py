@@ -390,8 +390,9 @@ FORCE_OPT = click.option(
 @click.version_option(package_name="cmpio")
 @click.option("--debug", is_flag=True, help="Show the Python traceback of an unexpected error.")
 def cli(debug: bool) -> None:
-    """Plan cooperative multi-UAV missions with CM-PIO, export them as MAVLink missions and prove
-    them in JSBSim flight."""
+    """Plan cooperative multi-UAV missions (the route stage with CMA-ES by default, the paper's CM-PIO
+    and PIO on request), export them as MAVLink missions, prove them in JSBSim or ArduPlane SITL flight,
+    and fly them on real vehicles (`cmpio execute`)."""
 
 
 @cli.command()
@@ -843,11 +844,42 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
 @RUNS_OPT
+@click.option(
+    "--flight-seed",
+    default=0,
+    show_default=True,
+    type=click.IntRange(0, 2**32 - 1),
+    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors), as "
+    "`cmpio fly --seed`; --seed is the planner's.",
+)
 @KEEP_SCHEDULE_OPT
 @SCHEDULER_OPT
-@FORCE_OPT
+@click.option(
+    "--no-convergence",
+    is_flag=True,
+    help="Skip step 4, the independent PIO and CM-PIO runs that only draw the convergence figure.",
+)
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Plan even where the resource estimate says it needs more than half of this machine's memory or "
+    "more than 2 hours, and fly a Monte Carlo even where its estimate is over 6 hours.",
+)
 def run(
-    scenario, out, seed, algorithm, independent, aircraft, alt_frame, firmware, runs, keep_schedule, scheduler, force
+    scenario,
+    out,
+    seed,
+    algorithm,
+    independent,
+    aircraft,
+    alt_frame,
+    firmware,
+    runs,
+    flight_seed,
+    keep_schedule,
+    scheduler,
+    no_convergence,
+    force,
 ) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
@@ -868,11 +900,21 @@ def run(
     missions = do_missions(out, alt_frame, firmware, allow_infeasible=False)
     click.echo("[3/5] flying the missions in JSBSim ...")
     report = fly_plan_dir(
-        out, aircraft=aircraft, progress=True, runs=runs, keep_schedule=keep_schedule, scheduler=scheduler, force=force
+        out,
+        aircraft=aircraft,
+        progress=True,
+        runs=runs,
+        seed=flight_seed,
+        keep_schedule=keep_schedule,
+        scheduler=scheduler,
+        force=force,
     )
     record_flight(out, report.written)
-    click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
-    write_convergence(scenario, out, seed)
+    if no_convergence:
+        click.echo("[4/5] convergence of PIO and CM-PIO: skipped (--no-convergence)")
+    else:
+        click.echo("[4/5] convergence of PIO and CM-PIO (independent, for the figures) ...")
+        write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
     folder = read_plan_folder(out)
     rrd = write_replay(folder)

@@ -167,3 +167,20 @@ def test_plan_convergence_writes_what_the_replay_draws_convergence_png_from(tmp_
     assert "no convergence.png" not in res.stdout
     manifest = json.loads((conv / "manifest.json").read_text())
     assert list(manifest["steps"]["convergence"]["outputs"]) == ["convergence.json"]
+
+
+def test_run_takes_the_flights_seed_and_can_skip_the_convergence_runs(tmp_path):
+    """`--seed` is the planner's in every command; `run --flight-seed` is the flights' (as `fly --seed`),
+    and `--no-convergence` leaves out step 4 (independent PIO/CM-PIO runs drawn only as a figure)."""
+    import json
+
+    from tests.cli.in_process import run_cmpio
+
+    out = tmp_path / "run"
+    status, text = run_cmpio(
+        ["run", "scenarios/plateau_3uav.toml", "--out", str(out), "--flight-seed", "5", "--no-convergence"], 600
+    )
+    assert status == 0, text
+    assert not (out / "convergence.json").exists()
+    assert json.loads((out / "flight.json").read_text())["seed"] == 5
+    assert json.loads((out / "plan.json").read_text())["seed"] == 1
