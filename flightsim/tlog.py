@@ -16,12 +16,13 @@ import math
 import struct
 
 import numpy as np
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from flightsim.simulate import Trace
 
 EPOCH_US = 1_704_067_200_000_000  # 2024-01-01T00:00:00Z
-ARDUPLANE_AUTO = 10
+ARDUPLANE_AUTO = mavutil.mode_mapping_byname(mavlink2.MAV_TYPE_FIXED_WING)["AUTO"]  # custom mode 10
 
 
 class _Recorder(io.RawIOBase):

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-# MAV_CMD numbers used by cmpio (common.xml).
+# MAVLink numbers used by cmpio: pymavlink's enums (MAV_CMD_*, MAV_FRAME_*, MAV_AUTOPILOT_*, MAV_TYPE_*,
+# SPEED_TYPE_*), written out so that planning and mission export need not import pymavlink (its dialect
+# takes a noticeable part of `cmpio plan`'s start-up); tests/mission/test_items_enums.py holds them equal.
 NAV_WAYPOINT = 16
 NAV_LOITER_UNLIM = 17
 NAV_LOITER_TURNS = 18

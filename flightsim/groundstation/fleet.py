@@ -47,7 +47,7 @@ import numpy as np
 from flightsim.groundstation.clock import VehicleClock
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan
 from flightsim.groundstation.keeper import ScheduleKeeper
-from flightsim.groundstation.link import MODE_NAMES, PLANE_MODES, LinkError, VehicleLink
+from flightsim.groundstation.link import MAV, MODE_NAMES, PLANE_MODES, LinkError, VehicleLink
 from flightsim.groundstation.monitor import Fix, PairState, nearest, pair_states
 from flightsim.groundstation.preflight import compare_mission
 from flightsim.groundstation.release import ESTABLISHED_S, ReleaseController, along_hold_circle
@@ -257,7 +257,7 @@ class Fleet:
         elif typ == "STATUSTEXT":
             v.event(f"statustext: {msg.text}")
         elif typ == "HEARTBEAT":
-            armed = bool(msg.base_mode & 128)  # MAV_MODE_FLAG_SAFETY_ARMED
+            armed = bool(msg.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
             if msg.custom_mode != v.mode:
                 if v.mode is not None:
                     v.event(f"mode {MODE_NAMES.get(msg.custom_mode, msg.custom_mode)}")
