@@ -553,6 +553,8 @@ def fly(
     else:
         from flightsim.jsbsim_engine import fly_plan_dir
 
+        _warn_if_little_varies(d, runs)
+
         report = fly_plan_dir(
             d,
             aircraft=aircraft,
@@ -751,6 +753,16 @@ def _live_display():
     return show
 
 
+def _warn_if_little_varies(plan_dir: Path, runs: int) -> None:
+    """A Monte Carlo whose scenario draws almost nothing says so before it starts."""
+    if runs > 1:
+        from flightsim.monte_carlo import little_varies
+
+        warning = little_varies(load_scenario(plan_dir / "scenario.toml").flight, str(plan_dir / "scenario.toml"))
+        if warning:
+            click.echo(f"  warning: {warning}", err=True)
+
+
 def _wind_option(text: str) -> tuple[float, float]:
     speed, sep, frm = text.partition("@")
     try:
@@ -899,6 +911,7 @@ def run(
     click.echo("[2/5] writing missions ...")
     missions = do_missions(out, alt_frame, firmware, allow_infeasible=False)
     click.echo("[3/5] flying the missions in JSBSim ...")
+    _warn_if_little_varies(out, runs)
     report = fly_plan_dir(
         out,
         aircraft=aircraft,

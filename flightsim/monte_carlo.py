@@ -74,6 +74,25 @@ class RunDraws:
     background_turbulence: bool = True
 
 
+def little_varies(flight: FlightChecks, scenario_path: str) -> str | None:
+    """A warning when a Monte Carlo of this scenario would draw almost nothing: no forecast error, no
+    background turbulence (their defaults), so the runs differ only by the wind zones' scale and the
+    hold phase (identical flights where the routes stay clear of the zones). None when they vary."""
+    if (
+        flight.forecast_error_speed_mps > 0
+        or flight.forecast_error_dir_deg > 0
+        or flight.background_turbulence_severity > 0
+    ):
+        return None
+    return (
+        f"{scenario_path}: [flight] forecast_error_speed_mps, forecast_error_dir_deg and "
+        "background_turbulence_severity are 0, so the runs draw only the wind zones' scale "
+        f"({flight.monte_carlo_wind_scale_min:g}-{flight.monte_carlo_wind_scale_max:g}) and the hold phase: set them "
+        "(for example 2 m/s, 20 deg and 3, a day-ahead forecast's error and light turbulence) to test the mission "
+        "in the weather it will meet"
+    )
+
+
 def draw_run(run: int, rng: np.random.Generator, flight: FlightChecks, nominal_wind_scale: float) -> RunDraws:
     """Run 0: the nominal case (no draw, no background turbulence). Other runs: the forecast error,
     then the zones' wind scale."""

@@ -350,3 +350,21 @@ def test_bad_worker_counts_are_one_line_errors(tmp_path):
     for bad in (0, MAX_WORKERS + 1, True, 1.5):
         with pytest.raises(FlightError, match=r"workers: .* must be an integer in \[1, 256\]"):
             fly_plan_dir(d, runs=2, workers=bad, progress=False)
+
+
+def test_a_monte_carlo_that_draws_almost_nothing_says_which_keys_to_set():
+    """The defaults (no forecast error, no background turbulence) make runs that differ only by the
+    zones' wind scale: the warning names the scenario, the table and the three keys."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from flightsim.monte_carlo import little_varies
+    from planner.scenario import load_scenario
+
+    flight = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "plateau_3uav_paper.toml").flight
+    quiet = replace(flight, forecast_error_speed_mps=0.0, forecast_error_dir_deg=0.0, background_turbulence_severity=0)
+    text = little_varies(quiet, "x/scenario.toml")
+    assert text.startswith("x/scenario.toml: [flight] forecast_error_speed_mps, forecast_error_dir_deg and ")
+    assert "background_turbulence_severity are 0" in text
+    assert little_varies(replace(quiet, forecast_error_dir_deg=20.0), "x") is None
+    assert little_varies(replace(quiet, background_turbulence_severity=3), "x") is None
