@@ -324,7 +324,7 @@ ALGORITHM_OPT = click.option(
     show_default=True,
     type=ALGORITHMS,
     help="Planner. route+cma (default): a grid route per UAV refined by CMA-ES, the shortest feasible sets "
-    "in the README's benchmarks; cm-pio: the paper's Cauchy mutant PIO; pio: plain PIO; route+cm-pio, "
+    "in docs/validation.md; cm-pio: the paper's Cauchy mutant PIO; pio: plain PIO; route+cm-pio, "
     "route+pio: those seeded by the route; cma: CMA-ES from a random start.",
 )
 ALLOW_INFEASIBLE_OPT = click.option(
@@ -485,7 +485,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None
     is_flag=True,
     help="--engine ardupilot: serve the scenario's terrain to the vehicles (TERRAIN_DATA), which SITL "
     "then takes as its ground (default: SITL's ground is flat at each home's altitude). Experimental: "
-    "see the README.",
+    "see docs/howto/sitl.md.",
 )
 @click.option(
     "--sitl-wind",

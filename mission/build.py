@@ -1,6 +1,6 @@
 """Turn one UAV's route (EAS items, radii), its hold and its end loiter into a MAVLink mission.
 
-Item layout (README, "Item layout"):
+Item layout (docs/model.md, "Item layout"):
 
     seq 0   home: NAV_WAYPOINT, frame 0 (AMSL), under the route start S (x, y), altitude = terrain there
             (AMSL): where a real aircraft is launched from; current = 1 (Mission Planner's way)
@@ -27,7 +27,7 @@ Altitudes are relative to home (frame 3) by default, AMSL (frame 0) with alt_fra
 terrain (frame 10, MAV_FRAME_GLOBAL_TERRAIN_ALT) with alt_frame="terrain": the planned AMSL altitude
 minus the scenario's terrain (its DEM) under each item; the takeoff then climbs to the hold's altitude in
 frame 3. The vehicle reads frame 10 against its own terrain data, and flies the legs between such items
-following the terrain (see the README's terrain-frame section); neither of cmpio's simulators does.
+following the terrain (see docs/model.md, Frames); neither of cmpio's simulators does.
 Numbers are rounded to what the `.waypoints` writer prints (lat/lon 8 decimals, the rest 6), so a
 mission read back from either file equals the one built.
 """

@@ -405,7 +405,7 @@ def hold_stacking(scenario: Scenario, routes: list[_UavRoute]) -> Stacking:
 
 # How closely an autopilot holds the commanded airspeed over a whole route, as a fraction: ArduPlane
 # SITL flew 0.11-0.15 m/s TAS off its demand at 50 m/s (0.22-0.30 %, sign drawn per vehicle and
-# flight from its EKF3 vertical-velocity bias; README, "crosswind_75km, measured leg by leg").
+# flight from its EKF3 vertical-velocity bias; docs/validation.md, "crosswind_75km, measured leg by leg").
 SPEED_HOLD_FRACTION = 0.003
 
 

@@ -177,7 +177,7 @@ def climb_out_end_m(req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: f
     """(2,) where the takeoff hands over to the loiter: the climb-out runs straight from the launch site
     (under S) towards the hold centre (the runway points there, mission.build) until it reaches the hold
     altitude at `climb_deg`, at least to the circle; a climb-out that ends inside the circle crosses it
-    and is handed over where it leaves it on the far side (README, ArduPlane SITL: "a takeoff that ends
+    and is handed over where it leaves it on the far side (docs/validation.md, ArduPlane SITL: "a takeoff that ends
     inside the circle crosses it radially and swings out by about a turn radius")."""
     a = np.asarray(req.start_m, dtype=float)[:2]
     c = np.asarray(hold.circle.centre_m, dtype=float)[:2]

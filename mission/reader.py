@@ -133,7 +133,7 @@ def plan_digest_or_none(plan_dir: str | Path) -> str | None:
 
 
 def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str, Any]:
-    """A `<name>.schedule.json` written by `mission.export` (version 2, schema in the README), checked for
+    """A `<name>.schedule.json` written by `mission.export` (version 2, schema in docs/reference/files.md), checked for
     its keys; version 1 files (before the hold-and-release layout) are refused. With `plan_sha256` (the
     folder's `plan_digest`), a schedule made from another plan.json is refused (a re-plan that did not
     rewrite the missions, e.g. an infeasible one, leaves the old ones behind)."""

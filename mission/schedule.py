@@ -1,7 +1,7 @@
 """`<name>.schedule.json` version 2: what the mission file will make the UAV do, and when.
 
 Times are seconds after the common route start (t = 0: the UAV reaches its route start S), 1 ms;
-lengths 1 mm. Schema in the README ("`<name>.schedule.json`"); `mission.reader.read_schedule` checks it.
+lengths 1 mm. Schema in docs/reference/files.md ("`<name>.schedule.json`"); `mission.reader.read_schedule` checks it.
 """
 
 from __future__ import annotations

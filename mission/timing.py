@@ -1,7 +1,7 @@
 """Timing model: the path a fixed wing actually flies through a waypoint polyline, and the airspeeds
 that bring it to the target at the planned time.
 
-Model (also in the README, "Timing"):
+Model (also in docs/model.md, "Timing"):
 
 - t = 0 is the route start: the UAV passes the first point, heading along the first leg, already at
   the first leg's airspeed (the mission's hold and run-in bring it there). Speeds are true airspeeds

@@ -10,7 +10,7 @@ schedule that assumed the planned grade (ArduPlane SITL, plateau_3uav_paper: UAV
 Above a *climbing* leg's slope by more than GLIDE_SLOPE_THR the autopilot rebuilds the slope from
 where it is to the next waypoint instead of descending to the old one.
 
-Model (README, "Timing"): a rate-limited follower of the polyline's piecewise-linear altitude, in
+Model (docs/model.md, "Timing"): a rate-limited follower of the polyline's piecewise-linear altitude, in
 horizontal distance s, with the rates the profile states (`climb_rate_max_mps`, `sink_rate_max_mps`:
 what the aircraft achieves at most, the smaller of its TECS limits and its airframe's). On leg k,
 flown at TAS V_k, the steepest grades are tan(asin(climb/V_k)) up and tan(asin(sink/V_k)) down.

@@ -91,7 +91,7 @@ class CooperativeFlocks(IndependentFlocks):
         self.D_m = c.early_separation_m + scenario.margins.separation_m
         self.d_m = c.late_separation_m + scenario.margins.separation_m
         # The run-outs past the targets keep d itself: their arrival skew is the margin for timing, which
-        # is what separation_m stands for on the planned paths (README: Margins).
+        # is what separation_m stands for on the planned paths (docs/model.md: Constraints, margins).
         self.d_run_out_m = c.late_separation_m
         self.early_fraction = c.early_phase_fraction
         self.run_out_s, self.skew_s = scenario.margins.run_out_s, scenario.margins.arrival_skew_s

@@ -1,7 +1,7 @@
 """The geoid undulation N (ellipsoidal height - AMSL height) at a point, from a geoid grid file, so that a
 scenario's `origin.geoid_undulation_m` can be filled in from a real model: `cmpio geoid LAT LON`.
 
-No package on PyPI ships a geoid grid (see the README's *Frames*), so the grid is a file: NGA's EGM96 15'
+No package on PyPI ships a geoid grid (see docs/model.md, *Frames*), so the grid is a file: NGA's EGM96 15'
 grid as PROJ distributes it (`egm96_15.gtx` in Debian's and Ubuntu's `proj-data`, `us_nga_egm96_15.tif`
 from PROJ-data / cdn.proj.org), or EGM2008 (`egm08_25.gtx`), or any global grid GDAL reads in degrees
 with N in metres. Looked for, in order: the `--grid` file, `$CMPIO_GEOID_GRID`, then PROJ's data folders

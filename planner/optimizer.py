@@ -29,7 +29,7 @@ CMA = "cma"
 PYCMA = "pycma"
 PLANNERS = (*ALGORITHMS, *(ROUTE_PREFIX + a for a in ALGORITHMS), ROUTE_PREFIX + CMA, CMA, ROUTE_PREFIX + PYCMA)
 # The default of `plan_scenario` and `cmpio plan/run`: the shortest feasible sets in the cooperative
-# benchmarks (benchmarks/route_bench.py; README: Beyond the paper). CM-PIO stays as the paper has it.
+# benchmarks (benchmarks/route_bench.py; docs/model.md: Beyond the paper). CM-PIO stays as the paper has it.
 DEFAULT_PLANNER = ROUTE_PREFIX + CMA
 # Ablations of CM-PIO: the Cauchy mutation in one stage only (the other stage as in plain PIO).
 ABLATIONS = ("cm-pio-mc", "cm-pio-lm")

@@ -186,7 +186,7 @@ class FlightChecks:
 
 @dataclass(frozen=True)
 class Margins:
-    """Hard safety margins of the planned legs (README: Constraints): the distance of every leg to a
+    """Hard safety margins of the planned legs (docs/model.md: Constraints): the distance of every leg to a
     wind sphere is at least radius + `wind_zone_m`; the cooperative separations are D + `separation_m`
     and d + `separation_m`; d itself between the straight run-outs past the targets (`run_out_s` after the
     arrival, arrivals up to `arrival_skew_s` apart)."""
