@@ -163,10 +163,11 @@ class ParamCheck:
 
     @property
     def ok(self) -> bool:
-        return self.read is not None and _f32(self.read) == _f32(self.wanted)
+        return self.read is not None and f32(self.read) == f32(self.wanted)
 
 
-def _f32(x: float) -> float:
+def f32(x: float) -> float:
+    """`x` as a float32 holds it (MAVLink's parameter and mission-item values)."""
     return struct.unpack("<f", struct.pack("<f", float(x)))[0]
 
 

@@ -11,13 +11,12 @@ a 3D GPS fix; GPS UTC (SYSTEM_TIME) present. Then, for the fleet, every vehicle'
 from __future__ import annotations
 
 import math
-import struct
 import time
 from dataclasses import dataclass, field
 
 from flightsim.groundstation.clock import VehicleClock, skews_s
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan
-from flightsim.groundstation.link import MAV, LinkError, ParamCheck, VehicleLink
+from flightsim.groundstation.link import MAV, LinkError, ParamCheck, VehicleLink, f32
 from mission.items import (
     DO_CHANGE_SPEED,
     NAV_COMMANDS,
@@ -61,10 +60,6 @@ class VehicleCheck:
         return [f"{c}: {self.results.get(c, 'not checked')}" for c in CHECKS if self.results.get(c) != "ok"]
 
 
-def _f32(x: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", float(x)))[0]
-
-
 # A renamed parameter: the .parm's name, then the names later firmware knows it by (ArduPilot 4.7
 # renamed SYSID_THISMAV to MAV_SYSID).
 PARAM_ALIASES = {"SYSID_THISMAV": ("MAV_SYSID",)}
@@ -88,12 +83,12 @@ def ardupilot_stored(it: MissionItem) -> tuple:
     elif c == NAV_TAKEOFF:
         p = (float(int(p1)), 0.0, 0.0, 0.0)
     elif c == DO_CHANGE_SPEED:
-        p = (float(int(p1)), _f32(p2), _f32(p3), 0.0)
+        p = (float(int(p1)), f32(p2), f32(p3), 0.0)
     else:
-        p = tuple(_f32(v) for v in (p1, p2, p3, p4))
+        p = tuple(f32(v) for v in (p1, p2, p3, p4))
     if c not in NAV_COMMANDS:  # no location stored: frame and position read back as 0
         return (0, c, *p, 0, 0, 0)
-    alt_cm = int(_f32(it.alt_m) * 100.0)
+    alt_cm = int(f32(it.alt_m) * 100.0)
     return (it.frame, c, *p, round(it.lat_deg * 1e7), round(it.lon_deg * 1e7), alt_cm)
 
 
@@ -105,8 +100,8 @@ def compare_mission(uav: UavPlan, back: list) -> str:
         return f"the vehicle holds {len(back)} items, the file has {len(items)}"
     for it, m in zip(items[1:], back[1:], strict=True):
         want = ardupilot_stored(it)
-        got = (m.frame, m.command, *(_f32(v) for v in (m.param1, m.param2, m.param3, m.param4)), m.x, m.y)
-        got = (*got, round(_f32(m.z) * 100.0))
+        got = (m.frame, m.command, *(f32(v) for v in (m.param1, m.param2, m.param3, m.param4)), m.x, m.y)
+        got = (*got, round(f32(m.z) * 100.0))
         if want != got:
             return f"item {it.seq} reads back differently (file {want}, vehicle {got})"
     return "ok"
