@@ -201,14 +201,35 @@ def _print_plan(plan: dict, out: Path) -> None:
 
 
 def do_missions(
-    plan_dir: Path, alt_frame: str, firmware: str, allow_infeasible: bool, start_time: str | None = None
+    plan_dir: Path,
+    alt_frame: str,
+    firmware: str,
+    allow_infeasible: bool,
+    start_time: str | None = None,
+    onboard: bool = False,
 ) -> list[Path]:
     from mission.export import export_missions
     from mission.reader import read_schedule
 
+    if onboard and firmware != "ardupilot":
+        raise CliError(f"--onboard: the on-board script is ArduPlane Lua; --firmware {firmware} has no scripting")
     files = export_missions(
         plan_dir, alt_frame=alt_frame, firmware=firmware, allow_infeasible=allow_infeasible, start_time_utc=start_time
     )
+    if onboard:
+        # The script is made from the files just written (mission items, schedules, .parm); its own
+        # files go in a second all-or-nothing write (mission.export writes its batch itself).
+        from flightsim.groundstation.onboard import onboard_files
+
+        try:
+            extra = onboard_files(plan_dir)
+            written = write_many_atomic(extra)
+        except OSError as err:
+            raise FlightError(
+                f"{err.filename or plan_dir}: cannot write ({err.strerror}); the mission files were written, "
+                "no on-board script"
+            ) from None
+        files = [*files, *(p for p in written if p.suffix == ".lua")]
     _record(plan_dir, "mission", files, PLAN_FILES)
     schedules = [read_schedule(f) for f in files if f.name.endswith(".schedule.json")]
     names = {sched["name"] for sched in schedules}
@@ -356,9 +377,17 @@ def plan(
 @FIRMWARE_OPT
 @ALLOW_INFEASIBLE_OPT
 @START_TIME_OPT
-def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time) -> None:
+@click.option(
+    "--onboard",
+    is_flag=True,
+    help="Also write <UAV>.lua, the on-board script that releases each UAV at its gate at the common "
+    "start time and keeps its schedule without a ground station, and add its scripting parameters to "
+    "<UAV>.parm (ArduPlane; docs/howto/onboard-timing.md). The start is set after the pre-flight as "
+    "CMT_WEEK/CMT_TOW.",
+)
+def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard) -> None:
     """Regenerate the mission files of PLAN_DIR from its plan.json."""
-    files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible, start_time)
+    files = do_missions(_plan_dir(plan_dir), alt_frame, firmware, allow_infeasible, start_time, onboard)
     for f in files:
         click.echo(str(f))
 

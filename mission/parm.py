@@ -93,3 +93,13 @@ def parse_parm(data: bytes, source: str) -> dict[str, float]:
             )
         out[parts[0]] = value
     return out
+
+
+def append_parameters(data: bytes, params: dict[str, float], comment: list[str]) -> bytes:
+    """`data` (a .parm) with `params` added after `comment` lines; a parameter already in `data` is
+    dropped there first, so adding the same lines again gives the same bytes."""
+    keep = [ln for ln in data.decode("utf-8").splitlines() if ln.split()[:1] not in ([k] for k in params)]
+    while keep and keep[-1] in comment:  # the previous block's comment
+        keep.pop()
+    lines = keep + comment + [f"{k} {_number(v)}" for k, v in params.items()]
+    return ("\n".join(lines) + "\n").encode("utf-8")

@@ -1,0 +1,226 @@
+"""On-board timing: the release and the schedule keeping as an ArduPlane Lua script per UAV.
+
+    files = onboard_files(Path("runs/plateau"))          # [(path, bytes)]: <UAV>.lua, <UAV>.parm
+    params = start_params(1_767_225_900.0)               # {"CMT_WEEK": 2399.0, "CMT_TOW": ...}
+
+`cmpio mission DIR --onboard` writes, per UAV, `<UAV>.lua` (the template `onboard.lua` next to this
+module with this UAV's constants) and adds to `<UAV>.parm` what the script needs: SCR_ENABLE,
+SCR_HEAP_SIZE, SCR_VM_I_COUNT and the script's own parameters (param table key PARAM_TABLE_KEY,
+prefix PARAM_PREFIX). The script runs the rules of `release.py` and `keeper.py` (a line-by-line
+Lua copy, held equal to them by tests/flightsim/groundstation/test_onboard.py) with the inputs the
+SITL ground station gives them (flightsim/ardupilot/engine.py `_job`, worker.py `_navigate`): the
+hold in the plan's local frame, the gate, the phase lock's TAS band (`_hold_floor_tas_mps`), the
+EAS->TAS factor at the hold, the keeper's waypoints, times and leg EAS, the .parm's airspeed range.
+
+**The start time.** The common route start t0 (the time every UAV should be at its route start S) is
+one setting per vehicle, set after the pre-flight: `start_params(utc_s)` gives the two parameters
+START_WEEK_PARAM (GPS week) and START_TOW_PARAM (GPS seconds of that week). ArduPilot parameters are
+float32: a UTC or GPS second count (~1.4e9) would have 128 s steps, a second of the week (< 2^20)
+has 1/16 s steps, so t0 is rounded to TOW_STEP_S and the week kept apart (an integer, exact). GPS
+time = UTC + GPS_LEAP_S (18 s since 2017-01-01; none announced since). Changing the parameters
+before the release moves the whole schedule: the script starts its phase lock again.
+
+**Frames and numbers on board.** The vehicle measures its position as ArduPilot's offset (north,
+east) from one reference Location (the hold centre rounded to 1e-7 deg) and adds that point's local
+coordinates, so the rules see the plan's local frame (x east, y north); the keeper's waypoints are
+measured the same way from their mission items, so a leg's length and the aircraft's progress along
+it come from one projection (ArduPilot's). ArduPilot's Lua numbers are float32: positions stay below
+100 km (8 mm steps) and times are route seconds (|t| < 4096 s: 0.24 ms steps).
+
+Failure rules (the script's, documented in docs/howto/onboard-timing.md): no start or no GPS time:
+refuse to arm, in flight keep holding; start in the past: keep holding; GPS time lost: no release
+(keep holding), after the release the mission's own speed items fly on; the release missed by more
+than CMT_LAPS laps + CMT_GRACE s: keep holding, never fly the route late.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.errors import FlightError
+from mission.parm import append_parameters, parse_parm
+from planner.geodesy import geodetic_to_local, local_to_geodetic
+
+PARAM_TABLE_KEY = 73  # ArduPilot's script parameter tables are keyed 0..200: no other script may use 73
+PARAM_PREFIX = "CMT_"
+START_WEEK_PARAM = "CMT_WEEK"
+START_TOW_PARAM = "CMT_TOW"
+MISS_LAPS_PARAM = "CMT_LAPS"
+GRACE_PARAM = "CMT_GRACE"
+KEEP_PARAM = "CMT_KEEP"
+MISS_LAPS = 0  # default: a release later than the grace is never flown (docs/howto/onboard-timing.md)
+GRACE_S = 3.0  # the arrival tolerance: a release this late still arrives within it
+GPS_EPOCH_UNIX_S = 315_964_800  # 1980-01-06T00:00:00Z
+GPS_LEAP_S = 18
+WEEK_S = 604_800
+TOW_STEP_S = 1.0 / 16.0  # float32 steps of a second of the week in [2^19, 2^20) s
+# Scripting memory and time (measured: docs/howto/onboard-timing.md): the script's Lua heap peaked at
+# HEAP_MEASURED_KB in SITL; the heap holds every script and the bindings' tables too.
+SCR_HEAP_SIZE = 200_000
+# Lua VM instructions one run of update() may take before ArduPilot stops the script; the phase
+# lock's lap choice in wind walks the whole arc for every lap count (measured peak: see the doc).
+SCR_VM_I_COUNT = 4_000_000
+# The phase lock starts this many laps before the gate time (the SITL ground station starts it
+# worker.HOLD_LAPS = 6 laps of the slowest UAV after the last capture): it bounds the arc the lap
+# choice walks, hence the script's memory and instructions (a start an hour ahead: 50 laps, 150 M).
+LOCK_LAPS = 8
+TEMPLATE = "onboard.lua"
+
+
+def start_params(utc_s: float) -> dict[str, float]:
+    """The parameters that set the common route start t0 = `utc_s` (UTC seconds since 1970) on a
+    vehicle: {START_WEEK_PARAM: GPS week, START_TOW_PARAM: GPS second of the week}, both exact in
+    float32 (t0 rounded to TOW_STEP_S)."""
+    if not math.isfinite(utc_s) or utc_s < GPS_EPOCH_UNIX_S:
+        raise FlightError(f"start time: {utc_s!r} s UTC is not a time after the GPS epoch (1980-01-06)")
+    gps_s = round((utc_s - GPS_EPOCH_UNIX_S + GPS_LEAP_S) / TOW_STEP_S) * TOW_STEP_S
+    week = math.floor(gps_s / WEEK_S)
+    return {START_WEEK_PARAM: float(week), START_TOW_PARAM: gps_s - week * WEEK_S}
+
+
+def start_utc_s(params: dict[str, float]) -> float:
+    """The inverse of `start_params`: UTC seconds of the start the two parameters hold."""
+    return params[START_WEEK_PARAM] * WEEK_S + params[START_TOW_PARAM] + GPS_EPOCH_UNIX_S - GPS_LEAP_S
+
+
+def onboard_inputs(plan_dir: Path) -> list[dict]:
+    """Per UAV, what the script bakes in: the same numbers the SITL ground station gives the rules
+    (flightsim/ardupilot/engine.py `_job`), from the plan folder's mission files, schedules and .parm."""
+    from flightsim.ardupilot.engine import _hold_floor_tas_mps, _keeper_job, _last_leg, _load
+    from mission.atmosphere import eas2tas
+
+    scenario, uavs = _load(Path(plan_dir))
+    o = scenario.origin
+    dt_off = scenario.atmosphere.temperature_offset_k if hasattr(scenario, "atmosphere") else 0.0
+    out = []
+    for u in uavs:
+        st, sch = u.schedule["start"], u.schedule
+        k = float(eas2tas(o.base_altitude_msl_m + st["hold_centre_m"][2], dt_off))
+        nominal = float(sch["legs"][0]["speed_tas_mps"])
+        parm = parse_parm(u.parm.read_bytes(), str(u.parm))
+        keeper = _keeper_job(scenario, u)
+        items = {it.seq: it for it in u.mission.items}
+        keeper["lat_e7"] = [round(items[s].lat_deg * 1e7) for s in keeper["seqs"]]
+        keeper["lng_e7"] = [round(items[s].lon_deg * 1e7) for s in keeper["seqs"]]
+        cx, cy = (float(v) for v in st["hold_centre_m"][:2])
+        ref = local_to_geodetic(o, np.array([[cx, cy, 0.0]]))[0]
+        ref_e7 = (round(ref[0] * 1e7), round(ref[1] * 1e7))
+        ref_xy = geodetic_to_local(o, np.array([[ref_e7[0] / 1e7, ref_e7[1] / 1e7, 0.0]]))[0][:2]
+        target = _last_leg(scenario, u)[1]
+        out.append(
+            {
+                "name": u.name,
+                "ref_lat_e7": ref_e7[0],
+                "ref_lng_e7": ref_e7[1],
+                "ref_x": float(ref_xy[0]),
+                "ref_y": float(ref_xy[1]),
+                "hold": {
+                    "cx": cx,
+                    "cy": cy,
+                    "r": float(st["hold_radius_m"]),
+                    "dir": 1 if st["hold_direction"] == "cw" else -1,
+                    "gx": float(st["gate_m"][0]),
+                    "gy": float(st["gate_m"][1]),
+                    "wx": float(st.get("hold_wind_mps", [0.0, 0.0])[0]),
+                    "wy": float(st.get("hold_wind_mps", [0.0, 0.0])[1]),
+                },
+                "hold_seq": int(st["hold_seq"]),
+                "release_seq": int(st["release_seq"]),
+                "run_in_s": float(st["run_in_s"]),
+                "nominal_tas_mps": nominal,
+                "min_tas_mps": float(_hold_floor_tas_mps(u, k, nominal, st)),
+                "max_tas_mps": float(st["hold_speed_range_eas_mps"][1] * k),
+                "eas2tas_hold": k,
+                "lap_s": 2.0 * math.pi * float(st["hold_radius_m"]) / nominal,
+                "airspeed_min": parm.get("AIRSPEED_MIN", 0.0),
+                "airspeed_max": parm.get("AIRSPEED_MAX", 1e3),
+                "target_x": float(target[0]),
+                "target_y": float(target[1]),
+                "target_radius_m": float(sch["target_acceptance_radius_m"]),
+                "arrival_s": float(sch["arrival_time_s"]),
+                "keeper": {
+                    "seqs": keeper["seqs"],
+                    "lat_e7": keeper["lat_e7"],
+                    "lng_e7": keeper["lng_e7"],
+                    "eta_s": keeper["eta_s"],
+                    "before_m": [float(v) for v in keeper["reached_before_m"]],
+                    "leg_eas_mps": keeper["leg_eas_mps"],
+                    "arrival_s": keeper["arrival_s"],
+                    "eas_lo": float(keeper["eas_range_mps"][0]),
+                    "eas_hi": float(keeper["eas_range_mps"][1]),
+                },
+            }
+        )
+    return out
+
+
+def _lua(v) -> str:
+    """A Lua literal; floats as Python's shortest round-trip repr (same inputs, same bytes)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise FlightError(f"on-board script: a constant is {v!r}; every constant must be finite")
+        return repr(v) if not v.is_integer() else f"{v:.1f}"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "{ " + ", ".join(_lua(x) for x in v) + " }"
+    if isinstance(v, dict):
+        return "{\n" + "".join(f"  {k} = {_lua(x)},\n" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def script_text(inputs: dict) -> str:
+    """The Lua script for one UAV: the template with its constants block."""
+    consts = {
+        "param_key": PARAM_TABLE_KEY,
+        "param_prefix": PARAM_PREFIX,
+        "miss_laps": float(MISS_LAPS),
+        "grace_s": GRACE_S,
+        "lock_laps": float(LOCK_LAPS),
+        **inputs,
+    }
+    block = "local C = " + _lua(consts)
+    template = resources.files("flightsim.groundstation").joinpath(TEMPLATE).read_text(encoding="utf-8")
+    return template.replace("-- @CONSTANTS@", block, 1)
+
+
+def script_parameters() -> dict[str, float]:
+    """The .parm lines the script needs (in file order)."""
+    return {
+        "SCR_ENABLE": 1,
+        "SCR_HEAP_SIZE": SCR_HEAP_SIZE,
+        "SCR_VM_I_COUNT": SCR_VM_I_COUNT,
+        MISS_LAPS_PARAM: MISS_LAPS,
+        GRACE_PARAM: GRACE_S,
+        KEEP_PARAM: 1,
+    }
+
+
+def onboard_files(plan_dir: Path) -> list[tuple[Path, bytes]]:
+    """Per UAV `<name>.lua` and `<name>.parm` with the scripting lines, as (path, bytes) for one
+    atomic write; the mission files, schedules and .parm must be there (`cmpio mission DIR`)."""
+    plan_dir = Path(plan_dir)
+    files = []
+    for inputs in onboard_inputs(plan_dir):
+        name = inputs["name"]
+        parm_path = plan_dir / f"{name}.parm"
+        parm = append_parameters(
+            parm_path.read_bytes(),
+            script_parameters(),
+            [
+                f"# On-board timing ({name}.lua in the SD card's APM/scripts/; docs/howto/onboard-timing.md):",
+                "# scripting on, its memory and time; the script's own parameters (the start time",
+                f"# {START_WEEK_PARAM}/{START_TOW_PARAM} is set after the pre-flight, not here).",
+            ],
+        )
+        files.append((plan_dir / f"{name}.lua", script_text(inputs).encode("utf-8")))
+        files.append((parm_path, parm))
+    return files
