@@ -358,9 +358,13 @@ local function prearm(st, now)
     why = string.format("start is %.0f s in the past", now)
   else
     local lo, hi = param:get("AIRSPEED_MIN"), param:get("AIRSPEED_MAX")
+    local fs_gcs, fs_long = param:get("FS_GCS_ENABL"), param:get("FS_LONG_ACTN")
     if lo ~= C.airspeed_min or hi ~= C.airspeed_max then
       why = string.format("AIRSPEED_MIN/MAX %s/%s, the plan's %g/%g", tostring(lo), tostring(hi),
                           C.airspeed_min, C.airspeed_max)
+    elseif fs_gcs ~= nil and fs_gcs ~= 0 and fs_long ~= nil and fs_long ~= 0 then
+      -- a lost link would take the vehicle out of AUTO (RTL, glide...) across the others' slots
+      why = "a lost link ends AUTO: FS_GCS_ENABL 0 or FS_LONG_ACTN 0"
     end
   end
   if why then arming:set_aux_auth_failed(aux_id, "CMT: " .. why) else arming:set_aux_auth_passed(aux_id) end
@@ -373,7 +377,6 @@ local function report(now)
   gcs:send_named_float("CMT_PH", PHASE_CODE[S.phase])
   gcs:send_named_float("CMT_LATE", S.lateness_s)
   if now then gcs:send_named_float("CMT_T", now) end
-  gcs:send_named_float("CMT_MEM", collectgarbage("count"))
 end
 
 local function step()

@@ -152,6 +152,9 @@ def test_prearm(inputs, origin):
     assert "in the past" in _auth(inp, origin, start_params=past)
     assert "no GPS time" in _auth(inp, origin, gps_out=(0.0, 10.0))
     assert "AIRSPEED_MIN" in _auth(inp, origin, params={"AIRSPEED_MIN": inp["airspeed_min"] + 1})
+    # a GCS failsafe that would leave AUTO when the link goes quiet; either half off is fine
+    assert "lost link" in _auth(inp, origin, params={"FS_GCS_ENABL": 1.0, "FS_LONG_ACTN": 1.0})
+    assert _auth(inp, origin, params={"FS_GCS_ENABL": 1.0, "FS_LONG_ACTN": 0.0}) is None
 
 
 def test_prearm_runs_only_on_the_ground(inputs, origin):

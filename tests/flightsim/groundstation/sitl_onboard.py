@@ -1,0 +1,235 @@
+"""Fly a plan folder's on-board scripts in ArduPlane SITL with the ground silent after the start.
+
+    unshare -n sh -c 'ip link set lo up; python -m tests.flightsim.groundstation.sitl_onboard JOB.json'
+
+Run inside a loopback-only network namespace (SITL binds all interfaces). Per UAV: an `arduplane`
+in its own folder with `scripts/<UAV>.lua`, ArduPilot's defaults for plane-jet, the UAV's `.parm`
+(with the scripting lines of `cmpio mission --onboard`) and the SITL-only overrides of
+flightsim/ardupilot/engine.py (telemetry rates, no terrain, no autoland, SIM_ARSPD_RATIO, the wind).
+The ground: wait for GPS, upload and read back the mission, AUTO, set the start (CMT_WEEK/CMT_TOW
+from `onboard.start_params`) and read it back, arm. From then on it only listens: every write on the
+links is refused (`_silence`), so the release and the keeping are the scripts' alone. Arrival: the
+first sample within the target's acceptance radius after the script's release, on the vehicle's
+UTC (SYSTEM_TIME), as route time (t = 0 at the start). Writes `result.json` into the job folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flightsim.ardupilot.link import VehicleLink
+from flightsim.groundstation import onboard
+from mission.items import MissionItem
+from planner.geodesy import geodetic_to_local
+from planner.scenario import Origin
+
+BASE_PORT = 5760
+
+
+def _nice() -> None:
+    os.nice(5)
+
+
+def _launch(job: dict, u: dict, folder: Path) -> subprocess.Popen:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scripts").mkdir(exist_ok=True)
+    shutil.copy(u["lua"], folder / "scripts" / Path(u["lua"]).name)
+    over = folder / "sitl-overrides.parm"
+    over.write_text("".join(f"{k} {v}\n" for k, v in job["sitl_params"].items()))
+    lat, lon, alt, hdg = u["home"]
+    cmd = [
+        job["binary"], "-w", "--model", "plane-jet", "--speedup", str(job["speedup"]),
+        "-I", str(u["instance"]), "--sysid", str(u["sysid"]),
+        "--home", f"{lat:.8f},{lon:.8f},{alt:.3f},{hdg:.1f}",
+        "--defaults", ",".join([*job["defaults"], u["parm"], str(over)]),
+        "--start-time", str(job["start_time_unix"]),
+    ]  # fmt: skip
+    out = open(folder / "sitl.out", "wb")  # noqa: SIM115 (the child's, for its lifetime)
+    return subprocess.Popen(cmd, cwd=folder, stdout=out, stderr=subprocess.STDOUT, preexec_fn=_nice)
+
+
+def _silence(link: VehicleLink) -> list[int]:
+    """From now on a write on this link raises (and is counted): the test's proof of a silent ground."""
+    refused: list[int] = []
+
+    def write(buf):
+        refused.append(len(buf))
+        raise RuntimeError(f"{link.name}: the ground sent {len(buf)} bytes after the start was set")
+
+    link.m.write = write
+    return refused
+
+
+def _wait_text(link: VehicleLink, needle: str, timeout_s: float) -> None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        msg = link.recv(["STATUSTEXT"], 1.0)
+        if msg is not None and needle in msg.text:
+            return
+    raise RuntimeError(f"{link.name}: no STATUSTEXT {needle!r} within {timeout_s:g} s")
+
+
+def _set_checked(link: VehicleLink, name: str, value: float) -> None:
+    for _ in range(20):
+        link.set_param(name, value)
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            msg = link.recv(["PARAM_VALUE"], 0.5)
+            if msg is not None and msg.param_id == name and float(np.float32(value)) == msg.param_value:
+                return
+    raise RuntimeError(f"{link.name}: {name} = {value} not confirmed")
+
+
+def make_job(
+    plan_dir: Path, binary: Path, work: Path, speedup: int = 8, lead_s: float = 600.0, wind: dict | None = None
+) -> Path:
+    """Write `work/job.json` for `run`: the SITL overrides of the SITL engine (its wind = the forecast,
+    or `wind`, e.g. {"SIM_WIND_SPD": 2, "SIM_WIND_DIR": 20}, for a forecast error)."""
+    import dataclasses
+
+    from flightsim.ardupilot import engine as e
+
+    scenario, uavs = e._load(plan_dir)
+    o = scenario.origin
+    job_uavs = []
+    for i, u in enumerate(uavs):
+        home = u.mission.items[0]
+        target = e._last_leg(scenario, u)[1]
+        job_uavs.append(
+            {
+                "name": u.name,
+                "instance": i,
+                "sysid": i + 1,
+                "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, e._first_heading_deg(scenario, u)],
+                "parm": str((plan_dir / f"{u.name}.parm").resolve()),
+                "lua": str((plan_dir / f"{u.name}.lua").resolve()),
+                "items": [list(dataclasses.astuple(it)) for it in u.mission.items],
+                "target_xy_m": [float(target[0]), float(target[1])],
+                "target_radius_m": u.schedule["target_acceptance_radius_m"],
+                "arrival_s": float(u.schedule["arrival_time_s"]),
+            }
+        )
+    sitl = {**e.SITL_PARAMS, **e._sitl_wind(scenario, uavs), "TERRAIN_ENABLE": 0, **(wind or {})}
+    job = {
+        "binary": str(binary),
+        "defaults": [str(p) for p in e.default_params(binary)],
+        "speedup": speedup,
+        "start_time_unix": e.SITL_START_TIME_UNIX,
+        "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
+        "sitl_params": sitl,
+        "lead_s": lead_s,
+        "max_wall_s": 2400.0,
+        "uavs": job_uavs,
+    }
+    work.mkdir(parents=True, exist_ok=True)
+    path = work / "job.json"
+    path.write_text(json.dumps(job, indent=1))
+    return path
+
+
+def run(job_path: Path) -> int:
+    job = json.loads(job_path.read_text())
+    out = job_path.parent
+    origin = Origin(**job["origin"])
+    procs, links = [], []
+    res: dict = {"uavs": {}}
+    try:
+        for u in job["uavs"]:
+            procs.append(_launch(job, u, out / u["name"]))
+        for u in job["uavs"]:
+            tlog = str(out / f"{u['name']}.tlog")
+            links.append(VehicleLink(u["name"], BASE_PORT + 10 * u["instance"], u["sysid"], tlog))
+        for u, link in zip(job["uavs"], links, strict=True):
+            _wait_text(link, "on-board timing loaded", 60.0)
+            link.wait_gps_fix()
+            link.upload([MissionItem(*it) for it in u["items"]])
+            if len(link.download()) != len(u["items"]):
+                raise RuntimeError(f"{u['name']}: the mission read back differs")
+            link.set_auto()
+        # the start: the vehicles' common UTC now + the lead (SITL boots every vehicle at one UTC)
+        msg = links[0].recv(["SYSTEM_TIME"], 10.0)
+        utc_now = msg.time_unix_usec / 1e6
+        params = onboard.start_params(utc_now + job["lead_s"])
+        t0_utc = onboard.start_utc_s(params)
+        for link in links:
+            for k, v in params.items():
+                _set_checked(link, k, v)
+        for link in links:
+            link.arm()
+        refused = [_silence(link) for link in links]
+        res.update({"t0_utc_s": t0_utc, "start_params": params, "silent_from_utc_s": utc_now})
+        state = {
+            u["name"]: {"sys": None, "arrived_s": None, "released": False, "texts": [], "named": {}}
+            for u in job["uavs"]
+        }
+        deadline = time.monotonic() + job["max_wall_s"]
+        horizon = t0_utc + max(u["arrival_s"] for u in job["uavs"]) + 60.0
+        done = False
+        while not done and time.monotonic() < deadline:
+            busy = False
+            for u, link in zip(job["uavs"], links, strict=True):
+                s = state[u["name"]]
+                while (m := link.poll()) is not None:
+                    busy = True
+                    typ = m.get_type()
+                    if typ == "SYSTEM_TIME" and m.time_unix_usec > 0:
+                        s["sys"] = (m.time_boot_ms, m.time_unix_usec / 1e6)
+                    elif typ == "STATUSTEXT" and m.text.startswith("CMT"):
+                        s["texts"].append(m.text)
+                        if "released" in m.text:
+                            s["released"] = True
+                    elif typ == "NAMED_VALUE_FLOAT" and m.name.startswith("CMT"):
+                        s["named"][m.name] = m.value
+                    elif typ == "GLOBAL_POSITION_INT" and s["sys"] is not None and s["released"]:
+                        utc = s["sys"][1] + (m.time_boot_ms - s["sys"][0]) / 1000.0
+                        s["utc"] = utc
+                        x, y, _ = geodetic_to_local(origin, np.array([[m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0]]))[0]
+                        tx, ty = u["target_xy_m"]
+                        if s["arrived_s"] is None and math.hypot(x - tx, y - ty) <= u["target_radius_m"]:
+                            s["arrived_s"] = utc - t0_utc
+            if all(st.get("utc", 0) > horizon or st["arrived_s"] is not None for st in state.values()):
+                done = all(st["arrived_s"] is not None for st in state.values()) or all(
+                    st.get("utc", 0) > horizon for st in state.values()
+                )
+            for p in procs:
+                if p.poll() is not None:
+                    done = True
+            if not busy:
+                time.sleep(0.002)
+        for u in job["uavs"]:
+            s = state[u["name"]]
+            res["uavs"][u["name"]] = {
+                "planned_s": u["arrival_s"],
+                "arrived_s": s["arrived_s"],
+                "error_s": None if s["arrived_s"] is None else s["arrived_s"] - u["arrival_s"],
+                "texts": s["texts"],
+            }
+        res["refused_writes"] = sum(len(r) for r in refused)
+        (out / "result.json").write_text(json.dumps(res, indent=1))
+        return 0
+    except Exception as err:  # one line into the result for the test
+        res["error"] = f"{type(err).__name__}: {err}"
+        (out / "result.json").write_text(json.dumps(res, indent=1))
+        return 1
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+if __name__ == "__main__":
+    sys.exit(run(Path(sys.argv[1])))

@@ -1,0 +1,70 @@
+"""ArduPlane SITL flies plateau_3uav with the on-board scripts and a silent ground after the start."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flightsim.ardupilot.engine import ENV_BINARY
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _unavailable() -> str:
+    exe = os.environ.get(ENV_BINARY)
+    if not exe or not Path(exe).is_file():
+        return f"no ArduPlane SITL binary ({ENV_BINARY} is not set to a file)"
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return "unshare or ip is missing"
+    flag = "-n" if os.geteuid() == 0 else "-rn"
+    if subprocess.run(["unshare", flag, "true"], capture_output=True).returncode != 0:
+        return "cannot create a network namespace here"
+    return ""
+
+
+def _fly(plan_dir: Path, work: Path, wind: dict | None = None) -> dict:
+    from tests.flightsim.groundstation.sitl_onboard import make_job
+
+    job = make_job(plan_dir, Path(os.environ[ENV_BINARY]), work, speedup=8, lead_s=600.0, wind=wind)
+    flag = "-n" if os.geteuid() == 0 else "-rn"
+    inner = f"ip link set lo up && exec {sys.executable} -m tests.flightsim.groundstation.sitl_onboard {job}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run(["unshare", flag, "sh", "-c", inner], cwd=ROOT, env=env, timeout=3000, check=False)
+    return json.loads((work / "result.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory) -> Path:
+    from click.testing import CliRunner
+
+    from cmpio.cli import cli
+    from planner.plan import plan_scenario
+    from planner.scenario import load_scenario
+
+    d = tmp_path_factory.mktemp("plateau_onboard")
+    scen = ROOT / "scenarios" / "plateau_3uav.toml"
+    result = plan_scenario(load_scenario(scen), seed=1, cooperative=True)
+    (d / "scenario.toml").write_bytes(scen.read_bytes())
+    (d / "plan.json").write_text(json.dumps(result.to_dict()))
+    r = CliRunner().invoke(cli, ["mission", str(d), "--onboard"])
+    assert r.exit_code == 0, r.output
+    return d
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+def test_plateau_3uav_onboard_timing_with_the_link_silent(plan_dir, tmp_path):
+    res = _fly(plan_dir, tmp_path / "calm")
+    assert "error" not in res, res.get("error")
+    assert res["refused_writes"] == 0  # the ground never tried to send after the start was set
+    for name, u in res["uavs"].items():
+        assert any("released" in t for t in u["texts"]), (name, u["texts"])
+        assert u["error_s"] is not None and abs(u["error_s"]) <= 3.0, (name, u)
+    arrivals = [u["arrived_s"] for u in res["uavs"].values()]
+    assert max(arrivals) - min(arrivals) <= 3.0
