@@ -158,7 +158,7 @@ def onboard_inputs(plan_dir: Path) -> list[dict]:
     return out
 
 
-def _lua(v) -> str:
+def _lua(v, indent: str = "") -> str:
     """A Lua literal; floats as Python's shortest round-trip repr (same inputs, same bytes)."""
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -173,7 +173,8 @@ def _lua(v) -> str:
     if isinstance(v, (list, tuple)):
         return "{ " + ", ".join(_lua(x) for x in v) + " }"
     if isinstance(v, dict):
-        return "{\n" + "".join(f"  {k} = {_lua(x)},\n" for k, x in v.items()) + "}"
+        inner = indent + "  "
+        return "{\n" + "".join(f"{inner}{k} = {_lua(x, inner)},\n" for k, x in v.items()) + indent + "}"
     raise TypeError(type(v))
 
 

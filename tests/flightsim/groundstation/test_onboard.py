@@ -231,6 +231,9 @@ def test_cli_mission_onboard(plan_dir, tmp_path):
     r = CliRunner().invoke(cli, ["mission", str(d)])
     assert r.exit_code == 0
     assert "SCR_ENABLE" not in (d / "UAV2.parm").read_text()
+    assert not (d / "UAV2.lua").exists()  # the manifest removed the script of the older run
+    r = CliRunner().invoke(cli, ["mission", str(d), "--onboard", "--firmware", "px4"])
+    assert r.exit_code != 0 and not (d / "UAV2.lua").exists()
 
 
 def test_start_params_reject_nonsense():
