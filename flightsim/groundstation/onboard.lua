@@ -347,24 +347,25 @@ local function command_eas(eas)
   gcs:run_command_int(MAV_CMD_DO_CHANGE_SPEED, { p1 = 0, p2 = eas, p3 = -1 })
 end
 
+-- pre-arm messages: ArduPilot keeps 42 characters of an aux-auth message ("CMT: " included)
 local function prearm(st, now)
   if aux_id == nil then return end
   local why = nil
   if st == nil then
-    why = "no start time (set " .. C.param_prefix .. "WEEK and " .. C.param_prefix .. "TOW)"
+    why = "no start (" .. C.param_prefix .. "WEEK/" .. C.param_prefix .. "TOW)"
   elseif now == nil then
     why = "no GPS time"
   elseif now >= GATE_TIME_S then
-    why = string.format("start is %.0f s in the past", now)
+    why = string.format("start %.0f s in the past", now)
   else
     local lo, hi = param:get("AIRSPEED_MIN"), param:get("AIRSPEED_MAX")
     local fs_gcs, fs_long = param:get("FS_GCS_ENABL"), param:get("FS_LONG_ACTN")
     if lo ~= C.airspeed_min or hi ~= C.airspeed_max then
-      why = string.format("AIRSPEED_MIN/MAX %s/%s, the plan's %g/%g", tostring(lo), tostring(hi),
-                          C.airspeed_min, C.airspeed_max)
+      why = string.format("AIRSPEED_MIN/MAX %g/%g, plan %g/%g", lo or -1, hi or -1, C.airspeed_min,
+                          C.airspeed_max)
     elseif fs_gcs ~= nil and fs_gcs ~= 0 and fs_long ~= nil and fs_long ~= 0 then
       -- a lost link would take the vehicle out of AUTO (RTL, glide...) across the others' slots
-      why = "a lost link ends AUTO: FS_GCS_ENABL 0 or FS_LONG_ACTN 0"
+      why = "lost link ends AUTO: FS_LONG_ACTN"
     end
   end
   if why then arming:set_aux_auth_failed(aux_id, "CMT: " .. why) else arming:set_aux_auth_passed(aux_id) end

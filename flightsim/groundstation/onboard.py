@@ -58,8 +58,10 @@ GPS_EPOCH_UNIX_S = 315_964_800  # 1980-01-06T00:00:00Z
 GPS_LEAP_S = 18
 WEEK_S = 604_800
 TOW_STEP_S = 1.0 / 16.0  # float32 steps of a second of the week in [2^19, 2^20) s
-# Scripting memory and time (measured: docs/howto/onboard-timing.md): the script's Lua heap peaked at
-# HEAP_MEASURED_KB in SITL; the heap holds every script and the bindings' tables too.
+# Scripting memory (docs/howto/onboard-timing.md): the loaded script takes 55 kB of Lua memory (lupa:
+# 77 kB live after loading, 22 kB for an empty state), the wind solver's reused buffers up to 60 kB
+# more; the heap also holds ArduPilot's bindings. 200 kB flew every SITL case; ArduPilot's sandbox
+# has no collectgarbage(), so the peak on the vehicle was not read.
 SCR_HEAP_SIZE = 200_000
 # Lua VM instructions one run of update() may take before ArduPilot stops the script; the phase
 # lock's lap choice in wind walks the whole arc for every lap count (measured peak: see the doc).

@@ -231,5 +231,50 @@ def run(job_path: Path) -> int:
                 p.kill()
 
 
+def _try_arm(link: VehicleLink, sysid: int, timeout_s: float = 20.0) -> tuple[bool, list[str]]:
+    """Ask to arm every 2 s until armed or `timeout_s`: (armed, the CMT pre-arm lines seen)."""
+    end, texts = time.monotonic() + timeout_s, []
+    while time.monotonic() < end:
+        link.m.mav.command_long_send(sysid, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)  # COMPONENT_ARM_DISARM
+        t1 = time.monotonic() + 2.0
+        while time.monotonic() < t1:
+            m = link.recv(["COMMAND_ACK", "STATUSTEXT"], 0.5)
+            if m is None:
+                continue
+            if m.get_type() == "STATUSTEXT" and m.text.startswith("PreArm: CMT"):
+                texts.append(m.text)
+            elif m.get_type() == "COMMAND_ACK" and m.command == 400 and m.result == 0:
+                return True, texts
+    return False, texts
+
+
+def prearm(job_path: Path) -> int:
+    """One vehicle (the job's first), mission uploaded, AUTO: arm without a start, with a start in
+    the past, with a valid start. Writes `prearm.json` ([armed, pre-arm lines] per case)."""
+    job = json.loads(job_path.read_text())
+    u = job["uavs"][0]
+    p = _launch(job, u, job_path.parent / u["name"])
+    out: dict = {}
+    try:
+        link = VehicleLink(u["name"], BASE_PORT + 10 * u["instance"], u["sysid"], None)
+        _wait_text(link, "on-board timing loaded", 60.0)
+        link.wait_gps_fix()
+        link.upload([MissionItem(*it) for it in u["items"]])
+        link.set_auto()
+        out["no_start"] = _try_arm(link, u["sysid"])
+        utc = link.recv(["SYSTEM_TIME"], 10.0).time_unix_usec / 1e6
+        for case, lead in (("past", -50.0), ("valid", 900.0)):
+            for k, v in onboard.start_params(utc + lead).items():
+                _set_checked(link, k, v)
+            out[case] = _try_arm(link, u["sysid"])
+    except Exception as err:  # one line into the result for the test
+        out["error"] = f"{type(err).__name__}: {err}"
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+    (job_path.parent / "prearm.json").write_text(json.dumps(out, indent=1))
+    return 0 if "error" not in out else 1
+
+
 if __name__ == "__main__":
-    sys.exit(run(Path(sys.argv[1])))
+    sys.exit((prearm if sys.argv[1:2] == ["--prearm"] else run)(Path(sys.argv[-1])))

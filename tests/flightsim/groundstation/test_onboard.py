@@ -140,14 +140,16 @@ def _disarmed_at_boot(w):
 def _auth(inp, origin, **kw):
     """What the script's pre-arm check says on the ground: None (passed) or its message."""
     f = fly(inp, origin, until_s=1.0, events={0.0: _disarmed_at_boot}, **kw)
-    return f.world.auth[-1][1]
+    msg = f.world.auth[-1][1]
+    assert msg is None or len(msg) <= 42  # what ArduPilot keeps of an aux-auth message
+    return msg
 
 
 def test_prearm(inputs, origin):
     inp = inputs[0]
     assert _auth(inp, origin) is None  # all valid: passed
     no_start = {onboard.START_WEEK_PARAM: -1.0, onboard.START_TOW_PARAM: -1.0}
-    assert "no start time" in _auth(inp, origin, start_params=no_start)
+    assert "no start (CMT_WEEK/CMT_TOW)" in _auth(inp, origin, start_params=no_start)
     past = onboard.start_params(1_767_225_600.0 - 100.0)
     assert "in the past" in _auth(inp, origin, start_params=past)
     assert "no GPS time" in _auth(inp, origin, gps_out=(0.0, 10.0))

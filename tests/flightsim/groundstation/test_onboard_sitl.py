@@ -28,15 +28,15 @@ def _unavailable() -> str:
     return ""
 
 
-def _fly(plan_dir: Path, work: Path, wind: dict | None = None) -> dict:
+def _fly(plan_dir: Path, work: Path, wind: dict | None = None, what: str = "") -> dict:
     from tests.flightsim.groundstation.sitl_onboard import make_job
 
     job = make_job(plan_dir, Path(os.environ[ENV_BINARY]), work, speedup=8, lead_s=600.0, wind=wind)
     flag = "-n" if os.geteuid() == 0 else "-rn"
-    inner = f"ip link set lo up && exec {sys.executable} -m tests.flightsim.groundstation.sitl_onboard {job}"
+    inner = f"ip link set lo up && exec {sys.executable} -m tests.flightsim.groundstation.sitl_onboard {what} {job}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run(["unshare", flag, "sh", "-c", inner], cwd=ROOT, env=env, timeout=3000, check=False)
-    return json.loads((work / "result.json").read_text())
+    return json.loads((work / ("prearm.json" if what else "result.json")).read_text())
 
 
 @pytest.fixture(scope="module")
@@ -68,3 +68,15 @@ def test_plateau_3uav_onboard_timing_with_the_link_silent(plan_dir, tmp_path):
         assert u["error_s"] is not None and abs(u["error_s"]) <= 3.0, (name, u)
     arrivals = [u["arrived_s"] for u in res["uavs"].values()]
     assert max(arrivals) - min(arrivals) <= 3.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+def test_prearm_in_sitl(plan_dir, tmp_path):
+    res = _fly(plan_dir, tmp_path / "prearm", what="--prearm")
+    assert "error" not in res, res.get("error")
+    armed, texts = res["no_start"]
+    assert not armed and "PreArm: CMT: no start (CMT_WEEK/CMT_TOW)" in texts
+    armed, texts = res["past"]
+    assert not armed and any("s in the past" in t for t in texts)
+    assert res["valid"][0]
