@@ -231,6 +231,44 @@ def run(job_path: Path) -> int:
                 p.kill()
 
 
+def separation(run_dir: Path) -> dict:
+    """Per pair of UAVs, from their tlogs on the vehicles' UTC as route time (0.5 s grid): the closest
+    approach on the route before 80 % of the latest arrival T ("early_m") and after it ("late_m",
+    the end loiters included), and before t0 ("before_t0_m": takeoffs and holds)."""
+    import itertools
+
+    from pymavlink import mavutil
+
+    job = json.loads((run_dir / "job.json").read_text())
+    t0 = json.loads((run_dir / "result.json").read_text())["t0_utc_s"]
+    origin = Origin(**job["origin"])
+    tracks = {}
+    for u in job["uavs"]:
+        m = mavutil.mavlink_connection(str(run_dir / f"{u['name']}.tlog"))
+        sys_t, rows = None, []
+        while (x := m.recv_match(type=["SYSTEM_TIME", "GLOBAL_POSITION_INT"])) is not None:
+            if x.get_type() == "SYSTEM_TIME":
+                if x.time_unix_usec > 0:
+                    sys_t = (x.time_boot_ms, x.time_unix_usec / 1e6)
+            elif sys_t is not None:
+                utc = sys_t[1] + (x.time_boot_ms - sys_t[0]) / 1000.0
+                rows.append((utc - t0, x.lat / 1e7, x.lon / 1e7, x.alt / 1000.0))
+        a = np.array(rows)
+        tracks[u["name"]] = (a[:, 0], geodetic_to_local(origin, a[:, 1:4]))
+    grid = np.arange(max(t[0] for t, _ in tracks.values()), min(t[-1] for t, _ in tracks.values()), 0.5)
+    pos = {n: np.column_stack([np.interp(grid, t, p[:, i]) for i in range(3)]) for n, (t, p) in tracks.items()}
+    switch = 0.8 * max(u["arrival_s"] for u in job["uavs"])
+    out = {}
+    for a, b in itertools.combinations(pos, 2):
+        d = np.linalg.norm(pos[a] - pos[b], axis=1)
+        out[f"{a}-{b}"] = {
+            "early_m": float(d[(grid >= 0) & (grid < switch)].min()),
+            "late_m": float(d[grid >= switch].min()),
+            "before_t0_m": float(d[grid < 0].min()),
+        }
+    return out
+
+
 def _try_arm(link: VehicleLink, sysid: int, timeout_s: float = 20.0) -> tuple[bool, list[str]]:
     """Ask to arm every 2 s until armed or `timeout_s`: (armed, the CMT pre-arm lines seen)."""
     end, texts = time.monotonic() + timeout_s, []

@@ -68,6 +68,10 @@ def test_plateau_3uav_onboard_timing_with_the_link_silent(plan_dir, tmp_path):
         assert u["error_s"] is not None and abs(u["error_s"]) <= 3.0, (name, u)
     arrivals = [u["arrived_s"] for u in res["uavs"].values()]
     assert max(arrivals) - min(arrivals) <= 3.0
+    from tests.flightsim.groundstation.sitl_onboard import separation
+
+    for pair, d in separation(tmp_path / "calm").items():  # the scenario's rules: 500 m, then 100 m
+        assert d["early_m"] >= 500.0 and d["late_m"] >= 100.0, (pair, d)
 
 
 @pytest.mark.slow
