@@ -116,6 +116,7 @@ def make_job(
                 "target_xy_m": [float(target[0]), float(target[1])],
                 "target_radius_m": u.schedule["target_acceptance_radius_m"],
                 "arrival_s": float(u.schedule["arrival_time_s"]),
+                "hold_seq": int(u.schedule["start"]["hold_seq"]),
             }
         )
     sitl = {**e.SITL_PARAMS, **e._sitl_wind(scenario, uavs), "TERRAIN_ENABLE": 0, **(wind or {})}
@@ -127,6 +128,7 @@ def make_job(
         "origin": {"lat_deg": o.lat_deg, "lon_deg": o.lon_deg, "base_altitude_msl_m": o.base_altitude_msl_m},
         "sitl_params": sitl,
         "lead_s": lead_s,
+        "gate_run_in_s": float(uavs[0].schedule["start"]["run_in_s"]),
         "max_wall_s": 2400.0,
         "uavs": job_uavs,
     }
@@ -314,5 +316,61 @@ def prearm(job_path: Path) -> int:
     return 0 if "error" not in out else 1
 
 
+def gps_loss(job_path: Path, off_s: tuple[float, float] = (-60.0, 10.0)) -> int:
+    """One vehicle (the job's first): armed with the start set, then the *simulator's* GPS is switched
+    off from `off_s[0]` to `off_s[1]` route seconds around its gate time (SIM_GPS1_ENABLE: the test
+    world, not the ground station talking to the autopilot). Expected: no release, the script says
+    the GPS time was lost and the release missed, the vehicle still holds. Writes `gps_loss.json`."""
+    job = json.loads(job_path.read_text())
+    u = job["uavs"][0]
+    p = _launch(job, u, job_path.parent / u["name"])
+    out: dict = {"texts": [], "seq_end": None}
+    try:
+        link = VehicleLink(u["name"], BASE_PORT + 10 * u["instance"], u["sysid"], None)
+        _wait_text(link, "on-board timing loaded", 60.0)
+        link.wait_gps_fix()
+        link.upload([MissionItem(*it) for it in u["items"]])
+        link.set_auto()
+        utc = link.recv(["SYSTEM_TIME"], 10.0).time_unix_usec / 1e6
+        params = onboard.start_params(utc + job["lead_s"])
+        t0 = onboard.start_utc_s(params)
+        for k, v in params.items():
+            _set_checked(link, k, v)
+        link.arm()
+        gate = -job["gate_run_in_s"]
+        phase, sys_t, seq, off_at, on_at = 0, None, None, gate + off_s[0], gate + off_s[1]
+        end = time.monotonic() + job["max_wall_s"]
+        while time.monotonic() < end:
+            m = link.recv(None, 1.0)
+            if m is None:
+                continue
+            typ = m.get_type()
+            if typ == "SYSTEM_TIME" and m.time_unix_usec > 0:
+                sys_t = m.time_unix_usec / 1e6 - t0
+            elif typ == "STATUSTEXT" and m.text.startswith("CMT"):
+                out["texts"].append([sys_t, m.text])
+            elif typ == "MISSION_CURRENT":
+                seq = m.seq
+            if sys_t is None:
+                continue
+            if phase == 0 and sys_t >= off_at:
+                _set_checked(link, "SIM_GPS1_ENABLE", 0)
+                out["gps_off_s"], phase = sys_t, 1
+            elif phase == 1 and sys_t >= on_at:
+                _set_checked(link, "SIM_GPS1_ENABLE", 1)
+                out["gps_on_s"], phase = sys_t, 2
+            elif phase == 2 and sys_t >= on_at + 120.0:
+                break
+        out["seq_end"], out["hold_seq"] = seq, u["hold_seq"]
+    except Exception as err:  # one line into the result for the test
+        out["error"] = f"{type(err).__name__}: {err}"
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+    (job_path.parent / "gps_loss.json").write_text(json.dumps(out, indent=1))
+    return 0 if "error" not in out else 1
+
+
 if __name__ == "__main__":
-    sys.exit((prearm if sys.argv[1:2] == ["--prearm"] else run)(Path(sys.argv[-1])))
+    modes = {"--prearm": prearm, "--gps-loss": gps_loss}
+    sys.exit(modes.get(sys.argv[1], run)(Path(sys.argv[-1])))
