@@ -28,15 +28,16 @@ def _unavailable() -> str:
     return ""
 
 
-def _fly(plan_dir: Path, work: Path, wind: dict | None = None, what: str = "") -> dict:
+def _fly(plan_dir: Path, work: Path, wind: dict | None = None, what: str = "", lead_s: float = 600.0) -> dict:
     from tests.flightsim.groundstation.sitl_onboard import make_job
 
-    job = make_job(plan_dir, Path(os.environ[ENV_BINARY]), work, speedup=8, lead_s=600.0, wind=wind)
+    job = make_job(plan_dir, Path(os.environ[ENV_BINARY]), work, speedup=8, lead_s=lead_s, wind=wind)
     flag = "-n" if os.geteuid() == 0 else "-rn"
     inner = f"ip link set lo up && exec {sys.executable} -m tests.flightsim.groundstation.sitl_onboard {what} {job}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run(["unshare", flag, "sh", "-c", inner], cwd=ROOT, env=env, timeout=3000, check=False)
-    return json.loads((work / ("prearm.json" if what else "result.json")).read_text())
+    name = {"": "result.json", "--prearm": "prearm.json", "--gps-loss": "gps_loss.json"}[what]
+    return json.loads((work / name).read_text())
 
 
 @pytest.fixture(scope="module")
@@ -84,3 +85,15 @@ def test_prearm_in_sitl(plan_dir, tmp_path):
     armed, texts = res["past"]
     assert not armed and any("s in the past" in t for t in texts)
     assert res["valid"][0]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+def test_gps_lost_over_the_gate_keeps_holding_in_sitl(plan_dir, tmp_path):
+    res = _fly(plan_dir, tmp_path / "gps", what="--gps-loss", lead_s=400.0)
+    assert "error" not in res, res.get("error")
+    texts = [t for _, t in res["texts"]]
+    assert any("GPS time lost: holding, no release" in t for t in texts), texts
+    assert any("release missed" in t for t in texts), texts
+    assert not any("released" in t for t in texts)
+    assert res["seq_end"] == res["hold_seq"]  # 120 s after the GPS came back: still on its hold
