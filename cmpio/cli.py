@@ -680,6 +680,27 @@ def fly(
     type=click.Path(path_type=Path, file_okay=False),
     help="Folder for execution.json, the tlogs and trajectories (default: a new PLAN_DIR/executions/<UTC time>/).",
 )
+@click.option(
+    "--onboard",
+    is_flag=True,
+    help="The vehicles run cmpio's on-board timing script (cmpio mission --onboard): pre-flight also "
+    "checks the script runs, the common start is set as each vehicle's CMT_WEEK/CMT_TOW before the first "
+    "launch, and the ground station only watches (no release, no speed command from the ground).",
+)
+@click.option(
+    "--start-in",
+    "start_in_s",
+    default=None,
+    type=click.FloatRange(60.0, 86400.0),
+    help="--onboard: the route start this many seconds after the go (default: the schedules' "
+    "--start-time, else 240 s per UAV for the launches plus the holds' laps).",
+)
+@click.option(
+    "--quiet-after-launch",
+    is_flag=True,
+    help="--onboard: after the last vehicle is armed send nothing more, not even heartbeats (the "
+    "timing is on board; this is how a link cut is tested). Ctrl-C still commands the abort.",
+)
 @click.option("--yes", is_flag=True, help="Launch without asking once every vehicle is go (for scripts).")
 def execute(
     plan_dir,
@@ -693,6 +714,9 @@ def execute(
     on_breach,
     predict_s,
     out,
+    onboard,
+    start_in_s,
+    quiet_after_launch,
     yes,
 ) -> None:
     """Fly PLAN_DIR's missions on real (or SITL) vehicles over MAVLink links: pre-flight every vehicle,
@@ -719,6 +743,8 @@ def execute(
     d = _plan_dir(plan_dir)
     fleet = load_fleet_plan(d)
     conns = parse_links(link_pairs, links_file, [u.name for u in fleet.uavs])
+    if (start_in_s is not None or quiet_after_launch) and not onboard:
+        raise CliError("--start-in and --quiet-after-launch are for --onboard (the vehicles time themselves)")
     if not yes and not sys.stdin.isatty():
         raise CliError("execute: no terminal to confirm the launch on; pass --yes to launch when every vehicle is go")
     folder = execution_folder(d, out)
@@ -729,9 +755,12 @@ def execute(
             link_lost_s=link_lost_s,
             on_breach=on_breach,
             predict_s=predict_s,
+            onboard=onboard,
+            quiet_after_launch=quiet_after_launch,
         ),
         check_params=check_params,
         max_clock_skew_s=max_clock_skew,
+        start_in_s=start_in_s,
     )
     confirm = None if yes else (lambda table: click.confirm(f"Launch {len(fleet.uavs)} vehicles?", default=False))
     report = run_execute(

@@ -24,7 +24,7 @@ from pathlib import Path
 from flightsim.errors import FlightError
 from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
 from flightsim.groundstation.fleet_plan import FleetPlan
-from flightsim.groundstation.link import LinkError, LinkHub
+from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
 from flightsim.groundstation.report import fmt, judge, survivors_spread_s, traces, waypoint_times
 from flightsim.outputs import flight_dict, trajectory_csv
@@ -39,6 +39,7 @@ class ExecuteOptions:
     check_params: bool = False  # only read and compare the .parm's parameters, never set them
     max_clock_skew_s: float = 1.0
     identify_timeout_s: float = 30.0  # the wait for each vehicle's heartbeat
+    start_in_s: float | None = None  # on-board timing: the route start this long after the go (None: estimated)
     engine: str = "execute"  # or "ardupilot" (SITL): named in execution.json
 
 
@@ -148,7 +149,13 @@ def execute(
     hub, links = open_links(fleet, conns, out_dir)
     try:
         checks = check_fleet(
-            fleet, links, options.check_params, options.max_clock_skew_s, say, options.identify_timeout_s
+            fleet,
+            links,
+            options.check_params,
+            options.max_clock_skew_s,
+            say,
+            options.identify_timeout_s,
+            options.fleet.onboard,
         )
         table = go_table(checks)
         go = all(c.go for c in checks)
@@ -165,6 +172,11 @@ def execute(
         sched_t0 = _schedule_start(fleet)
         if fopt.start_time_utc_s is None and sched_t0 is not None:
             fopt = replace(fopt, start_time_utc_s=sched_t0)
+        if fopt.onboard:
+            fopt = _set_onboard_start(fleet, links, checks, fopt, options.start_in_s, report, say)
+            if fopt is None:
+                report.written = tuple(_write(out_dir, fleet, report, options))
+                return report
         runner = Fleet(fleet, links, fopt, hooks, display)
         for v, c in zip(runner.vehicles, checks, strict=True):
             v.clock = c.clock  # the clock the pre-flight already set
@@ -178,6 +190,35 @@ def execute(
         return report
     finally:
         hub.close()
+
+
+def _set_onboard_start(fleet, links, checks, fopt: FleetOptions, start_in_s, report, say) -> FleetOptions | None:
+    """On-board timing: the common route start t0 as each vehicle's start parameters (one start, two
+    float32 parameters: flightsim.groundstation.onboard.start_params), set and read back on every
+    vehicle before the first launch. t0: the schedules' start_time_utc, else `start_in_s` (default: 4
+    minutes per UAV for the launches and captures, plus the holds' laps) after now on the vehicles' clock."""
+    from flightsim.groundstation.onboard import start_params
+
+    t0 = fopt.start_time_utc_s
+    if t0 is None:
+        now = sorted(c.clock.utc_now() for c in checks if c.clock.utc_now() is not None)[len(checks) // 2]
+        lap = max(u.lap_s for u in fleet.uavs)
+        t0 = now + (start_in_s if start_in_s is not None else 240.0 * len(fleet.uavs) + fopt.hold_laps * lap)
+    params = start_params(t0)
+    bad = []
+    for u in fleet.uavs:
+        for name, value in params.items():
+            got = links[u.name].set_param(name, value)
+            if got is None or f32(got) != f32(value):
+                bad.append(f"{u.name}: {name} = {got}, wanted {value}")
+    say(f"on-board start: route start t0 = UTC {t0:.2f} s set on every vehicle ({', '.join(params)})")
+    report.data["onboard_start_utc_s"] = t0
+    if bad:
+        report.go = False
+        report.data["onboard_start_errors"] = bad
+        say("no-go: the start could not be set on every vehicle: " + "; ".join(bad))
+        return None
+    return replace(fopt, start_time_utc_s=t0)
 
 
 def _schedule_start(fleet: FleetPlan) -> float | None:

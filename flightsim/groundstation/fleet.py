@@ -72,6 +72,8 @@ class FleetOptions:
     max_duration_s: float | None = None  # vehicle seconds from the first launch (None: from the schedules)
     max_wall_s: float = math.inf
     start_time_utc_s: float | None = None  # t0 given (else fixed when all have captured)
+    onboard: bool = False  # the vehicles' own scripts release and keep (cmpio mission --onboard): only watch
+    quiet_after_launch: bool = False  # on-board timing: after the last launch nothing more is sent (a link cut)
 
 
 class FleetHooks:
@@ -244,9 +246,14 @@ class Fleet:
             v.att = (msg.roll, msg.pitch, msg.yaw)
         elif typ == "VFR_HUD":
             v.hud = (msg.airspeed, msg.groundspeed, msg.throttle / 100.0)
+        elif typ == "NAMED_VALUE_FLOAT" and msg.name == "CMT_LATE":
+            v.lateness_s = float(msg.value)  # the on-board script's own lateness
         elif typ == "MISSION_CURRENT":
             if msg.seq != v.seq:
                 v.event(f"mission item {msg.seq}")
+                if self.opt.onboard and v.seq == v.plan.hold_seq and msg.seq > v.plan.hold_seq:
+                    v.released_at = v.utc_s  # the script released it
+                    v.event("released by its on-board script")
                 if v.seq == v.plan.hold_seq and msg.seq > v.plan.hold_seq and v.released_at is not None:
                     v.jumped_at = v.utc_s
                     v.release_latency_s = None if v.utc_s is None else v.utc_s - v.released_at
@@ -301,6 +308,9 @@ class Fleet:
         if v.lost or v.failure is not None or v.loitering or self.aborted:
             return  # after an abort the ground station commands nothing more
         t = None if self.t0 is None else v.utc_s - self.t0  # route time
+        if self.opt.onboard:
+            self._watch_onboard(v, t, x, y)
+            return
         if v.controller is not None and v.phase == "hold" and v.seq == p.hold_seq and not v.held:
             self._hold(v, t, x, y, gs)
         elif v.released_at is not None and v.seq == p.hold_seq and v.utc_s - v.release_sent_s > RELEASE_RESEND_S:
@@ -313,6 +323,23 @@ class Fleet:
             v.lateness_s = v.keeper.lateness_s
             if self.opt.keep_schedule and cmd.eas_mps is not None:
                 v.link.command_airspeed(cmd.eas_mps)
+        tx, ty = p.target_xy_m
+        if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= p.target_radius_m:
+            v.arrived_at = v.utc_s
+            v.phase = "arrived"
+            v.event("arrived at the target")
+
+    def _watch_onboard(self, v: FleetVehicle, t: float | None, x: float, y: float) -> None:
+        """On-board timing: the script releases and keeps; the ground station only records."""
+        p = v.plan
+        if (
+            t is not None
+            and v.phase == "hold"
+            and not v.held
+            and t > -p.run_in_s + self.opt.release_missed_laps * p.lap_s
+        ):
+            v.held = True
+            v.event("still holding 2 laps after its gate time: its on-board script keeps it on the hold")
         tx, ty = p.target_xy_m
         if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= p.target_radius_m:
             v.arrived_at = v.utc_s
@@ -401,6 +428,10 @@ class Fleet:
             v.armed = True
             v.phase = "takeoff"
             v.event("armed in AUTO: takeoff")
+            if self.opt.quiet_after_launch and all(w.armed or w.failure for w in self.vehicles):
+                v.link.hub.quiet = True
+                for w in self.vehicles:
+                    w.event("the ground station sends nothing more (--quiet-after-launch): only listens")
             return
 
     def _fix_t0(self) -> None:
@@ -408,7 +439,7 @@ class Fleet:
         if self.t0 is None and live and all(v.captured_at is not None for v in live):
             lap_s = max(v.plan.lap_s for v in live)
             self.t0 = max(v.utc_s for v in live) + self.opt.hold_laps * lap_s
-        if self.t0 is not None:
+        if self.t0 is not None and not self.opt.onboard:
             for v in self.vehicles:
                 if v.controller is None and v.captured_at is not None and v.failure is None:
                     p = v.plan
@@ -454,7 +485,7 @@ class Fleet:
                                 f"separation warning: {ps.a}-{ps.b} predicted {ps.closest_m:.0f} m in "
                                 f"{ps.in_s:.0f} s (limit {limit:.0f} m), now {ps.distance_m:.0f} m"
                             )
-                    if self.opt.on_breach == "loiter":
+                    if self.opt.on_breach == "loiter" and not self.vehicles[0].link.hub.quiet:
                         later = max(
                             (v for v in self.vehicles if v.name in key and v.released_at is not None),
                             key=lambda v: v.plan.arrival_s,
@@ -470,6 +501,7 @@ class Fleet:
 
     def _do_abort(self) -> None:
         self.aborted = True  # from here on no release, no speed command (_navigate)
+        self.vehicles[0].link.hub.quiet = False  # the operator's abort is sent even after --quiet-after-launch
         for v in self.vehicles:
             if not v.armed:
                 v.event("operator abort: not launched")

@@ -102,6 +102,7 @@ class LinkHub:
         self.vehicles: dict[tuple[str, int], VehicleLink] = {}
         self._last_hb: dict[str, float] = {}
         self.heard: dict[tuple[str, int], dict] = {}  # (conn, sysid) -> the last heartbeat's facts
+        self.quiet = False  # send nothing, not even heartbeats (on-board timing after the launches)
 
     def attach(self, name: str, conn: str, sysid: int, tlog_path: Path | None = None) -> VehicleLink:
         if conn not in self.conns:
@@ -117,7 +118,7 @@ class LinkHub:
         now = time.monotonic()
         got = False
         for conn, m in self.conns.items():
-            if now - self._last_hb[conn] >= HEARTBEAT_EVERY_S:
+            if not self.quiet and now - self._last_hb[conn] >= HEARTBEAT_EVERY_S:
                 self._last_hb[conn] = now
                 with contextlib.suppress(OSError):
                     m.mav.heartbeat_send(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE)
@@ -222,6 +223,8 @@ class VehicleLink:
     # ------------------------------------------------------------ sending
 
     def _send(self, msg) -> None:
+        if self.hub.quiet:
+            raise LinkError(f"{self.name}: the ground station was told to send nothing more (--quiet-after-launch)")
         try:
             self.m.mav.send(msg)
         except OSError as err:

@@ -53,11 +53,15 @@ class VehicleCheck:
     clock: VehicleClock = field(default_factory=VehicleClock)
 
     @property
+    def checks(self) -> tuple[str, ...]:
+        return CHECKS + (("script",) if "script" in self.results else ())
+
+    @property
     def go(self) -> bool:
-        return all(self.results.get(c) == "ok" for c in CHECKS)
+        return all(self.results.get(c) == "ok" for c in self.checks)
 
     def reasons(self) -> list[str]:
-        return [f"{c}: {self.results.get(c, 'not checked')}" for c in CHECKS if self.results.get(c) != "ok"]
+        return [f"{c}: {self.results.get(c, 'not checked')}" for c in self.checks if self.results.get(c) != "ok"]
 
 
 # A renamed parameter: the .parm's name, then the names later firmware knows it by (ArduPilot 4.7
@@ -107,7 +111,9 @@ def compare_mission(uav: UavPlan, back: list) -> str:
     return "ok"
 
 
-def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, identify_s: float = 30.0) -> VehicleCheck:
+def check_vehicle(
+    uav: UavPlan, link: VehicleLink, check_only: bool = False, identify_s: float = 30.0, onboard: bool = False
+) -> VehicleCheck:
     vc = VehicleCheck(uav.name, link.conn, uav.sysid)
     link.observers.append(
         lambda msg, wall: (
@@ -150,7 +156,22 @@ def check_vehicle(uav: UavPlan, link: VehicleLink, check_only: bool = False, ide
     while not vc.clock.valid and time.monotonic() < end:
         link.hub.wait(0.2)
     vc.results["utc"] = "ok" if vc.clock.valid else "no GPS UTC in SYSTEM_TIME within 10 s"
+    if onboard:
+        vc.results["script"] = _script_running(link)
     return vc
+
+
+def _script_running(link: VehicleLink, timeout_s: float = 15.0) -> str:
+    """The on-board timing script reports its phase (NAMED_VALUE_FLOAT CMT_PH) once a second."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        msg = link.recv(["NAMED_VALUE_FLOAT"], 1.0)
+        if msg is not None and msg.name == "CMT_PH":
+            return "ok"
+    return (
+        f"no CMT_PH from the on-board script within {timeout_s:g} s (SCR_ENABLE 1 and {link.name}.lua in the "
+        "SD card's APM/scripts/, then a reboot)"
+    )
 
 
 def _wait_for(link: VehicleLink, typ: str, msg_id: int, timeout_s: float = 60.0) -> str:
@@ -181,13 +202,14 @@ def check_fleet(
     max_clock_skew_s: float = 1.0,
     progress=None,
     identify_s: float = 30.0,
+    onboard: bool = False,
 ) -> list[VehicleCheck]:
     """Every vehicle's checks, then the fleet's UTC agreement (into each vehicle's `utc` result)."""
     checks = []
     for u in fleet.uavs:
         if progress is not None:
             progress(f"pre-flight {u.name} on {links[u.name].conn} (sysid {u.sysid})")
-        checks.append(check_vehicle(u, links[u.name], check_only, identify_s))
+        checks.append(check_vehicle(u, links[u.name], check_only, identify_s, onboard))
     links[fleet.uavs[0].name].hub.wait(1.5)  # a couple more SYSTEM_TIMEs for each clock's rate
     skews = skews_s({c.name: c.clock for c in checks})
     for c in checks:
@@ -198,10 +220,11 @@ def check_fleet(
 
 
 def go_table(checks: list[VehicleCheck]) -> str:
-    head = f"{'UAV':<8} {'sysid':>5}  " + "  ".join(f"{c:<10}" for c in CHECKS) + "  verdict"
+    columns = checks[0].checks if checks else CHECKS
+    head = f"{'UAV':<8} {'sysid':>5}  " + "  ".join(f"{c:<10}" for c in columns) + "  verdict"
     rows = [head]
     for vc in checks:
-        cells = "  ".join(f"{('ok' if vc.results.get(c) == 'ok' else 'NO'):<10}" for c in CHECKS)
+        cells = "  ".join(f"{('ok' if vc.results.get(c) == 'ok' else 'NO'):<10}" for c in columns)
         rows.append(f"{vc.name:<8} {vc.sysid:>5}  {cells}  {'GO' if vc.go else 'NO-GO'}")
     for vc in checks:
         rows.extend(f"  {vc.name}: {r}" for r in vc.reasons())

@@ -153,6 +153,10 @@ def main() -> int:
         for u in fleet.uavs:
             folder = args.out / "vehicles" / u.name
             folder.mkdir(parents=True, exist_ok=True)
+            script = args.plan_dir / f"{u.name}.lua"  # on-board timing (cmpio mission --onboard)
+            if script.is_file():
+                (folder / "scripts").mkdir(exist_ok=True)
+                (folder / "scripts" / script.name).write_bytes(script.read_bytes())
             over = folder / "sitl.parm"
             over.write_text("".join(f"{k} {v}\n" for k, v in sitl_params.items()))
             home = u.mission.items[0]
