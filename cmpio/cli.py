@@ -582,8 +582,6 @@ def fly(
     else:
         from flightsim.jsbsim_engine import fly_plan_dir
 
-        _warn_if_little_varies(d, runs)
-
         report = fly_plan_dir(
             d,
             aircraft=aircraft,
@@ -595,6 +593,7 @@ def fly(
             force=force,
             workers=workers,
             scheduler=scheduler,
+            warn=_warn,
         )
     record_flight(d, report.written)
     click.echo(report.table())
@@ -811,14 +810,8 @@ def _live_display():
     return show
 
 
-def _warn_if_little_varies(plan_dir: Path, runs: int) -> None:
-    """A Monte Carlo whose scenario draws almost nothing says so before it starts."""
-    if runs > 1:
-        from flightsim.monte_carlo import little_varies
-
-        warning = little_varies(load_scenario(plan_dir / "scenario.toml").flight, str(plan_dir / "scenario.toml"))
-        if warning:
-            click.echo(f"  warning: {warning}", err=True)
+def _warn(text: str) -> None:
+    click.echo(f"  warning: {text}", err=True)
 
 
 def _wind_option(text: str) -> tuple[float, float]:
@@ -969,7 +962,6 @@ def run(
     click.echo("[2/5] writing missions ...")
     missions = do_missions(out, alt_frame, firmware, allow_infeasible=False)
     click.echo("[3/5] flying the missions in JSBSim ...")
-    _warn_if_little_varies(out, runs)
     report = fly_plan_dir(
         out,
         aircraft=aircraft,
@@ -978,6 +970,7 @@ def run(
         seed=flight_seed,
         keep_schedule=keep_schedule,
         scheduler=scheduler,
+        warn=_warn,
         force=force,
     )
     record_flight(out, report.written)

@@ -68,6 +68,7 @@ from flightsim.monte_carlo import (
     RunSummary,
     csv_bytes,
     draw_run,
+    little_varies,
     parquet_bytes,
     statistics,
     table_lines,
@@ -490,11 +491,13 @@ def fly_plan_dir(
     workers: int | None = None,
     force: bool = False,
     scheduler: str | None = None,
+    warn=None,
 ) -> FlightReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
     estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs fly on a local
     pool of `workers` processes (default: one per core this process may use, `default_workers`), or
-    on the Dask cluster whose scheduler is at `scheduler` (else $CMPIO_SCHEDULER): executors/."""
+    on the Dask cluster whose scheduler is at `scheduler` (else $CMPIO_SCHEDULER): executors/.
+    `warn(text)`: told, once every input is checked, when the Monte Carlo would draw almost nothing."""
     plan_dir = Path(plan_dir)
     ws = _check_wind_scale(wind_scale)
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -520,6 +523,9 @@ def fly_plan_dir(
     with executor:
         if not force:
             _check_monte_carlo_time(plan_dir, plan, runs, _at_once(executor), float(loiter_check_s))
+        quiet = little_varies(plan.scenario.flight, str(plan_dir / "scenario.toml"))
+        if quiet and warn is not None:
+            warn(quiet)
         return _fly_and_write(
             plan_dir,
             plan,
