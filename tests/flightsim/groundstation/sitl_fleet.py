@@ -136,7 +136,7 @@ def main() -> int:
     ap.add_argument("--delay-s", type=float, default=0.2)
     ap.add_argument("--silence", default=None)
     ap.add_argument("--kill", default=None)
-    ap.add_argument("--extra", nargs="*", default=[], help="more options for cmpio execute")
+    ap.add_argument("--extra", action="append", default=[], help="one more option for cmpio execute (repeat)")
     args = ap.parse_args()
     fleet = load_fleet_plan(args.plan_dir)
     binary = Path(args.binary)
