@@ -274,7 +274,9 @@ class VehicleLink:
 
     # ------------------------------------------------------------ parameters
 
-    def get_param(self, name: str, timeout_s: float = 6.0) -> float | None:
+    def get_param(self, name: str, timeout_s: float = 3.0) -> float | None:
+        """The vehicle's value of `name` (PARAM_REQUEST_READ, asked three times), or None: ArduPilot does
+        not answer for a name it does not know."""
         for _ in range(3):
             self._send(self.m.mav.param_request_read_encode(self.sysid, AUTOPILOT_COMPID, name.encode(), -1))
             end = time.monotonic() + timeout_s / 3
@@ -284,8 +286,9 @@ class VehicleLink:
                     return float(msg.param_value)
         return None
 
-    def set_param(self, name: str, value: float, timeout_s: float = 6.0) -> float | None:
-        """PARAM_SET and the vehicle's PARAM_VALUE echo (asked again if lost): the value it now holds."""
+    def set_param(self, name: str, value: float, timeout_s: float = 4.5) -> float | None:
+        """PARAM_SET and the vehicle's PARAM_VALUE echo (asked again if lost): the value it now holds,
+        or None for a name the vehicle does not know (no echo, and no answer when read)."""
         for _ in range(3):
             self._send(
                 self.m.mav.param_set_encode(
@@ -297,7 +300,7 @@ class VehicleLink:
                 msg = self.recv(["PARAM_VALUE"], end - time.monotonic())
                 if msg is not None and msg.param_id == name:
                     return float(msg.param_value)
-        return self.get_param(name, timeout_s)
+        return self.get_param(name)
 
     def send_param(self, name: str, value: float) -> None:
         """PARAM_SET without waiting for the echo (a setting repeated often, e.g. SITL's clock rate)."""
