@@ -1,6 +1,6 @@
 """What the JSBSim engine's ground station needs to keep a UAV's schedule (`cmpio fly --keep-schedule`).
 
-The same inputs the SITL engine gives its worker (flightsim/ardupilot/engine.py `_keeper_job`): the
+The same inputs the ground station gives its keeper (flightsim/groundstation/fleet_plan.py): the
 schedule's waypoints in the local frame (the route start S first, the target last) with their
 `eta_s`, the legs' EAS items, T = `arrival_time_s`, and the vehicle's airspeed range from its .parm.
 The waypoints' positions come from the mission file as the autopilot reads it (flightsim/route.py),

@@ -97,7 +97,8 @@ class _Tlog:
 class LinkHub:
     """The ground station's connections and the vehicles on them."""
 
-    def __init__(self) -> None:
+    def __init__(self, heartbeats: bool = True) -> None:
+        self.heartbeats = heartbeats  # a GCS HEARTBEAT once a second on every connection
         self.conns: dict[str, object] = {}
         self.vehicles: dict[tuple[str, int], VehicleLink] = {}
         self._last_hb: dict[str, float] = {}
@@ -118,7 +119,7 @@ class LinkHub:
         now = time.monotonic()
         got = False
         for conn, m in self.conns.items():
-            if not self.quiet and now - self._last_hb[conn] >= HEARTBEAT_EVERY_S:
+            if self.heartbeats and not self.quiet and now - self._last_hb[conn] >= HEARTBEAT_EVERY_S:
                 self._last_hb[conn] = now
                 with contextlib.suppress(OSError):
                     m.mav.heartbeat_send(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE)
@@ -206,14 +207,14 @@ class VehicleLink:
             self.hub.pump()
         return self.inbox.popleft() if self.inbox else None
 
-    def recv(self, types: list[str], timeout_s: float):
-        """The next message of one of `types` within `timeout_s` of wall time (others are dropped from
-        this vehicle's inbox; the observers have seen them), or None."""
+    def recv(self, types: list[str] | None, timeout_s: float):
+        """The next message of one of `types` (None: any) within `timeout_s` of wall time (others are
+        dropped from this vehicle's inbox; the observers have seen them), or None."""
         end = time.monotonic() + timeout_s
         while True:
             while self.inbox:
                 msg = self.inbox.popleft()
-                if msg.get_type() in types:
+                if types is None or msg.get_type() in types:
                     return msg
             if time.monotonic() >= end:
                 return None

@@ -25,14 +25,55 @@ import time
 from pathlib import Path
 
 import numpy as np
-from flightsim.ardupilot.link import VehicleLink
 
 from flightsim.groundstation import onboard
+from flightsim.groundstation.link import LinkError, LinkHub
 from mission.items import MissionItem
 from planner.geodesy import geodetic_to_local
 from planner.scenario import Origin
 
 BASE_PORT = 5760
+
+
+class VehicleLink:
+    """This launcher's link to one SITL vehicle: the ground station's link (flightsim.groundstation.link)
+    on its TCP port, one hub per vehicle and no GCS heartbeats (after the start the ground is silent)."""
+
+    def __init__(self, name: str, port: int, sysid: int, tlog_path: str | None) -> None:
+        self.hub = LinkHub(heartbeats=False)
+        self.v = self.hub.attach(name, f"tcp:127.0.0.1:{port}", sysid, None if tlog_path is None else Path(tlog_path))
+        self.name, self.m = name, self.v.m
+        self.v.identify(60.0)
+
+    def recv(self, types, timeout_s: float):
+        return self.v.recv(types, timeout_s)
+
+    def poll(self):
+        return self.v.poll()
+
+    def wait_gps_fix(self, timeout_s: float = 120.0) -> None:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            msg = self.v.recv(["GPS_RAW_INT"], 1.0)
+            if msg is not None and msg.fix_type >= 3:
+                return
+        raise LinkError(f"{self.name}: no 3D GPS fix within {timeout_s:g} s")
+
+    def upload(self, items) -> None:
+        self.v.upload(items)
+
+    def download(self) -> list:
+        return self.v.download()
+
+    def set_auto(self) -> None:
+        self.v.set_mode("AUTO")
+
+    def arm(self) -> None:
+        if self.v.arm() != 0:
+            raise LinkError(f"{self.name}: the vehicle did not arm")
+
+    def set_param(self, name: str, value: float) -> None:
+        self.v.send_param(name, value)
 
 
 def _nice() -> None:
@@ -97,19 +138,21 @@ def make_job(
     import dataclasses
 
     from flightsim.ardupilot import engine as e
+    from flightsim.groundstation.fleet_plan import load_fleet_plan
 
-    scenario, uavs = e._load(plan_dir)
+    fleet = load_fleet_plan(plan_dir)
+    scenario, uavs = fleet.scenario, list(fleet.uavs)
     o = scenario.origin
     job_uavs = []
     for i, u in enumerate(uavs):
         home = u.mission.items[0]
-        target = e._last_leg(scenario, u)[1]
+        target = u.target_xy_m
         job_uavs.append(
             {
                 "name": u.name,
                 "instance": i,
                 "sysid": i + 1,
-                "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, e._first_heading_deg(scenario, u)],
+                "home": [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, u.runway_heading_deg],
                 "parm": str((plan_dir / f"{u.name}.parm").resolve()),
                 "lua": str((plan_dir / f"{u.name}.lua").resolve()),
                 "items": [list(dataclasses.astuple(it)) for it in u.mission.items],
