@@ -17,19 +17,20 @@ taken apart into integer milliseconds before it is subtracted.
 -- @CONSTANTS@
 
 local TWO_PI = 2.0 * math.pi
--- release.py
-local FREEZE_S = 8.0
-local SETTLE_S = 90.0
-local CAPTURE_TOLERANCE = 0.3
-local ARC_STEP_RAD = 0.05
-local NEWTON_STEPS = 6
-local ESTABLISHED_BAND = 0.2
-local ESTABLISHED_COURSE_DEG = 30.0
-local ESTABLISHED_S = 20.0
--- worker.py (the ground station's glue around the rules)
-local RELEASE_RESEND_S = 0.3
-local SPEED_DEADBAND_MPS = 0.05
-local SPEED_REFRESH_S = 2.0
+-- The rules' numbers, from their one specification in Python (onboard.py `rule_constants`): release.py,
+-- keeper.py and the ground station's glue around them (fleet.py)
+local R = C.rules
+local FREEZE_S = R.freeze_s
+local SETTLE_S = R.settle_s
+local CAPTURE_TOLERANCE = R.capture_tolerance
+local ARC_STEP_RAD = R.arc_step_rad
+local NEWTON_STEPS = R.newton_steps
+local ESTABLISHED_BAND = R.established_band
+local ESTABLISHED_COURSE_DEG = R.established_course_deg
+local ESTABLISHED_S = R.established_s
+local RELEASE_RESEND_S = R.release_resend_s
+local SPEED_DEADBAND_MPS = R.speed_deadband_mps
+local SPEED_REFRESH_S = R.speed_refresh_s
 
 local MAV_CMD_DO_CHANGE_SPEED = 178
 local MODE_AUTO = 10
@@ -214,7 +215,8 @@ function Keeper.new(px, py, eta, eas, arrival_s, lo, hi, before)
   local s = setmetatable({}, Keeper)
   s.px, s.py, s.eta, s.eas, s.T, s.lo, s.hi, s.before = px, py, eta, eas, arrival_s, lo, hi, before
   s.n = #px
-  s.max_scale, s.stop_before_s, s.resend_s, s.rho_tau_s, s.rho_window_s = 0.08, 15.0, 10.0, 20.0, 2.0
+  s.max_scale, s.stop_before_s, s.resend_s = R.keeper_max_scale, R.keeper_stop_before_s, R.keeper_resend_s
+  s.rho_tau_s, s.rho_window_s = R.keeper_rho_tau_s, R.keeper_rho_window_s
   s.last, s.last_leg, s.last_t = nil, nil, -math.huge
   s.lateness_s, s.rho, s.ref = nil, 1.0, nil
   return s

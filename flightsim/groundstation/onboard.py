@@ -170,6 +170,34 @@ def _lua(v, indent: str = "") -> str:
     raise TypeError(type(v))
 
 
+def rule_constants() -> dict[str, float]:
+    """The numbers of the release and keeping rules, read from their Python specification (release.py,
+    keeper.py's defaults, fleet.py's glue) so the script cannot drift from them."""
+    import inspect
+
+    from flightsim.groundstation import fleet, release
+    from flightsim.groundstation.keeper import ScheduleKeeper
+
+    kp = inspect.signature(ScheduleKeeper.__init__).parameters
+    return {
+        "freeze_s": release.FREEZE_S,
+        "settle_s": release.SETTLE_S,
+        "capture_tolerance": release.CAPTURE_TOLERANCE,
+        "arc_step_rad": release.ARC_STEP_RAD,
+        "newton_steps": release._NEWTON_STEPS,
+        "established_band": release.ESTABLISHED_BAND,
+        "established_course_deg": release.ESTABLISHED_COURSE_DEG,
+        "established_s": release.ESTABLISHED_S,
+        "release_resend_s": fleet.RELEASE_RESEND_S,
+        "speed_deadband_mps": fleet.SPEED_DEADBAND_MPS,
+        "speed_refresh_s": fleet.SPEED_REFRESH_S,
+        **{
+            f"keeper_{k}": float(kp[k].default)
+            for k in ("max_scale", "stop_before_s", "resend_s", "rho_tau_s", "rho_window_s")
+        },
+    }
+
+
 def script_text(inputs: dict) -> str:
     """The Lua script for one UAV: the template with its constants block."""
     consts = {
@@ -178,6 +206,7 @@ def script_text(inputs: dict) -> str:
         "miss_laps": float(MISS_LAPS),
         "grace_s": GRACE_S,
         "lock_laps": float(LOCK_LAPS),
+        "rules": rule_constants(),
         **inputs,
     }
     block = "local C = " + _lua(consts)
