@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -330,8 +330,12 @@ class Fleet:
             v.event("arrived at the target")
 
     def _watch_onboard(self, v: FleetVehicle, t: float | None, x: float, y: float) -> None:
-        """On-board timing: the script releases and keeps; the ground station only records."""
+        """On-board timing: the script releases and keeps; the ground station only records (and measures
+        the lateness for the monitor with the keeper, whose commands are not sent)."""
         p = v.plan
+        if v.released_at is not None and v.arrived_at is None and t is not None and v.seq > p.keeper_seqs[0]:
+            leg = next((i for i, s in enumerate(p.keeper_seqs) if s >= v.seq), len(p.keeper_seqs))
+            v.keeper.update(t, x, y, leg)
         if (
             t is not None
             and v.phase == "hold"
@@ -457,7 +461,7 @@ class Fleet:
                 v.event(f"link lost: silent for {v.link.link_age_s():.0f} s (wall); {failsafe_text(v.failsafe)}")
 
     def _monitor(self) -> list[PairState]:
-        fixes = {v.name: v.fix for v in self.vehicles if v.fix is not None and not v.lost and v.armed}
+        fixes = {v.name: self._predictable(v) for v in self.vehicles if v.fix is not None and not v.lost and v.armed}
         now, pairs = pair_states(fixes, self.opt.predict_s)
         if now is None or self.t0 is None:
             return pairs
@@ -498,6 +502,15 @@ class Fleet:
             elif ps.closest_m > 1.1 * limit:
                 self._breach_open.discard(key)
         return pairs
+
+    def _predictable(self, v: FleetVehicle) -> Fix:
+        """The vehicle's fix, with its planned path ahead while it flies its route (monitor.ahead)."""
+        k = v.keeper
+        on_route = v.released_at is not None and v.arrived_at is None and not v.loitering and self.t0 is not None
+        if not on_route or k.lateness_s is None or v.lost:
+            return v.fix
+        tau = v.fix.utc_s - self.t0 - k.lateness_s  # its place on the schedule's clock
+        return replace(v.fix, plan=(k.eta, k.p), tau_s=tau)
 
     def _do_abort(self) -> None:
         self.aborted = True  # from here on no release, no speed command (_navigate)

@@ -15,7 +15,9 @@ close that loop:
   (starts at 1). A wind the schedule did not know makes rho != 1 (a 2.5 m/s headwind at 50 m/s: 0.95);
   without it the keeper could only answer lateness already accrued and would trail the schedule by a
   lateness proportional to the wind (3.4 s at the arrival in that headwind);
-- airspeed = the leg's planned EAS x R / (R - e) / rho, limited to +-`max_scale` and to the vehicle's
+- airspeed = the leg's planned EAS x R / (R - e) / rho, limited to +-`max_scale` (15 %: a forecast 2 m/s and
+  20 deg off in crosswind_75km's 12 m/s wind is a 4.9 m/s error, 10 % of the ground speed, which the earlier
+  8 % could not answer: on-board SITL flight 15 s early with the keeper at its limit all route) and to the vehicle's
   airspeed range, sent as DO_CHANGE_SPEED when it changes by 0.05 m/s, and again at once after the
   mission's own speed item reset it at a waypoint.
 It stops `stop_before_s` before T (the last seconds fly the settled speed). Pure logic; both engines use it.
@@ -46,7 +48,7 @@ class ScheduleKeeper:
         leg_eas_mps: np.ndarray,
         arrival_s: float,
         eas_range_mps: tuple[float, float],
-        max_scale: float = 0.08,
+        max_scale: float = 0.15,
         stop_before_s: float = 15.0,
         resend_s: float = 10.0,
         rho_tau_s: float = 20.0,

@@ -27,6 +27,10 @@ class Fix:
     xyz_m: tuple[float, float, float]
     v_enu_mps: tuple[float, float, float]
     turn_radps: float = 0.0
+    # On its route: the planned path ahead, (eta_s (n,), xy_m (n, 2)) on the schedule's clock, and where
+    # the vehicle is on it now (tau_s, the keeper's schedule time): it is predicted along the plan.
+    plan: tuple | None = None
+    tau_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -39,10 +43,20 @@ class PairState:
 
 
 def ahead(fix: Fix, dt_s: np.ndarray) -> np.ndarray:
-    """Positions (k, 3) `dt_s` (k,) after the fix, turning at its turn rate at constant speed and
-    climb (a coordinated turn: on a hold or an end loiter the prediction stays on the circle; on a
-    straight leg it is the straight line)."""
+    """Positions (k, 3) `dt_s` (k,) after the fix. On its route (`fix.plan`): along the planned path at
+    the planned pace from where it is now (so a planned turn is foreseen; after the last waypoint it
+    holds the target). Otherwise turning at its turn rate at constant speed and climb (a coordinated
+    turn: on a hold or an end loiter the prediction stays on the circle; on a leg the straight line)."""
     x, y, z = fix.xyz_m
+    if fix.plan is not None and fix.tau_s is not None:
+        eta, xy = fix.plan
+        tau = fix.tau_s + dt_s
+        px = np.interp(tau, eta, xy[:, 0])
+        py = np.interp(tau, eta, xy[:, 1])
+        # the plan's point now differs from the fix by the tracking error: carry that offset along
+        ox = x - float(np.interp(fix.tau_s, eta, xy[:, 0]))
+        oy = y - float(np.interp(fix.tau_s, eta, xy[:, 1]))
+        return np.stack([px + ox, py + oy, np.full_like(tau, z)], axis=1)
     ve, vn, vu = fix.v_enu_mps
     w = fix.turn_radps
     if abs(w) < 1e-4:

@@ -67,3 +67,23 @@ def test_items_as_ardupilot_stores_them():
     stored = ardupilot_stored(speed)
     assert stored[0] == 0 and stored[6:] == (0, 0, 0)  # no location: frame and position read back as 0
     assert stored[3] == pytest.approx(42.68, abs=1e-5) and stored[4] == -1.0
+
+
+def test_a_vehicle_on_its_route_is_predicted_along_its_plan():
+    # A and B head for the same point, but their plans turn them apart 500 m before it: straight lines
+    # predict a collision, the plans predict the 1000 m they keep
+    eta = np.array([0.0, 40.0, 80.0])
+    a_plan = (eta, np.array([[-2500.0, 0.0], [-500.0, 0.0], [-500.0, 2000.0]]))
+    b_plan = (eta, np.array([[2500.0, 0.0], [500.0, 0.0], [500.0, 2000.0]]))
+    a = Fix(0.0, (-2500.0, 0.0, 0.0), (50.0, 0.0, 0.0))
+    b = Fix(0.0, (2500.0, 0.0, 0.0), (-50.0, 0.0, 0.0))
+    _, (straight,) = pair_states({"A": a, "B": b}, horizon_s=60.0)
+    assert straight.closest_m == pytest.approx(0.0, abs=1e-6)
+    from dataclasses import replace
+
+    planned = {"A": replace(a, plan=a_plan, tau_s=0.0), "B": replace(b, plan=b_plan, tau_s=0.0)}
+    _, (p,) = pair_states(planned, horizon_s=60.0)
+    assert p.closest_m == pytest.approx(1000.0)
+    # 5 m north of its plan: the offset is carried along
+    off = {"A": replace(a, xyz_m=(-2500.0, 5.0, 0.0), plan=a_plan, tau_s=0.0), "B": planned["B"]}
+    assert pair_states(off, horizon_s=60.0)[1][0].closest_m == pytest.approx(math.hypot(1000.0, 5.0))
