@@ -403,8 +403,17 @@ class VehicleLink:
     def set_mode(self, mode: str) -> None:
         self._send(self.m.mav.set_mode_encode(self.sysid, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PLANE_MODES[mode]))
 
-    def arm(self) -> int | None:
-        return self.command_ack(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=8.0, attempts=4)
+    def arm(self, timeout_s: float = 60.0) -> int | None:
+        """Arm, asked again every 2 s while the vehicle refuses (its own pre-arm checks, e.g. the EKF
+        still settling after the GPS fix) up to `timeout_s`: the last MAV_RESULT, 0 when armed."""
+        end = time.monotonic() + timeout_s
+        result = None
+        while time.monotonic() < end:
+            result = self.command_ack(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout_s=4.0, attempts=2)
+            if result == MAV.MAV_RESULT_ACCEPTED:
+                return result
+            self.hub.wait(2.0)
+        return result
 
     def command_airspeed(self, eas_mps: float) -> None:
         """DO_CHANGE_SPEED, airspeed type: ArduPlane takes it as EAS within AIRSPEED_MIN..MAX."""

@@ -69,7 +69,7 @@ class VehicleLink:
         self.v.set_mode("AUTO")
 
     def arm(self) -> None:
-        if self.v.arm() != 0:
+        if self.v.arm(120.0) != 0:
             raise LinkError(f"{self.name}: the vehicle did not arm")
 
     def set_param(self, name: str, value: float) -> None:
