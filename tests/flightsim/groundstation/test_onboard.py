@@ -62,7 +62,9 @@ def _same_commands(f) -> None:
 # ---------------------------------------------------------------- the rules, Lua = Python
 
 
-@pytest.mark.parametrize("uav", [0, 1, 2])
+# UAV1 in the fast suite; UAV2 and UAV3 (the same rules on other holds) in the slow one: each is a
+# whole hold and route flown in both languages (about 20 s)
+@pytest.mark.parametrize("uav", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
 def test_still_air_hold_release_and_keeper_equal_python(inputs, origin, uav):
     f = fly(inputs[uav], origin, keeper_wind=(2.0, -1.5))
     assert f.release_ms is not None
