@@ -71,7 +71,7 @@ def _fly(plan_dir, tmp_path, shared=False, faults=None, fleet_opts=None, during=
     ports = [_free_port()] * len(fleet.uavs) if shared else [_free_port() for _ in fleet.uavs]
     conns = {u.name: f"udpin:127.0.0.1:{p}" for u, p in zip(fleet.uavs, ports, strict=True)}
     planes = _planes(fleet, ports, **(faults or {}))
-    fo = FleetOptions(hold_laps=3.0, loiter_check_s=20.0, link_lost_s=4.0, max_wall_s=300.0, **(fleet_opts or {}))
+    fo = FleetOptions(hold_laps=4.0, loiter_check_s=20.0, link_lost_s=4.0, max_wall_s=300.0, **(fleet_opts or {}))
     try:
         report = execute(
             fleet,
