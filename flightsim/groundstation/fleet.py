@@ -323,8 +323,12 @@ class Fleet:
             v.lateness_s = v.keeper.lateness_s
             if self.opt.keep_schedule and cmd.eas_mps is not None:
                 v.link.command_airspeed(cmd.eas_mps)
-        tx, ty = p.target_xy_m
-        if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= p.target_radius_m:
+        self._arrival(v, x, y)
+
+    def _arrival(self, v: FleetVehicle, x: float, y: float) -> None:
+        """Arrived: the first fix inside the target's acceptance radius after the release."""
+        tx, ty = v.plan.target_xy_m
+        if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= v.plan.target_radius_m:
             v.arrived_at = v.utc_s
             v.phase = "arrived"
             v.event("arrived at the target")
@@ -344,11 +348,7 @@ class Fleet:
         ):
             v.held = True
             v.event("still holding 2 laps after its gate time: its on-board script keeps it on the hold")
-        tx, ty = p.target_xy_m
-        if v.arrived_at is None and v.released_at is not None and math.hypot(x - tx, y - ty) <= p.target_radius_m:
-            v.arrived_at = v.utc_s
-            v.phase = "arrived"
-            v.event("arrived at the target")
+        self._arrival(v, x, y)
 
     def _hold(self, v: FleetVehicle, t: float, x: float, y: float, gs: float) -> None:
         p = v.plan
