@@ -17,14 +17,16 @@ jsbsim = pytest.importorskip("jsbsim")
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDED_WITH_JSBSIM = "1.3.3"
+# UAV3's files and flight.json re-recorded when the phase stage landed: it moved UAV3's hold to its other
+# side on purpose (docs/phases.md), so UAV3 flies another start; UAV1 and UAV2 are the bytes of 9250944.
 RECORDED = {
-    "flight.json": "293b36b0f4370a6e1b5dc7f8c611caec75f1046c1673e64b9ade0e5fc56fd0ee",
+    "flight.json": "a67d48c1316f3a92d21362262cdc4f16041270c463c8b4cf4369880be2d3ece2",
     "UAV1.trajectory.csv": "bc2690d0e5d83ba9f1696d833f13eb13a653f4ab394765ef758aefdfb5c8a652",
     "UAV2.trajectory.csv": "f666a2b9ce5826494b2da529334df7a6552f594a03e6ca448bfead097a12cecd",
-    "UAV3.trajectory.csv": "4bd57f6e41521a7081e8789ffb44b6fe844e1e05f4b4e43bfe336d34afe3b26d",
+    "UAV3.trajectory.csv": "d148ed1d7ced5faa4833bdd02699e4ba736e3d547d7894a2dc1c39a2b26070c0",
     "UAV1.tlog": "b09344b0459ffae90b6ca850955ea20d09d5d7afa8201af60337d4aa6096be06",
     "UAV2.tlog": "9dfcb236082a7fbeabadc8c0e37b816ae3e9e2984d543e571bcbb963834614a0",
-    "UAV3.tlog": "e117fa1565370ef9d24d2b2574b8860bde427304aec6fb3bb6e680ffad188ab0",
+    "UAV3.tlog": "2852a6b145e39ef0075395f0b8cd757352fd441c768ca0a90799b8a6921cc47b",
 }
 
 
