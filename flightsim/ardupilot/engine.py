@@ -42,7 +42,7 @@ from flightsim.errors import FlightError
 from flightsim.groundstation.execute import EXECUTION_JSON
 from flightsim.groundstation.fleet import FleetOptions
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_plan
-from flightsim.groundstation.report import fmt
+from flightsim.groundstation.report import fmt, what_happened
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
 from planner.atomic import json_bytes, write_bytes_atomic
 from planner.scenario import Scenario
@@ -258,9 +258,7 @@ class SitlReport:
             planned = self.planned_s.get(u.name)
             err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
             v = vehicles.get(u.name, {})
-            what = "held (release missed)" if v.get("held") else v.get("phase", "")
-            if v.get("link_lost_events"):
-                what += ", link lost"
+            what = what_happened(v)
             lines.append(
                 f"{u.name:<10} {fmt(planned, 1):>9} {fmt(u.arrival_time_s, 1):>9} {fmt(err, 2):>7} "
                 f"{fmt(self.earth_shift_s.get(u.name), 2):>8} "

@@ -26,7 +26,7 @@ from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
 from flightsim.groundstation.fleet_plan import FleetPlan
 from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
-from flightsim.groundstation.report import fmt, judge, survivors_spread_s, traces, waypoint_times
+from flightsim.groundstation.report import fmt, judge, survivors_spread_s, traces, waypoint_times, what_happened
 from flightsim.outputs import flight_dict, trajectory_csv
 from planner.atomic import write_many_atomic
 
@@ -94,9 +94,7 @@ class ExecutionReport:
         ]
         for u in res.uavs:
             v = self.data["vehicles"].get(u.name, {})
-            what = "held (release missed)" if v.get("held") else v.get("phase", "")
-            if v.get("link_lost_events"):
-                what += f", link lost {v['link_lost_events']}x"
+            what = what_happened(v)
             lines.append(
                 f"{u.name:<10} {fmt(u.planned_arrival_s, 1):>9} {fmt(u.arrival_time_s, 1):>9} "
                 f"{fmt(u.arrival_error_s, 2):>7} {fmt(u.min_clearance_m, 0):>8} "

@@ -101,3 +101,24 @@ def write_plan(root, name: str, toml_text: str):
     d = write_plan_dir(root / name, src, dogleg_paths(load_scenario(src)))
     export_missions(d, allow_infeasible=True)
     return d
+
+
+def sitl_unavailable() -> str:
+    """Why the ArduPlane SITL tests cannot run here ("" when they can): the binary (CMPIO_ARDUPLANE),
+    `unshare` and `ip`, and the right to make a network namespace."""
+    import os
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    from flightsim.ardupilot.engine import ENV_BINARY
+
+    exe = os.environ.get(ENV_BINARY)
+    if not exe or not Path(exe).is_file():
+        return f"no ArduPlane SITL binary ({ENV_BINARY} is not set to a file)"
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return "unshare or ip is missing"
+    flag = "-n" if os.geteuid() == 0 else "-rn"
+    if subprocess.run(["unshare", flag, "true"], capture_output=True).returncode != 0:
+        return "cannot create a network namespace here"
+    return ""

@@ -5,8 +5,6 @@ The slow test needs the SITL binary (`CMPIO_ARDUPLANE`, which `.ci/run` sets) an
 network namespace; it is skipped with the reason otherwise."""
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -25,6 +23,7 @@ from flightsim.ardupilot.engine import (
 )
 from flightsim.errors import FlightError
 from mission.items import NAV_WAYPOINT, Mission, MissionItem
+from tests.flightsim.helpers import sitl_unavailable
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -71,20 +70,8 @@ def test_arrival_is_the_along_track_crossing_of_the_acceptance_radius():
     assert _arrival_s(xyz, t - 25.0, prev, target, 20.0) is None
 
 
-def _sitl_available() -> str:
-    exe = os.environ.get(ENV_BINARY)
-    if not exe or not Path(exe).is_file():
-        return f"no ArduPlane SITL binary ({ENV_BINARY} is not set to a file)"
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        return "unshare or ip is missing"
-    flag = "-n" if os.geteuid() == 0 else "-rn"
-    if subprocess.run(["unshare", flag, "true"], capture_output=True).returncode != 0:
-        return "cannot create a network namespace here"
-    return ""
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(bool(_sitl_available()), reason=_sitl_available() or "available")
+@pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")
 def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     from mission.export import export_missions
     from planner.plan import plan_scenario

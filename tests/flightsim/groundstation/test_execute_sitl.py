@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -24,23 +23,14 @@ from pathlib import Path
 
 import pytest
 
+from tests.flightsim.helpers import sitl_unavailable
+
 ROOT = Path(__file__).resolve().parents[3]
 HARNESS = ROOT / "tests" / "flightsim" / "groundstation" / "sitl_fleet.py"
 SPEEDUP = 5
 
 
-def _why_not() -> str:
-    exe = os.environ.get("CMPIO_ARDUPLANE")
-    if not exe or not Path(exe).is_file():
-        return "no ArduPlane SITL binary (CMPIO_ARDUPLANE is not set to a file)"
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        return "unshare or ip is missing"
-    if subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode != 0:
-        return "cannot create a network namespace here"
-    return ""
-
-
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(_why_not()), reason=_why_not() or "available")]
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")]
 
 
 @pytest.fixture(scope="module")

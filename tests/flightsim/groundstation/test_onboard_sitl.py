@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,20 +11,9 @@ from pathlib import Path
 import pytest
 
 from flightsim.ardupilot.engine import ENV_BINARY
+from tests.flightsim.helpers import sitl_unavailable
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def _unavailable() -> str:
-    exe = os.environ.get(ENV_BINARY)
-    if not exe or not Path(exe).is_file():
-        return f"no ArduPlane SITL binary ({ENV_BINARY} is not set to a file)"
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        return "unshare or ip is missing"
-    flag = "-n" if os.geteuid() == 0 else "-rn"
-    if subprocess.run(["unshare", flag, "true"], capture_output=True).returncode != 0:
-        return "cannot create a network namespace here"
-    return ""
 
 
 def _fly(plan_dir: Path, work: Path, wind: dict | None = None, what: str = "", lead_s: float = 600.0) -> dict:
@@ -59,7 +47,7 @@ def plan_dir(tmp_path_factory) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+@pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")
 def test_plateau_3uav_onboard_timing_with_the_link_silent(plan_dir, tmp_path):
     res = _fly(plan_dir, tmp_path / "calm")
     assert "error" not in res, res.get("error")
@@ -76,7 +64,7 @@ def test_plateau_3uav_onboard_timing_with_the_link_silent(plan_dir, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+@pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")
 def test_prearm_in_sitl(plan_dir, tmp_path):
     res = _fly(plan_dir, tmp_path / "prearm", what="--prearm")
     assert "error" not in res, res.get("error")
@@ -88,7 +76,7 @@ def test_prearm_in_sitl(plan_dir, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(bool(_unavailable()), reason=_unavailable() or "available")
+@pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")
 def test_gps_lost_over_the_gate_keeps_holding_in_sitl(plan_dir, tmp_path):
     res = _fly(plan_dir, tmp_path / "gps", what="--gps-loss", lead_s=400.0)
     assert "error" not in res, res.get("error")
