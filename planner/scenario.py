@@ -30,215 +30,6 @@ class ScenarioError(ValueError):
     """A scenario file is malformed or describes an impossible problem."""
 
 
-# ---------------------------------------------------------------- data classes (immutable)
-
-
-@dataclass(frozen=True)
-class Origin:
-    lat_deg: float
-    lon_deg: float
-    base_altitude_msl_m: float  # above mean sea level (orthometric): what frame-0 mission altitudes mean
-    # N = ellipsoidal height - AMSL height at the origin (EGM96/EGM2008): used where a height above the
-    # WGS84 ellipsoid is written (GeoJSON) or read (an ellipsoidal DEM); 0 takes MSL as the ellipsoid.
-    geoid_undulation_m: float = 0.0
-
-
-@dataclass(frozen=True)
-class Space:
-    x_max_m: float
-    y_max_m: float
-    z_max_m: float
-
-
-@dataclass(frozen=True)
-class Peak:
-    x_m: float
-    y_m: float
-    height_m: float
-    x_scale_m: float
-    y_scale_m: float
-
-
-@dataclass(frozen=True)
-class Terrain:
-    """Eq 6-8. Eq 6 is written for x, y in `datum_unit_m` (km in the paper) and returns about ±3.4
-    units; `datum_scale_m` turns that unit into metres and `datum_offset_m` shifts it."""
-
-    a: float
-    b: float
-    c: float
-    d: float
-    e: float
-    f: float
-    g: float
-    datum_unit_m: float
-    datum_scale_m: float
-    datum_offset_m: float
-    z0_m: float
-    peaks: tuple[Peak, ...]
-    # A raster instead of eq 6-8's datum (planner/dem.py): Z = DEM + the Gaussian peaks of eq 7.
-    dem: DemSurface | None = None
-
-
-@dataclass(frozen=True)
-class WindZone:
-    """Eq 9: a sphere. The wind fields are for the flight simulation; the planner avoids the sphere."""
-
-    x_m: float
-    y_m: float
-    z_m: float
-    radius_m: float
-    wind_east_mps: float
-    wind_north_mps: float
-    wind_up_mps: float
-    turbulence_severity: int
-    taper_m: float
-
-    @property
-    def centre_m(self) -> np.ndarray:
-        return np.array([self.x_m, self.y_m, self.z_m])
-
-
-@dataclass(frozen=True)
-class Profile:
-    """Table 1: the limits of one kind of UAV. `ceiling_m` is measured in the local frame (above the
-    base altitude), like every z."""
-
-    name: str
-    max_length_m: float
-    min_leg_m: float
-    max_turn_deg: float
-    max_climb_deg: float
-    max_dive_deg: float
-    ceiling_m: float
-    cruise_mps: float
-    min_mps: float
-    max_mps: float
-    min_clearance_m: float
-    aircraft: str
-    max_bank_deg: float
-    # The fastest climb and sink the aircraft flies while it holds its airspeed (the smaller of its
-    # autopilot's TECS_CLMB_MAX / TECS_SINK_MAX and the airframe's); inf: not stated, every planned grade
-    # is taken as flyable. Only the mission timing uses them (mission.vertical_profile).
-    climb_rate_max_mps: float = math.inf
-    sink_rate_max_mps: float = math.inf
-
-
-@dataclass(frozen=True)
-class Uav:
-    name: str
-    profile: Profile
-    start_m: tuple[float, float, float]
-    target_m: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class Cost:
-    """Eq 12 and 16: weights and threat constants."""
-
-    k1: float
-    k2: float
-    k3: float
-    threat_k_m2: float
-    threat_epsilon: float
-
-
-@dataclass(frozen=True)
-class Cooperation:
-    """Eq 33-38."""
-
-    early_separation_m: float  # D
-    late_separation_m: float  # d
-    early_phase_fraction: float  # 0.8 in the paper
-    time_coefficient_s: float  # N in eq 38
-    leader_candidates: int  # m in Step 4
-
-
-@dataclass(frozen=True)
-class Algorithm:
-    """Table 4 and the choices the paper leaves open."""
-
-    population: int  # M
-    map_compass_iterations: int  # Nc1max
-    landmark_iterations: int  # Nc2max
-    map_compass_factor: float  # R
-    velocity_limit_m: float  # (vmin, vmax) = ±1.2 km per iteration
-    waypoints: int  # including start and target
-    lateral_limit_m: float
-    c2_max: float
-    min_landmark_flock: int
-
-
-@dataclass(frozen=True)
-class FlightChecks:
-    """Pass thresholds for the flight validation."""
-
-    max_arrival_spread_s: float
-    min_clearance_m: float
-    max_time_in_wind_zone_s: float
-    background_turbulence_severity: int
-    monte_carlo_wind_scale_min: float
-    monte_carlo_wind_scale_max: float
-    forecast_error_speed_mps: float = 0.0  # Monte Carlo: truth's wind speed uniform in forecast ± this
-    forecast_error_dir_deg: float = 0.0  # Monte Carlo: truth's wind direction uniform in forecast ± this
-    max_arrival_error_s: float = 3.0  # flight check: |arrival - planned arrival|
-
-
-@dataclass(frozen=True)
-class Margins:
-    """Hard safety margins of the planned legs (docs/model.md: Constraints): the distance of every leg to a
-    wind sphere is at least radius + `wind_zone_m`; the cooperative separations are D + `separation_m`
-    and d + `separation_m`; d itself between the straight run-outs past the targets (`run_out_s` after the
-    arrival, arrivals up to `arrival_skew_s` apart)."""
-
-    wind_zone_m: float = 150.0
-    separation_m: float = 50.0
-    run_out_s: float = 6.0  # the straight flight past the targets kept d apart ...
-    arrival_skew_s: float = 2.0  # ... with arrivals up to this far apart (cooperation.run_out_separation_m)
-
-
-@dataclass(frozen=True)
-class Atmosphere:
-    """The ISA atmosphere the missions are written for (mission.atmosphere): ISA + ΔT."""
-
-    temperature_offset_k: float = 0.0
-
-
-@dataclass(frozen=True)
-class MissionSettings:
-    """How the mission files start and end (mission.hold, mission.end_loiter)."""
-
-    run_in_m: float = 1500.0  # straight run from the hold's gate to the route start
-    end_loiter: str = "stacked"  # "stacked" (levels loiter_stack_m apart) or "spread" (same altitude)
-    loiter_stack_m: float = 150.0
-    hold_radius_factor: float = 1.1  # hold radius over the minimum turn radius at the phase lock's top speed
-
-
-END_LOITER_MODES = ("stacked", "spread")
-DEM_VERTICAL_DATUMS = ("amsl", "ellipsoid")  # what a raster's values are heights above
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str
-    description: str
-    source: str
-    origin: Origin
-    space: Space
-    terrain: Terrain
-    wind_zones: tuple[WindZone, ...]
-    profiles: tuple[Profile, ...]
-    uavs: tuple[Uav, ...]
-    cost: Cost
-    cooperation: Cooperation
-    algorithm: Algorithm
-    flight: FlightChecks = field(compare=False)
-    atmosphere: Atmosphere = field(default_factory=Atmosphere)
-    mission: MissionSettings = field(default_factory=MissionSettings)
-    wind: WindForecast = field(default_factory=WindForecast)
-    margins: Margins = field(default_factory=Margins)
-
-
 # ---------------------------------------------------------------- schema
 
 INF = math.inf
@@ -413,6 +204,229 @@ TOP = {
 }
 _LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV, "layers": WIND_LAYER}
 _MOVED = {"flight": FLIGHT_MOVED}
+
+
+def schema_default(table: dict, key: str) -> Any:
+    """The default of `key` in a schema table: the one place every scenario default is written. The data
+    classes below take their field defaults from here (tests/planner/test_scenario_keys.py fails on a
+    default written a second time)."""
+    default = table[key][3]
+    if default is None or default is REQ_UNLESS_DEM:
+        raise KeyError(f"{key} has no default (required)")
+    return default
+
+
+# ---------------------------------------------------------------- data classes (immutable)
+
+
+@dataclass(frozen=True)
+class Origin:
+    lat_deg: float
+    lon_deg: float
+    base_altitude_msl_m: float  # above mean sea level (orthometric): what frame-0 mission altitudes mean
+    # N = ellipsoidal height - AMSL height at the origin (EGM96/EGM2008): used where a height above the
+    # WGS84 ellipsoid is written (GeoJSON) or read (an ellipsoidal DEM); 0 takes MSL as the ellipsoid.
+    geoid_undulation_m: float = schema_default(ORIGIN, "geoid_undulation_m")
+
+
+@dataclass(frozen=True)
+class Space:
+    x_max_m: float
+    y_max_m: float
+    z_max_m: float
+
+
+@dataclass(frozen=True)
+class Peak:
+    x_m: float
+    y_m: float
+    height_m: float
+    x_scale_m: float
+    y_scale_m: float
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """Eq 6-8. Eq 6 is written for x, y in `datum_unit_m` (km in the paper) and returns about ±3.4
+    units; `datum_scale_m` turns that unit into metres and `datum_offset_m` shifts it."""
+
+    a: float
+    b: float
+    c: float
+    d: float
+    e: float
+    f: float
+    g: float
+    datum_unit_m: float
+    datum_scale_m: float
+    datum_offset_m: float
+    z0_m: float
+    peaks: tuple[Peak, ...]
+    # A raster instead of eq 6-8's datum (planner/dem.py): Z = DEM + the Gaussian peaks of eq 7.
+    dem: DemSurface | None = None
+
+
+@dataclass(frozen=True)
+class WindZone:
+    """Eq 9: a sphere. The wind fields are for the flight simulation; the planner avoids the sphere."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    radius_m: float
+    wind_east_mps: float
+    wind_north_mps: float
+    wind_up_mps: float
+    turbulence_severity: int
+    taper_m: float
+
+    @property
+    def centre_m(self) -> np.ndarray:
+        return np.array([self.x_m, self.y_m, self.z_m])
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Table 1: the limits of one kind of UAV. `ceiling_m` is measured in the local frame (above the
+    base altitude), like every z."""
+
+    name: str
+    max_length_m: float
+    min_leg_m: float
+    max_turn_deg: float
+    max_climb_deg: float
+    max_dive_deg: float
+    ceiling_m: float
+    cruise_mps: float
+    min_mps: float
+    max_mps: float
+    min_clearance_m: float
+    aircraft: str
+    max_bank_deg: float
+    # The fastest climb and sink the aircraft flies while it holds its airspeed (the smaller of its
+    # autopilot's TECS_CLMB_MAX / TECS_SINK_MAX and the airframe's); inf: not stated, every planned grade
+    # is taken as flyable. Only the mission timing uses them (mission.vertical_profile).
+    climb_rate_max_mps: float = schema_default(PROFILE, "climb_rate_max_mps")
+    sink_rate_max_mps: float = schema_default(PROFILE, "sink_rate_max_mps")
+
+
+@dataclass(frozen=True)
+class Uav:
+    name: str
+    profile: Profile
+    start_m: tuple[float, float, float]
+    target_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Cost:
+    """Eq 12 and 16: weights and threat constants."""
+
+    k1: float
+    k2: float
+    k3: float
+    threat_k_m2: float
+    threat_epsilon: float
+
+
+@dataclass(frozen=True)
+class Cooperation:
+    """Eq 33-38."""
+
+    early_separation_m: float  # D
+    late_separation_m: float  # d
+    early_phase_fraction: float  # 0.8 in the paper
+    time_coefficient_s: float  # N in eq 38
+    leader_candidates: int  # m in Step 4
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """Table 4 and the choices the paper leaves open."""
+
+    population: int  # M
+    map_compass_iterations: int  # Nc1max
+    landmark_iterations: int  # Nc2max
+    map_compass_factor: float  # R
+    velocity_limit_m: float  # (vmin, vmax) = ±1.2 km per iteration
+    waypoints: int  # including start and target
+    lateral_limit_m: float
+    c2_max: float
+    min_landmark_flock: int
+
+
+@dataclass(frozen=True)
+class FlightChecks:
+    """Pass thresholds for the flight validation."""
+
+    max_arrival_spread_s: float
+    min_clearance_m: float
+    max_time_in_wind_zone_s: float
+    background_turbulence_severity: int
+    monte_carlo_wind_scale_min: float
+    monte_carlo_wind_scale_max: float
+    # Monte Carlo: truth's wind speed, direction uniform in forecast ± these
+    forecast_error_speed_mps: float = schema_default(FLIGHT, "forecast_error_speed_mps")
+    forecast_error_dir_deg: float = schema_default(FLIGHT, "forecast_error_dir_deg")
+    max_arrival_error_s: float = schema_default(FLIGHT, "max_arrival_error_s")  # |arrival - planned arrival|
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Hard safety margins of the planned legs (docs/model.md: Constraints): the distance of every leg to a
+    wind sphere is at least radius + `wind_zone_m`; the cooperative separations are D + `separation_m`
+    and d + `separation_m`; d itself between the straight run-outs past the targets (`run_out_s` after the
+    arrival, arrivals up to `arrival_skew_s` apart)."""
+
+    wind_zone_m: float = schema_default(MARGINS, "wind_zone_m")
+    separation_m: float = schema_default(MARGINS, "separation_m")
+    run_out_s: float = schema_default(MARGINS, "run_out_s")  # the straight flight past the targets kept d apart ...
+    arrival_skew_s: float = schema_default(MARGINS, "arrival_skew_s")  # ... with arrivals up to this far apart
+
+
+@dataclass(frozen=True)
+class Atmosphere:
+    """The ISA atmosphere the missions are written for (mission.atmosphere): ISA + ΔT."""
+
+    temperature_offset_k: float = schema_default(ATMOSPHERE, "temperature_offset_k")
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """How the mission files start and end (mission.hold, mission.end_loiter)."""
+
+    run_in_m: float = schema_default(MISSION, "run_in_m")  # straight run from the hold's gate to the route start
+    end_loiter: str = schema_default(MISSION, "end_loiter")  # "stacked" (levels loiter_stack_m apart) or "spread"
+    loiter_stack_m: float = schema_default(MISSION, "loiter_stack_m")
+    # hold radius over the minimum turn radius at the phase lock's top speed
+    hold_radius_factor: float = schema_default(MISSION, "hold_radius_factor")
+
+
+END_LOITER_MODES = ("stacked", "spread")
+DEM_VERTICAL_DATUMS = ("amsl", "ellipsoid")  # what a raster's values are heights above
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    source: str
+    origin: Origin
+    space: Space
+    terrain: Terrain
+    wind_zones: tuple[WindZone, ...]
+    profiles: tuple[Profile, ...]
+    uavs: tuple[Uav, ...]
+    cost: Cost
+    cooperation: Cooperation
+    algorithm: Algorithm
+    flight: FlightChecks = field(compare=False)
+    atmosphere: Atmosphere = field(default_factory=Atmosphere)
+    mission: MissionSettings = field(default_factory=MissionSettings)
+    wind: WindForecast = field(
+        default_factory=lambda: WindForecast(schema_default(WIND, "from_deg"), schema_default(WIND, "speed_mps"))
+    )
+    margins: Margins = field(default_factory=Margins)
 
 
 def _fmt_range(lo: Any, hi: Any) -> str:
