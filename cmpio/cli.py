@@ -103,6 +103,16 @@ def _plan_dir(path: Path) -> Path:
     return path
 
 
+def _say(text: str) -> None:
+    """A step's start or end line: on stdout with the plan's own lines (stderr holds only the live bar,
+    warnings and the one-line error), so a log or a pipe sees each long step begin and end."""
+    click.echo(f"  {text}")
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+
+
 def _progress(desc: str):
     """A tqdm bar on a terminal (tqdm hides itself when stderr is not a TTY)."""
     from tqdm import tqdm
@@ -187,15 +197,25 @@ def do_plan(
     kernels where they are used), the planning itself and the phase stage."""
     from planner.dem import scenario_folder_files
     from planner.plan import plan_scenario, prepare
-    from planner.resources import check_plan_resources
+    from planner.resources import WARN_PLAN_S, check_plan_resources
 
     startup = _process_age_s()
     t_one = time.perf_counter()
     scenario = load_scenario(scenario_path)
-    check_plan_resources(scenario, str(scenario_path), force)  # before the folder is touched
+    est = check_plan_resources(scenario, str(scenario_path), force, algorithm=algorithm)  # before the folder is touched
     out = _out_dir(out)
     kernels = prepare(scenario, algorithm, cooperative=not independent)
     one_off = time.perf_counter() - t_one
+    alg = scenario.algorithm
+    _say(
+        f"planning {scenario.name} ({algorithm}): {len(scenario.uavs)} UAVs x population {alg.population} x "
+        f"{alg.waypoints} waypoints, estimated at most {_duration(est.seconds)}"
+    )
+    if est.seconds > WARN_PLAN_S:
+        _say(
+            f"note: about {_duration(est.seconds)} (planner/resources.py's estimate); fewer algorithm.waypoints, "
+            "algorithm.population or iterations shorten it"
+        )
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
     try:
@@ -203,6 +223,7 @@ def do_plan(
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    _say(f"planned in {wall:.1f} s ({result.evaluations} path evaluations)")
     plan = result.to_dict()
     inputs = scenario_folder_files(scenario_path, scenario.terrain.dem)  # scenario.toml (+ its raster)
     scenario_bytes = dict(inputs)["scenario.toml"]
@@ -227,6 +248,7 @@ def do_plan(
             plan["reasons"] = [*plan["reasons"], f"missions: {problem}"]
         else:
             _STAGED[out.resolve()] = ((alt_frame, firmware, start_time), files)
+        _say(f"phase stage (holds, run-ins, end loiters, mission files) in {time.perf_counter() - t1:.1f} s")
     timing = {
         "startup_s": None if startup is None else round(startup, 3),
         "one_off_s": round(one_off, 3),

@@ -93,6 +93,8 @@ WIND_ZONE = {
     "turbulence_severity": ("int", 0, 7, 0),
     "taper_m": ("float", 0.0, 5000.0, 300.0),
 }
+# Mission files carry airspeeds up to the speed of sound at sea level (mission.reader checks 340 m/s).
+SPEED_MAX_MPS = 340.0
 PROFILE = {
     "max_length_m": ("float", 100.0, 1e7, _REQ),
     "min_leg_m": ("float", 0.0, 1e5, _REQ),
@@ -100,9 +102,9 @@ PROFILE = {
     "max_climb_deg": ("float", 0.1, 89.0, _REQ),
     "max_dive_deg": ("float", 0.1, 89.0, _REQ),
     "ceiling_m": ("float", 10.0, 20_000.0, _REQ),
-    "cruise_mps": ("float", 1.0, 400.0, _REQ),
-    "min_mps": ("float", 1.0, 400.0, _REQ),
-    "max_mps": ("float", 1.0, 400.0, _REQ),
+    "cruise_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
+    "min_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
+    "max_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
     "min_clearance_m": ("float", 0.0, 5000.0, 50.0),
     "aircraft": ("str", None, None, "cmpio_uav"),
     "max_bank_deg": ("float", 5.0, 60.0, 30.0),

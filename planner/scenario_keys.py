@@ -94,7 +94,7 @@ MEANINGS: dict[tuple[str, str], str] = {
     ("profiles.NAME", "max_climb_deg"): "theta_max for climbs (eq 4)",
     ("profiles.NAME", "max_dive_deg"): "theta_max for dives (eq 4)",
     ("profiles.NAME", "ceiling_m"): "H_max (eq 5), above the base altitude",
-    ("profiles.NAME", "cruise_mps"): "V_c",
+    ("profiles.NAME", "cruise_mps"): "V_c (speeds stop at 340 m/s, what mission files carry; `cmpio plan` also refuses a max_mps whose hold circle is wider than the flight space)",
     ("profiles.NAME", "min_mps"): "V_min (eq 34)",
     ("profiles.NAME", "max_mps"): "V_max (eq 34)",
     ("profiles.NAME", "min_clearance_m"): "hard terrain clearance of every leg",

@@ -132,3 +132,28 @@ def test_route_cma_from_the_command_line(tmp_path):
     assert (tmp_path / "o" / "UAV1.waypoints").exists()
     line = one_line_error(cmpio("plan", PAPER, "--out", tmp_path / "p", "--algorithm", "route+pso"))
     assert "--algorithm" in line and "route+cma" in line
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "fragment"),
+    [  # issue 30: the two fuzzed scenarios that ran more than 12 minutes in silence
+        ("waypoints = 11", "waypoints = 1000", "algorithm.waypoints: 1000 waypoints make 999 legs"),
+        ("max_mps = 60.0", "max_mps = 400.0", "profiles.paper.max_mps: 400.0 is out of range; allowed [1, 340]"),
+        ("max_mps = 60.0", "max_mps = 300.0", "profiles.paper.max_mps: 300 m/s at max_bank_deg = 30 turns on a hold"),
+    ],
+)
+def test_the_fuzzed_hangs_are_refused_at_once_with_the_key_and_its_range(tmp_path, old, new, fragment):
+    path = small(tmp_path, **{old: new})
+    line = one_line_error(cmpio("plan", path, "--out", tmp_path / "o"))
+    assert fragment in line and "allowed [" in line, line
+    assert not (tmp_path / "o").exists()
+
+
+def test_planning_says_when_it_starts_and_ends(tmp_path):
+    res = cmpio("plan", small(tmp_path), "--out", tmp_path / "o")
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    start = next(i for i, s in enumerate(lines) if s.startswith("  planning plateau_3uav_paper (route+cma): "))
+    assert "3 UAVs x population 12 x 11 waypoints, estimated at most" in lines[start]
+    assert lines[start + 1].startswith("  planned in ") and "path evaluations" in lines[start + 1]
+    assert any(s.startswith("  phase stage (holds, run-ins, end loiters, mission files) in ") for s in lines)
