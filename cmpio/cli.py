@@ -882,10 +882,7 @@ def replay(plan_dir, monte_carlo, flight) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`), the figures (figures/*.png)
     and the maps (map.geojson for QGIS, map.kml for Google Earth). With --flight, of that flight,
     into its own folder."""
-    from flightsim.figures import write_figures
-    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
-    from flightsim.replay import write_replay
 
     d = _plan_dir(plan_dir)
     flight_dir = None
@@ -896,9 +893,7 @@ def replay(plan_dir, monte_carlo, flight) -> None:
     folder = read_plan_folder(d, flight_dir)  # read once for the replay and the figures
     if folder.stale_flight is not None:
         click.echo(f"  warning: {folder.stale_flight}", err=True)
-    rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
-    figures = write_figures(folder)
-    maps = write_map_exports(folder)
+    rrd, figures, maps = _write_reports(folder, monte_carlo)
     if flight_dir is None:  # a sub-flight's replay lives and goes with its flight's folder
         record_replay(d, [rrd, *figures, *maps])
     for f in [rrd, *figures, *maps]:
@@ -910,11 +905,47 @@ def replay(plan_dir, monte_carlo, flight) -> None:
         )
 
 
+def _write_reports(folder, monte_carlo: str | int = "all") -> tuple[Path, list[Path], list[Path]]:
+    """The replay, the figures and the maps of a plan folder already read, each step announced (the replay of
+    a 1000-run Monte Carlo takes a while)."""
+    from flightsim.figures import write_figures
+    from flightsim.map_export import write_map_exports
+    from flightsim.replay import write_replay
+
+    t0 = time.perf_counter()
+    _say(f"replay: writing {folder.out_dir / 'replay.rrd'} ...")
+    rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
+    _say(f"replay: figures ({time.perf_counter() - t0:.1f} s so far) ...")
+    figures = write_figures(folder)
+    _say(f"replay: maps ({time.perf_counter() - t0:.1f} s so far) ...")
+    maps = write_map_exports(folder)
+    _say(f"replay: done in {time.perf_counter() - t0:.1f} s")
+    return rrd, figures, maps
+
+
 def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
     """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
     from planner.convergence import convergence_curves
 
-    path = write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
+    scenario = load_scenario(scenario_path)
+    bars = []
+
+    def on_run(alg: str):
+        for b in bars:
+            b.close()
+        _say(f"convergence: planning every UAV alone with {alg} ({len(scenario.uavs)} runs of one flock each)")
+        bar, callback = _progress(f"convergence {alg}")
+        bars.append(bar)
+        return callback
+
+    t0 = time.perf_counter()
+    try:
+        curves = convergence_curves(scenario, seed, on_run)
+    finally:
+        for b in bars:
+            b.close()
+    _say(f"convergence: done in {time.perf_counter() - t0:.1f} s")
+    path = write_json_atomic(out / "convergence.json", curves)
     _record(out, "convergence", [path], PLAN_FILES)
     return path
 
@@ -967,11 +998,8 @@ def run(
     force,
 ) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
-    from flightsim.figures import write_figures
     from flightsim.jsbsim_engine import fly_plan_dir
-    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
-    from flightsim.replay import write_replay
 
     load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
     click.echo(f"[1/5] planning {scenario} ...")
@@ -1003,9 +1031,7 @@ def run(
         write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
     folder = read_plan_folder(out)
-    rrd = write_replay(folder)
-    figures = write_figures(folder)
-    maps = write_map_exports(folder)
+    rrd, figures, maps = _write_reports(folder)
     record_replay(out, [rrd, *figures, *maps])
     click.echo("")
     click.echo(_summary(p, report))

@@ -162,9 +162,15 @@ def test_plan_convergence_writes_what_the_replay_draws_convergence_png_from(tmp_
     assert res.returncode == 0 and "no convergence.png" in res.stdout and "--convergence" in res.stdout
     res = cmpio("plan", scenario, "--out", conv, "--convergence")
     assert res.returncode == 0 and f"convergence: {conv / 'convergence.json'}" in res.stdout, res.stdout
+    for alg in ("pio", "cm-pio"):  # the two extra planning runs each announced (issue 30: progress)
+        assert f"  convergence: planning every UAV alone with {alg} (3 runs of one flock each)" in res.stdout
+    assert "  convergence: done in " in res.stdout
     res = cmpio("replay", conv)
     assert res.returncode == 0 and (conv / "figures" / "convergence.png").exists()
     assert "no convergence.png" not in res.stdout
+    steps = [s.split(" (")[0].split(" ...")[0] for s in res.stdout.splitlines() if s.startswith("  replay: ")]
+    assert steps[0].startswith("  replay: writing ") and steps[1:3] == ["  replay: figures", "  replay: maps"]
+    assert steps[3].startswith("  replay: done in ")
     manifest = json.loads((conv / "manifest.json").read_text())
     assert list(manifest["steps"]["convergence"]["outputs"]) == ["convergence.json"]
 
