@@ -36,6 +36,7 @@ from mission.end_loiter import (
 from mission.geofence import build_fence
 from mission.hold import (
     HOLD_ALTITUDE_MARGIN_M,
+    OUTSIDE_AREAS,
     Hold,
     HoldRequest,
     Stacking,
@@ -368,7 +369,8 @@ def _start_and_end(
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
         for names, why in problems:
             if not allow_infeasible:
-                raise MissionError(f"{scenario_path}: {key}: {why}; pass --allow-infeasible to write the "
+                named = "launch_area" if OUTSIDE_AREAS in why else key  # the key the reason is about
+                raise MissionError(f"{scenario_path}: {named}: {why}; pass --allow-infeasible to write the "
                                    "missions anyway (the schedules then warn)")  # fmt: skip
             for n in names:
                 warnings[n].append(why)
@@ -388,7 +390,7 @@ def hold_stacking(scenario: Scenario, routes: list[_UavRoute]) -> Stacking:
     apart (the end loiters' stack rule: what the plan allows two UAVs at their closest, plus the margin
     that covers the autopilots' altitude hold, 20 m in SITL), as many as fit under the lowest ceiling
     above the highest start with HOLD_ALTITUDE_MARGIN_M to spare; the entries' swing and climb-out; the
-    wind zones with margins.wind_zone_m."""
+    wind zones with margins.wind_zone_m; the flight space and the launch area, where the scenario states one."""
     step = scenario.cooperation.late_separation_m + scenario.margins.separation_m
     room = min(r.uav.profile.ceiling_m - float(r.route.waypoints_m[0, 2]) for r in routes) - HOLD_ALTITUDE_MARGIN_M
     levels = max(0, min(MAX_HOLD_LEVELS, math.floor(room / step))) if step > 0 else 0
@@ -400,7 +402,16 @@ def hold_stacking(scenario: Scenario, routes: list[_UavRoute]) -> Stacking:
         max_dive_deg=min(r.uav.profile.max_dive_deg for r in routes),
         zones=scenario.wind_zones,
         zone_margin_m=scenario.margins.wind_zone_m,
+        areas=_start_areas(scenario),
     )
+
+
+def _start_areas(scenario: Scenario) -> tuple[tuple[float, float, float, float], ...]:
+    """The flight space and the launch area, where the scenario states one (else (): not bounded)."""
+    if scenario.launch_area is None:
+        return ()
+    sp = scenario.space
+    return ((0.0, sp.x_max_m, 0.0, sp.y_max_m), scenario.launch_area.box)
 
 
 # How closely an autopilot holds the commanded airspeed over a whole route, as a fraction: ArduPlane

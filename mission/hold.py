@@ -17,7 +17,9 @@ backwards, converge 2-3 km behind the starts, so some of its holds sit a quarter
 Checks (each problem is a sentence; the caller refuses or, with allow_infeasible, warns): every pair
 of start phases at least the scenario's early separation D apart (see `place_holds`); every
 hold circle and run-in G -> S at least min_clearance_m above the terrain and under the ceiling. The
-hold may lie outside the planning box (x < 0): nothing but the terrain and the other holds matter there.
+hold may lie outside the planning box (x < 0); with a `[launch_area]` in the scenario the takeoff, climb-out,
+swing, hold and run-in must stay inside it or the flight space (`Stacking.areas`), else only the terrain,
+the wind zones and the other holds matter there.
 """
 
 from __future__ import annotations
@@ -143,6 +145,9 @@ class Stacking:
       climb-out's angle (the takeoff's 15 deg pitch flies 11 deg: 360 m over 1.8 km, SITL; 90: the
       climb-out is taken as ending where its line meets the circle, the model before the entry was).
     - `zones`, `zone_margin_m`: wind-zone spheres every hold circle, entry and run-in must clear.
+    - `areas`: boxes (x_min, x_max, y_min, y_max) of the local frame: the flight space and the scenario's
+      launch_area. Where given, every point of the takeoff and climb-out, the swing onto the circle, the
+      hold circle and the run-in lies inside one of them; () (no launch_area stated): not checked.
     """
 
     levels: int = 0
@@ -152,6 +157,25 @@ class Stacking:
     max_dive_deg: float = 6.0
     zones: tuple = ()
     zone_margin_m: float = 0.0
+    areas: tuple[tuple[float, float, float, float], ...] = ()
+
+
+def outside_m(xy: np.ndarray, areas) -> float:
+    """How far the farthest of the points xy (n, 2) lies outside every box of `areas` (0: all inside one)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    gaps = []
+    for x0, x1, y0, y1 in areas:
+        dx = np.maximum(np.maximum(x0 - xy[:, 0], xy[:, 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - xy[:, 1], xy[:, 1] - y1), 0.0)
+        gaps.append(np.hypot(dx, dy))
+    return float(np.max(np.min(gaps, axis=0))) if gaps and xy.size else 0.0
+
+
+OUTSIDE_AREAS = "outside the flight space and the launch area"
+
+
+def _area_text(areas) -> str:
+    return " or ".join(f"x in [{a[0]:g}, {a[1]:g}], y in [{a[2]:g}, {a[3]:g}]" for a in areas)
 
 
 def separation_equivalent_m(horizontal_m, vertical_m, need_m: float, step_m: float):
@@ -582,6 +606,28 @@ def _clearance_within(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Te
     )
     if why:
         out.append(f"{req.name}: run-in from the gate to the route start: {why}")
+    if st.areas:
+        out.extend(_area_problems(req, hold, run_in, terrain, st))
+    return out
+
+
+def _area_problems(req: HoldRequest, hold: Hold, run_in: np.ndarray, terrain: Terrain, st: Stacking) -> list[str]:
+    """The start phases that leave the flight space and the launch area, each named."""
+    end = climb_out_end_m(req, hold, terrain, st.climb_deg)
+    s = np.asarray(req.start_m, dtype=float)[:2]
+    climb = s + np.linspace(0.0, 1.0, 21)[:, None] * (end - s)[None, :]
+    ring = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)
+    swing = end + st.swing_m * np.column_stack([np.cos(ring), np.sin(ring)])
+    out = []
+    where = f"{OUTSIDE_AREAS} ({_area_text(st.areas)})"
+    for phase, pts in (
+        ("takeoff and climb-out" + (", swing onto the hold" if st.swing_m else ""), np.vstack([climb, swing])),
+        ("hold circle", hold.circle.samples_m()[:, :2]),
+        ("run-in from the gate to the route start", run_in[:, :2]),
+    ):
+        gap = outside_m(pts, st.areas)
+        if gap > 0.0:
+            out.append(f"{req.name}: {phase}: reaches {gap:.0f} m {where}")
     return out
 
 

@@ -50,6 +50,16 @@ class _RequiredUnlessDem:
 
 REQ_UNLESS_DEM = _RequiredUnlessDem()
 
+
+class _OptionalTable:
+    """The default of a table that may be left out as a whole (then None: not stated)."""
+
+    def __repr__(self) -> str:
+        return "optional"
+
+
+OPTIONAL_TABLE = _OptionalTable()
+
 ORIGIN = {
     "lat_deg": ("float", -89.0, 89.0, _REQ),
     "lon_deg": ("float", -180.0, 180.0, _REQ),
@@ -170,6 +180,14 @@ WIND_LAYER = {
     "from_deg": ("float", 0.0, 360.0, _REQ),
     "speed_mps": ("float", 0.0, 60.0, _REQ),
 }
+# A rectangle of the local frame, which may reach beyond the flight space (holds lie behind the starts):
+# the holds, run-ins, takeoffs and climb-outs must stay inside it or the flight space (docs/phases.md).
+LAUNCH_AREA = {
+    "x_min_m": ("float", -1e6, 1e6, _REQ),
+    "x_max_m": ("float", -1e6, 1e6, _REQ),
+    "y_min_m": ("float", -1e6, 1e6, _REQ),
+    "y_max_m": ("float", -1e6, 1e6, _REQ),
+}
 MARGINS = {
     "wind_zone_m": ("float", 0.0, 10_000.0, 150.0),
     "separation_m": ("float", 0.0, 10_000.0, 50.0),
@@ -203,6 +221,7 @@ TOP = {
     "mission": ("table", MISSION, None, {}),
     "wind": ("table", WIND, None, {}),
     "margins": ("table", MARGINS, None, {}),
+    "launch_area": ("table", LAUNCH_AREA, None, OPTIONAL_TABLE),
 }
 _LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV, "layers": WIND_LAYER}
 _MOVED = {"flight": FLIGHT_MOVED}
@@ -387,6 +406,21 @@ class Margins:
 
 
 @dataclass(frozen=True)
+class LaunchArea:
+    """Where the start phases may go besides the flight space: a rectangle of the local frame (metres)."""
+
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+
+    @property
+    def box(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max)."""
+        return (self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m)
+
+
+@dataclass(frozen=True)
 class Atmosphere:
     """The ISA atmosphere the missions are written for (mission.atmosphere): ISA + ΔT."""
 
@@ -429,6 +463,7 @@ class Scenario:
         default_factory=lambda: WindForecast(schema_default(WIND, "from_deg"), schema_default(WIND, "speed_mps"))
     )
     margins: Margins = field(default_factory=Margins)
+    launch_area: LaunchArea | None = None  # not stated: the start phases are not bounded but by the terrain
 
 
 def _fmt_range(lo: Any, hi: Any) -> str:
@@ -488,6 +523,9 @@ class _Checker:
         for key, (kind, lo, hi, default) in schema.items():
             full = _join(prefix, key)
             if key not in raw:
+                if default is OPTIONAL_TABLE:  # a table left out as a whole: not stated
+                    out[key] = None
+                    continue
                 if default is None:
                     self.fail(full, "missing required key")
                 if default is REQ_UNLESS_DEM:  # checked once the table is read (scenario_from_dict)
@@ -580,6 +618,17 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
             f"{coop.leader_candidates} exceeds algorithm.population = {alg.population}; allowed [1, {alg.population}]",
         )
 
+    launch_area = None
+    if v["launch_area"] is not None:
+        la = v["launch_area"]
+        for axis in ("x", "y"):
+            if la[f"{axis}_min_m"] >= la[f"{axis}_max_m"]:
+                chk.fail(
+                    f"launch_area.{axis}_min_m",
+                    f"{la[f'{axis}_min_m']:g} must be below launch_area.{axis}_max_m = {la[f'{axis}_max_m']:g}",
+                )
+        launch_area = LaunchArea(**la)
+
     ms = v["mission"]
     if ms["end_loiter"] not in END_LOITER_MODES:
         chk.fail("mission.end_loiter", f"{ms['end_loiter']!r} is not allowed; allowed {', '.join(END_LOITER_MODES)}")
@@ -625,6 +674,7 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         mission=MissionSettings(**ms),
         wind=wind,
         margins=Margins(**v["margins"]),
+        launch_area=launch_area,
     )
     _check_geometry(scenario, chk)
     return scenario

@@ -37,6 +37,7 @@ TABLES: tuple[tuple[str, dict], ...] = (
     ("wind", sc.WIND),
     ("[[wind.layers]]", sc.WIND_LAYER),
     ("margins", sc.MARGINS),
+    ("launch_area", sc.LAUNCH_AREA),
     ("atmosphere", sc.ATMOSPHERE),
     ("mission", sc.MISSION),
 )
@@ -94,7 +95,10 @@ MEANINGS: dict[tuple[str, str], str] = {
     ("profiles.NAME", "max_climb_deg"): "theta_max for climbs (eq 4)",
     ("profiles.NAME", "max_dive_deg"): "theta_max for dives (eq 4)",
     ("profiles.NAME", "ceiling_m"): "H_max (eq 5), above the base altitude",
-    ("profiles.NAME", "cruise_mps"): "V_c (speeds stop at 340 m/s, what mission files carry; `cmpio plan` also refuses a max_mps whose hold circle is wider than the flight space)",
+    (
+        "profiles.NAME",
+        "cruise_mps",
+    ): "V_c (speeds stop at 340 m/s, what mission files carry; `cmpio plan` also refuses a max_mps whose hold circle is wider than the flight space)",
     ("profiles.NAME", "min_mps"): "V_min (eq 34)",
     ("profiles.NAME", "max_mps"): "V_max (eq 34)",
     ("profiles.NAME", "min_clearance_m"): "hard terrain clearance of every leg",
@@ -164,6 +168,13 @@ MEANINGS: dict[tuple[str, str], str] = {
         "margins",
         "arrival_skew_s",
     ): "hard: the arrival skew the run-out check allows for (arrivals up to this far apart)",
+    (
+        "launch_area",
+        "x_min_m",
+    ): "optional table: west edge of the rectangle (local frame) the holds, run-ins, takeoffs and climb-outs must stay in, besides the flight space; left out: not bounded",
+    ("launch_area", "x_max_m"): "its east edge",
+    ("launch_area", "y_min_m"): "its south edge",
+    ("launch_area", "y_max_m"): "its north edge",
     ("atmosphere", "temperature_offset_k"): "ISA + ΔT the EAS speed items and loiter radii are written for",
     ("mission", "run_in_m"): "straight run-in from the hold's gate to the route start",
     ("mission", "end_loiter"): "how the end loiters are kept apart: altitude levels or spread centres",

@@ -157,3 +157,26 @@ def test_planning_says_when_it_starts_and_ends(tmp_path):
     assert "3 UAVs x population 12 x 11 waypoints, estimated at most" in lines[start]
     assert lines[start + 1].startswith("  planned in ") and "path evaluations" in lines[start + 1]
     assert any(s.startswith("  phase stage (holds, run-ins, end loiters, mission files) in ") for s in lines)
+
+
+def test_a_launch_area_bounds_the_start_phases_and_a_plan_that_leaves_it_is_infeasible(tmp_path):
+    """Issue 29 item 1: with [launch_area] the holds, run-ins, takeoffs and climb-outs stay inside it or the
+    flight space; where they cannot, `cmpio plan` says INFEASIBLE and names the phase (bundled scenarios state
+    none: their holds lie 0.5-8.7 km outside their flight spaces, behind the starts)."""
+    roomy = "\n[launch_area]\nx_min_m = -9000.0\nx_max_m = 0.0\ny_min_m = -6000.0\ny_max_m = 12000.0\n"
+    path = small(tmp_path)
+    path.write_text(path.read_text() + roomy)
+    res = cmpio("plan", path, "--out", tmp_path / "ok")
+    assert res.returncode == 0, res.stdout + res.stderr
+    tight = roomy.replace("x_min_m = -9000.0", "x_min_m = -300.0")
+    path.write_text(small(tmp_path).read_text() + tight)
+    res = cmpio("plan", path, "--out", tmp_path / "no")
+    assert res.returncode == 3, res.stdout + res.stderr
+    reasons = json.loads((tmp_path / "no" / "plan.json").read_text())["reasons"]
+    assert any(
+        ": launch_area: UAV" in r and "m outside the flight space and the launch area (x in" in r for r in reasons
+    )
+    assert not list((tmp_path / "no").glob("*.waypoints"))
+    path.write_text(small(tmp_path).read_text() + roomy.replace("x_max_m = 0.0", "x_max_m = -9000.0"))
+    line = one_line_error(cmpio("plan", path, "--out", tmp_path / "bad"))
+    assert "launch_area.x_min_m: -9000 must be below launch_area.x_max_m = -9000" in line

@@ -199,3 +199,34 @@ def test_no_room_at_one_altitude_stacks_a_hold_a_level_up_with_a_run_in_it_can_d
     assert z[-1] - z[0] >= 150.0
     for h in holds:  # a raised hold's run-in descends to S no steeper than 6 deg
         assert h.gate_m[2] - 300.0 <= h.run_in_m * math.tan(math.radians(6.0)) + 1e-6
+
+
+def test_a_launch_area_keeps_every_start_phase_inside_and_names_the_phase_that_leaves_it() -> None:
+    """Issue 29 item 1: with the flight space and a launch area as `Stacking.areas`, the placement takes an
+    option inside them; where none fits, the problem names the phase and how far it reaches out."""
+    from mission.hold import Stacking, outside_m
+
+    space = (0.0, 20_000.0, 0.0, 20_000.0)
+    req = _req("A", [0.0, 5000.0, 300.0], 90.0)  # heading east from the west edge: the hold lies at x < 0
+    (free,), problems = place_holds([req], 1500.0, 500.0, TERRAIN)
+    assert problems == [] and free.circle.centre_m[0] < 0.0
+    behind = (-4000.0, 0.0, 2000.0, 8000.0)  # a launch area behind the start
+    st = Stacking(areas=(space, behind), swing_m=700.0, climb_deg=11.0)
+    (held,), problems = place_holds([req], 1500.0, 500.0, TERRAIN, stacking=st)
+    assert problems == []
+    assert outside_m(held.circle.samples_m()[:, :2], st.areas) == 0.0
+    tight = Stacking(areas=(space, (-500.0, 0.0, 4500.0, 5500.0)), swing_m=700.0, climb_deg=11.0)
+    _, problems = place_holds([req], 1500.0, 500.0, TERRAIN, stacking=tight)
+    text = [why for _names, why in problems]
+    where = "outside the flight space and the launch area (x in [0, 20000], y in [0, 20000] or x in [-500, 0], y in "
+    assert any(w.startswith("A: hold circle: reaches ") and where in w for w in text), text
+    assert any(w.startswith("A: takeoff and climb-out, swing onto the hold: reaches ") for w in text), text
+
+
+def test_outside_m_is_the_farthest_point_from_the_nearest_box() -> None:
+    from mission.hold import outside_m
+
+    boxes = ((0.0, 10.0, 0.0, 10.0), (20.0, 30.0, 0.0, 10.0))
+    assert outside_m(np.array([[5.0, 5.0], [25.0, 5.0]]), boxes) == 0.0
+    assert outside_m(np.array([[15.0, 5.0]]), boxes) == 5.0
+    assert outside_m(np.array([[-3.0, -4.0], [5.0, 5.0]]), boxes) == 5.0
