@@ -80,7 +80,7 @@ def test_a_plan_too_big_for_the_machine_is_refused_before_the_folder_is_touched(
     big = tmp_path / "big.toml"
     lines = [ln for ln in text.splitlines() if not ln.startswith(("population", "waypoints"))]
     i = lines.index("[algorithm]")
-    big.write_text("\n".join([*lines[: i + 1], "population = 100000", "waypoints = 1000", *lines[i + 1 :]]) + "\n")
+    big.write_text("\n".join([*lines[: i + 1], "population = 100000", "waypoints = 200", *lines[i + 1 :]]) + "\n")
     out = tmp_path / "out"
     line = one_line_error(cmpio("plan", big, "--out", out))
     assert line.startswith(f"cmpio: error: {big}: algorithm: ") and "GB of memory" in line and "--force" in line
