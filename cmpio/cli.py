@@ -425,7 +425,8 @@ FORCE_OPT = click.option(
     "--force",
     is_flag=True,
     help="Plan even where the resource estimate says it needs more than half of this machine's "
-    "memory or more than 2 hours.",
+    "memory or more than 2 hours (what no plan can fly, such as more waypoints than the legs allow, is "
+    "refused anyway).",
 )
 
 
@@ -1000,8 +1001,10 @@ def run(
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.jsbsim_engine import fly_plan_dir
     from flightsim.plan_folder import read_plan_folder
+    from planner.resources import check_flyable
 
-    load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
+    # a bad scenario, or one no plan can fly, is its one-line error before the first step is announced
+    check_flyable(load_scenario(scenario), str(scenario))
     click.echo(f"[1/5] planning {scenario} ...")
     p = do_plan(scenario, out, seed, algorithm, independent=independent, force=force, alt_frame=alt_frame,
                 firmware=firmware)  # fmt: skip

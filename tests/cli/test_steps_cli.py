@@ -26,6 +26,15 @@ def test_run_with_missing_scenario(tmp_path):
     assert "[1/5]" not in res.stdout  # the error comes before the first step is announced
 
 
+def test_run_refuses_a_scenario_no_plan_can_fly_before_the_first_step(tmp_path):
+    """Issue 30: `algorithm.waypoints = 1000` had planned for more than 12 minutes in silence."""
+    from tests.cli.test_plan_cli import small
+
+    res = cmpio("run", small(tmp_path, **{"waypoints = 11": "waypoints = 1000"}), "--out", tmp_path / "o")
+    assert "algorithm.waypoints: 1000 waypoints make 999 legs" in one_line_error(res)
+    assert "[1/5]" not in res.stdout and not (tmp_path / "o").exists()
+
+
 def test_run_offers_what_the_steps_offer():
     text = " ".join(cmpio("run", "--help").stdout.split())
     for option in ("--independent", "--firmware", "--runs", "--keep-schedule", "--scheduler", "--alt-frame"):
