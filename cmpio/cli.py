@@ -103,6 +103,16 @@ def _plan_dir(path: Path) -> Path:
     return path
 
 
+def _say(text: str) -> None:
+    """A step's start or end line: on stdout with the plan's own lines (stderr holds only the live bar,
+    warnings and the one-line error), so a log or a pipe sees each long step begin and end."""
+    click.echo(f"  {text}")
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+
+
 def _progress(desc: str):
     """A tqdm bar on a terminal (tqdm hides itself when stderr is not a TTY)."""
     from tqdm import tqdm
@@ -187,15 +197,25 @@ def do_plan(
     kernels where they are used), the planning itself and the phase stage."""
     from planner.dem import scenario_folder_files
     from planner.plan import plan_scenario, prepare
-    from planner.resources import check_plan_resources
+    from planner.resources import WARN_PLAN_S, check_plan_resources
 
     startup = _process_age_s()
     t_one = time.perf_counter()
     scenario = load_scenario(scenario_path)
-    check_plan_resources(scenario, str(scenario_path), force)  # before the folder is touched
+    est = check_plan_resources(scenario, str(scenario_path), force, algorithm=algorithm)  # before the folder is touched
     out = _out_dir(out)
     kernels = prepare(scenario, algorithm, cooperative=not independent)
     one_off = time.perf_counter() - t_one
+    alg = scenario.algorithm
+    _say(
+        f"planning {scenario.name} ({algorithm}): {len(scenario.uavs)} UAVs x population {alg.population} x "
+        f"{alg.waypoints} waypoints, estimated at most {_duration(est.seconds)}"
+    )
+    if est.seconds > WARN_PLAN_S:
+        _say(
+            f"note: about {_duration(est.seconds)} (planner/resources.py's estimate); fewer algorithm.waypoints, "
+            "algorithm.population or iterations shorten it"
+        )
     bar, callback = _progress(f"planning {scenario.name} ({algorithm})")
     t0 = time.perf_counter()
     try:
@@ -203,6 +223,7 @@ def do_plan(
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    _say(f"planned in {wall:.1f} s ({result.evaluations} path evaluations)")
     plan = result.to_dict()
     inputs = scenario_folder_files(scenario_path, scenario.terrain.dem)  # scenario.toml (+ its raster)
     scenario_bytes = dict(inputs)["scenario.toml"]
@@ -227,6 +248,7 @@ def do_plan(
             plan["reasons"] = [*plan["reasons"], f"missions: {problem}"]
         else:
             _STAGED[out.resolve()] = ((alt_frame, firmware, start_time), files)
+        _say(f"phase stage (holds, run-ins, end loiters, mission files) in {time.perf_counter() - t1:.1f} s")
     timing = {
         "startup_s": None if startup is None else round(startup, 3),
         "one_off_s": round(one_off, 3),
@@ -403,7 +425,8 @@ FORCE_OPT = click.option(
     "--force",
     is_flag=True,
     help="Plan even where the resource estimate says it needs more than half of this machine's "
-    "memory or more than 2 hours.",
+    "memory or more than 2 hours (what no plan can fly, such as more waypoints than the legs allow, is "
+    "refused anyway).",
 )
 
 
@@ -860,10 +883,7 @@ def replay(plan_dir, monte_carlo, flight) -> None:
     """Write PLAN_DIR/replay.rrd (open it with `rerun PLAN_DIR/replay.rrd`), the figures (figures/*.png)
     and the maps (map.geojson for QGIS, map.kml for Google Earth). With --flight, of that flight,
     into its own folder."""
-    from flightsim.figures import write_figures
-    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
-    from flightsim.replay import write_replay
 
     d = _plan_dir(plan_dir)
     flight_dir = None
@@ -874,9 +894,7 @@ def replay(plan_dir, monte_carlo, flight) -> None:
     folder = read_plan_folder(d, flight_dir)  # read once for the replay and the figures
     if folder.stale_flight is not None:
         click.echo(f"  warning: {folder.stale_flight}", err=True)
-    rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
-    figures = write_figures(folder)
-    maps = write_map_exports(folder)
+    rrd, figures, maps = _write_reports(folder, monte_carlo)
     if flight_dir is None:  # a sub-flight's replay lives and goes with its flight's folder
         record_replay(d, [rrd, *figures, *maps])
     for f in [rrd, *figures, *maps]:
@@ -888,11 +906,47 @@ def replay(plan_dir, monte_carlo, flight) -> None:
         )
 
 
+def _write_reports(folder, monte_carlo: str | int = "all") -> tuple[Path, list[Path], list[Path]]:
+    """The replay, the figures and the maps of a plan folder already read, each step announced (the replay of
+    a 1000-run Monte Carlo takes a while)."""
+    from flightsim.figures import write_figures
+    from flightsim.map_export import write_map_exports
+    from flightsim.replay import write_replay
+
+    t0 = time.perf_counter()
+    _say(f"replay: writing {folder.out_dir / 'replay.rrd'} ...")
+    rrd = write_replay(folder, monte_carlo, warn=lambda text: click.echo(f"  warning: {text}", err=True))
+    _say(f"replay: figures ({time.perf_counter() - t0:.1f} s so far) ...")
+    figures = write_figures(folder)
+    _say(f"replay: maps ({time.perf_counter() - t0:.1f} s so far) ...")
+    maps = write_map_exports(folder)
+    _say(f"replay: done in {time.perf_counter() - t0:.1f} s")
+    return rrd, figures, maps
+
+
 def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
     """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
     from planner.convergence import convergence_curves
 
-    path = write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
+    scenario = load_scenario(scenario_path)
+    bars = []
+
+    def on_run(alg: str):
+        for b in bars:
+            b.close()
+        _say(f"convergence: planning every UAV alone with {alg} ({len(scenario.uavs)} runs of one flock each)")
+        bar, callback = _progress(f"convergence {alg}")
+        bars.append(bar)
+        return callback
+
+    t0 = time.perf_counter()
+    try:
+        curves = convergence_curves(scenario, seed, on_run)
+    finally:
+        for b in bars:
+            b.close()
+    _say(f"convergence: done in {time.perf_counter() - t0:.1f} s")
+    path = write_json_atomic(out / "convergence.json", curves)
     _record(out, "convergence", [path], PLAN_FILES)
     return path
 
@@ -945,13 +999,12 @@ def run(
     force,
 ) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
-    from flightsim.figures import write_figures
     from flightsim.jsbsim_engine import fly_plan_dir
-    from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
-    from flightsim.replay import write_replay
+    from planner.resources import check_flyable
 
-    load_scenario(scenario)  # a bad scenario is its one-line error before the first step is announced
+    # a bad scenario, or one no plan can fly, is its one-line error before the first step is announced
+    check_flyable(load_scenario(scenario), str(scenario))
     click.echo(f"[1/5] planning {scenario} ...")
     p = do_plan(scenario, out, seed, algorithm, independent=independent, force=force, alt_frame=alt_frame,
                 firmware=firmware)  # fmt: skip
@@ -981,9 +1034,7 @@ def run(
         write_convergence(scenario, out, seed)
     click.echo("[5/5] replay and figures ...")
     folder = read_plan_folder(out)
-    rrd = write_replay(folder)
-    figures = write_figures(folder)
-    maps = write_map_exports(folder)
+    rrd, figures, maps = _write_reports(folder)
     record_replay(out, [rrd, *figures, *maps])
     click.echo("")
     click.echo(_summary(p, report))

@@ -30,6 +30,213 @@ class ScenarioError(ValueError):
     """A scenario file is malformed or describes an impossible problem."""
 
 
+# ---------------------------------------------------------------- schema
+
+INF = math.inf
+UAV_NAME_MAX = 32
+UAV_NAME = re.compile(rf"[A-Za-z0-9_-]{{1,{UAV_NAME_MAX}}}")  # it names files and MAVLink systems
+SCENARIO_NAME_MAX = 64
+SCENARIO_NAME = re.compile(rf"[A-Za-z0-9 _.,()-]{{1,{SCENARIO_NAME_MAX}}}")  # in titles and file headers
+# key: (kind, low, high, default); default None = required. kind: "float", "int", "str", "vec3".
+_REQ = None
+
+
+class _RequiredUnlessDem:
+    """The default of eq 6's keys: required, unless the terrain is a raster (`terrain.dem`)."""
+
+    def __repr__(self) -> str:
+        return "required unless terrain.dem"
+
+
+REQ_UNLESS_DEM = _RequiredUnlessDem()
+
+
+class _OptionalTable:
+    """The default of a table that may be left out as a whole (then None: not stated)."""
+
+    def __repr__(self) -> str:
+        return "optional"
+
+
+OPTIONAL_TABLE = _OptionalTable()
+
+ORIGIN = {
+    "lat_deg": ("float", -89.0, 89.0, _REQ),
+    "lon_deg": ("float", -180.0, 180.0, _REQ),
+    "base_altitude_msl_m": ("float", -500.0, 8000.0, _REQ),
+    "geoid_undulation_m": ("float", -110.0, 90.0, 0.0),
+}
+SPACE = {
+    "x_max_m": ("float", 1000.0, 200_000.0, _REQ),
+    "y_max_m": ("float", 1000.0, 200_000.0, _REQ),
+    "z_max_m": ("float", 100.0, 20_000.0, _REQ),
+}
+TERRAIN = {
+    **{k: ("float", -1000.0, 1000.0, REQ_UNLESS_DEM) for k in "abcdefg"},
+    "datum_unit_m": ("float", 1.0, 100_000.0, 1000.0),
+    "datum_scale_m": ("float", 0.0, 10_000.0, REQ_UNLESS_DEM),
+    "datum_offset_m": ("float", -10_000.0, 10_000.0, 0.0),
+    "z0_m": ("float", -10_000.0, 10_000.0, 0.0),
+    "peaks": ("table_list", 0, 1000, ()),
+    "dem": ("text", None, None, ""),
+    "dem_vertical_datum": ("str", None, None, "amsl"),
+    "dem_margin_m": ("float", 0.0, 50_000.0, 5000.0),
+    "dem_sha256": ("text", None, None, ""),
+}
+# Eq 6-8's keys, which a raster terrain replaces (all but the peaks).
+FORMULA_KEYS = (*"abcdefg", "datum_unit_m", "datum_scale_m", "datum_offset_m", "z0_m")
+PEAK = {
+    "x_m": ("float", -INF, INF, _REQ),
+    "y_m": ("float", -INF, INF, _REQ),
+    "height_m": ("float", 0.0, 20_000.0, _REQ),
+    "x_scale_m": ("float", 1.0, 1e6, _REQ),
+    "y_scale_m": ("float", 1.0, 1e6, _REQ),
+}
+WIND_ZONE = {
+    "x_m": ("float", -INF, INF, _REQ),
+    "y_m": ("float", -INF, INF, _REQ),
+    "z_m": ("float", -INF, INF, _REQ),
+    "radius_m": ("float", 1.0, 1e5, _REQ),
+    "wind_east_mps": ("float", -50.0, 50.0, 0.0),
+    "wind_north_mps": ("float", -50.0, 50.0, 0.0),
+    "wind_up_mps": ("float", -20.0, 20.0, 0.0),
+    "turbulence_severity": ("int", 0, 7, 0),
+    "taper_m": ("float", 0.0, 5000.0, 300.0),
+}
+# Mission files carry airspeeds up to the speed of sound at sea level (mission.reader checks 340 m/s).
+SPEED_MAX_MPS = 340.0
+PROFILE = {
+    "max_length_m": ("float", 100.0, 1e7, _REQ),
+    "min_leg_m": ("float", 0.0, 1e5, _REQ),
+    "max_turn_deg": ("float", 1.0, 180.0, _REQ),
+    "max_climb_deg": ("float", 0.1, 89.0, _REQ),
+    "max_dive_deg": ("float", 0.1, 89.0, _REQ),
+    "ceiling_m": ("float", 10.0, 20_000.0, _REQ),
+    "cruise_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
+    "min_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
+    "max_mps": ("float", 1.0, SPEED_MAX_MPS, _REQ),
+    "min_clearance_m": ("float", 0.0, 5000.0, 50.0),
+    "aircraft": ("str", None, None, "cmpio_uav"),
+    "max_bank_deg": ("float", 5.0, 60.0, 30.0),
+    "climb_rate_max_mps": ("float", 0.5, 100.0, INF),
+    "sink_rate_max_mps": ("float", 0.5, 100.0, INF),
+}
+UAV = {
+    "name": ("str", None, None, _REQ),
+    "profile": ("str", None, None, _REQ),
+    "start_m": ("vec3", -INF, INF, _REQ),
+    "target_m": ("vec3", -INF, INF, _REQ),
+}
+COST = {
+    "k1": ("float", 0.0, 1e6, 0.4),
+    "k2": ("float", 0.0, 1e6, 0.2),
+    "k3": ("float", 0.0, 1e6, 0.4),
+    "threat_k_m2": ("float", 0.0, 1e12, 2.0e5),
+    "threat_epsilon": ("float", 0.0, 1e12, 1.0e5),
+}
+COOPERATION = {
+    "early_separation_m": ("float", 0.0, 1e5, 500.0),
+    "late_separation_m": ("float", 0.0, 1e5, 100.0),
+    "early_phase_fraction": ("float", 0.0, 1.0, 0.8),
+    "time_coefficient_s": ("float", 0.0, 1e9, 300.0),
+    "leader_candidates": ("int", 1, 10_000, 5),
+}
+ALGORITHM = {
+    "population": ("int", 4, 100_000, 50),
+    "map_compass_iterations": ("int", 1, 100_000, 100),
+    "landmark_iterations": ("int", 0, 100_000, 50),
+    "map_compass_factor": ("float", 0.0, 10.0, 0.3),
+    "velocity_limit_m": ("float", 1.0, 1e6, 1200.0),
+    "waypoints": ("int", 3, 1000, 11),
+    "lateral_limit_m": ("float", 0.0, 1e6, 10_000.0),
+    "c2_max": ("float", 0.01, 10.0, 1.0),
+    "min_landmark_flock": ("int", 1, 100_000, 2),
+}
+FLIGHT = {
+    "max_arrival_spread_s": ("float", 0.0, 1e4, 3.0),
+    "min_clearance_m": ("float", 0.0, 1e4, 50.0),
+    "max_time_in_wind_zone_s": ("float", 0.0, 1e5, 0.0),
+    "background_turbulence_severity": ("int", 0, 7, 0),
+    "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
+    "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
+    "forecast_error_speed_mps": ("float", 0.0, 30.0, 0.0),
+    "forecast_error_dir_deg": ("float", 0.0, 180.0, 0.0),
+    "max_arrival_error_s": ("float", 0.0, 1e4, 3.0),
+}
+# Keys that moved out of [flight]: the one-line error says where to.
+FLIGHT_MOVED = {
+    "background_wind_east_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
+    "missions and flights all use)",
+    "background_wind_north_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
+    "missions and flights all use)",
+}
+WIND = {
+    "from_deg": ("float", 0.0, 360.0, 0.0),
+    "speed_mps": ("float", 0.0, 60.0, 0.0),
+    "layers": ("table_list", 0, 1000, ()),
+}
+WIND_LAYER = {
+    "alt_msl_m": ("float", -500.0, 20_000.0, _REQ),
+    "from_deg": ("float", 0.0, 360.0, _REQ),
+    "speed_mps": ("float", 0.0, 60.0, _REQ),
+}
+# A rectangle of the local frame, which may reach beyond the flight space (holds lie behind the starts):
+# the holds, run-ins, takeoffs and climb-outs must stay inside it or the flight space (docs/phases.md).
+LAUNCH_AREA = {
+    "x_min_m": ("float", -1e6, 1e6, _REQ),
+    "x_max_m": ("float", -1e6, 1e6, _REQ),
+    "y_min_m": ("float", -1e6, 1e6, _REQ),
+    "y_max_m": ("float", -1e6, 1e6, _REQ),
+}
+MARGINS = {
+    "wind_zone_m": ("float", 0.0, 10_000.0, 150.0),
+    "separation_m": ("float", 0.0, 10_000.0, 50.0),
+    "run_out_s": ("float", 0.0, 600.0, 6.0),
+    "arrival_skew_s": ("float", 0.0, 60.0, 2.0),
+}
+ATMOSPHERE = {
+    "temperature_offset_k": ("float", -60.0, 60.0, 0.0),
+}
+MISSION = {
+    "run_in_m": ("float", 300.0, 20_000.0, 1500.0),
+    "end_loiter": ("str", None, None, "stacked"),
+    "loiter_stack_m": ("float", 0.0, 2000.0, 150.0),
+    "hold_radius_factor": ("float", 1.05, 5.0, 1.1),
+}
+TOP = {
+    "name": ("str", None, None, _REQ),
+    "description": ("text", None, None, ""),
+    "source": ("text", None, None, ""),
+    "origin": ("table", ORIGIN, None, _REQ),
+    "space": ("table", SPACE, None, _REQ),
+    "terrain": ("table", TERRAIN, None, _REQ),
+    "wind_zones": ("table_list", 0, 1000, ()),
+    "profiles": ("table_map", PROFILE, None, _REQ),
+    "uavs": ("table_list", 1, 1000, _REQ),
+    "cost": ("table", COST, None, {}),
+    "cooperation": ("table", COOPERATION, None, {}),
+    "algorithm": ("table", ALGORITHM, None, {}),
+    "flight": ("table", FLIGHT, None, {}),
+    "atmosphere": ("table", ATMOSPHERE, None, {}),
+    "mission": ("table", MISSION, None, {}),
+    "wind": ("table", WIND, None, {}),
+    "margins": ("table", MARGINS, None, {}),
+    "launch_area": ("table", LAUNCH_AREA, None, OPTIONAL_TABLE),
+}
+_LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV, "layers": WIND_LAYER}
+_MOVED = {"flight": FLIGHT_MOVED}
+
+
+def schema_default(table: dict, key: str) -> Any:
+    """The default of `key` in a schema table: the one place every scenario default is written. The data
+    classes below take their field defaults from here (tests/planner/test_scenario_keys.py fails on a
+    default written a second time)."""
+    default = table[key][3]
+    if default is None or default is REQ_UNLESS_DEM:
+        raise KeyError(f"{key} has no default (required)")
+    return default
+
+
 # ---------------------------------------------------------------- data classes (immutable)
 
 
@@ -40,7 +247,7 @@ class Origin:
     base_altitude_msl_m: float  # above mean sea level (orthometric): what frame-0 mission altitudes mean
     # N = ellipsoidal height - AMSL height at the origin (EGM96/EGM2008): used where a height above the
     # WGS84 ellipsoid is written (GeoJSON) or read (an ellipsoidal DEM); 0 takes MSL as the ellipsoid.
-    geoid_undulation_m: float = 0.0
+    geoid_undulation_m: float = schema_default(ORIGIN, "geoid_undulation_m")
 
 
 @dataclass(frozen=True)
@@ -120,8 +327,8 @@ class Profile:
     # The fastest climb and sink the aircraft flies while it holds its airspeed (the smaller of its
     # autopilot's TECS_CLMB_MAX / TECS_SINK_MAX and the airframe's); inf: not stated, every planned grade
     # is taken as flyable. Only the mission timing uses them (mission.vertical_profile).
-    climb_rate_max_mps: float = math.inf
-    sink_rate_max_mps: float = math.inf
+    climb_rate_max_mps: float = schema_default(PROFILE, "climb_rate_max_mps")
+    sink_rate_max_mps: float = schema_default(PROFILE, "sink_rate_max_mps")
 
 
 @dataclass(frozen=True)
@@ -179,9 +386,10 @@ class FlightChecks:
     background_turbulence_severity: int
     monte_carlo_wind_scale_min: float
     monte_carlo_wind_scale_max: float
-    forecast_error_speed_mps: float = 0.0  # Monte Carlo: truth's wind speed uniform in forecast ± this
-    forecast_error_dir_deg: float = 0.0  # Monte Carlo: truth's wind direction uniform in forecast ± this
-    max_arrival_error_s: float = 3.0  # flight check: |arrival - planned arrival|
+    # Monte Carlo: truth's wind speed, direction uniform in forecast ± these
+    forecast_error_speed_mps: float = schema_default(FLIGHT, "forecast_error_speed_mps")
+    forecast_error_dir_deg: float = schema_default(FLIGHT, "forecast_error_dir_deg")
+    max_arrival_error_s: float = schema_default(FLIGHT, "max_arrival_error_s")  # |arrival - planned arrival|
 
 
 @dataclass(frozen=True)
@@ -191,27 +399,43 @@ class Margins:
     and d + `separation_m`; d itself between the straight run-outs past the targets (`run_out_s` after the
     arrival, arrivals up to `arrival_skew_s` apart)."""
 
-    wind_zone_m: float = 150.0
-    separation_m: float = 50.0
-    run_out_s: float = 6.0  # the straight flight past the targets kept d apart ...
-    arrival_skew_s: float = 2.0  # ... with arrivals up to this far apart (cooperation.run_out_separation_m)
+    wind_zone_m: float = schema_default(MARGINS, "wind_zone_m")
+    separation_m: float = schema_default(MARGINS, "separation_m")
+    run_out_s: float = schema_default(MARGINS, "run_out_s")  # the straight flight past the targets kept d apart ...
+    arrival_skew_s: float = schema_default(MARGINS, "arrival_skew_s")  # ... with arrivals up to this far apart
+
+
+@dataclass(frozen=True)
+class LaunchArea:
+    """Where the start phases may go besides the flight space: a rectangle of the local frame (metres)."""
+
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+
+    @property
+    def box(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max)."""
+        return (self.x_min_m, self.x_max_m, self.y_min_m, self.y_max_m)
 
 
 @dataclass(frozen=True)
 class Atmosphere:
     """The ISA atmosphere the missions are written for (mission.atmosphere): ISA + ΔT."""
 
-    temperature_offset_k: float = 0.0
+    temperature_offset_k: float = schema_default(ATMOSPHERE, "temperature_offset_k")
 
 
 @dataclass(frozen=True)
 class MissionSettings:
     """How the mission files start and end (mission.hold, mission.end_loiter)."""
 
-    run_in_m: float = 1500.0  # straight run from the hold's gate to the route start
-    end_loiter: str = "stacked"  # "stacked" (levels loiter_stack_m apart) or "spread" (same altitude)
-    loiter_stack_m: float = 150.0
-    hold_radius_factor: float = 1.1  # hold radius over the minimum turn radius at the phase lock's top speed
+    run_in_m: float = schema_default(MISSION, "run_in_m")  # straight run from the hold's gate to the route start
+    end_loiter: str = schema_default(MISSION, "end_loiter")  # "stacked" (levels loiter_stack_m apart) or "spread"
+    loiter_stack_m: float = schema_default(MISSION, "loiter_stack_m")
+    # hold radius over the minimum turn radius at the phase lock's top speed
+    hold_radius_factor: float = schema_default(MISSION, "hold_radius_factor")
 
 
 END_LOITER_MODES = ("stacked", "spread")
@@ -235,184 +459,11 @@ class Scenario:
     flight: FlightChecks = field(compare=False)
     atmosphere: Atmosphere = field(default_factory=Atmosphere)
     mission: MissionSettings = field(default_factory=MissionSettings)
-    wind: WindForecast = field(default_factory=WindForecast)
+    wind: WindForecast = field(
+        default_factory=lambda: WindForecast(schema_default(WIND, "from_deg"), schema_default(WIND, "speed_mps"))
+    )
     margins: Margins = field(default_factory=Margins)
-
-
-# ---------------------------------------------------------------- schema
-
-INF = math.inf
-UAV_NAME_MAX = 32
-UAV_NAME = re.compile(rf"[A-Za-z0-9_-]{{1,{UAV_NAME_MAX}}}")  # it names files and MAVLink systems
-SCENARIO_NAME_MAX = 64
-SCENARIO_NAME = re.compile(rf"[A-Za-z0-9 _.,()-]{{1,{SCENARIO_NAME_MAX}}}")  # in titles and file headers
-# key: (kind, low, high, default); default None = required. kind: "float", "int", "str", "vec3".
-_REQ = None
-
-
-class _RequiredUnlessDem:
-    """The default of eq 6's keys: required, unless the terrain is a raster (`terrain.dem`)."""
-
-    def __repr__(self) -> str:
-        return "required unless terrain.dem"
-
-
-REQ_UNLESS_DEM = _RequiredUnlessDem()
-
-ORIGIN = {
-    "lat_deg": ("float", -89.0, 89.0, _REQ),
-    "lon_deg": ("float", -180.0, 180.0, _REQ),
-    "base_altitude_msl_m": ("float", -500.0, 8000.0, _REQ),
-    "geoid_undulation_m": ("float", -110.0, 90.0, 0.0),
-}
-SPACE = {
-    "x_max_m": ("float", 1000.0, 200_000.0, _REQ),
-    "y_max_m": ("float", 1000.0, 200_000.0, _REQ),
-    "z_max_m": ("float", 100.0, 20_000.0, _REQ),
-}
-TERRAIN = {
-    **{k: ("float", -1000.0, 1000.0, REQ_UNLESS_DEM) for k in "abcdefg"},
-    "datum_unit_m": ("float", 1.0, 100_000.0, 1000.0),
-    "datum_scale_m": ("float", 0.0, 10_000.0, REQ_UNLESS_DEM),
-    "datum_offset_m": ("float", -10_000.0, 10_000.0, 0.0),
-    "z0_m": ("float", -10_000.0, 10_000.0, 0.0),
-    "peaks": ("table_list", 0, 1000, ()),
-    "dem": ("text", None, None, ""),
-    "dem_vertical_datum": ("str", None, None, "amsl"),
-    "dem_margin_m": ("float", 0.0, 50_000.0, 5000.0),
-    "dem_sha256": ("text", None, None, ""),
-}
-# Eq 6-8's keys, which a raster terrain replaces (all but the peaks).
-FORMULA_KEYS = (*"abcdefg", "datum_unit_m", "datum_scale_m", "datum_offset_m", "z0_m")
-PEAK = {
-    "x_m": ("float", -INF, INF, _REQ),
-    "y_m": ("float", -INF, INF, _REQ),
-    "height_m": ("float", 0.0, 20_000.0, _REQ),
-    "x_scale_m": ("float", 1.0, 1e6, _REQ),
-    "y_scale_m": ("float", 1.0, 1e6, _REQ),
-}
-WIND_ZONE = {
-    "x_m": ("float", -INF, INF, _REQ),
-    "y_m": ("float", -INF, INF, _REQ),
-    "z_m": ("float", -INF, INF, _REQ),
-    "radius_m": ("float", 1.0, 1e5, _REQ),
-    "wind_east_mps": ("float", -50.0, 50.0, 0.0),
-    "wind_north_mps": ("float", -50.0, 50.0, 0.0),
-    "wind_up_mps": ("float", -20.0, 20.0, 0.0),
-    "turbulence_severity": ("int", 0, 7, 0),
-    "taper_m": ("float", 0.0, 5000.0, 300.0),
-}
-PROFILE = {
-    "max_length_m": ("float", 100.0, 1e7, _REQ),
-    "min_leg_m": ("float", 0.0, 1e5, _REQ),
-    "max_turn_deg": ("float", 1.0, 180.0, _REQ),
-    "max_climb_deg": ("float", 0.1, 89.0, _REQ),
-    "max_dive_deg": ("float", 0.1, 89.0, _REQ),
-    "ceiling_m": ("float", 10.0, 20_000.0, _REQ),
-    "cruise_mps": ("float", 1.0, 400.0, _REQ),
-    "min_mps": ("float", 1.0, 400.0, _REQ),
-    "max_mps": ("float", 1.0, 400.0, _REQ),
-    "min_clearance_m": ("float", 0.0, 5000.0, 50.0),
-    "aircraft": ("str", None, None, "cmpio_uav"),
-    "max_bank_deg": ("float", 5.0, 60.0, 30.0),
-    "climb_rate_max_mps": ("float", 0.5, 100.0, INF),
-    "sink_rate_max_mps": ("float", 0.5, 100.0, INF),
-}
-UAV = {
-    "name": ("str", None, None, _REQ),
-    "profile": ("str", None, None, _REQ),
-    "start_m": ("vec3", -INF, INF, _REQ),
-    "target_m": ("vec3", -INF, INF, _REQ),
-}
-COST = {
-    "k1": ("float", 0.0, 1e6, 0.4),
-    "k2": ("float", 0.0, 1e6, 0.2),
-    "k3": ("float", 0.0, 1e6, 0.4),
-    "threat_k_m2": ("float", 0.0, 1e12, 2.0e5),
-    "threat_epsilon": ("float", 0.0, 1e12, 1.0e5),
-}
-COOPERATION = {
-    "early_separation_m": ("float", 0.0, 1e5, 500.0),
-    "late_separation_m": ("float", 0.0, 1e5, 100.0),
-    "early_phase_fraction": ("float", 0.0, 1.0, 0.8),
-    "time_coefficient_s": ("float", 0.0, 1e9, 300.0),
-    "leader_candidates": ("int", 1, 10_000, 5),
-}
-ALGORITHM = {
-    "population": ("int", 4, 100_000, 50),
-    "map_compass_iterations": ("int", 1, 100_000, 100),
-    "landmark_iterations": ("int", 0, 100_000, 50),
-    "map_compass_factor": ("float", 0.0, 10.0, 0.3),
-    "velocity_limit_m": ("float", 1.0, 1e6, 1200.0),
-    "waypoints": ("int", 3, 1000, 11),
-    "lateral_limit_m": ("float", 0.0, 1e6, 10_000.0),
-    "c2_max": ("float", 0.01, 10.0, 1.0),
-    "min_landmark_flock": ("int", 1, 100_000, 2),
-}
-FLIGHT = {
-    "max_arrival_spread_s": ("float", 0.0, 1e4, 3.0),
-    "min_clearance_m": ("float", 0.0, 1e4, 50.0),
-    "max_time_in_wind_zone_s": ("float", 0.0, 1e5, 0.0),
-    "background_turbulence_severity": ("int", 0, 7, 0),
-    "monte_carlo_wind_scale_min": ("float", 0.0, 10.0, 0.5),
-    "monte_carlo_wind_scale_max": ("float", 0.0, 10.0, 1.5),
-    "forecast_error_speed_mps": ("float", 0.0, 30.0, 0.0),
-    "forecast_error_dir_deg": ("float", 0.0, 180.0, 0.0),
-    "max_arrival_error_s": ("float", 0.0, 1e4, 3.0),
-}
-# Keys that moved out of [flight]: the one-line error says where to.
-FLIGHT_MOVED = {
-    "background_wind_east_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
-    "missions and flights all use)",
-    "background_wind_north_mps": "moved to [wind] speed_mps and from_deg (the forecast that planning, "
-    "missions and flights all use)",
-}
-WIND = {
-    "from_deg": ("float", 0.0, 360.0, 0.0),
-    "speed_mps": ("float", 0.0, 60.0, 0.0),
-    "layers": ("table_list", 0, 1000, ()),
-}
-WIND_LAYER = {
-    "alt_msl_m": ("float", -500.0, 20_000.0, _REQ),
-    "from_deg": ("float", 0.0, 360.0, _REQ),
-    "speed_mps": ("float", 0.0, 60.0, _REQ),
-}
-MARGINS = {
-    "wind_zone_m": ("float", 0.0, 10_000.0, 150.0),
-    "separation_m": ("float", 0.0, 10_000.0, 50.0),
-    "run_out_s": ("float", 0.0, 600.0, 6.0),
-    "arrival_skew_s": ("float", 0.0, 60.0, 2.0),
-}
-ATMOSPHERE = {
-    "temperature_offset_k": ("float", -60.0, 60.0, 0.0),
-}
-MISSION = {
-    "run_in_m": ("float", 300.0, 20_000.0, 1500.0),
-    "end_loiter": ("str", None, None, "stacked"),
-    "loiter_stack_m": ("float", 0.0, 2000.0, 150.0),
-    "hold_radius_factor": ("float", 1.05, 5.0, 1.1),
-}
-TOP = {
-    "name": ("str", None, None, _REQ),
-    "description": ("text", None, None, ""),
-    "source": ("text", None, None, ""),
-    "origin": ("table", ORIGIN, None, _REQ),
-    "space": ("table", SPACE, None, _REQ),
-    "terrain": ("table", TERRAIN, None, _REQ),
-    "wind_zones": ("table_list", 0, 1000, ()),
-    "profiles": ("table_map", PROFILE, None, _REQ),
-    "uavs": ("table_list", 1, 1000, _REQ),
-    "cost": ("table", COST, None, {}),
-    "cooperation": ("table", COOPERATION, None, {}),
-    "algorithm": ("table", ALGORITHM, None, {}),
-    "flight": ("table", FLIGHT, None, {}),
-    "atmosphere": ("table", ATMOSPHERE, None, {}),
-    "mission": ("table", MISSION, None, {}),
-    "wind": ("table", WIND, None, {}),
-    "margins": ("table", MARGINS, None, {}),
-}
-_LIST_ITEMS = {"peaks": PEAK, "wind_zones": WIND_ZONE, "uavs": UAV, "layers": WIND_LAYER}
-_MOVED = {"flight": FLIGHT_MOVED}
+    launch_area: LaunchArea | None = None  # not stated: the start phases are not bounded but by the terrain
 
 
 def _fmt_range(lo: Any, hi: Any) -> str:
@@ -472,6 +523,9 @@ class _Checker:
         for key, (kind, lo, hi, default) in schema.items():
             full = _join(prefix, key)
             if key not in raw:
+                if default is OPTIONAL_TABLE:  # a table left out as a whole: not stated
+                    out[key] = None
+                    continue
                 if default is None:
                     self.fail(full, "missing required key")
                 if default is REQ_UNLESS_DEM:  # checked once the table is read (scenario_from_dict)
@@ -564,6 +618,17 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
             f"{coop.leader_candidates} exceeds algorithm.population = {alg.population}; allowed [1, {alg.population}]",
         )
 
+    launch_area = None
+    if v["launch_area"] is not None:
+        la = v["launch_area"]
+        for axis in ("x", "y"):
+            if la[f"{axis}_min_m"] >= la[f"{axis}_max_m"]:
+                chk.fail(
+                    f"launch_area.{axis}_min_m",
+                    f"{la[f'{axis}_min_m']:g} must be below launch_area.{axis}_max_m = {la[f'{axis}_max_m']:g}",
+                )
+        launch_area = LaunchArea(**la)
+
     ms = v["mission"]
     if ms["end_loiter"] not in END_LOITER_MODES:
         chk.fail("mission.end_loiter", f"{ms['end_loiter']!r} is not allowed; allowed {', '.join(END_LOITER_MODES)}")
@@ -609,6 +674,7 @@ def scenario_from_dict(raw: dict, path: str | Path = "<scenario>") -> Scenario:
         mission=MissionSettings(**ms),
         wind=wind,
         margins=Margins(**v["margins"]),
+        launch_area=launch_area,
     )
     _check_geometry(scenario, chk)
     return scenario

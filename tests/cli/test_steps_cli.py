@@ -26,6 +26,15 @@ def test_run_with_missing_scenario(tmp_path):
     assert "[1/5]" not in res.stdout  # the error comes before the first step is announced
 
 
+def test_run_refuses_a_scenario_no_plan_can_fly_before_the_first_step(tmp_path):
+    """Issue 30: `algorithm.waypoints = 1000` had planned for more than 12 minutes in silence."""
+    from tests.cli.test_plan_cli import small
+
+    res = cmpio("run", small(tmp_path, **{"waypoints = 11": "waypoints = 1000"}), "--out", tmp_path / "o")
+    assert "algorithm.waypoints: 1000 waypoints make 999 legs" in one_line_error(res)
+    assert "[1/5]" not in res.stdout and not (tmp_path / "o").exists()
+
+
 def test_run_offers_what_the_steps_offer():
     text = " ".join(cmpio("run", "--help").stdout.split())
     for option in ("--independent", "--firmware", "--runs", "--keep-schedule", "--scheduler", "--alt-frame"):
@@ -162,9 +171,15 @@ def test_plan_convergence_writes_what_the_replay_draws_convergence_png_from(tmp_
     assert res.returncode == 0 and "no convergence.png" in res.stdout and "--convergence" in res.stdout
     res = cmpio("plan", scenario, "--out", conv, "--convergence")
     assert res.returncode == 0 and f"convergence: {conv / 'convergence.json'}" in res.stdout, res.stdout
+    for alg in ("pio", "cm-pio"):  # the two extra planning runs each announced (issue 30: progress)
+        assert f"  convergence: planning every UAV alone with {alg} (3 runs of one flock each)" in res.stdout
+    assert "  convergence: done in " in res.stdout
     res = cmpio("replay", conv)
     assert res.returncode == 0 and (conv / "figures" / "convergence.png").exists()
     assert "no convergence.png" not in res.stdout
+    steps = [s.split(" (")[0].split(" ...")[0] for s in res.stdout.splitlines() if s.startswith("  replay: ")]
+    assert steps[0].startswith("  replay: writing ") and steps[1:3] == ["  replay: figures", "  replay: maps"]
+    assert steps[3].startswith("  replay: done in ")
     manifest = json.loads((conv / "manifest.json").read_text())
     assert list(manifest["steps"]["convergence"]["outputs"]) == ["convergence.json"]
 
