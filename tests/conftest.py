@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+# pymavlink picks its wire protocol when mavutil is first imported: set MAVLink 2 here, before any test
+# module imports it, so the order tests run in cannot give one module a MAVLink 1 mavutil.
+os.environ.setdefault("MAVLINK20", "1")
 
 
 @pytest.fixture(scope="session")
