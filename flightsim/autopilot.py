@@ -113,10 +113,6 @@ class Controls(NamedTuple):  # one per control step: a tuple is cheaper to make 
     throttle: float
 
 
-def _clip(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
 class Autopilot:
     """One aircraft's inner loops and TECS. Call `update` at a fixed control rate `dt_s` with the
     navigator's demands: bank (rad), height (local z, m), climb-rate feed-forward, and the TAS demand
@@ -157,71 +153,102 @@ class Autopilot:
         self._sin_climb = math.sin(lim.max_climb_rad)
         self._theta_lo = -lim.max_dive_rad - math.radians(3.0)
         self._theta_hi = lim.max_climb_rad + math.radians(5.0)
+        self._bank_lo, self._bank_hi = -lim.max_bank_rad, lim.max_bank_rad
+        self._accel_lo, self._accel_hi = -gains.max_accel_mps2, gains.max_accel_mps2
+        self._g_climb_ref = G_MPS2 * gains.climb_ref_mps
+        self._dt_ste_ki = dt_s * gains.ste_ki  # dt * ste_ki * k_thr * err: (dt * ste_ki) comes first
+        self._dt_seb_ki = dt_s * gains.seb_ki
+        self._i_seb_lo, self._i_seb_hi = -G_MPS2 * 10.0, G_MPS2 * 10.0
+        self._neg_kbeta = -gains.yaw_kbeta
 
     def update(
         self, bank_c: float, h_dem: float, hdot_ff: float, v_dem: float, v_dem_rate: float, z_m: float, s: AirState
     ) -> Controls:
-        g, lim, dt = self.g, self.lim, self.dt
+        # Per control step and aircraft: the clips are written out inline and the gains read from
+        # attributes set once (a function call and two attribute look-ups each were a measurable part
+        # of the flight loop); every expression keeps the order of its operations, so the floats are
+        # the same.
+        g, dt = self.g, self.dt
         ve, vn, vu = s.v_east_mps, s.v_north_mps, -s.v_down_mps
-        tas = max(s.tas_mps, 1.0)
-        bank_c = _clip(bank_c, -lim.max_bank_rad, lim.max_bank_rad)
+        tas = s.tas_mps
+        if tas < 1.0:
+            tas = 1.0
+        roll = s.roll_rad
+        lo, hi = self._bank_lo, self._bank_hi
+        bank_c = lo if bank_c < lo else hi if bank_c > hi else bank_c
 
         # --- speed filter: complementary filter of the along-path inertial acceleration and the TAS
-        vg3 = (ve, vn, vu)
         if self._v_f is None:
             self._v_f = tas
             accel = 0.0
         else:
             pe, pn, pu = self._vg_prev
-            speed3 = max(math.sqrt(ve * ve + vn * vn + vu * vu), 1.0)
+            speed3 = math.sqrt(ve * ve + vn * vn + vu * vu)
+            if speed3 < 1.0:
+                speed3 = 1.0
             accel = ((ve - pe) * ve + (vn - pn) * vn + (vu - pu) * vu) / (dt * speed3)
-        self._vg_prev = vg3
+        self._vg_prev = (ve, vn, vu)
         vdot_f = accel + g.speed_filter_radps * (tas - self._v_f)
         self._v_f += dt * vdot_f
         v_f = self._v_f
 
         # --- TECS
         h_err = h_dem - z_m
-        hdot_dem = _clip(hdot_ff + g.height_k * h_err, -tas * self._sin_dive, tas * self._sin_climb)
-        vdot_dem = _clip(v_dem_rate + g.speed_k * (v_dem - v_f), -g.max_accel_mps2, g.max_accel_mps2)
+        v = hdot_ff + g.height_k * h_err
+        lo, hi = -tas * self._sin_dive, tas * self._sin_climb
+        hdot_dem = lo if v < lo else hi if v > hi else v
+        v = v_dem_rate + g.speed_k * (v_dem - v_f)
+        lo, hi = self._accel_lo, self._accel_hi
+        vdot_dem = lo if v < lo else hi if v > hi else v
         ste_dem = G_MPS2 * hdot_dem + v_f * vdot_dem
         ste = G_MPS2 * vu + v_f * vdot_f
         seb_dem = G_MPS2 * hdot_dem - v_f * vdot_dem
         seb = G_MPS2 * vu - v_f * vdot_f
 
-        thr_trim = _clip(self.thr_trim0 * (v_dem / self.v_trim0) ** g.throttle_speed_exp, 0.05, 0.95)
+        v = self.thr_trim0 * (v_dem / self.v_trim0) ** g.throttle_speed_exp
+        thr_trim = 0.05 if v < 0.05 else 0.95 if v > 0.95 else v
         # Extra drag of a banked turn (load factor n: induced drag grows with n^2).
-        n2 = 1.0 / max(math.cos(s.roll_rad), 0.3) ** 2
+        c = math.cos(roll)
+        n2 = 1.0 / (c if c >= 0.3 else 0.3) ** 2
         thr_trim = min(thr_trim * (1.0 + 0.3 * (n2 - 1.0)), 1.0)
-        k_thr = (1.0 - thr_trim) / (G_MPS2 * g.climb_ref_mps)
+        k_thr = (1.0 - thr_trim) / self._g_climb_ref
         ste_err = ste_dem - ste
         thr_raw = thr_trim + k_thr * (ste_dem + g.ste_kp * ste_err) + self._i_ste
-        throttle = _clip(thr_raw, 0.0, 1.0)
+        throttle = 0.0 if thr_raw < 0.0 else 1.0 if thr_raw > 1.0 else thr_raw
         if (thr_raw < 1.0 or ste_err < 0) and (thr_raw > 0.0 or ste_err > 0):
-            self._i_ste = _clip(self._i_ste + dt * g.ste_ki * k_thr * ste_err, -0.5, 0.5)
+            v = self._i_ste + self._dt_ste_ki * k_thr * ste_err
+            self._i_ste = -0.5 if v < -0.5 else 0.5 if v > 0.5 else v
 
         seb_err = seb_dem - seb
-        self._i_seb = _clip(self._i_seb + dt * g.seb_ki * seb_err, -G_MPS2 * 10.0, G_MPS2 * 10.0)
-        theta_c = self.theta_trim + (seb_dem + g.seb_kp * seb_err + self._i_seb) / (G_MPS2 * v_f)
-        theta_c = _clip(theta_c, self._theta_lo, self._theta_hi)
+        v = self._i_seb + self._dt_seb_ki * seb_err
+        lo, hi = self._i_seb_lo, self._i_seb_hi
+        self._i_seb = lo if v < lo else hi if v > hi else v
+        v = self.theta_trim + (seb_dem + g.seb_kp * seb_err + self._i_seb) / (G_MPS2 * v_f)
+        lo, hi = self._theta_lo, self._theta_hi
+        theta_c = lo if v < lo else hi if v > hi else v
 
         # --- inner loops, gains scheduled with dynamic pressure
-        sched = _clip((g.v_ref_mps / tas) ** 2, 0.3, 3.0)
-        e_roll = bank_c - s.roll_rad
+        v = (g.v_ref_mps / tas) ** 2
+        sched = 0.3 if v < 0.3 else 3.0 if v > 3.0 else v
+        e_roll = bank_c - roll
         ail_raw = sched * (g.roll_kp * e_roll - g.roll_kd * s.p_radps) + self._i_roll
-        aileron = _clip(ail_raw, -1.0, 1.0)
+        aileron = -1.0 if ail_raw < -1.0 else 1.0 if ail_raw > 1.0 else ail_raw
         if abs(ail_raw) < 1.0:
-            self._i_roll = _clip(self._i_roll + dt * sched * g.roll_ki * e_roll, -0.3, 0.3)
+            v = self._i_roll + dt * sched * g.roll_ki * e_roll
+            self._i_roll = -0.3 if v < -0.3 else 0.3 if v > 0.3 else v
 
-        r_turn = G_MPS2 * math.tan(s.roll_rad) / tas * math.cos(s.pitch_rad)
-        rudder = _clip(sched * (-g.yaw_kbeta * s.beta_rad + g.yaw_kr * (s.r_radps - r_turn)), -1.0, 1.0)
+        pitch = s.pitch_rad
+        r_turn = G_MPS2 * math.tan(roll) / tas * math.cos(pitch)
+        v = sched * (self._neg_kbeta * s.beta_rad + g.yaw_kr * (s.r_radps - r_turn))
+        rudder = -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
 
-        e_pitch = theta_c - s.pitch_rad
+        e_pitch = theta_c - pitch
         # +elevator is nose down: the pitch-up demand enters with a minus sign.
         ele_raw = -sched * (g.pitch_kp * e_pitch - g.pitch_kq * s.q_radps) - self._i_pitch
-        elevator = _clip(ele_raw, -1.0, 1.0)
+        elevator = -1.0 if ele_raw < -1.0 else 1.0 if ele_raw > 1.0 else ele_raw
         if abs(ele_raw) < 1.0:
-            self._i_pitch = _clip(self._i_pitch + dt * sched * g.pitch_ki * e_pitch, -0.5, 0.5)
+            v = self._i_pitch + dt * sched * g.pitch_ki * e_pitch
+            self._i_pitch = -0.5 if v < -0.5 else 0.5 if v > 0.5 else v
 
         self.alt_err_m = h_err
         self.speed_err_mps = v_dem - tas

@@ -255,23 +255,26 @@ class JsbsimAircraft:
             self._lean()
 
     def state(self) -> AircraftState:
-        v = [node.get_double_value() for node in self._nodes]
+        # Positional: a named tuple made from keywords costs a dict of them per aircraft and step.
+        lat, lon, alt_ft, phi, theta, psi, p, q, r, vt, alpha, beta, vn, ve, vd, thr = [
+            node.get_double_value() for node in self._nodes
+        ]
         return AircraftState(
-            t_s=self.fdm.get_sim_time() - self._t0_s,
-            lat_deg=v[0],
-            lon_deg=v[1],
-            alt_msl_m=v[2] * FT_M,
-            roll_rad=v[3],
-            pitch_rad=v[4],
-            yaw_rad=v[5],
-            p_radps=v[6],
-            q_radps=v[7],
-            r_radps=v[8],
-            tas_mps=v[9] * FT_M,
-            alpha_rad=v[10],
-            beta_rad=v[11],
-            v_north_mps=v[12] * FT_M,
-            v_east_mps=v[13] * FT_M,
-            v_down_mps=v[14] * FT_M,
-            throttle=v[15],
+            self.fdm.get_sim_time() - self._t0_s,
+            lat,
+            lon,
+            alt_ft * FT_M,
+            phi,
+            theta,
+            psi,
+            p,
+            q,
+            r,
+            vt * FT_M,
+            alpha,
+            beta,
+            vn * FT_M,
+            ve * FT_M,
+            vd * FT_M,
+            thr,
         )

@@ -22,6 +22,9 @@ import math
 
 G_MPS2 = 9.80665
 _SIN_NU1_MAX = 0.7071  # ArduPlane: a controlled 45 deg track capture angle
+_XTRACK_I_NU1_MAX_RAD = math.radians(5.0)  # the cross-track integrator works only this close to the track
+_INDECISION_NU_RAD = 0.9 * math.pi  # _prevent_indecision acts only beyond this |Nu|
+_HALF_PI = 0.5 * math.pi
 
 
 def _cross(a: tuple[float, float], b: tuple[float, float]) -> float:
@@ -50,13 +53,15 @@ class L1Controller:
         self.l1_dist_m = 0.0
         self.lat_acc_mps2 = 0.0
         self.xtrack_m = 0.0
+        self._damping_period = damping * period_s  # damping * period * Vg / pi: this product comes first
+        self._k_l1 = 4.0 * damping**2
 
     def l1_distance_m(self, groundspeed_mps: float) -> float:
         return self.damping * self.period * groundspeed_mps / math.pi
 
     def _prevent_indecision(self, nu: float, target_bearing: float, yaw: float) -> float:
         """Keep the previous turn direction when pointing away from the target and Nu flips sign."""
-        limit = 0.9 * math.pi
+        limit = _INDECISION_NU_RAD
         away = abs((target_bearing - yaw + math.pi) % (2 * math.pi) - math.pi) > math.radians(120.0)
         if abs(nu) > limit and abs(self.last_nu) > limit and away and nu * self.last_nu < 0.0:
             return self.last_nu
@@ -73,47 +78,52 @@ class L1Controller:
         yaw_rad: float,
     ) -> float:
         """Track the line from A to B (local x, y); returns the lateral acceleration demand."""
-        vg = (v_north, v_east)
-        gs = math.hypot(*vg)
+        # Called per aircraft and control step: vectors as pairs of floats rather than tuples, the
+        # indecision guard's bearing only when the guard can act; the same operations in the same order.
+        vg_n, vg_e = v_north, v_east
+        gs = math.hypot(vg_n, vg_e)
         if gs < 0.1:
             gs = 0.1
-            vg = (math.cos(yaw_rad) * gs, math.sin(yaw_rad) * gs)
-        k_l1 = 4.0 * self.damping**2
-        l1 = self.l1_distance_m(gs)
+            vg_n, vg_e = math.cos(yaw_rad) * gs, math.sin(yaw_rad) * gs
+        l1 = self._damping_period * gs / math.pi  # l1_distance_m(gs)
         self.l1_dist_m = l1
-        ab = (b_xy[1] - a_xy[1], b_xy[0] - a_xy[0])
-        ab_len = math.hypot(*ab)
+        ax, ay = a_xy
+        bx, by = b_xy
+        ab_n, ab_e = by - ay, bx - ax
+        ab_len = math.hypot(ab_n, ab_e)
         if ab_len < 1e-6:
-            ab = (b_xy[1] - y, b_xy[0] - x)
-            if math.hypot(*ab) < 1e-6:
-                ab = (math.cos(yaw_rad), math.sin(yaw_rad))
-        n = math.hypot(*ab)
-        ab = (ab[0] / n, ab[1] / n)
-        a_air = (y - a_xy[1], x - a_xy[0])
-        self.xtrack_m = _cross(a_air, ab)
-        wp_a_dist = math.hypot(*a_air)
-        along = _dot(a_air, ab)
-        target_bearing = math.atan2(b_xy[0] - x, b_xy[1] - y)
+            ab_n, ab_e = by - y, bx - x
+            if math.hypot(ab_n, ab_e) < 1e-6:
+                ab_n, ab_e = math.cos(yaw_rad), math.sin(yaw_rad)
+        n = math.hypot(ab_n, ab_e)
+        ab_n, ab_e = ab_n / n, ab_e / n
+        a_n, a_e = y - ay, x - ax
+        self.xtrack_m = xtrack = a_n * ab_e - a_e * ab_n
+        wp_a_dist = math.hypot(a_n, a_e)
+        along = a_n * ab_n + a_e * ab_e
         if wp_a_dist > l1 and along / max(wp_a_dist, 1.0) < -0.7071:
-            u = (-a_air[0] / wp_a_dist, -a_air[1] / wp_a_dist)  # towards A
-            nu = math.atan2(_cross(vg, u), _dot(vg, u))
+            u_n, u_e = -a_n / wp_a_dist, -a_e / wp_a_dist  # towards A
+            nu = math.atan2(vg_n * u_e - vg_e * u_n, vg_n * u_n + vg_e * u_e)
         elif along > ab_len + gs * 3.0:
-            b_air = (y - b_xy[1], x - b_xy[0])
-            d = max(math.hypot(*b_air), 1e-9)
-            u = (-b_air[0] / d, -b_air[1] / d)  # towards B
-            nu = math.atan2(_cross(vg, u), _dot(vg, u))
+            b_n, b_e = y - by, x - bx
+            d = max(math.hypot(b_n, b_e), 1e-9)
+            u_n, u_e = -b_n / d, -b_e / d  # towards B
+            nu = math.atan2(vg_n * u_e - vg_e * u_n, vg_n * u_n + vg_e * u_e)
         else:
-            nu2 = math.atan2(_cross(vg, ab), _dot(vg, ab))
-            nu1 = math.asin(_clip(self.xtrack_m / max(l1, 0.1), -_SIN_NU1_MAX, _SIN_NU1_MAX))
+            nu2 = math.atan2(vg_n * ab_e - vg_e * ab_n, vg_n * ab_n + vg_e * ab_e)
+            v = xtrack / max(l1, 0.1)
+            nu1 = math.asin(-_SIN_NU1_MAX if v < -_SIN_NU1_MAX else _SIN_NU1_MAX if v > _SIN_NU1_MAX else v)
             if self.xtrack_i_gain <= 0:
                 self.xtrack_i = 0.0
-            elif abs(nu1) < math.radians(5.0):
+            elif abs(nu1) < _XTRACK_I_NU1_MAX_RAD:
                 self.xtrack_i = _clip(self.xtrack_i + nu1 * self.xtrack_i_gain * self.dt, -0.1, 0.1)
             nu = nu1 + self.xtrack_i + nu2
-        nu = self._prevent_indecision(nu, target_bearing, yaw_rad)
+        last = self.last_nu
+        if abs(nu) > _INDECISION_NU_RAD and abs(last) > _INDECISION_NU_RAD and nu * last < 0.0:
+            nu = self._prevent_indecision(nu, math.atan2(bx - x, by - y), yaw_rad)
         self.last_nu = nu
-        nu = _clip(nu, -0.5 * math.pi, 0.5 * math.pi)
-        self.lat_acc_mps2 = k_l1 * gs * gs / l1 * math.sin(nu)
+        nu = -_HALF_PI if nu < -_HALF_PI else _HALF_PI if nu > _HALF_PI else nu
+        self.lat_acc_mps2 = self._k_l1 * gs * gs / l1 * math.sin(nu)
         return self.lat_acc_mps2
 
     def loiter(

@@ -30,7 +30,7 @@ from flightsim.arrival import ArrivalDetector
 from flightsim.groundstation.release import HoldGeometry, ReleaseController
 from flightsim.l1 import L1Controller
 from flightsim.route import Route
-from flightsim.switching import default_acceptance_m, path_proportion, turn_deg, waypoint_complete
+from flightsim.switching import default_acceptance_m, turn_deg
 from flightsim.vehicle_params import VehicleParams
 
 ARDUPLANE_MAX_ACCEPTANCE_M = 255.0  # param2 is stored in one byte (AP_Mission, NAV_WAYPOINT)
@@ -79,6 +79,8 @@ class Navigator:
         self.reached: dict[int, float] = {}  # NAV_WAYPOINT seq -> completion time (route clock)
         self.idx = 0
         self._leg: tuple[float, float] | None = None  # _leg_constants of the leg being flown
+        self._geom: tuple | None = None  # _geometry of the leg being flown
+        self._geom_used: tuple | None = None  # the geometry the last _proportion was computed on
         self.leg_t0_s = 0.0
         wps = route.waypoints
         if start is not None and route.hold is not None:
@@ -126,6 +128,7 @@ class Navigator:
         wp = self.route.waypoints[self.idx]
         self.prev_xyz = prev_xyz
         self._leg = None
+        self._geom = None
         self.eas_mps = wp.eas_mps  # the DO_CHANGE_SPEED items before this waypoint have just run
         self.wp_seq = wp.seq
         self.leg_t0_s = t_s
@@ -141,8 +144,11 @@ class Navigator:
             self.arrival.update(t_s, x, y)
             wps = self.route.waypoints
             wp = wps[self.idx]
-            done = waypoint_complete(self.prev_xyz[:2], wp.xyz_m[:2], x, y, self._acceptance_m(eas2tas))
-            if done is not None:
+            # switching.waypoint_complete written out on the leg's cached geometry (the proportion is
+            # needed below for the height demand too): within the acceptance distance, or past the line.
+            g = self._geometry()
+            frac = self._proportion(g, x, y)
+            if math.hypot(g[2] - x, g[3] - y) <= self._acceptance_m(eas2tas) or frac >= 1.0:
                 self.reached[wp.seq] = t_s
                 if self.idx == len(wps) - 1:
                     self.phase = "loiter"
@@ -167,14 +173,36 @@ class Navigator:
             lo = self.route.end_loiter
             acc = self.l1.loiter(lo.xyz_m[:2], lo.radius_m, lo.direction, x, y, v_east, v_north, yaw_rad)
             return NavDemand(acc, lo.xyz_m[2], 0.0, self.eas_mps, False)
-        wp = self.route.waypoints[self.idx]
-        acc = self.l1.waypoint(self.prev_xyz[:2], wp.xyz_m[:2], x, y, v_east, v_north, yaw_rad)
-        a, b = self.prev_xyz, wp.xyz_m
-        frac = path_proportion(a[:2], b[:2], x, y)
-        leg = max(math.dist(a[:2], b[:2]), 1.0)
-        h_dem = a[2] + min(max(frac, 0.0), 1.0) * (b[2] - a[2])
-        hdot_ff = (b[2] - a[2]) / leg * math.hypot(v_east, v_north) if 0.0 <= frac <= 1.0 else 0.0
+        g = self._geometry()
+        if g is not self._geom_used:  # a new leg since the proportion above (or none computed)
+            frac = self._proportion(g, x, y)
+        self._geom_used = None
+        a_xy, b_xy, az, dz, grade = g[6], g[7], g[8], g[9], g[10]
+        acc = self.l1.waypoint(a_xy, b_xy, x, y, v_east, v_north, yaw_rad)
+        h_dem = az + min(max(frac, 0.0), 1.0) * dz
+        hdot_ff = grade * math.hypot(v_east, v_north) if 0.0 <= frac <= 1.0 else 0.0
         return NavDemand(acc, h_dem, hdot_ff, self.eas_mps, True)
+
+    def _geometry(self) -> tuple:
+        """The leg's constants, made on its first step: (a_x, a_y, b_x, b_y, lx, ly, a_xy, b_xy, a_z,
+        b_z - a_z, grade) with l = b - a horizontally and grade = (b_z - a_z) / max(|ab|, 1)."""
+        g = self._geom
+        if g is None:
+            a, b = self.prev_xyz, self.route.waypoints[self.idx].xyz_m
+            dz = b[2] - a[2]
+            g = (a[0], a[1], b[0], b[1], b[0] - a[0], b[1] - a[1], a[:2], b[:2], a[2], dz,
+                 dz / max(math.dist(a[:2], b[:2]), 1.0))  # fmt: skip
+            self._geom = g
+        return g
+
+    def _proportion(self, g: tuple, x: float, y: float) -> float:
+        """switching.path_proportion of the leg, the same operations on the cached differences."""
+        self._geom_used = g
+        lx, ly = g[4], g[5]
+        d2 = lx * lx + ly * ly
+        if d2 < 0.001:
+            return 1.0
+        return ((x - g[0]) * lx + (y - g[1]) * ly) / d2
 
     def _hold(
         self, t_s: float, x: float, y: float, z: float, v_east: float, v_north: float, yaw_rad: float, eas2tas: float

@@ -34,7 +34,7 @@ from flightsim.speed_demand import SpeedDemand
 from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas_at
-from planner.geodesy import geodetic_to_local, local_to_geodetic
+from planner.geodesy import geodetic_to_local, geodetic_to_local_en, local_to_geodetic
 from planner.scenario import Profile, Scenario
 from planner.terrain import terrain_height_m
 
@@ -445,26 +445,13 @@ class _LocalFix:
 
     def refresh(self, flights: list[_Flight], states: list) -> None:
         d = 1e-4
-        rows = []
-        for s in states:
-            rows += [
-                (s.lat_deg, s.lon_deg, self.base_m),
-                (s.lat_deg + d, s.lon_deg, self.base_m),
-                (s.lat_deg, s.lon_deg + d, self.base_m),
-            ]
-        xyz = geodetic_to_local(self.origin, np.array(rows))
-        for i, (f, s) in enumerate(zip(flights, states, strict=True)):
-            p0, pl, po = xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]
-            self.fix[id(f)] = (
-                s.lat_deg,
-                s.lon_deg,
-                float(p0[0]),
-                float(p0[1]),
-                float(pl[0] - p0[0]) / d,
-                float(po[0] - p0[0]) / d,
-                float(pl[1] - p0[1]) / d,
-                float(po[1] - p0[1]) / d,
-            )
+        en = geodetic_to_local_en  # geodetic_to_local's x, y of one point, in plain floats
+        for f, s in zip(flights, states, strict=True):
+            lat, lon = s.lat_deg, s.lon_deg
+            x0, y0 = en(self.origin, lat, lon)
+            xl, yl = en(self.origin, lat + d, lon)
+            xo, yo = en(self.origin, lat, lon + d)
+            self.fix[id(f)] = (lat, lon, x0, y0, (xl - x0) / d, (xo - x0) / d, (yl - y0) / d, (yo - y0) / d)
 
     def local(self, f: _Flight, s) -> tuple[float, float, float]:
         lat0, lon0, x0, y0, xl, xo, yl, yo = self.fix[id(f)]

@@ -20,6 +20,8 @@ quadratically from the spherical first guess (round trip ~4e-9 m after 2 iterati
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.scenario import Origin
@@ -71,6 +73,7 @@ class _Frame:
         so, co = np.sin(self.lon0), np.cos(self.lon0)
         self.east = np.array([-so, co, 0.0])
         self.north = np.array([-sl * co, -sl * so, cl])
+        self.scalars: tuple[float, ...] | None = None  # h0, o, east, north as floats (geodetic_to_local_en)
 
     def en(self, lat_rad: np.ndarray, lon_rad: np.ndarray) -> np.ndarray:
         """(lat, lon) at the base altitude -> (east, north), shape (n, 2)."""
@@ -102,6 +105,25 @@ def geodetic_to_local(origin: Origin, lla: np.ndarray) -> np.ndarray:
     f = _frame(origin)
     en = f.en(np.radians(lla[:, 0]), np.radians(lla[:, 1]))
     return np.column_stack([en, lla[:, 2] - f.h0])
+
+
+def geodetic_to_local_en(origin: Origin, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+    """(east, north) of one point in plain floats: geodetic_to_local's x, y, the same operations in the
+    same order (for the flight loop, which converts a few points every simulated second, where the
+    array version's overhead was most of the cost). Equal bit for bit where numpy's sin and cos are
+    the C library's (tests/planner/test_geodesy.py checks it)."""
+    f = _frame(origin)
+    c = f.scalars
+    if c is None:
+        c = f.scalars = (f.h0, *(float(v) for v in f.o), *(float(v) for v in f.east), *(float(v) for v in f.north))
+    h0, o0, o1, o2, e0, e1, e2, n0, n1, n2 = c
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    sl, cl = math.sin(lat), math.cos(lat)
+    n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+    d0 = (n + h0) * cl * math.cos(lon) - o0
+    d1 = (n + h0) * cl * math.sin(lon) - o1
+    d2 = (n * (1.0 - WGS84_E2) + h0) * sl - o2
+    return d0 * e0 + d1 * e1 + d2 * e2, d0 * n0 + d1 * n1 + d2 * n2
 
 
 def local_to_geodetic(origin: Origin, xyz_m: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.geodesy import WGS84_A_M, geodetic_to_local, local_to_geodetic, true_to_local_en
+from planner.geodesy import WGS84_A_M, geodetic_to_local, geodetic_to_local_en, local_to_geodetic, true_to_local_en
 from planner.scenario import Origin
 
 PAPER = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)
@@ -30,6 +30,16 @@ def test_round_trip_below_1_cm(origin: Origin, pts: list) -> None:
     xyz = np.array(pts, dtype=float)
     back = geodetic_to_local(origin, local_to_geodetic(origin, xyz))
     assert np.max(np.linalg.norm(back - xyz, axis=1)) < 0.01
+
+
+@settings(max_examples=200, deadline=None)
+@given(origins, st.lists(st.tuples(coord, coord, height), min_size=1, max_size=5))
+def test_one_point_in_floats_is_the_array_version_bit_for_bit(origin: Origin, pts: list) -> None:
+    # The flight loop's fix (flightsim/simulate.py _LocalFix) uses the float version: same bytes.
+    lla = local_to_geodetic(origin, np.array(pts, dtype=float))
+    xyz = geodetic_to_local(origin, lla)
+    for (lat, lon, _), (x, y, _) in zip(lla.tolist(), xyz.tolist(), strict=True):
+        assert geodetic_to_local_en(origin, lat, lon) == (x, y)
 
 
 def test_origin_maps_to_origin() -> None:
