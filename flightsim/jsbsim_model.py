@@ -156,6 +156,7 @@ class JsbsimAircraft:
         self._w = [pm.get_node(f"atmosphere/wind-{a}-fps", False) for a in ("north", "east", "down")]
         self._ctl = [pm.get_node(f"fcs/{c}-cmd-norm", False) for c in ("aileron", "elevator", "rudder")]
         self._thr = pm.get_node("fcs/throttle-cmd-norm", False)
+        self._w_set: tuple[float, float, float] | None = None  # the wind last written by set_wind
         # A piston engine (manifold pressure exists) must be leaned at altitude; electric ones not.
         self._piston = "propulsion/engine/map-inhg" in self.fdm.query_property_catalog("map-inhg")
         self._t0_s = 0.0
@@ -236,6 +237,10 @@ class JsbsimAircraft:
 
     def set_wind(self, east_mps: float, north_mps: float, up_mps: float) -> None:
         """Air-mass velocity (where the air moves towards)."""
+        w = (east_mps, north_mps, up_mps)
+        if w == self._w_set:  # the same air as the last step (no zone or layer changes it): nothing to write
+            return
+        self._w_set = w
         self._w[0].set_double_value(north_mps / FT_M)
         self._w[1].set_double_value(east_mps / FT_M)
         self._w[2].set_double_value(-up_mps / FT_M)

@@ -180,6 +180,7 @@ class _Flight:
             p.max_mps,
         )
         self.base_m = scenario.origin.base_altitude_msl_m
+        self.target_xy = r.target.xyz_m[:2]
         self.keeper = setup.keeper.new() if setup.keeper is not None else None
 
     def control(self, t: float, x: float, y: float, z: float, s):
@@ -197,8 +198,8 @@ class _Flight:
         tas_dem = self.speed.update(d.eas_mps, alt_m, s.tas_mps, k)
         bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
-        tx, ty = self.setup.route.target.xyz_m[:2]
         if nav.phase == "route":
+            tx, ty = self.target_xy
             self.closest_target_m = min(self.closest_target_m, math.hypot(tx - x, ty - y))
         errs = (self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route else (math.nan, math.nan, math.nan)
         return ctl, errs
@@ -256,7 +257,9 @@ def simulate(
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
             x, y, z = pos[i] if fresh_ground else fix.local(f, s)
-            ok = (
+            # One test of the sum first (finite values of a flying aircraft never add up to an overflow;
+            # a NaN or inf in any makes the sum so), the six one by one only when it fails.
+            ok = math.isfinite(x + y + z + s.roll_rad + s.pitch_rad + s.tas_mps) or (
                 math.isfinite(x)
                 and math.isfinite(y)
                 and math.isfinite(z)

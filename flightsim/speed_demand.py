@@ -54,7 +54,15 @@ class SpeedDemand:
         return min(max(tas, self.min_tas), self.max_tas)
 
     def update(self, eas_mps: float, alt_amsl_m: float, tas_state_mps: float, eas2tas: float | None = None) -> float:
-        target = self.target_tas_mps(eas_mps, alt_amsl_m, eas2tas)
+        if eas2tas is None:
+            target = self.target_tas_mps(eas_mps, alt_amsl_m)
+        else:  # target_tas_mps written out: called per aircraft and control step
+            self.eas2tas = eas2tas
+            tas = eas_mps * eas2tas
+            if self.min_eas is not None and self.max_eas is not None:
+                target = min(max(tas, self.min_eas * eas2tas), self.max_eas * eas2tas)
+            else:
+                target = min(max(tas, self.min_tas), self.max_tas)
         if self.tas_dem_mps is None:  # first call: start on the demand (the aircraft is trimmed at it)
             self.tas_dem_mps = target
             self.rate_mps2 = 0.0
