@@ -1,6 +1,7 @@
 """What the start and end phases cost next to the planning, and how the flown phases kept apart.
 
     python benchmarks/phases_bench.py [--scenarios grid_24uav grid_8uav converging_5uav] [--seed 1]
+    python benchmarks/phases_bench.py --scenarios grid:8x12    # a generated 96-UAV launch grid
     python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
 
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
@@ -10,6 +11,10 @@ checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio p
 (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
 5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3).
+
+A scenario named `grid:RxC` is generated (`grid_toml`): grid_24uav's world and launch rules with R rows
+1 km apart and C columns 800 m apart, the flight space stretched north so that the R x C targets on
+the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout; grid:8x12 has 96 UAVs).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -39,13 +44,51 @@ from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 
 
+def grid_toml(rows: int, cols: int) -> str:
+    """grid_24uav.toml's text with an R x C launch grid (grid_toml(6, 4) is grid_24uav's layout): rows
+    1 km apart around the middle of the flight space (alternate rows 150 m higher, listed first),
+    columns 800 m apart from x = 0, targets on the east edge 700 m apart in row-major order; the flight
+    space's y extent at least 20 km, else the targets' span plus 1.95 km each side."""
+    text = (ROOT / "scenarios" / "grid_24uav.toml").read_text()
+    head, tail = text[: text.index("[[uavs]]")], text[text.index("[cost]") :]
+    n = rows * cols
+    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1))
+    head = head.replace('name = "grid_24uav"', f'name = "grid_{n}uav"')
+    head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}")
+    y_mid, w = 0.5 * y_max, len(str(cols))
+    uavs = []
+    for r in [r for r in range(rows) if r % 2 == 1] + [r for r in range(rows) if r % 2 == 0]:
+        y, z = y_mid + 1000.0 * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
+        for c in range(cols):
+            target_y = y_mid + 700.0 * (r * cols + c - 0.5 * (n - 1))
+            uavs.append(
+                f'[[uavs]]\nname = "G{r + 1:02d}{c + 1:0{w}d}"\nprofile = "fixed_wing"\n'
+                f"start_m = [{800.0 * c:.1f}, {y:.1f}, {z:.1f}]\ntarget_m = [20000.0, {target_y:.1f}, 600.0]\n"
+            )
+    return head + "\n".join(uavs) + "\n" + tail
+
+
+def _scenario_path(name: str, tmp: str) -> Path:
+    if name.startswith("grid:"):
+        rows, cols = (int(v) for v in name[5:].split("x"))
+        path = Path(tmp) / f"grid_{rows * cols}uav.toml"
+        path.write_text(grid_toml(rows, cols))
+        return path
+    return ROOT / "scenarios" / f"{name}.toml"
+
+
 def timing_row(name: str, seed: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        return _timing_row(_scenario_path(name, tmp), seed)
+
+
+def _timing_row(toml: Path, seed: int) -> dict:
     from mission.export import mission_problem
     from planner.atomic import json_bytes
     from planner.plan import plan_scenario
     from planner.scenario import load_scenario
 
-    toml = ROOT / "scenarios" / f"{name}.toml"
+    name = toml.stem
     scenario = load_scenario(toml)
     t0 = time.perf_counter()
     result = plan_scenario(scenario, seed=seed)

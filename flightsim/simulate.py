@@ -27,7 +27,7 @@ import numpy as np
 from flightsim.autopilot import Autopilot, gains_for, limits_from_profile
 from flightsim.jsbsim_model import PHYSICS_HZ, JsbsimAircraft
 from flightsim.keeper_setup import KeeperSetup
-from flightsim.l1 import L1Controller, bank_from_lat_acc_rad
+from flightsim.l1 import G_MPS2, L1Controller
 from flightsim.navigator import HoldStart, Navigator
 from flightsim.route import Route
 from flightsim.speed_demand import SpeedDemand
@@ -196,7 +196,7 @@ class _Flight:
                 nav.eas_mps = cmd.eas_mps
                 d = d._replace(eas_mps=cmd.eas_mps)
         tas_dem = self.speed.update(d.eas_mps, alt_m, s.tas_mps, k)
-        bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
+        bank = math.cos(s.pitch_rad) * math.atan(d.lat_acc_mps2 / G_MPS2)  # l1.bank_from_lat_acc_rad
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
         if nav.phase == "route":
             tx, ty = self.target_xy
@@ -236,9 +236,13 @@ def simulate(
         if not active and not waiting:
             break
         # Once every UAV has arrived or failed it stays so (and the last arrival with it): asked until then.
-        if end_s is None and not waiting and all(f.failure is not None or f.arrival_s is not None for f in flights):
-            last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
-            end_s = last + loiter_check_s
+        if end_s is None and not waiting:
+            for f in flights:  # all(...) written out: asked at every step until the end is known
+                if f.failure is None and f.arrival_s is None:
+                    break
+            else:
+                last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
+                end_s = last + loiter_check_s
         if end_s is not None and t >= end_s:
             break
         if not active:
