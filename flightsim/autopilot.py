@@ -113,6 +113,9 @@ class Controls(NamedTuple):  # one per control step: a tuple is cheaper to make 
     throttle: float
 
 
+_new = tuple.__new__
+
+
 class Autopilot:
     """One aircraft's inner loops and TECS. Call `update` at a fixed control rate `dt_s` with the
     navigator's demands: bank (rad), height (local z, m), climb-rate feed-forward, and the TAS demand
@@ -210,7 +213,8 @@ class Autopilot:
         # Extra drag of a banked turn (load factor n: induced drag grows with n^2).
         c = math.cos(roll)
         n2 = 1.0 / (c if c >= 0.3 else 0.3) ** 2
-        thr_trim = min(thr_trim * (1.0 + 0.3 * (n2 - 1.0)), 1.0)
+        v = thr_trim * (1.0 + 0.3 * (n2 - 1.0))
+        thr_trim = 1.0 if v > 1.0 else v  # min(v, 1)
         k_thr = (1.0 - thr_trim) / self._g_climb_ref
         ste_err = ste_dem - ste
         thr_raw = thr_trim + k_thr * (ste_dem + g.ste_kp * ste_err) + self._i_ste
@@ -252,7 +256,7 @@ class Autopilot:
 
         self.alt_err_m = h_err
         self.speed_err_mps = v_dem - tas
-        return Controls(aileron, elevator, rudder, throttle)
+        return _new(Controls, (aileron, elevator, rudder, throttle))  # Controls(...) without its __new__
 
 
 def limits_from_profile(

@@ -101,7 +101,7 @@ class L1Controller:
         self.xtrack_m = xtrack = a_n * ab_e - a_e * ab_n
         wp_a_dist = math.hypot(a_n, a_e)
         along = a_n * ab_n + a_e * ab_e
-        if wp_a_dist > l1 and along / max(wp_a_dist, 1.0) < -0.7071:
+        if wp_a_dist > l1 and along / (1.0 if wp_a_dist < 1.0 else wp_a_dist) < -0.7071:  # max(d, 1)
             u_n, u_e = -a_n / wp_a_dist, -a_e / wp_a_dist  # towards A
             nu = math.atan2(vg_n * u_e - vg_e * u_n, vg_n * u_n + vg_e * u_e)
         elif along > ab_len + gs * 3.0:
@@ -111,7 +111,7 @@ class L1Controller:
             nu = math.atan2(vg_n * u_e - vg_e * u_n, vg_n * u_n + vg_e * u_e)
         else:
             nu2 = math.atan2(vg_n * ab_e - vg_e * ab_n, vg_n * ab_n + vg_e * ab_e)
-            v = xtrack / max(l1, 0.1)
+            v = xtrack / (0.1 if l1 < 0.1 else l1)  # max(l1, 0.1)
             nu1 = math.asin(-_SIN_NU1_MAX if v < -_SIN_NU1_MAX else _SIN_NU1_MAX if v > _SIN_NU1_MAX else v)
             if self.xtrack_i_gain <= 0:
                 self.xtrack_i = 0.0

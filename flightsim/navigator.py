@@ -60,6 +60,11 @@ class NavDemand(NamedTuple):  # one per control step: a tuple is cheaper to make
     on_route: bool  # tracking a route leg (the error statistics cover these samples)
 
 
+# NavDemand(...) without its Python-level __new__ (one per aircraft and control step; no checks skipped:
+# the route step passes exactly its five fields).
+_new = tuple.__new__
+
+
 class Navigator:
     def __init__(
         self,
@@ -179,9 +184,10 @@ class Navigator:
         self._geom_used = None
         a_xy, b_xy, az, dz, grade = g[6], g[7], g[8], g[9], g[10]
         acc = self.l1.waypoint(a_xy, b_xy, x, y, v_east, v_north, yaw_rad)
-        h_dem = az + min(max(frac, 0.0), 1.0) * dz
+        f = 0.0 if frac < 0.0 else frac  # min(max(frac, 0), 1) as min and max decide, without the calls
+        h_dem = az + (1.0 if f > 1.0 else f) * dz
         hdot_ff = grade * math.hypot(v_east, v_north) if 0.0 <= frac <= 1.0 else 0.0
-        return NavDemand(acc, h_dem, hdot_ff, self.eas_mps, True)
+        return _new(NavDemand, (acc, h_dem, hdot_ff, self.eas_mps, True))
 
     def _geometry(self) -> tuple:
         """The leg's constants, made on its first step: (a_x, a_y, b_x, b_y, lx, ly, a_xy, b_xy, a_z,

@@ -181,13 +181,14 @@ class _Flight:
         )
         self.base_m = scenario.origin.base_altitude_msl_m
         self.target_xy = r.target.xyz_m[:2]
+        self.dtemp = dtemp
         self.keeper = setup.keeper.new() if setup.keeper is not None else None
 
     def control(self, t: float, x: float, y: float, z: float, s):
         """One control step: navigation, speed demand, inner loops; the recorded row."""
         nav, ap = self.nav, self.ap
         alt_m = z + self.base_m
-        k = eas2tas_at(alt_m, self.setup.temperature_offset_k)  # once: the speed demand needs the same
+        k = eas2tas_at(alt_m, self.dtemp)  # once: the speed demand needs the same
         d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
         if self.keeper is not None and nav.phase == "route" and nav.arrival.arrival_s is None:
             leg = self.setup.keeper.leg(nav.wp_seq)
@@ -200,7 +201,9 @@ class _Flight:
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
         if nav.phase == "route":
             tx, ty = self.target_xy
-            self.closest_target_m = min(self.closest_target_m, math.hypot(tx - x, ty - y))
+            dist = math.hypot(tx - x, ty - y)
+            if dist < self.closest_target_m:  # min(closest, dist)
+                self.closest_target_m = dist
         errs = (self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route else (math.nan, math.nan, math.nan)
         return ctl, errs
 

@@ -59,15 +59,18 @@ class SpeedDemand:
         else:  # target_tas_mps written out: called per aircraft and control step
             self.eas2tas = eas2tas
             tas = eas_mps * eas2tas
+            # min(max(tas, lo), hi) as min and max decide (the second argument only if strictly beyond)
             if self.min_eas is not None and self.max_eas is not None:
-                target = min(max(tas, self.min_eas * eas2tas), self.max_eas * eas2tas)
+                lo, hi = self.min_eas * eas2tas, self.max_eas * eas2tas
             else:
-                target = min(max(tas, self.min_tas), self.max_tas)
+                lo, hi = self.min_tas, self.max_tas
+            v = lo if lo > tas else tas
+            target = hi if hi < v else v
         if self.tas_dem_mps is None:  # first call: start on the demand (the aircraft is trimmed at it)
             self.tas_dem_mps = target
             self.rate_mps2 = 0.0
             return target
-        v = max(tas_state_mps, 3.0)
+        v = 3.0 if tas_state_mps < 3.0 else tas_state_mps  # max(tas, 3)
         up, down = 0.5 * self.ste_dot_max / v, 0.9 * self.ste_dot_min / v
         prev = self.tas_dem_mps
         if target - prev > up * self.dt:
