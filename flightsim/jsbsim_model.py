@@ -99,6 +99,9 @@ class AircraftState(NamedTuple):
         return math.hypot(self.v_north_mps, self.v_east_mps)
 
 
+_new = tuple.__new__  # AircraftState(...) without its Python-level __new__ (one per aircraft and step)
+
+
 @dataclass(frozen=True)
 class TrimResult:
     ok: bool
@@ -252,6 +255,21 @@ class JsbsimAircraft:
         self._ctl[2].set_double_value(rudder)
         self._thr.set_double_value(throttle)
 
+    def fly(self, controls: tuple[float, float, float, float], n: int) -> None:
+        """`set_controls(*controls)` then `step(n)` in one call (the flight loop's, per aircraft and
+        control step): controls = (aileron, elevator, rudder, throttle)."""
+        aileron, elevator, rudder, throttle = controls
+        ctl = self._ctl
+        ctl[0].set_double_value(aileron)
+        ctl[1].set_double_value(elevator)
+        ctl[2].set_double_value(rudder)
+        self._thr.set_double_value(throttle)
+        run = self.fdm.run
+        for _ in range(n):
+            run()
+        if self._piston:
+            self._lean()
+
     def step(self, n: int) -> None:
         run = self.fdm.run
         for _ in range(n):
@@ -264,22 +282,25 @@ class JsbsimAircraft:
         lat, lon, alt_ft, phi, theta, psi, p, q, r, vt, alpha, beta, vn, ve, vd, thr = [
             node.get_double_value() for node in self._nodes
         ]
-        return AircraftState(
-            self.fdm.get_sim_time() - self._t0_s,
-            lat,
-            lon,
-            alt_ft * FT_M,
-            phi,
-            theta,
-            psi,
-            p,
-            q,
-            r,
-            vt * FT_M,
-            alpha,
-            beta,
-            vn * FT_M,
-            ve * FT_M,
-            vd * FT_M,
-            thr,
+        return _new(
+            AircraftState,
+            (
+                self.fdm.get_sim_time() - self._t0_s,
+                lat,
+                lon,
+                alt_ft * FT_M,
+                phi,
+                theta,
+                psi,
+                p,
+                q,
+                r,
+                vt * FT_M,
+                alpha,
+                beta,
+                vn * FT_M,
+                ve * FT_M,
+                vd * FT_M,
+                thr,
+            ),
         )

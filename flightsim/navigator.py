@@ -151,7 +151,7 @@ class Navigator:
             wp = wps[self.idx]
             # switching.waypoint_complete written out on the leg's cached geometry (the proportion is
             # needed below for the height demand too): within the acceptance distance, or past the line.
-            g = self._geometry()
+            g = self._geom or self._geometry()  # made on the leg's first step
             frac = self._proportion(g, x, y)
             if math.hypot(g[2] - x, g[3] - y) <= self._acceptance_m(eas2tas) or frac >= 1.0:
                 self.reached[wp.seq] = t_s
@@ -178,7 +178,7 @@ class Navigator:
             lo = self.route.end_loiter
             acc = self.l1.loiter(lo.xyz_m[:2], lo.radius_m, lo.direction, x, y, v_east, v_north, yaw_rad)
             return NavDemand(acc, lo.xyz_m[2], 0.0, self.eas_mps, False)
-        g = self._geometry()
+        g = self._geom or self._geometry()  # made on the leg's first step
         if g is not self._geom_used:  # a new leg since the proportion above (or none computed)
             frac = self._proportion(g, x, y)
         self._geom_used = None

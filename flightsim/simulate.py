@@ -309,8 +309,7 @@ def simulate(
                 f.severity = sev
                 f.ac.set_turbulence(sev)
             f.ac.set_wind(we, wn, wu)
-            f.ac.set_controls(ctl.aileron, ctl.elevator, ctl.rudder, ctl.throttle)
-            f.ac.step(STEPS_PER_CONTROL)
+            f.ac.fly(ctl, STEPS_PER_CONTROL)  # Controls is (aileron, elevator, rudder, throttle)
         active = still
         if progress is not None and (n - n_begin) % 200 == 0:
             progress(t)
