@@ -156,6 +156,7 @@ class JsbsimAircraft:
             self.fdm["atmosphere/delta-T"] = 1.8 * temperature_offset_k  # K -> °R
         pm = self.fdm.get_property_manager()
         self._nodes = [pm.get_node(p, False) for p in _STATE_PROPS]
+        self._reads = [node.get_double_value for node in self._nodes]  # bound once: state() calls them every step
         self._w = [pm.get_node(f"atmosphere/wind-{a}-fps", False) for a in ("north", "east", "down")]
         self._ctl = [pm.get_node(f"fcs/{c}-cmd-norm", False) for c in ("aileron", "elevator", "rudder")]
         self._thr = pm.get_node("fcs/throttle-cmd-norm", False)
@@ -279,9 +280,7 @@ class JsbsimAircraft:
 
     def state(self) -> AircraftState:
         # Positional: a named tuple made from keywords costs a dict of them per aircraft and step.
-        lat, lon, alt_ft, phi, theta, psi, p, q, r, vt, alpha, beta, vn, ve, vd, thr = [
-            node.get_double_value() for node in self._nodes
-        ]
+        lat, lon, alt_ft, phi, theta, psi, p, q, r, vt, alpha, beta, vn, ve, vd, thr = [read() for read in self._reads]
         return _new(
             AircraftState,
             (
