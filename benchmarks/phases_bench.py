@@ -12,9 +12,11 @@ checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio p
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
 5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3).
 
-A scenario named `grid:RxC` is generated (`grid_toml`): grid_24uav's world and launch rules with R rows
-1 km apart and C columns 800 m apart, the flight space stretched north so that the R x C targets on
-the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout; grid:8x12 has 96 UAVs).
+A scenario named `grid:RxC[@S]` is generated (`grid_toml`): grid_24uav's world and launch rules with R
+rows S m apart (default 1000) and C columns 800 m apart, the flight space stretched north so that the
+R x C targets on the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout). grid:8x12@8400 has
+96 UAVs whose rows lie as far apart as their rows of targets (with rows 1 km apart, the paths to the
+far targets are up to 1.8 times as long as the shortest: no common arrival time exists).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -44,35 +46,41 @@ from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 
 
-def grid_toml(rows: int, cols: int) -> str:
+def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
     """grid_24uav.toml's text with an R x C launch grid (grid_toml(6, 4) is grid_24uav's layout): rows
-    1 km apart around the middle of the flight space (alternate rows 150 m higher, listed first),
+    row_spacing_m apart around the middle of the flight space (alternate rows 150 m higher, listed first),
     columns 800 m apart from x = 0, targets on the east edge 700 m apart in row-major order; the flight
-    space's y extent at least 20 km, else the targets' span plus 1.95 km each side."""
+    space's y extent at least 20 km, else the targets' span plus 1.95 km each side, its x extent at least
+    20 km, else 4 x the launch grid's width."""
     text = (ROOT / "scenarios" / "grid_24uav.toml").read_text()
     head, tail = text[: text.index("[[uavs]]")], text[text.index("[cost]") :]
     n = rows * cols
     y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1))
     head = head.replace('name = "grid_24uav"', f'name = "grid_{n}uav"')
-    head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}")
+    # East far enough that the first column's paths are at most ~1.3 times the last column's (speeds 40-60 m/s)
+    x_max = max(20000.0, 4 * 800.0 * cols)
+    head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}").replace(
+        "x_max_m = 20000.0", f"x_max_m = {x_max:.1f}"
+    )
     y_mid, w = 0.5 * y_max, len(str(cols))
     uavs = []
     for r in [r for r in range(rows) if r % 2 == 1] + [r for r in range(rows) if r % 2 == 0]:
-        y, z = y_mid + 1000.0 * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
+        y, z = y_mid + row_spacing_m * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
         for c in range(cols):
             target_y = y_mid + 700.0 * (r * cols + c - 0.5 * (n - 1))
             uavs.append(
                 f'[[uavs]]\nname = "G{r + 1:02d}{c + 1:0{w}d}"\nprofile = "fixed_wing"\n'
-                f"start_m = [{800.0 * c:.1f}, {y:.1f}, {z:.1f}]\ntarget_m = [20000.0, {target_y:.1f}, 600.0]\n"
+                f"start_m = [{800.0 * c:.1f}, {y:.1f}, {z:.1f}]\ntarget_m = [{x_max:.1f}, {target_y:.1f}, 600.0]\n"
             )
     return head + "\n".join(uavs) + "\n" + tail
 
 
 def _scenario_path(name: str, tmp: str) -> Path:
-    if name.startswith("grid:"):
-        rows, cols = (int(v) for v in name[5:].split("x"))
+    if name.startswith("grid:"):  # grid:RxC or grid:RxC@ROW_SPACING_M
+        shape, _, spacing = name[5:].partition("@")
+        rows, cols = (int(v) for v in shape.split("x"))
         path = Path(tmp) / f"grid_{rows * cols}uav.toml"
-        path.write_text(grid_toml(rows, cols))
+        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0)))
         return path
     return ROOT / "scenarios" / f"{name}.toml"
 
