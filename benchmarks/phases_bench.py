@@ -5,12 +5,13 @@
     python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
 
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
-both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
+both alike): the in-process planning time (`plan_scenario`, wall / CPU s), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
 checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan SCENARIO` process
 (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
-5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3).
+5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3), and its ratio to the
+in-process planning time of the same plan (`/in-proc`: the other reading of that target).
 
 A scenario named `grid:RxC[@S]` is generated (`grid_toml`): grid_24uav's world and launch rules with R
 rows S m apart (default 1000) and C columns 800 m apart, the flight space stretched north so that the
@@ -98,14 +99,14 @@ def _timing_row(toml: Path, seed: int) -> dict:
 
     name = toml.stem
     scenario = load_scenario(toml)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = plan_scenario(scenario, seed=seed)
-    planning = time.perf_counter() - t0
+    planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     plan = json.loads(json_bytes(result.to_dict()))
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         problem, _files = mission_problem(plan, Path(tmp) / "plan.json", scenario, toml)
-        stage = time.perf_counter() - t0
+        stage, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
         t0 = time.perf_counter()
         done = subprocess.run(
             [sys.executable, "-m", "cmpio.cli", "plan", str(toml), "--out", f"{tmp}/run", "--seed", str(seed)],
@@ -121,11 +122,14 @@ def _timing_row(toml: Path, seed: int) -> dict:
         "scenario": name,
         "uavs": len(scenario.uavs),
         "planning_s": planning,
+        "planning_cpu_s": planning_cpu,
         "phases_s": stage,
+        "phases_cpu_s": stage_cpu,
         "process_planning_s": timing["planning_wall_s"],
         "process_phases_s": timing.get("phases_wall_s", float("nan")),
         "cmpio_plan_s": whole,
         "ratio": whole / timing["planning_wall_s"],
+        "ratio_in_process": whole / planning,
         "feasible": result.feasible and problem is None,
         "missions": written,
         "exit": done.returncode,
@@ -196,18 +200,21 @@ def main() -> None:
         for run in args.flight:
             flight_report(run)
         return
-    print(f"{'':<21} {'in-process, warm':>19}   {'cmpio plan process':>36}")
-    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8}   {'planning s':>10} {'phases s':>8} "
-          f"{'whole s':>8} {'ratio':>6} {'feasible':>8} {'missions':>8}")  # fmt: skip
+    # ratio: whole / the process's own planning (timing.json); /in-proc: whole / the in-process planning
+    print(f"{'':<21} {'in-process, warm (wall / cpu)':>29}   {'cmpio plan process':>36}")
+    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>14} {'phases s':>14}   {'planning s':>10} {'phases s':>8} "
+          f"{'whole s':>8} {'ratio':>6} {'/in-proc':>8} {'feasible':>8} {'missions':>8}")  # fmt: skip
     from planner.plan import plan_scenario
     from planner.scenario import load_scenario
 
     plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
     for name in args.scenarios:
         r = timing_row(name, args.seed)
-        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f}   "
+        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>7.2f}/{r['planning_cpu_s']:<6.2f} "
+              f"{r['phases_s']:>7.2f}/{r['phases_cpu_s']:<6.2f}   "
               f"{r['process_planning_s']:>10.2f} {r['process_phases_s']:>8.2f} {r['cmpio_plan_s']:>8.2f} "
-              f"{r['ratio']:>6.2f} {r['feasible']!s:>8} {r['missions']:>8}")  # fmt: skip
+              f"{r['ratio']:>6.2f} {r['ratio_in_process']:>8.2f} {r['feasible']!s:>8} {r['missions']:>8}",
+              flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":
