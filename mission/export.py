@@ -340,6 +340,8 @@ def _start_and_end(
     holds, hold_problems = place_holds(holds_req, ms.run_in_m, scenario.cooperation.early_separation_m,
                                        scenario.terrain, scenario.margins.separation_m,
                                        hold_stacking(scenario, routes))  # fmt: skip
+    if hold_problems and not allow_infeasible:  # refused on its holds: said before the end loiters are placed
+        _refuse(scenario_path, "mission.run_in_m", hold_problems[0][1])
     speeds = [float(r.route.tas_mps[-1]) for r in routes]  # the last legs' TAS, the end loiters' entry speed
     d = scenario.cooperation.late_separation_m
     keepout = Keepout(scenario.wind_zones, scenario.margins.wind_zone_m)
@@ -368,11 +370,16 @@ def _start_and_end(
     for key, problems in (("mission.run_in_m", hold_problems), ("mission.end_loiter", end_problems)):
         for names, why in problems:
             if not allow_infeasible:
-                raise MissionError(f"{scenario_path}: {key}: {why}; pass --allow-infeasible to write the "
-                                   "missions anyway (the schedules then warn)")  # fmt: skip
+                _refuse(scenario_path, key, why)
             for n in names:
                 warnings[n].append(why)
     return holds, ends, warnings
+
+
+def _refuse(scenario_path: Path, key: str, why: str) -> None:
+    raise MissionError(
+        f"{scenario_path}: {key}: {why}; pass --allow-infeasible to write the missions anyway (the schedules then warn)"
+    )
 
 
 # The entry into a hold swings this far outside the circle: a full-throttle climb-out (a vehicle without an
