@@ -1,15 +1,23 @@
 """What the start and end phases cost next to the planning, and how the flown phases kept apart.
 
     python benchmarks/phases_bench.py [--scenarios grid_24uav grid_8uav converging_5uav] [--seed 1]
+    python benchmarks/phases_bench.py --scenarios grid:8x12    # a generated 96-UAV launch grid
     python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
 
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
-both alike): the in-process planning time (`plan_scenario`), the in-process phase stage
+both alike): the in-process planning time (`plan_scenario`, wall / CPU s), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
 checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan SCENARIO` process
 (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
-5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3).
+5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3), and its ratio to the
+in-process planning time of the same plan (`/in-proc`: the other reading of that target).
+
+A scenario named `grid:RxC[@S]` is generated (`grid_toml`): grid_24uav's world and launch rules with R
+rows S m apart (default 1000) and C columns 800 m apart, the flight space stretched north so that the
+R x C targets on the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout). grid:8x12@8400 has
+96 UAVs whose rows lie as far apart as their rows of targets (with rows 1 km apart, the paths to the
+far targets are up to 1.8 times as long as the shortest: no common arrival time exists).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -39,22 +47,66 @@ from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 
 
+def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
+    """grid_24uav.toml's text with an R x C launch grid (grid_toml(6, 4) is grid_24uav's layout): rows
+    row_spacing_m apart around the middle of the flight space (alternate rows 150 m higher, listed first),
+    columns 800 m apart from x = 0, targets on the east edge 700 m apart in row-major order; the flight
+    space's y extent at least 20 km, else the targets' span plus 1.95 km each side, its x extent at least
+    20 km, else 4 x the launch grid's width."""
+    text = (ROOT / "scenarios" / "grid_24uav.toml").read_text()
+    head, tail = text[: text.index("[[uavs]]")], text[text.index("[cost]") :]
+    n = rows * cols
+    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1))
+    head = head.replace('name = "grid_24uav"', f'name = "grid_{n}uav"')
+    # East far enough that the first column's paths are at most ~1.3 times the last column's (speeds 40-60 m/s)
+    x_max = max(20000.0, 4 * 800.0 * cols)
+    head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}").replace(
+        "x_max_m = 20000.0", f"x_max_m = {x_max:.1f}"
+    )
+    y_mid, w = 0.5 * y_max, len(str(cols))
+    uavs = []
+    for r in [r for r in range(rows) if r % 2 == 1] + [r for r in range(rows) if r % 2 == 0]:
+        y, z = y_mid + row_spacing_m * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
+        for c in range(cols):
+            target_y = y_mid + 700.0 * (r * cols + c - 0.5 * (n - 1))
+            uavs.append(
+                f'[[uavs]]\nname = "G{r + 1:02d}{c + 1:0{w}d}"\nprofile = "fixed_wing"\n'
+                f"start_m = [{800.0 * c:.1f}, {y:.1f}, {z:.1f}]\ntarget_m = [{x_max:.1f}, {target_y:.1f}, 600.0]\n"
+            )
+    return head + "\n".join(uavs) + "\n" + tail
+
+
+def _scenario_path(name: str, tmp: str) -> Path:
+    if name.startswith("grid:"):  # grid:RxC or grid:RxC@ROW_SPACING_M
+        shape, _, spacing = name[5:].partition("@")
+        rows, cols = (int(v) for v in shape.split("x"))
+        path = Path(tmp) / f"grid_{rows * cols}uav.toml"
+        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0)))
+        return path
+    return ROOT / "scenarios" / f"{name}.toml"
+
+
 def timing_row(name: str, seed: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        return _timing_row(_scenario_path(name, tmp), seed)
+
+
+def _timing_row(toml: Path, seed: int) -> dict:
     from mission.export import mission_problem
     from planner.atomic import json_bytes
     from planner.plan import plan_scenario
     from planner.scenario import load_scenario
 
-    toml = ROOT / "scenarios" / f"{name}.toml"
+    name = toml.stem
     scenario = load_scenario(toml)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = plan_scenario(scenario, seed=seed)
-    planning = time.perf_counter() - t0
+    planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     plan = json.loads(json_bytes(result.to_dict()))
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         problem, _files = mission_problem(plan, Path(tmp) / "plan.json", scenario, toml)
-        stage = time.perf_counter() - t0
+        stage, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
         t0 = time.perf_counter()
         done = subprocess.run(
             [sys.executable, "-m", "cmpio.cli", "plan", str(toml), "--out", f"{tmp}/run", "--seed", str(seed)],
@@ -70,11 +122,14 @@ def timing_row(name: str, seed: int) -> dict:
         "scenario": name,
         "uavs": len(scenario.uavs),
         "planning_s": planning,
+        "planning_cpu_s": planning_cpu,
         "phases_s": stage,
+        "phases_cpu_s": stage_cpu,
         "process_planning_s": timing["planning_wall_s"],
         "process_phases_s": timing.get("phases_wall_s", float("nan")),
         "cmpio_plan_s": whole,
         "ratio": whole / timing["planning_wall_s"],
+        "ratio_in_process": whole / planning,
         "feasible": result.feasible and problem is None,
         "missions": written,
         "exit": done.returncode,
@@ -145,18 +200,21 @@ def main() -> None:
         for run in args.flight:
             flight_report(run)
         return
-    print(f"{'':<21} {'in-process, warm':>19}   {'cmpio plan process':>36}")
-    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>10} {'phases s':>8}   {'planning s':>10} {'phases s':>8} "
-          f"{'whole s':>8} {'ratio':>6} {'feasible':>8} {'missions':>8}")  # fmt: skip
+    # ratio: whole / the process's own planning (timing.json); /in-proc: whole / the in-process planning
+    print(f"{'':<21} {'in-process, warm (wall / cpu)':>29}   {'cmpio plan process':>36}")
+    print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>14} {'phases s':>14}   {'planning s':>10} {'phases s':>8} "
+          f"{'whole s':>8} {'ratio':>6} {'/in-proc':>8} {'feasible':>8} {'missions':>8}")  # fmt: skip
     from planner.plan import plan_scenario
     from planner.scenario import load_scenario
 
     plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
     for name in args.scenarios:
         r = timing_row(name, args.seed)
-        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>10.2f} {r['phases_s']:>8.2f}   "
+        print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>7.2f}/{r['planning_cpu_s']:<6.2f} "
+              f"{r['phases_s']:>7.2f}/{r['phases_cpu_s']:<6.2f}   "
               f"{r['process_planning_s']:>10.2f} {r['process_phases_s']:>8.2f} {r['cmpio_plan_s']:>8.2f} "
-              f"{r['ratio']:>6.2f} {r['feasible']!s:>8} {r['missions']:>8}")  # fmt: skip
+              f"{r['ratio']:>6.2f} {r['ratio_in_process']:>8.2f} {r['feasible']!s:>8} {r['missions']:>8}",
+              flush=True)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -99,6 +99,9 @@ class AircraftState(NamedTuple):
         return math.hypot(self.v_north_mps, self.v_east_mps)
 
 
+_new = tuple.__new__  # AircraftState(...) without its Python-level __new__ (one per aircraft and step)
+
+
 @dataclass(frozen=True)
 class TrimResult:
     ok: bool
@@ -153,9 +156,11 @@ class JsbsimAircraft:
             self.fdm["atmosphere/delta-T"] = 1.8 * temperature_offset_k  # K -> °R
         pm = self.fdm.get_property_manager()
         self._nodes = [pm.get_node(p, False) for p in _STATE_PROPS]
+        self._reads = [node.get_double_value for node in self._nodes]  # bound once: state() calls them every step
         self._w = [pm.get_node(f"atmosphere/wind-{a}-fps", False) for a in ("north", "east", "down")]
         self._ctl = [pm.get_node(f"fcs/{c}-cmd-norm", False) for c in ("aileron", "elevator", "rudder")]
         self._thr = pm.get_node("fcs/throttle-cmd-norm", False)
+        self._w_set: tuple[float, float, float] | None = None  # the wind last written by set_wind
         # A piston engine (manifold pressure exists) must be leaned at altitude; electric ones not.
         self._piston = "propulsion/engine/map-inhg" in self.fdm.query_property_catalog("map-inhg")
         self._t0_s = 0.0
@@ -236,6 +241,10 @@ class JsbsimAircraft:
 
     def set_wind(self, east_mps: float, north_mps: float, up_mps: float) -> None:
         """Air-mass velocity (where the air moves towards)."""
+        w = (east_mps, north_mps, up_mps)
+        if w == self._w_set:  # the same air as the last step (no zone or layer changes it): nothing to write
+            return
+        self._w_set = w
         self._w[0].set_double_value(north_mps / FT_M)
         self._w[1].set_double_value(east_mps / FT_M)
         self._w[2].set_double_value(-up_mps / FT_M)
@@ -247,6 +256,21 @@ class JsbsimAircraft:
         self._ctl[2].set_double_value(rudder)
         self._thr.set_double_value(throttle)
 
+    def fly(self, controls: tuple[float, float, float, float], n: int) -> None:
+        """`set_controls(*controls)` then `step(n)` in one call (the flight loop's, per aircraft and
+        control step): controls = (aileron, elevator, rudder, throttle)."""
+        aileron, elevator, rudder, throttle = controls
+        ctl = self._ctl
+        ctl[0].set_double_value(aileron)
+        ctl[1].set_double_value(elevator)
+        ctl[2].set_double_value(rudder)
+        self._thr.set_double_value(throttle)
+        run = self.fdm.run
+        for _ in range(n):
+            run()
+        if self._piston:
+            self._lean()
+
     def step(self, n: int) -> None:
         run = self.fdm.run
         for _ in range(n):
@@ -255,23 +279,27 @@ class JsbsimAircraft:
             self._lean()
 
     def state(self) -> AircraftState:
-        v = [node.get_double_value() for node in self._nodes]
-        return AircraftState(
-            t_s=self.fdm.get_sim_time() - self._t0_s,
-            lat_deg=v[0],
-            lon_deg=v[1],
-            alt_msl_m=v[2] * FT_M,
-            roll_rad=v[3],
-            pitch_rad=v[4],
-            yaw_rad=v[5],
-            p_radps=v[6],
-            q_radps=v[7],
-            r_radps=v[8],
-            tas_mps=v[9] * FT_M,
-            alpha_rad=v[10],
-            beta_rad=v[11],
-            v_north_mps=v[12] * FT_M,
-            v_east_mps=v[13] * FT_M,
-            v_down_mps=v[14] * FT_M,
-            throttle=v[15],
+        # Positional: a named tuple made from keywords costs a dict of them per aircraft and step.
+        lat, lon, alt_ft, phi, theta, psi, p, q, r, vt, alpha, beta, vn, ve, vd, thr = [read() for read in self._reads]
+        return _new(
+            AircraftState,
+            (
+                self.fdm.get_sim_time() - self._t0_s,
+                lat,
+                lon,
+                alt_ft * FT_M,
+                phi,
+                theta,
+                psi,
+                p,
+                q,
+                r,
+                vt * FT_M,
+                alpha,
+                beta,
+                vn * FT_M,
+                ve * FT_M,
+                vd * FT_M,
+                thr,
+            ),
         )

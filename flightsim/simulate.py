@@ -27,14 +27,14 @@ import numpy as np
 from flightsim.autopilot import Autopilot, gains_for, limits_from_profile
 from flightsim.jsbsim_model import PHYSICS_HZ, JsbsimAircraft
 from flightsim.keeper_setup import KeeperSetup
-from flightsim.l1 import L1Controller, bank_from_lat_acc_rad
+from flightsim.l1 import G_MPS2, L1Controller
 from flightsim.navigator import HoldStart, Navigator
 from flightsim.route import Route
 from flightsim.speed_demand import SpeedDemand
 from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
 from mission.atmosphere import eas2tas_at
-from planner.geodesy import geodetic_to_local, local_to_geodetic
+from planner.geodesy import geodetic_to_local, geodetic_to_local_en, local_to_geodetic
 from planner.scenario import Profile, Scenario
 from planner.terrain import terrain_height_m
 
@@ -180,13 +180,15 @@ class _Flight:
             p.max_mps,
         )
         self.base_m = scenario.origin.base_altitude_msl_m
+        self.target_xy = r.target.xyz_m[:2]
+        self.dtemp = dtemp
         self.keeper = setup.keeper.new() if setup.keeper is not None else None
 
     def control(self, t: float, x: float, y: float, z: float, s):
         """One control step: navigation, speed demand, inner loops; the recorded row."""
         nav, ap = self.nav, self.ap
         alt_m = z + self.base_m
-        k = eas2tas_at(alt_m, self.setup.temperature_offset_k)  # once: the speed demand needs the same
+        k = eas2tas_at(alt_m, self.dtemp)  # once: the speed demand needs the same
         d = nav.step(t, x, y, z, s.v_east_mps, s.v_north_mps, s.yaw_rad, k)
         if self.keeper is not None and nav.phase == "route" and nav.arrival.arrival_s is None:
             leg = self.setup.keeper.leg(nav.wp_seq)
@@ -195,11 +197,13 @@ class _Flight:
                 nav.eas_mps = cmd.eas_mps
                 d = d._replace(eas_mps=cmd.eas_mps)
         tas_dem = self.speed.update(d.eas_mps, alt_m, s.tas_mps, k)
-        bank = bank_from_lat_acc_rad(d.lat_acc_mps2, s.pitch_rad)
+        bank = math.cos(s.pitch_rad) * math.atan(d.lat_acc_mps2 / G_MPS2)  # l1.bank_from_lat_acc_rad
         ctl = ap.update(bank, d.h_dem_m, d.hdot_ff_mps, tas_dem, self.speed.rate_mps2, z, s)
-        tx, ty = self.setup.route.target.xyz_m[:2]
         if nav.phase == "route":
-            self.closest_target_m = min(self.closest_target_m, math.hypot(tx - x, ty - y))
+            tx, ty = self.target_xy
+            dist = math.hypot(tx - x, ty - y)
+            if dist < self.closest_target_m:  # min(closest, dist)
+                self.closest_target_m = dist
         errs = (self.l1.xtrack_m, ap.alt_err_m, ap.speed_err_mps) if d.on_route else (math.nan, math.nan, math.nan)
         return ctl, errs
 
@@ -235,9 +239,13 @@ def simulate(
         if not active and not waiting:
             break
         # Once every UAV has arrived or failed it stays so (and the last arrival with it): asked until then.
-        if end_s is None and not waiting and all(f.failure is not None or f.arrival_s is not None for f in flights):
-            last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
-            end_s = last + loiter_check_s
+        if end_s is None and not waiting:
+            for f in flights:  # all(...) written out: asked at every step until the end is known
+                if f.failure is None and f.arrival_s is None:
+                    break
+            else:
+                last = max((f.arrival_s for f in flights if f.arrival_s is not None), default=-math.inf)
+                end_s = last + loiter_check_s
         if end_s is not None and t >= end_s:
             break
         if not active:
@@ -256,7 +264,9 @@ def simulate(
         still = []
         for i, (f, s) in enumerate(zip(active, states, strict=True)):
             x, y, z = pos[i] if fresh_ground else fix.local(f, s)
-            ok = (
+            # One test of the sum first (finite values of a flying aircraft never add up to an overflow;
+            # a NaN or inf in any makes the sum so), the six one by one only when it fails.
+            ok = math.isfinite(x + y + z + s.roll_rad + s.pitch_rad + s.tas_mps) or (
                 math.isfinite(x)
                 and math.isfinite(y)
                 and math.isfinite(z)
@@ -299,8 +309,7 @@ def simulate(
                 f.severity = sev
                 f.ac.set_turbulence(sev)
             f.ac.set_wind(we, wn, wu)
-            f.ac.set_controls(ctl.aileron, ctl.elevator, ctl.rudder, ctl.throttle)
-            f.ac.step(STEPS_PER_CONTROL)
+            f.ac.fly(ctl, STEPS_PER_CONTROL)  # Controls is (aileron, elevator, rudder, throttle)
         active = still
         if progress is not None and (n - n_begin) % 200 == 0:
             progress(t)
@@ -445,26 +454,13 @@ class _LocalFix:
 
     def refresh(self, flights: list[_Flight], states: list) -> None:
         d = 1e-4
-        rows = []
-        for s in states:
-            rows += [
-                (s.lat_deg, s.lon_deg, self.base_m),
-                (s.lat_deg + d, s.lon_deg, self.base_m),
-                (s.lat_deg, s.lon_deg + d, self.base_m),
-            ]
-        xyz = geodetic_to_local(self.origin, np.array(rows))
-        for i, (f, s) in enumerate(zip(flights, states, strict=True)):
-            p0, pl, po = xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]
-            self.fix[id(f)] = (
-                s.lat_deg,
-                s.lon_deg,
-                float(p0[0]),
-                float(p0[1]),
-                float(pl[0] - p0[0]) / d,
-                float(po[0] - p0[0]) / d,
-                float(pl[1] - p0[1]) / d,
-                float(po[1] - p0[1]) / d,
-            )
+        en = geodetic_to_local_en  # geodetic_to_local's x, y of one point, in plain floats
+        for f, s in zip(flights, states, strict=True):
+            lat, lon = s.lat_deg, s.lon_deg
+            x0, y0 = en(self.origin, lat, lon)
+            xl, yl = en(self.origin, lat + d, lon)
+            xo, yo = en(self.origin, lat, lon + d)
+            self.fix[id(f)] = (lat, lon, x0, y0, (xl - x0) / d, (xo - x0) / d, (yl - y0) / d, (yo - y0) / d)
 
     def local(self, f: _Flight, s) -> tuple[float, float, float]:
         lat0, lon0, x0, y0, xl, xo, yl, yo = self.fix[id(f)]

@@ -54,12 +54,23 @@ class SpeedDemand:
         return min(max(tas, self.min_tas), self.max_tas)
 
     def update(self, eas_mps: float, alt_amsl_m: float, tas_state_mps: float, eas2tas: float | None = None) -> float:
-        target = self.target_tas_mps(eas_mps, alt_amsl_m, eas2tas)
+        if eas2tas is None:
+            target = self.target_tas_mps(eas_mps, alt_amsl_m)
+        else:  # target_tas_mps written out: called per aircraft and control step
+            self.eas2tas = eas2tas
+            tas = eas_mps * eas2tas
+            # min(max(tas, lo), hi) as min and max decide (the second argument only if strictly beyond)
+            if self.min_eas is not None and self.max_eas is not None:
+                lo, hi = self.min_eas * eas2tas, self.max_eas * eas2tas
+            else:
+                lo, hi = self.min_tas, self.max_tas
+            v = lo if lo > tas else tas
+            target = hi if hi < v else v
         if self.tas_dem_mps is None:  # first call: start on the demand (the aircraft is trimmed at it)
             self.tas_dem_mps = target
             self.rate_mps2 = 0.0
             return target
-        v = max(tas_state_mps, 3.0)
+        v = 3.0 if tas_state_mps < 3.0 else tas_state_mps  # max(tas, 3)
         up, down = 0.5 * self.ste_dot_max / v, 0.9 * self.ste_dot_min / v
         prev = self.tas_dem_mps
         if target - prev > up * self.dt:
