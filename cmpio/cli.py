@@ -8,7 +8,6 @@ Domain errors print one line `cmpio: error: ...`, never a traceback.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import json
 import math
@@ -22,9 +21,9 @@ import click
 
 from flightsim.errors import FlightError
 from mission.items import MissionError
-from planner.atomic import json_bytes, write_json_atomic, write_many_atomic
+from planner.atomic import json_bytes
+from planner.folder import LOCKED, PlanFolder
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS
-from planner.run_manifest import record_step, step_outputs
 from planner.scenario import ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
@@ -60,34 +59,13 @@ def _out_dir(path: Path) -> Path:
     return path
 
 
-_LOCKED: dict[Path, int] = {}  # folder -> its lock's descriptor, held until the process ends (`run` locks
-# --out, then reads it as a plan folder: a second flock from this process on the same file would fail)
-LOCK_NAME = ".cmpio.lock"
+# folder -> its lock's descriptor (planner/folder.py holds them; tests/cli/in_process.py lets them go)
+_LOCKED = LOCKED
 
 
 def _lock(folder: Path) -> None:
-    """One cmpio command per folder at a time: an exclusive lock on `folder/.cmpio.lock`, held until the
-    command ends (the kernel drops it when the process dies, kill -9 included). A second command fails
-    at once and names the holder."""
-    lock = folder / LOCK_NAME
-    try:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as err:
-        raise CliError(f"{lock}: cannot open the folder's lock ({err.strerror})") from None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        holder = os.pread(fd, 300, 0).decode("utf-8", "replace").strip() or "another cmpio command"
-        os.close(fd)
-        raise CliError(f"{folder}: in use by {holder}; wait for it to finish or choose another folder") from None
-    # Holding the lock, no other cmpio writes here: temporary files left by a killed command (kill -9
-    # between staging and renaming) are removed.
-    for stale in [*folder.glob(".*.tmp"), *folder.glob("figures/.*.tmp"), *folder.glob(".cmpio-write-test.*")]:
-        if stale.is_file() and not stale.is_symlink():
-            stale.unlink(missing_ok=True)
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, f"pid {os.getpid()} (cmpio {' '.join(sys.argv[1:])[:200]})\n".encode(), 0)
-    _LOCKED[folder.resolve()] = fd
+    """One cmpio command per folder at a time (planner/folder.py `PlanFolder.lock`)."""
+    PlanFolder(folder, CliError).lock()
 
 
 def _plan_dir(path: Path) -> Path:
@@ -126,7 +104,8 @@ PLAN_FILES = ("scenario.toml", "plan.json")
 def _record(out: Path, step: str, outputs, inputs) -> None:
     """Note in OUT/manifest.json what `step` wrote from what, and say which outputs of an older run
     that no longer belong were removed (planner/run_manifest.py)."""
-    removed = record_step(out, step, outputs, inputs, warn=lambda text: click.echo(f"  warning: {text}", err=True))
+    warn = lambda text: click.echo(f"  warning: {text}", err=True)  # noqa: E731
+    removed = PlanFolder(out).record(step, outputs, inputs, warn=warn)
     if removed:
         shown = ", ".join(removed[:6]) + (f" and {len(removed) - 6} more" if len(removed) > 6 else "")
         click.echo(f"  removed {len(removed)} outputs of an older run that no longer belong here: {shown}")
@@ -135,11 +114,11 @@ def _record(out: Path, step: str, outputs, inputs) -> None:
 def _mission_inputs(out: Path) -> list[str]:
     """What a flight is made from: the plan and the missions of its UAVs."""
     from flightsim.plan_inputs import INPUT_SUFFIXES
-    from planner.plan_file import read_plan_file
 
-    missions = step_outputs(out, "mission")
+    folder = PlanFolder(out, FlightError)
+    missions = folder.step_outputs("mission")
     if not missions:  # a folder from before manifests: the mission files of the plan's UAVs
-        names = [u["name"] for u in read_plan_file(out / "plan.json", FlightError)["uavs"]]
+        names = [u["name"] for u in folder.plan()["uavs"]]
         missions = [f"{n}{s}" for n in names for s in INPUT_SUFFIXES]
     return [*PLAN_FILES, *missions]
 
@@ -236,7 +215,7 @@ def do_plan(
         "compiled_kernels": kernels,
     }
     # One batch: all three staged before any is renamed (a full disk leaves the old ones), plan.json last.
-    write_many_atomic(
+    PlanFolder(out).write(
         [
             *((out / name, data) for name, data in inputs),
             (out / "timing.json", json_bytes(timing)),
@@ -281,7 +260,7 @@ def do_missions(
     staged = _STAGED.pop(Path(plan_dir).resolve(), None)
     if staged is not None and staged[0] == (alt_frame, firmware, start_time):  # built by this run's planning
         try:
-            files = write_many_atomic(staged[1])
+            files = PlanFolder(plan_dir).write(staged[1])
         except OSError as err:
             raise MissionError(
                 f"{err.filename or plan_dir}: cannot write ({err.strerror}); no mission file was written"
@@ -301,7 +280,7 @@ def do_missions(
 
         try:
             extra = onboard_files(plan_dir)
-            written = write_many_atomic(extra)
+            written = PlanFolder(plan_dir).write(extra)
         except OSError as err:
             raise FlightError(
                 f"{err.filename or plan_dir}: cannot write ({err.strerror}); the mission files were written, "
@@ -892,7 +871,8 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
     """PIO and CM-PIO best fitness per iteration, each UAV planned on its own (Figure 6)."""
     from planner.convergence import convergence_curves
 
-    path = write_json_atomic(out / "convergence.json", convergence_curves(load_scenario(scenario_path), seed))
+    curves = convergence_curves(load_scenario(scenario_path), seed)
+    path = PlanFolder(out).write_one("convergence.json", json_bytes(curves))
     _record(out, "convergence", [path], PLAN_FILES)
     return path
 

@@ -29,8 +29,8 @@ from matplotlib.patches import Circle, Patch
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from flightsim.errors import FlightError
-from flightsim.plan_folder import PlanFolder, pair_separations, read_plan_folder
-from planner.atomic import write_bytes_atomic
+from flightsim.plan_folder import FlownFolder, pair_separations, read_plan_folder
+from planner.folder import PlanFolder
 from planner.terrain import terrain_height_m
 
 DPI = 150
@@ -39,7 +39,7 @@ KM = 1000.0
 TERRAIN_CMAP = ListedColormap(matplotlib.colormaps["terrain"](np.linspace(0.25, 1.0, 256)), name="land")
 
 
-def _rgb(folder: PlanFolder, name: str) -> tuple[float, float, float]:
+def _rgb(folder: FlownFolder, name: str) -> tuple[float, float, float]:
     r, g, b = folder.color(name)
     return (r / 255, g / 255, b / 255)
 
@@ -61,10 +61,10 @@ def _save(fig: Figure, path: Path) -> Path:
     # A 3D axes keeps a wide empty margin inside its box; cropping to the drawn content removes it.
     tight = any(getattr(ax, "name", "") == "3d" for ax in fig.axes)
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight" if tight else None)
-    return write_bytes_atomic(path, buf.getvalue())
+    return PlanFolder(path.parent).write_one(path, buf.getvalue())
 
 
-def _terrain_grid(folder: PlanFolder, cell_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _terrain_grid(folder: FlownFolder, cell_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sp = folder.scenario.space
     xs = np.linspace(0.0, sp.x_max_m, int(np.ceil(sp.x_max_m / cell_m)) + 1)
     ys = np.linspace(0.0, sp.y_max_m, int(np.ceil(sp.y_max_m / cell_m)) + 1)
@@ -72,7 +72,7 @@ def _terrain_grid(folder: PlanFolder, cell_m: float) -> tuple[np.ndarray, np.nda
     return gx, gy, terrain_height_m(folder.scenario.terrain, gx, gy)
 
 
-def _title(folder: PlanFolder, what: str) -> str:
+def _title(folder: FlownFolder, what: str) -> str:
     """The figure's title, its scenario, algorithm and seed; an infeasible plan says so in every figure."""
     plan = folder.plan
     algo = plan.get("algorithm", "")
@@ -87,7 +87,7 @@ def _title(folder: PlanFolder, what: str) -> str:
 SHOWN_PAIRS = 6  # the separation figure colours and labels this many closest pairs
 
 
-def map_figure(folder: PlanFolder) -> Figure:
+def map_figure(folder: FlownFolder) -> Figure:
     """Top-down map: terrain, peaks, wind zones, planned and flown paths, starts and targets."""
     s = folder.scenario
     # The figure follows the flight space's shape (a 75 x 20 km space sat in a mostly empty square).
@@ -171,7 +171,7 @@ def _sphere(ax, w, color) -> None:
     )
 
 
-def view3d_figure(folder: PlanFolder) -> Figure:
+def view3d_figure(folder: FlownFolder) -> Figure:
     """3D view; paths are drawn after the surface with computed z-order off, so they stay visible."""
     s = folder.scenario
     fig = Figure(figsize=(10.0, 7.5), layout="constrained")
@@ -231,7 +231,7 @@ def view3d_figure(folder: PlanFolder) -> Figure:
     return fig
 
 
-def _iterations_axes(folder: PlanFolder, ax) -> None:
+def _iterations_axes(folder: FlownFolder, ax) -> None:
     """Mark the switch from the map-and-compass to the landmark operator."""
     n1 = folder.scenario.algorithm.map_compass_iterations
     ax.axvline(n1, color="0.5", ls=":", lw=1)
@@ -258,7 +258,7 @@ def _log_if_wide(ax, curves: list[np.ndarray], label: str) -> None:
     ax.set_ylabel(f"{label} (log scale)" if wide else label)
 
 
-def convergence_figure(folder: PlanFolder) -> Figure | None:
+def convergence_figure(folder: FlownFolder) -> Figure | None:
     """Figure 6: best fitness per iteration, PIO against CM-PIO, one panel per UAV."""
     uavs = (folder.convergence or {}).get("uavs")
     if not isinstance(uavs, dict) or not uavs:
@@ -289,7 +289,7 @@ def convergence_figure(folder: PlanFolder) -> Figure | None:
     return fig
 
 
-def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str, log_ok: bool) -> Figure | None:
+def _per_uav_curve_figure(folder: FlownFolder, key: str, ylabel: str, title: str, log_ok: bool) -> Figure | None:
     curves = {u.get("name"): u.get(key) for u in folder.plan.get("uavs", []) if isinstance(u, dict)}
     curves = {n: np.asarray(v, dtype=float) for n, v in curves.items() if isinstance(v, list) and v}
     if not curves:
@@ -309,7 +309,7 @@ def _per_uav_curve_figure(folder: PlanFolder, key: str, ylabel: str, title: str,
     return fig
 
 
-def separation_figure(folder: PlanFolder) -> Figure | None:
+def separation_figure(folder: FlownFolder) -> Figure | None:
     """Distance of every pair over time against D (early phase) and d (late phase)."""
     seps = pair_separations(folder)
     if not seps:
@@ -394,7 +394,7 @@ def _legend(fig: Figure, ax, n_uav: int, **inside) -> None:
         fig.legend(handles, labels, loc="outside right upper", fontsize=7, ncols=1 + (len(labels) - 1) // 20)
 
 
-def flight_profile_figure(folder: PlanFolder) -> Figure | None:
+def flight_profile_figure(folder: FlownFolder) -> Figure | None:
     """Height above the terrain (against the minimum clearance) and airspeed over time."""
     if not folder.trajectories:
         return None
@@ -418,10 +418,10 @@ def flight_profile_figure(folder: PlanFolder) -> Figure | None:
     return fig
 
 
-def write_figures(plan_dir: Path | PlanFolder) -> list[Path]:
+def write_figures(plan_dir: Path | FlownFolder) -> list[Path]:
     """Write every figure the folder's files allow into `plan_dir/figures/`; return their paths.
-    `plan_dir`: the folder, or the PlanFolder already read from it."""
-    folder = plan_dir if isinstance(plan_dir, PlanFolder) else read_plan_folder(Path(plan_dir))
+    `plan_dir`: the folder, or the FlownFolder already read from it."""
+    folder = plan_dir if isinstance(plan_dir, FlownFolder) else read_plan_folder(Path(plan_dir))
     out_dir = folder.out_dir / "figures"
     if out_dir.is_symlink():  # a link planted there would take the figures outside the folder
         raise FlightError(f"{out_dir}: is a symbolic link; remove it (the figures go into a real folder)")

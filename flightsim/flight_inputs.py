@@ -13,39 +13,39 @@ import numpy as np
 from flightsim.errors import FlightError
 from mission.items import FRAME_GLOBAL_TERRAIN_ALT, NAV_COMMANDS, Mission, MissionError
 from mission.reader import read_mission
+from planner.folder import PlanFolder, as_folder
 from planner.geodesy import geodetic_to_local
-from planner.plan_file import read_plan_file
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.scenario import Scenario
 
-MISSION_SUFFIXES = (".waypoints", ".plan")  # the first one present is flown
 SPACE_MARGIN_M = 20_000.0  # holds and launch sites may lie outside the planner's space, not farther than this
 
 
-def load_flight_scenario(plan_dir: Path) -> Scenario:
+def load_flight_scenario(plan_dir: Path | PlanFolder) -> Scenario:
     """The folder's `scenario.toml`; FlightError if the folder or the scenario is not usable, or if the
     folder's plan.json (when it has one: missions can also fly on their own) is not one cmpio wrote,
     with the same answer `cmpio mission` and `cmpio replay` give (planner/plan_file.py)."""
-    if not plan_dir.is_dir():
-        raise FlightError(f"{plan_dir}: no such plan folder")
-    try:
-        scenario = load_scenario(plan_dir / "scenario.toml")
-    except ScenarioError as err:
-        raise FlightError(str(err)) from None
-    if (plan_dir / "plan.json").exists() or (plan_dir / "plan.json").is_symlink():
-        read_plan_file(plan_dir / "plan.json", FlightError)
+    folder = as_folder(plan_dir, FlightError)
+    if not folder.path.is_dir():
+        raise FlightError(f"{folder.path}: no such plan folder")
+    scenario = folder.scenario(FlightError)
+    if folder.present("plan.json"):
+        folder.plan(FlightError)
     return scenario
 
 
-def read_uav_mission(plan_dir: Path, name: str, scenario: Scenario | None = None) -> Mission:
+def read_uav_mission(plan_dir: Path | PlanFolder, name: str, scenario: Scenario | None = None) -> Mission:
     """`<name>.waypoints`, else `<name>.plan`; FlightError naming the file if it is missing or malformed,
     or (given the scenario) if a navigation item lies more than SPACE_MARGIN_M outside the flight space:
     a mission for another place (a target 3,760 km away ran on for minutes, growing past 1.4 GB; one at
     the antipode was "reached" in the local plane) is refused before anything flies."""
-    path = next((plan_dir / f"{name}{ext}" for ext in MISSION_SUFFIXES if (plan_dir / f"{name}{ext}").is_file()), None)
-    if path is None:
+    folder = as_folder(plan_dir, FlightError)
+    plan_dir = folder.path
+    found = folder.mission_name(name)
+    if found is None:
         raise FlightError(f"{plan_dir}: no mission file for {name} ({name}.waypoints or {name}.plan)")
+    path = folder.file(found)
     try:
-        mission = read_mission(path)
+        mission = read_mission(path, folder)
     except MissionError as err:
         raise FlightError(str(err)) from None
     terrain_items = [it.seq for it in mission.items if it.frame == FRAME_GLOBAL_TERRAIN_ALT]

@@ -86,6 +86,7 @@ from flightsim.wind import WindField
 from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
 from mission.reader import plan_digest, plan_digest_or_none, read_schedule
+from planner.folder import PlanFolder, as_folder
 from planner.scenario import FlightChecks, Scenario
 from planner.wind import WindForecast
 
@@ -193,9 +194,9 @@ class _Plan:
         return {n: float(sc["arrival_time_s"]) for n, sc in self.schedules.items()}
 
 
-def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
-    plan_dir = Path(plan_dir)
-    scenario = load_flight_scenario(plan_dir)
+def _load_plan(plan_dir: Path | PlanFolder, aircraft: str | None, keep_schedule: bool = False) -> _Plan:
+    folder = as_folder(plan_dir, FlightError)
+    scenario = load_flight_scenario(folder)
     dtemp = scenario.atmosphere.temperature_offset_k
     setups, homes, n_items, arrivals, leg_times, schedules = [], {}, {}, [], [], {}
     digest = ""  # plan.json's plan_digest, read once at the first schedule
@@ -203,19 +204,19 @@ def _load_plan(plan_dir: Path, aircraft: str | None, keep_schedule: bool = False
         name = uav.name
         ac = aircraft or uav.profile.aircraft
         check_aircraft(ac)
-        mission: Mission = read_uav_mission(plan_dir, name, scenario)
-        sched_path = plan_dir / f"{name}.schedule.json"
+        mission: Mission = read_uav_mission(folder, name, scenario)
+        sched_path = folder.file(f"{name}.schedule.json")
         target_radius = None  # without a schedule: the target's own acceptance radius
-        if sched_path.is_file():
+        if folder.has(sched_path.name):
             try:
-                digest = digest or plan_digest(plan_dir)
-                sched = read_schedule(sched_path, digest)
+                digest = digest or plan_digest(folder)
+                sched = read_schedule(sched_path, digest, folder)
             except MissionError as err:
                 raise FlightError(str(err)) from None
             schedules[name] = sched
             arrivals.append(float(sched["arrival_time_s"]))
             target_radius = sched.get("target_acceptance_radius_m")
-        params = vehicle_params(uav.profile, plan_dir / f"{name}.parm")
+        params = vehicle_params(uav.profile, folder.file(f"{name}.parm"), folder)
         cruise = params.airspeed_cruise_eas_mps or uav.profile.cruise_mps
         route, why = None, ""
         try:
@@ -634,8 +635,7 @@ def _fly_and_write(
         written.append(write_monte_carlo_figure(plan_dir / MC_FIGURE, summaries, plan.scenario.flight, title))
         journal.remove()  # every run is in monte_carlo.csv now
     else:  # a single flight: no Monte Carlo files of an earlier call left to contradict flight.json
-        for stale in (plan_dir / CSV_NAME, plan_dir / PARQUET_NAME, plan_dir / TRACKS_NAME, plan_dir / MC_FIGURE):
-            stale.unlink(missing_ok=True)
+        PlanFolder(plan_dir).remove(CSV_NAME, PARQUET_NAME, TRACKS_NAME, MC_FIGURE)
     return FlightReport(
         plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times, plan.scenario.flight, keep_schedule
     )

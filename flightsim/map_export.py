@@ -24,8 +24,8 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
-from flightsim.plan_folder import PlanFolder
-from planner.atomic import write_many_atomic
+from flightsim.plan_folder import FlownFolder
+from planner.folder import PlanFolder
 from planner.geodesy import local_to_geodetic
 
 GEOJSON_NAME = "map.geojson"
@@ -35,13 +35,13 @@ _CIRCLE_POINTS = 72
 _TRACK_STEP_S = 1.0
 
 
-def _geo(folder: PlanFolder, xyz_m: np.ndarray) -> np.ndarray:
+def _geo(folder: FlownFolder, xyz_m: np.ndarray) -> np.ndarray:
     """(n, 3) local -> (n, 3) [lon, lat, alt_amsl]."""
     lla = local_to_geodetic(folder.scenario.origin, np.asarray(xyz_m, dtype=float).reshape(-1, 3))
     return lla[:, [1, 0, 2]]
 
 
-def _outline_m(folder: PlanFolder) -> np.ndarray:
+def _outline_m(folder: FlownFolder) -> np.ndarray:
     """The flight space's rectangle, counter-clockwise from the origin, closed, at z = 0."""
     sp = folder.scenario.space
     nx = max(2, int(np.ceil(sp.x_max_m / _OUTLINE_STEP_M)) + 1)
@@ -72,7 +72,7 @@ def _thinned_track(t_s: np.ndarray, xyz_m: np.ndarray) -> np.ndarray:
     return xyz_m[keep]
 
 
-def features(folder: PlanFolder) -> list[dict]:
+def features(folder: FlownFolder) -> list[dict]:
     """The map's features, each {kind, name, geometry: (type, local coordinates), properties}."""
     s = folder.scenario
     out = [
@@ -113,7 +113,7 @@ def features(folder: PlanFolder) -> list[dict]:
     return out
 
 
-def geojson_bytes(folder: PlanFolder) -> bytes:
+def geojson_bytes(folder: FlownFolder) -> bytes:
     n_m = folder.scenario.origin.geoid_undulation_m
     feats = []
     for f in features(folder):
@@ -142,7 +142,7 @@ def _kml_colour(rgb: tuple[int, int, int], alpha: int = 255) -> str:
     return f"{alpha:02x}{b:02x}{g:02x}{r:02x}"  # KML: aabbggrr
 
 
-def kml_bytes(folder: PlanFolder) -> bytes:
+def kml_bytes(folder: FlownFolder) -> bytes:
     styles, marks = [], []
     names = folder.names
     for i, name in enumerate(names):
@@ -201,8 +201,8 @@ def kml_bytes(folder: PlanFolder) -> bytes:
     ).encode()
 
 
-def write_map_exports(folder: PlanFolder) -> list[Path]:
+def write_map_exports(folder: FlownFolder) -> list[Path]:
     """Write map.geojson and map.kml into the folder (both or neither: one atomic batch)."""
-    return write_many_atomic(
+    return PlanFolder(folder.out_dir).write(
         [(folder.out_dir / GEOJSON_NAME, geojson_bytes(folder)), (folder.out_dir / KML_NAME, kml_bytes(folder))]
     )

@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flightsim.monte_carlo import RunSummary
-from planner.atomic import write_bytes_atomic
+from planner.folder import PlanFolder
 from planner.scenario import FlightChecks
 
 DPI = 130
@@ -127,4 +127,4 @@ def write_monte_carlo_figure(path: Path, runs: list[RunSummary], flight: FlightC
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     path.parent.mkdir(parents=True, exist_ok=True)
-    return write_bytes_atomic(path, buf.getvalue())
+    return PlanFolder(path.parent).write_one(path, buf.getvalue())

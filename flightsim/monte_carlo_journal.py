@@ -18,22 +18,21 @@ commands (the code is not part of the key).
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from flightsim.monte_carlo import RunSummary
 from flightsim.monte_carlo_tracks import RunTracks, tracks_from_json, tracks_json
 from flightsim.plan_inputs import PlanInputs
-from planner.atomic import write_bytes_atomic
-from planner.safe_read import loads_json, read_regular_bytes
+from planner.folder import PlanFolder, as_folder
+from planner.safe_read import loads_json
 
 JOURNAL_NAME = "monte_carlo.partial.jsonl"
 FORMAT = "cmpio-monte-carlo-journal"
 VERSION = 2  # 2: each run's line carries its tracks (flightsim/monte_carlo_tracks.py)
 
 
-def inputs_digest(plan_dir: Path) -> str:
+def inputs_digest(plan_dir: Path | PlanFolder) -> str:
     """SHA-256 over the names and bytes of every file a flight of `plan_dir` reads."""
     return PlanInputs.read(plan_dir).digest
 
@@ -52,32 +51,34 @@ class Journal:
     """The finished runs of one Monte Carlo (`done`, their `tracks`), and the append of new ones."""
 
     def __init__(
-        self, path: Path, key: JournalKey, done: dict[int, RunSummary], tracks: dict[int, RunTracks], dropped: int
+        self,
+        folder: PlanFolder,
+        key: JournalKey,
+        done: dict[int, RunSummary],
+        tracks: dict[int, RunTracks],
+        dropped: int,
     ) -> None:
-        self.path, self.key, self.done, self.tracks, self.dropped = path, key, done, tracks, dropped
+        self.folder, self.key, self.done, self.tracks, self.dropped = folder, key, done, tracks, dropped
+        self.path = folder.file(JOURNAL_NAME)
 
     @classmethod
-    def open(cls, plan_dir: Path, key: JournalKey) -> Journal:
+    def open(cls, plan_dir: Path | PlanFolder, key: JournalKey) -> Journal:
         """Read the folder's journal if it has this key (else start a new one) and leave it holding exactly
         the runs it has (its header first), ready for `add`."""
-        path = plan_dir / JOURNAL_NAME
-        done, tracks, dropped = _read(path, key)
+        folder = as_folder(plan_dir)
+        done, tracks, dropped = _read(folder, key)
         lines = [_header(key)] + [_line(done[k], tracks[k]) for k in sorted(done)]
-        write_bytes_atomic(path, ("\n".join(lines) + "\n").encode("utf-8"))
-        return cls(path, key, done, tracks, dropped)
+        folder.write_one(JOURNAL_NAME, ("\n".join(lines) + "\n").encode("utf-8"))
+        return cls(folder, key, done, tracks, dropped)
 
     def add(self, summary: RunSummary, tracks: RunTracks) -> None:
-        line = (_line(summary, tracks) + "\n").encode("utf-8")
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
-        try:
-            os.write(fd, line)  # one write per run: a kill leaves at most one line cut short
-        finally:
-            os.close(fd)
+        # one write per run: a kill leaves at most one line cut short
+        self.folder.append(JOURNAL_NAME, (_line(summary, tracks) + "\n").encode("utf-8"))
         self.done[summary.run] = summary
         self.tracks[summary.run] = tracks
 
     def remove(self) -> None:
-        self.path.unlink(missing_ok=True)
+        self.folder.remove(JOURNAL_NAME)
 
 
 def _line(summary: RunSummary, tracks: RunTracks) -> str:
@@ -92,13 +93,14 @@ class _Unusable(Exception):
     """A journal that is not one cmpio wrote (or cut short inside a line)."""
 
 
-def _read(path: Path, key: JournalKey) -> tuple[dict[int, RunSummary], dict[int, RunTracks], int]:
+def _read(folder: PlanFolder, key: JournalKey) -> tuple[dict[int, RunSummary], dict[int, RunTracks], int]:
     """(runs of a journal with `key`, their tracks, lines dropped); nothing for a missing journal or
     another key."""
-    if not path.exists() and not path.is_symlink():
+    path = folder.file(JOURNAL_NAME)
+    if not folder.present(JOURNAL_NAME):
         return {}, {}, 0
     try:
-        raw = read_regular_bytes(path, "Monte Carlo journal", "journal", _Unusable)
+        raw = folder.read(JOURNAL_NAME, "Monte Carlo journal", "journal", _Unusable)
     except _Unusable:  # not a regular file, too big: replaced by a new journal
         return {}, {}, 0
     lines = raw.split(b"\n")

@@ -3,7 +3,7 @@
 The trajectory CSV has exactly the columns of `TRAJECTORY_COLUMNS` (the Rerun replay reads them), at
 10 Hz: time, local position, geodetic position, attitude (deg), airspeed, ground speed, the wind the
 aircraft flew in, the mission item being flown to (MISSION_CURRENT), and the height above the terrain.
-All files of one flight are written together atomically (planner.atomic.write_many_atomic).
+All files of one flight are written together atomically, through the folder's one writer (planner/folder.py).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from flightsim.checks import FlightResult
 from flightsim.simulate import Trace
 from flightsim.tlog import tlog_bytes
-from planner.atomic import write_many_atomic
+from planner.folder import PlanFolder, as_folder
 
 TRAJECTORY_COLUMNS = (
     "t_s",
@@ -147,7 +147,7 @@ def with_flight_json(plan_dir: Path, flight: dict, files: list[tuple[Path, bytes
 
 
 def write_outputs(
-    plan_dir: Path,
+    plan_dir: Path | PlanFolder,
     traces: list[Trace],
     flight: dict,
     home_alt_amsl_m: dict[str, float],
@@ -155,6 +155,8 @@ def write_outputs(
     extra: list[tuple[Path, bytes]] | None = None,
 ) -> list[Path]:
     """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch."""
+    folder = as_folder(plan_dir)
+    plan_dir = folder.path
     files: list[tuple[Path, bytes]] = [*(extra or [])]
     boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
     for tr in traces:
@@ -162,4 +164,4 @@ def write_outputs(
         files.append(
             (plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name], boot_at_s=boot))
         )
-    return write_many_atomic(with_flight_json(plan_dir, flight, files))
+    return folder.write(with_flight_json(plan_dir, flight, files))

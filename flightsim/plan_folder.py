@@ -1,5 +1,7 @@
-"""A plan folder as the replay and the figures read it: scenario, plan, schedules, trajectories and
-flight report, with the pairwise separations and the flight events derived from them.
+"""A plan folder as the replay and the figures read it (`FlownFolder`): scenario, plan, schedules,
+trajectories and flight report, with the pairwise separations and the flight events derived from them.
+Its files are read through the folder's one reader (planner/folder.py `PlanFolder`); this module owns
+the formats of the flight's outputs as a reader sees them (trajectory CSV, flight.json, convergence.json).
 
 No Rerun and no matplotlib here, so that the figures do not load the viewer's SDK and the replay does
 not load matplotlib.
@@ -19,9 +21,9 @@ from flightsim.errors import FlightError
 from flightsim.outputs import TRAJECTORY_COLUMNS
 from mission.items import MissionError
 from mission.reader import plan_digest
-from planner.plan_file import read_plan_file
-from planner.safe_read import decode_utf8, is_finite_number, loads_json, read_regular_bytes
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.folder import PlanFolder
+from planner.safe_read import is_finite_number
+from planner.scenario import Scenario
 
 UAV_COLORS = (
     (230, 75, 60),
@@ -74,7 +76,7 @@ class Trajectory:
 
 
 @dataclass(frozen=True)
-class PlanFolder:
+class FlownFolder:
     """Everything in a plan folder, read and checked. Optional files are None or absent from the dicts."""
 
     path: Path
@@ -121,24 +123,25 @@ class PlanFolder:
         return np.where(np.asarray(t_s) < self.phase_switch_s, c.early_separation_m, c.late_separation_m)
 
 
-def _read_json(path: Path, required: bool) -> dict[str, Any] | None:
-    if not required and not path.exists() and not path.is_symlink():
+def _read_json(folder: PlanFolder, name: str, required: bool) -> dict[str, Any] | None:
+    path = folder.file(name)
+    if not required and not folder.present(name):
         return None
     if required and not path.exists():
         raise FlightError(f"{path}: no such file (is {path.parent} a plan folder?)")
-    data = read_regular_bytes(path, "JSON", "json", FlightError)
-    obj = loads_json(decode_utf8(data, path, FlightError), path, FlightError)
+    obj = folder.json(name, "JSON", FlightError)
     if not isinstance(obj, dict):
         raise FlightError(f"{path}: must hold a JSON object, got {type(obj).__name__}")
     return obj
 
 
-def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
+def _stale(folder: PlanFolder, flight: dict[str, Any] | None) -> str | None:
+    plan_dir = folder.path
     flown_from = None if flight is None else flight.get("plan_sha256")
     if flown_from is None:  # no flight, or one written before flights recorded their plan
         return None
     try:
-        digest = plan_digest(plan_dir)
+        digest = plan_digest(folder)
     except MissionError as err:
         raise FlightError(str(err)) from None
     if flown_from == digest:
@@ -149,7 +152,7 @@ def _stale(plan_dir: Path, flight: dict[str, Any] | None) -> str | None:
     )
 
 
-def output_matches(plan_dir: Path, flight: dict[str, Any], name: str, kind: str) -> bool:
+def output_matches(plan_dir: Path | PlanFolder, flight: dict[str, Any], name: str, kind: str) -> bool:
     """Whether `name` in the folder is the file flight.json was written with (its `outputs` SHA-256);
     True for a flight.json written before flights listed their outputs."""
     outputs = flight.get("outputs")
@@ -157,14 +160,16 @@ def output_matches(plan_dir: Path, flight: dict[str, Any], name: str, kind: str)
         return True
     if name not in outputs:
         return False
-    data = read_regular_bytes(plan_dir / name, name, kind, FlightError)
+    folder = plan_dir if isinstance(plan_dir, PlanFolder) else PlanFolder(plan_dir, FlightError)
+    data = folder.read(name, name, kind, FlightError)
     return hashlib.sha256(data).hexdigest() == outputs[name]
 
 
-def _mixed(plan_dir: Path, flight: dict[str, Any], names: list[str]) -> str | None:
+def _mixed(folder: PlanFolder, flight: dict[str, Any], names: list[str]) -> str | None:
     """Why the flight outputs present do not belong to flight.json (a command killed among its renames,
     files copied in from another flight), or None."""
-    odd = [n for n in names if (plan_dir / n).exists() and not output_matches(plan_dir, flight, n, "trajectory")]
+    plan_dir = folder.path
+    odd = [n for n in names if (plan_dir / n).exists() and not output_matches(folder, flight, n, "trajectory")]
     if not odd:
         return None
     return (
@@ -173,12 +178,12 @@ def _mixed(plan_dir: Path, flight: dict[str, Any], names: list[str]) -> str | No
     )
 
 
-def _flight_staleness(plan_dir: Path, flight: dict[str, Any] | None, names: list[str]) -> str | None:
+def _flight_staleness(folder: PlanFolder, flight: dict[str, Any] | None, names: list[str]) -> str | None:
     """Why flight.json and the trajectories of the UAVs `names` do not belong to the folder's plan.json
-    or to each other (PlanFolder.stale_flight), or None."""
-    stale = _stale(plan_dir, flight)
+    or to each other (FlownFolder.stale_flight), or None."""
+    stale = _stale(folder, flight)
     if stale is None and flight is not None:
-        stale = _mixed(plan_dir, flight, [f"{n}.trajectory.csv" for n in names])
+        stale = _mixed(folder, flight, [f"{n}.trajectory.csv" for n in names])
     return stale
 
 
@@ -187,9 +192,12 @@ def _read_waypoints(plan: dict[str, Any]) -> dict[str, np.ndarray]:
     return {u["name"]: np.asarray(u["waypoints_m"], dtype=float) for u in plan["uavs"]}
 
 
-def read_trajectory(path: Path, name: str) -> Trajectory:
-    """Read `<name>.trajectory.csv`; raise FlightError naming the file on any problem."""
-    text = decode_utf8(read_regular_bytes(path, "trajectory", "trajectory", FlightError), path, FlightError)
+def read_trajectory(path: Path, name: str, folder: PlanFolder | None = None) -> Trajectory:
+    """Read `<name>.trajectory.csv` (through `folder`, the PlanFolder it is in, or its own folder's);
+    raise FlightError naming the file on any problem."""
+    path = Path(path)
+    folder = folder if folder is not None and folder.path == path.parent else PlanFolder(path.parent, FlightError)
+    text = folder.text(path.name, "trajectory", "trajectory", FlightError)
     header, _, body = text.partition("\n")
     if tuple(header.strip().split(",")) != TRAJECTORY_COLUMNS:
         raise FlightError(f"{path}: header must be exactly {','.join(TRAJECTORY_COLUMNS)}")
@@ -258,7 +266,7 @@ def _check_convergence(conv: dict[str, Any], path: Path) -> None:
 FLIGHT_FILES = ("flight.json", "execution.json")  # a flight's report: a simulated flight's, or an execution's
 
 
-def read_plan_folder(plan_dir: Path, flight_dir: Path | None = None) -> PlanFolder:
+def read_plan_folder(plan_dir: Path, flight_dir: Path | None = None) -> FlownFolder:
     """Read and check a plan folder; FlightError (one line) if it is not one or a file is unreadable.
     `flight_dir`: the folder of the flight to show (default: the plan folder's own JSBSim flight), a
     SITL flight's `DIR/ardupilot/` or an execution's `DIR/executions/<time>/`."""
@@ -273,28 +281,27 @@ def read_plan_folder(plan_dir: Path, flight_dir: Path | None = None) -> PlanFold
         raise FlightError(f"{plan_dir}: no such folder")
     if not (plan_dir / "plan.json").exists():
         raise FlightError(f"{plan_dir / 'plan.json'}: no such file (is {plan_dir} a plan folder?)")
-    plan = read_plan_file(plan_dir / "plan.json", FlightError)
-    try:
-        scenario = load_scenario(plan_dir / "scenario.toml")
-    except ScenarioError as err:
-        raise FlightError(str(err)) from None
+    folder = PlanFolder(plan_dir, FlightError)
+    flown_folder = folder if flown == plan_dir else PlanFolder(flown, FlightError)
+    plan = folder.plan()
+    scenario = folder.scenario(FlightError)
     waypoints = _read_waypoints(plan)
-    report = next((flown / f for f in FLIGHT_FILES if (flown / f).is_file()), flown / "flight.json")
-    flight = _read_json(report, required=False)
+    report = next((f for f in FLIGHT_FILES if flown_folder.has(f)), "flight.json")
+    flight = _read_json(flown_folder, report, required=False)
     if flight is not None:
-        _check_flight(flight, report)
-    convergence = _read_json(plan_dir / "convergence.json", required=False)
+        _check_flight(flight, flown / report)
+    convergence = _read_json(folder, "convergence.json", required=False)
     if convergence is not None:
         _check_convergence(convergence, plan_dir / "convergence.json")
-    stale = _flight_staleness(plan_dir, flight, list(waypoints)) if flown == plan_dir else _stale(plan_dir, flight)
+    stale = _flight_staleness(folder, flight, list(waypoints)) if flown == plan_dir else _stale(folder, flight)
     if stale is not None:
         flight = None
     trajectories = {}
     for name in waypoints if stale is None else ():
         path = flown / f"{name}.trajectory.csv"
         if path.exists():
-            trajectories[name] = read_trajectory(path, name)
-    return PlanFolder(
+            trajectories[name] = read_trajectory(path, name, flown_folder)
+    return FlownFolder(
         path=plan_dir,
         scenario=scenario,
         plan=plan,
@@ -324,7 +331,7 @@ class PairSeparation:
         return f"{self.a}-{self.b}"
 
 
-def pair_separations(folder: PlanFolder) -> list[PairSeparation]:
+def pair_separations(folder: FlownFolder) -> list[PairSeparation]:
     """Every pair of flown trajectories; b is interpolated linearly onto a's sample times."""
     out = []
     names = [n for n in folder.names if n in folder.trajectories]
@@ -352,7 +359,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
-def flight_events(folder: PlanFolder, separations: list[PairSeparation]) -> list[Event]:
+def flight_events(folder: FlownFolder, separations: list[PairSeparation]) -> list[Event]:
     """Waypoints reached (wp_seq changes), separation below D or d, arrivals and failed checks, by time."""
     events = []
     for name, tr in folder.trajectories.items():

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from flightsim.errors import FlightError
 from planner.dem import dem_key
-from planner.safe_read import read_regular_bytes
+from planner.folder import PlanFolder, as_folder, kind_of
 
 # The files a flight reads (flightsim/jsbsim_engine.py `_load_plan`): their bytes are the plan being flown;
 # and a raster scenario's DEM (the name its scenario.toml gives).
@@ -28,18 +28,13 @@ INPUT_SUFFIXES = (".waypoints", ".plan", ".schedule.json", ".parm")
 INPUT_NAMES = ("plan.json", "scenario.toml", "timing.json")
 
 
-def _kind(name: str) -> str:
-    return {".waypoints": "mission", ".parm": "parameters", ".toml": "scenario"}.get(Path(name).suffix, "json")
-
-
-def _raster_name(plan_dir: Path) -> str | None:
+def _raster_name(folder: PlanFolder) -> str | None:
     """The raster a raster scenario's folder copy names (`terrain.dem`, a plain name beside it as `cmpio
     plan` writes it), so that it travels with the other inputs; None for eq 6-8's terrain."""
-    path = plan_dir / "scenario.toml"
-    if not path.is_file():
+    if not folder.has("scenario.toml"):
         return None
     try:
-        dem = dem_key(read_regular_bytes(path, "scenario", "scenario", FlightError))
+        dem = dem_key(folder.read("scenario.toml", "scenario", "scenario", FlightError))
     except FlightError:
         return None  # the flight's own loading says what is wrong with it
     return dem if dem is not None and Path(dem).name == dem else None
@@ -50,20 +45,12 @@ class PlanInputs:
     files: tuple[tuple[str, bytes], ...]  # (file name, bytes), sorted by name
 
     @classmethod
-    def read(cls, plan_dir: Path) -> PlanInputs:
-        raster = _raster_name(plan_dir)
-        names = sorted(
-            p.name
-            for p in plan_dir.iterdir()
-            if p.is_file() and (p.name in INPUT_NAMES or p.name.endswith(INPUT_SUFFIXES) or p.name == raster)
-        )
+    def read(cls, plan_dir: Path | PlanFolder) -> PlanInputs:
+        folder = as_folder(plan_dir, FlightError)
+        raster = _raster_name(folder)
+        names = folder.names(lambda n: n in INPUT_NAMES or n.endswith(INPUT_SUFFIXES) or n == raster)
         kinds = {raster: "raster"}
-        return cls(
-            tuple(
-                (n, read_regular_bytes(plan_dir / n, "flight input", kinds.get(n) or _kind(n), FlightError))
-                for n in names
-            )
-        )
+        return cls(tuple((n, folder.read(n, "flight input", kinds.get(n) or kind_of(n), FlightError)) for n in names))
 
     @cached_property  # once per value: a worker's plan cache asks for it at every run
     def digest(self) -> str:
@@ -78,10 +65,10 @@ class PlanInputs:
         """A private temporary folder holding the files, removed on exit."""
         d = Path(tempfile.mkdtemp(prefix="cmpio-flight-"))
         try:
-            for name, data in self.files:
+            for name, _ in self.files:
                 if Path(name).name != name:  # read() gives bare names; refuse anything else
                     raise FlightError(f"flight input name {name!r} is not a plain file name")
-                (d / name).write_bytes(data)
+            PlanFolder(d, FlightError).write(self.files)
             yield d
         finally:
             shutil.rmtree(d, ignore_errors=True)

@@ -35,15 +35,15 @@ from flightsim.map_export import features
 from flightsim.monte_carlo_tracks import TRACKS_NAME, MonteCarloTracks, read_tracks
 from flightsim.plan_folder import (
     Event,
+    FlownFolder,
     PairSeparation,
-    PlanFolder,
     flight_events,
     output_matches,
     pair_separations,
     read_plan_folder,
     uav_color,
 )
-from planner.atomic import write_bytes_atomic
+from planner.folder import PlanFolder
 from planner.geodesy import local_to_geodetic
 from planner.plan_file import MAX_COORD_M
 from planner.terrain import terrain_height_m
@@ -66,7 +66,7 @@ def _height_colors(z: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(s, stops, rgb[:, k]) for k in range(3)]).astype(np.uint8)
 
 
-def _terrain_mesh(folder: PlanFolder) -> rr.Mesh3D:
+def _terrain_mesh(folder: FlownFolder) -> rr.Mesh3D:
     sp = folder.scenario.space
     xs = np.linspace(0.0, sp.x_max_m, int(np.ceil(sp.x_max_m / TERRAIN_CELL_M)) + 1)
     ys = np.linspace(0.0, sp.y_max_m, int(np.ceil(sp.y_max_m / TERRAIN_CELL_M)) + 1)
@@ -117,7 +117,7 @@ def _send_series(rec: rr.RecordingStream, entity: str, t_s: np.ndarray, values: 
     )
 
 
-def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+def _log_static_scene(rec: rr.RecordingStream, folder: FlownFolder) -> None:
     s = folder.scenario
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     rec.log("world/terrain", _terrain_mesh(folder), static=True)
@@ -176,7 +176,7 @@ def _log_static_scene(rec: rr.RecordingStream, folder: PlanFolder) -> None:
         )
 
 
-def _latlon(folder: PlanFolder, xyz_m: np.ndarray) -> np.ndarray:
+def _latlon(folder: FlownFolder, xyz_m: np.ndarray) -> np.ndarray:
     return local_to_geodetic(folder.scenario.origin, np.asarray(xyz_m, dtype=float).reshape(-1, 3))[:, :2]
 
 
@@ -187,7 +187,7 @@ MAP_STYLE = {
 }
 
 
-def _log_map(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+def _log_map(rec: rr.RecordingStream, folder: FlownFolder) -> None:
     """The map view's entities under /map, in latitude and longitude: the same features as map.geojson
     (flightsim.map_export), the flown tracks faint, and each UAV's position over time."""
     for f in features(folder):
@@ -213,7 +213,7 @@ def _log_map(rec: rr.RecordingStream, folder: PlanFolder) -> None:
         rec.log(f"map/uavs/{name}", rr.GeoPoints.from_fields(colors=[folder.color(name)], radii=[-7.0]), static=True)
 
 
-def map_zoom(folder: PlanFolder, width_px: float = 400.0) -> float:
+def map_zoom(folder: FlownFolder, width_px: float = 400.0) -> float:
     """The web-map zoom level at which the flight space (with a fifth around it) spans `width_px`: at zoom
     z a pixel covers 156 543 m * cos(latitude) / 2^z (the spherical Web Mercator tiles). In Rerun 0.41's
     map view the space then fills about 300 logical pixels of the default layout (looked at in a
@@ -225,7 +225,7 @@ def map_zoom(folder: PlanFolder, width_px: float = 400.0) -> float:
     )
 
 
-def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
+def _log_flights(rec: rr.RecordingStream, folder: FlownFolder) -> None:
     for name, tr in folder.trajectories.items():
         rgb = folder.color(name)
         time = [rr.TimeColumn(TIMELINE, duration=tr.t_s)]
@@ -273,7 +273,7 @@ def _log_flights(rec: rr.RecordingStream, folder: PlanFolder) -> None:
         )
 
 
-def _log_separation(rec: rr.RecordingStream, folder: PlanFolder, separations: list[PairSeparation]) -> None:
+def _log_separation(rec: rr.RecordingStream, folder: FlownFolder, separations: list[PairSeparation]) -> None:
     if not separations:
         return
     for k, sep in enumerate(separations):
@@ -304,7 +304,7 @@ def _log_events(rec: rr.RecordingStream, events: list[Event]) -> None:
     )
 
 
-def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blueprint:
+def _blueprint(folder: FlownFolder, separations: list[PairSeparation]) -> rrb.Blueprint:
     full_range = rrb.TimeAxis(
         view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
     )
@@ -377,7 +377,7 @@ def _blueprint(folder: PlanFolder, separations: list[PairSeparation]) -> rrb.Blu
 MC_ALL_ALPHA = 45  # faint enough that 200 runs read as a band, the nominal trail on top of it
 
 
-def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> MonteCarloTracks | None:
+def _monte_carlo_tracks(folder: FlownFolder, monte_carlo: str | int, warn) -> MonteCarloTracks | None:
     """The folder's Monte Carlo tracks to draw, or None; FlightError for a run asked for but not there."""
     path = folder.out_dir / TRACKS_NAME
     if monte_carlo == "none":
@@ -411,7 +411,9 @@ def _monte_carlo_tracks(folder: PlanFolder, monte_carlo: str | int, warn) -> Mon
     return tracks
 
 
-def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteCarloTracks, chosen: int | None) -> None:
+def _log_monte_carlo(
+    rec: rr.RecordingStream, folder: FlownFolder, tracks: MonteCarloTracks, chosen: int | None
+) -> None:
     for name in folder.names:
         rgb = folder.color(name)
         strips = [runs[name].xyz_m for k, runs in sorted(tracks.runs.items()) if k != 0 and name in runs]
@@ -441,14 +443,14 @@ def _log_monte_carlo(rec: rr.RecordingStream, folder: PlanFolder, tracks: MonteC
         rec.log(f"{entity}/position", rr.Points3D.from_fields(colors=[rgb], radii=[-5.0]), static=True)
 
 
-def write_replay(plan_dir: Path | PlanFolder, monte_carlo: str | int = "all", warn=None) -> Path:
+def write_replay(plan_dir: Path | FlownFolder, monte_carlo: str | int = "all", warn=None) -> Path:
     """Write `plan_dir/replay.rrd` (atomically) and return its path. `plan_dir`: the folder, or the
-    PlanFolder already read from it. `monte_carlo`: "all", "none" or a run number (see the module
+    FlownFolder already read from it. `monte_carlo`: "all", "none" or a run number (see the module
     docstring); `warn` gets one-line warnings (default: ignored).
 
     Raises FlightError (one line) when the folder holds no readable plan, or when Rerun logging is
     switched off in the environment (the file would be empty)."""
-    folder = plan_dir if isinstance(plan_dir, PlanFolder) else read_plan_folder(Path(plan_dir))
+    folder = plan_dir if isinstance(plan_dir, FlownFolder) else read_plan_folder(Path(plan_dir))
     mc_tracks = _monte_carlo_tracks(folder, monte_carlo, warn or (lambda _text: None))
     if os.environ.get("RERUN", "").strip().lower() in {"0", "off", "false", "no"}:
         raise FlightError(
@@ -485,7 +487,7 @@ def write_replay(plan_dir: Path | PlanFolder, monte_carlo: str | int = "all", wa
             f"{out}: Rerun did not finish encoding the replay within {REPLAY_ENCODE_TIMEOUT_S:g} s; nothing was written"
         )
     try:
-        write_bytes_atomic(out, data)
+        PlanFolder(out.parent, FlightError).write_one(out, data)
     except OSError as err:
         raise FlightError(f"{out}: cannot write ({err.strerror})") from None
     return out

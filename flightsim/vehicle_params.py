@@ -18,7 +18,7 @@ from pathlib import Path
 from flightsim.errors import FlightError
 from mission.items import MissionError
 from mission.parm import parse_parm
-from planner.safe_read import read_regular_bytes
+from planner.folder import PlanFolder
 from planner.scenario import Profile
 
 
@@ -73,8 +73,9 @@ _RANGES = {
 }
 
 
-def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehicleParams:
-    """Defaults from the profile and plane-jet, overridden by the `.parm` if it exists."""
+def vehicle_params(profile: Profile, parm_path: Path | None = None, folder: PlanFolder | None = None) -> VehicleParams:
+    """Defaults from the profile and plane-jet, overridden by the `.parm` if it exists (read through
+    `folder`, the PlanFolder it belongs to, or its own folder's)."""
     p = VehicleParams(
         roll_limit_deg=profile.max_bank_deg,
         airspeed_min_eas_mps=None,
@@ -84,7 +85,10 @@ def vehicle_params(profile: Profile, parm_path: Path | None = None) -> VehiclePa
     if parm_path is None or not Path(parm_path).is_file():
         return p
     try:
-        values = parse_parm(read_regular_bytes(parm_path, "parameter", "parameters", FlightError), str(parm_path))
+        parm_path = Path(parm_path)
+        folder = folder if folder is not None and folder.path == parm_path.parent else PlanFolder(parm_path.parent)
+        data = folder.read(parm_path.name, "parameter", "parameters", FlightError)
+        values = parse_parm(data, str(parm_path))
     except MissionError as err:
         raise FlightError(str(err)) from None
     over = {field: values[name] for name, field in _NAMES.items() if name in values}

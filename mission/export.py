@@ -17,7 +17,6 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -53,10 +52,10 @@ from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, so
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
-from planner.atomic import json_bytes, write_many_atomic
+from planner.atomic import json_bytes
+from planner.folder import PlanFolder, as_folder
 from planner.geodesy import geodetic_to_local, true_to_local_en
-from planner.plan_file import read_plan_file
-from planner.scenario import Scenario, ScenarioError, Uav, load_scenario
+from planner.scenario import Scenario, Uav
 from planner.terrain import terrain_height_m
 from planner.wind_triangle import climbing_ground_speed_mps
 
@@ -78,7 +77,7 @@ class _UavRoute:
 
 
 def export_missions(
-    plan_dir: Path,
+    plan_dir: Path | PlanFolder,
     alt_frame: str = "relative",
     firmware: str = "ardupilot",
     allow_infeasible: bool = False,
@@ -88,23 +87,21 @@ def export_missions(
     for every UAV of `plan_dir/plan.json` into `plan_dir`; returns the paths written (per UAV in plan
     order). `start_time_utc`: ISO-8601 UTC time of the common route start (t = 0), written in every
     schedule; it must lie in the future."""
-    plan_dir = Path(plan_dir)
+    folder = as_folder(plan_dir, MissionError)
+    plan_dir = folder.path
     if alt_frame not in ALT_FRAMES:
         raise MissionError(f"alt_frame: {alt_frame!r} is not allowed; allowed {', '.join(ALT_FRAMES)}")
     if firmware not in FIRMWARES:
         raise MissionError(f"firmware: {firmware!r} is not allowed; allowed {', '.join(FIRMWARES)}")
     start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
-    plan = _load_plan(plan_path)
+    plan = folder.plan(MissionError)  # the checks every command shares (planner/plan_file.py)
     scenario_path = plan_dir / "scenario.toml"
-    try:
-        scenario = load_scenario(scenario_path)
-    except ScenarioError as err:
-        raise MissionError(str(err)) from None
-    files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(plan_dir), alt_frame, firmware,
+    scenario = folder.scenario(MissionError)
+    files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(folder), alt_frame, firmware,
                           allow_infeasible, start_utc)  # fmt: skip
     try:
-        return write_many_atomic(files)
+        return folder.write(files)
     except OSError as err:
         where = err.filename or plan_dir
         raise MissionError(f"{where}: cannot write ({err.strerror}); no mission file was written") from None
@@ -169,10 +166,6 @@ def mission_files(
 
 
 # ---------------------------------------------------------------- plan.json
-
-
-def _load_plan(path: Path) -> dict[str, Any]:
-    return read_plan_file(path, MissionError)  # the checks every command shares (planner/plan_file.py)
 
 
 def _fail(path: Path, key: str, why: str) -> MissionError:

@@ -5,7 +5,6 @@ Every problem is one `MissionError` line naming the file, the line or key and th
 
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 from typing import Any
@@ -13,26 +12,29 @@ from typing import Any
 from mission.items import Mission, MissionError
 from mission.qgc_plan import parse_json_object, parse_plan
 from mission.wpl import parse_waypoints
-from planner.safe_read import read_regular_bytes
+from planner.folder import PlanFolder, as_folder
 
 SCHEDULE_FORMAT = "cmpio-schedule"
 SCHEDULE_VERSION = 2
 
 
-def _read_bytes(path: Path, what: str, kind: str = "mission") -> bytes:
-    return read_regular_bytes(path, what, kind, MissionError)
+def _read_bytes(path: Path, what: str, kind: str = "mission", folder: PlanFolder | None = None) -> bytes:
+    """The bytes of `path` through its folder's one reader (planner/folder.py)."""
+    folder = folder if folder is not None and folder.path == path.parent else PlanFolder(path.parent, MissionError)
+    return folder.read(path.name, what, kind, MissionError)
 
 
-def read_mission(path: str | Path) -> Mission:
-    """A `.waypoints` (QGC WPL 110) or `.plan` (QGroundControl JSON) file, chosen by suffix.
+def read_mission(path: str | Path, folder: PlanFolder | None = None) -> Mission:
+    """A `.waypoints` (QGC WPL 110) or `.plan` (QGroundControl JSON) file, chosen by suffix; `folder`:
+    the PlanFolder it belongs to (its bytes are then read once for every reader of the folder).
 
     Item 0 of the result is home (AMSL); `home_alt_amsl_m` is the reference of frame-3 altitudes."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".waypoints":
-        return parse_waypoints(_read_bytes(path, "mission"), path)
+        return parse_waypoints(_read_bytes(path, "mission", "mission", folder), path)
     if suffix == ".plan":
-        return parse_plan(_read_bytes(path, "mission", "json"), path)
+        return parse_plan(_read_bytes(path, "mission", "json", folder), path)
     raise MissionError(f"{path}: unknown mission file type {path.suffix!r}; allowed .waypoints, .plan")
 
 
@@ -112,33 +114,29 @@ def _check_keys(path: Path, prefix: str, obj: dict, keys: dict) -> None:
             raise MissionError(f"{path}: {prefix}{key}: {obj[key]!r} is not allowed; allowed cw, ccw")
 
 
-def read_json_object(path: Path, what: str) -> dict[str, Any]:
+def read_json_object(path: Path, what: str, folder: PlanFolder | None = None) -> dict[str, Any]:
     """A JSON file whose root is an object; every problem is one MissionError naming the file (and the
     line and column for bad JSON). NaN and Infinity are refused (JSON has neither)."""
-    return parse_json_object(_read_bytes(path, what, "json"), path)
+    return parse_json_object(_read_bytes(path, what, "json", folder), path)
 
 
-def plan_digest(plan_dir: str | Path) -> str:
+def plan_digest(plan_dir: str | Path | PlanFolder) -> str:
     """SHA-256 (hex) of the folder's `plan.json` bytes: what a schedule records as the plan it was made from."""
-    path = Path(plan_dir) / "plan.json"
-    return hashlib.sha256(read_regular_bytes(path, "plan", "json", MissionError)).hexdigest()
+    return as_folder(plan_dir, MissionError).plan_sha256(MissionError)
 
 
-def plan_digest_or_none(plan_dir: str | Path) -> str | None:
+def plan_digest_or_none(plan_dir: str | Path | PlanFolder) -> str | None:
     """`plan_digest`, or None where the folder has no readable plan.json (missions flown on their own)."""
-    try:
-        return plan_digest(plan_dir)
-    except MissionError:
-        return None
+    return as_folder(plan_dir, MissionError).plan_sha256_or_none()
 
 
-def read_schedule(path: str | Path, plan_sha256: str | None = None) -> dict[str, Any]:
+def read_schedule(path: str | Path, plan_sha256: str | None = None, folder: PlanFolder | None = None) -> dict[str, Any]:
     """A `<name>.schedule.json` written by `mission.export` (version 2, schema in docs/reference/files.md), checked for
     its keys; version 1 files (before the hold-and-release layout) are refused. With `plan_sha256` (the
     folder's `plan_digest`), a schedule made from another plan.json is refused (a re-plan that did not
     rewrite the missions, e.g. an infeasible one, leaves the old ones behind)."""
     path = Path(path)
-    obj = read_json_object(path, "schedule")
+    obj = read_json_object(path, "schedule", folder)
     made_from = obj.get("plan_sha256")
     if plan_sha256 is not None and made_from is not None and made_from != plan_sha256:
         raise MissionError(

@@ -1,8 +1,8 @@
 """plan.json: its format constants and its one reader, used by every command that reads a plan.
 
-`planner/plan.py` writes it (`PlanResult.to_dict`); `read_plan_file` reads it for `cmpio mission`
-(mission/export.py), `cmpio fly` (flightsim/jsbsim_engine.py) and `cmpio replay` (flightsim/plan_folder.py),
-so that a damaged plan.json gets the same one-line answer from all of them. It checks what does not
+`planner/plan.py` writes it (`PlanResult.to_dict`); the plan folder's reader (`PlanFolder.plan`,
+planner/folder.py) reads it with `check_plan` for every command (`cmpio mission`, `fly`, `replay`,
+`execute`), so that a damaged plan.json gets the same one-line answer from all of them. It checks what does not
 depend on the scenario: the format and version, the mode and the common arrival time, `feasible` and
 `reasons`, and per UAV a name, a `feasible` flag and at least two finite waypoints within MAX_COORD_M of
 the origin (a finite but absurd coordinate, -1e308, once made the replay's figures draw forever). What
@@ -15,7 +15,7 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
-from planner.safe_read import decode_utf8, is_finite_number, loads_json, read_regular_bytes
+from planner.safe_read import is_finite_number
 
 PLAN_FORMAT = "cmpio-plan"
 PLAN_VERSION = 2
@@ -91,36 +91,32 @@ def check_plan(plan: Any, path: Path) -> dict[str, Any]:
 
 
 def read_plan_file(path: str | Path, error: type[Exception]) -> dict[str, Any]:
-    """The checked content of the plan.json at `path`; `error` (one line) for anything else."""
+    """The checked content of the plan.json at `path`; `error` (one line) for anything else. Read through
+    the folder's one reader (planner/folder.py), which is what every command uses."""
+    from planner.folder import PlanFolder
+
     path = Path(path)
-    if not path.exists() and not path.is_symlink():
-        raise error(f"{path}: no such file; run `cmpio plan` first to write it")
-    try:
-        data = read_regular_bytes(path, "plan", "json", PlanFileError)
-        plan = check_plan(loads_json(decode_utf8(data, path, PlanFileError), path, PlanFileError), path)
-        _check_scenario_beside(plan, path)
-        return plan
-    except PlanFileError as err:
-        raise error(str(err)) from None
+    if path.name != "plan.json":
+        raise error(f"{path}: a plan file is called plan.json")
+    return PlanFolder(path.parent, error).plan()
 
 
-def _check_scenario_beside(plan: dict[str, Any], path: Path) -> None:
+def check_scenario_beside(plan: dict[str, Any], path: Path, scenario: bytes | None) -> None:
     """A plan records the SHA-256 of the scenario.toml written beside it (`cmpio plan` writes both in one
     batch): a plan.json next to another scenario.toml (a copy, an edit, a write cut short) is refused
-    instead of being read against a scenario it was not made from."""
+    instead of being read against a scenario it was not made from. `scenario`: that file's bytes, None
+    if there is none."""
     digest = plan.get("scenario_sha256")
     if digest is None:  # a plan.json from before the key, or one written by a test
         return
     if not isinstance(digest, str) or len(digest) != 64:
         raise _fail(path, "scenario_sha256", "must be the SHA-256 (64 hex digits) of the scenario it was made from")
-    scenario = path.parent / "scenario.toml"
-    if not scenario.exists():
+    if scenario is None:
         return  # the callers that need the scenario say it is missing
-    data = read_regular_bytes(scenario, "scenario", "scenario", PlanFileError)
-    if hashlib.sha256(data).hexdigest() != digest:
+    if hashlib.sha256(scenario).hexdigest() != digest:
         raise _fail(
             path,
             "scenario_sha256",
-            f"planned from another scenario than {scenario} (edited or copied in since, or a write cut "
-            "short); run `cmpio plan` again",
+            f"planned from another scenario than {path.parent / 'scenario.toml'} (edited or copied in since, or a "
+            "write cut short); run `cmpio plan` again",
         )

@@ -44,7 +44,8 @@ from flightsim.groundstation.fleet import FleetOptions
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_plan
 from flightsim.groundstation.report import fmt, what_happened
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
-from planner.atomic import json_bytes, write_bytes_atomic
+from planner.atomic import json_bytes
+from planner.folder import PlanFolder
 from planner.scenario import Scenario
 
 ENV_BINARY = "CMPIO_ARDUPLANE"
@@ -335,16 +336,16 @@ def fly_sitl(
                 FleetOptions(keep_schedule=keep_schedule, loiter_check_s=loiter_check_s, max_wall_s=3600.0)
             ),
         }
-        job_path = work / "job.json"
-        job_path.write_text(json.dumps(job, indent=1))
+        new = PlanFolder(work, FlightError)  # DIR/ardupilot/ to be
+        job_path = new.write_one("job.json", json.dumps(job, indent=1).encode("utf-8"))
         log = _run_worker(job_path, plan_dir, progress)
-        (work / "worker.log").write_text("".join(log))
-        if (work / "sitl-error.txt").is_file():
-            raise FlightError(f"ArduPlane SITL: {(work / 'sitl-error.txt').read_text().strip()}")
-        if not (work / EXECUTION_JSON).is_file():
+        new.write_one("worker.log", "".join(log).encode("utf-8"))
+        if new.has("sitl-error.txt"):
+            raise FlightError(f"ArduPlane SITL: {new.text('sitl-error.txt', 'SITL error').strip()}")
+        if not new.has(EXECUTION_JSON):
             tail = "".join(log[-3:]).strip().replace("\n", " | ")
             raise FlightError(f"ArduPlane SITL ended without a result: {tail}")
-        report = _report(fleet, work, keep_schedule)
+        report = _report(fleet, new, keep_schedule)
         _replace_folder(work, final)
         return dataclasses.replace(report, written=tuple(final / p.relative_to(work) for p in report.written))
     finally:
@@ -392,9 +393,10 @@ def _replace_folder(new: Path, final: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _report(fleet: FleetPlan, work: Path, keep_schedule: bool) -> SitlReport:
-    ex = json.loads((work / EXECUTION_JSON).read_text())
-    sitl = json.loads((work / "sitl.json").read_text()) if (work / "sitl.json").is_file() else {}
+def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlReport:
+    work = new.path
+    ex = new.json(EXECUTION_JSON, "execution")
+    sitl = new.json("sitl.json", "SITL") if new.has("sitl.json") else {}
     uavs = fleet.uavs
     notes = ground_notes(list(uavs), sitl.get("terrain_grids_sent"))
     shift = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
@@ -423,8 +425,7 @@ def _report(fleet: FleetPlan, work: Path, keep_schedule: bool) -> SitlReport:
             "sitl_speedup": sitl.get("speedup"),
         }
     )
-    flight = work / "flight.json"
-    write_bytes_atomic(flight, json_bytes(ex))
+    flight = new.write_one("flight.json", json_bytes(ex))
     written = [flight, *sorted(work.glob("*.trajectory.csv")), *sorted(work.glob("*.tlog")), work / EXECUTION_JSON]
     return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex)
 

@@ -40,6 +40,7 @@ from flightsim.errors import FlightError
 from flightsim.groundstation.execute import ExecuteOptions, execute
 from flightsim.groundstation.fleet import FleetOptions, FleetVehicle
 from flightsim.groundstation.fleet_plan import load_fleet_plan
+from planner.folder import PlanFolder
 
 BASE_PORT = 5760
 SITL_NICE = 10  # the arduplane processes run this much nicer than the ground station
@@ -143,8 +144,9 @@ class SitlHooks:
 
 
 def run(job_path: Path) -> int:
-    job = json.loads(job_path.read_text())
-    out = job_path.parent
+    work = PlanFolder(job_path.parent, FlightError)  # the new DIR/ardupilot/ (engine.py)
+    job = work.json(job_path.name, "SITL job")
+    out = work.path
     fleet = load_fleet_plan(Path(job["plan_dir"]))
     procs: dict[str, subprocess.Popen] = {}
     terrain = TerrainTable.load(Path(job["terrain_table"])) if job.get("terrain_table") else None
@@ -173,11 +175,11 @@ def run(job_path: Path) -> int:
         )
         report = execute(fleet, conns, opts, out, confirm=None, hooks=hooks, say=lambda s: print(s, flush=True))
         extra = {"terrain_grids_sent": hooks.grids_sent, "speedup": job["speedup"]}
-        (out / "sitl.json").write_text(json.dumps(extra))
+        work.write_one("sitl.json", json.dumps(extra).encode("utf-8"))
         if not report.go:
             status = 3
     except FlightError as err:
-        (out / "sitl-error.txt").write_text(str(err))
+        work.write_one("sitl-error.txt", str(err).encode("utf-8"))
         status = 1
     finally:
         for p in procs.values():

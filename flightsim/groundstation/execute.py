@@ -28,7 +28,7 @@ from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
 from flightsim.groundstation.report import fmt, judge, survivors_spread_s, traces, waypoint_times, what_happened
 from flightsim.outputs import flight_dict, trajectory_csv
-from planner.atomic import write_many_atomic
+from planner.folder import PlanFolder
 
 EXECUTION_JSON = "execution.json"
 
@@ -288,7 +288,7 @@ def _write(out_dir: Path, fleet: FleetPlan, report: ExecutionReport, options: Ex
     files.append(
         (out_dir / EXECUTION_JSON, (json.dumps(body, indent=1, allow_nan=False, default=_jsonable) + "\n").encode())
     )
-    return write_many_atomic(files)
+    return PlanFolder(out_dir, FlightError).write(files)
 
 
 def _jsonable(x):

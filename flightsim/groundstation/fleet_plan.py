@@ -23,6 +23,7 @@ from mission.atmosphere import eas2tas
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
 from mission.parm import parse_parm
 from mission.reader import plan_digest, read_schedule
+from planner.folder import PlanFolder
 from planner.geodesy import geodetic_to_local
 from planner.scenario import Scenario
 
@@ -86,22 +87,24 @@ class FleetPlan:
         return c.early_separation_m if route_t_s < switch else c.late_separation_m
 
 
-def load_fleet_plan(plan_dir: Path) -> FleetPlan:
-    plan_dir = Path(plan_dir).resolve()
-    scenario = load_flight_scenario(plan_dir)
+def load_fleet_plan(plan_dir: Path | PlanFolder) -> FleetPlan:
+    where = (plan_dir.path if isinstance(plan_dir, PlanFolder) else Path(plan_dir)).resolve()
+    folder = plan_dir if isinstance(plan_dir, PlanFolder) and plan_dir.path == where else PlanFolder(where, FlightError)
+    plan_dir = folder.path
+    scenario = load_flight_scenario(folder)
     digest = ""
     uavs = []
     for i, uav in enumerate(scenario.uavs):
         name = uav.name
-        mission = read_uav_mission(plan_dir, name, scenario)
+        mission = read_uav_mission(folder, name, scenario)
         for need in (f"{name}.schedule.json", f"{name}.parm"):
-            if not (plan_dir / need).is_file():
+            if not folder.has(need):
                 raise FlightError(f"{plan_dir / need}: missing; run `cmpio mission {plan_dir}` to write it")
         try:
-            digest = digest or plan_digest(plan_dir)
-            schedule = read_schedule(plan_dir / f"{name}.schedule.json", digest)
-            parm_path = plan_dir / f"{name}.parm"
-            parm = parse_parm(parm_path.read_bytes(), str(parm_path))
+            digest = digest or plan_digest(folder)
+            schedule = read_schedule(folder.file(f"{name}.schedule.json"), digest, folder)
+            parm_path = folder.file(f"{name}.parm")
+            parm = parse_parm(folder.read(parm_path.name, "parameter", "parameters", MissionError), str(parm_path))
         except MissionError as err:
             raise FlightError(str(err)) from None
         if not isinstance(schedule.get("start"), dict):

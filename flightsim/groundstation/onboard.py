@@ -44,6 +44,7 @@ import numpy as np
 from flightsim.errors import FlightError
 from flightsim.groundstation.fleet_plan import load_fleet_plan
 from mission.parm import append_parameters
+from planner.folder import PlanFolder
 from planner.geodesy import geodetic_to_local, local_to_geodetic
 
 PARAM_TABLE_KEY = 73  # ArduPilot's script parameter tables are keyed 0..200: no other script may use 73
@@ -90,10 +91,10 @@ def start_utc_s(params: dict[str, float]) -> float:
     return params[START_WEEK_PARAM] * WEEK_S + params[START_TOW_PARAM] + GPS_EPOCH_UNIX_S - GPS_LEAP_S
 
 
-def onboard_inputs(plan_dir: Path) -> list[dict]:
+def onboard_inputs(plan_dir: Path | PlanFolder) -> list[dict]:
     """Per UAV, what the script bakes in: the numbers the ground station's rules run on
     (flightsim.groundstation.fleet_plan, read once from the plan folder's missions, schedules and .parm)."""
-    fleet = load_fleet_plan(Path(plan_dir))
+    fleet = load_fleet_plan(plan_dir if isinstance(plan_dir, PlanFolder) else Path(plan_dir))
     o = fleet.scenario.origin
     out = []
     for u in fleet.uavs:
@@ -229,13 +230,14 @@ def script_parameters() -> dict[str, float]:
 def onboard_files(plan_dir: Path) -> list[tuple[Path, bytes]]:
     """Per UAV `<name>.lua` and `<name>.parm` with the scripting lines, as (path, bytes) for one
     atomic write; the mission files, schedules and .parm must be there (`cmpio mission DIR`)."""
-    plan_dir = Path(plan_dir)
+    folder = PlanFolder(Path(plan_dir), FlightError)
+    plan_dir = folder.path
     files = []
-    for inputs in onboard_inputs(plan_dir):
+    for inputs in onboard_inputs(folder):
         name = inputs["name"]
         parm_path = plan_dir / f"{name}.parm"
         parm = append_parameters(
-            parm_path.read_bytes(),
+            folder.read(parm_path.name, "parameter", "parameters"),
             script_parameters(),
             [
                 f"# On-board timing ({name}.lua in the SD card's APM/scripts/; docs/howto/onboard-timing.md):",
