@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from flightsim.ardupilot.engine import find_binary, fly_sitl  # noqa: E402
-from flightsim.jsbsim_engine import fly_plan_dir  # noqa: E402
+from flightsim.fly import fly_plan_dir  # noqa: E402
 from mission.export import export_missions  # noqa: E402
 from planner.dem import scenario_folder_files  # noqa: E402
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS  # noqa: E402

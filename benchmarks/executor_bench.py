@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from executors import open_executor  # noqa: E402
-from flightsim.jsbsim_engine import MonteCarloInputs, fly_monte_carlo_run  # noqa: E402
+from flightsim.monte_carlo_flights import MonteCarloInputs, fly_monte_carlo_run  # noqa: E402
 from flightsim.monte_carlo_tracks import tracks_json  # noqa: E402
 from flightsim.plan_inputs import PlanInputs  # noqa: E402
 from flightsim.simulate import LOITER_CHECK_S  # noqa: E402

@@ -22,7 +22,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from flightsim.jsbsim_engine import fly_plan_dir  # noqa: E402
+from flightsim.fly import fly_plan_dir  # noqa: E402
 from flightsim.route import route_from_mission  # noqa: E402
 from flightsim.simulate import UavSetup, simulate  # noqa: E402
 from flightsim.wind import WindField  # noqa: E402

@@ -537,29 +537,28 @@ def fly(
     wind_truth = _wind_option(sitl_wind) if sitl_wind is not None else None
     d = _plan_dir(plan_dir)
     if engine == "ardupilot":
-        from flightsim.ardupilot.engine import find_binary, fly_sitl
+        from flightsim.ardupilot.engine import ArdupilotEngine
+        from flightsim.engine import EngineOptions
 
-        if runs != 1 or wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
+        if wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
             raise CliError(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
                 "--runs, --wind-scale, --aircraft, --workers and --scheduler are for the JSBSim engine"
             )
-        report = fly_sitl(
-            d,
-            find_binary(ardupilot),
-            speedup=speedup,
-            progress=True,
-            keep_schedule=keep_schedule,
-            serve_terrain=sitl_terrain,
-            wind_truth=wind_truth,
-        )
+        sitl = ArdupilotEngine(ardupilot, speedup, True, sitl_terrain, wind_truth)
+        if runs != 1:  # the Monte Carlo asks the engine, which says why not
+            from flightsim.fly import fly_plan_dir
+
+            fly_plan_dir(d, runs=runs, seed=seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
+        plan = sitl.load(PlanFolder(d, FlightError), EngineOptions(None, keep_schedule))  # inputs checked first
+        report = sitl.fly(plan, 0, None, 1.0).extra["report"]
         record_flight(d, report.written, "sitl")
         click.echo(report.table())
         if not report.passed:
             sys.exit(EXIT_FLIGHT_FAILED)
         return
     else:
-        from flightsim.jsbsim_engine import fly_plan_dir
+        from flightsim.fly import fly_plan_dir
 
         report = fly_plan_dir(
             d,
@@ -926,7 +925,7 @@ def run(
 ) -> None:
     """Plan, write missions, fly them, and write the replay and figures, in one go."""
     from flightsim.figures import write_figures
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
     from flightsim.map_export import write_map_exports
     from flightsim.plan_folder import read_plan_folder
     from flightsim.replay import write_replay

@@ -27,6 +27,7 @@ import dataclasses
 import json
 import math
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -37,12 +38,15 @@ from pathlib import Path
 import numpy as np
 
 from flightsim.ardupilot.terrain_server import terrain_table
+from flightsim.ardupilot.worker import TRACES_NAME
 from flightsim.checks import FlightResult
+from flightsim.engine import EngineOptions, Flown, check
 from flightsim.errors import FlightError
 from flightsim.groundstation.execute import EXECUTION_JSON
 from flightsim.groundstation.fleet import FleetOptions
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_plan
 from flightsim.groundstation.report import fmt, what_happened
+from flightsim.outputs import flight_dict
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
 from planner.atomic import json_bytes
 from planner.folder import PlanFolder
@@ -206,21 +210,96 @@ def sitl_earth_shift_s(mission: Mission, schedule: dict) -> float:
     return total
 
 
-def _judge_latency(res: FlightResult, latency_s: dict) -> FlightResult:
+def latency_failures(latency_s: dict) -> tuple[tuple[str, str], ...]:
     """A release the vehicle took more than MAX_RELEASE_LATENCY_S late makes the flight a test of the
-    machine, not of the mission: its lateness goes straight into the arrival. Say so as a failure."""
+    machine, not of the mission: its lateness goes straight into the arrival. Said as a failure
+    (cause, sentence) that the engine adds to the checks (flightsim/engine.py `Flown.engine_failures`)."""
     late = [(n, v) for n, v in latency_s.items() if v is not None and v > MAX_RELEASE_LATENCY_S]
-    if not late:
-        return res
-    text = [
-        f"{n}: the vehicle took its release {v:.1f} s of simulated time after the ground station sent it "
-        f"(limit {MAX_RELEASE_LATENCY_S:g} s; a loaded machine): this flight does not judge the mission, "
-        "fly it again on a quieter machine or with a lower --speedup"
+    return tuple(
+        (
+            "other",
+            f"{n}: the vehicle took its release {v:.1f} s of simulated time after the ground station sent it "
+            f"(limit {MAX_RELEASE_LATENCY_S:g} s; a loaded machine): this flight does not judge the mission, "
+            "fly it again on a quieter machine or with a lower --speedup",
+        )
         for n, v in late
-    ]
-    return dataclasses.replace(
-        res, failures=(*res.failures, *text), failure_causes=(*res.failure_causes, *("other",) * len(text))
     )
+
+
+@dataclass(frozen=True)
+class SitlPlan:
+    """The SITL engine's loaded plan (flightsim/engine.py LoadedPlan): the fleet the ground station flies."""
+
+    fleet: FleetPlan
+    options: EngineOptions
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.fleet.scenario
+
+    @property
+    def planned_arrival_s(self) -> float | None:
+        return self.fleet.planned_arrival_s
+
+    @property
+    def planned_by_uav(self) -> dict[str, float]:
+        return {u.name: u.arrival_s for u in self.fleet.uavs}
+
+    @property
+    def max_time_s(self) -> float:
+        return self.fleet.planned_arrival_s
+
+    @property
+    def aircraft_by_uav(self) -> dict[str, str]:
+        return {u.name: SITL_MODEL for u in self.fleet.uavs}
+
+
+class ArdupilotEngine:
+    """The ArduPlane SITL engine behind flightsim/engine.py's interface. It flies the nominal case: its
+    flights are ArduPlane's own, in simulated time a few times the wall clock, in a network namespace."""
+
+    name = "ardupilot"
+
+    def __init__(
+        self,
+        binary: str | os.PathLike | None = None,
+        speedup: int | None = None,
+        progress: bool = True,
+        serve_terrain: bool = False,
+        wind_truth: tuple[float, float] | None = None,
+    ) -> None:
+        self.binary, self.speedup, self.progress = binary, speedup, progress
+        self.serve_terrain, self.wind_truth = serve_terrain, wind_truth
+        self.last_report: SitlReport | None = None
+
+    def monte_carlo_refusal(self) -> str | None:
+        return (
+            "the ArduPlane SITL engine flies the nominal case only (each flight is ArduPlane in its own "
+            "namespace at a few times the wall clock: minutes a run); fly the Monte Carlo with --engine jsbsim"
+        )
+
+    def load(self, folder: PlanFolder, options: EngineOptions) -> SitlPlan:
+        if options.aircraft is not None:
+            raise FlightError(f"--aircraft {options.aircraft}: the SITL engine flies ArduPilot's {SITL_MODEL}")
+        find_binary(self.binary)
+        return SitlPlan(load_fleet_plan(folder), options)
+
+    def fly(self, plan: SitlPlan, run: int, seq, wind_scale: float, tick=None) -> Flown:
+        """The nominal flight (run 0) in SITL, into a new DIR/ardupilot/ (fly_sitl); its traces and report."""
+        if run != 0 or wind_scale != 1.0:
+            raise FlightError(self.monte_carlo_refusal())
+        report = fly_sitl(
+            plan.fleet.plan_dir,
+            find_binary(self.binary),
+            speedup=self.speedup,
+            loiter_check_s=plan.options.loiter_check_s,
+            progress=self.progress,
+            keep_schedule=plan.options.keep_schedule,
+            serve_terrain=self.serve_terrain,
+            wind_truth=self.wind_truth,
+        )
+        self.last_report = report
+        return Flown(list(report.traces), None, latency_failures(report.release_latency_s), {"report": report})
 
 
 @dataclass(frozen=True)
@@ -235,6 +314,7 @@ class SitlReport:
     earth_shift_s: dict = dataclasses.field(default_factory=dict)  # name -> sitl_earth_shift_s
     ground_notes: tuple[str, ...] = ()  # items SITL's flat ground reaches (near_sitl_ground)
     execution: dict = dataclasses.field(default_factory=dict)  # the ground station's execution.json
+    traces: tuple = ()  # what the checks were made from (flightsim/simulate.py Trace, route clock)
 
     @property
     def passed(self) -> bool:
@@ -394,8 +474,14 @@ def _replace_folder(new: Path, final: Path) -> None:
 
 
 def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlReport:
+    """The SITL flight judged here, in the engine's process, by the checks every engine's flight gets
+    (flightsim/engine.py `check`) from the traces the worker flew, and flight.json written from them."""
     work = new.path
     ex = new.json(EXECUTION_JSON, "execution")
+    trs: list = []
+    if new.has(TRACES_NAME):
+        trs = pickle.loads(new.read(TRACES_NAME, "SITL traces", "trajectory"))  # our own worker's
+        new.remove(TRACES_NAME)
     sitl = new.json("sitl.json", "SITL") if new.has("sitl.json") else {}
     uavs = fleet.uavs
     notes = ground_notes(list(uavs), sitl.get("terrain_grids_sent"))
@@ -410,10 +496,12 @@ def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlRepor
     }
     result = None
     if "uavs" in ex and t0 is not None:
-        result = _result_from(ex)
-        result = _judge_latency(result, latency)
-        ex["failures"] = list(result.failures)
-        ex["passed"] = result.passed
+        plan = SitlPlan(fleet, EngineOptions(None, keep_schedule))
+        result = check(plan, Flown(trs, None, latency_failures(latency)))
+        checked = flight_dict(result, fleet.scenario.name, {u.name: "vehicle" for u in uavs}, 1.0, 0)
+        for key in ("passed", "arrival_spread_s", "min_separation_m", "reference_time_s", "reference_time_source",
+                    "phase_switch_s", "failures", "uavs", "pairs"):  # fmt: skip
+            ex[key] = checked[key]
     ex.update(
         {
             "engine": "ardupilot",
@@ -427,41 +515,4 @@ def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlRepor
     )
     flight = new.write_one("flight.json", json_bytes(ex))
     written = [flight, *sorted(work.glob("*.trajectory.csv")), *sorted(work.glob("*.tlog")), work / EXECUTION_JSON]
-    return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex)
-
-
-def _result_from(ex: dict) -> FlightResult:
-    """The FlightResult that execution.json records (the checks were made by the ground station)."""
-    from flightsim.checks import ErrorStats, PairResult, UavResult
-
-    def stats(d: dict) -> ErrorStats:
-        return ErrorStats(d.get("mean_abs"), d.get("rms"), d.get("max_abs"))
-
-    uavs = tuple(
-        UavResult(
-            name=u["name"],
-            arrival_time_s=u["arrival_time_s"],
-            reached_target=u["reached_target"],
-            min_clearance_m=math.nan if u["min_clearance_m"] is None else u["min_clearance_m"],
-            time_in_wind_zones_s=tuple(0.0 if v is None else v for v in u["time_in_wind_zones_s"]),
-            xtrack=stats(u["cross_track_error_m"]),
-            altitude=stats(u["altitude_error_m"]),
-            airspeed=stats(u["airspeed_error_mps"]),
-            failure=u["failure"],
-            planned_arrival_s=u["planned_arrival_s"],
-            arrival_error_s=u["arrival_error_s"],
-        )
-        for u in ex["uavs"]
-    )
-    pairs = tuple(PairResult(p["a"], p["b"], p["min_early_m"], p["min_late_m"]) for p in ex["pairs"])
-    fails = tuple(ex["failures"])
-    return FlightResult(
-        uavs,
-        pairs,
-        ex["arrival_spread_s"],
-        ex["phase_switch_s"],
-        ex["reference_time_s"],
-        ex["reference_time_source"],
-        fails,
-        tuple("other" for _ in fails),
-    )
+    return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex, tuple(trs))

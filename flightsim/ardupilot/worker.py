@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -40,7 +41,10 @@ from flightsim.errors import FlightError
 from flightsim.groundstation.execute import ExecuteOptions, execute
 from flightsim.groundstation.fleet import FleetOptions, FleetVehicle
 from flightsim.groundstation.fleet_plan import load_fleet_plan
+from flightsim.groundstation.report import fleet_traces
 from planner.folder import PlanFolder
+
+TRACES_NAME = "traces.pickle"  # the flown traces, for the parent's checks (engine.py); not kept
 
 BASE_PORT = 5760
 SITL_NICE = 10  # the arduplane processes run this much nicer than the ground station
@@ -174,6 +178,11 @@ def run(job_path: Path) -> int:
             engine="ardupilot",
         )
         report = execute(fleet, conns, opts, out, confirm=None, hooks=hooks, say=lambda s: print(s, flush=True))
+        fr = report.fleet_result
+        if fr is not None and fr.t0_utc_s is not None:
+            # The traces the checks are made from, for the engine's parent to check once (flightsim/engine.py);
+            # a pickle between this process and its parent, in their private folder.
+            work.write_one(TRACES_NAME, pickle.dumps(fleet_traces(fleet, fr)))
         extra = {"terrain_grids_sent": hooks.grids_sent, "speedup": job["speedup"]}
         work.write_one("sitl.json", json.dumps(extra).encode("utf-8"))
         if not report.go:

@@ -26,7 +26,14 @@ from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
 from flightsim.groundstation.fleet_plan import FleetPlan
 from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
-from flightsim.groundstation.report import fmt, judge, survivors_spread_s, traces, waypoint_times, what_happened
+from flightsim.groundstation.report import (
+    fleet_traces,
+    fmt,
+    judge,
+    survivors_spread_s,
+    waypoint_times,
+    what_happened,
+)
 from flightsim.outputs import flight_dict, trajectory_csv
 from planner.folder import PlanFolder
 
@@ -234,9 +241,7 @@ def _judge(fleet: FleetPlan, report: ExecutionReport, fr: FleetResult) -> None:
     if fr.t0_utc_s is None:
         report.data.update(_base(fr))
         return
-    samples = {v.name: v.samples() for v in fr.vehicles}
-    failures = {v.name: v.failure or ("held on its hold: release missed" if v.held else None) for v in fr.vehicles}
-    trs = traces(fleet, samples, fr.t0_utc_s, failures)
+    trs = fleet_traces(fleet, fr)
     res = judge(fleet, trs)
     report.result = res
     report.data.update(_base(fr))

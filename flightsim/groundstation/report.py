@@ -45,6 +45,13 @@ def traces(fleet: FleetPlan, samples: dict[str, dict], t0_utc_s: float, failures
     return out
 
 
+def fleet_traces(fleet: FleetPlan, fr) -> list:
+    """The traces of a flown fleet (`fr`: a FleetResult with a route start t0), as `traces` makes them."""
+    samples = {v.name: v.samples() for v in fr.vehicles}
+    failures = {v.name: v.failure or ("held on its hold: release missed" if v.held else None) for v in fr.vehicles}
+    return traces(fleet, samples, fr.t0_utc_s, failures)
+
+
 def _trace(fleet: FleetPlan, u: UavPlan, data: dict, t0: float, grid: np.ndarray, wind: WindField, failure) -> Trace:
     scenario = fleet.scenario
     t = data["utc_s"] - t0

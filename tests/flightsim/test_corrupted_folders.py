@@ -217,7 +217,7 @@ def test_cmpio_fly_on_a_corrupted_folder_exits_2_with_the_folder_unchanged_or_ge
 @pytest.fixture(scope="module")
 def flown(exported, tmp_path_factory) -> Path:
     """The exported folder after one flight: trajectories, flight.json and tlogs to break as well."""
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     folder = tmp_path_factory.mktemp("flown") / "run"
     shutil.copytree(exported, folder)

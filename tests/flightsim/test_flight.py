@@ -15,7 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from flightsim.checks import check_flight
 from flightsim.errors import FlightError
-from flightsim.jsbsim_engine import fly_plan_dir
+from flightsim.fly import fly_plan_dir
 from flightsim.route import RouteError, route_from_mission
 from flightsim.simulate import UavSetup, simulate
 from flightsim.tlog import tlog_bytes

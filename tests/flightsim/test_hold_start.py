@@ -12,7 +12,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from flightsim.jsbsim_engine import fly_plan_dir
+from flightsim.fly import fly_plan_dir
 from mission.reader import read_schedule
 from tests.flightsim.helpers import flat_toml, write_plan
 

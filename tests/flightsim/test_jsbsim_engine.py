@@ -11,7 +11,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from flightsim.jsbsim_engine import fly_plan_dir
+from flightsim.fly import fly_plan_dir
 from flightsim.outputs import TRAJECTORY_COLUMNS
 from tests.flightsim.helpers import flat_toml, write_plan
 

@@ -250,7 +250,7 @@ def test_monte_carlo_flights_are_the_same_for_any_worker_count(tmp_path):
     machine): the same
     monte_carlo.csv, flight.json and trajectories, byte for byte; run 0 flown on a worker is the flight
     a single run flies here."""
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     text = flat_toml(2, spacing_m=8000.0).replace(
         "[flight]", "[flight]\nforecast_error_speed_mps = 2.0\nforecast_error_dir_deg = 20.0"
@@ -278,7 +278,7 @@ def test_schedule_keeping_in_jsbsim_holds_the_arrival_in_a_wind_the_schedule_did
     """The missions are timed for still air; the flight meets a 2.5 m/s headwind (a forecast error of
     the size plateau_3uav draws). Without the keeper the UAV is late by several seconds; with it
     within 1 s."""
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     d = write_plan(tmp_path, "flat1", flat_toml(1))
     scen = d / "scenario.toml"
@@ -299,7 +299,7 @@ def test_nominal_flight_in_a_low_steady_wind_arrives_as_scheduled_whatever_the_b
     plateau); flown in the nominal run it moved each arrival by +-2 s at random, where ArduPlane (SITL:
     no turbulence) kept the schedule within 0.6 s. The nominal run flies the forecast alone: the same
     flight as without background turbulence, on time."""
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     errs = {}
     for sev in (2, 0):
@@ -316,7 +316,9 @@ def test_nominal_flight_in_a_low_steady_wind_arrives_as_scheduled_whatever_the_b
 
 def test_a_monte_carlo_estimated_over_the_limit_is_refused_before_it_flies(tmp_path):
     from flightsim.errors import FlightError
-    from flightsim.jsbsim_engine import MAX_MONTE_CARLO_S, _load_plan, fly_plan_dir, monte_carlo_estimate_s
+    from flightsim.fly import fly_plan_dir
+    from flightsim.jsbsim_engine import _load_plan
+    from flightsim.monte_carlo_flights import MAX_MONTE_CARLO_S, monte_carlo_estimate_s
 
     d = write_plan(tmp_path, "flat2", flat_toml(2, spacing_m=8000.0))
     plan = _load_plan(d, None)
@@ -333,7 +335,7 @@ def test_a_monte_carlo_estimated_over_the_limit_is_refused_before_it_flies(tmp_p
 
 
 def test_the_default_pool_is_one_process_per_usable_core(monkeypatch):
-    import flightsim.jsbsim_engine as engine
+    import flightsim.monte_carlo_flights as engine
 
     monkeypatch.setattr(engine.os, "sched_getaffinity", lambda pid: {0, 3, 5})
     assert engine.usable_cores() == 3 and engine.default_workers() == 3
@@ -344,7 +346,8 @@ def test_the_default_pool_is_one_process_per_usable_core(monkeypatch):
 
 def test_bad_worker_counts_are_one_line_errors(tmp_path):
     from flightsim.errors import FlightError
-    from flightsim.jsbsim_engine import MAX_WORKERS, fly_plan_dir
+    from flightsim.fly import fly_plan_dir
+    from flightsim.monte_carlo_flights import MAX_WORKERS
 
     d = write_plan(tmp_path, "flat1", flat_toml(1))
     for bad in (0, MAX_WORKERS + 1, True, 1.5):

@@ -29,7 +29,7 @@ def _outputs(d) -> dict[str, bytes]:
 
 @pytest.mark.slow
 def test_a_local_cluster_monte_carlo_writes_the_local_pools_bytes(tmp_path, local_cluster):
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     d = _folder(tmp_path)
     local = fly_plan_dir(d, progress=False, seed=4, runs=3, loiter_check_s=0.0)
@@ -45,7 +45,7 @@ def test_a_local_cluster_monte_carlo_writes_the_local_pools_bytes(tmp_path, loca
 def test_a_local_cluster_monte_carlo_survives_a_killed_worker(tmp_path, local_cluster):
     from distributed import Client
 
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     d = _folder(tmp_path)
     fly_plan_dir(d, progress=False, seed=4, runs=3, loiter_check_s=0.0)

@@ -129,7 +129,7 @@ def _rows(d):
 
 @pytest.mark.slow
 def test_a_resumed_monte_carlo_takes_the_journal_runs_and_flies_the_rest(tmp_path):
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     d = _folder(tmp_path)
     fly_plan_dir(d, progress=False, seed=4, runs=4, loiter_check_s=0.0)
@@ -152,7 +152,7 @@ def test_a_resumed_monte_carlo_takes_the_journal_runs_and_flies_the_rest(tmp_pat
 
 @pytest.mark.slow
 def test_a_monte_carlo_whose_worker_is_killed_completes_with_the_same_numbers(tmp_path):
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
 
     d = _folder(tmp_path)
     fly_plan_dir(d, progress=False, seed=4, runs=4, loiter_check_s=0.0, workers=1)

@@ -175,14 +175,14 @@ def test_a_vehicle_clock_runs_slow_from_shortly_before_its_release_until_it_jump
 
 
 def test_a_release_taken_late_makes_the_flight_void():
-    from flightsim.ardupilot.engine import MAX_RELEASE_LATENCY_S, _judge_latency
-    from flightsim.checks import FlightResult
+    """The SITL engine says so as a failure of its own, which the checks every engine gets take in
+    (flightsim/engine.py `check`)."""
+    from flightsim.ardupilot.engine import MAX_RELEASE_LATENCY_S, latency_failures
 
-    ok = FlightResult((), (), 0.1, 0.0, 0.0, "schedule", (), ())
-    assert _judge_latency(ok, {"UAV1": 0.05, "UAV2": None}) is ok
-    late = _judge_latency(ok, {"UAV1": 0.05, "UAV2": MAX_RELEASE_LATENCY_S + 2.5})
-    assert not late.passed and late.failure_causes == ("other",)
-    assert late.failures[0].startswith("UAV2: the vehicle took its release 3.0 s of simulated time after")
+    assert latency_failures({"UAV1": 0.05, "UAV2": None}) == ()
+    late = latency_failures({"UAV1": 0.05, "UAV2": MAX_RELEASE_LATENCY_S + 2.5})
+    assert [cause for cause, _ in late] == ["other"]
+    assert late[0][1].startswith("UAV2: the vehicle took its release 3.0 s of simulated time after")
 
 
 def test_sitl_earth_shift_of_east_and_north_legs():

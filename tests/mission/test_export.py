@@ -467,7 +467,7 @@ def test_parm_range_covers_every_speed_the_mission_and_the_phase_lock_command(tm
 
 def test_missions_of_another_plan_are_refused(tmp_path) -> None:
     from flightsim.errors import FlightError
-    from flightsim.jsbsim_engine import fly_plan_dir
+    from flightsim.fly import fly_plan_dir
     from mission.reader import plan_digest
 
     folder = _plan(tmp_path)

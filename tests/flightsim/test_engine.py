@@ -1,0 +1,87 @@
+"""The flight engines behind one interface (flightsim/engine.py): the checks are made once, above the
+engines; the Monte Carlo asks the engine; no module mixes an engine with reporting or the Monte Carlo."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from flightsim.checks import FlightResult
+from flightsim.engine import ENGINES, Flown, check, engine_named
+from flightsim.errors import FlightError
+
+ROOT = Path(__file__).resolve().parents[2]
+ENGINE_MODULES = ("flightsim.jsbsim_engine", "flightsim.ardupilot.engine")
+# What sits above an engine: reporting (the outputs, replay, figures, maps) and the Monte Carlo.
+ABOVE = (
+    "flightsim.fly",
+    "flightsim.monte_carlo_flights",
+    "flightsim.monte_carlo_figure",
+    "flightsim.replay",
+    "flightsim.figures",
+    "flightsim.map_export",
+)
+
+
+def _imports(path: Path) -> set[str]:
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return out
+
+
+def test_every_engine_has_the_interface():
+    for name in ENGINES:
+        engine = engine_named(name)
+        assert engine.name == name
+        for method in ("monte_carlo_refusal", "load", "fly"):
+            assert callable(getattr(engine, method))
+    assert engine_named("jsbsim").monte_carlo_refusal() is None
+    assert "--engine jsbsim" in engine_named("ardupilot").monte_carlo_refusal()
+
+
+def test_no_module_mixes_an_engine_with_reporting_or_the_monte_carlo():
+    """The engines import none of what sits above them, and what sits above imports no engine but
+    through flightsim/engine.py (engine_named)."""
+    for mod in ENGINE_MODULES:
+        path = ROOT / (mod.replace(".", "/") + ".py")
+        assert not _imports(path) & set(ABOVE), f"{mod} imports {sorted(_imports(path) & set(ABOVE))}"
+    for mod in ABOVE:
+        path = ROOT / (mod.replace(".", "/") + ".py")
+        assert not _imports(path) & set(ENGINE_MODULES), f"{mod} imports an engine itself"
+
+
+def test_the_checks_take_the_engines_own_failures_in():
+    class Plan:
+        scenario = None
+        planned_arrival_s = None
+        planned_by_uav: dict = {}
+
+    import flightsim.engine as engine
+
+    ok = FlightResult((), (), 0.1, 0.0, 0.0, "schedule", (), ())
+    real = engine.check_flight
+    try:
+        engine.check_flight = lambda *args: ok
+        assert check(Plan(), Flown([])) is ok
+        late = check(Plan(), Flown([], None, (("other", "UAV2: late release"),)))
+    finally:
+        engine.check_flight = real
+    assert not late.passed and late.failures == ("UAV2: late release",) and late.failure_causes == ("other",)
+
+
+def test_a_sitl_monte_carlo_is_refused_through_the_interface_before_anything_is_read(tmp_path):
+    from flightsim.fly import fly_plan_dir
+
+    with pytest.raises(FlightError, match=r"^--runs 3: the ArduPlane SITL engine flies the nominal case only"):
+        fly_plan_dir(tmp_path / "nowhere", runs=3, progress=False, engine=engine_named("ardupilot"))
+
+
+def test_an_unknown_engine_is_named():
+    with pytest.raises(ValueError, match="allowed jsbsim, ardupilot"):
+        engine_named("xplane")
