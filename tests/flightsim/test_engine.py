@@ -60,7 +60,7 @@ def test_the_checks_take_the_engines_own_failures_in():
     class Plan:
         scenario = None
         planned_arrival_s = None
-        planned_by_uav: dict = {}
+        planned_by_uav = None
 
     import flightsim.engine as engine
 

@@ -62,9 +62,12 @@ def _calls(tree: ast.AST):
         f = node.func
         if isinstance(f, ast.Name) and f.id in FILE_FUNCTIONS:
             yield f.id, node.lineno
-        elif isinstance(f, ast.Attribute) and f.attr in FILE_METHODS:
-            if not (isinstance(f.value, ast.Name) and f.value.id in NOT_FILES):
-                yield f.attr, node.lineno
+        elif (
+            isinstance(f, ast.Attribute)
+            and f.attr in FILE_METHODS
+            and not (isinstance(f.value, ast.Name) and f.value.id in NOT_FILES)
+        ):
+            yield f.attr, node.lineno
 
 
 def test_no_module_but_the_plan_folder_opens_files_itself():
