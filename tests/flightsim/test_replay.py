@@ -216,12 +216,12 @@ def test_unwritable_folder_is_a_one_line_error(plan_only_folder: Path, monkeypat
     # Running as root defeats chmod, and a full disk cannot be made here: the writer's OSError is injected.
     import errno
 
-    import flightsim.replay as replay_mod
+    import planner.folder as folder_mod  # the replay is written by the folder's one writer
 
     def full(path, data):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
 
-    monkeypatch.setattr(replay_mod, "write_bytes_atomic", full)
+    monkeypatch.setattr(folder_mod, "write_bytes_atomic", full)
     with pytest.raises(FlightError, match=r"replay\.rrd: cannot write \(No space left on device\)$") as err:
         write_replay(plan_only_folder)
     assert "\n" not in str(err.value)
