@@ -93,7 +93,7 @@ def flight_dict(
     monte_carlo: dict | None = None,
     plan_sha256: str | None = None,
 ) -> dict:
-    """The content of flight.json (see flightsim/jsbsim_engine.py for the meaning of every key). `plan_sha256`:
+    """The content of flight.json (docs/reference/files.md gives the meaning of every key). `plan_sha256`:
     the plan.json the flown missions were made from (mission.reader.plan_digest), so a reader can tell a
     flight of an earlier plan from one of the plan in the folder."""
     out = {
