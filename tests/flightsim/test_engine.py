@@ -85,3 +85,38 @@ def test_a_sitl_monte_carlo_is_refused_through_the_interface_before_anything_is_
 def test_an_unknown_engine_is_named():
     with pytest.raises(ValueError, match="allowed jsbsim, ardupilot"):
         engine_named("xplane")
+
+
+def test_the_sitl_flight_is_checked_in_the_engines_parent_from_the_flown_traces(tmp_path):
+    """The SITL worker hands its traces over (ardupilot/worker.py TRACES_NAME); the parent checks them with
+    engine.check and writes the verdict into flight.json, instead of rebuilding one from execution.json.
+    Traces of a JSBSim flight stand in for the telemetry's here (no SITL needed)."""
+    import json
+    import pickle
+
+    import numpy as np
+
+    from flightsim.ardupilot.engine import _report
+    from flightsim.ardupilot.worker import TRACES_NAME
+    from flightsim.engine import EngineOptions
+    from flightsim.groundstation.fleet_plan import load_fleet_plan
+    from planner.folder import PlanFolder
+    from tests.flightsim.helpers import flat_toml, write_plan
+
+    d = write_plan(tmp_path, "flat2", flat_toml(2))
+    jsbsim = engine_named("jsbsim")
+    plan = jsbsim.load(PlanFolder(d, FlightError), EngineOptions())
+    flown = jsbsim.fly(plan, 0, np.random.SeedSequence(0), 1.0)
+    expected = check(plan, flown)
+    assert len(flown.traces) == 2 and all(tr.t_s.size > 100 for tr in flown.traces)
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / TRACES_NAME).write_bytes(pickle.dumps(flown.traces))
+    stale = {"uavs": [], "pairs": [], "failures": ["from the worker"], "passed": False, "t0_utc_s": 1.0e9}
+    (work / "execution.json").write_text(json.dumps({**stale, "vehicles": {}, "waypoint_times": {}}))
+    report = _report(load_fleet_plan(d), PlanFolder(work, FlightError), False)
+    assert report.result == expected
+    written = json.loads((work / "flight.json").read_text())
+    assert written["passed"] == expected.passed and written["failures"] == list(expected.failures)
+    assert [u["name"] for u in written["uavs"]] == [u.name for u in expected.uavs]
+    assert not (work / TRACES_NAME).exists()  # not kept in DIR/ardupilot/
