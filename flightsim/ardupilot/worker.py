@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import shutil
 import subprocess
 import sys
@@ -40,6 +41,10 @@ from flightsim.errors import FlightError
 from flightsim.groundstation.execute import ExecuteOptions, execute
 from flightsim.groundstation.fleet import FleetOptions, FleetVehicle
 from flightsim.groundstation.fleet_plan import load_fleet_plan
+from flightsim.groundstation.report import fleet_traces
+from planner.folder import PlanFolder
+
+TRACES_NAME = "traces.pickle"  # the flown traces, for the parent's checks (engine.py); not kept
 
 BASE_PORT = 5760
 SITL_NICE = 10  # the arduplane processes run this much nicer than the ground station
@@ -143,8 +148,9 @@ class SitlHooks:
 
 
 def run(job_path: Path) -> int:
-    job = json.loads(job_path.read_text())
-    out = job_path.parent
+    work = PlanFolder(job_path.parent, FlightError)  # the new DIR/ardupilot/ (engine.py)
+    job = work.json(job_path.name, "SITL job")
+    out = work.path
     fleet = load_fleet_plan(Path(job["plan_dir"]))
     procs: dict[str, subprocess.Popen] = {}
     terrain = TerrainTable.load(Path(job["terrain_table"])) if job.get("terrain_table") else None
@@ -172,12 +178,17 @@ def run(job_path: Path) -> int:
             engine="ardupilot",
         )
         report = execute(fleet, conns, opts, out, confirm=None, hooks=hooks, say=lambda s: print(s, flush=True))
+        fr = report.fleet_result
+        if fr is not None and fr.t0_utc_s is not None:
+            # The traces the checks are made from, for the engine's parent to check once (flightsim/engine.py);
+            # a pickle between this process and its parent, in their private folder.
+            work.write_one(TRACES_NAME, pickle.dumps(fleet_traces(fleet, fr)))
         extra = {"terrain_grids_sent": hooks.grids_sent, "speedup": job["speedup"]}
-        (out / "sitl.json").write_text(json.dumps(extra))
+        work.write_one("sitl.json", json.dumps(extra).encode("utf-8"))
         if not report.go:
             status = 3
     except FlightError as err:
-        (out / "sitl-error.txt").write_text(str(err))
+        work.write_one("sitl-error.txt", str(err).encode("utf-8"))
         status = 1
     finally:
         for p in procs.values():
