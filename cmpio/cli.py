@@ -512,17 +512,24 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
 @click.option(
     "--sitl-terrain",
     is_flag=True,
-    help="--engine ardupilot: serve the scenario's terrain to the vehicles (TERRAIN_DATA), which SITL "
-    "then takes as its ground (default: SITL's ground is flat at each home's altitude). Experimental: "
-    "see docs/howto/sitl.md.",
+    hidden=True,
+    help="Deprecated: the scenario's terrain is SITL's ground by default now (see --sitl-flat-ground).",
+)
+@click.option(
+    "--sitl-flat-ground",
+    is_flag=True,
+    help="--engine ardupilot: serve no terrain, SITL's ground is flat at each home's altitude (default: "
+    "the scenario's terrain, served as TERRAIN_DATA, is SITL's ground). See docs/howto/sitl.md.",
 )
 @click.option(
     "--sitl-wind",
     "sitl_wind",
     default=None,
     metavar="SPEED_MPS@FROM_DEG",
-    help="--engine ardupilot: SITL's wind (the truth) instead of the scenario's forecast, e.g. 5@110 "
-    "for 5 m/s from 110 deg: a flight that tests a forecast error (use with --keep-schedule).",
+    help="--engine ardupilot: SITL's background wind (the truth) at the routes' mean altitude instead of "
+    "the scenario's forecast there, e.g. 5@110 for 5 m/s from 110 deg (a layered forecast is shifted by "
+    "the difference; the wind zones are still served): a flight that tests a forecast error (use with "
+    "--keep-schedule).",
 )
 @KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
@@ -544,6 +551,7 @@ def fly(
     ardupilot,
     speedup,
     sitl_terrain,
+    sitl_flat_ground,
     sitl_wind,
     keep_schedule,
     force,
@@ -551,8 +559,13 @@ def fly(
     scheduler,
 ) -> None:
     """Fly every mission of PLAN_DIR and check separation, arrival, spread, clearance and wind zones."""
-    if sitl_terrain and engine != "ardupilot":
-        raise CliError("--sitl-terrain is for --engine ardupilot (JSBSim flies over the scenario's terrain)")
+    for flag, given in (("--sitl-terrain", sitl_terrain), ("--sitl-flat-ground", sitl_flat_ground)):
+        if given and engine != "ardupilot":
+            raise CliError(f"{flag} is for --engine ardupilot (JSBSim flies over the scenario's terrain)")
+    if sitl_terrain and sitl_flat_ground:
+        raise CliError("--sitl-terrain and --sitl-flat-ground contradict each other; give --sitl-flat-ground alone")
+    if sitl_terrain:
+        click.echo("note: --sitl-terrain is the default now and will be removed; leave it out", err=True)
     if sitl_wind is not None and engine != "ardupilot":
         raise CliError("--sitl-wind is for --engine ardupilot (a JSBSim Monte Carlo draws forecast errors itself)")
     wind_truth = _wind_option(sitl_wind) if sitl_wind is not None else None
@@ -571,7 +584,7 @@ def fly(
             speedup=speedup,
             progress=True,
             keep_schedule=keep_schedule,
-            serve_terrain=sitl_terrain,
+            serve_terrain=not sitl_flat_ground,
             wind_truth=wind_truth,
         )
         record_flight(d, report.written, "sitl")

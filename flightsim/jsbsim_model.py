@@ -20,15 +20,11 @@ from typing import NamedTuple
 import jsbsim
 
 from flightsim.errors import FlightError
+from flightsim.wind import WIND_20FT_KT
 
 FT_M = 0.3048
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 PHYSICS_HZ = 120.0
-
-# Dryden (MIL-F-8785C) wind speed at 20 ft used for the low-altitude part of JSBSim's milspec model,
-# per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C W20). Above ~2000 ft AGL
-# JSBSim uses the severity's exceedance table alone.
-_WIND_20FT_KT = (0.0, 15.0, 15.0, 30.0, 30.0, 45.0, 45.0, 45.0)
 
 
 @contextlib.contextmanager
@@ -230,7 +226,7 @@ class JsbsimAircraft:
         sev = int(min(max(severity, 0), 7))
         f["atmosphere/turb-type"] = 3 if sev > 0 else 0
         f["atmosphere/turbulence/milspec/severity"] = sev
-        f["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = _WIND_20FT_KT[sev] * 0.514444 / FT_M
+        f["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = WIND_20FT_KT[sev] * 0.514444 / FT_M
 
     # ------------------------------------------------------------------ stepping
 

@@ -34,6 +34,11 @@ import numpy as np
 from planner.scenario import Scenario
 from planner.wind import WindForecast
 
+# Dryden (MIL-F-8785C) wind speed at 20 ft used for the low-altitude part of JSBSim's milspec model,
+# per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C W20). Above ~2000 ft AGL
+# JSBSim uses the severity's exceedance table alone (flightsim/ardupilot/wind_server.py has the table).
+WIND_20FT_KT = (0.0, 15.0, 15.0, 30.0, 30.0, 45.0, 45.0, 45.0)
+
 
 @dataclass(frozen=True)
 class WindField:

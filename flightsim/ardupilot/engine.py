@@ -152,6 +152,12 @@ def _write_terrain_table(scenario: Scenario, work: Path) -> Path:
     return path
 
 
+def route_mean_alt_msl_m(scenario: Scenario, uavs: list[UavPlan]) -> float:
+    """The mean altitude (MSL) of the UAVs' scheduled legs: where a `--sitl-wind` truth is given."""
+    alts = [float(leg["mean_alt_amsl_m"]) for u in uavs for leg in u.schedule["legs"] if "mean_alt_amsl_m" in leg]
+    return float(np.mean(alts)) if alts else scenario.origin.base_altitude_msl_m
+
+
 def _sitl_wind(scenario: Scenario, uavs: list[UavPlan]) -> dict[str, float]:
     """SITL's simulated wind = the forecast: SIM_WIND_SPD and SIM_WIND_DIR (where it blows from) of the
     forecast at the mean altitude of the routes (SITL's wind does not change with altitude above
@@ -159,8 +165,7 @@ def _sitl_wind(scenario: Scenario, uavs: list[UavPlan]) -> dict[str, float]:
     simulated in SITL (it has no wind field in space); the check still counts time inside them."""
     if scenario.wind.is_calm:
         return {}
-    alts = [float(leg["mean_alt_amsl_m"]) for u in uavs for leg in u.schedule["legs"] if "mean_alt_amsl_m" in leg]
-    alt = float(np.mean(alts)) if alts else scenario.origin.base_altitude_msl_m
+    alt = route_mean_alt_msl_m(scenario, uavs)
     east, north = (float(v) for v in scenario.wind.vector_mps(alt))
     speed = math.hypot(east, north)
     # the air moves towards (east, north): it comes from the opposite bearing
@@ -303,9 +308,14 @@ def fly_sitl(
     loiter_check_s: float = LOITER_CHECK_S,
     progress: bool = True,
     keep_schedule: bool = False,
-    serve_terrain: bool = False,
+    serve_terrain: bool = True,
     wind_truth: tuple[float, float] | None = None,
+    serve_wind: bool = True,
 ) -> SitlReport:
+    """Fly the plan folder's missions in ArduPlane SITL (module docstring). `serve_terrain`: SITL's ground
+    is the scenario's terrain (False: flat at each home); `serve_wind`: each vehicle's SITL wind is the
+    scenario's wind where it flies, layers and zones included (flightsim/ardupilot/wind_server.py;
+    False: one wind for all, the forecast at the routes' mean altitude or `wind_truth`)."""
     plan_dir = Path(plan_dir).resolve()
     fleet = load_fleet_plan(plan_dir)  # every input checked before anything is changed
     defaults = default_params(binary)
@@ -324,12 +334,19 @@ def fly_sitl(
             "speedup": speedup,
             "release_speedup": RELEASE_SPEEDUP,
             "start_time_unix": SITL_START_TIME_UNIX,
-            # the terrain database only where our ground station fills it (--sitl-terrain)
+            # the terrain database only where our ground station fills it (not with --sitl-flat-ground)
             "sitl_params": {
                 **SITL_PARAMS,
-                **sitl_wind_params(fleet.scenario, fleet.uavs, wind_truth),
+                **({} if serve_wind else sitl_wind_params(fleet.scenario, fleet.uavs, wind_truth)),
                 "TERRAIN_ENABLE": int(serve_terrain),
             },
+            # the worker's wind server: each vehicle's wind where it flies (its boot value at its home)
+            "wind": {
+                "truth": None if wind_truth is None else list(wind_truth),
+                "ref_alt_msl_m": route_mean_alt_msl_m(fleet.scenario, list(fleet.uavs)),
+            }
+            if serve_wind
+            else None,
             "terrain_table": str(_write_terrain_table(fleet.scenario, work)) if serve_terrain else None,
             "fleet_options": dataclasses.asdict(
                 FleetOptions(keep_schedule=keep_schedule, loiter_check_s=loiter_check_s, max_wall_s=3600.0)
@@ -419,6 +436,9 @@ def _report(fleet: FleetPlan, work: Path, keep_schedule: bool) -> SitlReport:
             "route_start_t0_s": t0,
             "sitl_earth_shift_s": shift,
             "terrain_grids_served": sitl.get("terrain_grids_sent", {}),
+            "terrain_answer_wall_s": sitl.get("terrain_answer_wall_s", {}),
+            "wind_served": "per vehicle" if job_wind(work) else "one wind",
+            "wind_params_sent": sitl.get("wind_params_sent", {}),
             "sitl_ground_notes": list(notes),
             "sitl_speedup": sitl.get("speedup"),
         }
@@ -427,6 +447,12 @@ def _report(fleet: FleetPlan, work: Path, keep_schedule: bool) -> SitlReport:
     write_bytes_atomic(flight, json_bytes(ex))
     written = [flight, *sorted(work.glob("*.trajectory.csv")), *sorted(work.glob("*.tlog")), work / EXECUTION_JSON]
     return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex)
+
+
+def job_wind(work: Path) -> bool:
+    """True when the job served each vehicle its own wind (the worker's wind server)."""
+    job = work / "job.json"
+    return job.is_file() and json.loads(job.read_text()).get("wind") is not None
 
 
 def _result_from(ex: dict) -> FlightResult:

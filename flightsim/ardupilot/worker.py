@@ -17,8 +17,12 @@ What only a simulator needs is added through the ground station's hooks (`SitlHo
   until it jumps, a vehicle's own clock is slowed to `release_speedup` x (SIM_SPEEDUP, which SITL
   applies while running), then set back. The instances never interact, so slowing one clock does not
   disturb the others.
-- **Terrain** (`--sitl-terrain`): TERRAIN_REQUEST answered with the scenario's terrain
-  (flightsim/ardupilot/terrain_server.py).
+- **Terrain** (on unless `--sitl-flat-ground`): TERRAIN_REQUEST answered with the scenario's terrain
+  (flightsim/ardupilot/terrain_server.py) from the moment the link is open, pre-flight included: a
+  vehicle asks again only 2 s of its time after its last request, so every request left unanswered
+  delays its terrain database by that much.
+- **Wind**: each vehicle's SIM_WIND_* set to the scenario's wind where it flies
+  (flightsim/ardupilot/wind_server.py: the forecast or its `--sitl-wind` truth, layers and zones).
 
 Output into the job folder: `execution.json`, per vehicle `<name>.tlog`, `<name>.trajectory.csv`, its
 folder (SITL's own output and dataflash logs). Progress: `progress <route s>` lines on stdout.
@@ -35,11 +39,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from flightsim.ardupilot.terrain_server import TerrainTable, requested_bits, sub_grid_heights
+from flightsim.ardupilot.wind_server import WindServer, flight_field
 from flightsim.errors import FlightError
 from flightsim.groundstation.execute import ExecuteOptions, execute
 from flightsim.groundstation.fleet import FleetOptions, FleetVehicle
 from flightsim.groundstation.fleet_plan import load_fleet_plan
+from planner.geodesy import geodetic_to_local
 
 BASE_PORT = 5760
 SITL_NICE = 10  # the arduplane processes run this much nicer than the ground station
@@ -47,11 +55,14 @@ RELEASE_SLOW_S = 15.0  # simulated seconds before its release from which a vehic
 SPEEDUP_RESEND_S = 2.0  # simulated seconds without SITL confirming a SIM_SPEEDUP before it is sent again
 
 
-def _launch(job: dict, i: int, name: str, sysid: int, home: list, parm: str, folder: Path) -> subprocess.Popen:
+def _launch(
+    job: dict, i: int, name: str, sysid: int, home: list, parm: str, folder: Path, extra: dict | None = None
+) -> subprocess.Popen:
     folder = folder.resolve()
     folder.mkdir(parents=True, exist_ok=True)
     overrides = folder / "sitl-overrides.parm"
-    overrides.write_text("".join(f"{k} {v}\n" for k, v in job["sitl_params"].items()))
+    params = {**job["sitl_params"], **(extra or {})}
+    overrides.write_text("".join(f"{k} {v}\n" for k, v in params.items()))
     lat, lon, alt, hdg = home
     cmd = [
         job["binary"],
@@ -91,28 +102,51 @@ def _yield_to_the_ground_station() -> None:
 
 
 class SitlHooks:
-    """The simulator-only parts of a SITL flight (module docstring): the release clock, terrain,
+    """The simulator-only parts of a SITL flight (module docstring): the release clock, terrain, wind,
     the processes' health, progress lines."""
 
-    def __init__(self, job: dict, procs: dict, terrain: TerrainTable | None) -> None:
+    def __init__(
+        self,
+        job: dict,
+        procs: dict,
+        terrain: TerrainTable | None,
+        wind: WindServer | None = None,
+        origin=None,
+    ) -> None:
         self.job_speedup = float(job["speedup"])
         self.release_speedup = float(job.get("release_speedup", 1))
         self.procs = procs
         self.terrain = terrain
+        self.wind = wind
+        self.origin = origin
         self.grids_sent: dict[str, int] = {}
+        self.terrain_s: dict[str, float] = {}  # name -> wall s spent answering its TERRAIN_REQUESTs
         self.clock: dict[str, dict] = {}
         self._last_progress = time.monotonic()
+
+    def links_opened(self, links: dict) -> None:
+        """Called by the ground station as soon as its links are open: terrain is answered from then on
+        (pre-flight included), not only once the operation loop runs."""
+        if self.terrain is None:
+            return
+        for name, link in links.items():
+            link.observers.append(lambda msg, wall, name=name, link=link: self._terrain(name, link, msg))
+
+    def _terrain(self, name: str, link, msg) -> None:
+        if msg.get_type() != "TERRAIN_REQUEST":
+            return
+        t = time.perf_counter()
+        for bit in requested_bits(msg.mask):
+            data = sub_grid_heights(self.terrain, self.origin, msg.lat, msg.lon, msg.grid_spacing, bit)
+            link._send(link.m.mav.terrain_data_encode(msg.lat, msg.lon, msg.grid_spacing, bit, data))
+            self.grids_sent[name] = self.grids_sent.get(name, 0) + 1
+        self.terrain_s[name] = self.terrain_s.get(name, 0.0) + time.perf_counter() - t
 
     def message(self, v: FleetVehicle, msg) -> None:
         typ = msg.get_type()
         c = self.clock.setdefault(v.name, {"speedup": self.job_speedup, "confirmed": True, "sent_s": -math.inf})
         if typ == "PARAM_VALUE" and msg.param_id == "SIM_SPEEDUP":
             c["confirmed"] = abs(msg.param_value - c["speedup"]) < 1e-6
-        elif typ == "TERRAIN_REQUEST" and self.terrain is not None:
-            for bit in requested_bits(msg.mask):
-                data = sub_grid_heights(self.terrain, v.origin, msg.lat, msg.lon, msg.grid_spacing, bit)
-                v.link._send(v.link.m.mav.terrain_data_encode(msg.lat, msg.lon, msg.grid_spacing, bit, data))
-                self.grids_sent[v.name] = self.grids_sent.get(v.name, 0) + 1
         elif typ == "MISSION_CURRENT" and msg.seq > v.plan.hold_seq and c["speedup"] != self.job_speedup:
             self._set_clock(v, c, self.job_speedup, "released: clock back to")
 
@@ -129,6 +163,9 @@ class SitlHooks:
             self._set_clock(v, c, self.release_speedup, "release ahead: clock at")
         elif not c["confirmed"] and v.utc_s - c["sent_s"] > SPEEDUP_RESEND_S:
             self._set_clock(v, c, c["speedup"], "clock asked again at")
+        if self.wind is not None and v.fix is not None and v.utc_s is not None:
+            for name, value in self.wind.update(v.name, v.utc_s, v.fix.xyz_m).items():
+                v.link.send_param(name, value)
         for name, p in self.procs.items():
             if p.poll() is not None and name == v.name and v.failure is None:
                 v.failure = f"{name}: the arduplane process exited (status {p.returncode})"
@@ -148,10 +185,18 @@ def run(job_path: Path) -> int:
     fleet = load_fleet_plan(Path(job["plan_dir"]))
     procs: dict[str, subprocess.Popen] = {}
     terrain = TerrainTable.load(Path(job["terrain_table"])) if job.get("terrain_table") else None
+    wind = None
+    if job.get("wind") is not None:
+        truth = job["wind"].get("truth")
+        field = flight_field(fleet.scenario, None if truth is None else tuple(truth), job["wind"]["ref_alt_msl_m"])
+        wind = WindServer(field, fleet.scenario.origin.base_altitude_msl_m)
     status = 0
     try:
         for u in fleet.uavs:
             home = u.mission.items[0]
+            launch_xyz = geodetic_to_local(
+                fleet.scenario.origin, np.array([[home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m]])
+            )[0]
             procs[u.name] = _launch(
                 job,
                 u.index,
@@ -160,10 +205,11 @@ def run(job_path: Path) -> int:
                 [home.lat_deg, home.lon_deg, u.mission.home_alt_amsl_m, u.runway_heading_deg],
                 str(u.parm_path),
                 out / u.name,
+                None if wind is None else wind.initial(tuple(launch_xyz)),
             )
         conns = {u.name: f"tcp:127.0.0.1:{BASE_PORT + 10 * u.index}" for u in fleet.uavs}
         time.sleep(1.0)  # the TCP servers come up
-        hooks = SitlHooks(job, procs, terrain)
+        hooks = SitlHooks(job, procs, terrain, wind, fleet.scenario.origin)
         opts = ExecuteOptions(
             fleet=FleetOptions(**job["fleet_options"]),
             # every SITL instance runs its own simulated clock as fast as the CPU lets it: they agree
@@ -172,7 +218,12 @@ def run(job_path: Path) -> int:
             engine="ardupilot",
         )
         report = execute(fleet, conns, opts, out, confirm=None, hooks=hooks, say=lambda s: print(s, flush=True))
-        extra = {"terrain_grids_sent": hooks.grids_sent, "speedup": job["speedup"]}
+        extra = {
+            "terrain_grids_sent": hooks.grids_sent,
+            "terrain_answer_wall_s": {k: round(v, 3) for k, v in hooks.terrain_s.items()},
+            "wind_params_sent": {} if wind is None else wind.sends,
+            "speedup": job["speedup"],
+        }
         (out / "sitl.json").write_text(json.dumps(extra))
         if not report.go:
             status = 3

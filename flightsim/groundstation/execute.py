@@ -145,6 +145,8 @@ def execute(
     `on_fleet(fleet)` is called with the running `Fleet` (e.g. to hook its `abort` to Ctrl-C)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     hub, links = open_links(fleet, conns, out_dir)
+    if hooks is not None and hasattr(hooks, "links_opened"):
+        hooks.links_opened(links)  # a simulator's helpers that must answer from the start (SITL's terrain)
     try:
         checks = check_fleet(
             fleet,

@@ -77,7 +77,11 @@ class FleetOptions:
 
 
 class FleetHooks:
-    """Simulator-only additions (SITL): called with the vehicle after each of its messages and positions."""
+    """Simulator-only additions (SITL): called with the vehicle after each of its messages and positions,
+    and (`links_opened`, by `execute`) with the links as soon as they are open."""
+
+    def links_opened(self, links: dict[str, VehicleLink]) -> None:
+        pass
 
     def message(self, v: FleetVehicle, msg) -> None:
         pass
