@@ -12,8 +12,9 @@ planner's threat sphere is (time "inside a wind zone" is time with r < R). Zones
 overlap. Turbulence: the largest `turbulence_severity` of the zones the aircraft is inside, and at
 least the scenario's `flight.background_turbulence_severity` everywhere (Dryden, JSBSim's milspec
 model, seeded per aircraft by the simulation) unless the flight asks for no background turbulence:
-the nominal flight (flightsim/monte_carlo.py `draw_run`) flies the steady forecast as the SITL
-engine gives it to ArduPlane (SIM_WIND_TURB 0). Why: JSBSim takes the Dryden intensity of a
+the nominal flight (flightsim/monte_carlo.py `draw_run`) flies the forecast and the zones without
+it, the field the SITL engine serves each ArduPlane where it flies (flightsim/ardupilot/wind_server.py:
+no background SIM_WIND_TURB, a zone's turbulence inside the zone). Why: JSBSim takes the Dryden intensity of a
 severity from MIL-F-8785C's altitude table at the aircraft's altitude above sea level (its ground is
 at sea level here); severity 2 is sigma ~1 m/s per axis at 0.3-1.5 km MSL (headwind_69n) but
 ~0.01 m/s at 4-5 km MSL (the plateau scenarios). Over a 600 s route that gust, integrated along

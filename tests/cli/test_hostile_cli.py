@@ -182,3 +182,13 @@ def test_no_command_mixes_two_runs_after_a_flown_folder_is_planned_again(tmp_pat
 def test_sitl_terrain_with_the_jsbsim_engine_is_one_line(tmp_path):
     line = one_line_error(cmpio("fly", tmp_path, "--sitl-terrain"))
     assert "--sitl-terrain is for --engine ardupilot" in line
+
+
+def test_sitl_flat_ground_with_the_jsbsim_engine_is_one_line(tmp_path):
+    line = one_line_error(cmpio("fly", tmp_path, "--sitl-flat-ground"))
+    assert "--sitl-flat-ground is for --engine ardupilot" in line
+
+
+def test_sitl_terrain_and_flat_ground_together_is_one_line(tmp_path):
+    line = one_line_error(cmpio("fly", tmp_path, "--engine", "ardupilot", "--sitl-terrain", "--sitl-flat-ground"))
+    assert "contradict each other" in line

@@ -90,8 +90,11 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     assert flight["engine"] == "ardupilot"
     # the ground station's pre-flight: every vehicle go, its mission read back as ArduPlane stores it
     assert all(p["go"] and p["checks"]["mission"] == "ok" for p in flight["preflight"].values()), flight["preflight"]
-    # the default flight: SITL's own flat ground, no terrain served (--sitl-terrain is opt-in)
-    assert not any(flight["terrain_grids_served"].values()), flight["terrain_grids_served"]
+    # the default flight: the scenario's terrain served as SITL's ground, each vehicle its own wind
+    assert all(flight["terrain_grids_served"].get(n, 0) > 0 for n in flight["preflight"]), flight[
+        "terrain_grids_served"
+    ]
+    assert flight["wind_served"] == "per vehicle"
     res = report.result
     assert all(u.reached_target for u in res.uavs), res.failures
     for u in res.uavs:
@@ -279,3 +282,35 @@ def test_a_wrong_binary_leaves_the_last_sitl_flight_in_place(tmp_path):
         assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
         assert (last / "flight.json").read_text() == '{"the": "last SITL flight"}'
         assert not list(tmp_path.glob(".ardupilot-new-*"))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(sitl_unavailable()), reason=sitl_unavailable() or "available")
+def test_layered_plateau_flown_in_the_served_layered_wind_arrives_together(tmp_path):
+    """SITL's world served per vehicle: each vehicle's wind follows the layered forecast as it climbs
+    (SIM_WIND_* sent many times, not once), over the scenario's terrain, and the UAVs still arrive
+    within the scenario's 3 s."""
+    from mission.export import export_missions
+    from planner.plan import plan_scenario
+    from planner.scenario import load_scenario
+
+    scen_path = ROOT / "scenarios" / "layered_plateau.toml"
+    result = plan_scenario(load_scenario(scen_path), seed=1, cooperative=True)
+    assert result.feasible
+    (tmp_path / "scenario.toml").write_bytes(scen_path.read_bytes())
+    (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))
+    export_missions(tmp_path)
+    report = fly_sitl(tmp_path, find_binary(None), speedup=8, progress=False)
+    flight = json.loads((tmp_path / "ardupilot" / "flight.json").read_text())
+    names = list(flight["preflight"])
+    assert flight["wind_served"] == "per vehicle"
+    # a climb of ~400 m through the layers changes the wind by several m/s: many sends, not one
+    assert all(flight["wind_params_sent"].get(n, 0) > 20 for n in names), flight["wind_params_sent"]
+    assert all(flight["terrain_grids_served"].get(n, 0) > 0 for n in names), flight["terrain_grids_served"]
+    # the boot value is the wind at the launch point, with SITL's altitude profile switched off
+    boot = (tmp_path / "ardupilot" / names[0] / "sitl-overrides.parm").read_text()
+    assert "SIM_WIND_T 1\n" in boot and "SIM_WIND_SPD 0\n" not in boot
+    res = report.result
+    assert all(u.reached_target for u in res.uavs), res.failures
+    assert res.arrival_spread_s <= 3.0, res.failures
+    assert not [f for f in res.failures if "wind zone" in f], res.failures
