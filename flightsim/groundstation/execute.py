@@ -236,7 +236,10 @@ def _judge(fleet: FleetPlan, report: ExecutionReport, fr: FleetResult) -> None:
     if fr.t0_utc_s is None:
         report.data.update(_base(fr))
         return
-    samples = {v.name: v.samples() for v in fr.vehicles}
+    # A vehicle is judged from its arming on: parked on its launch site before, it is not in the air
+    # (the plan counts a climb-out only against the UAVs launched before it; grid_8uav's sites are
+    # 600 m apart, and a climb-out passed a parked neighbour at 338 m).
+    samples = {v.name: v.samples(since_utc_s=v.armed_at) for v in fr.vehicles}
     failures = {v.name: v.failure or ("held on its hold: release missed" if v.held else None) for v in fr.vehicles}
     trs = traces(fleet, samples, fr.t0_utc_s, failures)
     res = judge(fleet, trs)

@@ -127,6 +127,7 @@ class FleetVehicle:
     failsafe: dict = field(default_factory=dict)  # the vehicle's FS_* parameters, read at pre-flight
     boot_ms: int = 0  # the last time_boot_ms heard (a smaller one: the vehicle rebooted)
     recheck: bool = False  # rebooted on the ground: its mission is read back again before its launch
+    armed_at: float | None = None  # UTC of the last position before the ground station armed it
 
     @property
     def name(self) -> str:
@@ -139,8 +140,11 @@ class FleetVehicle:
     def done(self) -> bool:
         return self.arrived_at is not None or self.held or self.failure is not None or self.loitering
 
-    def samples(self) -> dict[str, np.ndarray]:
+    def samples(self, since_utc_s: float | None = None) -> dict[str, np.ndarray]:
+        """The telemetry rows as columns; with `since_utc_s` only those from that instant on."""
         a = np.array(self.rows, dtype=float).reshape(-1, SAMPLE_COLUMNS)
+        if since_utc_s is not None:
+            a = a[a[:, 0] >= since_utc_s]
         return {
             "utc_s": a[:, 0],
             "lla": a[:, 1:4],
@@ -434,6 +438,7 @@ class Fleet:
                 v.event(v.failure)
                 continue
             v.armed = True
+            v.armed_at = v.utc_s
             v.phase = "takeoff"
             v.event("armed in AUTO: takeoff")
             if self.opt.quiet_after_launch and all(w.armed or w.failure for w in self.vehicles):

@@ -240,3 +240,15 @@ def test_execute_command_line_errors_are_one_line(plan_dir, tmp_path):
     assert r.returncode == 2 and "no terminal to confirm the launch on; pass --yes" in r.stderr
     r = _cli("execute", str(tmp_path / "nothing"), "--yes")
     assert r.returncode == 2 and "no such plan folder" in r.stderr
+
+
+def test_a_vehicle_is_judged_from_its_arming_on():
+    """Parked on its launch site before it is armed, a vehicle is not in the air: its earlier rows
+    (a neighbour's climb-out passing it) are left out of the checks."""
+    from flightsim.groundstation.fleet import SAMPLE_COLUMNS, FleetVehicle
+
+    v = FleetVehicle(plan=None, link=None, origin=None)
+    v.rows = [(float(t), *([0.0] * (SAMPLE_COLUMNS - 1))) for t in range(10)]
+    assert v.samples()["utc_s"].tolist() == list(range(10))
+    assert v.samples(since_utc_s=6.0)["utc_s"].tolist() == [6.0, 7.0, 8.0, 9.0]
+    assert v.samples(since_utc_s=None)["wp_seq"].size == 10
