@@ -65,8 +65,9 @@ SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boot
 # home than this, or below it, is flown into that flat ground, which the real terrain (lower there: the
 # planner cleared it) would not be. Measured: crossing_6uav's E08 (plan of 2026-12-22) had a waypoint
 # 5.7 m below home; with TERRAIN_ENABLE 0 the aircraft touched down, rolled at 27 m/s EAS for 20 s at
-# full throttle and arrived 3.2 s late. With --sitl-terrain the terrain server gives SITL the real
-# ground; without it (the default) the report names such items.
+# full throttle and arrived 3.2 s late. By default the terrain server gives SITL the real ground; with
+# --sitl-flat-ground (no terrain served) the report names such items. The wind (SIM_WIND_*) is set per
+# vehicle where it flies (flightsim/ardupilot/wind_server.py); SIM_WIND_SPD 0 here is the value before.
 SITL_GROUND_MARGIN_M = 20.0
 SITL_PARAMS = {
     "MAV1_POSITION": 10,
