@@ -70,8 +70,9 @@ SITL_START_TIME_UNIX = 1_767_225_600  # 2026-01-01T00:00:00Z: every vehicle boot
 # home than this, or below it, is flown into that flat ground, which the real terrain (lower there: the
 # planner cleared it) would not be. Measured: crossing_6uav's E08 (plan of 2026-12-22) had a waypoint
 # 5.7 m below home; with TERRAIN_ENABLE 0 the aircraft touched down, rolled at 27 m/s EAS for 20 s at
-# full throttle and arrived 3.2 s late. With --sitl-terrain the terrain server gives SITL the real
-# ground; without it (the default) the report names such items.
+# full throttle and arrived 3.2 s late. By default the terrain server gives SITL the real ground; with
+# --sitl-flat-ground (no terrain served) the report names such items. The wind (SIM_WIND_*) is set per
+# vehicle where it flies (flightsim/ardupilot/wind_server.py); SIM_WIND_SPD 0 here is the value before.
 SITL_GROUND_MARGIN_M = 20.0
 SITL_PARAMS = {
     "MAV1_POSITION": 10,
@@ -157,6 +158,12 @@ def _write_terrain_table(scenario: Scenario, work: Path) -> Path:
     return path
 
 
+def route_mean_alt_msl_m(scenario: Scenario, uavs: list[UavPlan]) -> float:
+    """The mean altitude (MSL) of the UAVs' scheduled legs: where a `--sitl-wind` truth is given."""
+    alts = [float(leg["mean_alt_amsl_m"]) for u in uavs for leg in u.schedule["legs"] if "mean_alt_amsl_m" in leg]
+    return float(np.mean(alts)) if alts else scenario.origin.base_altitude_msl_m
+
+
 def _sitl_wind(scenario: Scenario, uavs: list[UavPlan]) -> dict[str, float]:
     """SITL's simulated wind = the forecast: SIM_WIND_SPD and SIM_WIND_DIR (where it blows from) of the
     forecast at the mean altitude of the routes (SITL's wind does not change with altitude above
@@ -164,8 +171,7 @@ def _sitl_wind(scenario: Scenario, uavs: list[UavPlan]) -> dict[str, float]:
     simulated in SITL (it has no wind field in space); the check still counts time inside them."""
     if scenario.wind.is_calm:
         return {}
-    alts = [float(leg["mean_alt_amsl_m"]) for u in uavs for leg in u.schedule["legs"] if "mean_alt_amsl_m" in leg]
-    alt = float(np.mean(alts)) if alts else scenario.origin.base_altitude_msl_m
+    alt = route_mean_alt_msl_m(scenario, uavs)
     east, north = (float(v) for v in scenario.wind.vector_mps(alt))
     speed = math.hypot(east, north)
     # the air moves towards (east, north): it comes from the opposite bearing
@@ -265,7 +271,7 @@ class ArdupilotEngine:
         binary: str | os.PathLike | None = None,
         speedup: int | None = None,
         progress: bool = True,
-        serve_terrain: bool = False,
+        serve_terrain: bool = True,
         wind_truth: tuple[float, float] | None = None,
     ) -> None:
         self.binary, self.speedup, self.progress = binary, speedup, progress
@@ -384,9 +390,14 @@ def fly_sitl(
     loiter_check_s: float = LOITER_CHECK_S,
     progress: bool = True,
     keep_schedule: bool = False,
-    serve_terrain: bool = False,
+    serve_terrain: bool = True,
     wind_truth: tuple[float, float] | None = None,
+    serve_wind: bool = True,
 ) -> SitlReport:
+    """Fly the plan folder's missions in ArduPlane SITL (module docstring). `serve_terrain`: SITL's ground
+    is the scenario's terrain (False: flat at each home); `serve_wind`: each vehicle's SITL wind is the
+    scenario's wind where it flies, layers and zones included (flightsim/ardupilot/wind_server.py;
+    False: one wind for all, the forecast at the routes' mean altitude or `wind_truth`)."""
     plan_dir = Path(plan_dir).resolve()
     fleet = load_fleet_plan(plan_dir)  # every input checked before anything is changed
     defaults = default_params(binary)
@@ -405,12 +416,19 @@ def fly_sitl(
             "speedup": speedup,
             "release_speedup": RELEASE_SPEEDUP,
             "start_time_unix": SITL_START_TIME_UNIX,
-            # the terrain database only where our ground station fills it (--sitl-terrain)
+            # the terrain database only where our ground station fills it (not with --sitl-flat-ground)
             "sitl_params": {
                 **SITL_PARAMS,
-                **sitl_wind_params(fleet.scenario, fleet.uavs, wind_truth),
+                **({} if serve_wind else sitl_wind_params(fleet.scenario, fleet.uavs, wind_truth)),
                 "TERRAIN_ENABLE": int(serve_terrain),
             },
+            # the worker's wind server: each vehicle's wind where it flies (its boot value at its home)
+            "wind": {
+                "truth": None if wind_truth is None else list(wind_truth),
+                "ref_alt_msl_m": route_mean_alt_msl_m(fleet.scenario, list(fleet.uavs)),
+            }
+            if serve_wind
+            else None,
             "terrain_table": str(_write_terrain_table(fleet.scenario, work)) if serve_terrain else None,
             "fleet_options": dataclasses.asdict(
                 FleetOptions(keep_schedule=keep_schedule, loiter_check_s=loiter_check_s, max_wall_s=3600.0)
@@ -509,6 +527,9 @@ def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlRepor
             "route_start_t0_s": t0,
             "sitl_earth_shift_s": shift,
             "terrain_grids_served": sitl.get("terrain_grids_sent", {}),
+            "terrain_answer_wall_s": sitl.get("terrain_answer_wall_s", {}),
+            "wind_served": "per vehicle" if job_wind(new) else "one wind",
+            "wind_params_sent": sitl.get("wind_params_sent", {}),
             "sitl_ground_notes": list(notes),
             "sitl_speedup": sitl.get("speedup"),
         }
@@ -516,3 +537,8 @@ def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlRepor
     flight = new.write_one("flight.json", json_bytes(ex))
     written = [flight, *sorted(work.glob("*.trajectory.csv")), *sorted(work.glob("*.tlog")), work / EXECUTION_JSON]
     return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex, tuple(trs))
+
+
+def job_wind(work: PlanFolder) -> bool:
+    """True when the job served each vehicle its own wind (the worker's wind server)."""
+    return work.has("job.json") and work.json("job.json", "SITL job").get("wind") is not None

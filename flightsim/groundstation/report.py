@@ -46,8 +46,11 @@ def traces(fleet: FleetPlan, samples: dict[str, dict], t0_utc_s: float, failures
 
 
 def fleet_traces(fleet: FleetPlan, fr) -> list:
-    """The traces of a flown fleet (`fr`: a FleetResult with a route start t0), as `traces` makes them."""
-    samples = {v.name: v.samples() for v in fr.vehicles}
+    """The traces of a flown fleet (`fr`: a FleetResult with a route start t0), as `traces` makes them.
+    A vehicle is judged from its arming on: parked on its launch site before, it is not in the air (the
+    plan counts a climb-out only against the UAVs launched before it; grid_8uav's sites are 600 m apart,
+    and a climb-out passed a parked neighbour at 338 m)."""
+    samples = {v.name: v.samples(since_utc_s=v.armed_at) for v in fr.vehicles}
     failures = {v.name: v.failure or ("held on its hold: release missed" if v.held else None) for v in fr.vehicles}
     return traces(fleet, samples, fr.t0_utc_s, failures)
 
