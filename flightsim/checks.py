@@ -266,3 +266,8 @@ def _common_samples(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndar
     ka, kb = np.round(ta * 1000.0).astype(np.int64), np.round(tb * 1000.0).astype(np.int64)
     _, ia, ib = np.intersect1d(ka, kb, assume_unique=True, return_indices=True)
     return ia, ib
+
+
+def fmt(x: float | None, nd: int) -> str:
+    """A figure for the report tables: `nd` decimals, "-" when missing or not finite."""
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"

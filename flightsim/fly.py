@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from executors import ExecutorError, open_executor
-from flightsim.checks import FlightResult
+from flightsim.checks import FlightResult, fmt
 from flightsim.engine import Engine, EngineOptions, LoadedPlan, check, engine_named
 from flightsim.errors import FlightError
 from flightsim.monte_carlo import (
@@ -110,23 +110,23 @@ class FlightReport:
             planned = self.planned_s.get(u.name)
             err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
             lines.append(
-                f"{u.name:<10} {_f(planned, 1):>9} {_f(u.arrival_time_s, 1):>9} {_f(err, 2):>7} "
+                f"{u.name:<10} {fmt(planned, 1):>9} {fmt(u.arrival_time_s, 1):>9} {fmt(err, 2):>7} "
                 f"{'yes' if u.reached_target else 'NO':>6} "
-                f"{_f(u.min_clearance_m, 0):>8} {_f(sum(u.time_in_wind_zones_s), 1):>7} "
-                f"{_f(u.xtrack.rms, 1):>12} {_f(u.altitude.rms, 1):>9} {_f(u.airspeed.rms, 2):>11}"
+                f"{fmt(u.min_clearance_m, 0):>8} {fmt(sum(u.time_in_wind_zones_s), 1):>7} "
+                f"{fmt(u.xtrack.rms, 1):>12} {fmt(u.altitude.rms, 1):>9} {fmt(u.airspeed.rms, 2):>11}"
             )
         for p in res.pairs:
             lines.append(
-                f"{p.a}-{p.b}: min separation {_f(p.min_early_m, 0)} m before "
-                f"{res.phase_switch_s:.0f} s, {_f(p.min_late_m, 0)} m after"
+                f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before "
+                f"{res.phase_switch_s:.0f} s, {fmt(p.min_late_m, 0)} m after"
             )
-        lines.append(f"arrival spread {_f(res.arrival_spread_s, 2)} s")
+        lines.append(f"arrival spread {fmt(res.arrival_spread_s, 2)} s")
         if any(self.waypoint_times.values()):
             lines.append("waypoint times (route clock, s): planned / flown / difference")
             for name, rows in self.waypoint_times.items():
                 cells = [
-                    f"{r['seq']}: {r['predicted_s']:.1f}/{_f(r['flown_s'], 1)}/"
-                    f"{_f(None if r['flown_s'] is None else r['flown_s'] - r['predicted_s'], 2)}"
+                    f"{r['seq']}: {r['predicted_s']:.1f}/{fmt(r['flown_s'], 1)}/"
+                    f"{fmt(None if r['flown_s'] is None else r['flown_s'] - r['predicted_s'], 2)}"
                     for r in rows
                 ]
                 lines.append(f"  {name}: " + ", ".join(cells))
@@ -141,10 +141,6 @@ class FlightReport:
         lines.extend(f"FAIL: {f}" for f in res.failures)
         lines.append("PASSED" if self.passed else "FAILED")
         return "\n".join(lines)
-
-
-def _f(x: float | None, nd: int) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
 def _check_wind_scale(wind_scale: float) -> float:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightsim.checks import CAUSES, FlightResult
+from flightsim.checks import CAUSES, FlightResult, fmt
 from flightsim.forecast_error import ForecastError
 from planner.scenario import FlightChecks
 
@@ -317,24 +317,20 @@ def statistics(runs: list[RunSummary]) -> dict:
     }
 
 
-def _f(x: float | None, nd: int) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
-
-
 def table_lines(stats: dict, flight: FlightChecks, keep_schedule: bool) -> list[str]:
     causes = ", ".join(f"{c} {n}" for c, n in stats["failures_by_cause"].items())
     return [
         f"Monte Carlo {stats['runs']} runs (run 0 nominal; forecast error +-{flight.forecast_error_speed_mps:g} m/s, "
         f"+-{flight.forecast_error_dir_deg:g} deg; zone wind scale {flight.monte_carlo_wind_scale_min:g}-"
         f"{flight.monte_carlo_wind_scale_max:g}; schedule keeping {'on' if keep_schedule else 'off'}):",
-        f"  arrival spread    median {_f(stats['median_spread_s'], 2)} s, p95 {_f(stats['p95_spread_s'], 2)} s, "
-        f"worst {_f(stats['worst_spread_s'], 2)} s (allowed {flight.max_arrival_spread_s:g} s)"
+        f"  arrival spread    median {fmt(stats['median_spread_s'], 2)} s, p95 {fmt(stats['p95_spread_s'], 2)} s, "
+        f"worst {fmt(stats['worst_spread_s'], 2)} s (allowed {flight.max_arrival_spread_s:g} s)"
         + (f", {stats['runs_without_spread']} runs without one" if stats["runs_without_spread"] else ""),
-        f"  |arrival error|   median {_f(stats['median_abs_arrival_error_s'], 2)} s, "
-        f"p95 {_f(stats['p95_abs_arrival_error_s'], 2)} s, worst {_f(stats['max_abs_arrival_error_s'], 2)} s "
+        f"  |arrival error|   median {fmt(stats['median_abs_arrival_error_s'], 2)} s, "
+        f"p95 {fmt(stats['p95_abs_arrival_error_s'], 2)} s, worst {fmt(stats['max_abs_arrival_error_s'], 2)} s "
         f"(allowed {flight.max_arrival_error_s:g} s)",
-        f"  min separation    {_f(stats['min_separation_early_m'], 0)} m early, "
-        f"{_f(stats['min_separation_late_m'], 0)} m late; min clearance {_f(stats['min_clearance_m'], 0)} m; "
-        f"max time in a wind zone {_f(stats['max_time_in_wind_zone_s'], 1)} s",
+        f"  min separation    {fmt(stats['min_separation_early_m'], 0)} m early, "
+        f"{fmt(stats['min_separation_late_m'], 0)} m late; min clearance {fmt(stats['min_clearance_m'], 0)} m; "
+        f"max time in a wind zone {fmt(stats['max_time_in_wind_zone_s'], 1)} s",
         f"  failed runs       {stats['failed_runs']} ({causes})",
     ]

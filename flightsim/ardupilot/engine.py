@@ -39,13 +39,13 @@ import numpy as np
 
 from flightsim.ardupilot.terrain_server import terrain_table
 from flightsim.ardupilot.worker import TRACES_NAME
-from flightsim.checks import FlightResult
+from flightsim.checks import FlightResult, fmt
 from flightsim.engine import EngineOptions, Flown, check
 from flightsim.errors import FlightError
 from flightsim.groundstation.execute import EXECUTION_JSON
 from flightsim.groundstation.fleet import FleetOptions
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_plan
-from flightsim.groundstation.report import fmt, what_happened
+from flightsim.groundstation.report import what_happened
 from flightsim.outputs import flight_dict
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
 from planner.atomic import json_bytes

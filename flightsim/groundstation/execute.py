@@ -21,6 +21,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from flightsim.checks import fmt
 from flightsim.errors import FlightError
 from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
 from flightsim.groundstation.fleet_plan import FleetPlan
@@ -28,7 +29,6 @@ from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
 from flightsim.groundstation.report import (
     fleet_traces,
-    fmt,
     judge,
     survivors_spread_s,
     waypoint_times,

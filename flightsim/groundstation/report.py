@@ -163,10 +163,6 @@ def waypoint_times(u: UavPlan, events: list, t0: float) -> list[tuple[int, float
     ]
 
 
-def fmt(x: float | None, nd: int) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
-
-
 def what_happened(v: dict) -> str:
     """A vehicle's outcome in a report line, from execution.json's `vehicles` entry."""
     what = "held (release missed)" if v.get("held") else v.get("phase", "")
