@@ -22,8 +22,8 @@ parameters (50 + 100 * (2 * 50 + 1) + 50 * (50 + 1) + 1 = 12 702 per UAV). Algor
   specified (Table 4: 100 + 50 iterations, about 42 % of the budget; its convergence columns past its
   own budget repeat its final value).
 - `cm-pio-mc`, `cm-pio-lm`: the ablations, Nc1max raised to the budget in the same way.
-- `pso`: planner/baselines/pso.py, 50 particles, budget // 50 - 1 iterations.
-- `de`: planner/baselines/de.py (scipy), 50 vectors, budget // 50 - 1 generations.
+- `pso`: benchmarks/baselines/pso.py, 50 particles, budget // 50 - 1 iterations.
+- `de`: benchmarks/baselines/de.py (scipy), 50 vectors, budget // 50 - 1 generations.
 - `route+cma`: the product's default planner (planner/route.py, then planner/cmaes.py), on its own budget
   (about 1 000 evaluations per UAV, 1/12 of CM-PIO's): its start is the route, not the Step-3 flock.
 - `cma`: CMA-ES alone, from the Step-3 flock's first position (same first draws), wider initial step.
@@ -109,7 +109,7 @@ def _setup(path: str, texts: dict[str, str] | None = None):
     if path not in _CACHE:
         from planner.flocks import IndependentFlocks
         from planner.plan import build_problems
-        from planner.scenario import load_scenario, scenario_from_dict
+        from planner.world.scenario import load_scenario, scenario_from_dict
 
         if texts is not None and path in texts:
             import tomllib
@@ -132,7 +132,7 @@ def best_at(schedule: np.ndarray, hist: np.ndarray, budget: int, fractions) -> n
 
 
 def shortest_job(args, texts: dict[str, str] | None = None):
-    from planner.baselines.shortest import shortest_path
+    from benchmarks.baselines.shortest import shortest_path
 
     path, uav = args
     s, problems, encodings, _ = _setup(path, texts)
@@ -172,8 +172,8 @@ def _cma_job(algorithm, problems, encodings, flocks, params, rng):
 
 
 def run_job(args, texts: dict[str, str] | None = None):
-    from planner.baselines.de import minimize_de
-    from planner.baselines.pso import minimize_pso
+    from benchmarks.baselines.de import minimize_de
+    from benchmarks.baselines.pso import minimize_pso
     from planner.optimizer import minimize
     from planner.plan import seed_generator
 
@@ -377,7 +377,7 @@ def report(rows: list[dict], shortest: list[dict], scenarios: list[str], algorit
     out.append("\n## Shortest feasible paths (the yardstick)\n")
     out.append(
         "Theta* on a 200 m x 50 m lattice, string pulling and vertex relaxation "
-        "(planner/baselines/shortest.py). "
+        "(benchmarks/baselines/shortest.py). "
         "Enforced: terrain clearance, ceiling, wind spheres, bounds, climb/dive per leg (PathProblem's own "
         "check), turn limit between the legs built; not enforced: minimal leg length.\n"
     )
@@ -441,7 +441,7 @@ def main() -> None:
     )
     ap.add_argument("--out", type=Path, required=True, help="folder for tables.md, rows.json and convergence.png")
     a = ap.parse_args()
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     names = [load_scenario(p).name for p in a.scenarios]
     sp_jobs = [(p, i) for p in a.scenarios for i in range(len(load_scenario(p).uavs))]

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.plan import build_problems, seed_generator
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -26,10 +26,10 @@ sys.path.insert(0, str(ROOT))
 from flightsim.ardupilot.engine import find_binary, fly_sitl  # noqa: E402
 from flightsim.fly import fly_plan_dir  # noqa: E402
 from mission.export import export_missions  # noqa: E402
-from planner.dem import scenario_folder_files  # noqa: E402
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS  # noqa: E402
 from planner.plan import plan_scenario  # noqa: E402
-from planner.scenario import load_scenario  # noqa: E402
+from planner.world.dem import scenario_folder_files  # noqa: E402
+from planner.world.scenario import load_scenario  # noqa: E402
 
 SCENARIOS = ("plateau_3uav", "plateau_3uav_paper", "narrow_passage", "crossing_6uav")
 

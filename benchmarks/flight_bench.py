@@ -26,7 +26,7 @@ from flightsim.fly import fly_plan_dir  # noqa: E402
 from flightsim.route import route_from_mission  # noqa: E402
 from flightsim.simulate import UavSetup, simulate  # noqa: E402
 from flightsim.wind import WindField  # noqa: E402
-from planner.scenario import load_scenario  # noqa: E402
+from planner.world.scenario import load_scenario  # noqa: E402
 from tests.flightsim.helpers import flat_scenario, flat_toml, make_mission, write_plan  # noqa: E402
 
 PAPER = REPO / "scenarios" / "plateau_3uav_paper.toml"

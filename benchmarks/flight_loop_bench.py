@@ -30,7 +30,7 @@ from flightsim.jsbsim_model import PHYSICS_HZ, JsbsimAircraft  # noqa: E402
 from flightsim.route import route_from_mission  # noqa: E402
 from flightsim.simulate import UavSetup, simulate  # noqa: E402
 from flightsim.wind import WindField  # noqa: E402
-from mission.atmosphere import eas2tas_at  # noqa: E402
+from planner.world.atmosphere import eas2tas_at  # noqa: E402
 from tests.flightsim.helpers import flat_scenario, make_mission  # noqa: E402
 
 POINTS = [(0, 0, 300), (6000, 0, 300), (6000, 6000, 400), (12000, 6000, 400), (12000, 12000, 300), (18000, 12000, 300)]

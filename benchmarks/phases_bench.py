@@ -93,9 +93,9 @@ def timing_row(name: str, seed: int) -> dict:
 
 def _timing_row(toml: Path, seed: int) -> dict:
     from mission.export import mission_problem
-    from planner.atomic import json_bytes
+    from planner.files.atomic import json_bytes
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     name = toml.stem
     scenario = load_scenario(toml)
@@ -205,7 +205,7 @@ def main() -> None:
     print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>14} {'phases s':>14}   {'planning s':>10} {'phases s':>8} "
           f"{'whole s':>8} {'ratio':>6} {'/in-proc':>8} {'feasible':>8} {'missions':>8}")  # fmt: skip
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
     for name in args.scenarios:

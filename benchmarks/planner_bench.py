@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.plan import plan_scenario
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_TABLE6 = {"UAV1": (30.765, 30.765), "UAV2": (28.564, 28.793), "UAV3": (24.614, 26.004)}

@@ -7,7 +7,7 @@ N times, as a user runs it: wall time (start-up, imports, kernel loading, planni
 resident memory of the child processes.
 
 Every case runs in this one process: the first call of a scenario also builds its terrain envelope
-(cached for the calls after it, planner/terrain.py) and, for the first CMA-ES plan, imports `cma`;
+(cached for the calls after it, planner/world/terrain.py) and, for the first CMA-ES plan, imports `cma`;
 its time is printed on its own ("first call"), the median and max are over all seeds.
 """
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from planner.optimizer import DEFAULT_PLANNER
 from planner.plan import plan_scenario
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("pio", "cm-pio", DEFAULT_PLANNER)

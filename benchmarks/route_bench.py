@@ -6,7 +6,7 @@ planner/batched_cmaes.py, the default planner) and `route+pycma` (the same with 
 strategies) and prints per scenario and algorithm:
 
 - the median and worst summed path length, and both as a ratio to the sum of the UAVs' shortest feasible
-  paths (Theta*, planner/baselines/shortest.py, each UAV alone: a lower bound for a cooperative set up
+  paths (Theta*, benchmarks/baselines/shortest.py, each UAV alone: a lower bound for a cooperative set up
   to Theta*'s own 0.3 %);
 - the feasible sets, the median objective evaluations and in-process planning time;
 - the paired Wilcoxon signed-rank test (scipy, two-sided) of route+cma against each other algorithm on
@@ -39,7 +39,7 @@ sys.path.insert(0, str(REPO))
 from compare_bench import holm  # noqa: E402  (benchmarks/, this script's folder, is on the path)
 
 from planner.plan import build_problems, plan_scenario  # noqa: E402
-from planner.scenario import load_scenario  # noqa: E402
+from planner.world.scenario import load_scenario  # noqa: E402
 
 ALGORITHMS = ("route+cma", "route+pycma", "cm-pio", "route+cm-pio")
 REFERENCE = ALGORITHMS[0]
@@ -63,7 +63,7 @@ def plan_job(job: tuple[str, str, int]) -> dict:
 
 def shortest_job(job: tuple[str, int]) -> float:
     """The shortest feasible path of one UAV alone, km."""
-    from planner.baselines.shortest import shortest_path
+    from benchmarks.baselines.shortest import shortest_path
 
     name, uav = job
     problems, encodings = build_problems(load_scenario(REPO / "scenarios" / f"{name}.toml"))

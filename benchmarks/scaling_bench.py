@@ -25,8 +25,8 @@ import numpy as np
 
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS
 from planner.plan import plan_scenario
-from planner.scenario import scenario_from_dict
-from planner.terrain import terrain_height_m
+from planner.world.scenario import scenario_from_dict
+from planner.world.terrain import terrain_height_m
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "plateau_3uav_paper.toml"

@@ -21,10 +21,10 @@ import click
 
 from flightsim.errors import FlightError
 from mission.items import MissionError
-from planner.atomic import json_bytes
-from planner.folder import LOCKED, PlanFolder
+from planner.files.atomic import json_bytes
+from planner.files.folder import LOCKED, PlanFolder
 from planner.optimizer import DEFAULT_PLANNER, PLANNERS
-from planner.scenario import ScenarioError, load_scenario
+from planner.world.scenario import ScenarioError, load_scenario
 
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
@@ -59,12 +59,12 @@ def _out_dir(path: Path) -> Path:
     return path
 
 
-# folder -> its lock's descriptor (planner/folder.py holds them; tests/cli/in_process.py lets them go)
+# folder -> its lock's descriptor (planner/files/folder.py holds them; tests/cli/in_process.py lets them go)
 _LOCKED = LOCKED
 
 
 def _lock(folder: Path) -> None:
-    """One cmpio command per folder at a time (planner/folder.py `PlanFolder.lock`)."""
+    """One cmpio command per folder at a time (planner/files/folder.py `PlanFolder.lock`)."""
     PlanFolder(folder, CliError).lock()
 
 
@@ -113,7 +113,7 @@ PLAN_FILES = ("scenario.toml", "plan.json")
 
 def _record(out: Path, step: str, outputs, inputs) -> None:
     """Note in OUT/manifest.json what `step` wrote from what, and say which outputs of an older run
-    that no longer belong were removed (planner/run_manifest.py)."""
+    that no longer belong were removed (planner/files/run_manifest.py)."""
     warn = lambda text: click.echo(f"  warning: {text}", err=True)  # noqa: E731
     removed = PlanFolder(out).record(step, outputs, inputs, warn=warn)
     if removed:
@@ -174,9 +174,9 @@ def do_plan(
     timing.json keeps apart the process's start-up (interpreter and imports, up to this call), the
     one-off work (reading the scenario, the terrain envelope, the planner's modules, the compiled
     kernels where they are used), the planning itself and the phase stage."""
-    from planner.dem import scenario_folder_files
     from planner.plan import plan_scenario, prepare
     from planner.resources import WARN_PLAN_S, check_plan_resources
+    from planner.world.dem import scenario_folder_files
 
     startup = _process_age_s()
     t_one = time.perf_counter()
@@ -1071,7 +1071,7 @@ def run(
 )
 def geoid(lat_deg, lon_deg, grid) -> None:
     """Print the geoid undulation N at LAT LON (degrees), for a scenario's origin.geoid_undulation_m."""
-    from planner.geoid import GeoidError, find_grid, undulation_m
+    from planner.world.geoid import GeoidError, find_grid, undulation_m
 
     try:
         path = find_grid(grid)

@@ -35,7 +35,7 @@ import numpy as np
 
 from flightsim.simulate import Trace
 from mission.build import HOLD_SEQ, ROUTE_START_SEQ
-from planner.scenario import Scenario
+from planner.world.scenario import Scenario
 
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 START_PHASES = (0, 1, 2)  # takeoff, hold, run-in: indexes into PHASES

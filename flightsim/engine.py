@@ -26,8 +26,8 @@ import numpy as np
 from flightsim.checks import FlightResult, check_flight
 from flightsim.monte_carlo import RunDraws
 from flightsim.simulate import Trace
-from planner.folder import PlanFolder
-from planner.scenario import Scenario
+from planner.files.folder import PlanFolder
+from planner.world.scenario import Scenario
 
 
 @dataclass(frozen=True)

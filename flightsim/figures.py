@@ -30,8 +30,8 @@ from matplotlib.ticker import FuncFormatter, NullFormatter
 
 from flightsim.errors import FlightError
 from flightsim.plan_folder import FlownFolder, pair_separations, read_plan_folder
-from planner.folder import PlanFolder
-from planner.terrain import terrain_height_m
+from planner.files.folder import PlanFolder
+from planner.world.terrain import terrain_height_m
 
 DPI = 150
 KM = 1000.0

@@ -13,9 +13,9 @@ import numpy as np
 from flightsim.errors import FlightError
 from mission.items import FRAME_GLOBAL_TERRAIN_ALT, NAV_COMMANDS, Mission, MissionError
 from mission.reader import read_mission
-from planner.folder import PlanFolder, as_folder
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Scenario
+from planner.files.folder import PlanFolder, as_folder
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Scenario
 
 SPACE_MARGIN_M = 20_000.0  # holds and launch sites may lie outside the planner's space, not farther than this
 
@@ -23,7 +23,7 @@ SPACE_MARGIN_M = 20_000.0  # holds and launch sites may lie outside the planner'
 def load_flight_scenario(plan_dir: Path | PlanFolder) -> Scenario:
     """The folder's `scenario.toml`; FlightError if the folder or the scenario is not usable, or if the
     folder's plan.json (when it has one: missions can also fly on their own) is not one cmpio wrote,
-    with the same answer `cmpio mission` and `cmpio replay` give (planner/plan_file.py)."""
+    with the same answer `cmpio mission` and `cmpio replay` give (planner/files/plan_file.py)."""
     folder = as_folder(plan_dir, FlightError)
     if not folder.path.is_dir():
         raise FlightError(f"{folder.path}: no such plan folder")

@@ -67,8 +67,8 @@ from flightsim.plan_inputs import PlanInputs
 from flightsim.run_meter import RunMeter
 from flightsim.simulate import LOITER_CHECK_S, Trace
 from mission.reader import plan_digest_or_none
-from planner.folder import PlanFolder
-from planner.scenario import FlightChecks
+from planner.files.folder import PlanFolder
+from planner.world.scenario import FlightChecks
 
 MAX_WIND_SCALE = 10.0
 MC_FIGURE = "figures/monte_carlo.png"

@@ -21,8 +21,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from planner.scenario import FlightChecks
-from planner.wind import WindForecast, WindLayer
+from planner.world.scenario import FlightChecks
+from planner.world.wind import WindForecast, WindLayer
 
 
 @dataclass(frozen=True)

@@ -45,12 +45,12 @@ from flightsim.route import RouteError, route_from_mission
 from flightsim.simulate import LOITER_CHECK_S, Trace, UavSetup, simulate
 from flightsim.vehicle_params import vehicle_params
 from flightsim.wind import WindField
-from mission.atmosphere import eas2tas
 from mission.items import Mission, MissionError
 from mission.reader import plan_digest, read_schedule
-from planner.folder import PlanFolder, as_folder
-from planner.scenario import Scenario
-from planner.wind import WindForecast
+from planner.files.folder import PlanFolder, as_folder
+from planner.world.atmosphere import eas2tas
+from planner.world.scenario import Scenario
+from planner.world.wind import WindForecast
 
 HOLD_LAPS = 4.5  # laps of hold before the route start, plus U(0, 1): as the SITL worker's HOLD_LAPS
 

@@ -131,8 +131,8 @@ class JsbsimAircraft:
 
     `temperature_offset_k` (the scenario's ISA + ΔT) goes to JSBSim's `atmosphere/delta-T` (°R), so its
     air is as warm as the one the missions are written for. JSBSim then integrates the pressure of the
-    warmer column (at 4.5 km, +10 K gives 2 % more density than mission.atmosphere's pressure-altitude
-    convention); the autopilot holds TAS = EAS · mission.atmosphere.eas2tas, so the speeds flown are the
+    warmer column (at 4.5 km, +10 K gives 2 % more density than planner.world.atmosphere's pressure-altitude
+    convention); the autopilot holds TAS = EAS · planner.world.atmosphere.eas2tas, so the speeds flown are the
     mission's either way and only the aerodynamics see the small difference."""
 
     def __init__(self, aircraft: str, seed: int = 0, temperature_offset_k: float = 0.0) -> None:

@@ -18,7 +18,7 @@ from flightsim.errors import FlightError
 from flightsim.groundstation.keeper import ScheduleKeeper
 from flightsim.route import Route
 from flightsim.vehicle_params import VehicleParams
-from planner.scenario import Profile
+from planner.world.scenario import Profile
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ Heights (the vertical datum differs between the two formats, by design of each):
   the mission files themselves. The flight space is drawn `clampToGround`.
 
 Circles and outlines are traced in the local frame and converted point by point with the exact WGS84
-conversion (planner.geodesy), so they are where the planner put them, not flat-earth approximations.
+conversion (planner.world.geodesy), so they are where the planner put them, not flat-earth approximations.
 Coordinates are written with 7 decimals of a degree (1 cm) and heights with 2 decimals.
 """
 
@@ -25,8 +25,8 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from flightsim.plan_folder import FlownFolder
-from planner.folder import PlanFolder
-from planner.geodesy import local_to_geodetic
+from planner.files.folder import PlanFolder
+from planner.world.geodesy import local_to_geodetic
 
 GEOJSON_NAME = "map.geojson"
 KML_NAME = "map.kml"

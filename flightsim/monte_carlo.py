@@ -33,7 +33,7 @@ import numpy as np
 
 from flightsim.checks import CAUSES, FlightResult, fmt
 from flightsim.forecast_error import ForecastError
-from planner.scenario import FlightChecks
+from planner.world.scenario import FlightChecks
 
 CSV_NAME = "monte_carlo.csv"
 PARQUET_NAME = "monte_carlo.parquet"  # the same table, typed (flightsim/monte_carlo.py `parquet_bytes`)

@@ -17,8 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flightsim.monte_carlo import RunSummary
-from planner.folder import PlanFolder
-from planner.scenario import FlightChecks
+from planner.files.folder import PlanFolder
+from planner.world.scenario import FlightChecks
 
 DPI = 130
 FAIL_COLOUR = "#d62728"

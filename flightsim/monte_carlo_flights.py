@@ -34,7 +34,7 @@ from flightsim.monte_carlo_tracks import RunTracks, UavTrack
 from flightsim.plan_inputs import PlanInputs
 from flightsim.run_meter import RunMeter
 from flightsim.simulate import Trace
-from planner.folder import PlanFolder
+from planner.files.folder import PlanFolder
 
 MAX_WORKERS = 256  # the local pool's largest size (results are the same for any count)
 # The Monte Carlo's time estimate before it starts: simulated UAV-seconds a worker flies per second (the

@@ -24,8 +24,8 @@ from pathlib import Path
 from flightsim.monte_carlo import RunSummary
 from flightsim.monte_carlo_tracks import RunTracks, tracks_from_json, tracks_json
 from flightsim.plan_inputs import PlanInputs
-from planner.folder import PlanFolder, as_folder
-from planner.safe_read import loads_json
+from planner.files.folder import PlanFolder, as_folder
+from planner.files.safe_read import loads_json
 
 JOURNAL_NAME = "monte_carlo.partial.jsonl"
 FORMAT = "cmpio-monte-carlo-journal"

@@ -3,7 +3,7 @@
 The trajectory CSV has exactly the columns of `TRAJECTORY_COLUMNS` (the Rerun replay reads them), at
 10 Hz: time, local position, geodetic position, attitude (deg), airspeed, ground speed, the wind the
 aircraft flew in, the mission item being flown to (MISSION_CURRENT), and the height above the terrain.
-All files of one flight are written together atomically, through the folder's one writer (planner/folder.py).
+All files of one flight are written together atomically, through the folder's one writer (planner/files/folder.py).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from flightsim.checks import FlightResult
 from flightsim.simulate import Trace
 from flightsim.tlog import tlog_bytes
-from planner.folder import PlanFolder, as_folder
+from planner.files.folder import PlanFolder, as_folder
 
 TRAJECTORY_COLUMNS = (
     "t_s",

@@ -1,6 +1,6 @@
 """A plan folder as the replay and the figures read it (`FlownFolder`): scenario, plan, schedules,
 trajectories and flight report, with the pairwise separations and the flight events derived from them.
-Its files are read through the folder's one reader (planner/folder.py `PlanFolder`); this module owns
+Its files are read through the folder's one reader (planner/files/folder.py `PlanFolder`); this module owns
 the formats of the flight's outputs as a reader sees them (trajectory CSV, flight.json, convergence.json).
 
 No Rerun and no matplotlib here, so that the figures do not load the viewer's SDK and the replay does
@@ -21,9 +21,9 @@ from flightsim.errors import FlightError
 from flightsim.outputs import TRAJECTORY_COLUMNS
 from mission.items import MissionError
 from mission.reader import plan_digest
-from planner.folder import PlanFolder
-from planner.safe_read import is_finite_number
-from planner.scenario import Scenario
+from planner.files.folder import PlanFolder
+from planner.files.safe_read import is_finite_number
+from planner.world.scenario import Scenario
 
 UAV_COLORS = (
     (230, 75, 60),

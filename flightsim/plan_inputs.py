@@ -19,8 +19,8 @@ from functools import cached_property
 from pathlib import Path
 
 from flightsim.errors import FlightError
-from planner.dem import dem_key
-from planner.folder import PlanFolder, as_folder, kind_of
+from planner.files.folder import PlanFolder, as_folder, kind_of
+from planner.world.dem import dem_key
 
 # The files a flight reads (flightsim/jsbsim_engine.py `_load_plan`): their bytes are the plan being flown;
 # and a raster scenario's DEM (the name its scenario.toml gives).

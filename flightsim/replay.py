@@ -43,10 +43,10 @@ from flightsim.plan_folder import (
     read_plan_folder,
     uav_color,
 )
-from planner.folder import PlanFolder
-from planner.geodesy import local_to_geodetic
-from planner.plan_file import MAX_COORD_M
-from planner.terrain import terrain_height_m
+from planner.files.folder import PlanFolder
+from planner.files.plan_file import MAX_COORD_M
+from planner.world.geodesy import local_to_geodetic
+from planner.world.terrain import terrain_height_m
 
 REPLAY_ENCODE_TIMEOUT_S = 120.0  # a 6-UAV replay encodes in well under a second
 

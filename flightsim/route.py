@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.atmosphere import eas2tas
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
@@ -46,8 +45,9 @@ from mission.items import (
     NAV_WAYPOINT,
     Mission,
 )
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Origin
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Origin
 
 DEFAULT_LOITER_RADIUS_M = 150.0  # used only when neither the item nor the .parm gives one
 

@@ -33,10 +33,10 @@ from flightsim.route import Route
 from flightsim.speed_demand import SpeedDemand
 from flightsim.vehicle_params import VehicleParams
 from flightsim.wind import WindField
-from mission.atmosphere import eas2tas_at
-from planner.geodesy import geodetic_to_local, geodetic_to_local_en, local_to_geodetic
-from planner.scenario import Profile, Scenario
-from planner.terrain import terrain_height_m
+from planner.world.atmosphere import eas2tas_at
+from planner.world.geodesy import geodetic_to_local, geodetic_to_local_en, local_to_geodetic
+from planner.world.scenario import Profile, Scenario
+from planner.world.terrain import terrain_height_m
 
 CONTROL_HZ = 20.0
 STEPS_PER_CONTROL = round(PHYSICS_HZ / CONTROL_HZ)
@@ -418,7 +418,7 @@ def _trace(f: _Flight, scenario: Scenario, wind: WindField) -> Trace:
 
 class _AboveTerrain:
     """A cheap first test of the terrain-contact check: the planner's upper envelope of the terrain
-    (planner/terrain.py TerrainGrid, never below the terrain inside the flight space) looked up at one
+    (planner/world/terrain.py TerrainGrid, never below the terrain inside the flight space) looked up at one
     node in plain Python. An aircraft above it cannot touch the ground; only when one is not are the
     exact heights computed (terrain_height_m, as before, so a contact and its message are the same).
     The formula terrain only (a raster's envelope is costlier to build than the checks it saves)."""
@@ -426,7 +426,7 @@ class _AboveTerrain:
     def __init__(self, scenario: Scenario) -> None:
         self.grid = None
         if scenario.terrain.dem is None:
-            from planner.terrain import TerrainGrid
+            from planner.world.terrain import TerrainGrid
 
             g = TerrainGrid.build(scenario.terrain, scenario.space)
             self.grid, self.inv = g.upper_m, 1.0 / g.cell_m

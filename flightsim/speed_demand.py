@@ -14,7 +14,7 @@ The rate of the demand (`rate_mps2`) is the TECS kinetic-energy feed-forward.
 
 from __future__ import annotations
 
-from mission.atmosphere import eas2tas_at
+from planner.world.atmosphere import eas2tas_at
 
 G_MPS2 = 9.80665
 

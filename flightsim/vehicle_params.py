@@ -18,8 +18,8 @@ from pathlib import Path
 from flightsim.errors import FlightError
 from mission.items import MissionError
 from mission.parm import parse_parm
-from planner.folder import PlanFolder
-from planner.scenario import Profile
+from planner.files.folder import PlanFolder
+from planner.world.scenario import Profile
 
 
 @dataclass(frozen=True)

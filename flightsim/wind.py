@@ -1,6 +1,6 @@
 """The scenario's wind: spheres with their own wind vector, plus the background wind of the forecast.
 
-The background is the scenario's `[wind]` forecast (planner.wind): steady, or with `[[wind.layers]]`
+The background is the scenario's `[wind]` forecast (planner.world.wind): steady, or with `[[wind.layers]]`
 interpolated in altitude at the aircraft's height (local z + origin.base_altitude_msl_m). A flight
 (`for_flight`) flies in its truth: the forecast itself in the nominal run, the forecast with the run's
 drawn error in a Monte Carlo run (flightsim/forecast_error.py); only the zones are scaled then.
@@ -32,8 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planner.scenario import Scenario
-from planner.wind import WindForecast
+from planner.world.scenario import Scenario
+from planner.world.wind import WindForecast
 
 # Dryden (MIL-F-8785C) wind speed at 20 ft used for the low-altitude part of JSBSim's milspec model,
 # per severity: light 15 kt, moderate 30 kt, severe 45 kt (MIL-F-8785C W20). Above ~2000 ft AGL

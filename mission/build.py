@@ -38,7 +38,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.atmosphere import eas2tas
 from mission.circles import Circle
 from mission.items import (
     DO_CHANGE_SPEED,
@@ -54,9 +53,10 @@ from mission.items import (
     MissionItem,
 )
 from mission.route_timing import TARGET_ACCEPTANCE_RADIUS_M, RouteTiming
-from planner.geodesy import local_to_geodetic
-from planner.scenario import Origin, Terrain
-from planner.terrain import terrain_height_m
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import local_to_geodetic
+from planner.world.scenario import Origin, Terrain
+from planner.world.terrain import terrain_height_m
 
 ALT_FRAMES = {"relative": FRAME_GLOBAL_RELATIVE_ALT, "amsl": FRAME_GLOBAL, "terrain": FRAME_GLOBAL_TERRAIN_ALT}
 TAKEOFF_PITCH_DEG = 15.0

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.scenario import Profile, Terrain
-from planner.terrain import terrain_height_m
+from planner.world.scenario import Profile, Terrain
+from planner.world.terrain import terrain_height_m
 
 SAMPLE_STEP_M = 10.0  # circles and run-ins are checked at points this far apart
 DIRECTIONS = ("cw", "ccw")

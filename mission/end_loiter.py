@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.circles import Circle, clearance_problem, ring_gap_m, tangent_circle, zone_problem
-from planner.scenario import Profile, Terrain
+from planner.world.scenario import Profile, Terrain
 
 SEPARATION_MARGIN_M = 50.0  # on top of the late separation d
 SPREAD_STEP_M = 50.0

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.atmosphere import eas2tas
 from mission.build import ALT_FRAMES, build_mission
 from mission.circles import Circle
 from mission.end_loiter import (
@@ -53,12 +52,13 @@ from mission.route_timing import RouteTiming, eas_for_tas_mps, route_for_tas, so
 from mission.schedule import StartTiming, schedule_dict
 from mission.vertical_profile import climb_limits_of, rate_limited_legs
 from mission.wpl import format_waypoints, parse_waypoints
-from planner.atomic import json_bytes
-from planner.folder import PlanFolder, as_folder
-from planner.geodesy import geodetic_to_local, true_to_local_en
-from planner.scenario import Scenario, Uav
-from planner.terrain import terrain_height_m
-from planner.wind_triangle import climbing_ground_speed_mps
+from planner.files.atomic import json_bytes
+from planner.files.folder import PlanFolder, as_folder
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import geodetic_to_local, true_to_local_en
+from planner.world.scenario import Scenario, Uav
+from planner.world.terrain import terrain_height_m
+from planner.world.wind_triangle import climbing_ground_speed_mps
 
 # The end loiter is flown at the last leg's speed, 25 % above its minimum turn radius (about 25 deg of
 # bank for a 30 deg limit: room for gusts in an unlimited loiter).
@@ -96,7 +96,7 @@ def export_missions(
         raise MissionError(f"firmware: {firmware!r} is not allowed; allowed {', '.join(FIRMWARES)}")
     start_utc = None if start_time_utc is None else validate_start_time(start_time_utc)
     plan_path = plan_dir / "plan.json"
-    plan = folder.plan(MissionError)  # the checks every command shares (planner/plan_file.py)
+    plan = folder.plan(MissionError)  # the checks every command shares (planner/files/plan_file.py)
     scenario_path = plan_dir / "scenario.toml"
     scenario = folder.scenario(MissionError)
     files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(folder), alt_frame, firmware,

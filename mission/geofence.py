@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from mission.items import NAV_LOITER_TIME, NAV_LOITER_TURNS, NAV_LOITER_UNLIM, Mission, MissionError
-from planner.geodesy import geodetic_to_local, local_to_geodetic
 from planner.problem import segment_point_distance
-from planner.scenario import Scenario
+from planner.world.geodesy import geodetic_to_local, local_to_geodetic
+from planner.world.scenario import Scenario
 
 FENCE_VERSION = 2
 SHAPE_VERSION = 1

@@ -42,8 +42,8 @@ from mission.circles import (
     zone_problem,
 )
 from mission.timing import turn_radius_m
-from planner.scenario import Profile, ScenarioError, Terrain
-from planner.terrain import terrain_height_m
+from planner.world.scenario import Profile, ScenarioError, Terrain
+from planner.world.terrain import terrain_height_m
 
 
 @dataclass(frozen=True)

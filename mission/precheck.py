@@ -32,7 +32,7 @@ from mission.items import (
     Mission,
     MissionError,
 )
-from planner.scenario import Profile
+from planner.world.scenario import Profile
 
 _ALT_TOLERANCE_M = 1e-3  # the files round altitudes to 1e-6 m; allow for that and the geodesy
 MAX_LOITER_RADIUS_M = 65535.0  # ArduPlane stores the loiter radius as uint16 metres

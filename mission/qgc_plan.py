@@ -28,7 +28,7 @@ from mission.items import (
     MissionError,
     MissionItem,
 )
-from planner.safe_read import decode_utf8, loads_json
+from planner.files.safe_read import decode_utf8, loads_json
 
 GROUND_STATION = "cmpio"
 HOVER_SPEED_MPS = 5.0  # QGroundControl writes it for every vehicle; meaningless for a fixed wing
@@ -177,7 +177,7 @@ def parse_plan(data: bytes, source: str | Path = "<plan>") -> Mission:
 def parse_json_object(data: bytes, source: str | Path, where: str = "", hint: str = "") -> dict[str, Any]:
     """JSON bytes whose root is an object; every problem is one MissionError naming `source` (and the
     line and column for bad JSON). NaN, Infinity, numbers a float cannot hold and deep nesting are
-    refused (planner.safe_read). `where` and `hint` complete the NaN/Infinity refusal's message."""
+    refused (planner.files.safe_read). `where` and `hint` complete the NaN/Infinity refusal's message."""
     obj = loads_json(decode_utf8(data, source, MissionError), source, MissionError, where, hint)
     if not isinstance(obj, dict):
         raise MissionError(f"{source}: (root): must be a JSON object")

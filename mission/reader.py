@@ -12,14 +12,14 @@ from typing import Any
 from mission.items import Mission, MissionError
 from mission.qgc_plan import parse_json_object, parse_plan
 from mission.wpl import parse_waypoints
-from planner.folder import PlanFolder, as_folder
+from planner.files.folder import PlanFolder, as_folder
 
 SCHEDULE_FORMAT = "cmpio-schedule"
 SCHEDULE_VERSION = 2
 
 
 def _read_bytes(path: Path, what: str, kind: str = "mission", folder: PlanFolder | None = None) -> bytes:
-    """The bytes of `path` through its folder's one reader (planner/folder.py)."""
+    """The bytes of `path` through its folder's one reader (planner/files/folder.py)."""
     folder = folder if folder is not None and folder.path == path.parent else PlanFolder(path.parent, MissionError)
     return folder.read(path.name, what, kind, MissionError)
 

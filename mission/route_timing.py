@@ -16,7 +16,7 @@ whole-metre acceptance radii, and the fly-by timing of all that.
   turns that into ground speeds (wind triangle) and arc times. A calm forecast is still air. The
   forecast is in true directions (degrees true); the local frame's axes are true east and north only
   at the origin, so each leg's wind is turned into local components at the leg's midpoint
-  (`planner.geodesy.true_to_local_en`: the meridian convergence, Δlon · sin(lat)). Measured on
+  (`planner.world.geodesy.true_to_local_en`: the meridian convergence, Δlon · sin(lat)). Measured on
   crosswind_75km (74 km east at 34° N, 12 m/s from the south): 0.45° at the far end, where the
   crosswind then has 0.09 m/s of headwind; 1.55 s over the route, flown alike by JSBSim and ArduPlane
   SITL (both apply the wind in true directions at the aircraft).
@@ -32,13 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.atmosphere import eas2tas
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
 from mission.vertical_profile import ClimbLimits
-from planner.geodesy import true_to_local_en
-from planner.scenario import Origin
-from planner.wind import WindForecast
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import true_to_local_en
+from planner.world.scenario import Origin
+from planner.world.wind import WindForecast
 
 EAS_DECIMALS = 2  # ArduPlane stores the commanded airspeed in whole cm/s
 # Acceptance radius floor: below ~20 m GPS noise and navigation latency (0.4 s at 50 m/s) dominate.

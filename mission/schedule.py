@@ -15,7 +15,7 @@ from mission.hold import Hold
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.reader import SCHEDULE_FORMAT, SCHEDULE_VERSION
 from mission.route_timing import TARGET_ACCEPTANCE_RADIUS_M, leg_mean_alt_amsl_m
-from planner.scenario import Uav
+from planner.world.scenario import Uav
 
 
 @dataclass(frozen=True)

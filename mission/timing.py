@@ -9,7 +9,7 @@ Model (also in docs/model.md, "Timing"):
   the air moves with the forecast wind (`leg_wind_mps`, one steady vector per leg in local (x, y)
   components, the forecast at the leg's mean altitude turned into the local frame at the leg's middle
   by mission.route_timing; none: still air).
-- Wind (planner.wind_triangle): the path is a fixed ground track (L1 tracks the ground path) flown at
+- Wind (planner.world.wind_triangle): the path is a fixed ground track (L1 tracks the ground path) flown at
   the leg's TAS. A straight piece of horizontal length h takes h / ground speed, the along-track
   ground speed sqrt(V_h² − w_cross²) + w_along of the horizontal airspeed V_h (the aircraft crabs into
   the crosswind), V_h from V_h² + (g·γ)² = V² on a grade γ: the climb rate is the ground speed's
@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.vertical_profile import ClimbLimits, flown_profile
-from planner.wind_triangle import climbing_ground_speed_mps
+from planner.world.wind_triangle import climbing_ground_speed_mps
 
 G_MPS2 = 9.80665
 MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.scenario import Profile
+from planner.world.scenario import Profile
 
 # ArduPlane GLIDE_SLOPE_THR (default 15 m): above a climbing leg's slope by more than this, the slope is
 # rebuilt from the aircraft's position to the next waypoint (altitude.cpp `set_target_altitude_proportion`).

@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from planner.plan import plan_scenario
-from planner.scenario import Scenario
+from planner.world.scenario import Scenario
 
 ALGORITHMS = ("pio", "cm-pio")
 

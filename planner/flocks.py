@@ -22,7 +22,7 @@ from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding
 from planner.problem import PathProblem
-from planner.scenario import Scenario
+from planner.world.scenario import Scenario
 
 UNFLYABLE_TIME_S = 1e7  # stands for +inf (a leg the forecast wind does not let the UAV fly)
 

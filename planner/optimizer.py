@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from planner import cauchy, pio
-from planner.scenario import Algorithm
+from planner.world.scenario import Algorithm
 
 ALGORITHMS = ("cm-pio", "pio")
 # What `cmpio plan --algorithm` offers (planner/plan.py runs them): the flock algorithms, CMA-ES

@@ -18,6 +18,7 @@ from planner import compiled
 from planner import cooperation as co
 from planner import wind_timing as wt
 from planner.encoding import Encoding, FloorGrid
+from planner.files.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.flocks import UNFLYABLE_TIME_S, CooperativeFlocks, IndependentFlocks
 from planner.optimizer import (
     ABLATIONS,
@@ -29,11 +30,10 @@ from planner.optimizer import (
     OptimizeResult,
     minimize,
 )
-from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
 from planner.problem import PathProblem
-from planner.scenario import Algorithm, Scenario
-from planner.terrain import TerrainGrid
 from planner.violation_report import describe_violations
+from planner.world.scenario import Algorithm, Scenario
+from planner.world.terrain import TerrainGrid
 
 
 @dataclass
@@ -364,7 +364,7 @@ def judge(scenario, algorithm, seed, cooperative, waypoints, problems, result=No
 
 def _unflyable_legs(uavs, waypoints, vmax, forecast, base_altitude_msl_m) -> list[str]:
     """Reasons for legs that the forecast wind does not let a UAV fly even at its top planning speed."""
-    from planner.wind_triangle import ground_speed_mps
+    from planner.world.wind_triangle import ground_speed_mps
 
     out = []
     for u, w, v in zip(uavs, waypoints, vmax, strict=True):

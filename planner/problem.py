@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner import compiled
-from planner.scenario import Cost, Profile, Scenario, Space, WindZone
-from planner.terrain import TerrainGrid
+from planner.world.scenario import Cost, Profile, Scenario, Space, WindZone
+from planner.world.terrain import TerrainGrid
 
 # Scales that turn each violation amount into "one unit of badness".
 VIOLATION_SCALES = {

@@ -30,14 +30,14 @@ import os
 from dataclasses import dataclass
 
 from planner.optimizer import CMA, PYCMA
-from planner.scenario import Scenario, ScenarioError
+from planner.world.scenario import Scenario, ScenarioError
 
 G_MPS2 = 9.80665
 
 PROGRAM_BYTES = 80e6
 BYTES_PER_PATH_WAYPOINT = 1.2e3  # per UAV, population member and waypoint
 SECONDS_PER_PATH_WAYPOINT_ITERATION = 13e-6  # the slow end of the measured range
-GRID_CELL_M = 50.0  # planner.terrain.TerrainGrid's fine cell
+GRID_CELL_M = 50.0  # planner.world.terrain.TerrainGrid's fine cell
 GRID_ARRAYS = 3.0  # the envelope, the filter's output and the coarse grid, at their peak
 REFERENCE_DIAGONAL_M = 28_284.0  # plateau_3uav's 20 km square, where the figures were measured
 MEMORY_FRACTION = 0.5  # of the machine's physical memory

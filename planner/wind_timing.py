@@ -1,7 +1,7 @@
 """Planned flight times in the forecast wind (eq 34-35 in moving air).
 
 A UAV flies its polyline at one TAS V; each straight leg takes its horizontal length over the
-along-track ground speed of the wind triangle (planner.wind_triangle) in the forecast wind at the leg's
+along-track ground speed of the wind triangle (planner.world.wind_triangle) in the forecast wind at the leg's
 mean altitude (MSL = local z + origin.base_altitude_msl_m). Turns are not modelled here (the mission
 step flies them as fly-by arcs, which is why the planner keeps its speed range inside the profile's,
 cooperation.SPEED_MARGIN_FRACTION). A leg whose crosswind reaches V cannot be flown: its time is +inf.
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.wind import WindForecast
-from planner.wind_triangle import leg_times_s
+from planner.world.wind import WindForecast
+from planner.world.wind_triangle import leg_times_s
 
 
 def leg_winds_mps(waypoints_m: np.ndarray, forecast: WindForecast, base_altitude_msl_m: float) -> np.ndarray:

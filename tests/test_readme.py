@@ -182,7 +182,7 @@ def test_the_scenarios_the_readme_names_exist():
 
 
 def test_the_minimal_scenario_loads_and_is_small():
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     path = ROOT / "scenarios" / "minimal.toml"
     assert len(path.read_text(encoding="utf-8").splitlines()) <= 60
@@ -200,11 +200,13 @@ def test_the_command_reference_is_the_generated_one():
 
 
 def test_the_scenario_key_reference_is_the_generated_one():
-    from planner.scenario_keys import BEGIN, END, reference_table
+    from planner.world.scenario_keys import BEGIN, END, reference_table
 
     text = (ROOT / "docs" / "reference" / "scenario-keys.md").read_text(encoding="utf-8")
     inside = text[text.index(BEGIN) + len(BEGIN) : text.index(END)].strip()
-    assert inside == reference_table(), "run: python -m planner.scenario_keys --write docs/reference/scenario-keys.md"
+    assert inside == reference_table(), (
+        "run: python -m planner.world.scenario_keys --write docs/reference/scenario-keys.md"
+    )
 
 
 def test_nothing_points_outside_the_product():

@@ -48,9 +48,9 @@ from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_pl
 from flightsim.groundstation.report import what_happened
 from flightsim.outputs import flight_dict
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
-from planner.atomic import json_bytes
-from planner.folder import PlanFolder
-from planner.scenario import Scenario
+from planner.files.atomic import json_bytes
+from planner.files.folder import PlanFolder
+from planner.world.scenario import Scenario
 
 ENV_BINARY = "CMPIO_ARDUPLANE"
 SITL_MODEL = "plane-jet"  # ArduPilot's built-in jet: the 40-80 m/s class of cmpio's profiles

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.dem import DemCoverageError, bilinear_at
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Origin, Scenario
-from planner.terrain import terrain_height_m
+from planner.world.dem import DemCoverageError, bilinear_at
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Origin, Scenario
+from planner.world.terrain import terrain_height_m
 
 GRID_MUL_NORTH, GRID_MUL_EAST, SUB_GRID = 7, 8, 4  # TERRAIN_GRID_BLOCK_MUL_X/Y, TERRAIN_GRID_MAVLINK_SIZE
 LOCATION_SCALING_M = 0.011131884502145034  # ArduPilot: metres per 1e-7 degree of latitude

@@ -48,8 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightsim.wind import WIND_20FT_KT, WindField
-from planner.scenario import Scenario
-from planner.wind import WindForecast, WindLayer, wind_from_deg_speed, wind_vector_mps
+from planner.world.scenario import Scenario
+from planner.world.wind import WindForecast, WindLayer, wind_from_deg_speed, wind_vector_mps
 
 FT_M = 0.3048
 KT_MPS = 0.514444

@@ -49,8 +49,8 @@ from flightsim.groundstation.execute import ExecuteOptions, execute
 from flightsim.groundstation.fleet import FleetOptions, FleetVehicle
 from flightsim.groundstation.fleet_plan import load_fleet_plan
 from flightsim.groundstation.report import fleet_traces
-from planner.folder import PlanFolder
-from planner.geodesy import geodetic_to_local
+from planner.files.folder import PlanFolder
+from planner.world.geodesy import geodetic_to_local
 
 TRACES_NAME = "traces.pickle"  # the flown traces, for the parent's checks (engine.py); not kept
 

@@ -35,7 +35,7 @@ from flightsim.groundstation.report import (
     what_happened,
 )
 from flightsim.outputs import flight_dict, trajectory_csv
-from planner.folder import PlanFolder
+from planner.files.folder import PlanFolder
 
 EXECUTION_JSON = "execution.json"
 

@@ -51,7 +51,7 @@ from flightsim.groundstation.link import MAV, MODE_NAMES, PLANE_MODES, LinkError
 from flightsim.groundstation.monitor import Fix, PairState, nearest, pair_states
 from flightsim.groundstation.preflight import compare_mission
 from flightsim.groundstation.release import ESTABLISHED_S, ReleaseController, along_hold_circle
-from planner.geodesy import geodetic_to_local
+from planner.world.geodesy import geodetic_to_local
 
 RELEASE_RESEND_S = 0.3  # vehicle seconds without the jump before the release is sent again
 SPEED_DEADBAND_MPS = 0.05  # the phase lock's EAS commands: smaller changes are not sent ...

@@ -19,13 +19,13 @@ from flightsim.errors import FlightError
 from flightsim.flight_inputs import load_flight_scenario, read_uav_mission
 from flightsim.groundstation.release import HoldGeometry
 from flightsim.keeper_setup import reached_before_m
-from mission.atmosphere import eas2tas
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_WAYPOINT, Mission, MissionError
 from mission.parm import parse_parm
 from mission.reader import plan_digest, read_schedule
-from planner.folder import PlanFolder
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Scenario
+from planner.files.folder import PlanFolder
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Scenario
 
 
 @dataclass(frozen=True)

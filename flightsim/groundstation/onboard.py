@@ -44,8 +44,8 @@ import numpy as np
 from flightsim.errors import FlightError
 from flightsim.groundstation.fleet_plan import load_fleet_plan
 from mission.parm import append_parameters
-from planner.folder import PlanFolder
-from planner.geodesy import geodetic_to_local, local_to_geodetic
+from planner.files.folder import PlanFolder
+from planner.world.geodesy import geodetic_to_local, local_to_geodetic
 
 PARAM_TABLE_KEY = 73  # ArduPilot's script parameter tables are keyed 0..200: no other script may use 73
 PARAM_PREFIX = "CMT_"

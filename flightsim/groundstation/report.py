@@ -18,8 +18,8 @@ from flightsim.checks import FlightResult, check_flight
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, last_leg
 from flightsim.simulate import Trace
 from flightsim.wind import WindField
-from planner.geodesy import geodetic_to_local
-from planner.terrain import terrain_height_m
+from planner.world.geodesy import geodetic_to_local
+from planner.world.terrain import terrain_height_m
 
 TRACE_HZ = 10.0
 MAX_GAP_S = 5.0

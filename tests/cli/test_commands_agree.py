@@ -10,7 +10,7 @@ import shutil
 import pytest
 
 from mission.export import export_missions
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.cli.test_plan_cli import cmpio, one_line_error
 from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
 

@@ -16,9 +16,9 @@ import pytest
 import rasterio
 from scipy.interpolate import RegularGridInterpolator
 
-from planner.geodesy import local_to_geodetic
-from planner.scenario import load_scenario
-from tests.planner.test_dem import every_10_m
+from planner.world.geodesy import local_to_geodetic
+from planner.world.scenario import load_scenario
+from tests.planner.world.test_dem import every_10_m
 
 ROOT = Path(__file__).resolve().parents[2]
 DEM_SCENARIO = ROOT / "scenarios" / "jacksboro_dem.toml"

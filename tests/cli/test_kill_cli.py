@@ -15,7 +15,7 @@ from rerun.chunk import RrdReader
 
 from mission.items import MissionError
 from mission.reader import read_schedule
-from planner.run_manifest import read_manifest
+from planner.files.run_manifest import read_manifest
 from tests.cli.test_plan_cli import ROOT, cmpio, small
 
 SKIP = {"timing.json", ".cmpio.lock", "manifest.json"}  # timing.json holds the wall time (and the manifest its

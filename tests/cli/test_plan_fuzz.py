@@ -19,7 +19,7 @@ import tomli_w
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from planner.plan_file import PlanFileError, read_plan_file
+from planner.files.plan_file import PlanFileError, read_plan_file
 from tests.cli.in_process import run_cmpio
 from tests.cli.test_plan_cli import PAPER
 

@@ -6,7 +6,6 @@ import dataclasses
 
 import numpy as np
 
-from mission.atmosphere import eas2tas
 from mission.items import (
     DO_CHANGE_SPEED,
     FRAME_GLOBAL,
@@ -18,8 +17,9 @@ from mission.items import (
     Mission,
     MissionItem,
 )
-from planner.geodesy import local_to_geodetic
-from planner.scenario import Origin, Scenario, load_scenario
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import local_to_geodetic
+from planner.world.scenario import Origin, Scenario, load_scenario
 
 PAPER = "scenarios/plateau_3uav_paper.toml"
 

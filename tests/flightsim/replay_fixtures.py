@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from flightsim.outputs import TRAJECTORY_COLUMNS
-from planner.plan_file import PLAN_FORMAT, PLAN_VERSION
-from planner.scenario import Scenario, load_scenario
-from planner.terrain import terrain_height_m
+from planner.files.plan_file import PLAN_FORMAT, PLAN_VERSION
+from planner.world.scenario import Scenario, load_scenario
+from planner.world.terrain import terrain_height_m
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER_SCENARIO = REPO / "scenarios" / "plateau_3uav_paper.toml"

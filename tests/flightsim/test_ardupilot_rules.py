@@ -11,7 +11,7 @@ import pytest
 from flightsim.l1 import L1Controller
 from flightsim.speed_demand import SpeedDemand
 from flightsim.switching import default_acceptance_m, waypoint_complete
-from mission.atmosphere import eas2tas
+from planner.world.atmosphere import eas2tas
 from tests.flightsim.helpers import flat_scenario
 from tests.flightsim.test_flight import fly
 

@@ -21,7 +21,7 @@ from flightsim.plan_folder import read_plan_folder
 from mission.export import export_missions
 from mission.items import MissionError
 from mission.reader import plan_digest, read_schedule
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.cli.in_process import run_cmpio
 from tests.mission.plans import PAPER_TOML, dogleg_paths, write_plan_dir
 

@@ -100,7 +100,7 @@ def test_the_sitl_flight_is_checked_in_the_engines_parent_from_the_flown_traces(
     from flightsim.ardupilot.worker import TRACES_NAME
     from flightsim.engine import EngineOptions
     from flightsim.groundstation.fleet_plan import load_fleet_plan
-    from planner.folder import PlanFolder
+    from planner.files.folder import PlanFolder
     from tests.flightsim.helpers import flat_toml, write_plan
 
     d = write_plan(tmp_path, "flat2", flat_toml(2))

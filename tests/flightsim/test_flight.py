@@ -20,7 +20,7 @@ from flightsim.route import RouteError, route_from_mission
 from flightsim.simulate import UavSetup, simulate
 from flightsim.tlog import tlog_bytes
 from flightsim.wind import WindField
-from planner.scenario import Peak, WindZone
+from planner.world.scenario import Peak, WindZone
 from tests.flightsim.helpers import PAPER, flat_scenario, make_mission
 
 REPO = Path(__file__).resolve().parents[2]
@@ -207,7 +207,7 @@ def test_missing_mission_file_unknown_aircraft_and_bad_wind_scale(tmp_path):
 def test_a_mission_for_another_place_is_refused_before_flying(tmp_path, lat_lon):
     from flightsim.errors import FlightError
     from flightsim.flight_inputs import read_uav_mission
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     root = Path(__file__).resolve().parents[2]
     scenario = load_scenario(root / "scenarios" / "plateau_3uav_paper.toml")

@@ -13,7 +13,7 @@ import shapely
 
 from flightsim.map_export import GEOJSON_NAME, KML_NAME, write_map_exports
 from flightsim.plan_folder import read_plan_folder
-from planner.geodesy import local_to_geodetic
+from planner.world.geodesy import local_to_geodetic
 from tests.flightsim.replay_fixtures import plan_folder_fixture, plan_only_folder_fixture  # noqa: F401
 
 KINDS_PER_UAV = ("planned_route", "flown_track", "start", "target")
@@ -79,7 +79,7 @@ def test_wind_zone_circles_have_their_radius_on_the_ground(written):
     _, _, dist = Geod(ellps="WGS84").inv(
         np.full(len(ring), centre[1]), np.full(len(ring), centre[0]), ring[:, 0], ring[:, 1]
     )
-    # local x, y are measured at the base altitude h0 (planner.geodesy): on the ellipsoid the same angle
+    # local x, y are measured at the base altitude h0 (planner.world.geodesy): on the ellipsoid the same angle
     # spans R / (R + h0) of it (0.63 m less for 1000 m at 4000 m); the plane's own (d/R)^2 is sub-millimetre
     h0 = folder.scenario.origin.base_altitude_msl_m
     np.testing.assert_allclose(dist, w.radius_m * 6.371e6 / (6.371e6 + h0), rtol=2e-5)

@@ -22,8 +22,8 @@ from flightsim.monte_carlo import RunDraws, RunSummary, csv_bytes, csv_columns, 
 from flightsim.monte_carlo_figure import write_monte_carlo_figure
 from flightsim.simulate import Trace
 from flightsim.wind import WindField
-from planner.scenario import WindZone
-from planner.wind import WindForecast, WindLayer, wind_vector_mps
+from planner.world.scenario import WindZone
+from planner.world.wind import WindForecast, WindLayer, wind_vector_mps
 from tests.flightsim.helpers import flat_scenario, flat_toml, write_plan
 
 BOUNDS = {
@@ -362,7 +362,7 @@ def test_a_monte_carlo_that_draws_almost_nothing_says_which_keys_to_set():
     from pathlib import Path
 
     from flightsim.monte_carlo import little_varies
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     flight = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "plateau_3uav_paper.toml").flight
     quiet = replace(flight, forecast_error_speed_mps=0.0, forecast_error_dir_deg=0.0, background_turbulence_severity=0)

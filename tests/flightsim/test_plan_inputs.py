@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from flightsim.plan_inputs import PlanInputs
 from mission.export import export_missions
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
 
 DEM_TOML = REPO / "scenarios" / "jacksboro_dem.toml"

@@ -15,7 +15,7 @@ from rerun.chunk import RrdReader
 
 from flightsim.errors import FlightError
 from flightsim.replay import write_replay
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.flightsim.replay_fixtures import (  # noqa: F401 (the *_fixture names register pytest fixtures)
     COLUMNS,
     make_plan_folder,
@@ -216,7 +216,7 @@ def test_unwritable_folder_is_a_one_line_error(plan_only_folder: Path, monkeypat
     # Running as root defeats chmod, and a full disk cannot be made here: the writer's OSError is injected.
     import errno
 
-    import planner.folder as folder_mod  # the replay is written by the folder's one writer
+    import planner.files.folder as folder_mod  # the replay is written by the folder's one writer
 
     def full(path, data):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))
@@ -267,7 +267,7 @@ def test_an_infeasible_plan_says_so_in_the_replay(tmp_path: Path, plan_only_fold
 
 
 def test_map_view_holds_routes_tracks_and_zones_in_latitude_longitude(store, plan_folder: Path) -> None:
-    from planner.geodesy import local_to_geodetic
+    from planner.world.geodesy import local_to_geodetic
 
     scenario = load_scenario(plan_folder / "scenario.toml")
     plan = json.loads((plan_folder / "plan.json").read_text())

@@ -75,7 +75,7 @@ def test_arrival_is_the_along_track_crossing_of_the_acceptance_radius():
 def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     from mission.export import export_missions
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     scen_path = ROOT / "scenarios" / "plateau_3uav.toml"
     # The default planner's plan: what `cmpio run` on the README's scenario produces.
@@ -248,7 +248,7 @@ def test_a_wrong_binary_leaves_the_last_sitl_flight_in_place(tmp_path):
     ArduPilot's default parameters beside it, is a one-line error and DIR/ardupilot/ stays as it was."""
     from mission.export import export_missions
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     scen = ROOT / "scenarios" / "plateau_3uav.toml"
     result = plan_scenario(load_scenario(scen), seed=1, cooperative=True)
@@ -292,7 +292,7 @@ def test_layered_plateau_flown_in_the_served_layered_wind_arrives_together(tmp_p
     within the scenario's 3 s."""
     from mission.export import export_missions
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     scen_path = ROOT / "scenarios" / "layered_plateau.toml"
     result = plan_scenario(load_scenario(scen_path), seed=1, cooperative=True)

@@ -14,9 +14,9 @@ from flightsim.ardupilot.terrain_server import (
     sub_grid_heights,
     terrain_table,
 )
-from planner.geodesy import local_to_geodetic
-from planner.scenario import Origin, load_scenario
-from planner.terrain import terrain_height_m
+from planner.world.geodesy import local_to_geodetic
+from planner.world.scenario import Origin, load_scenario
+from planner.world.terrain import terrain_height_m
 
 ROOT = Path(__file__).resolve().parents[2]
 ORIGIN = Origin(lat_deg=34.0, lon_deg=92.0, base_altitude_msl_m=4000.0)

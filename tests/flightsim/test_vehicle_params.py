@@ -9,7 +9,7 @@ import pytest
 from flightsim.errors import FlightError
 from flightsim.vehicle_params import vehicle_params
 from mission.parm import format_parm, vehicle_parameters
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 
 PAPER = "scenarios/plateau_3uav_paper.toml"
 

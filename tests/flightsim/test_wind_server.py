@@ -21,8 +21,8 @@ from flightsim.ardupilot.wind_server import (
     sitl_wind,
     wind_at,
 )
-from planner.scenario import load_scenario
-from planner.wind import wind_vector_mps
+from planner.world.scenario import load_scenario
+from planner.world.wind import wind_vector_mps
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE_M = 4000.0

@@ -11,9 +11,9 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import: MAVLink 2 messages
 
-from planner.dem import scenario_folder_files
-from planner.plan_file import PLAN_VERSION
-from planner.scenario import Origin, Profile, Scenario, Terrain, load_scenario
+from planner.files.plan_file import PLAN_VERSION
+from planner.world.dem import scenario_folder_files
+from planner.world.scenario import Origin, Profile, Scenario, Terrain, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mission.atmosphere import eas2tas
 from mission.build import HOLD_SEQ, RELEASE_SEQ, ROUTE_START_SEQ, build_mission
 from mission.items import (
     DO_CHANGE_SPEED,
@@ -16,6 +15,7 @@ from mission.items import (
     NAV_WAYPOINT,
 )
 from mission.route_timing import MIN_ACCEPTANCE_RADIUS_M, route_timing
+from planner.world.atmosphere import eas2tas
 from tests.mission.plans import GOLDEN_ORIGIN, build_one, golden_world
 
 PATH = np.array([[0.0, 0.0, 300.0], [3000.0, 0.0, 300.0], [6000.0, 500.0, 400.0], [9000.0, 0.0, 500.0],

@@ -181,7 +181,7 @@ def test_the_entry_to_a_pushed_out_circle_flies_to_it_and_joins_it_in_its_direct
 
 
 def _zone(x: float, y: float, z: float, r: float):
-    from planner.scenario import WindZone
+    from planner.world.scenario import WindZone
 
     return WindZone(x, y, z, r, 0.0, 10.0, 0.0, 0, 100.0)
 

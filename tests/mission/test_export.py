@@ -16,7 +16,6 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavwp
 
-from mission.atmosphere import eas2tas
 from mission.circles import Circle
 from mission.export import SPEED_HOLD_FRACTION, _long_route_warning, export_missions
 from mission.items import (
@@ -30,9 +29,10 @@ from mission.items import (
 )
 from mission.parm import parse_parm
 from mission.reader import read_mission, read_schedule
-from planner.geodesy import geodetic_to_local
-from planner.scenario import load_scenario
-from planner.terrain import terrain_height_m
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import load_scenario
+from planner.world.terrain import terrain_height_m
 from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir
 
 

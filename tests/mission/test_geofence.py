@@ -15,7 +15,7 @@ from mission.geofence import FENCE_BUFFER_M, fence_dict, parse_fence
 from mission.items import MissionError
 from mission.qgc_plan import parse_plan_fence
 from mission.reader import read_mission, read_schedule
-from planner.geodesy import geodetic_to_local
+from planner.world.geodesy import geodetic_to_local
 from tests.mission.plans import PAPER_TOML, dogleg_paths, paper, write_plan_dir
 
 

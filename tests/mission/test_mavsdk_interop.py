@@ -36,7 +36,7 @@ from mission.export import export_missions
 from mission.items import FRAME_GLOBAL, MissionItem
 from mission.qgc_plan import parse_plan_fence
 from mission.reader import read_mission
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.mission.plans import PAPER_TOML, REPO, dogleg_paths, write_plan_dir
 
 HAVE_MAVSDK = importlib.util.find_spec("mavsdk") is not None

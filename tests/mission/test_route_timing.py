@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mission.atmosphere import eas2tas
 from mission.route_timing import (
     eas_for_tas_mps,
     leg_mean_alt_amsl_m,
@@ -14,7 +13,8 @@ from mission.route_timing import (
     solve_route_speed,
 )
 from mission.timing import fly_by_path
-from planner.scenario import Origin
+from planner.world.atmosphere import eas2tas
+from planner.world.scenario import Origin
 
 ORIGIN = Origin(34.0, 92.0, 4000.0)
 BASE = ORIGIN.base_altitude_msl_m

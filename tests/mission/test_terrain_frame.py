@@ -18,9 +18,9 @@ from flightsim.flight_inputs import read_uav_mission
 from mission.export import export_missions
 from mission.items import FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_TERRAIN_ALT, FRAME_MISSION
 from mission.reader import read_mission
-from planner.geodesy import geodetic_to_local
-from planner.scenario import load_scenario
-from planner.terrain import terrain_height_m
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import load_scenario
+from planner.world.terrain import terrain_height_m
 from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
 
 DEM_TOML = REPO / "scenarios" / "jacksboro_dem.toml"

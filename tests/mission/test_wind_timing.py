@@ -9,9 +9,9 @@ import pytest
 
 from mission.route_timing import leg_wind_mps, route_for_tas, solve_route_speed
 from mission.timing import fly_by_path, solve_common_airspeed, turn_radius_m
-from planner.geodesy import true_to_local_en
-from planner.scenario import Origin
-from planner.wind import WindForecast, WindLayer
+from planner.world.geodesy import true_to_local_en
+from planner.world.scenario import Origin
+from planner.world.wind import WindForecast, WindLayer
 
 ORIGIN = Origin(34.0, 92.0, 4000.0)
 BASE = ORIGIN.base_altitude_msl_m
@@ -48,7 +48,7 @@ def test_a_climb_in_wind_is_flown_at_the_ground_speeds_climb_rate():
     a tailwind less of the airspeed is left for the horizontal and the leg takes longer than with the
     still-air split V / sqrt(1 + grade²); in a headwind shorter. JSBSim, altiplano_tailwind (5.9° climb down
     an 8 m/s wind): 59.39 m/s flown, 59.46 planned with the still-air split, 59.375 with this one."""
-    from planner.wind_triangle import climbing_ground_speed_mps
+    from planner.world.wind_triangle import climbing_ground_speed_mps
 
     v, grade = 52.0, math.tan(math.radians(6.0))
     track = np.array([0.0, 1.0])
@@ -154,7 +154,7 @@ def test_too_strong_a_headwind_is_reported_with_the_seconds_missing():
 def test_export_in_the_forecast_wind_writes_the_wind_and_arrives_at_T(tmp_path, stem):
     from mission.export import export_missions
     from mission.reader import read_schedule
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
     from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
 
     toml = REPO / "scenarios" / f"{stem}.toml"
@@ -182,7 +182,7 @@ def test_the_wind_is_applied_in_true_directions_along_a_long_route():
     Both flight engines apply the forecast in true directions at the aircraft (JSBSim, and ArduPlane SITL:
     measured 1.55 s more over the route than the local-axes timing predicted). Each leg's ground speed
     must be the wind triangle on its true track, computed here from the waypoints' latitude/longitude."""
-    from planner.geodesy import local_to_geodetic
+    from planner.world.geodesy import local_to_geodetic
 
     route_m = np.column_stack([np.linspace(2000.0, 76000.0, 11), np.full(11, 7000.0), np.full(11, 800.0)])
     fc = WindForecast(180.0, 12.0)
@@ -205,12 +205,12 @@ def test_holds_end_loiters_and_run_ins_in_a_layered_wind(tmp_path):
     """layered_plateau (3 m/s at 4.0 km to 15 m/s at 5.2 km): every circle is sized for its highest ground
     speed, TAS + the wind there (calm: the TAS alone), the schedule carries the hold's wind for the phase
     lock, and the run-in's time takes the wind at the run-in's mean altitude (a raised hold descends)."""
-    from mission.atmosphere import eas2tas
     from mission.export import export_missions
     from mission.hold import hold_speed_band_tas_mps
     from mission.reader import read_schedule
     from mission.timing import turn_radius_m
-    from planner.scenario import load_scenario
+    from planner.world.atmosphere import eas2tas
+    from planner.world.scenario import load_scenario
     from tests.mission.plans import REPO, dogleg_paths, write_plan_dir
 
     toml = REPO / "scenarios" / "layered_plateau.toml"

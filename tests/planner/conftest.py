@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.scenario import Scenario, scenario_from_dict
+from planner.world.scenario import Scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "plateau_3uav_paper.toml"

@@ -11,8 +11,8 @@ import rasterio
 from pyproj import Transformer
 from rasterio.transform import Affine
 
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Origin
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Origin
 
 UTM46N = "EPSG:32646"  # 90-96 deg E: plateau_3uav's origin (34 N, 92 E) lies in it
 

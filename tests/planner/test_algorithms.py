@@ -7,7 +7,7 @@ import pytest
 
 from planner import cauchy, pio
 from planner.plan import plan_scenario
-from planner.scenario import scenario_from_dict
+from planner.world.scenario import scenario_from_dict
 from tests.planner.conftest import flat_dict, small_budget
 
 

@@ -11,7 +11,7 @@ from planner.cmaes import ask_unit, normal_draws, refine, start_strategies
 from planner.flocks import IndependentFlocks
 from planner.plan import build_problems, plan_scenario, seed_generator
 from planner.route import route_position
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.cli.test_plan_cli import PAPER, ROOT
 
 

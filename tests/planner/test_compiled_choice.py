@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from planner import compiled
-from planner.atomic import json_bytes
+from planner.files.atomic import json_bytes
 from planner.plan import plan_scenario, uses_kernels
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.planner.test_plan_bytes import ROOT
 
 

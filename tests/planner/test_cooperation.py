@@ -7,7 +7,7 @@ import pytest
 
 from planner import cooperation as co
 from planner.plan import build_problems, judge, plan_scenario
-from planner.scenario import scenario_from_dict
+from planner.world.scenario import scenario_from_dict
 from tests.planner.conftest import flat_dict, small_budget
 
 

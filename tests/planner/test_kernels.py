@@ -13,7 +13,7 @@ import pytest
 from planner import compiled
 from planner.plan import plan_scenario
 from planner.problem import PathProblem
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))

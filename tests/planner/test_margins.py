@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner.plan import plan_scenario
-from planner.scenario import ScenarioError, load_scenario, scenario_from_dict
+from planner.world.scenario import ScenarioError, load_scenario, scenario_from_dict
 from tests.planner.conftest import ROOT, flat_dict
 
 SAMPLE_M = 10.0

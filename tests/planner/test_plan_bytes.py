@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.terrain import _build_grid, slope_bound
+from planner.world.terrain import _build_grid, slope_bound
 from tests.cli.in_process import run_cmpio
 
 ROOT = Path(__file__).resolve().parents[2]

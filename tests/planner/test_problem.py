@@ -7,7 +7,7 @@ import pytest
 
 from planner.plan import build_problems
 from planner.problem import PathProblem, segment_point_distance
-from planner.scenario import scenario_from_dict
+from planner.world.scenario import scenario_from_dict
 from tests.planner.conftest import flat_dict
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from planner.optimizer import DEFAULT_PLANNER
 from planner.resources import MAX_PLAN_S, check_plan_resources, max_waypoints, plan_estimate
-from planner.scenario import ScenarioError, load_scenario
+from planner.world.scenario import ScenarioError, load_scenario
 
 SCENARIOS = sorted((Path(__file__).resolve().parents[2] / "scenarios").glob("*.toml"))
 

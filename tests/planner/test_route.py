@@ -10,7 +10,7 @@ import pytest
 from planner.flocks import IndependentFlocks
 from planner.plan import build_problems, plan_scenario, seed_generator
 from planner.route import _Grid, route_corners, route_position
-from planner.scenario import load_scenario
+from planner.world.scenario import load_scenario
 from tests.cli.test_plan_cli import ROOT
 
 

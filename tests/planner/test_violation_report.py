@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from planner.plan import build_problems
-from planner.scenario import load_scenario
 from planner.violation_report import describe_violations
+from planner.world.scenario import load_scenario
 
 PAPER = "scenarios/plateau_3uav_paper.toml"
 

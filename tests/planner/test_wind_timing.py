@@ -6,9 +6,9 @@ import pytest
 from planner import wind_timing as wt
 from planner.flocks import CooperativeFlocks
 from planner.plan import build_problems, plan_scenario
-from planner.scenario import scenario_from_dict
-from planner.wind import WindForecast, WindLayer
-from planner.wind_triangle import crab_angle_deg, ground_speed_mps, leg_times_s
+from planner.world.scenario import scenario_from_dict
+from planner.world.wind import WindForecast, WindLayer
+from planner.world.wind_triangle import crab_angle_deg, ground_speed_mps, leg_times_s
 from tests.planner.conftest import flat_dict
 
 EAST = np.array([1.0, 0.0])

@@ -29,9 +29,9 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 from pymavlink import mavutil
 
-from mission.atmosphere import eas2tas
-from planner.geodesy import geodetic_to_local, local_to_geodetic
-from planner.scenario import Origin
+from planner.world.atmosphere import eas2tas
+from planner.world.geodesy import geodetic_to_local, local_to_geodetic
+from planner.world.scenario import Origin
 
 MAV = mavutil.mavlink
 STEP_S = 0.05

@@ -18,8 +18,8 @@ import numpy as np
 from flightsim.groundstation import onboard
 from flightsim.groundstation.keeper import ScheduleKeeper
 from flightsim.groundstation.release import ESTABLISHED_S, HoldGeometry, ReleaseController, along_hold_circle
-from planner.geodesy import geodetic_to_local, local_to_geodetic
-from planner.scenario import Origin
+from planner.world.geodesy import geodetic_to_local, local_to_geodetic
+from planner.world.scenario import Origin
 
 DT_MS = 110  # not a divisor of the rules' windows (1, 2, 10, 20 s): no update lands on one exactly, where
 # the two sides' different float arithmetic of the same route time would break the tie differently
@@ -72,7 +72,7 @@ class Loc(_Obj):
 
 
 class Frame:
-    """Locations (1e-7 deg) <-> the plan's local frame, exact WGS84 (planner.geodesy), cached."""
+    """Locations (1e-7 deg) <-> the plan's local frame, exact WGS84 (planner.world.geodesy), cached."""
 
     def __init__(self, origin: Origin) -> None:
         self.origin = origin

@@ -29,8 +29,8 @@ import numpy as np
 from flightsim.groundstation import onboard
 from flightsim.groundstation.link import LinkError, LinkHub
 from mission.items import MissionItem
-from planner.geodesy import geodetic_to_local
-from planner.scenario import Origin
+from planner.world.geodesy import geodetic_to_local
+from planner.world.scenario import Origin
 
 BASE_PORT = 5760
 

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[3]
 def plan_dir(tmp_path_factory) -> Path:
     from mission.export import export_missions
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     d = tmp_path_factory.mktemp("plan")
     scen = ROOT / "scenarios" / "plateau_3uav.toml"

@@ -20,7 +20,7 @@ import pytest
 lupa = pytest.importorskip("lupa", reason="lupa (the `test` extra) runs the generated Lua script")
 
 from flightsim.groundstation import onboard  # noqa: E402
-from planner.scenario import Origin  # noqa: E402
+from planner.world.scenario import Origin  # noqa: E402
 from tests.flightsim.groundstation.onboard_sim import fly  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[3]
 def plan_dir(tmp_path_factory) -> Path:
     from mission.export import export_missions
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     d = tmp_path_factory.mktemp("plateau")
     scen = ROOT / "scenarios" / "plateau_3uav.toml"
@@ -48,7 +48,7 @@ def inputs(plan_dir) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def origin(plan_dir) -> Origin:
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     return load_scenario(plan_dir / "scenario.toml").origin
 

@@ -34,7 +34,7 @@ def plan_dir(tmp_path_factory) -> Path:
 
     from cmpio.cli import cli
     from planner.plan import plan_scenario
-    from planner.scenario import load_scenario
+    from planner.world.scenario import load_scenario
 
     d = tmp_path_factory.mktemp("plateau_onboard")
     scen = ROOT / "scenarios" / "plateau_3uav.toml"

@@ -1,0 +1,125 @@
+"""The plan folder's one reader and writer (planner/files/folder.py): what it reads it reads once, what it
+writes it writes as one batch, and no other module of the product opens a file itself."""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+
+import pytest
+
+from planner.files.folder import PlanFolder, PlanFolderError
+
+ROOT = Path(__file__).resolve().parents[3]
+PACKAGES = ("planner", "mission", "flightsim", "cmpio", "executors")
+
+# What opens, reads, writes or hashes a file: the primitives only planner/files/folder.py may call for a run
+# folder. Functions (called by their name, as the code imports them) and methods of a path or of `os`.
+FILE_FUNCTIONS = {
+    "open",
+    "read_regular_bytes",
+    "write_bytes_atomic",
+    "write_text_atomic",
+    "write_json_atomic",
+    "write_many_atomic",
+    "record_step",
+    "read_manifest",
+    "step_outputs",
+    "file_sha256",
+}
+FILE_METHODS = {"open", "read_bytes", "read_text", "write_bytes", "write_text", "fdopen"}
+NOT_FILES = {"Journal"}  # Journal.open: the Monte Carlo journal's constructor (it reads through the folder)
+
+# (module, call) -> why it may: the folder's own machinery, or a file that is not one of a run folder's.
+ALLOWED = {
+    ("planner/files/folder.py", "*"): "the plan folder's one reader and writer",
+    ("planner/files/safe_read.py", "*"): "the reading rules (regular files, size limits) the folder applies",
+    ("planner/files/atomic.py", "*"): "the atomic writes the folder makes",
+    ("planner/files/run_manifest.py", "*"): "manifest.json's format, called only by the folder",
+    ("planner/world/scenario.py", "read_regular_bytes"): "a scenario file anywhere (`cmpio plan SCENARIO`)",
+    ("planner/world/dem.py", "read_regular_bytes"): "a DEM raster and the scenario that names it, anywhere",
+    ("planner/world/dem.py", "open"): "rasterio.open of a DEM raster, anywhere",
+    ("planner/world/geoid.py", "open"): "the geoid grid (EGM96), installed data",
+    ("planner/files/disk_cache.py", "read_text"): "the user's cache folder ($CMPIO_CACHE_DIR), not a run folder",
+    ("planner/files/disk_cache.py", "fdopen"): "the user's cache folder ($CMPIO_CACHE_DIR), not a run folder",
+    ("planner/world/scenario_keys.py", "read_text"): "the documentation page it regenerates (docs/)",
+    ("planner/world/scenario_keys.py", "write_text"): "the documentation page it regenerates (docs/)",
+    ("flightsim/jsbsim_model.py", "open"): "os.devnull, to silence JSBSim",
+    ("flightsim/groundstation/link.py", "open"): "a live tlog, appended packet by packet while vehicles fly",
+    ("flightsim/groundstation/onboard.py", "read_text"): "the Lua template, a package resource",
+    ("flightsim/groundstation/execute.py", "read_text"): "the user's --links file",
+    ("flightsim/ardupilot/worker.py", "write_text"): "SITL's own instance folder (its parameter overrides)",
+    ("flightsim/ardupilot/worker.py", "open"): "SITL's own instance folder (its stdout)",
+    ("cmpio/cli.py", "read_text"): "/proc/self/stat, the process's start time",
+}
+
+
+def _calls(tree: ast.AST):
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        if isinstance(f, ast.Name) and f.id in FILE_FUNCTIONS:
+            yield f.id, node.lineno
+        elif (
+            isinstance(f, ast.Attribute)
+            and f.attr in FILE_METHODS
+            and not (isinstance(f.value, ast.Name) and f.value.id in NOT_FILES)
+        ):
+            yield f.attr, node.lineno
+
+
+def test_no_module_but_the_plan_folder_opens_files_itself():
+    offenders = []
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            for name, line in _calls(ast.parse(path.read_text(encoding="utf-8"))):
+                if (rel, "*") not in ALLOWED and (rel, name) not in ALLOWED:
+                    offenders.append(f"{rel}:{line}: {name}()")
+    assert not offenders, "read and write run folders through planner/files/folder.py PlanFolder:\n" + "\n".join(
+        offenders
+    )
+
+
+def test_the_rule_can_fail(tmp_path):
+    """The scan above sees a direct read (so an empty offender list means something)."""
+    tree = ast.parse("from pathlib import Path\nPath('x/plan.json').read_bytes()\nopen('y')\n")
+    assert [n for n, _ in _calls(tree)] == ["read_bytes", "open"]
+
+
+def test_the_manifest_module_is_called_by_the_folder_only():
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel in ("planner/files/folder.py", "planner/files/run_manifest.py"):
+                continue
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom) and node.module == "planner.files.run_manifest":
+                    names = {a.name for a in node.names}
+                    assert names <= {"MANIFEST_NAME", "ManifestError"}, f"{rel}: imports {sorted(names)}"
+
+
+def test_a_file_is_read_once_and_forgotten_when_written(tmp_path):
+    (tmp_path / "a.json").write_text('{"x": 1}')
+    folder = PlanFolder(tmp_path)
+    assert folder.json("a.json") == {"x": 1}
+    (tmp_path / "a.json").write_text('{"x": 2}')  # changed behind its back: the bytes read are kept
+    assert folder.json("a.json") == {"x": 1}
+    folder.write([("a.json", b'{"x": 3}')])
+    assert folder.json("a.json") == {"x": 3}
+
+
+def test_errors_are_one_line_of_the_callers_class(tmp_path):
+    class MyError(Exception):
+        pass
+
+    folder = PlanFolder(tmp_path, MyError)
+    with pytest.raises(MyError, match=r"plan.json: no such file; run `cmpio plan` first"):
+        folder.plan()
+    (tmp_path / "plan.json").write_text(json.dumps({"format": "x"}))
+    with pytest.raises(MyError, match=r"plan.json: format: expected 'cmpio-plan'"):
+        folder.plan()
+    with pytest.raises(PlanFolderError, match="no such mission file"):
+        PlanFolder(tmp_path).read("UAV1.waypoints", "mission")
