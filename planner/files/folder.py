@@ -6,7 +6,7 @@
     folder.write([(folder.file("flight.json"), data)])  # one atomic batch
     folder.record("flight", written, inputs)             # manifest.json, stale outputs removed
 
-Every command reads and writes a run folder through this object (tests/planner/test_folder.py fails
+Every command reads and writes a run folder through this object (tests/planner/files/test_folder.py fails
 if another module opens a file itself): plan.json, scenario.toml, the missions (`.waypoints`,
 `.plan`), schedules, `.parm`, `timing.json`, `convergence.json`, the flight's outputs
 (`flight.json`, trajectories, tlogs), the figures and replay, `manifest.json` and the lock.

@@ -85,7 +85,7 @@ def eas2tas(alt_amsl_m: np.ndarray | float, temperature_offset_k: float = 0.0) -
 def eas2tas_at(alt_amsl_m: float, temperature_offset_k: float = 0.0) -> float:
     """`eas2tas` of one altitude, in plain floats: the flight engine asks it twice per control step, where
     the array version's checks cost a third of a Monte Carlo run. The same formulas (equal to the array
-    version within a few ulp, tests/mission/test_atmosphere.py)."""
+    version within a few ulp, tests/planner/world/test_atmosphere.py)."""
     z = float(alt_amsl_m)
     h = EARTH_RADIUS_M * z / (EARTH_RADIUS_M + z)
     if not MIN_ALTITUDE_M <= h <= MAX_ALTITUDE_M:  # also false for NaN

@@ -22,7 +22,7 @@ largest pixel of a block that holds every cell a disc touches bounds the surface
 (`DemSurface.upper_m`). Which block: J = d(col, row)/d(x, y) maps the disc into an ellipse of radius at
 most sigma_max(J) * r pixels; sigma_max(J) is taken as the largest over a 9 x 9 grid of the window's area
 (central differences) times 1.01: J changes by under 0.1 % across 100 km for UTM and geographic rasters
-alike (scale factor and cos(latitude)). tests/planner/test_dem.py checks the envelope against 200 000
+alike (scale factor and cos(latitude)). tests/planner/world/test_dem.py checks the envelope against 200 000
 random points and a wall.
 """
 

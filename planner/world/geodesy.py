@@ -111,7 +111,7 @@ def geodetic_to_local_en(origin: Origin, lat_deg: float, lon_deg: float) -> tupl
     """(east, north) of one point in plain floats: geodetic_to_local's x, y, the same operations in the
     same order (for the flight loop, which converts a few points every simulated second, where the
     array version's overhead was most of the cost). Equal bit for bit where numpy's sin and cos are
-    the C library's (tests/planner/test_geodesy.py checks it)."""
+    the C library's (tests/planner/world/test_geodesy.py checks it)."""
     f = _frame(origin)
     c = f.scalars
     if c is None:

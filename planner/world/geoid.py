@@ -9,7 +9,7 @@ with N in metres. Looked for, in order: the `--grid` file, `$CMPIO_GEOID_GRID`, 
 
 Interpolation: bilinear between the grid's pixel centres, longitudes wrapped (the grid's first column
 repeats past 360 degrees). On EGM96's 15' grid this reproduces NGA's own check points within 0.06 m
-(tests/planner/test_geoid.py, when a grid is there).
+(tests/planner/world/test_geoid.py, when a grid is there).
 """
 
 from __future__ import annotations

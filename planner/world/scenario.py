@@ -229,7 +229,7 @@ _MOVED = {"flight": FLIGHT_MOVED}
 
 def schema_default(table: dict, key: str) -> Any:
     """The default of `key` in a schema table: the one place every scenario default is written. The data
-    classes below take their field defaults from here (tests/planner/test_scenario_keys.py fails on a
+    classes below take their field defaults from here (tests/planner/world/test_scenario_keys.py fails on a
     default written a second time)."""
     default = table[key][3]
     if default is None or default is REQ_UNLESS_DEM:

@@ -2,7 +2,7 @@
 
 The types, ranges and defaults come from planner/world/scenario.py's schema (the tables the loader checks
 every key against); only the meaning of each key is written here. `reference_table()` is that page's
-table between its `scenario-keys` markers; tests/planner/test_scenario_keys.py keeps the two equal and
+table between its `scenario-keys` markers; tests/planner/world/test_scenario_keys.py keeps the two equal and
 fails when a key has no meaning or a meaning no key. After a schema change:
 
     python -m planner.world.scenario_keys --write docs/reference/scenario-keys.md
