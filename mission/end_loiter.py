@@ -225,13 +225,16 @@ def skew_tolerance_s(
     tracks = [
         _entry_track_m(r, c, v, TOLERANCE_MAX_S, step) for r, c, v in zip(requests, circles, speeds_mps, strict=True)
     ]
+    disks = [_bounding_disk_m(t) for t in tracks]  # pairs whose disks are d apart tolerate the most skew
+
+    def tolerated(i: int, j: int) -> float:
+        (ca, ra), (cb, rb) = disks[i], disks[j]
+        if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
+            return TOLERANCE_MAX_S
+        return _tolerated_skew_s(tracks[i], tracks[j], late_separation_m)
+
     return [
-        (
-            requests[i].name,
-            requests[j].name,
-            _tolerated_skew_s(tracks[i], tracks[j], late_separation_m),
-            _shifted_distance_m(tracks[i], tracks[j], 0),
-        )
+        (requests[i].name, requests[j].name, tolerated(i, j), _shifted_distance_m(tracks[i], tracks[j], 0))
         for i, j in itertools.combinations(range(len(tracks)), 2)
     ]
 
@@ -245,6 +248,64 @@ def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
             break
         tolerated = k * TOLERANCE_STEP_S
     return tolerated
+
+
+def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
+    """(centre, radius) of a disk holding every point of a track (its bounding box's centre)."""
+    lo, hi = track_m[:, :2].min(axis=0), track_m[:, :2].max(axis=0)
+    c = 0.5 * (lo + hi)
+    return (float(c[0]), float(c[1])), float(np.max(np.hypot(track_m[:, 0] - c[0], track_m[:, 1] - c[1])))
+
+
+def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash) -> tuple:
+    """From the greedy choice, each UAV's other direction in turn (its own level), kept when it improves
+    (minus the clashing pairs, the worst pair's tolerated skew, the smallest distance, minus the changes),
+    until none does. The pairs' values are kept in n x n tables: a trial changes only its UAV's row."""
+    tol, near = np.full((n, n), np.inf), np.full((n, n), np.inf)
+    bad = np.zeros((n, n), dtype=bool)
+
+    def row(i: int, o: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
+        for j in range(n):
+            if j != i:
+                pair = (i, j, o, best[j]) if i < j else (j, i, best[j], o)
+                t[j], e[j] = dist(*pair)
+                b[j] = clash(*pair)
+        return t, e, b
+
+    best = greedy
+    for i in range(n):
+        tol[i], near[i], bad[i] = row(i, best[i])
+    changes = 0
+
+    def scored(i: int, t: np.ndarray, e: np.ndarray, b: np.ndarray, changed: int) -> tuple:
+        keep = np.ones(n, dtype=bool)
+        keep[i] = False
+        rest_t, rest_e = tol[np.ix_(keep, keep)], near[np.ix_(keep, keep)]
+        return (
+            -(int(bad[np.ix_(keep, keep)].sum()) // 2) - int(b.sum()),
+            float(min(rest_t.min(), t.min())),
+            float(min(rest_e.min(), e.min())),
+            -changed,
+        )
+
+    current = scored(0, tol[0], near[0], bad[0], changes)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n):
+            for direction in ("cw", "ccw"):
+                o = (direction, i)
+                if o not in options[i]:
+                    continue
+                t, e, b = row(i, o)
+                changed = changes - (best[i] != greedy[i]) + (o != greedy[i])
+                trial = scored(i, t, e, b, changed)
+                if trial > current:
+                    best = (*best[:i], o, *best[i + 1 :])
+                    tol[i], tol[:, i], near[i], near[:, i], bad[i], bad[:, i] = t, t, e, e, b, b
+                    current, changes, improved = trial, changed, True
+    return best
 
 
 def entry_directions(
@@ -281,22 +342,40 @@ def entry_directions(
                     )
         options.append(opts)
     cache: dict[tuple, tuple[float, float]] = {}
+    sep = late_separation_m + SEPARATION_MARGIN_M
+    # A disk round each option's tolerance track (the longest): two tracks whose disks are sep_m apart keep
+    # late_separation_m at every skew, so they tolerate TOLERANCE_MAX_S without being compared point by point.
+    disks = [{o: _bounding_disk_m(v[2]) for o, v in opts.items()} for opts in options]
 
     def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> tuple[float, float]:
         """(the skew the pair tolerates, its smallest distance with arrivals up to 1 s apart)."""
         if (i, j, a, b) not in cache:
             ta, tb = options[i][a][2], options[j][b][2]
-            tolerated = _tolerated_skew_s(ta, tb, late_separation_m)
+            (ca, ra), (cb, rb) = disks[i][a], disks[j][b]
+            if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
+                tolerated = TOLERANCE_MAX_S
+            else:
+                tolerated = _tolerated_skew_s(ta, tb, late_separation_m)
             cache[i, j, a, b] = (tolerated, _entry_distance_m(options[i][a][1], options[j][b][1]))
         return cache[i, j, a, b]
 
+    def clash(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> bool:
+        """The two circles break the static check place_end_loiters ends with (d + margin, `_pair_problem`)."""
+        ca, cb = options[i][a][0], options[j][b][0]
+        return abs(ca.centre_m[2] - cb.centre_m[2]) < sep and ring_gap_m(ca, cb) < sep
+
     greedy = tuple((c.direction, i) for i, c in enumerate(circles))
 
-    def score(combo: tuple) -> tuple[float, float, int]:
-        pairs = [dist(i, j, combo[i], combo[j]) for i in range(n) for j in range(i + 1, n)]
+    def score(combo: tuple) -> tuple[int, float, float, int]:
+        """(minus the pairs that clash, the skew the worst pair tolerates, the smallest distance, minus the
+        changes): a combination that keeps the static check first (a UAV turned the other way takes the
+        circle on its target's other side, where a neighbour's pushed-out circle may lie)."""
+        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+        values = [dist(i, j, combo[i], combo[j]) for i, j in pairs]
         return (
-            min(p[0] for p in pairs),
-            min(p[1] for p in pairs),
+            -sum(clash(i, j, combo[i], combo[j]) for i, j in pairs),
+            min(p[0] for p in values),
+            min(p[1] for p in values),
             -sum(a != b for a, b in zip(combo, greedy, strict=True)),
         )
 
@@ -307,18 +386,8 @@ def entry_directions(
                 if all(o in options[i] for i, o in enumerate(combo)):
                     yield combo
 
-    if n <= MAX_DIRECTION_UAVS:
-        best = max(combos(), key=score)
-    else:  # one UAV's direction at a time, while that improves the closest pair
-        best = greedy
-        improved = True
-        while improved:
-            improved = False
-            for i in range(n):
-                for direction in ("cw", "ccw"):
-                    trial = (*best[:i], (direction, i), *best[i + 1 :])
-                    if trial[i] in options[i] and score(trial) > score(best):
-                        best, improved = trial, True
+    # Every combination up to MAX_DIRECTION_UAVS; beyond, one UAV's direction at a time while that improves
+    best = max(combos(), key=score) if n <= MAX_DIRECTION_UAVS else _one_at_a_time(n, options, greedy, dist, clash)
     return [options[i][o][0] for i, o in enumerate(best)]
 
 
