@@ -267,6 +267,7 @@ def place_holds(
     reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
              for i, o in enumerate(options)]  # fmt: skip
     prune = n > EXACT_UAVS
+    near = _neighbours(reach, need)
 
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
@@ -379,8 +380,8 @@ def place_holds(
         combo = list(combo)
         ordered = sorted(choices, key=lambda k: (k[2], abs(math.log2(k[1]))))  # the preference, stable
 
-        def conflicts(i: int, k: tuple) -> int:
-            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in range(n) if j != i)
+        def conflicts(i: int, k: tuple) -> int:  # the UAVs out of reach whatever their options are never closer
+            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in near[i])
 
         count = [conflicts(i, combo[i]) for i in range(n)]  # kept up to date as options change
         for _ in range(steps_per_uav * n):
@@ -402,9 +403,8 @@ def place_holds(
                         if c == 0:
                             break
             old, combo[i] = combo[i], k_new
-            for j in range(n):  # only i's pairs change
-                if j != i:
-                    count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
+            for j in near[i]:  # only i's pairs change
+                count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
             count[i] = conflicts(i, k_new)
         return combo
 
@@ -471,6 +471,27 @@ def _reach_m(
         hold.circle.radius_m, float(np.max(np.linalg.norm(pts - c, axis=1))), float(np.linalg.norm(end_m - c)) + swing_m
     )
     return (float(c[0]), float(c[1])), r
+
+
+def _neighbours(reach: list[dict], need_m: float) -> list[list[int]]:
+    """For each UAV, the others whose footprint may come closer than need_m for some pair of options: a disk
+    round every option's reach disk each, compared in one go (the pairs beyond are need_m apart whatever is
+    chosen: every distance place_holds measures is at least the gap between the reach disks)."""
+    n = len(reach)
+    disks = []
+    for opts in reach:
+        c = np.array([v[0] for v in opts.values()])
+        r = np.array([v[1] for v in opts.values()])
+        mid = 0.5 * (c.min(axis=0) + c.max(axis=0))
+        disks.append((mid, float(np.max(np.hypot(*(c - mid).T) + r))))
+    if not disks:
+        return []
+    centre = np.array([d[0] for d in disks])
+    radius = np.array([d[1] for d in disks])
+    gap = np.hypot(*(centre[:, None, :] - centre[None, :, :]).transpose(2, 0, 1)) - radius[:, None] - radius[None, :]
+    close = gap < need_m + 1e-6
+    np.fill_diagonal(close, False)
+    return [np.flatnonzero(close[i]).tolist() for i in range(n)]
 
 
 def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
