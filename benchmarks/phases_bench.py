@@ -47,23 +47,24 @@ from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 
 
-def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
+def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0, north_m: float = 0.0) -> str:
     """grid_24uav.toml's text with an R x C launch grid (grid_toml(6, 4) is grid_24uav's layout): rows
     row_spacing_m apart around the middle of the flight space (alternate rows 150 m higher, listed first),
     columns 800 m apart from x = 0, targets on the east edge 700 m apart in row-major order; the flight
     space's y extent at least 20 km, else the targets' span plus 1.95 km each side, its x extent at least
-    20 km, else 4 x the launch grid's width."""
+    20 km, else 4 x the launch grid's width. `north_m` moves the rows and targets that far north and
+    stretches the space with them; the hills stay where grid_24uav has them (in its 20 km square)."""
     text = (ROOT / "scenarios" / "grid_24uav.toml").read_text()
     head, tail = text[: text.index("[[uavs]]")], text[text.index("[cost]") :]
     n = rows * cols
-    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1))
+    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1)) + north_m
     head = head.replace('name = "grid_24uav"', f'name = "grid_{n}uav"')
     # East far enough that the first column's paths are at most ~1.3 times the last column's (speeds 40-60 m/s)
     x_max = max(20000.0, 4 * 800.0 * cols)
     head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}").replace(
         "x_max_m = 20000.0", f"x_max_m = {x_max:.1f}"
     )
-    y_mid, w = 0.5 * y_max, len(str(cols))
+    y_mid, w = 0.5 * (y_max + north_m), len(str(cols))
     uavs = []
     for r in [r for r in range(rows) if r % 2 == 1] + [r for r in range(rows) if r % 2 == 0]:
         y, z = y_mid + row_spacing_m * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
@@ -77,11 +78,12 @@ def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
 
 
 def _scenario_path(name: str, tmp: str) -> Path:
-    if name.startswith("grid:"):  # grid:RxC or grid:RxC@ROW_SPACING_M
+    if name.startswith("grid:"):  # grid:RxC, grid:RxC@ROW_SPACING_M or grid:RxC@ROW_SPACING_M+NORTH_M
         shape, _, spacing = name[5:].partition("@")
+        spacing, _, north = spacing.partition("+")
         rows, cols = (int(v) for v in shape.split("x"))
         path = Path(tmp) / f"grid_{rows * cols}uav.toml"
-        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0)))
+        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0), float(north or 0.0)))
         return path
     return ROOT / "scenarios" / f"{name}.toml"
 
