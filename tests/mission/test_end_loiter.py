@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
+from planner.scenario import load_scenario
 from tests.mission.plans import golden_world
 
 TERRAIN, PROFILE = golden_world()  # flat ground at 50 m, ceiling 1200 m, clearance 50 m
@@ -210,3 +212,36 @@ def test_a_level_above_a_zone_is_refused_when_the_climb_to_it_passes_through() -
     above = Circle((5000.0, 4500.0, 1100.0), 500.0, "cw")  # its level clears the zone's top + margin
     assert not zone_problem(above, (zone,), 150.0)
     assert "wind zone 0" in zone_problem(above, (zone,), 150.0, from_z_m=600.0)  # climbed to from 600 m
+
+
+# Row 2 of benchmarks/phases_bench.py's grid:8x12@8400+16000 (seed 1): targets 700 m apart on x = 38.4 km at
+# 600 m, each (target y, last leg's heading, loiter radius, last leg's TAS).
+GRID_ROW = [
+    (26350.0, 0.9943343540713894, -0.10629765902141507, 695.0, 56.07171331023061),
+    (27050.0, 0.9972956115256867, 0.07349464763917553, 671.0, 55.12254249017621),
+    (27750.0, 0.9964059752133158, -0.08470615419909755, 659.0, 54.63081827197109),
+    (28450.0, 0.9986237042274901, 0.05244709100575702, 610.0, 52.54886293788602),
+    (29150.0, 0.7936463082931037, 0.6083794353302284, 636.0, 53.63930481365652),
+    (29850.0, 0.9948415125951271, 0.10144143540703493, 587.0, 51.53899857571438),
+    (30550.0, 0.9998812761174606, 0.015408882818641327, 543.0, 49.58735395670331),
+    (31250.0, 0.9915841418963175, -0.1294638541823304, 543.0, 49.583972883662646),
+    (31950.0, 0.9609978083436752, 0.2765559841309764, 486.0, 46.870248290900406),
+    (32650.0, 0.9879318025170922, 0.15488948826608268, 474.0, 46.33134578593892),
+    (33350.0, 0.9985840267060532, 0.053197195485516685, 436.0, 44.39611906677071),
+    (34050.0, 0.9734050731235584, 0.22909073228160035, 419.0, 43.53342180145845),
+]
+
+
+def test_more_uavs_than_levels_turn_only_where_no_pair_of_circles_clashes() -> None:
+    # 12 UAVs (more than MAX_DIRECTION_UAVS: one direction at a time) and 8 levels under the ceiling: four
+    # circles are pushed out. Turning one of them the other way puts it on the unpushed circle on its
+    # target's other side; on the entry score alone G09's landed on G11's (same level, 0 m apart).
+    grid = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "grid_24uav.toml")  # 100 m clearance
+    reqs = [
+        EndRequest(f"G{k + 1:02d}", np.array([38400.0, y, 600.0]), np.array([hx, hy]), r, grid.profiles[0])
+        for k, (y, hx, hy, r, _) in enumerate(GRID_ROW)
+    ]
+    speeds = [row[4] for row in GRID_ROW]
+    circles, problems = place_end_loiters(reqs, "stacked", 150.0, 100.0, grid.terrain, speeds)
+    assert problems == []
+    assert len({round(c.centre_m[2]) for c in circles}) < len(circles)  # some share a level
