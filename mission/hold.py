@@ -336,26 +336,41 @@ def place_holds(
     def pair(i: int, j: int, a: tuple, b: tuple) -> float:
         return d(i, j, a, b) if i < j else d(j, i, b, a)
 
-    def replaced(combo: list[tuple], i: int) -> Callable[[tuple], tuple]:
-        """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change)."""
-        rest = [pair(a, b, combo[a], combo[b]) for a in range(n) for b in range(a + 1, n) if i not in (a, b)]
+    def table(combo: list[tuple]) -> np.ndarray:
+        """n x n distances of combo's pairs (inf on the diagonal)."""
+        out = np.full((n, n), np.inf)
+        for a in range(n):
+            for b in range(a + 1, n):
+                out[a, b] = out[b, a] = d(a, b, combo[a], combo[b])
+        return out
+
+    def replaced(combo: list[tuple], i: int, pairs: np.ndarray) -> Callable[[tuple], tuple]:
+        """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change);
+        `pairs`: table(combo). The UAVs out of reach of k are need apart: they count only for the smallest
+        distance, and not even there when a pair closer than need is left."""
+        keep = np.ones(n, dtype=bool)
+        keep[i] = False
+        rest = pairs[np.ix_(keep, keep)]
         others = [j for j in range(n) if j != i]
         base = (
             -sum(bad[j][combo[j]] for j in others),
-            -sum(p < need for p in rest),
+            -(int(np.count_nonzero(rest < need)) // 2),
             -sum(combo[j][2] for j in others),
             -sum(abs(math.log2(combo[j][1])) for j in others),
-            min(rest, default=math.inf),
+            float(rest.min()) if n > 1 else math.inf,
         )
 
         def of(k: tuple) -> tuple:
-            row = [pair(i, j, k, combo[j]) for j in others]
+            row = [pair(i, j, k, combo[j]) for j in near[i][k]]
+            smallest = min(base[4], min(row, default=math.inf))
+            if smallest >= need:  # the far pairs may hold the smallest distance
+                smallest = min(smallest, min((pair(i, j, k, combo[j]) for j in others), default=math.inf))
             return (
                 base[0] - bad[i][k],
                 base[1] - sum(p < need for p in row),
                 base[2] - k[2],
                 base[3] - abs(math.log2(k[1])),
-                min(base[4], min(row, default=math.inf)),
+                smallest,
             )
 
         return of
@@ -365,8 +380,12 @@ def place_holds(
         combo = list(combo)
         for _ in range(8 if n <= EXACT_UAVS else 1):
             before = score(tuple(combo))
+            pairs = table(combo)
             for i in range(n):
-                combo[i] = max(choices, key=replaced(combo, i))
+                combo[i] = max(choices, key=replaced(combo, i, pairs))
+                for j in range(n):
+                    if j != i:
+                        pairs[i, j] = pairs[j, i] = pair(i, j, combo[i], combo[j])
             if score(tuple(combo)) <= before:
                 break
         return combo
@@ -380,8 +399,8 @@ def place_holds(
         combo = list(combo)
         ordered = sorted(choices, key=lambda k: (k[2], abs(math.log2(k[1]))))  # the preference, stable
 
-        def conflicts(i: int, k: tuple) -> int:  # the UAVs out of reach whatever their options are never closer
-            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in near[i])
+        def conflicts(i: int, k: tuple) -> int:  # the UAVs out of reach of option k are never closer
+            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in near[i][k])
 
         count = [conflicts(i, combo[i]) for i in range(n)]  # kept up to date as options change
         for _ in range(steps_per_uav * n):
@@ -403,7 +422,7 @@ def place_holds(
                         if c == 0:
                             break
             old, combo[i] = combo[i], k_new
-            for j in near[i]:  # only i's pairs change
+            for j in sorted(set(near[i][old]) | set(near[i][k_new])):  # only i's pairs within reach change
                 count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
             count[i] = conflicts(i, k_new)
         return combo
@@ -473,25 +492,24 @@ def _reach_m(
     return (float(c[0]), float(c[1])), r
 
 
-def _neighbours(reach: list[dict], need_m: float) -> list[list[int]]:
-    """For each UAV, the others whose footprint may come closer than need_m for some pair of options: a disk
-    round every option's reach disk each, compared in one go (the pairs beyond are need_m apart whatever is
-    chosen: every distance place_holds measures is at least the gap between the reach disks)."""
+def _neighbours(reach: list[dict], need_m: float) -> list[dict[tuple, list[int]]]:
+    """For each UAV and each of its options, the other UAVs that may come closer than need_m with some option of
+    theirs, compared in one go per UAV (every distance place_holds measures is at least the gap between the two
+    options' reach disks, so the UAVs left out are need_m apart whatever they choose)."""
     n = len(reach)
-    disks = []
-    for opts in reach:
-        c = np.array([v[0] for v in opts.values()])
-        r = np.array([v[1] for v in opts.values()])
-        mid = 0.5 * (c.min(axis=0) + c.max(axis=0))
-        disks.append((mid, float(np.max(np.hypot(*(c - mid).T) + r))))
-    if not disks:
-        return []
-    centre = np.array([d[0] for d in disks])
-    radius = np.array([d[1] for d in disks])
-    gap = np.hypot(*(centre[:, None, :] - centre[None, :, :]).transpose(2, 0, 1)) - radius[:, None] - radius[None, :]
-    close = gap < need_m + 1e-6
-    np.fill_diagonal(close, False)
-    return [np.flatnonzero(close[i]).tolist() for i in range(n)]
+    keys = [list(opts) for opts in reach]
+    centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
+    radius = [np.array([reach[i][k][1] for k in keys[i]]) for i in range(n)]
+    owner = np.concatenate([np.full(len(keys[i]), i) for i in range(n)]) if n else np.zeros(0, dtype=int)
+    all_c, all_r = (np.vstack(centre), np.concatenate(radius)) if n else (np.zeros((0, 2)), np.zeros(0))
+    out = []
+    for i in range(n):
+        gap = np.hypot(*(centre[i][:, None, :] - all_c[None, :, :]).transpose(2, 0, 1)) - radius[i][:, None] - all_r
+        close = np.zeros((len(keys[i]), n), dtype=bool)
+        np.logical_or.at(close, (slice(None), owner), gap < need_m + 1e-6)
+        close[:, i] = False
+        out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
+    return out
 
 
 def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
