@@ -1,14 +1,15 @@
 """What the start and end phases cost next to the planning, and how the flown phases kept apart.
 
     python benchmarks/phases_bench.py [--scenarios grid_24uav grid_8uav converging_5uav] [--seed 1]
-    python benchmarks/phases_bench.py --scenarios grid:8x12    # a generated 96-UAV launch grid
+    python benchmarks/phases_bench.py --scenarios grid:8x12@8400+16000    # a generated 96-UAV launch grid
     python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
 
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
 both alike): the in-process planning time (`plan_scenario`, wall / CPU s), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
-checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan SCENARIO` process
-(start-up, planning, the stage, the files written) with the planning and phase times it records in
+checked; its parts' CPU seconds on a second line: route speeds, holds, end loiters, the skew check of
+the end loiters, the files), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan
+SCENARIO` process (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
 5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3), and its ratio to the
 in-process planning time of the same plan (`/in-proc`: the other reading of that target).
@@ -17,7 +18,9 @@ A scenario named `grid:RxC[@S]` is generated (`grid_toml`): grid_24uav's world a
 rows S m apart (default 1000) and C columns 800 m apart, the flight space stretched north so that the
 R x C targets on the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout). grid:8x12@8400 has
 96 UAVs whose rows lie as far apart as their rows of targets (with rows 1 km apart, the paths to the
-far targets are up to 1.8 times as long as the shortest: no common arrival time exists).
+far targets are up to 1.8 times as long as the shortest: no common arrival time exists), but its first
+two rows lie beside grid_24uav's 600 m and 900 m hills, where no room is left for their holds;
+`grid:RxC@S+N` moves rows and targets N m north (grid:8x12@8400+16000: every row on flat ground).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -27,6 +30,7 @@ the two UAVs were in there, and per UAV the seconds inside each wind zone by pha
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import itertools
 import json
@@ -105,7 +109,7 @@ def _timing_row(toml: Path, seed: int) -> dict:
     result = plan_scenario(scenario, seed=seed)
     planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     plan = json.loads(json_bytes(result.to_dict()))
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, _stage_timers() as parts:
         t0, c0 = time.perf_counter(), time.process_time()
         problem, _files = mission_problem(plan, Path(tmp) / "plan.json", scenario, toml)
         stage, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -135,7 +139,45 @@ def _timing_row(toml: Path, seed: int) -> dict:
         "feasible": result.feasible and problem is None,
         "missions": written,
         "exit": done.returncode,
+        "parts_cpu_s": parts,
     }
+
+
+# The parts of the phase stage timed apart (CPU seconds, all calls summed): mission.export's own names
+STAGE_PARTS = {
+    "route speeds": "solve_route_speed",
+    "holds": "place_holds",
+    "end loiters": "place_end_loiters",
+    "skew check": "skew_tolerance_s",
+    "files": "_files",
+}
+
+
+@contextlib.contextmanager
+def _stage_timers():
+    """{part: CPU s} filled while the block runs, by wrapping mission.export's calls of each part."""
+    import mission.export as export
+
+    parts = dict.fromkeys(STAGE_PARTS, 0.0)
+    saved = {name: getattr(export, name) for name in STAGE_PARTS.values()}
+
+    def timed(part, fn):
+        def call(*args, **kwargs):
+            c0 = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                parts[part] += time.process_time() - c0
+
+        return call
+
+    for part, name in STAGE_PARTS.items():
+        setattr(export, name, timed(part, saved[name]))
+    try:
+        yield parts
+    finally:
+        for name, fn in saved.items():
+            setattr(export, name, fn)
 
 
 def _trajectory(path: Path) -> dict[str, np.ndarray]:
@@ -216,6 +258,8 @@ def main() -> None:
               f"{r['phases_s']:>7.2f}/{r['phases_cpu_s']:<6.2f}   "
               f"{r['process_planning_s']:>10.2f} {r['process_phases_s']:>8.2f} {r['cmpio_plan_s']:>8.2f} "
               f"{r['ratio']:>6.2f} {r['ratio_in_process']:>8.2f} {r['feasible']!s:>8} {r['missions']:>8}",
+              flush=True)  # fmt: skip
+        print("    phase stage parts, cpu s: " + ", ".join(f"{k} {v:.2f}" for k, v in r["parts_cpu_s"].items()),
               flush=True)  # fmt: skip
 
 
