@@ -55,9 +55,12 @@ def segment_samples_m(a_m: np.ndarray, b_m: np.ndarray, step_m: float = SAMPLE_S
     return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
 
 
-def clearance_problem(points_m: np.ndarray, terrain: Terrain, profile: Profile) -> str:
-    """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not."""
-    ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1])
+def clearance_problem(
+    points_m: np.ndarray, terrain: Terrain, profile: Profile, ground_m: np.ndarray | None = None
+) -> str:
+    """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not.
+    `ground_m`: the terrain heights under the points, where the caller has them already."""
+    ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1]) if ground_m is None else ground_m
     margin = points_m[:, 2] - ground - profile.min_clearance_m
     k = int(np.argmin(margin))
     if margin[k] < 0.0:

@@ -35,12 +35,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from mission.circles import Circle, clearance_problem, ring_gap_m, tangent_circle, zone_problem
 from planner.scenario import Profile, Terrain
+from planner.terrain import terrain_height_m
 
 SEPARATION_MARGIN_M = 50.0  # on top of the late separation d
 SPREAD_STEP_M = 50.0
@@ -96,6 +97,10 @@ class Keepout:
 
     zones: tuple = ()
     margin_m: float = 0.0
+    # The terrain under each circle looked at, by (centre x, centre y, radius): the levels of one circle
+    # share it (a UAV's candidates are the same two circles at up to MAX_STACK_LEVELS levels). Filled by
+    # place_end_loiters on its own copy, for one terrain.
+    ground_m: dict = field(default_factory=dict, compare=False, repr=False)
 
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
         """'' or why not; `from_z_m`: the target's altitude, from which the UAV climbs or descends to the
@@ -105,7 +110,13 @@ class Keepout:
             top, ceiling = circle.centre_m[2], profile.ceiling_m
             return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({ceiling:g} m)"
         why = zone_problem(circle, self.zones, self.margin_m, from_z_m=from_z_m)
-        return why or clearance_problem(circle.samples_m(), terrain, profile)
+        if why:
+            return why
+        pts = circle.samples_m()
+        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
+        if key not in self.ground_m:
+            self.ground_m[key] = terrain_height_m(terrain, pts[:, 0], pts[:, 1])
+        return clearance_problem(pts, terrain, profile, self.ground_m[key])
 
 
 def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
@@ -413,6 +424,7 @@ def place_end_loiters(
     circles less than that apart in height.
     "spread": the target altitude, pushed out until d + margin from every circle already placed."""
     sep = late_separation_m + SEPARATION_MARGIN_M
+    keepout = Keepout(keepout.zones, keepout.margin_m)  # its terrain cache for this terrain alone
     circles: list[Circle] = []
     problems: list[tuple[list[str], str]] = []
     taken: set[int] = set()
