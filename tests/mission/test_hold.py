@@ -230,3 +230,24 @@ def test_outside_m_is_the_farthest_point_from_the_nearest_box() -> None:
     assert outside_m(np.array([[5.0, 5.0], [25.0, 5.0]]), boxes) == 0.0
     assert outside_m(np.array([[15.0, 5.0]]), boxes) == 5.0
     assert outside_m(np.array([[-3.0, -4.0], [5.0, 5.0]]), boxes) == 5.0
+
+
+def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach() -> None:
+    from mission.hold import _neighbours
+
+    rng = np.random.default_rng(3)
+    keys = [("cw", 1, 0), ("ccw", 1, 0), ("cw", 2, 1)]
+    reach = [
+        {k: ((float(x), float(y)), float(r)) for k, x, y, r in zip(keys, *rng.uniform(0, 20000, (2, 3)),
+                                                                      rng.uniform(300, 3000, 3), strict=True)}
+        for _ in range(12)
+    ]  # fmt: skip
+    near = _neighbours(reach, 550.0)
+    for i, opts in enumerate(reach):
+        for k, (ci, ri) in opts.items():
+            want = [
+                j
+                for j in range(len(reach))
+                if j != i and any(math.dist(ci, cj) - ri - rj < 550.0 for cj, rj in reach[j].values())
+            ]
+            assert near[i][k] == want
