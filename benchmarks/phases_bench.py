@@ -1,14 +1,15 @@
 """What the start and end phases cost next to the planning, and how the flown phases kept apart.
 
     python benchmarks/phases_bench.py [--scenarios grid_24uav grid_8uav converging_5uav] [--seed 1]
-    python benchmarks/phases_bench.py --scenarios grid:8x12    # a generated 96-UAV launch grid
+    python benchmarks/phases_bench.py --scenarios grid:8x12@8400+16000    # a generated 96-UAV launch grid
     python benchmarks/phases_bench.py --flight RUN_DIR [RUN_DIR ...]
 
 Timing (one row per scenario, measured pair by pair in one run, so a shared machine's load falls on
 both alike): the in-process planning time (`plan_scenario`, wall / CPU s), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
-checked), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan SCENARIO` process
-(start-up, planning, the stage, the files written) with the planning and phase times it records in
+checked; its parts' CPU seconds on a second line: route speeds, holds, end loiters, the skew check of
+the end loiters, the files), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan
+SCENARIO` process (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
 5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3), and its ratio to the
 in-process planning time of the same plan (`/in-proc`: the other reading of that target).
@@ -17,7 +18,9 @@ A scenario named `grid:RxC[@S]` is generated (`grid_toml`): grid_24uav's world a
 rows S m apart (default 1000) and C columns 800 m apart, the flight space stretched north so that the
 R x C targets on the east edge stay 700 m apart (grid:6x4 is grid_24uav's layout). grid:8x12@8400 has
 96 UAVs whose rows lie as far apart as their rows of targets (with rows 1 km apart, the paths to the
-far targets are up to 1.8 times as long as the shortest: no common arrival time exists).
+far targets are up to 1.8 times as long as the shortest: no common arrival time exists), but its first
+two rows lie beside grid_24uav's 600 m and 900 m hills, where no room is left for their holds;
+`grid:RxC@S+N` moves rows and targets N m north (grid:8x12@8400+16000: every row on flat ground).
 
 Flights (`--flight`, a folder `cmpio run` or `cmpio fly` flew with the JSBSim engine): per pair the
 smallest 3D and horizontal distance before the phase switch (80 % of T) and after it, with the phases
@@ -27,6 +30,7 @@ the two UAVs were in there, and per UAV the seconds inside each wind zone by pha
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import itertools
 import json
@@ -47,23 +51,24 @@ from mission.build import HOLD_SEQ, ROUTE_START_SEQ  # noqa: E402
 PHASES = ("takeoff", "hold", "run-in", "route", "end loiter")
 
 
-def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
+def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0, north_m: float = 0.0) -> str:
     """grid_24uav.toml's text with an R x C launch grid (grid_toml(6, 4) is grid_24uav's layout): rows
     row_spacing_m apart around the middle of the flight space (alternate rows 150 m higher, listed first),
     columns 800 m apart from x = 0, targets on the east edge 700 m apart in row-major order; the flight
     space's y extent at least 20 km, else the targets' span plus 1.95 km each side, its x extent at least
-    20 km, else 4 x the launch grid's width."""
+    20 km, else 4 x the launch grid's width. `north_m` moves the rows and targets that far north and
+    stretches the space with them; the hills stay where grid_24uav has them (in its 20 km square)."""
     text = (ROOT / "scenarios" / "grid_24uav.toml").read_text()
     head, tail = text[: text.index("[[uavs]]")], text[text.index("[cost]") :]
     n = rows * cols
-    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1))
+    y_max = max(20000.0, 2 * 1950.0 + 700.0 * (n - 1)) + north_m
     head = head.replace('name = "grid_24uav"', f'name = "grid_{n}uav"')
     # East far enough that the first column's paths are at most ~1.3 times the last column's (speeds 40-60 m/s)
     x_max = max(20000.0, 4 * 800.0 * cols)
     head = head.replace("y_max_m = 20000.0", f"y_max_m = {y_max:.1f}").replace(
         "x_max_m = 20000.0", f"x_max_m = {x_max:.1f}"
     )
-    y_mid, w = 0.5 * y_max, len(str(cols))
+    y_mid, w = 0.5 * (y_max + north_m), len(str(cols))
     uavs = []
     for r in [r for r in range(rows) if r % 2 == 1] + [r for r in range(rows) if r % 2 == 0]:
         y, z = y_mid + row_spacing_m * (r - 0.5 * (rows - 1)), (550.0 if r % 2 == 1 else 400.0)
@@ -77,11 +82,12 @@ def grid_toml(rows: int, cols: int, row_spacing_m: float = 1000.0) -> str:
 
 
 def _scenario_path(name: str, tmp: str) -> Path:
-    if name.startswith("grid:"):  # grid:RxC or grid:RxC@ROW_SPACING_M
+    if name.startswith("grid:"):  # grid:RxC, grid:RxC@ROW_SPACING_M or grid:RxC@ROW_SPACING_M+NORTH_M
         shape, _, spacing = name[5:].partition("@")
+        spacing, _, north = spacing.partition("+")
         rows, cols = (int(v) for v in shape.split("x"))
         path = Path(tmp) / f"grid_{rows * cols}uav.toml"
-        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0)))
+        path.write_text(grid_toml(rows, cols, float(spacing or 1000.0), float(north or 0.0)))
         return path
     return ROOT / "scenarios" / f"{name}.toml"
 
@@ -103,7 +109,7 @@ def _timing_row(toml: Path, seed: int) -> dict:
     result = plan_scenario(scenario, seed=seed)
     planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
     plan = json.loads(json_bytes(result.to_dict()))
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, _stage_timers() as parts:
         t0, c0 = time.perf_counter(), time.process_time()
         problem, _files = mission_problem(plan, Path(tmp) / "plan.json", scenario, toml)
         stage, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -133,7 +139,45 @@ def _timing_row(toml: Path, seed: int) -> dict:
         "feasible": result.feasible and problem is None,
         "missions": written,
         "exit": done.returncode,
+        "parts_cpu_s": parts,
     }
+
+
+# The parts of the phase stage timed apart (CPU seconds, all calls summed): mission.export's own names
+STAGE_PARTS = {
+    "route speeds": "solve_route_speed",
+    "holds": "place_holds",
+    "end loiters": "place_end_loiters",
+    "skew check": "skew_tolerance_s",
+    "files": "_files",
+}
+
+
+@contextlib.contextmanager
+def _stage_timers():
+    """{part: CPU s} filled while the block runs, by wrapping mission.export's calls of each part."""
+    import mission.export as export
+
+    parts = dict.fromkeys(STAGE_PARTS, 0.0)
+    saved = {name: getattr(export, name) for name in STAGE_PARTS.values()}
+
+    def timed(part, fn):
+        def call(*args, **kwargs):
+            c0 = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                parts[part] += time.process_time() - c0
+
+        return call
+
+    for part, name in STAGE_PARTS.items():
+        setattr(export, name, timed(part, saved[name]))
+    try:
+        yield parts
+    finally:
+        for name, fn in saved.items():
+            setattr(export, name, fn)
 
 
 def _trajectory(path: Path) -> dict[str, np.ndarray]:
@@ -214,6 +258,8 @@ def main() -> None:
               f"{r['phases_s']:>7.2f}/{r['phases_cpu_s']:<6.2f}   "
               f"{r['process_planning_s']:>10.2f} {r['process_phases_s']:>8.2f} {r['cmpio_plan_s']:>8.2f} "
               f"{r['ratio']:>6.2f} {r['ratio_in_process']:>8.2f} {r['feasible']!s:>8} {r['missions']:>8}",
+              flush=True)  # fmt: skip
+        print("    phase stage parts, cpu s: " + ", ".join(f"{k} {v:.2f}" for k, v in r["parts_cpu_s"].items()),
               flush=True)  # fmt: skip
 
 

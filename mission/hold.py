@@ -267,6 +267,7 @@ def place_holds(
     reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
              for i, o in enumerate(options)]  # fmt: skip
     prune = n > EXACT_UAVS
+    near = _neighbours(reach, need)
 
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
@@ -335,26 +336,41 @@ def place_holds(
     def pair(i: int, j: int, a: tuple, b: tuple) -> float:
         return d(i, j, a, b) if i < j else d(j, i, b, a)
 
-    def replaced(combo: list[tuple], i: int) -> Callable[[tuple], tuple]:
-        """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change)."""
-        rest = [pair(a, b, combo[a], combo[b]) for a in range(n) for b in range(a + 1, n) if i not in (a, b)]
+    def table(combo: list[tuple]) -> np.ndarray:
+        """n x n distances of combo's pairs (inf on the diagonal)."""
+        out = np.full((n, n), np.inf)
+        for a in range(n):
+            for b in range(a + 1, n):
+                out[a, b] = out[b, a] = d(a, b, combo[a], combo[b])
+        return out
+
+    def replaced(combo: list[tuple], i: int, pairs: np.ndarray) -> Callable[[tuple], tuple]:
+        """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change);
+        `pairs`: table(combo). The UAVs out of reach of k are need apart: they count only for the smallest
+        distance, and not even there when a pair closer than need is left."""
+        keep = np.ones(n, dtype=bool)
+        keep[i] = False
+        rest = pairs[np.ix_(keep, keep)]
         others = [j for j in range(n) if j != i]
         base = (
             -sum(bad[j][combo[j]] for j in others),
-            -sum(p < need for p in rest),
+            -(int(np.count_nonzero(rest < need)) // 2),
             -sum(combo[j][2] for j in others),
             -sum(abs(math.log2(combo[j][1])) for j in others),
-            min(rest, default=math.inf),
+            float(rest.min()) if n > 1 else math.inf,
         )
 
         def of(k: tuple) -> tuple:
-            row = [pair(i, j, k, combo[j]) for j in others]
+            row = [pair(i, j, k, combo[j]) for j in near[i][k]]
+            smallest = min(base[4], min(row, default=math.inf))
+            if smallest >= need:  # the far pairs may hold the smallest distance
+                smallest = min(smallest, min((pair(i, j, k, combo[j]) for j in others), default=math.inf))
             return (
                 base[0] - bad[i][k],
                 base[1] - sum(p < need for p in row),
                 base[2] - k[2],
                 base[3] - abs(math.log2(k[1])),
-                min(base[4], min(row, default=math.inf)),
+                smallest,
             )
 
         return of
@@ -364,8 +380,12 @@ def place_holds(
         combo = list(combo)
         for _ in range(8 if n <= EXACT_UAVS else 1):
             before = score(tuple(combo))
+            pairs = table(combo)
             for i in range(n):
-                combo[i] = max(choices, key=replaced(combo, i))
+                combo[i] = max(choices, key=replaced(combo, i, pairs))
+                for j in range(n):
+                    if j != i:
+                        pairs[i, j] = pairs[j, i] = pair(i, j, combo[i], combo[j])
             if score(tuple(combo)) <= before:
                 break
         return combo
@@ -379,8 +399,8 @@ def place_holds(
         combo = list(combo)
         ordered = sorted(choices, key=lambda k: (k[2], abs(math.log2(k[1]))))  # the preference, stable
 
-        def conflicts(i: int, k: tuple) -> int:
-            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in range(n) if j != i)
+        def conflicts(i: int, k: tuple) -> int:  # the UAVs out of reach of option k are never closer
+            return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in near[i][k])
 
         count = [conflicts(i, combo[i]) for i in range(n)]  # kept up to date as options change
         for _ in range(steps_per_uav * n):
@@ -402,9 +422,8 @@ def place_holds(
                         if c == 0:
                             break
             old, combo[i] = combo[i], k_new
-            for j in range(n):  # only i's pairs change
-                if j != i:
-                    count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
+            for j in sorted(set(near[i][old]) | set(near[i][k_new])):  # only i's pairs within reach change
+                count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
             count[i] = conflicts(i, k_new)
         return combo
 
@@ -471,6 +490,26 @@ def _reach_m(
         hold.circle.radius_m, float(np.max(np.linalg.norm(pts - c, axis=1))), float(np.linalg.norm(end_m - c)) + swing_m
     )
     return (float(c[0]), float(c[1])), r
+
+
+def _neighbours(reach: list[dict], need_m: float) -> list[dict[tuple, list[int]]]:
+    """For each UAV and each of its options, the other UAVs that may come closer than need_m with some option of
+    theirs, compared in one go per UAV (every distance place_holds measures is at least the gap between the two
+    options' reach disks, so the UAVs left out are need_m apart whatever they choose)."""
+    n = len(reach)
+    keys = [list(opts) for opts in reach]
+    centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
+    radius = [np.array([reach[i][k][1] for k in keys[i]]) for i in range(n)]
+    owner = np.concatenate([np.full(len(keys[i]), i) for i in range(n)]) if n else np.zeros(0, dtype=int)
+    all_c, all_r = (np.vstack(centre), np.concatenate(radius)) if n else (np.zeros((0, 2)), np.zeros(0))
+    out = []
+    for i in range(n):
+        gap = np.hypot(*(centre[i][:, None, :] - all_c[None, :, :]).transpose(2, 0, 1)) - radius[i][:, None] - all_r
+        close = np.zeros((len(keys[i]), n), dtype=bool)
+        np.logical_or.at(close, (slice(None), owner), gap < need_m + 1e-6)
+        close[:, i] = False
+        out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
+    return out
 
 
 def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
