@@ -23,7 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from flightsim.ardupilot.engine import find_binary, fly_sitl  # noqa: E402
+from flightsim.ardupilot.engine import find_binary  # noqa: E402
+from flightsim.engine import engine_named  # noqa: E402
 from flightsim.fly import fly_plan_dir  # noqa: E402
 from mission.export import export_missions  # noqa: E402
 from planner.dem import scenario_folder_files  # noqa: E402
@@ -64,7 +65,8 @@ def run(name: str, seed: int, out: Path, binary: Path, keep: bool, speedup: int 
     t_jsb = time.perf_counter() - t
     shutil.copy(d / "flight.json", d / "flight-jsbsim.json")
     t = time.perf_counter()
-    sitl = fly_sitl(d, binary, speedup=speedup, progress=False, keep_schedule=keep)
+    sitl_engine = engine_named("ardupilot", binary=binary, speedup=speedup, progress=False)
+    sitl = fly_plan_dir(d, progress=False, keep_schedule=keep, engine=sitl_engine)
     t_sitl = time.perf_counter() - t
     shutil.copy(d / "ardupilot" / "flight.json", d / "flight-ardupilot.json")
     fj = json.loads((d / "flight-jsbsim.json").read_text())

@@ -572,30 +572,23 @@ def fly(
         raise CliError("--sitl-wind is for --engine ardupilot (a JSBSim Monte Carlo draws forecast errors itself)")
     wind_truth = _wind_option(sitl_wind) if sitl_wind is not None else None
     d = _plan_dir(plan_dir)
+    from flightsim.fly import fly_plan_dir
+
     if engine == "ardupilot":
-        from flightsim.ardupilot.engine import ArdupilotEngine
-        from flightsim.engine import EngineOptions
+        from flightsim.engine import engine_named
 
         if wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
             raise CliError(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
                 "--runs, --wind-scale, --aircraft, --workers and --scheduler are for the JSBSim engine"
             )
-        sitl = ArdupilotEngine(ardupilot, speedup, True, not sitl_flat_ground, wind_truth)
-        if runs != 1:  # the Monte Carlo asks the engine, which says why not
-            from flightsim.fly import fly_plan_dir
-
-            fly_plan_dir(d, runs=runs, seed=seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
-        plan = sitl.load(PlanFolder(d, FlightError), EngineOptions(None, keep_schedule))  # inputs checked first
-        report = sitl.fly(plan, 0, None, 1.0).extra["report"]
+        sitl = engine_named(
+            "ardupilot", binary=ardupilot, speedup=speedup, serve_terrain=not sitl_flat_ground, wind_truth=wind_truth
+        )
+        # the engine flies, flightsim/fly.py checks and writes DIR/ardupilot/ (a Monte Carlo: the engine says why not)
+        report = fly_plan_dir(d, runs=runs, seed=seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
         record_flight(d, report.written, "sitl")
-        click.echo(report.table())
-        if not report.passed:
-            sys.exit(EXIT_FLIGHT_FAILED)
-        return
     else:
-        from flightsim.fly import fly_plan_dir
-
         report = fly_plan_dir(
             d,
             aircraft=aircraft,
@@ -609,7 +602,7 @@ def fly(
             scheduler=scheduler,
             warn=_warn,
         )
-    record_flight(d, report.written)
+        record_flight(d, report.written)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)

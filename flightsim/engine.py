@@ -9,7 +9,8 @@ Two implementations: the JSBSim engine (flightsim/jsbsim_engine.py: our aircraft
 ground-station rules in one process, one run a function of its seed) and the ArduPlane SITL engine
 (flightsim/ardupilot/engine.py: ArduPlane itself, the ground station of `cmpio execute`, in a private
 network namespace). What sits above an engine does not ask which one it has: `flightsim/fly.py` checks
-the flight and writes `flight.json` and the trajectories, `flightsim/monte_carlo_flights.py` flies the
+the flight and writes `flight.json` and the trajectories (of a flight with its own log folder, through
+flightsim/sitl_report.py into DIR/<engine name>/), `flightsim/monte_carlo_flights.py` flies the
 Monte Carlo runs through an executor. An engine that cannot fly Monte Carlo runs says why in one line
 (`monte_carlo_refusal`), and the Monte Carlo refuses with that line.
 
@@ -19,6 +20,7 @@ Every trace is on the route clock (t = 0 is the common route start; the hold bef
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -52,13 +54,17 @@ class LoadedPlan(Protocol):
 @dataclass(frozen=True)
 class Flown:
     """One flight of an engine: one Trace per UAV that flew, on the route clock; the run's draws (what
-    the Monte Carlo varied); and what only this engine knows, for the report (`extra`)."""
+    the Monte Carlo varied); what only this engine knows, for the report (`extra`); and, for an engine
+    that keeps logs of its own (SITL: its tlogs, trajectories and output), the new folder beside
+    DIR/<engine name>/ that holds them (`folder`). That folder is handed over: the reporting side
+    (flightsim/fly.py) writes flight.json into it and puts it in place as DIR/<engine name>/, or removes it."""
 
     traces: list[Trace]
     draws: RunDraws | None = None
     # Failures the engine adds to the checks (a SITL release the vehicle took too late): (cause, sentence)
     engine_failures: tuple[tuple[str, str], ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    folder: Path | None = None
 
 
 class Engine(Protocol):

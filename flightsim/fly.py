@@ -23,6 +23,9 @@ count. Every run's numbers go to `monte_carlo.csv` and `monte_carlo.parquet`, it
 `monte_carlo_tracks.parquet`, the statistics to the table and flight.json["monte_carlo"], the picture
 to `figures/monte_carlo.png`; `passed` requires every run to pass.
 
+The ArduPlane SITL engine flies into a folder of its own: its flight.json, tlogs and trajectories go
+to `DIR/ardupilot/` as one batch (flightsim/sitl_report.py), the files above are left as they are.
+
 Setup problems (a missing folder or mission file, an unknown aircraft, a bad wind scale, a malformed
 mission or schedule file) raise `FlightError` with one line. Everything that happens in flight is a
 failed check.
@@ -66,6 +69,7 @@ from flightsim.outputs import flight_dict, write_outputs
 from flightsim.plan_inputs import PlanInputs
 from flightsim.run_meter import RunMeter
 from flightsim.simulate import LOITER_CHECK_S, Trace
+from flightsim.sitl_report import SitlReport, write_sitl_flight
 from mission.reader import plan_digest_or_none
 from planner.folder import PlanFolder
 from planner.scenario import FlightChecks
@@ -167,13 +171,15 @@ def fly_plan_dir(
     scheduler: str | None = None,
     warn=None,
     engine: str | Engine = "jsbsim",
-) -> FlightReport:
+) -> FlightReport | SitlReport:
     """Fly, check and write the outputs of a plan folder (see the module docstring). A Monte Carlo
     estimated to take more than MAX_MONTE_CARLO_S is refused unless `force`. Its runs fly on a local
     pool of `workers` processes (default: one per core this process may use, `default_workers`), or
     on the Dask cluster whose scheduler is at `scheduler` (else $CMPIO_SCHEDULER): executors/.
     `warn(text)`: told, once every input is checked, when the Monte Carlo would draw almost nothing.
-    `engine`: an Engine, or the name of one (flightsim/engine.py ENGINES)."""
+    `engine`: an Engine, or the name of one (flightsim/engine.py ENGINES). An engine that keeps logs
+    of its own (SITL: `Flown.folder`) is reported by flightsim/sitl_report.py into DIR/<engine name>/,
+    a SitlReport."""
     plan_dir = Path(plan_dir)
     eng = engine_named(engine) if isinstance(engine, str) else engine
     ws = _check_wind_scale(wind_scale)
@@ -246,7 +252,7 @@ def _fly_and_write(
     keep_schedule: bool,
     executor,
     say: _Forward | None = None,
-) -> FlightReport:
+) -> FlightReport | SitlReport:
     seqs = np.random.SeedSequence(seed).spawn(runs)
     journal = None
     if runs == 1:  # one flight, here, with a bar of its route seconds
@@ -261,9 +267,11 @@ def _fly_and_write(
             bar.update(max(0, min(round(t_s), bar.total) - bar.n))
 
         flown = eng.fly(plan, 0, seqs[0], ws, tick if bar is not None else None)
-        draws0, traces, res = flown.draws, flown.traces, check(plan, flown)
         if bar is not None:
             bar.close()
+        if flown.folder is not None:  # the engine's own logs: DIR/<engine>/, the files in DIR untouched
+            return write_sitl_flight(plan_dir, eng.name, plan, flown, keep_schedule)
+        draws0, traces, res = flown.draws, flown.traces, check(plan, flown)
         summaries = [RunSummary.of(0, draws0, res)]
     else:  # run 0 and the others in one executor call
         inputs = PlanInputs.read(plan_dir)

@@ -30,6 +30,7 @@ import copy
 import fcntl
 import hashlib
 import os
+import shutil
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -231,6 +232,27 @@ class PlanFolder:
         finally:
             os.close(fd)
         self._bytes.pop(name, None)
+
+    def replace_folder(self, name: str, staged: Path) -> Path:
+        """The sub-folder `name` becomes `staged` (a complete folder made inside this one, so on the same
+        file system) in one rename: the old one is moved aside first and removed after, never before,
+        so a failure before the rename leaves it as it was. The path of the folder now in place."""
+        final = self.path / name
+        old = None
+        if final.exists():
+            old = final.with_name(f".{final.name}-old-{os.getpid()}")
+            final.rename(old)
+        try:
+            staged.rename(final)
+        except OSError:
+            if old is not None:
+                old.rename(final)  # the rename failed: the last one back in place
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        for key in [k for k in self._bytes if k.startswith(f"{name}/")]:
+            self._bytes.pop(key, None)
+        return final
 
     def remove(self, *names: str) -> None:
         """Remove the files `names` that are here (a missing one is no error)."""

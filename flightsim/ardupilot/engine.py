@@ -1,7 +1,8 @@
 """`cmpio fly DIR --engine ardupilot`: every UAV flies its mission file in ArduPlane SITL, all at once,
 timed by the same ground station as `cmpio execute` (flightsim/groundstation/).
 
-    report = fly_sitl(Path("runs/plateau"), binary=find_binary(None))
+    engine = ArdupilotEngine(binary=None)  # the binary from $CMPIO_ARDUPLANE
+    report = fly_plan_dir(Path("runs/plateau"), engine=engine)  # flightsim/fly.py: checks, DIR/ardupilot/
 
 Steps:
 1. Check every input first (the binary, ArduPilot's default parameters for the airframe, the plan
@@ -10,11 +11,13 @@ Steps:
    private network namespace that has only loopback (`unshare -n`, or `unshare -rn` for a user
    without the right to make one): SITL binds its ports to all interfaces, so it must never see a
    real one. The worker starts the vehicles and runs the ground station on their links.
-3. Judge the flight as `cmpio execute` does (the checks of `flight.json`, on the route clock: t = 0 is
-   the common route start t0; the hold and the takeoff before it have negative times), add what only
-   SITL needs said (its spherical Earth, its flat ground, the release latency), and replace
-   `DIR/ardupilot/` with the new folder as one step: the JSBSim flight's files in DIR are never touched
-   and a failed SITL run leaves the last SITL flight in place.
+3. Hand over what was flown (`Flown`): the traces on the route clock (t = 0 is the common route start
+   t0; the hold and the takeoff before it have negative times), what only SITL needs said (its
+   spherical Earth, its flat ground, the release latency: `SitlFlight`) and the new folder with the
+   logs. This engine writes no report: flightsim/sitl_report.py judges the traces with the checks every
+   engine gets, writes `flight.json` into that folder and replaces `DIR/ardupilot/` with it as one step
+   (planner/folder.py), so the JSBSim flight's files in DIR are never touched and a failed SITL run
+   leaves the last SITL flight in place.
 
 The binary comes from `binary=` (the `--ardupilot` option) or the `CMPIO_ARDUPLANE` environment
 variable; ArduPilot's default parameter files for the simulated airframe are looked up next to it
@@ -39,16 +42,12 @@ import numpy as np
 
 from flightsim.ardupilot.terrain_server import terrain_table
 from flightsim.ardupilot.worker import TRACES_NAME
-from flightsim.checks import FlightResult, fmt
-from flightsim.engine import EngineOptions, Flown, check
+from flightsim.engine import EngineOptions, Flown
 from flightsim.errors import FlightError
 from flightsim.groundstation.execute import EXECUTION_JSON
 from flightsim.groundstation.fleet import FleetOptions
 from flightsim.groundstation.fleet_plan import FleetPlan, UavPlan, load_fleet_plan
-from flightsim.groundstation.report import what_happened
-from flightsim.outputs import flight_dict
 from mission.items import FRAME_GLOBAL_RELATIVE_ALT, NAV_COMMANDS, Mission
-from planner.atomic import json_bytes
 from planner.folder import PlanFolder
 from planner.scenario import Scenario
 
@@ -276,7 +275,6 @@ class ArdupilotEngine:
     ) -> None:
         self.binary, self.speedup, self.progress = binary, speedup, progress
         self.serve_terrain, self.wind_truth = serve_terrain, wind_truth
-        self.last_report: SitlReport | None = None
 
     def monte_carlo_refusal(self) -> str | None:
         return (
@@ -287,15 +285,18 @@ class ArdupilotEngine:
     def load(self, folder: PlanFolder, options: EngineOptions) -> SitlPlan:
         if options.aircraft is not None:
             raise FlightError(f"--aircraft {options.aircraft}: the SITL engine flies ArduPilot's {SITL_MODEL}")
-        find_binary(self.binary)
-        return SitlPlan(load_fleet_plan(folder), options)
+        binary = find_binary(self.binary)
+        fleet = load_fleet_plan(folder)
+        default_params(binary)  # ArduPilot's defaults beside the binary, checked before anything changes
+        return SitlPlan(fleet, options)
 
     def fly(self, plan: SitlPlan, run: int, seq, wind_scale: float, tick=None) -> Flown:
-        """The nominal flight (run 0) in SITL, into a new DIR/ardupilot/ (fly_sitl); its traces and report."""
+        """The nominal flight (run 0) in SITL (fly_sitl): its traces, what only SITL knows
+        (`extra["sitl"]`, a SitlFlight) and its logs in a new folder (`folder`), handed over."""
         if run != 0 or wind_scale != 1.0:
             raise FlightError(self.monte_carlo_refusal())
-        report = fly_sitl(
-            plan.fleet.plan_dir,
+        return fly_sitl(
+            plan.fleet,
             find_binary(self.binary),
             speedup=self.speedup,
             loiter_check_s=plan.options.loiter_check_s,
@@ -303,76 +304,24 @@ class ArdupilotEngine:
             keep_schedule=plan.options.keep_schedule,
             serve_terrain=self.serve_terrain,
             wind_truth=self.wind_truth,
+            tick=tick,
         )
-        self.last_report = report
-        return Flown(list(report.traces), None, latency_failures(report.release_latency_s), {"report": report})
 
 
 @dataclass(frozen=True)
-class SitlReport:
-    plan_dir: Path
-    result: FlightResult | None
-    written: tuple[Path, ...]
+class SitlFlight:
+    """What a SITL flight was besides its traces (`Flown.extra["sitl"]`): the ground station's record and
+    what only SITL needs said. The reporting side (flightsim/sitl_report.py) judges the traces and
+    writes flight.json from these."""
+
+    execution: dict  # the ground station's execution.json, as the worker wrote it
     t0_s: float | None  # the route start, UTC s of the vehicles' (simulated) clock
     waypoint_times: dict  # name -> [(seq, predicted_s, flown_s | None)]
     planned_s: dict  # name -> the schedule's arrival_time_s
     release_latency_s: dict  # name -> simulated s from the ground station's release to the vehicle's jump
-    earth_shift_s: dict = dataclasses.field(default_factory=dict)  # name -> sitl_earth_shift_s
-    ground_notes: tuple[str, ...] = ()  # items SITL's flat ground reaches (near_sitl_ground)
-    execution: dict = dataclasses.field(default_factory=dict)  # the ground station's execution.json
-    traces: tuple = ()  # what the checks were made from (flightsim/simulate.py Trace, route clock)
-
-    @property
-    def passed(self) -> bool:
-        return self.result is not None and self.result.passed
-
-    def table(self) -> str:
-        """Per UAV: arrival vs plan, clearance, wind-zone time, what happened; per pair: separation; per
-        waypoint: the schedule's time beside ArduPlane's; then the failures."""
-        if self.result is None:
-            pre = self.execution.get("preflight", {})
-            lines = [
-                f"{n}: {'; '.join(f'{k}: {v}' for k, v in c['checks'].items() if v != 'ok')}" for n, c in pre.items()
-            ]
-            return "\n".join(["SITL pre-flight NO-GO:", *lines, "FAILED"])
-        res = self.result
-        vehicles = self.execution.get("vehicles", {})
-        lines = [
-            f"{'UAV':<10} {'planned s':>9} {'arrival s':>9} {'error s':>7} {'sphere s':>8} {'clear m':>8} "
-            f"{'wind s':>7}  what happened"
-        ]
-        for u in res.uavs:
-            planned = self.planned_s.get(u.name)
-            err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
-            v = vehicles.get(u.name, {})
-            what = what_happened(v)
-            lines.append(
-                f"{u.name:<10} {fmt(planned, 1):>9} {fmt(u.arrival_time_s, 1):>9} {fmt(err, 2):>7} "
-                f"{fmt(self.earth_shift_s.get(u.name), 2):>8} "
-                f"{fmt(u.min_clearance_m, 0):>8} {fmt(sum(u.time_in_wind_zones_s), 1):>7}  {what}"
-            )
-        for p in res.pairs:
-            lines.append(
-                f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before "
-                f"{res.phase_switch_s:.0f} s, {fmt(p.min_late_m, 0)} m after (loiters included)"
-            )
-        lines.append(
-            f"arrival spread {fmt(res.arrival_spread_s, 2)} s (of the vehicles that arrived: "
-            f"{fmt(self.execution.get('survivors_spread_s'), 2)} s)"
-        )
-        lines.append(
-            "sphere s: what SITL's spherical Earth adds to an arrival flown on the mission files alone (a "
-            "real aircraft flies the WGS84 distance; schedule keeping trims it away); the checks use the "
-            "flown times as they are"
-        )
-        lines.append("waypoint times (route clock, s): planned / ArduPlane / difference")
-        for name, rows in self.waypoint_times.items():
-            cells = [f"{seq}: {p:.1f}/{fmt(f, 1)}/{fmt(None if f is None else f - p, 2)}" for seq, p, f in rows]
-            lines.append(f"  {name}: " + ", ".join(cells))
-        lines.extend(f"note: {n}" for n in self.ground_notes)
-        lines.extend(f"FAIL: {f}" for f in res.failures)
-        lines.append("PASSED" if self.passed else "FAILED")
-        return "\n".join(lines)
+    earth_shift_s: dict  # name -> sitl_earth_shift_s
+    ground_notes: tuple[str, ...]  # items SITL's flat ground reaches (near_sitl_ground)
+    findings: dict  # flight.json's SITL-only keys (sitl_earth_shift_s ... sitl_speedup), in their order
 
 
 def sitl_wind_params(scenario: Scenario, uavs, truth: tuple[float, float] | None) -> dict[str, float]:
@@ -384,7 +333,7 @@ def sitl_wind_params(scenario: Scenario, uavs, truth: tuple[float, float] | None
 
 
 def fly_sitl(
-    plan_dir: Path,
+    fleet: FleetPlan,
     binary: Path,
     speedup: int | None = None,
     loiter_check_s: float = LOITER_CHECK_S,
@@ -393,19 +342,21 @@ def fly_sitl(
     serve_terrain: bool = True,
     wind_truth: tuple[float, float] | None = None,
     serve_wind: bool = True,
-) -> SitlReport:
-    """Fly the plan folder's missions in ArduPlane SITL (module docstring). `serve_terrain`: SITL's ground
-    is the scenario's terrain (False: flat at each home); `serve_wind`: each vehicle's SITL wind is the
-    scenario's wind where it flies, layers and zones included (flightsim/ardupilot/wind_server.py;
-    False: one wind for all, the forecast at the routes' mean altitude or `wind_truth`)."""
-    plan_dir = Path(plan_dir).resolve()
-    fleet = load_fleet_plan(plan_dir)  # every input checked before anything is changed
+    tick=None,
+) -> Flown:
+    """Fly the fleet's missions in ArduPlane SITL (module docstring), its inputs checked already
+    (ArdupilotEngine.load). `serve_terrain`: SITL's ground is the scenario's terrain (False: flat at each
+    home); `serve_wind`: each vehicle's SITL wind is the scenario's wind where it flies, layers and zones
+    included (flightsim/ardupilot/wind_server.py; False: one wind for all, the forecast at the routes'
+    mean altitude or `wind_truth`). `tick(route s)`: told as the flight goes (else a bar of its own when
+    `progress`). The logs stay in a new folder beside DIR/ardupilot/ (`Flown.folder`), removed here
+    if the flight fails, else the caller's to put in place or remove."""
+    plan_dir = Path(fleet.plan_dir).resolve()
     defaults = default_params(binary)
     if speedup is None:
         # The ground station acts in wall time: at N x speed-up its latency costs N x as much simulated
         # time. 60 / n keeps a loaded 2-core machine's lag to tenths of a simulated second.
         speedup = max(5, min(20, 60 // len(fleet.uavs)))
-    final = plan_dir / "ardupilot"
     work = Path(tempfile.mkdtemp(prefix=".ardupilot-new-", dir=plan_dir))
     try:
         job = {
@@ -436,26 +387,25 @@ def fly_sitl(
         }
         new = PlanFolder(work, FlightError)  # DIR/ardupilot/ to be
         job_path = new.write_one("job.json", json.dumps(job, indent=1).encode("utf-8"))
-        log = _run_worker(job_path, plan_dir, progress)
+        log = _run_worker(job_path, plan_dir, progress, tick)
         new.write_one("worker.log", "".join(log).encode("utf-8"))
         if new.has("sitl-error.txt"):
             raise FlightError(f"ArduPlane SITL: {new.text('sitl-error.txt', 'SITL error').strip()}")
         if not new.has(EXECUTION_JSON):
             tail = "".join(log[-3:]).strip().replace("\n", " | ")
             raise FlightError(f"ArduPlane SITL ended without a result: {tail}")
-        report = _report(fleet, new, keep_schedule)
-        _replace_folder(work, final)
-        return dataclasses.replace(report, written=tuple(final / p.relative_to(work) for p in report.written))
-    finally:
-        if work.exists():
-            shutil.rmtree(work, ignore_errors=True)
+        flown = _flown(fleet, new)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    return flown
 
 
-def _run_worker(job_path: Path, plan_dir: Path, progress: bool) -> list[str]:
+def _run_worker(job_path: Path, plan_dir: Path, progress: bool, tick=None) -> list[str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[2]), env.get("PYTHONPATH", "")])
     bar = None
-    if progress:
+    if progress and tick is None:
         from tqdm import tqdm
 
         bar = tqdm(desc=f"ArduPlane SITL {plan_dir.name}", unit="route s", leave=False, disable=None)
@@ -466,8 +416,11 @@ def _run_worker(job_path: Path, plan_dir: Path, progress: bool) -> list[str]:
     try:
         for line in proc.stdout:
             if line.startswith("progress "):
+                t_s = float(line.split()[1])
+                if tick is not None:
+                    tick(t_s)
                 if bar is not None:
-                    bar.set_postfix_str(f"route t {float(line.split()[1]):+.0f} s")
+                    bar.set_postfix_str(f"route t {t_s:+.0f} s")
             else:
                 log.append(line)
         proc.wait()
@@ -480,21 +433,9 @@ def _run_worker(job_path: Path, plan_dir: Path, progress: bool) -> list[str]:
     return log
 
 
-def _replace_folder(new: Path, final: Path) -> None:
-    """`final` becomes `new` in one rename; the old one is removed after (never before) it."""
-    old = None
-    if final.exists():
-        old = final.with_name(f".{final.name}-old-{os.getpid()}")
-        final.rename(old)
-    new.rename(final)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
-def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlReport:
-    """The SITL flight judged here, in the engine's process, by the checks every engine's flight gets
-    (flightsim/engine.py `check`) from the traces the worker flew, and flight.json written from them."""
-    work = new.path
+def _flown(fleet: FleetPlan, new: PlanFolder) -> Flown:
+    """What the worker flew, read back from its folder: the traces it handed over (not kept in the
+    logs), the ground station's record and what only SITL needs said. Judged by the reporting side."""
     ex = new.json(EXECUTION_JSON, "execution")
     trs: list = []
     if new.has(TRACES_NAME):
@@ -504,39 +445,24 @@ def _report(fleet: FleetPlan, new: PlanFolder, keep_schedule: bool) -> SitlRepor
     uavs = fleet.uavs
     notes = ground_notes(list(uavs), sitl.get("terrain_grids_sent"))
     shift = {u.name: round(sitl_earth_shift_s(u.mission, u.schedule), 3) for u in uavs}
-    planned = {u.name: u.arrival_s for u in uavs}
     vehicles = ex.get("vehicles", {})
     latency = {n: v.get("release_latency_s") for n, v in vehicles.items()}
-    t0 = ex.get("t0_utc_s")
     wp = {
         n: [(r["seq"], r["predicted_s"], r["flown_s"]) for r in rows]
         for n, rows in ex.get("waypoint_times", {}).items()
     }
-    result = None
-    if "uavs" in ex and t0 is not None:
-        plan = SitlPlan(fleet, EngineOptions(None, keep_schedule))
-        result = check(plan, Flown(trs, None, latency_failures(latency)))
-        checked = flight_dict(result, fleet.scenario.name, {u.name: "vehicle" for u in uavs}, 1.0, 0)
-        for key in ("passed", "arrival_spread_s", "min_separation_m", "reference_time_s", "reference_time_source",
-                    "phase_switch_s", "failures", "uavs", "pairs"):  # fmt: skip
-            ex[key] = checked[key]
-    ex.update(
-        {
-            "engine": "ardupilot",
-            "schedule_keeping": bool(keep_schedule),
-            "route_start_t0_s": t0,
-            "sitl_earth_shift_s": shift,
-            "terrain_grids_served": sitl.get("terrain_grids_sent", {}),
-            "terrain_answer_wall_s": sitl.get("terrain_answer_wall_s", {}),
-            "wind_served": "per vehicle" if job_wind(new) else "one wind",
-            "wind_params_sent": sitl.get("wind_params_sent", {}),
-            "sitl_ground_notes": list(notes),
-            "sitl_speedup": sitl.get("speedup"),
-        }
-    )
-    flight = new.write_one("flight.json", json_bytes(ex))
-    written = [flight, *sorted(work.glob("*.trajectory.csv")), *sorted(work.glob("*.tlog")), work / EXECUTION_JSON]
-    return SitlReport(fleet.plan_dir, result, tuple(written), t0, wp, planned, latency, shift, notes, ex, tuple(trs))
+    findings = {
+        "sitl_earth_shift_s": shift,
+        "terrain_grids_served": sitl.get("terrain_grids_sent", {}),
+        "terrain_answer_wall_s": sitl.get("terrain_answer_wall_s", {}),
+        "wind_served": "per vehicle" if job_wind(new) else "one wind",
+        "wind_params_sent": sitl.get("wind_params_sent", {}),
+        "sitl_ground_notes": list(notes),
+        "sitl_speedup": sitl.get("speedup"),
+    }
+    planned = {u.name: u.arrival_s for u in uavs}
+    flight = SitlFlight(ex, ex.get("t0_utc_s"), wp, planned, latency, shift, notes, findings)
+    return Flown(trs, None, latency_failures(latency), {"sitl": flight}, new.path)
 
 
 def job_wind(work: PlanFolder) -> bool:

@@ -22,6 +22,7 @@ ABOVE = (
     "flightsim.replay",
     "flightsim.figures",
     "flightsim.map_export",
+    "flightsim.sitl_report",
 )
 
 
@@ -87,19 +88,16 @@ def test_an_unknown_engine_is_named():
         engine_named("xplane")
 
 
-def test_the_sitl_flight_is_checked_in_the_engines_parent_from_the_flown_traces(tmp_path):
-    """The SITL worker hands its traces over (ardupilot/worker.py TRACES_NAME); the parent checks them with
-    engine.check and writes the verdict into flight.json, instead of rebuilding one from execution.json.
-    Traces of a JSBSim flight stand in for the telemetry's here (no SITL needed)."""
+def _sitl_work_folder(tmp_path):
+    """A plan folder and, beside DIR/ardupilot/, a SITL engine's new folder as its worker leaves it:
+    traces of a JSBSim flight stand in for the telemetry's (no SITL needed)."""
     import json
     import pickle
 
     import numpy as np
 
-    from flightsim.ardupilot.engine import _report
     from flightsim.ardupilot.worker import TRACES_NAME
     from flightsim.engine import EngineOptions
-    from flightsim.groundstation.fleet_plan import load_fleet_plan
     from planner.folder import PlanFolder
     from tests.flightsim.helpers import flat_toml, write_plan
 
@@ -107,16 +105,83 @@ def test_the_sitl_flight_is_checked_in_the_engines_parent_from_the_flown_traces(
     jsbsim = engine_named("jsbsim")
     plan = jsbsim.load(PlanFolder(d, FlightError), EngineOptions())
     flown = jsbsim.fly(plan, 0, np.random.SeedSequence(0), 1.0)
-    expected = check(plan, flown)
     assert len(flown.traces) == 2 and all(tr.t_s.size > 100 for tr in flown.traces)
-    work = tmp_path / "work"
+    work = d / ".ardupilot-new-test"
     work.mkdir()
     (work / TRACES_NAME).write_bytes(pickle.dumps(flown.traces))
     stale = {"uavs": [], "pairs": [], "failures": ["from the worker"], "passed": False, "t0_utc_s": 1.0e9}
     (work / "execution.json").write_text(json.dumps({**stale, "vehicles": {}, "waypoint_times": {}}))
-    report = _report(load_fleet_plan(d), PlanFolder(work, FlightError), False)
+    (work / "UAV1.tlog").write_bytes(b"a tlog")
+    return d, work, check(plan, flown)
+
+
+def _engine_flight(d, work):
+    from flightsim.ardupilot.engine import SitlPlan, _flown
+    from flightsim.engine import EngineOptions
+    from flightsim.groundstation.fleet_plan import load_fleet_plan
+    from planner.folder import PlanFolder
+
+    fleet = load_fleet_plan(d)
+    return SitlPlan(fleet, EngineOptions()), _flown(fleet, PlanFolder(work, FlightError))
+
+
+def test_the_sitl_engine_hands_over_what_it_flew_and_writes_no_report(tmp_path):
+    """The SITL worker hands its traces over (ardupilot/worker.py TRACES_NAME); the engine returns them
+    with its findings and its new folder, and writes no flight.json and no DIR/ardupilot/ itself."""
+    from flightsim.ardupilot.worker import TRACES_NAME
+
+    d, work, expected = _sitl_work_folder(tmp_path)
+    plan, flown = _engine_flight(d, work)
+    assert flown.folder == work and len(flown.traces) == 2
+    assert check(plan, flown) == expected
+    sitl = flown.extra["sitl"]
+    assert sitl.t0_s == 1.0e9 and set(sitl.findings) >= {"sitl_earth_shift_s", "wind_served", "sitl_speedup"}
+    assert not (work / TRACES_NAME).exists()  # not kept in DIR/ardupilot/
+    assert not (work / "flight.json").exists() and not (d / "ardupilot").exists()
+
+
+def test_the_sitl_flight_is_checked_and_written_above_the_engine_from_the_flown_traces(tmp_path):
+    """flightsim/sitl_report.py checks the traces with engine.check, writes the verdict into flight.json
+    (not the worker's own) and puts the new folder in place as DIR/ardupilot/, the last one gone."""
+    import json
+
+    from flightsim.sitl_report import write_sitl_flight
+
+    d, work, expected = _sitl_work_folder(tmp_path)
+    (d / "ardupilot").mkdir()
+    (d / "ardupilot" / "flight.json").write_text('{"the": "last SITL flight"}')
+    (d / "ardupilot" / "old.tlog").write_bytes(b"old")
+    plan, flown = _engine_flight(d, work)
+    report = write_sitl_flight(d, "ardupilot", plan, flown, False)
     assert report.result == expected
-    written = json.loads((work / "flight.json").read_text())
+    written = json.loads((d / "ardupilot" / "flight.json").read_text())
     assert written["passed"] == expected.passed and written["failures"] == list(expected.failures)
     assert [u["name"] for u in written["uavs"]] == [u.name for u in expected.uavs]
-    assert not (work / TRACES_NAME).exists()  # not kept in DIR/ardupilot/
+    assert written["engine"] == "ardupilot" and written["schedule_keeping"] is False
+    assert [p.name for p in report.written] == ["flight.json", "UAV1.tlog", "execution.json"]
+    assert all(p.parent == (d / "ardupilot").resolve() for p in report.written)
+    assert not (d / "ardupilot" / "old.tlog").exists()  # the folder replaced as a whole
+    assert not list(d.glob(".ardupilot*"))
+
+
+def test_a_failed_sitl_report_leaves_the_last_sitl_flight_and_the_plan_folder_as_they_were(tmp_path, monkeypatch):
+    """A failure after the flight (here: the checks) removes the engine's new folder; DIR/ardupilot/ and
+    the JSBSim flight's files in DIR are untouched."""
+    import flightsim.sitl_report as sitl_report
+
+    d, work, _ = _sitl_work_folder(tmp_path)
+    (d / "ardupilot").mkdir()
+    (d / "ardupilot" / "flight.json").write_text('{"the": "last SITL flight"}')
+    (d / "flight.json").write_text('{"the": "JSBSim flight"}')
+    before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
+    plan, flown = _engine_flight(d, work)
+
+    def broken(*args):
+        raise FlightError("checks: a disk that is full")
+
+    monkeypatch.setattr(sitl_report, "check", broken)
+    with pytest.raises(FlightError, match="a disk that is full"):
+        sitl_report.write_sitl_flight(d, "ardupilot", plan, flown, False)
+    assert (d / "ardupilot" / "flight.json").read_text() == '{"the": "last SITL flight"}'
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before
+    assert not list(d.glob(".ardupilot-new-*"))

@@ -17,11 +17,12 @@ from flightsim.ardupilot.engine import (
     SITL_GROUND_MARGIN_M,
     default_params,
     find_binary,
-    fly_sitl,
     ground_notes,
     near_sitl_ground,
 )
+from flightsim.engine import engine_named
 from flightsim.errors import FlightError
+from flightsim.fly import fly_plan_dir
 from mission.items import NAV_WAYPOINT, Mission, MissionItem
 from tests.flightsim.helpers import sitl_unavailable
 
@@ -84,7 +85,8 @@ def test_plateau_3uav_flown_in_arduplane_arrives_together(tmp_path):
     (tmp_path / "scenario.toml").write_bytes(scen_path.read_bytes())
     (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))
     export_missions(tmp_path)
-    report = fly_sitl(tmp_path, find_binary(None), progress=False)
+    # the engine flies, flightsim/fly.py checks it and writes DIR/ardupilot/ (flightsim/sitl_report.py)
+    report = fly_plan_dir(tmp_path, progress=False, engine=engine_named("ardupilot", progress=False))
     sitl = tmp_path / "ardupilot"
     flight = json.loads((sitl / "flight.json").read_text())
     assert flight["engine"] == "ardupilot"
@@ -300,7 +302,7 @@ def test_layered_plateau_flown_in_the_served_layered_wind_arrives_together(tmp_p
     (tmp_path / "scenario.toml").write_bytes(scen_path.read_bytes())
     (tmp_path / "plan.json").write_text(json.dumps(result.to_dict()))
     export_missions(tmp_path)
-    report = fly_sitl(tmp_path, find_binary(None), speedup=8, progress=False)
+    report = fly_plan_dir(tmp_path, progress=False, engine=engine_named("ardupilot", speedup=8, progress=False))
     flight = json.loads((tmp_path / "ardupilot" / "flight.json").read_text())
     names = list(flight["preflight"])
     assert flight["wind_served"] == "per vehicle"

@@ -121,3 +121,25 @@ def test_errors_are_one_line_of_the_callers_class(tmp_path):
         folder.plan()
     with pytest.raises(PlanFolderError, match="no such mission file"):
         PlanFolder(tmp_path).read("UAV1.waypoints", "mission")
+
+
+def test_a_sub_folder_is_replaced_in_one_rename_the_old_one_removed_after(tmp_path):
+    folder = PlanFolder(tmp_path)
+    (tmp_path / "ardupilot").mkdir()
+    (tmp_path / "ardupilot" / "old.tlog").write_bytes(b"old")
+    staged = tmp_path / ".ardupilot-new-1"
+    staged.mkdir()
+    (staged / "flight.json").write_text("{}")
+    assert folder.replace_folder("ardupilot", staged) == tmp_path / "ardupilot"
+    assert sorted(p.name for p in (tmp_path / "ardupilot").iterdir()) == ["flight.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ardupilot"]  # nothing staged or old left
+
+
+def test_a_failed_replacement_puts_the_last_folder_back(tmp_path):
+    folder = PlanFolder(tmp_path)
+    (tmp_path / "ardupilot").mkdir()
+    (tmp_path / "ardupilot" / "flight.json").write_text("last")
+    with pytest.raises(OSError):
+        folder.replace_folder("ardupilot", tmp_path / ".ardupilot-new-missing")
+    assert (tmp_path / "ardupilot" / "flight.json").read_text() == "last"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ardupilot"]
