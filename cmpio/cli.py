@@ -287,14 +287,17 @@ def do_missions(
             raise MissionError(
                 f"{err.filename or plan_dir}: cannot write ({err.strerror}); no mission file was written"
             ) from None
-    else:
+    else:  # built here: announced once the inputs are checked (the phases can take a while)
+        t0 = time.perf_counter()
         files = export_missions(
             plan_dir,
             alt_frame=alt_frame,
             firmware=firmware,
             allow_infeasible=allow_infeasible,
             start_time_utc=start_time,
+            say=_say,
         )
+        _say(f"missions: {len(files)} files written in {time.perf_counter() - t0:.1f} s")
     if onboard:
         # The script is made from the files just written (mission items, schedules, .parm); its own
         # files go in a second all-or-nothing write (mission.export writes its batch itself).

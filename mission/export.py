@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,11 +84,13 @@ def export_missions(
     firmware: str = "ardupilot",
     allow_infeasible: bool = False,
     start_time_utc: str | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Write `<name>.waypoints`, `<name>.plan`, `<name>.schedule.json` and, for ArduPilot, `<name>.parm`
     for every UAV of `plan_dir/plan.json` into `plan_dir`; returns the paths written (per UAV in plan
     order). `start_time_utc`: ISO-8601 UTC time of the common route start (t = 0), written in every
-    schedule; it must lie in the future."""
+    schedule; it must lie in the future. `say(text)`: told once every input is checked, before the
+    phases and the files are built (the long part)."""
     folder = as_folder(plan_dir, MissionError)
     plan_dir = folder.path
     if alt_frame not in ALT_FRAMES:
@@ -99,6 +102,11 @@ def export_missions(
     plan = folder.plan(MissionError)  # the checks every command shares (planner/plan_file.py)
     scenario_path = plan_dir / "scenario.toml"
     scenario = folder.scenario(MissionError)
+    if say is not None:
+        say(
+            f"missions: {len(plan['uavs'])} UAVs of {scenario.name}: phases (holds, run-ins, end loiters) and "
+            f"{firmware} mission files ({alt_frame} altitudes) ..."
+        )
     files = mission_files(plan, plan_path, scenario, scenario_path, plan_digest(folder), alt_frame, firmware,
                           allow_infeasible, start_utc)  # fmt: skip
     try:

@@ -199,3 +199,26 @@ def test_run_takes_the_flights_seed_and_can_skip_the_convergence_runs(tmp_path):
     assert not (out / "convergence.json").exists()
     assert json.loads((out / "flight.json").read_text())["seed"] == 5
     assert json.loads((out / "plan.json").read_text())["seed"] == 1
+
+
+def test_mission_says_when_it_starts_and_ends_on_stdout(tmp_path):
+    """Issue 30: `cmpio mission` built the phases and files in silence (a profile at 390 m/s ran for
+    minutes after the last line). Its start line comes once the inputs are checked, its end line after
+    the files are written, both on stdout like `cmpio plan`'s; a bad folder is still one line on stderr."""
+    out = tmp_path / "p"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    res = cmpio("mission", out)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].startswith("  missions: 3 UAVs of ") and lines[0].endswith("(relative altitudes) ...")
+    assert "phases (holds, run-ins, end loiters) and ardupilot mission files" in lines[0]
+    assert lines[1].startswith("  missions: 12 files written in ") and lines[1].endswith(" s")
+    assert [Path(line).name for line in lines[2:]][:4] == [
+        "UAV1.waypoints",
+        "UAV1.plan",
+        "UAV1.schedule.json",
+        "UAV1.parm",
+    ]
+    (out / "plan.json").write_text("{")
+    bad = cmpio("mission", out)
+    assert "plan.json" in one_line_error(bad) and "missions:" not in bad.stdout
