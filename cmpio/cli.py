@@ -394,6 +394,31 @@ SCHEDULER_OPT = click.option(
     "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
     "processes). Same seed, same results on either.",
 )
+FLIGHT_DRAWS = "Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors)"
+
+
+def flight_options(seed_flag: str, seed_note: str):
+    """The flight step's options that `fly` and `run` share, as one block in this order: --runs, the
+    flights' seed (`fly --seed`, `run --flight-seed`: there --seed is the planner's), --keep-schedule,
+    --scheduler. The seed reaches the command as `flight_seed`."""
+    seed = click.option(
+        seed_flag,
+        "flight_seed",
+        default=0,
+        show_default=True,
+        type=click.IntRange(0, 2**32 - 1),
+        help=FLIGHT_DRAWS + seed_note,
+    )
+    block = (RUNS_OPT, seed, KEEP_SCHEDULE_OPT, SCHEDULER_OPT)
+
+    def apply(command):
+        for option in reversed(block):  # as if stacked in the block's order
+            command = option(command)
+        return command
+
+    return apply
+
+
 AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
 PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
 START_TIME_OPT = click.option(
@@ -486,14 +511,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     type=click.FloatRange(0.0, 5.0),
     help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).",
 )
-@RUNS_OPT
-@click.option(
-    "--seed",
-    default=0,
-    show_default=True,
-    type=click.IntRange(0, 2**32 - 1),
-    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors); not the planner's seed.",
-)
+@flight_options("--seed", "; not the planner's seed.")
 @click.option(
     "--engine",
     default="jsbsim",
@@ -536,7 +554,6 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     "the difference; the wind zones are still served): a flight that tests a forecast error (use with "
     "--keep-schedule).",
 )
-@KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
 @click.option(
     "--workers",
@@ -545,13 +562,12 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
     "every count gives the same bytes.",
 )
-@SCHEDULER_OPT
 def fly(
     plan_dir,
     aircraft,
     wind_scale,
     runs,
-    seed,
+    flight_seed,
     engine,
     ardupilot,
     speedup,
@@ -589,7 +605,7 @@ def fly(
             "ardupilot", binary=ardupilot, speedup=speedup, serve_terrain=not sitl_flat_ground, wind_truth=wind_truth
         )
         # the engine flies, flightsim/fly.py checks and writes DIR/ardupilot/ (a Monte Carlo: the engine says why not)
-        report = fly_plan_dir(d, runs=runs, seed=seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
+        report = fly_plan_dir(d, runs=runs, seed=flight_seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
         record_flight(d, report.written, "sitl")
     else:
         report = fly_plan_dir(
@@ -597,7 +613,7 @@ def fly(
             aircraft=aircraft,
             wind_scale=wind_scale,
             runs=runs,
-            seed=seed,
+            seed=flight_seed,
             progress=True,
             keep_schedule=keep_schedule,
             force=force,
@@ -947,17 +963,7 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @AIRCRAFT_OPT
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
-@RUNS_OPT
-@click.option(
-    "--flight-seed",
-    default=0,
-    show_default=True,
-    type=click.IntRange(0, 2**32 - 1),
-    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors), as "
-    "`cmpio fly --seed`; --seed is the planner's.",
-)
-@KEEP_SCHEDULE_OPT
-@SCHEDULER_OPT
+@flight_options("--flight-seed", ", as `cmpio fly --seed`; --seed is the planner's.")
 @click.option(
     "--no-convergence",
     is_flag=True,

@@ -222,3 +222,20 @@ def test_mission_says_when_it_starts_and_ends_on_stdout(tmp_path):
     (out / "plan.json").write_text("{")
     bad = cmpio("mission", out)
     assert "plan.json" in one_line_error(bad) and "missions:" not in bad.stdout
+
+
+def test_fly_and_run_take_the_flight_step_options_from_one_block():
+    """`fly` and `run` share --aircraft and the block of cmpio/cli.py `flight_options` (--runs, the
+    flights' seed, --keep-schedule, --scheduler): the same values parse to the same parameters, and
+    the flights' seed is `fly --seed` and `run --flight-seed` (run's --seed stays the planner's)."""
+    from cmpio.cli import cli
+
+    shared = ["--aircraft", "cmpio_uav", "--runs", "3", "--keep-schedule", "--scheduler", "tcp://127.0.0.1:9"]
+    fly = cli.commands["fly"].make_context("fly", ["DIR", *shared, "--seed", "7"]).params
+    run = cli.commands["run"].make_context("run", ["S.toml", "--out", "O", *shared, "--flight-seed", "7"]).params
+    for key in ("aircraft", "runs", "flight_seed", "keep_schedule", "scheduler"):
+        assert fly[key] == run[key], key
+    assert fly["flight_seed"] == 7 and run["seed"] == 1  # run's --seed: the planner's, by default 1
+    options = {c: {o for p in cli.commands[c].params for o in p.opts} for c in ("fly", "run")}
+    assert {"--aircraft", "--runs", "--keep-schedule", "--scheduler", "--force"} <= options["fly"] & options["run"]
+    assert "--seed" in options["fly"] and "--flight-seed" in options["run"] and "--flight-seed" not in options["fly"]
