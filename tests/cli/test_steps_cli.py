@@ -228,11 +228,17 @@ def test_fly_and_run_take_the_flight_step_options_from_one_block():
     """`fly` and `run` share --aircraft and the block of cmpio/cli.py `flight_options` (--runs, the
     flights' seed, --keep-schedule, --scheduler): the same values parse to the same parameters, and
     the flights' seed is `fly --seed` and `run --flight-seed` (run's --seed stays the planner's)."""
+    import click
+
     from cmpio.cli import cli
 
+    # parsed under the group's context, as `cmpio fly` is (click keeps the help option a command first
+    # made: without the group's -h it would lose -h for the rest of the session)
+    root = click.Context(cli, info_name="cmpio", **cli.context_settings)
     shared = ["--aircraft", "cmpio_uav", "--runs", "3", "--keep-schedule", "--scheduler", "tcp://127.0.0.1:9"]
-    fly = cli.commands["fly"].make_context("fly", ["DIR", *shared, "--seed", "7"]).params
-    run = cli.commands["run"].make_context("run", ["S.toml", "--out", "O", *shared, "--flight-seed", "7"]).params
+    fly = cli.commands["fly"].make_context("fly", ["DIR", *shared, "--seed", "7"], parent=root).params
+    run = cli.commands["run"].make_context("run", ["S.toml", "--out", "O", *shared, "--flight-seed", "7"], parent=root)
+    run = run.params
     for key in ("aircraft", "runs", "flight_seed", "keep_schedule", "scheduler"):
         assert fly[key] == run[key], key
     assert fly["flight_seed"] == 7 and run["seed"] == 1  # run's --seed: the planner's, by default 1
