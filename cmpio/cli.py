@@ -287,14 +287,17 @@ def do_missions(
             raise MissionError(
                 f"{err.filename or plan_dir}: cannot write ({err.strerror}); no mission file was written"
             ) from None
-    else:
+    else:  # built here: announced once the inputs are checked (the phases can take a while)
+        t0 = time.perf_counter()
         files = export_missions(
             plan_dir,
             alt_frame=alt_frame,
             firmware=firmware,
             allow_infeasible=allow_infeasible,
             start_time_utc=start_time,
+            say=_say,
         )
+        _say(f"missions: {len(files)} files written in {time.perf_counter() - t0:.1f} s")
     if onboard:
         # The script is made from the files just written (mission items, schedules, .parm); its own
         # files go in a second all-or-nothing write (mission.export writes its batch itself).
@@ -391,6 +394,31 @@ SCHEDULER_OPT = click.option(
     "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
     "processes). Same seed, same results on either.",
 )
+FLIGHT_DRAWS = "Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors)"
+
+
+def flight_options(seed_flag: str, seed_note: str):
+    """The flight step's options that `fly` and `run` share, as one block in this order: --runs, the
+    flights' seed (`fly --seed`, `run --flight-seed`: there --seed is the planner's), --keep-schedule,
+    --scheduler. The seed reaches the command as `flight_seed`."""
+    seed = click.option(
+        seed_flag,
+        "flight_seed",
+        default=0,
+        show_default=True,
+        type=click.IntRange(0, 2**32 - 1),
+        help=FLIGHT_DRAWS + seed_note,
+    )
+    block = (RUNS_OPT, seed, KEEP_SCHEDULE_OPT, SCHEDULER_OPT)
+
+    def apply(command):
+        for option in reversed(block):  # as if stacked in the block's order
+            command = option(command)
+        return command
+
+    return apply
+
+
 AIRCRAFT_OPT = click.option("--aircraft", default=None, help="JSBSim aircraft for every UAV (default: the profile's).")
 PLAN_DIR_ARG = click.argument("plan_dir", type=click.Path(path_type=Path))
 START_TIME_OPT = click.option(
@@ -483,14 +511,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     type=click.FloatRange(0.0, 5.0),
     help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).",
 )
-@RUNS_OPT
-@click.option(
-    "--seed",
-    default=0,
-    show_default=True,
-    type=click.IntRange(0, 2**32 - 1),
-    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors); not the planner's seed.",
-)
+@flight_options("--seed", "; not the planner's seed.")
 @click.option(
     "--engine",
     default="jsbsim",
@@ -533,7 +554,6 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     "the difference; the wind zones are still served): a flight that tests a forecast error (use with "
     "--keep-schedule).",
 )
-@KEEP_SCHEDULE_OPT
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
 @click.option(
     "--workers",
@@ -542,13 +562,12 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
     "every count gives the same bytes.",
 )
-@SCHEDULER_OPT
 def fly(
     plan_dir,
     aircraft,
     wind_scale,
     runs,
-    seed,
+    flight_seed,
     engine,
     ardupilot,
     speedup,
@@ -572,36 +591,29 @@ def fly(
         raise CliError("--sitl-wind is for --engine ardupilot (a JSBSim Monte Carlo draws forecast errors itself)")
     wind_truth = _wind_option(sitl_wind) if sitl_wind is not None else None
     d = _plan_dir(plan_dir)
+    from flightsim.fly import fly_plan_dir
+
     if engine == "ardupilot":
-        from flightsim.ardupilot.engine import ArdupilotEngine
-        from flightsim.engine import EngineOptions
+        from flightsim.engine import engine_named
 
         if wind_scale != 1.0 or aircraft is not None or scheduler is not None or workers is not None:
             raise CliError(
                 "--engine ardupilot flies the nominal case once with ArduPlane's own airframe; "
                 "--runs, --wind-scale, --aircraft, --workers and --scheduler are for the JSBSim engine"
             )
-        sitl = ArdupilotEngine(ardupilot, speedup, True, not sitl_flat_ground, wind_truth)
-        if runs != 1:  # the Monte Carlo asks the engine, which says why not
-            from flightsim.fly import fly_plan_dir
-
-            fly_plan_dir(d, runs=runs, seed=seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
-        plan = sitl.load(PlanFolder(d, FlightError), EngineOptions(None, keep_schedule))  # inputs checked first
-        report = sitl.fly(plan, 0, None, 1.0).extra["report"]
+        sitl = engine_named(
+            "ardupilot", binary=ardupilot, speedup=speedup, serve_terrain=not sitl_flat_ground, wind_truth=wind_truth
+        )
+        # the engine flies, flightsim/fly.py checks and writes DIR/ardupilot/ (a Monte Carlo: the engine says why not)
+        report = fly_plan_dir(d, runs=runs, seed=flight_seed, progress=True, keep_schedule=keep_schedule, engine=sitl)
         record_flight(d, report.written, "sitl")
-        click.echo(report.table())
-        if not report.passed:
-            sys.exit(EXIT_FLIGHT_FAILED)
-        return
     else:
-        from flightsim.fly import fly_plan_dir
-
         report = fly_plan_dir(
             d,
             aircraft=aircraft,
             wind_scale=wind_scale,
             runs=runs,
-            seed=seed,
+            seed=flight_seed,
             progress=True,
             keep_schedule=keep_schedule,
             force=force,
@@ -609,7 +621,7 @@ def fly(
             scheduler=scheduler,
             warn=_warn,
         )
-    record_flight(d, report.written)
+        record_flight(d, report.written)
     click.echo(report.table())
     if not report.passed:
         sys.exit(EXIT_FLIGHT_FAILED)
@@ -951,17 +963,7 @@ def write_convergence(scenario_path: Path, out: Path, seed: int) -> Path:
 @AIRCRAFT_OPT
 @ALT_FRAME_OPT
 @FIRMWARE_OPT
-@RUNS_OPT
-@click.option(
-    "--flight-seed",
-    default=0,
-    show_default=True,
-    type=click.IntRange(0, 2**32 - 1),
-    help="Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors), as "
-    "`cmpio fly --seed`; --seed is the planner's.",
-)
-@KEEP_SCHEDULE_OPT
-@SCHEDULER_OPT
+@flight_options("--flight-seed", ", as `cmpio fly --seed`; --seed is the planner's.")
 @click.option(
     "--no-convergence",
     is_flag=True,

@@ -199,3 +199,49 @@ def test_run_takes_the_flights_seed_and_can_skip_the_convergence_runs(tmp_path):
     assert not (out / "convergence.json").exists()
     assert json.loads((out / "flight.json").read_text())["seed"] == 5
     assert json.loads((out / "plan.json").read_text())["seed"] == 1
+
+
+def test_mission_says_when_it_starts_and_ends_on_stdout(tmp_path):
+    """Issue 30: `cmpio mission` built the phases and files in silence (a profile at 390 m/s ran for
+    minutes after the last line). Its start line comes once the inputs are checked, its end line after
+    the files are written, both on stdout like `cmpio plan`'s; a bad folder is still one line on stderr."""
+    out = tmp_path / "p"
+    assert cmpio("plan", PAPER, "--out", out).returncode == 0
+    res = cmpio("mission", out)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].startswith("  missions: 3 UAVs of ") and lines[0].endswith("(relative altitudes) ...")
+    assert "phases (holds, run-ins, end loiters) and ardupilot mission files" in lines[0]
+    assert lines[1].startswith("  missions: 12 files written in ") and lines[1].endswith(" s")
+    assert [Path(line).name for line in lines[2:]][:4] == [
+        "UAV1.waypoints",
+        "UAV1.plan",
+        "UAV1.schedule.json",
+        "UAV1.parm",
+    ]
+    (out / "plan.json").write_text("{")
+    bad = cmpio("mission", out)
+    assert "plan.json" in one_line_error(bad) and "missions:" not in bad.stdout
+
+
+def test_fly_and_run_take_the_flight_step_options_from_one_block():
+    """`fly` and `run` share --aircraft and the block of cmpio/cli.py `flight_options` (--runs, the
+    flights' seed, --keep-schedule, --scheduler): the same values parse to the same parameters, and
+    the flights' seed is `fly --seed` and `run --flight-seed` (run's --seed stays the planner's)."""
+    import click
+
+    from cmpio.cli import cli
+
+    # parsed under the group's context, as `cmpio fly` is (click keeps the help option a command first
+    # made: without the group's -h it would lose -h for the rest of the session)
+    root = click.Context(cli, info_name="cmpio", **cli.context_settings)
+    shared = ["--aircraft", "cmpio_uav", "--runs", "3", "--keep-schedule", "--scheduler", "tcp://127.0.0.1:9"]
+    fly = cli.commands["fly"].make_context("fly", ["DIR", *shared, "--seed", "7"], parent=root).params
+    run = cli.commands["run"].make_context("run", ["S.toml", "--out", "O", *shared, "--flight-seed", "7"], parent=root)
+    run = run.params
+    for key in ("aircraft", "runs", "flight_seed", "keep_schedule", "scheduler"):
+        assert fly[key] == run[key], key
+    assert fly["flight_seed"] == 7 and run["seed"] == 1  # run's --seed: the planner's, by default 1
+    options = {c: {o for p in cli.commands[c].params for o in p.opts} for c in ("fly", "run")}
+    assert {"--aircraft", "--runs", "--keep-schedule", "--scheduler", "--force"} <= options["fly"] & options["run"]
+    assert "--seed" in options["fly"] and "--flight-seed" in options["run"] and "--flight-seed" not in options["fly"]
