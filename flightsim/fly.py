@@ -54,6 +54,7 @@ from flightsim.monte_carlo_flights import (
     MAX_POOL_RESTARTS,
     MAX_WORKERS,
     MonteCarloInputs,
+    Nominal,
     at_once,
     check_monte_carlo,
     default_workers,
@@ -62,7 +63,7 @@ from flightsim.monte_carlo_flights import (
 )
 from flightsim.monte_carlo_journal import Journal, JournalKey
 from flightsim.monte_carlo_tracks import TRACKS_NAME, tracks_parquet_bytes
-from flightsim.outputs import flight_dict, write_outputs
+from flightsim.outputs import flight_dict, trace_files, write_outputs
 from flightsim.plan_inputs import PlanInputs
 from flightsim.run_meter import RunMeter
 from flightsim.simulate import LOITER_CHECK_S, Trace
@@ -249,6 +250,7 @@ def _fly_and_write(
 ) -> FlightReport:
     seqs = np.random.SeedSequence(seed).spawn(runs)
     journal = None
+    made = {}  # the Monte Carlo's: run 0's trajectory and tlog files, made while the other runs fly
     if runs == 1:  # one flight, here, with a bar of its route seconds
         bar = None
         if progress:
@@ -272,9 +274,14 @@ def _fly_and_write(
         meter = RunMeter(runs - 1, len([k for k in journal.done if k < runs]), progress)
         if say is not None:
             say.to = lambda text: meter.say(f"Monte Carlo: {text}")
+
+        def on_nominal(nom: Nominal) -> None:
+            made["files"] = trace_files(plan_dir, nom.traces, plan.home_alt_amsl_m, plan.n_items)
+            _import_the_end()
+
         try:
             shared = MonteCarloInputs(inputs, aircraft, ws, loiter_check_s, keep_schedule, eng.name)
-            nominal = fly_runs(executor, shared, seqs, journal, meter, plan)
+            nominal = fly_runs(executor, shared, seqs, journal, meter, plan, on_nominal)
         finally:
             meter.close()
         draws0, traces, res = nominal.draws, nominal.traces, nominal.result
@@ -305,7 +312,7 @@ def _fly_and_write(
             (plan_dir / PARQUET_NAME, parquet_bytes(summaries)),
             (plan_dir / TRACKS_NAME, tracks_parquet_bytes(tracks, flight["plan_sha256"])),
         ]
-    written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra)
+    written = write_outputs(plan_dir, traces, flight, plan.home_alt_amsl_m, plan.n_items, extra, made.get("files"))
     if runs > 1:
         # here, not at the top: matplotlib is 0.2 s of every single flight's and every worker's start-up
         from flightsim.monte_carlo_figure import write_monte_carlo_figure
@@ -321,6 +328,13 @@ def _fly_and_write(
     return FlightReport(
         plan_dir, res, tuple(summaries), tuple(written), planned_by, wp_times, plan.scenario.flight, keep_schedule
     )
+
+
+def _import_the_end() -> None:
+    """What the end of a Monte Carlo imports (pyarrow 0.1 s, matplotlib 0.4 s), imported while its runs fly."""
+    import pyarrow.parquet  # noqa: F401
+
+    import flightsim.monte_carlo_figure  # noqa: F401
 
 
 def _r(x: float | None) -> float | None:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -163,9 +164,12 @@ def fly_runs(
     journal: Journal,
     meter: RunMeter,
     plan: LoadedPlan,
+    on_nominal: Callable[[Nominal], None] | None = None,
 ) -> Nominal:
     """Run 0 and the runs 1..N-1 the journal lacks, in one executor call (run 0 first); each run k > 0
-    is journaled as it finishes (a worker that dies has its runs flown again: executors/). Returns run 0."""
+    is journaled as it finishes (a worker that dies has its runs flown again: executors/). Returns run 0.
+    `on_nominal(run 0)` is called as soon as run 0 is back, while the other runs still fly: the outputs
+    made from run 0 alone are made there, not after the last run, when all but one core would wait."""
     runs = len(seqs)
     items = {0: (0, seqs[0])} | {k: (k, seqs[k]) for k in range(1, runs) if k not in journal.done}
     n_at_once = at_once(executor)
@@ -180,6 +184,8 @@ def fly_runs(
         for key, out in executor.map_unordered(fly_pool_item, shared, items):
             if key == 0:
                 nominal = out
+                if on_nominal is not None:
+                    on_nominal(out)
                 continue
             summary, tracks = out
             journal.add(summary, tracks)

@@ -146,6 +146,20 @@ def with_flight_json(plan_dir: Path, flight: dict, files: list[tuple[Path, bytes
     return [*files, (plan_dir / "flight.json", (json.dumps(body, indent=2, allow_nan=False) + "\n").encode("utf-8"))]
 
 
+def trace_files(
+    plan_dir: Path, traces: list[Trace], home_alt_amsl_m: dict[str, float], n_items: dict[str, int]
+) -> list[tuple[Path, bytes]]:
+    """Per trace, in order: `<name>.trajectory.csv` and `<name>.tlog`, as (path, bytes), not written yet."""
+    files: list[tuple[Path, bytes]] = []
+    boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
+    for tr in traces:
+        files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
+        files.append(
+            (plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name], boot_at_s=boot))
+        )
+    return files
+
+
 def write_outputs(
     plan_dir: Path | PlanFolder,
     traces: list[Trace],
@@ -153,15 +167,13 @@ def write_outputs(
     home_alt_amsl_m: dict[str, float],
     n_items: dict[str, int],
     extra: list[tuple[Path, bytes]] | None = None,
+    made: list[tuple[Path, bytes]] | None = None,
 ) -> list[Path]:
-    """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch."""
+    """flight.json, the trajectories and tlogs, and `extra` files, all in one atomic batch. `made`: the
+    traces' files already made by `trace_files` for this folder (the Monte Carlo makes them while its
+    other runs fly), else they are made here."""
     folder = as_folder(plan_dir)
     plan_dir = folder.path
-    files: list[tuple[Path, bytes]] = [*(extra or [])]
-    boot = min([0.0] + [float(tr.t_s[0]) for tr in traces if tr.t_s.size])  # one boot instant for all
-    for tr in traces:
-        files.append((plan_dir / f"{tr.name}.trajectory.csv", trajectory_csv(tr)))
-        files.append(
-            (plan_dir / f"{tr.name}.tlog", tlog_bytes(tr, home_alt_amsl_m[tr.name], n_items[tr.name], boot_at_s=boot))
-        )
-    return folder.write(with_flight_json(plan_dir, flight, files))
+    if made is None:
+        made = trace_files(plan_dir, traces, home_alt_amsl_m, n_items)
+    return folder.write(with_flight_json(plan_dir, flight, [*(extra or []), *made]))
