@@ -5,7 +5,8 @@ count, then runs `cmpio fly FOLDER --runs N --workers K` as a subprocess for eve
 (K1, K2, ..., K1, K2, ...: a shared machine's drift falls on both), checks that every worker count
 wrote the same monte_carlo.csv and flight.json bytes, and prints each command's wall times, their
 median, the median's ratio to the first K, and the CPU time of the command with its pool (os.wait4: on
-a machine shared with other work, wall time above CPU time / K says the pool did not get its cores).
+a machine shared with other work, wall time above CPU time / K says the pool did not get its cores)
+and its ratio to the first K's (above 1: the same runs cost more CPU flown several at once).
 The issue's target: `--runs 8 --workers 2` in at most 0.6 x `--workers 1` on a 2-core machine.
 
     python benchmarks/workers_bench.py [--scenario scenarios/plateau_3uav.toml] [--runs 8]
@@ -98,16 +99,24 @@ def main() -> None:
             f"\ncmpio fly {Path(args.scenario).name} --runs {args.runs}; cores usable: {len(os.sched_getaffinity(0))}"
         )
         print(f"load average after: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-        print(f"{'workers':>8} {'wall s (each)':>24} {'median s':>9} {'ratio':>6} {'CPU s median':>13}")
+        print(
+            f"{'workers':>8} {'wall s (each)':>24} {'median s':>9} {'ratio':>6} {'CPU s median':>13} {'CPU ratio':>9}"
+        )
         ref = statistics.median(walls[args.workers[0]])
+        ref_cpu = statistics.median(cpus[args.workers[0]])
         for k in args.workers:
-            med = statistics.median(walls[k])
+            med, cpu = statistics.median(walls[k]), statistics.median(cpus[k])
             each = " ".join(f"{w:.1f}" for w in walls[k])
-            print(f"{k:>8} {each:>24} {med:>9.1f} {med / ref:>6.2f} {statistics.median(cpus[k]):>13.1f}")
+            print(f"{k:>8} {each:>24} {med:>9.1f} {med / ref:>6.2f} {cpu:>13.1f} {cpu / ref_cpu:>9.2f}")
+        # The same runs cost more CPU when several fly at once (CPU ratio > 1) if they slow each other down
+        # (shared caches, a host that gives the two virtual cores one physical core): then the wall ratio
+        # cannot reach 1/K however little of the command is serial.
         pairs = [b / a for a, b in zip(walls[args.workers[0]], walls[args.workers[-1]], strict=True)]
         print(
             f"pair by pair, --workers {args.workers[-1]} / --workers {args.workers[0]}: "
             + " ".join(f"{p:.2f}" for p in pairs)
+            + "; CPU: "
+            + " ".join(f"{b / a:.2f}" for a, b in zip(cpus[args.workers[0]], cpus[args.workers[-1]], strict=True))
         )
         print(
             "cores two CPU-bound processes got at once, before and after each round: "
