@@ -331,9 +331,8 @@ def _fly_and_write(
 
 
 def _import_the_end() -> None:
-    """What the end of a Monte Carlo imports (pyarrow 0.1 s, matplotlib 0.4 s), imported while its runs fly."""
-    import pyarrow.parquet  # noqa: F401
-
+    """What the end of a Monte Carlo imports (matplotlib, 0.4 s), imported while its runs fly. Not pyarrow
+    (0.1 s): importing it starts threads, and a pool whose worker died is replaced by forking this process."""
     import flightsim.monte_carlo_figure  # noqa: F401
 
 
