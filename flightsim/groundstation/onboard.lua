@@ -184,6 +184,17 @@ function Release:required_in_wind(rem, rho, left_s, laps)
   return self:solve_tas(1, n, share, along, cross, rho, left_s)
 end
 
+-- the one speed that flies the arc in all the time left, without the final SETTLE_S at nominal
+function Release:required_plain(rem, rho, left_s, laps)
+  if self.windy then
+    local n, share, along, cross = self:arc(rem, laps)
+    return self:solve_tas(1, n, share, along, cross, rho, left_s)
+  end
+  return (rem + TWO_PI * laps) * rho / left_s
+end
+
+-- fits with the settle: most room; fits if the settle is shortened: most room, below every fit;
+-- neither: closest to nominal
 function Release:choose_laps(rem, rho, left_s)
   if left_s <= 0 then return 0 end
   local best_k, best_score = 0, -math.huge
@@ -191,7 +202,14 @@ function Release:choose_laps(rem, rho, left_s)
     local v = self:required(rem, rho, left_s, k)
     local margin = math.min(v - self.lo, self.hi - v)
     local score
-    if margin >= 0 then score = margin else score = -1e6 - math.abs(v - self.nominal) end
+    if margin >= 0 then
+      score = margin
+    else
+      local w = v
+      if left_s > SETTLE_S + FREEZE_S then w = self:required_plain(rem, rho, left_s, k) end
+      local reach = math.min(w - self.lo, self.hi - w)
+      if reach >= 0 then score = -1e3 + reach else score = -1e6 - math.abs(v - self.nominal) end
+    end
     if score > best_score then best_k, best_score = k, score end
   end
   return best_k

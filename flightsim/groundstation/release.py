@@ -226,16 +226,38 @@ class ReleaseController:
             return self._solve_tas(share[first], along[first], cross[first], rho, left_s - SETTLE_S)
         return self._solve_tas(share, along, cross, rho, left_s)
 
+    def _required_plain(self, rem: float, rho: float, left_s: float, laps: int) -> float:
+        """The one speed that flies the arc in all the time left, without the final SETTLE_S at nominal."""
+        if self._windy:
+            share, along, cross = self._arc(rem, laps)
+            return self._solve_tas(share, along, cross, rho, left_s)
+        return (rem + TWO_PI * laps) * rho / left_s
+
     def _choose_laps(self, rem: float, rho: float, left_s: float) -> int:
         """The lap count whose required speed has the most room to both ends of the band (so the lock can
-        still correct either way), or, when none fits, the one closest to nominal."""
+        still correct either way); when none fits, one that fits if the final SETTLE_S at nominal is
+        shortened (flown at the band's edge longer, released off the nominal speed), the one with the
+        most room; when none fits even so, the one closest to nominal.
+
+        Why the middle rule: with less than about SETTLE_S + one lap at the band's width left, a phase can
+        miss the band for k laps (too slow) and for k + 1 (too fast) with the settle, and "closest to
+        nominal" favours k + 1: the required speed misses by more below nominal than above it. k + 1 is
+        then out of reach: the 96-UAV grid's G0201 (295 s to its gate, k = 3 needs 45.8 m/s on average in a
+        44.9-60.0 m/s band) took k = 4 (60.7 m/s on average), flew 60 m/s from the start and was released
+        4.4 s late; G0301 11.2 s."""
         if left_s <= 0:
             return 0
         best_k, best_score = 0, -math.inf
         for k in range(0, 2 + int(left_s * self.hi / (TWO_PI * rho))):
             v = self._required(rem, rho, left_s, k)
             margin = min(v - self.lo, self.hi - v)
-            score = margin if margin >= 0 else -1e6 - abs(v - self.nominal)
+            if margin >= 0:
+                score = margin
+            else:
+                # still in reach when the settle is shortened: above every miss, below every fit
+                w = self._required_plain(rem, rho, left_s, k) if left_s > SETTLE_S + FREEZE_S else v
+                reach = min(w - self.lo, self.hi - w)
+                score = -1e3 + reach if reach >= 0 else -1e6 - abs(v - self.nominal)
             if score > best_score:
                 best_k, best_score = k, score
         return best_k

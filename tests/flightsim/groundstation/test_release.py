@@ -60,6 +60,23 @@ def test_not_enough_time_releases_late_at_the_first_gate_passage():
     assert ctrl.release_error_s > 20.0  # honest: it says how late the gate was reached
 
 
+@pytest.mark.parametrize("direction", [1, -1])
+def test_a_phase_that_fits_only_with_a_shorter_settle_takes_the_lap_count_in_reach(direction):
+    # The 96-UAV grid's G0201 and G0301 in small: 280 s to the gate in a 44-59 m/s band, 548 m of arc
+    # to the gate. 3 laps need 41.6 m/s before the 90 s settle (below the band), 4 laps 63.1 m/s (above);
+    # 3 laps are in reach at 45.7 m/s on average (a shorter settle), 4 laps are not (60.3 m/s). Closest
+    # to nominal took 4 laps, flew the band's top from the start and was released about 6 s late.
+    hold = _hold(direction)
+    gate_time = 280.0
+    rem_rad = 548.0 / R
+    ctrl = ReleaseController(hold, gate_time, V, 44.0, 59.0)
+    out = _fly(ctrl, math.pi - direction * rem_rad, gate_time + 2 * 2 * math.pi * R / V)
+    assert out is not None, "never released"
+    t, _, _ = out
+    assert abs(ctrl.release_error_s) < 0.5
+    assert abs(t - gate_time) < 1.5
+
+
 def test_off_the_circle_no_phase_control():
     hold = _hold(1)
     ctrl = ReleaseController(hold, 300.0, V, 40.0, 60.0)
