@@ -166,14 +166,16 @@ class ReleaseController:
             return ReleaseCommand(None, False)
         return self._speed(t_s, min(max(self._required(rem, rho, left_s, self.laps_left), self.lo), self.hi))
 
-    def _required(self, rem: float, rho: float, left_s: float, laps: int) -> float:
+    def _required(self, rem: float, rho: float, left_s: float, laps: int, settle: bool = True) -> float:
         """Speed to fly now. The last SETTLE_S before the gate are planned at the nominal speed, so the
         aircraft is released at the speed of the run-in and the first leg (a faster or slower release
-        costs seconds while the autopilot's speed and energy loops settle: measured 2-4 s)."""
+        costs seconds while the autopilot's speed and energy loops settle: measured 2-4 s). `settle`
+        False: the one speed that flies the arc in all the time left (what `_choose_laps` asks when no
+        lap count fits with the settle)."""
         if self._windy:
-            return self._required_in_wind(rem, rho, left_s, laps)
+            return self._required_in_wind(rem, rho, left_s, laps, settle)
         arc_m = (rem + TWO_PI * laps) * rho
-        if left_s > SETTLE_S + FREEZE_S:
+        if settle and left_s > SETTLE_S + FREEZE_S:
             return (arc_m - self.nominal * SETTLE_S) / (left_s - SETTLE_S)
         return arc_m / left_s
 
@@ -211,11 +213,11 @@ class ReleaseController:
             v = min(max(v - (t - time_s) / dt_dv, lo), hi)
         return v
 
-    def _required_in_wind(self, rem: float, rho: float, left_s: float, laps: int) -> float:
+    def _required_in_wind(self, rem: float, rho: float, left_s: float, laps: int, settle: bool = True) -> float:
         """`_required` with the ground speed of the wind triangle: the last SETTLE_S are flown at the
         nominal TAS over the arc that takes that long, the rest at the TAS that fits the time left."""
         share, along, cross = self._arc(rem, laps)
-        if left_s > SETTLE_S + FREEZE_S:
+        if settle and left_s > SETTLE_S + FREEZE_S:
             head2 = self.nominal**2 - cross * cross
             g = np.sqrt(np.maximum(head2, 1e-9)) + along
             dt = share * rho / np.maximum(g, 1e-9)
@@ -225,13 +227,6 @@ class ReleaseController:
                 return self.nominal * (float(to_gate[0]) - SETTLE_S) / (left_s - SETTLE_S)
             return self._solve_tas(share[first], along[first], cross[first], rho, left_s - SETTLE_S)
         return self._solve_tas(share, along, cross, rho, left_s)
-
-    def _required_plain(self, rem: float, rho: float, left_s: float, laps: int) -> float:
-        """The one speed that flies the arc in all the time left, without the final SETTLE_S at nominal."""
-        if self._windy:
-            share, along, cross = self._arc(rem, laps)
-            return self._solve_tas(share, along, cross, rho, left_s)
-        return (rem + TWO_PI * laps) * rho / left_s
 
     def _choose_laps(self, rem: float, rho: float, left_s: float) -> int:
         """The lap count whose required speed has the most room to both ends of the band (so the lock can
@@ -255,7 +250,7 @@ class ReleaseController:
                 score = margin
             else:
                 # still in reach when the settle is shortened: above every miss, below every fit
-                w = self._required_plain(rem, rho, left_s, k) if left_s > SETTLE_S + FREEZE_S else v
+                w = self._required(rem, rho, left_s, k, settle=False)
                 reach = min(w - self.lo, self.hi - w)
                 score = -1e3 + reach if reach >= 0 else -1e6 - abs(v - self.nominal)
             if score > best_score:
