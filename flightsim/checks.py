@@ -271,3 +271,12 @@ def _common_samples(ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, np.ndar
 def fmt(x: float | None, nd: int) -> str:
     """A figure for the report tables: `nd` decimals, "-" when missing or not finite."""
     return "-" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
+
+
+def pair_lines(res: FlightResult, note: str = "") -> list[str]:
+    """The report tables' line per pair: its smallest separation before and after the phase switch."""
+    return [
+        f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before {res.phase_switch_s:.0f} s, "
+        f"{fmt(p.min_late_m, 0)} m after{note}"
+        for p in res.pairs
+    ]

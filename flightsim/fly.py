@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from executors import ExecutorError, open_executor
-from flightsim.checks import FlightResult, fmt
+from flightsim.checks import FlightResult, fmt, pair_lines
 from flightsim.engine import Engine, EngineOptions, LoadedPlan, check, engine_named
 from flightsim.errors import FlightError
 from flightsim.monte_carlo import (
@@ -112,19 +112,13 @@ class FlightReport:
             f"{'wind s':>7} {'xtrack rms m':>12} {'alt rms m':>9} {'spd rms m/s':>11}"
         ]
         for u in res.uavs:
-            planned = self.planned_s.get(u.name)
-            err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
             lines.append(
-                f"{u.name:<10} {fmt(planned, 1):>9} {fmt(u.arrival_time_s, 1):>9} {fmt(err, 2):>7} "
-                f"{'yes' if u.reached_target else 'NO':>6} "
+                f"{u.name:<10} {fmt(u.planned_arrival_s, 1):>9} {fmt(u.arrival_time_s, 1):>9} "
+                f"{fmt(u.arrival_error_s, 2):>7} {'yes' if u.reached_target else 'NO':>6} "
                 f"{fmt(u.min_clearance_m, 0):>8} {fmt(sum(u.time_in_wind_zones_s), 1):>7} "
                 f"{fmt(u.xtrack.rms, 1):>12} {fmt(u.altitude.rms, 1):>9} {fmt(u.airspeed.rms, 2):>11}"
             )
-        for p in res.pairs:
-            lines.append(
-                f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before "
-                f"{res.phase_switch_s:.0f} s, {fmt(p.min_late_m, 0)} m after"
-            )
+        lines.extend(pair_lines(res))
         lines.append(f"arrival spread {fmt(res.arrival_spread_s, 2)} s")
         if any(self.waypoint_times.values()):
             lines.append("waypoint times (route clock, s): planned / flown / difference")

@@ -21,7 +21,7 @@ import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flightsim.checks import FlightResult, fmt
+from flightsim.checks import FlightResult, fmt, pair_lines
 from flightsim.engine import Flown, LoadedPlan, check
 from flightsim.errors import FlightError
 from flightsim.groundstation.execute import EXECUTION_JSON
@@ -78,20 +78,13 @@ class SitlReport:
             f"{'wind s':>7}  what happened"
         ]
         for u in res.uavs:
-            planned = self.planned_s.get(u.name)
-            err = None if u.arrival_time_s is None or planned is None else u.arrival_time_s - planned
-            v = vehicles.get(u.name, {})
-            what = what_happened(v)
+            what = what_happened(vehicles.get(u.name, {}))
             lines.append(
-                f"{u.name:<10} {fmt(planned, 1):>9} {fmt(u.arrival_time_s, 1):>9} {fmt(err, 2):>7} "
-                f"{fmt(self.earth_shift_s.get(u.name), 2):>8} "
+                f"{u.name:<10} {fmt(u.planned_arrival_s, 1):>9} {fmt(u.arrival_time_s, 1):>9} "
+                f"{fmt(u.arrival_error_s, 2):>7} {fmt(self.earth_shift_s.get(u.name), 2):>8} "
                 f"{fmt(u.min_clearance_m, 0):>8} {fmt(sum(u.time_in_wind_zones_s), 1):>7}  {what}"
             )
-        for p in res.pairs:
-            lines.append(
-                f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before "
-                f"{res.phase_switch_s:.0f} s, {fmt(p.min_late_m, 0)} m after (loiters included)"
-            )
+        lines.extend(pair_lines(res, " (loiters included)"))
         lines.append(
             f"arrival spread {fmt(res.arrival_spread_s, 2)} s (of the vehicles that arrived: "
             f"{fmt(self.execution.get('survivors_spread_s'), 2)} s)"

@@ -21,7 +21,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from flightsim.checks import fmt
+from flightsim.checks import fmt, pair_lines
 from flightsim.errors import FlightError
 from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
 from flightsim.groundstation.fleet_plan import FleetPlan
@@ -107,11 +107,7 @@ class ExecutionReport:
                 f"{fmt(u.arrival_error_s, 2):>7} {fmt(u.min_clearance_m, 0):>8} "
                 f"{fmt(sum(u.time_in_wind_zones_s), 1):>7}  {what}"
             )
-        for p in res.pairs:
-            lines.append(
-                f"{p.a}-{p.b}: min separation {fmt(p.min_early_m, 0)} m before {res.phase_switch_s:.0f} s, "
-                f"{fmt(p.min_late_m, 0)} m after"
-            )
+        lines.extend(pair_lines(res))
         lines.append(
             f"arrival spread {fmt(res.arrival_spread_s, 2)} s (of the vehicles that arrived: "
             f"{fmt(self.data.get('survivors_spread_s'), 2)} s); {len(self.data.get('separation_warnings', []))} "
