@@ -34,13 +34,12 @@ import numpy as np
 from mission.circles import (
     DIRECTIONS,
     Circle,
-    annulus_gap_m,
     clearance_problem,
-    ring_gap_m,
     segment_samples_m,
     tangent_circle,
     zone_problem,
 )
+from mission.hold_gaps import HoldGaps
 from mission.timing import turn_radius_m
 from planner.world.scenario import Profile, ScenarioError, Terrain
 from planner.world.terrain import terrain_height_m
@@ -178,25 +177,6 @@ def _area_text(areas) -> str:
     return " or ".join(f"x in [{a[0]:g}, {a[1]:g}], y in [{a[2]:g}, {a[3]:g}]" for a in areas)
 
 
-def separation_equivalent_m(horizontal_m, vertical_m, need_m: float, step_m: float):
-    """A distance that is >= need_m exactly when two aircraft are separated: horizontally need_m apart,
-    or vertically step_m apart (the 3D distance, or need_m · vertical / step_m, whichever is larger).
-    Works on arrays."""
-    h, v = np.asarray(horizontal_m, dtype=float), np.abs(np.asarray(vertical_m, dtype=float))
-    return np.maximum(np.hypot(h, v), need_m * v / step_m)
-
-
-def _segment_ring_gap_m(a: np.ndarray, b: np.ndarray, centre: np.ndarray, r: float) -> float:
-    """Horizontal distance between the segment a -> b and a ring (0 where the segment crosses it)."""
-    ax, ay, bx, by, cx, cy = float(a[0]), float(a[1]), float(b[0]), float(b[1]), float(centre[0]), float(centre[1])
-    dx, dy = bx - ax, by - ay
-    ll = dx * dx + dy * dy
-    t = 0.0 if ll == 0.0 else min(1.0, max(0.0, ((cx - ax) * dx + (cy - ay) * dy) / ll))
-    nearest = math.hypot(ax + t * dx - cx, ay + t * dy - cy)
-    farthest = max(math.hypot(ax - cx, ay - cy), math.hypot(bx - cx, by - cy))
-    return 0.0 if nearest <= r <= farthest else (nearest - r if r < nearest else r - farthest)
-
-
 def climb_out_end_m(req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float) -> np.ndarray:
     """(2,) where the takeoff hands over to the loiter: the climb-out runs straight from the launch site
     (under S) towards the hold centre (the runway points there, mission.build) until it reaches the hold
@@ -230,14 +210,14 @@ def place_holds(
     Two UAVs' start phases must be D + `margin_m` apart (the scenario's margins.separation_m, as for the
     planned routes: ArduPlane flies a hold circle tens of metres wide of the planned one; crossing_6uav's
     holds 554 m apart as planned came 462 m apart in SITL), or, at different levels, `stacking.step_m`
-    apart in height (`separation_equivalent_m`).
+    apart in height (mission/hold_gaps.py `separation_equivalent_m`).
 
     Each UAV may hold on either side of its first leg, with a run-in of 1, 1/2, 2, 1/4 or 3 times
     `run_in_m` (4 and 6 times for crowded launches; preferred in that order), and at one of
     `stacking.levels` levels above S.
     Two UAVs' start phases are apart by the smallest of their hold circles' distance, the smallest
     distance, second by second, over the last FINAL_S before the route start (see `_final_track_m`), and
-    each one's entry (`_entry_gap_m`: climb-out, swing onto the circle) against the other's hold.
+    each one's entry (`hold_gaps.entry_gap_m`: climb-out, swing onto the circle) against the other's hold.
     The chosen combination has the fewest holds in the terrain, a wind zone or above the ceiling, then
     the fewest pairs closer than D, then the fewest levels, then the run-ins nearest `run_in_m`, then
     the largest smallest distance: UAV by UAV first; when that leaves a problem, all combinations at S's
@@ -267,35 +247,34 @@ def place_holds(
     reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
              for i, o in enumerate(options)]  # fmt: skip
     prune = n > EXACT_UAVS
-    near = _neighbours(reach, need)
+    near, close = _neighbours(reach, need)
+    index = {k: a for a, k in enumerate(keys)}
+    bad_at = [np.array([bad[i][k] for k in keys], dtype=int) for i in range(n)]
+    gaps = HoldGaps(requests, options, tracks, ends, reach, keys, need, step, st.swing_m, prune)
+
+    def fill(wanted) -> None:
+        """Measures the pairs (i, j, a, b) (i < j) not measured yet, in one pass (mission/hold_gaps.py)."""
+        missing = [w for w in dict.fromkeys(wanted) if w not in dist]
+        if missing:
+            i, j, a, b = zip(*missing, strict=True)
+            got = gaps.measure(i, j, [index[k] for k in a], [index[k] for k in b])
+            dist.update(zip(missing, got.tolist(), strict=True))
 
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
-            (ci, ri), (cj, rj) = reach[i][a], reach[j][b]
-            gap = math.dist(ci, cj) - ri - rj
-            if prune and gap >= need:  # footprints apart: as far as their bounding disks
-                dist[key] = gap
-                return gap
-            hi, hj = options[i][a], options[j][b]
-            dz = abs(hi.circle.centre_m[2] - hj.circle.centre_m[2])
-            h = ring_gap_m(hi.circle, hj.circle)
-            cheap = min(
-                max(math.hypot(h, dz), need * dz / step),  # separation_equivalent_m, scalar
-                _entry_gap_m(requests[i], hi, ends[i][a], hj, i > j, need, step, st.swing_m),
-                _entry_gap_m(requests[j], hj, ends[j][b], hi, j > i, need, step, st.swing_m),
-            )
-            if prune and cheap < need:  # a problem already: the exact smallest distance only breaks ties
-                dist[key] = cheap
-                return cheap
-            ti, tj = tracks[i][a], tracks[j][b]
-            final = separation_equivalent_m(
-                np.linalg.norm(ti[:, :2] - tj[:, :2], axis=1), ti[:, 2] - tj[:, 2], need, step
-            )
-            dist[key] = min(cheap, float(np.min(final)))
+            fill([key])
         return dist[key]
 
+    def oriented(i: int, j: int, a: tuple, b: tuple) -> tuple:
+        """The key of pair(i, j, a, b) in `dist`."""
+        return (i, j, a, b) if i < j else (j, i, b, a)
+
+    def all_pairs(combo) -> list[tuple]:
+        return [(a, b, combo[a], combo[b]) for a in range(len(combo)) for b in range(a + 1, len(combo))]
+
     def score(combo: tuple) -> tuple:
+        fill(all_pairs(combo))
         pairs = [d(i, j, combo[i], combo[j]) for i in range(len(combo)) for j in range(i + 1, len(combo))]
         return (
             -sum(bad[i][k] for i, k in enumerate(combo)),
@@ -325,6 +304,7 @@ def place_holds(
         base = score(())
         cut = {"all": slice(None), "first": slice(0, 2)}.get(rank)
         for _ in range(n):  # max keeps the first of equals: `order` breaks the ties
+            fill((j, len(out), out[j], k) for k in order for j in range(len(out)))
             if cut is None:
                 k = max(order, key=lambda k: (sc := added(tuple(out), base, k))[:2] + sc[4:])
             else:
@@ -339,6 +319,7 @@ def place_holds(
     def table(combo: list[tuple]) -> np.ndarray:
         """n x n distances of combo's pairs (inf on the diagonal)."""
         out = np.full((n, n), np.inf)
+        fill(all_pairs(combo))
         for a in range(n):
             for b in range(a + 1, n):
                 out[a, b] = out[b, a] = d(a, b, combo[a], combo[b])
@@ -382,6 +363,7 @@ def place_holds(
             before = score(tuple(combo))
             pairs = table(combo)
             for i in range(n):
+                fill(oriented(i, j, k, combo[j]) for k in choices for j in range(n) if j != i)
                 combo[i] = max(choices, key=replaced(combo, i, pairs))
                 for j in range(n):
                     if j != i:
@@ -402,6 +384,28 @@ def place_holds(
         def conflicts(i: int, k: tuple) -> int:  # the UAVs out of reach of option k are never closer
             return bad[i][k] + sum(pair(i, j, k, combo[j]) < need for j in near[i][k])
 
+        in_choices = np.array([index[k] for k in choices])
+        in_order = np.array([index[k] for k in ordered])
+        within = [np.flatnonzero(close[i][in_choices].any(axis=0)) for i in range(n)]
+        columns: dict[tuple[int, int, tuple], np.ndarray] = {}
+
+        def counted(i: int, at: np.ndarray) -> np.ndarray:
+            """conflicts(i, k) for the options keys[at], given the others: one column per neighbour and
+            option of its, kept while the neighbour keeps that option (the steps revisit the same ones)."""
+            total = bad_at[i][at].astype(int)
+            for j in within[i]:
+                col = columns.get((i, j, combo[j]))
+                if col is None:  # pair(i, j, a, combo[j]) < need for every choice a within reach of j
+                    col = np.zeros(len(keys), dtype=int)
+                    at_j = in_choices[close[i][in_choices, j]]
+                    fill(oriented(i, j, keys[a], combo[j]) for a in at_j)
+                    for a in at_j:
+                        col[a] = pair(i, j, keys[a], combo[j]) < need
+                    columns[(i, j, combo[j])] = col
+                total += col[at]
+            return total
+
+        fill(oriented(i, j, combo[i], combo[j]) for i in range(n) for j in near[i][combo[i]])
         count = [conflicts(i, combo[i]) for i in range(n)]  # kept up to date as options change
         for _ in range(steps_per_uav * n):
             troubled = [i for i in range(n) if count[i]]
@@ -409,20 +413,15 @@ def place_holds(
                 break
             i = troubled[int(rng.integers(len(troubled)))]
             if rng.random() < REPAIR_NOISE:  # any of the options with the fewest problems
-                ranked = [conflicts(i, k) for k in choices]
-                fewest = min(ranked)
-                ties = [k for k, r in zip(choices, ranked, strict=True) if r == fewest]
+                ranked = counted(i, in_choices)
+                ties = [choices[a] for a in np.flatnonzero(ranked == ranked.min())]
                 k_new = ties[int(rng.integers(len(ties)))]
-            else:  # the preferred option with the fewest problems (the first without any ends the look)
-                k_new, fewest = ordered[0], math.inf
-                for k in ordered:
-                    c = conflicts(i, k)
-                    if c < fewest:
-                        k_new, fewest = k, c
-                        if c == 0:
-                            break
+            else:  # the preferred option with the fewest problems (the first of them in preference order)
+                k_new = ordered[int(np.argmin(counted(i, in_order)))]
             old, combo[i] = combo[i], k_new
-            for j in sorted(set(near[i][old]) | set(near[i][k_new])):  # only i's pairs within reach change
+            moved = sorted(set(near[i][old]) | set(near[i][k_new]))
+            fill(oriented(j, i, combo[j], k) for j in moved for k in (old, k_new))
+            for j in moved:  # only i's pairs within reach change
                 count[j] += (pair(j, i, combo[j], k_new) < need) - (pair(j, i, combo[j], old) < need)
             count[i] = conflicts(i, k_new)
         return combo
@@ -434,6 +433,7 @@ def place_holds(
             chosen = descend(repair(chosen, keys), keys)
     elif score(tuple(chosen))[:2] != (0, 0):
         if len(flat) ** n <= MAX_JOINT_COMBINATIONS:
+            fill((i, j, a, b) for i in range(n) for j in range(i + 1, n) for a in flat for b in flat)
             chosen = list(max(itertools.product(flat, repeat=n), key=score))
         else:  # too many combinations: start UAV by UAV from three preferences, then improve locally
             starts = [chosen, greedy(sorted(flat, key=lambda k: k[1])), greedy(sorted(flat, key=lambda k: -k[1]))]
@@ -456,8 +456,10 @@ def place_holds(
             options[i][chosen[i]] = h
             tracks[i][chosen[i]] = _final_track_m(requests[i], h)
             ends[i][chosen[i]] = climb_out_end_m(requests[i], h, terrain, st.climb_deg)
+            gaps.set_option(i, index[chosen[i]], h, tracks[i][chosen[i]], ends[i][chosen[i]])
             dist.clear()
     problems: list[tuple[list[str], str]] = []
+    fill(all_pairs(chosen))
     for i, req in enumerate(requests):
         problems.extend(
             ([req.name], why) for why in _clearance(req, holds[i], holds[i].circle.samples_m(), terrain, st)
@@ -492,63 +494,32 @@ def _reach_m(
     return (float(c[0]), float(c[1])), r
 
 
-def _neighbours(reach: list[dict], need_m: float) -> list[dict[tuple, list[int]]]:
+def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list[int]]], list[np.ndarray]]:
     """For each UAV and each of its options, the other UAVs that may come closer than need_m with some option of
     theirs, compared in one go per UAV (every distance place_holds measures is at least the gap between the two
-    options' reach disks, so the UAVs left out are need_m apart whatever they choose)."""
+    options' reach disks, so the UAVs left out are need_m apart whatever they choose): as lists per option,
+    and as one (options x UAVs) boolean table per UAV, options in `reach`'s order."""
     n = len(reach)
     keys = [list(opts) for opts in reach]
     centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
     radius = [np.array([reach[i][k][1] for k in keys[i]]) for i in range(n)]
     owner = np.concatenate([np.full(len(keys[i]), i) for i in range(n)]) if n else np.zeros(0, dtype=int)
     all_c, all_r = (np.vstack(centre), np.concatenate(radius)) if n else (np.zeros((0, 2)), np.zeros(0))
-    out = []
+    out, tables = [], []
     for i in range(n):
         gap = np.hypot(*(centre[i][:, None, :] - all_c[None, :, :]).transpose(2, 0, 1)) - radius[i][:, None] - all_r
         close = np.zeros((len(keys[i]), n), dtype=bool)
         np.logical_or.at(close, (slice(None), owner), gap < need_m + 1e-6)
         close[:, i] = False
         out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
-    return out
+        tables.append(close)
+    return out, tables
 
 
 def _run_in_for(req: HoldRequest, run_in_m: float, key: tuple, st: Stacking) -> float:
     """The run-in of an option: the multiple of run_in_m, lengthened so that a raised level descends to S no
     steeper than max_dive_deg."""
     return max(run_in_m * key[1], key[2] * st.step_m / math.tan(math.radians(st.max_dive_deg)))
-
-
-def _entry_gap_m(
-    req: HoldRequest,
-    own: Hold,
-    end_m: np.ndarray,
-    other: Hold,
-    later: bool,
-    need_m: float,
-    step_m: float,
-    swing_m: float,
-) -> float:
-    """How far a UAV's entry into its hold stays from another UAV's hold (as `separation_equivalent_m`).
-    The entry: the climb-out from the launch site to `end_m` (`climb_out_end_m`), then the swing onto the
-    circle, a disk of radius `swing_m` round `end_m`. It counts only against a UAV
-    launched before this one (`later`; the ground station launches in plan order, each when the one
-    before is established on its hold): at about the same level (less than step_m apart) all of it, at a
-    lower level the climb-out alone, which crosses it; a hold step_m or more above the own is never reached."""
-    if not later:  # the other UAV launches after this one is established: its hold is empty at this entry
-        return math.inf
-    dz = other.circle.centre_m[2] - own.circle.centre_m[2]
-    s = np.asarray(req.start_m, dtype=float)[:2]
-    oc = np.asarray(other.circle.centre_m, dtype=float)[:2]
-    r = other.circle.radius_m
-    climb = _segment_ring_gap_m(s, end_m, oc, r)
-    if abs(dz) < step_m:
-        gaps = [climb]
-        if swing_m > 0.0:  # the loiter captures the circle within about a turn: a disk round the hand-over
-            gaps.append(annulus_gap_m(math.hypot(end_m[0] - oc[0], end_m[1] - oc[1]), 0.0, swing_m, r))
-        return float(separation_equivalent_m(min(gaps), dz, need_m, step_m))
-    if dz < 0 and later:
-        return climb
-    return math.inf
 
 
 CLIMB_OUT_CORRIDOR_M = 2000.0

@@ -170,16 +170,24 @@ def test_the_climb_out_is_handed_over_on_the_far_side_of_a_circle_it_ends_inside
 
 def test_an_entry_counts_only_against_uavs_launched_before_and_levels_separate() -> None:
     from mission.circles import Circle
-    from mission.hold import Hold, _entry_gap_m, climb_out_end_m, separation_equivalent_m
+    from mission.hold import Hold, climb_out_end_m
+    from mission.hold_gaps import entry_gap_m, separation_equivalent_m
 
     a = _req("A", [0.0, 0.0, 300.0], 0.0)
     own = Hold(Circle((-1000.0, 0.0, 300.0), 700.0, "cw"), (0.0, 0.0, 300.0), 1500.0)
     end = climb_out_end_m(a, own, TERRAIN, 11.0)  # (-1700, 0): its swing reaches 700 m round it
+
+    def gap(other: Hold, later: bool) -> float:
+        c = other.circle
+        return float(entry_gap_m(a.start_m[:2], end, 300.0, c.centre_m, c.radius_m, later, 550.0, 150.0, 700.0)[0])
+
     other = Hold(Circle((-1700.0, 1200.0, 300.0), 400.0, "ccw"), (0.0, 0.0, 300.0), 1500.0)  # 1200 m north
-    assert _entry_gap_m(a, own, end, other, True, 550.0, 150.0, 700.0) == pytest.approx(100.0)  # 1200-400-700
-    assert _entry_gap_m(a, own, end, other, False, 550.0, 150.0, 700.0) == math.inf  # B launches after A
+    assert gap(other, True) == pytest.approx(100.0)  # 1200-400-700
+    assert gap(other, False) == math.inf  # B launches after A
     above = Hold(Circle((-1700.0, 1200.0, 450.0), 400.0, "ccw"), (0.0, 0.0, 450.0), 1500.0)
-    assert _entry_gap_m(a, own, end, above, True, 550.0, 150.0, 700.0) == math.inf  # a level up: never reached
+    assert gap(above, True) == math.inf  # a level up: never reached
+    below = Hold(Circle((-800.0, 0.0, 150.0), 300.0, "ccw"), (0.0, 0.0, 150.0), 1500.0)
+    assert gap(below, True) == 0.0  # a level down: the climb-out (0 -> -1700 m) crosses its ring
     assert separation_equivalent_m(0.0, 150.0, 550.0, 150.0) == pytest.approx(550.0)  # a level apart
     assert separation_equivalent_m(0.0, 149.0, 550.0, 150.0) < 550.0
     assert separation_equivalent_m(600.0, 0.0, 550.0, 150.0) == pytest.approx(600.0)
@@ -242,7 +250,7 @@ def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach() -> N
                                                                       rng.uniform(300, 3000, 3), strict=True)}
         for _ in range(12)
     ]  # fmt: skip
-    near = _neighbours(reach, 550.0)
+    near, tables = _neighbours(reach, 550.0)
     for i, opts in enumerate(reach):
         for k, (ci, ri) in opts.items():
             want = [
@@ -251,3 +259,4 @@ def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach() -> N
                 if j != i and any(math.dist(ci, cj) - ri - rj < 550.0 for cj, rj in reach[j].values())
             ]
             assert near[i][k] == want
+            assert np.flatnonzero(tables[i][list(opts).index(k)]).tolist() == want
