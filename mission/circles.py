@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.world.scenario import Profile, Terrain
-from planner.world.terrain import terrain_height_m
+from planner.world.terrain import height_bound_m, terrain_height_m
 
 SAMPLE_STEP_M = 10.0  # circles and run-ins are checked at points this far apart
 DIRECTIONS = ("cw", "ccw")
@@ -59,15 +59,20 @@ def clearance_problem(
     points_m: np.ndarray, terrain: Terrain, profile: Profile, ground_m: np.ndarray | None = None
 ) -> str:
     """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not.
-    `ground_m`: the terrain heights under the points, where the caller has them already."""
-    ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1]) if ground_m is None else ground_m
-    margin = points_m[:, 2] - ground - profile.min_clearance_m
-    k = int(np.argmin(margin))
-    if margin[k] < 0.0:
-        return (
-            f"({points_m[k, 0]:.0f}, {points_m[k, 1]:.0f}) at z = {points_m[k, 2]:.0f} m is below the terrain "
-            f"({ground[k]:.0f} m) + min_clearance_m {profile.min_clearance_m:g}"
-        )
+    `ground_m`: the terrain heights under the points, where the caller has them already; without them,
+    points all above the terrain's bound over their box (`height_bound_m`) are not looked at one by one."""
+    lo, hi = points_m[:, :2].min(axis=0), points_m[:, :2].max(axis=0)
+    if ground_m is not None or float(points_m[:, 2].min()) - profile.min_clearance_m < height_bound_m(
+        terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    ):
+        ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1]) if ground_m is None else ground_m
+        margin = points_m[:, 2] - ground - profile.min_clearance_m
+        k = int(np.argmin(margin))
+        if margin[k] < 0.0:
+            return (
+                f"({points_m[k, 0]:.0f}, {points_m[k, 1]:.0f}) at z = {points_m[k, 2]:.0f} m is below the "
+                f"terrain ({ground[k]:.0f} m) + min_clearance_m {profile.min_clearance_m:g}"
+            )
     if float(points_m[:, 2].max()) > profile.ceiling_m + 1e-6:
         top = float(points_m[:, 2].max())
         return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({profile.ceiling_m:g} m)"

@@ -71,6 +71,23 @@ def terrain_height_m(t: Terrain, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray
     return np.maximum(datum_height_m(t, x_m, y_m), peak_height_m(t, x_m, y_m))
 
 
+def height_bound_m(t: Terrain, x_lo_m: float, x_hi_m: float, y_lo_m: float, y_hi_m: float) -> float:
+    """An upper bound of eq 8's Z over the box [x_lo, x_hi] x [y_lo, y_hi] (inf with a raster): eq 6's
+    terms at their amplitudes, and each peak of eq 7 at the box's point nearest its centre (a Gaussian with
+    separate x and y scales is largest there; a negative one counts 0). Lets a clearance check skip the
+    point-by-point terrain where a hold or run-in lies well above every hill."""
+    if t.dem is not None:
+        return math.inf
+    amplitude = 1.0 + abs(t.b) + abs(t.c) + abs(t.e) + abs(t.f) + abs(t.g)
+    datum = amplitude * abs(t.datum_scale_m) + t.datum_offset_m
+    peaks = t.z0_m
+    for p in t.peaks:
+        dx = max(0.0, x_lo_m - p.x_m, p.x_m - x_hi_m) / p.x_scale_m
+        dy = max(0.0, y_lo_m - p.y_m, p.y_m - y_hi_m) / p.y_scale_m
+        peaks += max(p.height_m, 0.0) * math.exp(-dx * dx - dy * dy)
+    return max(datum, peaks) + 1e-6  # a micrometre above for the rounding of the point-by-point sums
+
+
 def peak_slope_bound(t: Terrain) -> float:
     """Closed-form bound of |grad| of eq 7's peaks summed: a Gaussian h exp(-r^2/s^2) is steepest at
     r = s/sqrt(2), with slope h sqrt(2/e) / s; per peak the smaller scale is taken."""

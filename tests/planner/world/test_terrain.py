@@ -146,3 +146,36 @@ def test_maximum_filter_is_scipys_nearest_mode(shape, size):
 
     a = np.random.default_rng(size).normal(size=shape)
     assert np.array_equal(maximum_filter(a, size), scipy_max(a, size=size, mode="nearest"))
+
+
+def test_the_height_bound_over_a_box_is_never_below_the_terrain_in_it_and_tight_at_a_peak():
+    from planner.world.terrain import height_bound_m
+
+    peaks = (Peak(2000.0, 3000.0, 700.0, 400.0, 900.0), Peak(-1500.0, 500.0, 300.0, 1200.0, 600.0))
+    t = terrain(z0_m=10.0, peaks=peaks, datum_offset_m=-50.0)
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        x0, y0 = rng.uniform(-6000, 6000, 2)
+        w, h = rng.uniform(10, 4000, 2)
+        xs, ys = np.meshgrid(np.linspace(x0, x0 + w, 40), np.linspace(y0, y0 + h, 40))
+        assert float(terrain_height_m(t, xs, ys).max()) <= height_bound_m(t, x0, x0 + w, y0, y0 + h)
+    top = height_bound_m(t, 1990.0, 2010.0, 2990.0, 3010.0)  # a box round the tall peak's summit
+    assert 0.0 <= top - float(terrain_height_m(t, 2000.0, 3000.0)) < 5.0
+    assert height_bound_m(terrain(dem=object()), 0.0, 1.0, 0.0, 1.0) == math.inf  # a raster: no bound here
+
+
+def test_a_clearance_check_says_the_same_with_and_without_the_bound():
+    from mission.circles import clearance_problem
+    from tests.mission.plans import golden_world
+
+    _, profile = golden_world()
+    t = terrain(peaks=(Peak(0.0, 0.0, 800.0, 600.0, 900.0),), datum_offset_m=100.0)
+    rng = np.random.default_rng(8)
+    said = set()
+    for _ in range(300):
+        centre, z = rng.uniform(-4000, 4000, 2), rng.uniform(150, 1300)
+        pts = np.column_stack([centre + rng.uniform(-800, 800, (60, 2)), np.full(60, z)])
+        exact = clearance_problem(pts, t, profile, ground_m=terrain_height_m(t, pts[:, 0], pts[:, 1]))
+        assert clearance_problem(pts, t, profile) == exact
+        said.add(exact.split(" ")[-1] if exact else "")
+    assert len(said) >= 3, said  # clear, below the terrain and above the ceiling all occur
