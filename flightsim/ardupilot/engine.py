@@ -34,7 +34,6 @@ import pickle
 import shutil
 import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -357,7 +356,7 @@ def fly_sitl(
         # The ground station acts in wall time: at N x speed-up its latency costs N x as much simulated
         # time. 60 / n keeps a loaded 2-core machine's lag to tenths of a simulated second.
         speedup = max(5, min(20, 60 // len(fleet.uavs)))
-    work = Path(tempfile.mkdtemp(prefix=".ardupilot-new-", dir=plan_dir))
+    work = PlanFolder(plan_dir, FlightError).stage_folder("ardupilot")
     try:
         job = {
             "plan_dir": str(plan_dir),

@@ -30,8 +30,10 @@ import copy
 import fcntl
 import hashlib
 import os
+import re
 import shutil
 import sys
+import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -57,6 +59,14 @@ _KINDS = {
 # folder -> its lock's descriptor, held until the process ends (`cmpio run` locks --out, then reads it as
 # a plan folder: a second flock from this process on the same file would fail)
 LOCKED: dict[Path, int] = {}
+
+# A sub-folder's swap (`PlanFolder.replace_folder`) goes through three staging names beside DIR/NAME/,
+# each carrying the pid of the command that made it: `.NAME-new-PID-*` (the new folder, being filled),
+# `.NAME-old-PID` (the last folder, whole, moved aside for the one rename) and `.NAME-del-PID` (the last
+# folder once the new one is in place, being removed). `clean_staging` reads a killed command's leftovers
+# by these names.
+# (A `-new-` folder of an earlier cmpio, `.NAME-new-` and mkdtemp's 8 characters, has no pid.)
+_STAGING = re.compile(r"\.(?P<name>[^/]+?)-(?P<stage>new|old|del)-(?:(?P<pid>\d+)(?:-[^/]*)?|[a-z0-9_]{8})")
 
 
 class PlanFolderError(Exception):
@@ -233,10 +243,18 @@ class PlanFolder:
             os.close(fd)
         self._bytes.pop(name, None)
 
+    def stage_folder(self, name: str) -> Path:
+        """A new, empty, private folder `.NAME-new-PID-*` in this one, to be filled and then put in place
+        as NAME by `replace_folder` (a kill before that leaves it for the next locked command to remove)."""
+        return Path(tempfile.mkdtemp(prefix=f".{name}-new-{os.getpid()}-", dir=self.path))
+
     def replace_folder(self, name: str, staged: Path) -> Path:
         """The sub-folder `name` becomes `staged` (a complete folder made inside this one, so on the same
-        file system) in one rename: the old one is moved aside first and removed after, never before,
-        so a failure before the rename leaves it as it was. The path of the folder now in place."""
+        file system, by `stage_folder`) in one rename: the old one is moved aside first (`.NAME-old-PID`)
+        and removed after, never before, so a failure before the rename leaves it as it was. Once the new
+        one is in place the old one is renamed `.NAME-del-PID` before it is removed: an `-old-` folder is
+        always whole, the one `clean_staging` puts back if a kill came between the two renames. The path
+        of the folder now in place."""
         final = self.path / name
         old = None
         if final.exists():
@@ -249,10 +267,65 @@ class PlanFolder:
                 old.rename(final)  # the rename failed: the last one back in place
             raise
         if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            gone = final.with_name(f".{final.name}-del-{os.getpid()}")
+            old.rename(gone)
+            shutil.rmtree(gone, ignore_errors=True)
         for key in [k for k in self._bytes if k.startswith(f"{name}/")]:
             self._bytes.pop(key, None)
         return final
+
+    def clean_staging(self) -> list[str]:
+        """What killed commands left here, cleared; call it holding the folder's lock (`lock` does), so
+        that no other cmpio command is using the folder. The names removed or put back, sorted.
+
+        - `.NAME.*.tmp` here and in figures/ and `.cmpio-write-test.*`: a file staged by the atomic writer
+          (or the write probe) and never renamed; the file it was to replace is still whole. Removed.
+        - `.NAME-new-PID-*`: a new sub-folder never put in place. Removed; DIR/NAME/, if any, is the last
+          complete one.
+        - `.NAME-old-PID` while DIR/NAME/ is missing: killed between moving the last folder aside and
+          putting the new one in place. The last folder is put back as DIR/NAME/ (the new one was not
+          recorded). With DIR/NAME/ present (killed after the new one was put in place), removed.
+        - `.NAME-del-PID`: the last folder being removed after the new one was in place. Removed.
+
+        A staging name of this process's own pid is left alone (a swap of ours under way), as is anything
+        that is a link or not of the kind its name says."""
+        done: list[str] = []
+        for stale in [
+            *self.path.glob(".*.tmp"),
+            *self.path.glob("figures/.*.tmp"),
+            *self.path.glob(".cmpio-write-test.*"),
+        ]:
+            if stale.is_file() and not stale.is_symlink():
+                stale.unlink(missing_ok=True)
+                done.append(str(stale.relative_to(self.path)))
+        staging = []
+        for p in self.path.iterdir() if self.path.is_dir() else ():
+            m = _STAGING.fullmatch(p.name)
+            if m is None or not p.is_dir() or p.is_symlink():
+                continue
+            if m["pid"] is None and m["stage"] != "new":  # only a new folder was ever made without a pid
+                continue
+            if m["pid"] is not None and int(m["pid"]) == os.getpid():
+                continue
+            staging.append((m["stage"], m["name"], p))
+        # the last folders first: a missing DIR/NAME/ gets the one moved aside last back
+        olds = sorted(((n, p) for st, n, p in staging if st == "old"), key=lambda np: np[1].stat().st_ctime)
+        for name, p in reversed(olds):
+            final = self.path / name
+            if not final.exists() and not final.is_symlink():
+                try:
+                    p.rename(final)
+                except OSError:
+                    continue  # left whole where it is, for the next command to try again
+                done.append(f"{p.name} -> {name}")
+            else:
+                shutil.rmtree(p, ignore_errors=True)
+                done.append(p.name)
+        for stage, _, p in staging:
+            if stage != "old":
+                shutil.rmtree(p, ignore_errors=True)
+                done.append(p.name)
+        return sorted(done)
 
     def remove(self, *names: str) -> None:
         """Remove the files `names` that are here (a missing one is no error)."""
@@ -266,7 +339,8 @@ class PlanFolder:
         """One cmpio command per folder at a time: an exclusive lock on `.cmpio.lock`, held until the
         process ends (the kernel drops it when the process dies, kill -9 included). A second command
         fails at once and names the holder. Holding it, the temporary files of a killed command are
-        removed. A folder this process holds already is not locked again."""
+        removed and a sub-folder it had moved aside is put back (`clean_staging`). A folder this process
+        holds already is not locked again."""
         err = error or self.error
         if self.path.resolve() in LOCKED:
             return
@@ -281,12 +355,10 @@ class PlanFolder:
             holder = os.pread(fd, 300, 0).decode("utf-8", "replace").strip() or "another cmpio command"
             os.close(fd)
             raise err(f"{self.path}: in use by {holder}; wait for it to finish or choose another folder") from None
-        # Holding the lock, no other cmpio writes here: temporary files left by a killed command (kill -9
-        # between staging and renaming) are removed.
+        # Holding the lock, no other cmpio writes here: what a killed command (kill -9 between staging and
+        # renaming) left is removed, a sub-folder it had moved aside put back.
         folder = self.path
-        for stale in [*folder.glob(".*.tmp"), *folder.glob("figures/.*.tmp"), *folder.glob(".cmpio-write-test.*")]:
-            if stale.is_file() and not stale.is_symlink():
-                stale.unlink(missing_ok=True)
+        self.clean_staging()
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()} (cmpio {' '.join(sys.argv[1:])[:200]})\n".encode(), 0)
         LOCKED[folder.resolve()] = fd

@@ -145,3 +145,136 @@ def test_a_failed_replacement_puts_the_last_folder_back(tmp_path):
         folder.replace_folder("ardupilot", tmp_path / ".ardupilot-new-missing")
     assert (tmp_path / "ardupilot" / "flight.json").read_text() == "last"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ardupilot"]
+
+
+# ------------------------------------------------------------ what a kill -9 mid-swap leaves, cleaned under the lock
+
+
+@pytest.fixture
+def locked():
+    """`PlanFolder.lock` as a command takes it, the locks let go after the test (the process lives on)."""
+    import os
+
+    from planner.files.folder import LOCKED
+
+    def lock(path: Path) -> None:
+        PlanFolder(path).lock()
+
+    yield lock
+    for fd in LOCKED.values():
+        os.close(fd)
+    LOCKED.clear()
+
+
+def _result(path: Path, tag: str) -> Path:
+    path.mkdir()
+    (path / "flight.json").write_text(tag)
+    (path / "UAV1.tlog").write_text(tag)
+    return path
+
+
+def _tree(d: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(d)): p.read_text() for p in sorted(d.rglob("*")) if p.is_file() and p.name != ".cmpio.lock"
+    }
+
+
+DEAD = 2**22 + 1  # above Linux's pid_max: the pid of no live process
+
+
+def test_a_new_folder_never_put_in_place_is_removed_and_the_last_one_kept(tmp_path, locked):
+    _result(tmp_path / "ardupilot", "last")
+    _result(tmp_path / f".ardupilot-new-{DEAD}-k2j4_x9q", "new, half")
+    _result(tmp_path / ".ardupilot-new-abcd1234", "an earlier cmpio's, without a pid")
+    locked(tmp_path)
+    assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": "last", "ardupilot/flight.json": "last"}
+
+
+def test_the_last_folder_moved_aside_before_the_new_one_was_in_place_is_put_back(tmp_path, locked):
+    """The kill between the two renames: DIR/ardupilot/ missing, the last one whole under its -old- name.
+    It is restored, not removed; the new one (never recorded) goes."""
+    _result(tmp_path / f".ardupilot-old-{DEAD}", "last")
+    _result(tmp_path / f".ardupilot-new-{DEAD}-k2j4_x9q", "new")
+    assert PlanFolder(tmp_path).clean_staging() == [
+        f".ardupilot-new-{DEAD}-k2j4_x9q",
+        f".ardupilot-old-{DEAD} -> ardupilot",
+    ]
+    assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": "last", "ardupilot/flight.json": "last"}
+
+
+def test_the_last_folder_left_after_the_new_one_was_in_place_is_removed(tmp_path, locked):
+    _result(tmp_path / "ardupilot", "new")
+    _result(tmp_path / f".ardupilot-old-{DEAD}", "last")
+    (_result(tmp_path / f".ardupilot-del-{DEAD}", "older") / "flight.json").unlink()  # its removal cut short
+    locked(tmp_path)
+    assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": "new", "ardupilot/flight.json": "new"}
+
+
+def test_staging_is_cleaned_only_under_the_lock_and_never_a_live_swap_or_a_look_alike(tmp_path, locked):
+    import os
+
+    ours = _result(tmp_path / f".ardupilot-new-{os.getpid()}-k2j4_x9q", "ours, being filled")
+    _result(tmp_path / f".ardupilot-old-{DEAD}", "last")
+    (tmp_path / ".notes-old-x").mkdir()  # not a staging name
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / f".elsewhere-new-{DEAD}-k2j4_x9q").symlink_to(tmp_path / "elsewhere")  # a link: not followed
+    other = _result(tmp_path / "other", "another folder's")
+    (tmp_path / "held").mkdir()
+    _result(tmp_path / "held" / f".ardupilot-old-{DEAD}", "last")
+    PlanFolder(tmp_path / "held").lock()  # another command holds `held`
+    before = _tree(tmp_path / "held")
+    import subprocess
+    import sys
+
+    code = "import sys; from planner.files.folder import PlanFolder; PlanFolder(sys.argv[1]).lock()"
+    run = subprocess.run([sys.executable, "-c", code, str(tmp_path / "held")], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode != 0 and "in use by" in run.stderr
+    assert _tree(tmp_path / "held") == before  # refused the lock: nothing touched
+    locked(tmp_path)
+    assert ours.is_dir() and other.is_dir() and (tmp_path / ".notes-old-x").is_dir()
+    assert (tmp_path / f".elsewhere-new-{DEAD}-k2j4_x9q").is_symlink() and (tmp_path / "elsewhere").is_dir()
+    assert (tmp_path / "ardupilot" / "flight.json").read_text() == "last"
+
+
+KILLER = """
+import os, shutil, signal, sys
+from pathlib import Path
+from planner.files.folder import PlanFolder
+
+d, kill_at = Path(sys.argv[1]), int(sys.argv[2])
+calls = [0]
+
+def counted(f, mid=None):
+    def call(*args, **kw):
+        calls[0] += 1
+        if calls[0] == kill_at:
+            if mid is not None:
+                mid(*args)
+            os.kill(os.getpid(), signal.SIGKILL)
+        return f(*args, **kw)
+    return call
+
+Path.rename = counted(Path.rename)
+shutil.rmtree = counted(shutil.rmtree, mid=lambda p, *a: next(Path(p).iterdir()).unlink())  # cut short
+folder = PlanFolder(d)
+staged = folder.stage_folder("ardupilot")
+for name in ("flight.json", "UAV1.tlog"):
+    (staged / name).write_text("new")
+folder.replace_folder("ardupilot", staged)
+"""
+
+
+@pytest.mark.parametrize("kill_at", [1, 2, 3, 4, 0])
+def test_kill_9_at_each_step_of_a_swap_then_the_next_locked_command_leaves_one_whole_result(tmp_path, locked, kill_at):
+    """A real kill -9 before each rename of `replace_folder` (last aside, new in place, last to -del-) and
+    inside the last one's removal (0: not killed). The next command that takes the lock finds the last
+    result or the new one, whole, and no staging folder."""
+    import subprocess
+    import sys
+
+    _result(tmp_path / "ardupilot", "last")
+    run = subprocess.run([sys.executable, "-c", KILLER, str(tmp_path), str(kill_at)], cwd=ROOT, capture_output=True)
+    assert run.returncode == (-9 if kill_at else 0), run.stderr
+    locked(tmp_path)
+    expected = "last" if kill_at in (1, 2) else "new"
+    assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": expected, "ardupilot/flight.json": expected}
