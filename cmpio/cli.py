@@ -394,13 +394,20 @@ SCHEDULER_OPT = click.option(
     "(tcp://host:8786; default: $CMPIO_SCHEDULER, else a local pool of 2 "
     "processes). Same seed, same results on either.",
 )
+WORKERS_OPT = click.option(
+    "--workers",
+    default=None,
+    type=click.IntRange(1, 256),
+    help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
+    "every count gives the same bytes.",
+)
 FLIGHT_DRAWS = "Seed of the flights' draws (turbulence, hold phases, Monte Carlo forecast errors)"
 
 
 def flight_options(seed_flag: str, seed_note: str):
     """The flight step's options that `fly` and `run` share, as one block in this order: --runs, the
     flights' seed (`fly --seed`, `run --flight-seed`: there --seed is the planner's), --keep-schedule,
-    --scheduler. The seed reaches the command as `flight_seed`."""
+    --scheduler, --workers. The seed reaches the command as `flight_seed`."""
     seed = click.option(
         seed_flag,
         "flight_seed",
@@ -409,7 +416,7 @@ def flight_options(seed_flag: str, seed_note: str):
         type=click.IntRange(0, 2**32 - 1),
         help=FLIGHT_DRAWS + seed_note,
     )
-    block = (RUNS_OPT, seed, KEEP_SCHEDULE_OPT, SCHEDULER_OPT)
+    block = (RUNS_OPT, seed, KEEP_SCHEDULE_OPT, SCHEDULER_OPT, WORKERS_OPT)
 
     def apply(command):
         for option in reversed(block):  # as if stacked in the block's order
@@ -555,13 +562,6 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     "--keep-schedule).",
 )
 @click.option("--force", is_flag=True, help="Fly a Monte Carlo even where its estimate is over 6 hours.")
-@click.option(
-    "--workers",
-    default=None,
-    type=click.IntRange(1, 256),
-    help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
-    "every count gives the same bytes.",
-)
 def fly(
     plan_dir,
     aircraft,
@@ -988,6 +988,7 @@ def run(
     flight_seed,
     keep_schedule,
     scheduler,
+    workers,
     no_convergence,
     force,
 ) -> None:
@@ -1016,6 +1017,7 @@ def run(
         seed=flight_seed,
         keep_schedule=keep_schedule,
         scheduler=scheduler,
+        workers=workers,
         warn=_warn,
         force=force,
     )

@@ -226,7 +226,7 @@ def test_mission_says_when_it_starts_and_ends_on_stdout(tmp_path):
 
 def test_fly_and_run_take_the_flight_step_options_from_one_block():
     """`fly` and `run` share --aircraft and the block of cmpio/cli.py `flight_options` (--runs, the
-    flights' seed, --keep-schedule, --scheduler): the same values parse to the same parameters, and
+    flights' seed, --keep-schedule, --scheduler, --workers): the same values parse to the same parameters, and
     the flights' seed is `fly --seed` and `run --flight-seed` (run's --seed stays the planner's)."""
     import click
 
@@ -236,12 +236,49 @@ def test_fly_and_run_take_the_flight_step_options_from_one_block():
     # made: without the group's -h it would lose -h for the rest of the session)
     root = click.Context(cli, info_name="cmpio", **cli.context_settings)
     shared = ["--aircraft", "cmpio_uav", "--runs", "3", "--keep-schedule", "--scheduler", "tcp://127.0.0.1:9"]
+    shared += ["--workers", "2"]
     fly = cli.commands["fly"].make_context("fly", ["DIR", *shared, "--seed", "7"], parent=root).params
     run = cli.commands["run"].make_context("run", ["S.toml", "--out", "O", *shared, "--flight-seed", "7"], parent=root)
     run = run.params
-    for key in ("aircraft", "runs", "flight_seed", "keep_schedule", "scheduler"):
+    for key in ("aircraft", "runs", "flight_seed", "keep_schedule", "scheduler", "workers"):
         assert fly[key] == run[key], key
     assert fly["flight_seed"] == 7 and run["seed"] == 1  # run's --seed: the planner's, by default 1
     options = {c: {o for p in cli.commands[c].params for o in p.opts} for c in ("fly", "run")}
-    assert {"--aircraft", "--runs", "--keep-schedule", "--scheduler", "--force"} <= options["fly"] & options["run"]
+    assert {"--aircraft", "--runs", "--keep-schedule", "--scheduler", "--workers", "--force"} <= options[
+        "fly"
+    ] & options["run"]
     assert "--seed" in options["fly"] and "--flight-seed" in options["run"] and "--flight-seed" not in options["fly"]
+
+
+@pytest.mark.parametrize("value", ["0", "257"])
+def test_run_refuses_a_bad_workers_count_in_one_line_as_fly_does(tmp_path, value):
+    """`run --workers` is fly's option (the flight block): a count outside 1-256 is one line naming the
+    option, before the first step and before --out is made."""
+    out = tmp_path / "o"
+    line = one_line_error(cmpio("run", PAPER, "--out", out, "--workers", value))
+    assert "'--workers'" in line and "1<=x<=256" in line, line
+    assert not out.exists()
+    fly = one_line_error(cmpio("fly", tmp_path, "--workers", value))
+    assert fly == line  # the same answer from both commands
+
+
+def test_run_passes_workers_to_the_flights(tmp_path, monkeypatch):
+    """`run --workers 2` reaches the flight step (flightsim/fly.py `fly_plan_dir`) as workers=2, unset as
+    None (one per core); the flight itself is stubbed, stopping the run after step 3 begins."""
+    import flightsim.fly
+    from cmpio.cli import CliError
+    from tests.cli.in_process import run_cmpio
+    from tests.cli.test_plan_cli import small
+
+    seen = []
+
+    def flights(plan_dir, **options):
+        seen.append(options["workers"])
+        raise CliError("stopped before flying (test)")
+
+    monkeypatch.setattr(flightsim.fly, "fly_plan_dir", flights)
+    scenario = small(tmp_path)
+    for argv, workers in ((["--workers", "2"], 2), ([], None)):
+        status, err = run_cmpio(["run", str(scenario), "--out", str(tmp_path / "o"), *argv], 300)
+        assert status == 2 and "stopped before flying (test)" in err, err
+        assert seen.pop() == workers
