@@ -37,6 +37,28 @@ class CliError(Exception):
     """A problem with the command's input, reported as one line with exit status 2."""
 
 
+class _NamesItsRange:
+    """A click number range whose answer to what is not a number gives the allowed range too (click's
+    own says only "'x' is not a valid integer range"). `_describe_range` is click's (8.x) text of it."""
+
+    kind = "a number"
+
+    def convert(self, value, param, ctx):
+        try:
+            self._number_class(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not {self.kind}; allowed {self._describe_range()}.", param, ctx)
+        return super().convert(value, param, ctx)
+
+
+class IntIn(_NamesItsRange, click.IntRange):
+    kind = "an integer"
+
+
+class FloatIn(_NamesItsRange, click.FloatRange):
+    pass
+
+
 def _fail(message: str, status: int = EXIT_BAD_INPUT) -> None:
     click.echo(f"cmpio: error: {message}", err=True)
     sys.exit(status)
@@ -340,7 +362,7 @@ SEED_PLAN_OPT = click.option(
     "--seed",
     default=1,
     show_default=True,
-    type=click.IntRange(0, 2**32 - 1),
+    type=IntIn(0, 2**32 - 1),
     help="Seed of the planner's random generator: the same seed gives the same plan, byte for byte.",
 )
 ALGORITHM_OPT = click.option(
@@ -376,7 +398,7 @@ RUNS_OPT = click.option(
     "--runs",
     default=1,
     show_default=True,
-    type=click.IntRange(1, 1000),
+    type=IntIn(1, 1000),
     help="Flights: run 0 nominal, the others Monte Carlo with a drawn forecast error, zone wind "
     "scale and turbulence (DIR/monte_carlo.csv, DIR/figures/monte_carlo.png).",
 )
@@ -397,7 +419,7 @@ SCHEDULER_OPT = click.option(
 WORKERS_OPT = click.option(
     "--workers",
     default=None,
-    type=click.IntRange(1, 256),
+    type=IntIn(1, 256),
     help="Processes of the local pool that fly the --runs (default: one per core this process may use); "
     "every count gives the same bytes.",
 )
@@ -413,7 +435,7 @@ def flight_options(seed_flag: str, seed_note: str):
         "flight_seed",
         default=0,
         show_default=True,
-        type=click.IntRange(0, 2**32 - 1),
+        type=IntIn(0, 2**32 - 1),
         help=FLIGHT_DRAWS + seed_note,
     )
     block = (RUNS_OPT, seed, KEEP_SCHEDULE_OPT, SCHEDULER_OPT, WORKERS_OPT)
@@ -515,7 +537,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
     "--wind-scale",
     default=1.0,
     show_default=True,
-    type=click.FloatRange(0.0, 5.0),
+    type=FloatIn(0.0, 5.0),
     help="Scale of the wind zones' winds in the nominal flight (the forecast wind is flown as it is).",
 )
 @flight_options("--seed", "; not the planner's seed.")
@@ -536,7 +558,7 @@ def mission(plan_dir, alt_frame, firmware, allow_infeasible, start_time, onboard
 @click.option(
     "--speedup",
     default=None,
-    type=click.IntRange(1, 200),
+    type=IntIn(1, 200),
     help="SITL simulation speed-up over the wall clock (default: 60 / number of UAVs, 5-20).",
 )
 @click.option(
@@ -661,7 +683,7 @@ def fly(
     "--max-clock-skew",
     default=1.0,
     show_default=True,
-    type=click.FloatRange(0.01, 3600.0),
+    type=FloatIn(0.01, 3600.0),
     help="Pre-flight: the largest difference, in s, between a vehicle's GPS UTC and the fleet's. "
     "SITL vehicles at a speed-up run their own simulated clocks: give it room (e.g. 120).",
 )
@@ -669,7 +691,7 @@ def fly(
     "--hold-laps",
     default=6.0,
     show_default=True,
-    type=click.FloatRange(3.0, 50.0),
+    type=FloatIn(3.0, 50.0),
     help="Laps of the holds between the last hold capture and the common route start, when the missions "
     "were written without --start-time: the phase lock's room (with fewer than 3 the last vehicle to "
     "capture cannot always shift its phase in time, and is then held, not released late).",
@@ -679,7 +701,7 @@ def fly(
     "link_lost_s",
     default=20.0,
     show_default=True,
-    type=click.FloatRange(1.0, 600.0),
+    type=FloatIn(1.0, 600.0),
     help="Seconds of silence after which a vehicle's link is reported lost (its own failsafe decides then).",
 )
 @click.option(
@@ -695,7 +717,7 @@ def fly(
     "predict_s",
     default=60.0,
     show_default=True,
-    type=click.FloatRange(5.0, 600.0),
+    type=FloatIn(5.0, 600.0),
     help="The separation monitor's prediction horizon in s (straight-line closest approach).",
 )
 @click.option(
@@ -716,7 +738,7 @@ def fly(
     "--start-in",
     "start_in_s",
     default=None,
-    type=click.FloatRange(60.0, 86400.0),
+    type=FloatIn(60.0, 86400.0),
     help="--onboard: the route start this many seconds after the go (default: the schedules' "
     "--start-time, else 240 s per UAV for the launches plus the holds' laps).",
 )
@@ -1064,8 +1086,8 @@ def run(
 
 
 @cli.command(context_settings={"ignore_unknown_options": True})  # a negative LON is not an option
-@click.argument("lat_deg", type=click.FloatRange(-90.0, 90.0), metavar="LAT")
-@click.argument("lon_deg", type=click.FloatRange(-180.0, 180.0), metavar="LON")
+@click.argument("lat_deg", type=FloatIn(-90.0, 90.0), metavar="LAT")
+@click.argument("lon_deg", type=FloatIn(-180.0, 180.0), metavar="LON")
 @click.option(
     "--grid",
     type=click.Path(path_type=Path),

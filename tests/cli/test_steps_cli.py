@@ -250,7 +250,7 @@ def test_fly_and_run_take_the_flight_step_options_from_one_block():
     assert "--seed" in options["fly"] and "--flight-seed" in options["run"] and "--flight-seed" not in options["fly"]
 
 
-@pytest.mark.parametrize("value", ["0", "257"])
+@pytest.mark.parametrize("value", ["0", "257", "x"])
 def test_run_refuses_a_bad_workers_count_in_one_line_as_fly_does(tmp_path, value):
     """`run --workers` is fly's option (the flight block): a count outside 1-256 is one line naming the
     option, before the first step and before --out is made."""
