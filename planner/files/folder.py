@@ -278,8 +278,9 @@ class PlanFolder:
         """What killed commands left here, cleared; call it holding the folder's lock (`lock` does), so
         that no other cmpio command is using the folder. The names removed or put back, sorted.
 
-        - `.NAME.*.tmp` here and in figures/ and `.cmpio-write-test.*`: a file staged by the atomic writer
-          (or the write probe) and never renamed; the file it was to replace is still whole. Removed.
+        - `.NAME.*.tmp` here, in ardupilot/ and executions/<time>/ and in their figures/ (`_written_dirs`),
+          and `.cmpio-write-test.*`: a file staged by the atomic writer (or the write probe) and never
+          renamed; the file it was to replace is still whole. Removed.
         - `.NAME-new-PID-*`: a new sub-folder never put in place. Removed; DIR/NAME/, if any, is the last
           complete one.
         - `.NAME-old-PID` while DIR/NAME/ is missing: killed between moving the last folder aside and
@@ -290,11 +291,8 @@ class PlanFolder:
         A staging name of this process's own pid is left alone (a swap of ours under way), as is anything
         that is a link or not of the kind its name says."""
         done: list[str] = []
-        for stale in [
-            *self.path.glob(".*.tmp"),
-            *self.path.glob("figures/.*.tmp"),
-            *self.path.glob(".cmpio-write-test.*"),
-        ]:
+        stales = [p for d in self._written_dirs() for p in d.glob(".*.tmp")]
+        for stale in [*stales, *self.path.glob(".cmpio-write-test.*")]:
             if stale.is_file() and not stale.is_symlink():
                 stale.unlink(missing_ok=True)
                 done.append(str(stale.relative_to(self.path)))
@@ -326,6 +324,21 @@ class PlanFolder:
                 shutil.rmtree(p, ignore_errors=True)
                 done.append(p.name)
         return sorted(done)
+
+    def _written_dirs(self) -> list[Path]:
+        """This folder and the sub-folders cmpio writes files into under its lock: figures/, a SITL
+        flight's ardupilot/ and each execution's executions/<time>/ (a replay with --flight writes there),
+        and their figures/. A link among them is left out (never followed out of the folder)."""
+
+        def real(p: Path) -> bool:
+            return p.is_dir() and not p.is_symlink()
+
+        flights = [self.path / "ardupilot"]
+        executions = self.path / "executions"
+        if real(executions):
+            flights += sorted(executions.iterdir())
+        dirs = [self.path, *(f for f in flights if real(f))]
+        return [*dirs, *(d / "figures" for d in dirs if real(d / "figures"))]
 
     def remove(self, *names: str) -> None:
         """Remove the files `names` that are here (a missing one is no error)."""

@@ -278,3 +278,22 @@ def test_kill_9_at_each_step_of_a_swap_then_the_next_locked_command_leaves_one_w
     locked(tmp_path)
     expected = "last" if kill_at in (1, 2) else "new"
     assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": expected, "ardupilot/flight.json": expected}
+
+
+def test_temporary_files_of_a_killed_replay_of_a_sub_flight_are_removed_and_links_not_followed(tmp_path, locked):
+    """`cmpio replay --flight ardupilot|executions/<time>` writes into that folder under DIR's lock: a
+    kill there leaves its `.NAME.*.tmp` files beside the flight's. A planted figures link is not followed."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / ".keep.abc12345.tmp").write_text("not the folder's")
+    d = tmp_path / "run"
+    flights = [d / "ardupilot", d / "executions" / "20300501T063000Z"]
+    for f in flights:
+        (f / "figures").mkdir(parents=True)
+        (f / "flight.json").write_text("{}")
+        (f / ".replay.rrd.abc12345.tmp").write_text("half")
+        (f / "figures" / ".map.png.abc12345.tmp").write_text("half")
+    (d / "figures").symlink_to(outside)
+    locked(d)
+    assert _tree(d) == {"ardupilot/flight.json": "{}", "executions/20300501T063000Z/flight.json": "{}"}
+    assert (outside / ".keep.abc12345.tmp").exists()
