@@ -275,6 +275,10 @@ def test_kill_9_at_each_step_of_a_swap_then_the_next_locked_command_leaves_one_w
     _result(tmp_path / "ardupilot", "last")
     run = subprocess.run([sys.executable, "-c", KILLER, str(tmp_path), str(kill_at)], cwd=ROOT, capture_output=True)
     assert run.returncode == (-9 if kill_at else 0), run.stderr
+    left = sorted(p.name.split("-")[1] if p.name.startswith(".") else p.name for p in tmp_path.iterdir())
+    assert left == {1: ["ardupilot", "new"], 2: ["new", "old"], 3: ["ardupilot", "old"], 4: ["ardupilot", "del"]}.get(
+        kill_at, ["ardupilot"]
+    )  # what the kill left, before the next command
     locked(tmp_path)
     expected = "last" if kill_at in (1, 2) else "new"
     assert _tree(tmp_path) == {"ardupilot/UAV1.tlog": expected, "ardupilot/flight.json": expected}
@@ -297,3 +301,19 @@ def test_temporary_files_of_a_killed_replay_of_a_sub_flight_are_removed_and_link
     locked(d)
     assert _tree(d) == {"ardupilot/flight.json": "{}", "executions/20300501T063000Z/flight.json": "{}"}
     assert (outside / ".keep.abc12345.tmp").exists()
+
+
+@pytest.mark.parametrize("kill_at", [1, 0])
+def test_kill_9_of_a_first_swap_leaves_no_folder_or_the_new_one_and_nothing_staged(tmp_path, locked, kill_at):
+    """Without a last DIR/ardupilot/ the swap is one rename: killed before it, the next command finds no
+    folder (none was ever complete) and no staging; else the new one."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", KILLER, str(tmp_path), str(kill_at)], cwd=ROOT, capture_output=True)
+    assert run.returncode == (-9 if kill_at else 0), run.stderr
+    assert any(p.name.startswith(".ardupilot-new-") for p in tmp_path.iterdir()) == bool(kill_at)
+    locked(tmp_path)
+    expected = {} if kill_at else {"ardupilot/UAV1.tlog": "new", "ardupilot/flight.json": "new"}
+    assert _tree(tmp_path) == expected
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".cmpio.lock", *(["ardupilot"] if not kill_at else [])]
