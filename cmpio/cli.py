@@ -39,20 +39,25 @@ class CliError(Exception):
 
 class _NamesItsRange:
     """A click number range whose answer to what is not a number gives the allowed range too (click's
-    own says only "'x' is not a valid integer range"). `_describe_range` is click's (8.x) text of it."""
+    own says only "'x' is not a valid integer range"); the range is written from its public bounds."""
 
-    kind = "a number"
+    kind, number = "a number", float
 
     def convert(self, value, param, ctx):
         try:
-            self._number_class(value)
+            self.number(value)
         except (TypeError, ValueError):
-            self.fail(f"{value!r} is not {self.kind}; allowed {self._describe_range()}.", param, ctx)
+            self.fail(f"{value!r} is not {self.kind}; allowed {self.allowed()}.", param, ctx)
         return super().convert(value, param, ctx)
+
+    def allowed(self) -> str:
+        lo = "" if self.min is None else f"{self.min}{'<' if self.min_open else '<='}"
+        hi = "" if self.max is None else f"{'<' if self.max_open else '<='}{self.max}"
+        return f"{lo}x{hi}"
 
 
 class IntIn(_NamesItsRange, click.IntRange):
-    kind = "an integer"
+    kind, number = "an integer", int
 
 
 class FloatIn(_NamesItsRange, click.FloatRange):
