@@ -9,9 +9,9 @@ The plan folder holds `scenario.toml` and per UAV `<name>.waypoints` (or `<name>
 flightsim/vehicle_params.py). Each UAV flies the aircraft of its profile (`aircraft=` overrides it for
 all) through the scenario's wind zones scaled by `wind_scale`. With a hold (the schedule's `start`
 block) it begins on its hold circle at a phase and a hold time drawn from the run's generator
-(HOLD_LAPS + U(0, 1) laps before the route start t = 0: takeoffs that went differently), is
-phase-locked and released by the ground-station logic of flightsim/groundstation/release.py, and flies until
-`loiter_check_s` after the last arrival.
+(HOLD_LAPS + U(0, 1) laps before its gate time t = -run_in_s, the route start t = 0 less the run-in:
+takeoffs that went differently), is phase-locked and released by the ground-station logic of
+flightsim/groundstation/release.py, and flies until `loiter_check_s` after the last arrival.
 
 The wind flown is the truth (flightsim/wind.py `for_flight`): the scenario's forecast (steady or
 layered) plus the wind zones scaled by `wind_scale`; in the nominal flight (run 0) the forecast exactly
@@ -52,7 +52,12 @@ from planner.world.atmosphere import eas2tas
 from planner.world.scenario import Scenario
 from planner.world.wind import WindForecast
 
-HOLD_LAPS = 4.5  # laps of hold before the route start, plus U(0, 1): as the SITL worker's HOLD_LAPS
+# Laps of hold before the gate, plus U(0, 1): some lap count is in the phase lock's reach once its speed band
+# spans a lap of arc before the final settle (about 4.3 laps for plateau_3uav's UAV1). Counted from the
+# gate, not the route start, so a long run-in does not eat the hold: counted from t = 0, a 9000 m run-in
+# (2 laps) left 2.5-3.5 laps, and 10 of 200 drawn starts of that UAV were released more than 3 s off their
+# gate time or not at all (a kinematic hold in still air).
+HOLD_LAPS = 4.5
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,7 @@ def _load_plan(plan_dir: Path | PlanFolder, aircraft: str | None, keep_schedule:
 
 def _hold_start(scenario: Scenario, sched: dict, rng: np.random.Generator) -> HoldStart | None:
     """The schedule's hold as the SITL worker sets up its ReleaseController, with the start drawn:
-    a phase on the circle and HOLD_LAPS + U(0, 1) laps of hold before the route start."""
+    a phase on the circle and HOLD_LAPS + U(0, 1) laps of hold before the gate (t = -run_in_s)."""
     st = sched.get("start")
     if not isinstance(st, dict):
         return None
@@ -161,7 +166,7 @@ def _hold_start(scenario: Scenario, sched: dict, rng: np.random.Generator) -> Ho
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
     laps = HOLD_LAPS + float(rng.uniform(0.0, 1.0))
     lap_s = 2.0 * math.pi * geom.radius_m / nominal
-    return HoldStart(geom, -run_in, nominal, lo, hi, k, -laps * lap_s, phase)
+    return HoldStart(geom, -run_in, nominal, lo, hi, k, -run_in - laps * lap_s, phase)
 
 
 # ---------------------------------------------------------------- flying

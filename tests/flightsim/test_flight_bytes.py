@@ -19,14 +19,16 @@ ROOT = Path(__file__).resolve().parents[2]
 RECORDED_WITH_JSBSIM = "1.3.3"
 # UAV3's files and flight.json re-recorded when the phase stage landed: it moved UAV3's hold to its other
 # side on purpose (docs/phases.md), so UAV3 flies another start; UAV1 and UAV2 are the bytes of 9250944.
+# All re-recorded when the drawn hold start came to be counted from the gate (HOLD_LAPS + U(0, 1) laps before
+# t = -run_in_s, not before t = 0): every UAV begins its hold one run-in earlier, so flies other hold bytes.
 RECORDED = {
-    "flight.json": "a67d48c1316f3a92d21362262cdc4f16041270c463c8b4cf4369880be2d3ece2",
-    "UAV1.trajectory.csv": "bc2690d0e5d83ba9f1696d833f13eb13a653f4ab394765ef758aefdfb5c8a652",
-    "UAV2.trajectory.csv": "f666a2b9ce5826494b2da529334df7a6552f594a03e6ca448bfead097a12cecd",
-    "UAV3.trajectory.csv": "d148ed1d7ced5faa4833bdd02699e4ba736e3d547d7894a2dc1c39a2b26070c0",
-    "UAV1.tlog": "b09344b0459ffae90b6ca850955ea20d09d5d7afa8201af60337d4aa6096be06",
-    "UAV2.tlog": "9dfcb236082a7fbeabadc8c0e37b816ae3e9e2984d543e571bcbb963834614a0",
-    "UAV3.tlog": "2852a6b145e39ef0075395f0b8cd757352fd441c768ca0a90799b8a6921cc47b",
+    "flight.json": "e0de6c767cc59f0ba0dcdbc473f81b026da8b6e521103fae39b78947f67bb4cf",
+    "UAV1.trajectory.csv": "c00ef28cd23aa746755edeb16791bc462b5d214f3f857bc2735343248b24ae90",
+    "UAV2.trajectory.csv": "fd583b595550e535927b56f630574071b5cfe14bdbe81d7d53f26554ea03e2eb",
+    "UAV3.trajectory.csv": "4d099c94e03ab549a4422b4c4ebbe2ccc42d806eb53f60dceced20ea80282afe",
+    "UAV1.tlog": "c69fa7f622df45aff4eab3b42bc0a3043cffb911d6a8bec98607f3b65a1e07eb",
+    "UAV2.tlog": "95a65b2babc8a6fc5f27d8fd6a222d00c82b9e9f1386539312f1bb01cf796ad7",
+    "UAV3.tlog": "c4099bacb4efe685e67b35085b924e1ceb1099afe21b1ef927c65f9dbf7a7523",
 }
 
 
