@@ -670,7 +670,8 @@ def fly(
     default=6.0,
     show_default=True,
     type=click.FloatRange(3.0, 50.0),
-    help="Laps of the holds between the last hold capture and the common route start, when the missions "
+    help="Laps of the holds between the last hold capture and the earliest gate (the common route start "
+    "less the longest run-in), when the missions "
     "were written without --start-time: the phase lock's room (with fewer than 3 the last vehicle to "
     "capture cannot always shift its phase in time, and is then held, not released late).",
 )

@@ -199,14 +199,17 @@ def _set_onboard_start(fleet, links, checks, fopt: FleetOptions, start_in_s, rep
     """On-board timing: the common route start t0 as each vehicle's start parameters (one start, two
     float32 parameters: flightsim.groundstation.onboard.start_params), set and read back on every
     vehicle before the first launch. t0: the schedules' start_time_utc, else `start_in_s` (default: 4
-    minutes per UAV for the launches and captures, plus the holds' laps) after now on the vehicles' clock."""
+    minutes per UAV for the launches and captures, plus the holds' laps and the longest run-in) after now
+    on the vehicles' clock."""
     from flightsim.groundstation.onboard import start_params
 
     t0 = fopt.start_time_utc_s
     if t0 is None:
         now = sorted(c.clock.utc_now() for c in checks if c.clock.utc_now() is not None)[len(checks) // 2]
         lap = max(u.lap_s for u in fleet.uavs)
-        t0 = now + (start_in_s if start_in_s is not None else 240.0 * len(fleet.uavs) + fopt.hold_laps * lap)
+        run_in = max(u.run_in_s for u in fleet.uavs)  # the laps are the holds' before the gates, not before t0
+        default_s = 240.0 * len(fleet.uavs) + fopt.hold_laps * lap + run_in
+        t0 = now + (start_in_s if start_in_s is not None else default_s)
     params = start_params(t0)
     bad = []
     for u in fleet.uavs:

@@ -9,8 +9,9 @@ along the circle for ESTABLISHED_S) → `released` (the ground station jumped th
 item at the gate) → `route` → `arrived` (inside the target's acceptance radius; the end loiter
 follows by itself). Vehicles are armed one after the other, each when the previous one has captured
 its hold (neighbouring climb-outs are not deconflicted with each other). When every vehicle has
-captured, the common route start t0 (UTC) is fixed `hold_laps` laps after the latest capture, or is
-the schedules' `start_time_utc` when the mission was written with one. The phase lock
+captured, the common route start t0 (UTC) is fixed so that the earliest gate (t0 less the longest
+run-in) comes `hold_laps` laps after the latest capture, or is the schedules' `start_time_utc` when the
+mission was written with one. The phase lock
 (`release.ReleaseController`) then steers each vehicle's airspeed so that it passes its gate at
 t0 − run-in, and releases it there; after the release the keeper (`keeper.ScheduleKeeper`) trims its
 airspeed to the schedule.
@@ -62,7 +63,7 @@ SAMPLE_COLUMNS = 14  # utc, lat, lon, alt, roll, pitch, yaw, airspeed, groundspe
 @dataclass(frozen=True)
 class FleetOptions:
     keep_schedule: bool = True
-    hold_laps: float = 6.0  # laps between the last capture and t0: room to shift any phase
+    hold_laps: float = 6.0  # laps between the last capture and the earliest gate: room to shift any phase
     loiter_check_s: float = 120.0  # the end loiters are watched this long after the last arrival
     max_release_error_s: float = 3.0  # a gate passage further off its time is not released
     release_missed_laps: float = 2.0  # not released this many laps after its gate time: kept holding
@@ -450,8 +451,11 @@ class Fleet:
     def _fix_t0(self) -> None:
         live = [v for v in self.vehicles if v.failure is None]
         if self.t0 is None and live and all(v.captured_at is not None for v in live):
+            # The laps are counted to the gates (t0 - run-in), not to t0: counted to t0, a run-in of
+            # several laps (mission.hold lengthens it up to 6 x run_in_m) ate the phase lock's room.
             lap_s = max(v.plan.lap_s for v in live)
-            self.t0 = max(v.utc_s for v in live) + self.opt.hold_laps * lap_s
+            run_in_s = max(v.plan.run_in_s for v in live)
+            self.t0 = max(v.utc_s for v in live) + run_in_s + self.opt.hold_laps * lap_s
         if self.t0 is not None and not self.opt.onboard:
             for v in self.vehicles:
                 if v.controller is None and v.captured_at is not None and v.failure is None:
@@ -543,7 +547,9 @@ class Fleet:
             return self.opt.max_duration_s
         horizon = max(u.arrival_s for u in self.fleet.uavs)
         lap = max(u.lap_s for u in self.fleet.uavs)
-        return 300.0 * len(self.vehicles) + (self.opt.hold_laps + 3) * lap + 1.5 * horizon + self.opt.loiter_check_s
+        run_in = max(u.run_in_s for u in self.fleet.uavs)
+        hold = run_in + (self.opt.hold_laps + 3) * lap
+        return 300.0 * len(self.vehicles) + hold + 1.5 * horizon + self.opt.loiter_check_s
 
     def run(self) -> FleetResult:
         hub = self.vehicles[0].link.hub

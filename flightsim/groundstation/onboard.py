@@ -68,8 +68,8 @@ SCR_HEAP_SIZE = 200_000
 # Lua VM instructions one run of update() may take before ArduPilot stops the script; the phase
 # lock's lap choice in wind walks the whole arc for every lap count (measured peak: see the doc).
 SCR_VM_I_COUNT = 4_000_000
-# The phase lock starts this many laps before the gate time (the SITL ground station starts it
-# worker.HOLD_LAPS = 6 laps of the slowest UAV after the last capture): it bounds the arc the lap
+# The phase lock starts this many laps before the gate time (the SITL ground station's earliest gate
+# comes FleetOptions.hold_laps = 6 laps of the slowest UAV after the last capture): it bounds the arc the lap
 # choice walks, hence the script's memory and instructions (a start an hour ahead: 50 laps, 150 M).
 LOCK_LAPS = 8
 TEMPLATE = "onboard.lua"
