@@ -40,7 +40,8 @@ from planner.files.folder import PlanFolder
 MAX_WORKERS = 256  # the local pool's largest size (results are the same for any count)
 # The Monte Carlo's time estimate before it starts: simulated UAV-seconds a worker flies per second (the
 # 200-run plateau_3uav Monte Carlo with schedule keeping: about 118 quiet, lower beside other work), the
-# hold before the route start (HOLD_LAPS + 1 laps), and the limit above which --runs needs --force.
+# hold before the route start (up to HOLD_LAPS + 1 laps before the gate, then the run-in: plateau_3uav's
+# longest 5.5 x 86.8 + 32.6 = 510 s), and the limit above which --runs needs --force.
 UAV_SECONDS_PER_WORKER_S = 80.0
 HOLD_ALLOWANCE_S = 600.0
 MAX_MONTE_CARLO_S = 6 * 3600.0
