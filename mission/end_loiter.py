@@ -19,7 +19,11 @@ its altitude moving from the target's towards its level at ENTRY_CLIMB_MPS, arri
 apart. The combination wins whose worst pair tolerates the largest arrival skew (`skew_tolerance_s`:
 d kept in the first ENTRY_S with arrivals up to that many seconds apart, 0.25 s steps up to 3 s),
 then the one with the largest smallest 3D distance at skews up to 1 s, then the fewest changes from
-the greedy choice. The skew comes first because it is what the flights vary: ArduPlane SITL flies
+the greedy choice; right after the static clashes comes the number of pairs that break d even arriving
+at the same instant (tolerated skew < 0). Beyond MAX_DIRECTION_UAVS, such a pair's two levels are also
+tried swapped (either direction each, where clear): in the 96-UAV grid G0208, whose only clear circle
+at its level 450 m down lay under G0209's ring, was flown 99.93 m from G0209 in JSBSim (d = 100 m); the
+export refuses a pair no choice mends. The skew comes first because it is what the flights vary: ArduPlane SITL flies
 the mission files alone 0.1-1.9 s apart, and a choice that is best at 1 s may break d at 1.5 s.
 A pair that converges after arriving then gets levels on opposite sides, so its
 vertical spacing builds twice as fast (ArduPlane SITL, plateau_3uav: UAV1 and UAV3 99 m apart 7 s after
@@ -268,54 +272,89 @@ def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
     return (float(c[0]), float(c[1])), float(np.max(np.hypot(track_m[:, 0] - c[0], track_m[:, 1] - c[1])))
 
 
-def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash) -> tuple:
+def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap_options=None) -> tuple:
     """From the greedy choice, each UAV's other direction in turn (its own level), kept when it improves
-    (minus the clashing pairs, the worst pair's tolerated skew, the smallest distance, minus the changes),
-    until none does. The pairs' values are kept in n x n tables: a trial changes only its UAV's row."""
+    (minus the clashing pairs, minus the pairs that cannot keep d even arriving together, the worst pair's
+    tolerated skew, the smallest distance, minus the changes), until none does; then, for each pair that
+    cannot keep d even arriving together, the two UAVs' levels swapped (either direction each), kept when
+    that improves, and the directions again. `swap_options(i, j)` adds those swapped circles to
+    `options` (where clear of the terrain, the ceiling and the wind zones). The pairs' values are kept in
+    n x n tables: a trial changes only its UAVs' rows."""
     tol, near = np.full((n, n), np.inf), np.full((n, n), np.inf)
     bad = np.zeros((n, n), dtype=bool)
 
-    def row(i: int, o: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def row(i: int, o: tuple, combo: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
         for j in range(n):
             if j != i:
-                pair = (i, j, o, best[j]) if i < j else (j, i, best[j], o)
+                pair = (i, j, o, combo[j]) if i < j else (j, i, combo[j], o)
                 t[j], e[j] = dist(*pair)
                 b[j] = clash(*pair)
         return t, e, b
 
     best = greedy
     for i in range(n):
-        tol[i], near[i], bad[i] = row(i, best[i])
+        tol[i], near[i], bad[i] = row(i, best[i], best)
     changes = 0
 
-    def scored(i: int, t: np.ndarray, e: np.ndarray, b: np.ndarray, changed: int) -> tuple:
-        keep = np.ones(n, dtype=bool)
-        keep[i] = False
-        rest_t, rest_e = tol[np.ix_(keep, keep)], near[np.ix_(keep, keep)]
+    def scored(rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]], changed: int) -> tuple:
+        """The score with the rows of the UAVs in `rows` replaced (each row holds its pairs with every UAV)."""
+        t, e, b = tol.copy(), near.copy(), bad.copy()
+        for i, (ti, ei, bi) in rows.items():
+            t[i], t[:, i], e[i], e[:, i], b[i], b[:, i] = ti, ti, ei, ei, bi, bi
         return (
-            -(int(bad[np.ix_(keep, keep)].sum()) // 2) - int(b.sum()),
-            float(min(rest_t.min(), t.min())),
-            float(min(rest_e.min(), e.min())),
+            -(int(b.sum()) // 2),
+            -(int((t < 0.0).sum()) // 2),
+            float(t.min()),
+            float(e.min()),
             -changed,
         )
 
-    current = scored(0, tol[0], near[0], bad[0], changes)
+    def keep(rows: dict, trial: tuple, changed: int) -> None:
+        nonlocal best, current, changes
+        for i, (ti, ei, bi) in rows.items():
+            tol[i], tol[:, i], near[i], near[:, i], bad[i], bad[:, i] = ti, ti, ei, ei, bi, bi
+        current, changes = trial, changed
+
+    current = scored({}, changes)
     improved = True
     while improved:
         improved = False
         for i in range(n):
             for direction in ("cw", "ccw"):
-                o = (direction, i)
+                o = (direction, best[i][1])
                 if o not in options[i]:
                     continue
-                t, e, b = row(i, o)
+                rows = {i: row(i, o, best)}
                 changed = changes - (best[i] != greedy[i]) + (o != greedy[i])
-                trial = scored(i, t, e, b, changed)
+                trial = scored(rows, changed)
                 if trial > current:
                     best = (*best[:i], o, *best[i + 1 :])
-                    tol[i], tol[:, i], near[i], near[:, i], bad[i], bad[:, i] = t, t, e, e, b, b
-                    current, changes, improved = trial, changed, True
+                    keep(rows, trial, changed)
+                    improved = True
+        if improved or swap_options is None:
+            continue
+        for i, j in zip(*np.nonzero(np.triu(tol < 0.0, 1)), strict=True):
+            i, j = int(i), int(j)
+            if tol[i, j] >= 0.0:  # mended by an earlier swap
+                continue
+            swap_options(i, j)
+            li, lj = best[j][1], best[i][1]
+            for di, dj in itertools.product(("cw", "ccw"), repeat=2):
+                oi, oj = (di, li), (dj, lj)
+                if oi not in options[i] or oj not in options[j]:
+                    continue
+                combo = list(best)
+                combo[i], combo[j] = oi, oj
+                combo = tuple(combo)
+                rows = {i: row(i, oi, combo), j: row(j, oj, combo)}
+                changed = sum(a != b for a, b in zip(combo, greedy, strict=True))
+                trial = scored(rows, changed)
+                if trial > current:
+                    best = combo
+                    keep(rows, trial, changed)
+                    improved = True
+                    break
     return best
 
 
@@ -338,25 +377,34 @@ def entry_directions(
     # Options per UAV: (direction, level index); the levels are permuted only up to MAX_LEVEL_UAVS UAVs.
     permute = n <= MAX_LEVEL_UAVS
     options: list[dict[tuple[str, int], tuple[Circle, np.ndarray, np.ndarray]]] = []
-    for i, (req, c, v) in enumerate(zip(requests, circles, speeds_mps, strict=True)):
-        opts = {}
+
+    def offer(i: int, k: int, opts: dict) -> None:
+        """UAV i's circles at the level the stack gave UAV k, both directions, where clear."""
+        req, c, v = requests[i], circles[i], speeds_mps[i]
         for direction in ("cw", "ccw"):
+            if (direction, k) in opts:
+                continue
             t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-            for k in range(n) if permute else (i,):
-                own = direction == c.direction and k == i
-                cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
-                if own or not keepout.problem(cand, req.profile, terrain, req.target_m[2]):
-                    opts[direction, k] = (
-                        cand,
-                        _entry_track_m(req, cand, v),
-                        _entry_track_m(req, cand, v, TOLERANCE_MAX_S, TOLERANCE_STEP_S),
-                    )
+            own = direction == c.direction and k == i
+            cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
+            if own or not keepout.problem(cand, req.profile, terrain, req.target_m[2]):
+                opts[direction, k] = (
+                    cand,
+                    _entry_track_m(req, cand, v),
+                    _entry_track_m(req, cand, v, TOLERANCE_MAX_S, TOLERANCE_STEP_S),
+                )
+                disks[i][direction, k] = _bounding_disk_m(opts[direction, k][2])
+
+    disks: list[dict] = [{} for _ in range(n)]
+    for i in range(n):
+        opts: dict = {}
+        for k in range(n) if permute else (i,):
+            offer(i, k, opts)
         options.append(opts)
     cache: dict[tuple, tuple[float, float]] = {}
     sep = late_separation_m + SEPARATION_MARGIN_M
-    # A disk round each option's tolerance track (the longest): two tracks whose disks are sep_m apart keep
-    # late_separation_m at every skew, so they tolerate TOLERANCE_MAX_S without being compared point by point.
-    disks = [{o: _bounding_disk_m(v[2]) for o, v in opts.items()} for opts in options]
+    # `disks`: a disk round each option's tolerance track (the longest): two tracks whose disks are sep_m apart
+    # keep late_separation_m at every skew, so they tolerate TOLERANCE_MAX_S without being compared point by point.
 
     def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> tuple[float, float]:
         """(the skew the pair tolerates, its smallest distance with arrivals up to 1 s apart)."""
@@ -377,14 +425,16 @@ def entry_directions(
 
     greedy = tuple((c.direction, i) for i, c in enumerate(circles))
 
-    def score(combo: tuple) -> tuple[int, float, float, int]:
-        """(minus the pairs that clash, the skew the worst pair tolerates, the smallest distance, minus the
-        changes): a combination that keeps the static check first (a UAV turned the other way takes the
-        circle on its target's other side, where a neighbour's pushed-out circle may lie)."""
+    def score(combo: tuple) -> tuple[int, int, float, float, int]:
+        """(minus the pairs that clash, minus the pairs that cannot keep d even arriving together, the skew
+        the worst pair tolerates, the smallest distance, minus the changes): a combination that keeps the
+        static check first (a UAV turned the other way takes the circle on its target's other side, where a
+        neighbour's pushed-out circle may lie), then one where every pair keeps d on a perfect schedule."""
         pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
         values = [dist(i, j, combo[i], combo[j]) for i, j in pairs]
         return (
             -sum(clash(i, j, combo[i], combo[j]) for i, j in pairs),
+            -sum(p[0] < 0.0 for p in values),
             min(p[0] for p in values),
             min(p[1] for p in values),
             -sum(a != b for a, b in zip(combo, greedy, strict=True)),
@@ -397,8 +447,16 @@ def entry_directions(
                 if all(o in options[i] for i, o in enumerate(combo)):
                     yield combo
 
-    # Every combination up to MAX_DIRECTION_UAVS; beyond, one UAV's direction at a time while that improves
-    best = max(combos(), key=score) if n <= MAX_DIRECTION_UAVS else _one_at_a_time(n, options, greedy, dist, clash)
+    def swap_options(i: int, j: int) -> None:
+        offer(i, j, options[i])
+        offer(j, i, options[j])
+
+    # Every combination up to MAX_DIRECTION_UAVS; beyond, one UAV's direction at a time while that improves,
+    # and the levels of a pair that cannot keep d even arriving together swapped
+    if n <= MAX_DIRECTION_UAVS:
+        best = max(combos(), key=score)
+    else:
+        best = _one_at_a_time(n, options, greedy, dist, clash, None if permute else swap_options)
     return [options[i][o][0] for i, o in enumerate(best)]
 
 

@@ -245,3 +245,66 @@ def test_more_uavs_than_levels_turn_only_where_no_pair_of_circles_clashes() -> N
     circles, problems = place_end_loiters(reqs, "stacked", 150.0, 100.0, grid.terrain, speeds)
     assert problems == []
     assert len({round(c.centre_m[2]) for c in circles}) < len(circles)  # some share a level
+
+
+def _grid_pair_of_96() -> tuple[list[EndRequest], list, list[float]]:
+    """G0208 and G0209 of the 96-UAV grid (benchmarks/phases_bench.py grid:8x12@8400+16000) as the stack
+    left them, targets 700 m apart: A loiters 450 m down on its left (north) circle, B at the target's
+    altitude on its right (south) one, so A descends under B's ring and they meet 79 m apart even arriving
+    together (JSBSim: 99.93 m, d = 100 m). C, 1400 m north of B at B's level, takes the ring B would turn
+    onto the other way, and eight UAVs far away make it more than MAX_DIRECTION_UAVS (one direction at a
+    time)."""
+    from mission.circles import tangent_circle
+
+    def req(name, xy, heading, radius_m):
+        h = np.array(heading) / np.linalg.norm(heading)
+        return EndRequest(name, np.array([*xy, 600.0]), h, radius_m, PROFILE)
+
+    def circle(r: EndRequest, direction: str, z_m: float):
+        t = tangent_circle(r.target_m, r.heading, r.radius_m, direction)
+        return dataclasses.replace(t, centre_m=(t.centre_m[0], t.centre_m[1], z_m))
+
+    reqs = [
+        req("A", (8400.0, 5000.0), (0.9916, -0.1295), 543.0),
+        req("B", (8400.0, 5700.0), (0.9610, 0.2766), 486.0),
+        req("C", (8400.0, 7100.0), (1.0, 0.0), 500.0),
+        *(req(f"F{k}", (2000.0, 12000.0 + 3000.0 * k), (1.0, 0.0), 500.0) for k in range(8)),
+    ]
+    circles = [circle(reqs[0], "ccw", 150.0), *(circle(r, "cw", 600.0) for r in reqs[1:])]
+    return reqs, circles, [49.6, 46.9, *[48.0] * 9]
+
+
+def _zone_on_ring(req: EndRequest, direction: str, z_m: float):
+    """A wind zone on the far side of a UAV's tangent circle, low: it blocks that circle at z_m."""
+    from mission.circles import tangent_circle
+    from planner.world.scenario import WindZone
+
+    t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
+    far = 2.0 * np.array(t.centre_m[:2]) - req.target_m[:2]
+    return WindZone(float(far[0]), float(far[1]), z_m - 150.0, 300.0, 0.0, 0.0, 0.0, 0, 0.0)
+
+
+def test_a_pair_that_breaks_d_arriving_together_swaps_levels() -> None:
+    from mission.end_loiter import Keepout, entry_directions, skew_tolerance_s
+
+    reqs, circles, speeds = _grid_pair_of_96()
+    # A may not turn right at its level (a wind zone there, a hill in the grid): no direction alone mends it
+    keepout = Keepout((_zone_on_ring(reqs[0], "cw", 150.0),), 0.0)
+    ((_, _, tolerated, closest),) = skew_tolerance_s(reqs[:2], circles[:2], speeds[:2], 100.0)
+    assert tolerated == -1.0 and closest < 100.0  # as stacked: d broken on a perfect schedule
+    chosen = entry_directions(reqs, circles, speeds, TERRAIN, 100.0, keepout)
+    assert min(t for _, _, t, _ in skew_tolerance_s(reqs, chosen, speeds, 100.0)) >= 0.0
+    assert (chosen[0].centre_m[2], chosen[1].centre_m[2]) == (600.0, 150.0)  # A and B swapped levels
+    assert [c.centre_m[2] for c in chosen[2:]] == [600.0] * 9  # the others kept theirs
+
+
+def test_a_pair_without_room_to_swap_keeps_its_levels() -> None:
+    from mission.end_loiter import Keepout, entry_directions, skew_tolerance_s
+
+    reqs, circles, speeds = _grid_pair_of_96()
+    # B may not go down to A's level either side: the pair stays as it is (the export then refuses it)
+    zones = (_zone_on_ring(reqs[0], "cw", 150.0), *(_zone_on_ring(reqs[1], d, 150.0) for d in ("cw", "ccw")))
+    chosen = entry_directions(reqs, circles, speeds, TERRAIN, 100.0, Keepout(zones, 0.0))
+    assert [c.centre_m[2] for c in chosen] == [c.centre_m[2] for c in circles]
+    ((_, _, tolerated, _),) = skew_tolerance_s(reqs[:2], chosen[:2], speeds[:2], 100.0)
+    assert tolerated == -1.0
