@@ -356,16 +356,19 @@ def _start_and_end(
         alt, _ = place_end_loiters(ends_req, other, ms.loiter_stack_m, d, scenario.terrain, speeds, keepout)
         alt_a, alt_b, alt_t, _ = min(skew_tolerance_s(ends_req, alt, speeds, d), key=lambda row: row[2])
         alt_text = f"{_skew_text(alt_t)} (its tightest pair, {alt_a} and {alt_b})"
-        for a, b, tolerated, _closest in tight:
-            when = (
-                f"only if they arrive within {tolerated:.2f} s of each other"
-                if tolerated >= 0
-                else "not even if they arrive at the same instant"
-            )
+        for a, b, tolerated, closest in tight:
+            if tolerated < 0:  # d broken on a perfect schedule: refused like a static clash (96 UAVs, JSBSim)
+                why = (
+                    f"{a} and {b} come {closest:.0f} m close in the first {ENTRY_S:.0f} s on their end loiters "
+                    f"even if they arrive at the same instant (d = {d:g} m) in every entry direction and level "
+                    f'order tried; [mission] end_loiter = "{other}" tolerates {alt_text} here'
+                )
+                end_problems.append(([a, b], why))
+                continue
             why = (
-                f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters {when} "
-                f"(mission files alone fly 0.1-1.9 s apart in ArduPlane SITL); [mission] end_loiter = "
-                f'"{other}" tolerates {alt_text} here'
+                f"{a} and {b} keep d = {d:g} m in the first {ENTRY_S:.0f} s on their end loiters only if they "
+                f"arrive within {tolerated:.2f} s of each other (mission files alone fly 0.1-1.9 s apart in "
+                f'ArduPlane SITL); [mission] end_loiter = "{other}" tolerates {alt_text} here'
             )
             warnings[a].append(why)
             warnings[b].append(why)

@@ -35,6 +35,11 @@ from planner.world.scenario import load_scenario
 from planner.world.terrain import terrain_height_m
 from tests.mission.plans import PAPER_TOML, SCENARIOS, dogleg_paths, write_plan_dir
 
+# Scenarios whose synthetic last legs (dogleg_paths) converge on their targets, which the planner's run-outs
+# keep d apart: C1 and C2 break d on their end loiters even arriving together, refused without
+# allow_infeasible.
+CONVERGING_SYNTHETIC = ("converging_5uav",)
+
 
 def _plan(tmp_path: Path, toml: Path = PAPER_TOML, **kw) -> Path:
     scenario = load_scenario(toml)
@@ -63,7 +68,7 @@ def test_bundled_scenarios_load_in_pymavlink_and_reproduce_the_plan(tmp_path, to
     folder = _plan(tmp_path, toml)
     # The grids' launch sites are so close that their holds fit the planner's first legs (tests/cli:
     # test_plan_missions_agree), not every synthetic one: written with warnings, the format is the same.
-    crowded = toml.stem.startswith("grid_")
+    crowded = toml.stem.startswith("grid_") or toml.stem in CONVERGING_SYNTHETIC
     written = export_missions(folder, alt_frame=alt_frame, allow_infeasible=crowded)
     plan = json.loads((folder / "plan.json").read_text())
     scenario = load_scenario(toml)
@@ -103,7 +108,7 @@ def test_bundled_scenarios_load_in_pymavlink_and_reproduce_the_plan(tmp_path, to
 def test_schedules_predict_arrival_from_the_eas_items(tmp_path, toml) -> None:
     folder = _plan(tmp_path, toml)
     crowded = toml.stem.startswith("grid_")  # holds fit the planner's first legs, not every synthetic one
-    export_missions(folder, allow_infeasible=crowded)
+    export_missions(folder, allow_infeasible=crowded or toml.stem in CONVERGING_SYNTHETIC)
     plan = json.loads((folder / "plan.json").read_text())
     scenario = load_scenario(toml)
     profiles = {u.name: u.profile for u in scenario.uavs}
@@ -279,6 +284,24 @@ def test_hold_circles_too_close_are_stacked_or_refused_or_warned(tmp_path, monke
     export_missions(folder, allow_infeasible=True)
     s = read_schedule(folder / "UAV1.schedule.json")
     assert any("hold circles and run-ins of UAV1 and UAV2" in w for w in s["warnings"])
+
+
+def test_end_loiters_that_break_d_arriving_together_are_refused_or_warned(tmp_path) -> None:
+    # converging_5uav with synthetic last legs converging on its targets: no stacked combination of
+    # directions and levels (all of them tried, 5 UAVs) keeps C1 and C2 d apart in the first minute even
+    # arriving at the same instant. Once only a warning (JSBSim, 96 UAVs: such a pair flown 99.93 m apart).
+    toml = Path(__file__).resolve().parents[2] / "scenarios" / "converging_5uav.toml"
+    folder = _plan(tmp_path, toml)
+    msg = _refused(
+        folder,
+        r"scenario\.toml: mission\.end_loiter: C1 and C2 come \d+ m close in the first 60 s on their end "
+        r"loiters even if they arrive at the same instant \(d = 100 m\)",
+    )
+    assert "--allow-infeasible" in msg
+    export_missions(folder, allow_infeasible=True)
+    for name in ("C1", "C2"):
+        s = read_schedule(folder / f"{name}.schedule.json")
+        assert any("C1 and C2 come" in w and "even if they arrive at the same instant" in w for w in s["warnings"])
 
 
 def test_px4_writes_no_parm(tmp_path) -> None:
