@@ -314,7 +314,7 @@ def place_holds(
         return out
 
     def pair(i: int, j: int, a: tuple, b: tuple) -> float:
-        return d(i, j, a, b) if i < j else d(j, i, b, a)
+        return d(*oriented(i, j, a, b))
 
     def table(combo: list[tuple]) -> np.ndarray:
         """n x n distances of combo's pairs (inf on the diagonal)."""
