@@ -310,8 +310,10 @@ def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap
             -changed,
         )
 
-    def keep(rows: dict, trial: tuple, changed: int) -> None:
+    def keep(combo: tuple, rows: dict, trial: tuple, changed: int) -> None:
+        """`combo` becomes the best, with its changed rows, score and changes."""
         nonlocal best, current, changes
+        best = combo
         for i, (ti, ei, bi) in rows.items():
             tol[i], tol[:, i], near[i], near[:, i], bad[i], bad[:, i] = ti, ti, ei, ei, bi, bi
         current, changes = trial, changed
@@ -329,8 +331,7 @@ def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap
                 changed = changes - (best[i] != greedy[i]) + (o != greedy[i])
                 trial = scored(rows, changed)
                 if trial > current:
-                    best = (*best[:i], o, *best[i + 1 :])
-                    keep(rows, trial, changed)
+                    keep((*best[:i], o, *best[i + 1 :]), rows, trial, changed)
                     improved = True
         if improved or swap_options is None:
             continue
@@ -351,8 +352,7 @@ def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap
                 changed = sum(a != b for a, b in zip(combo, greedy, strict=True))
                 trial = scored(rows, changed)
                 if trial > current:
-                    best = combo
-                    keep(rows, trial, changed)
+                    keep(combo, rows, trial, changed)
                     improved = True
                     break
     return best
