@@ -23,7 +23,7 @@ from pathlib import Path
 
 from flightsim.checks import fmt, pair_lines
 from flightsim.errors import FlightError
-from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult
+from flightsim.groundstation.fleet import Fleet, FleetOptions, FleetResult, to_earliest_gate_s
 from flightsim.groundstation.fleet_plan import FleetPlan
 from flightsim.groundstation.link import LinkError, LinkHub, f32
 from flightsim.groundstation.preflight import VehicleCheck, check_fleet, go_table
@@ -206,9 +206,7 @@ def _set_onboard_start(fleet, links, checks, fopt: FleetOptions, start_in_s, rep
     t0 = fopt.start_time_utc_s
     if t0 is None:
         now = sorted(c.clock.utc_now() for c in checks if c.clock.utc_now() is not None)[len(checks) // 2]
-        lap = max(u.lap_s for u in fleet.uavs)
-        run_in = max(u.run_in_s for u in fleet.uavs)  # the laps are the holds' before the gates, not before t0
-        default_s = 240.0 * len(fleet.uavs) + fopt.hold_laps * lap + run_in
+        default_s = 240.0 * len(fleet.uavs) + to_earliest_gate_s(fleet.uavs, fopt.hold_laps)
         t0 = now + (start_in_s if start_in_s is not None else default_s)
     params = start_params(t0)
     bad = []

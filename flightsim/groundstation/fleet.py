@@ -60,6 +60,14 @@ SPEED_REFRESH_S = 2.0  # ... unless this long (vehicle time) has passed since th
 SAMPLE_COLUMNS = 14  # utc, lat, lon, alt, roll, pitch, yaw, airspeed, groundspeed, throttle, vn, ve, vd, seq
 
 
+def to_earliest_gate_s(plans, laps: float) -> float:
+    """From the last hold capture to the earliest gate when `laps` laps of the slowest hold lie between
+    them, and on to the common route start t0 (plus the longest run-in): the laps are counted to the
+    gates, t0 less each run-in, not to t0 (counted to t0, a run-in of several laps, mission.hold lengthens
+    it up to 6 x run_in_m, ate the phase lock's room). `plans`: the UAVs' FleetPlan entries."""
+    return max(p.run_in_s for p in plans) + laps * max(p.lap_s for p in plans)
+
+
 @dataclass(frozen=True)
 class FleetOptions:
     keep_schedule: bool = True
@@ -451,11 +459,7 @@ class Fleet:
     def _fix_t0(self) -> None:
         live = [v for v in self.vehicles if v.failure is None]
         if self.t0 is None and live and all(v.captured_at is not None for v in live):
-            # The laps are counted to the gates (t0 - run-in), not to t0: counted to t0, a run-in of
-            # several laps (mission.hold lengthens it up to 6 x run_in_m) ate the phase lock's room.
-            lap_s = max(v.plan.lap_s for v in live)
-            run_in_s = max(v.plan.run_in_s for v in live)
-            self.t0 = max(v.utc_s for v in live) + run_in_s + self.opt.hold_laps * lap_s
+            self.t0 = max(v.utc_s for v in live) + to_earliest_gate_s([v.plan for v in live], self.opt.hold_laps)
         if self.t0 is not None and not self.opt.onboard:
             for v in self.vehicles:
                 if v.controller is None and v.captured_at is not None and v.failure is None:
@@ -546,9 +550,7 @@ class Fleet:
         if self.opt.max_duration_s is not None:
             return self.opt.max_duration_s
         horizon = max(u.arrival_s for u in self.fleet.uavs)
-        lap = max(u.lap_s for u in self.fleet.uavs)
-        run_in = max(u.run_in_s for u in self.fleet.uavs)
-        hold = run_in + (self.opt.hold_laps + 3) * lap
+        hold = to_earliest_gate_s(self.fleet.uavs, self.opt.hold_laps + 3)
         return 300.0 * len(self.vehicles) + hold + 1.5 * horizon + self.opt.loiter_check_s
 
     def run(self) -> FleetResult:
