@@ -8,7 +8,11 @@ Timing (one row per scenario, measured pair by pair in one run, so a shared mach
 both alike): the in-process planning time (`plan_scenario`, wall / CPU s), the in-process phase stage
 (`mission.export.mission_problem`: holds, run-ins, end loiters and every mission file built and
 checked; its parts' CPU seconds on a second line: route speeds, holds, end loiters, the skew check of
-the end loiters, the files), both after a warm-up plan (the kernels loaded); and the whole `cmpio plan
+the end loiters, the files), both after a warm-up plan of plateau_3uav (the modules imported) and the
+scenario's own one-off work (`planner.plan.prepare`: its terrain envelope and, where the plan uses them,
+the compiled kernels loaded, as `cmpio plan` does before its planning clock; until 2026-12-25 the
+kernels were not loaded first, which put their ~0.2-0.5 s into the in-process planning time and
+flattered `/in-proc`); and the whole `cmpio plan
 SCENARIO` process (start-up, planning, the stage, the files written) with the planning and phase times it records in
 timing.json, and its ratio to that process's own planning time (issue 31's "in-process planning time":
 5.6 s of planning for 238-245 s of `cmpio plan` at 24 UAVs; target at most 3), and its ratio to the
@@ -100,11 +104,12 @@ def timing_row(name: str, seed: int) -> dict:
 def _timing_row(toml: Path, seed: int) -> dict:
     from mission.export import mission_problem
     from planner.files.atomic import json_bytes
-    from planner.plan import plan_scenario
+    from planner.plan import plan_scenario, prepare
     from planner.world.scenario import load_scenario
 
     name = toml.stem
     scenario = load_scenario(toml)
+    prepare(scenario)  # the one-off work `cmpio plan` does before its planning clock: envelope, kernels
     t0, c0 = time.perf_counter(), time.process_time()
     result = plan_scenario(scenario, seed=seed)
     planning, planning_cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -251,7 +256,7 @@ def main() -> None:
     from planner.plan import plan_scenario
     from planner.world.scenario import load_scenario
 
-    plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: kernels loaded
+    plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: the modules
     for name in args.scenarios:
         r = timing_row(name, args.seed)
         print(f"{r['scenario']:<16} {r['uavs']:>4} {r['planning_s']:>7.2f}/{r['planning_cpu_s']:<6.2f} "
