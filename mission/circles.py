@@ -61,10 +61,7 @@ def clearance_problem(
     """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not.
     `ground_m`: the terrain heights under the points, where the caller has them already; without them,
     points all above the terrain's bound over their box (`height_bound_m`) are not looked at one by one."""
-    lo, hi = points_m[:, :2].min(axis=0), points_m[:, :2].max(axis=0)
-    if ground_m is not None or float(points_m[:, 2].min()) - profile.min_clearance_m < height_bound_m(
-        terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
-    ):
+    if ground_m is not None or below_bound(points_m, terrain, profile):
         ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1]) if ground_m is None else ground_m
         margin = points_m[:, 2] - ground - profile.min_clearance_m
         k = int(np.argmin(margin))
@@ -77,6 +74,15 @@ def clearance_problem(
         top = float(points_m[:, 2].max())
         return f"z = {top:.0f} m is above the ceiling of profile {profile.name!r} ({profile.ceiling_m:g} m)"
     return ""
+
+
+def below_bound(points_m: np.ndarray, terrain: Terrain, profile: Profile) -> bool:
+    """Whether some of the points lie lower than min_clearance_m above the terrain's bound over their box
+    (`height_bound_m`): only then does a clearance check look at the terrain under them one by one."""
+    lo, hi = points_m[:, :2].min(axis=0), points_m[:, :2].max(axis=0)
+    return float(points_m[:, 2].min()) - profile.min_clearance_m < height_bound_m(
+        terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    )
 
 
 def circle_distance_m(a: Circle, b: Circle) -> float:

@@ -34,6 +34,7 @@ import numpy as np
 from mission.circles import (
     DIRECTIONS,
     Circle,
+    below_bound,
     clearance_problem,
     segment_samples_m,
     tangent_circle,
@@ -177,24 +178,33 @@ def _area_text(areas) -> str:
     return " or ".join(f"x in [{a[0]:g}, {a[1]:g}], y in [{a[2]:g}, {a[3]:g}]" for a in areas)
 
 
-def climb_out_end_m(req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float) -> np.ndarray:
+def climb_out_end_m(
+    req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float, ground_m: float | None = None
+) -> np.ndarray:
     """(2,) where the takeoff hands over to the loiter: the climb-out runs straight from the launch site
     (under S) towards the hold centre (the runway points there, mission.build) until it reaches the hold
     altitude at `climb_deg`, at least to the circle; a climb-out that ends inside the circle crosses it
     and is handed over where it leaves it on the far side (docs/validation.md, ArduPlane SITL: "a takeoff that ends
-    inside the circle crosses it radially and swings out by about a turn radius")."""
+    inside the circle crosses it radially and swings out by about a turn radius"). `ground_m`: the
+    terrain height under the launch site (`launch_ground_m`), where the caller has it already."""
     a = np.asarray(req.start_m, dtype=float)[:2]
     c = np.asarray(hold.circle.centre_m, dtype=float)[:2]
     r = hold.circle.radius_m
     run = float(np.linalg.norm(c - a))
     if run < 1e-9:
         return a
-    ground = float(terrain_height_m(terrain, a[:1], a[1:2])[0])
+    ground = launch_ground_m(req, terrain) if ground_m is None else ground_m
     climb = max(hold.circle.centre_m[2] - ground, 0.0) / math.tan(math.radians(climb_deg))
     along = max(climb, run - r if run > r else 0.0)
     if abs(along - run) < r and climb_deg < 90.0:  # ends inside the circle: out through its far side
         along = run + r
     return a + (c - a) * (along / run)
+
+
+def launch_ground_m(req: HoldRequest, terrain: Terrain) -> float:
+    """The terrain height under the launch site (below the route start S)."""
+    a = np.asarray(req.start_m, dtype=float)[:2]
+    return float(terrain_height_m(terrain, a[:1], a[1:2])[0])
 
 
 def place_holds(
@@ -236,12 +246,12 @@ def place_holds(
     n = len(requests)
     options = [{k: _hold(req, _run_in_for(req, run_in_m, k, st), k[0], k[2] * st.step_m) for k in keys}
                for req in requests]  # fmt: skip
-    bad = [
-        {k: bool(_clearance(requests[i], options[i][k], options[i][k].circle.samples_m(), terrain, st)) for k in keys}
-        for i in range(n)
-    ]
+    bad = [dict(zip(keys, _blocked(requests[i], [options[i][k] for k in keys], terrain, st), strict=True))
+           for i in range(n)]  # fmt: skip
     tracks = [{k: _final_track_m(requests[i], o[k]) for k in keys} for i, o in enumerate(options)]
-    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg) for k in keys} for i, o in enumerate(options)]
+    grounds = [launch_ground_m(req, terrain) for req in requests]
+    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg, grounds[i]) for k in keys}
+            for i, o in enumerate(options)]  # fmt: skip
     dist: dict[tuple, float] = {}
 
     reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
@@ -593,6 +603,44 @@ def _final_track_m(req: HoldRequest, hold: Hold, step_s: float = 1.0) -> np.ndar
     out[~on_run, 1] = c.centre_m[1] + c.radius_m * np.cos(b)
     out[~on_run, 2] = c.centre_m[2]  # on the circle at the hold's altitude, then down (or up) the run-in to S
     out[on_run, 2] = s[2] + (hold.gate_m[2] - s[2]) * back_m[on_run] / max(hold.run_in_m, 1e-9)
+    return out
+
+
+def _blocked(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking) -> list[bool]:
+    """bool(_clearance(req, hold, hold.circle.samples_m(), ...)) for each of one UAV's hold options, with
+    the terrain under all their circles and run-ins looked up in one call: the same tests (wind zones, the
+    ceiling, the terrain where the points are not all above its bound, the launch area), without the
+    sentences. The hold search asks this of every option (24 UAVs: 1224 options, as many terrain calls
+    one by one). A point outside the terrain data: each option on its own, as _clearance says."""
+    try:
+        return _blocked_within(req, holds, terrain, st)
+    except ScenarioError:
+        return [bool(_clearance(req, h, h.circle.samples_m(), terrain, st)) for h in holds]
+
+
+def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking) -> list[bool]:
+    prof = req.profile
+    out, looked, owner = [], [], []
+    for m, hold in enumerate(holds):
+        gate = np.array(hold.gate_m)
+        circle, run_in = hold.circle.samples_m(), segment_samples_m(gate, req.start_m)
+        out.append(
+            bool(zone_problem(hold.circle, st.zones, st.zone_margin_m, st.swing_m))
+            or bool(_segment_zone_problem(gate, req.start_m, st))
+            or any(float(p[:, 2].max()) > prof.ceiling_m + 1e-6 for p in (circle, run_in))
+            or (bool(st.areas) and bool(_area_problems(req, hold, run_in, terrain, st)))
+        )
+        if not out[-1]:
+            for p in (circle, run_in):
+                if below_bound(p, terrain, prof):
+                    looked.append(p)
+                    owner.append(m)
+    if looked:
+        every = np.concatenate(looked)
+        margin = every[:, 2] - terrain_height_m(terrain, every[:, 0], every[:, 1]) - prof.min_clearance_m
+        starts = np.cumsum([0] + [len(p) for p in looked[:-1]])
+        for m, low in zip(owner, np.minimum.reduceat(margin, starts).tolist(), strict=True):
+            out[m] = out[m] or low < 0.0
     return out
 
 

@@ -260,3 +260,54 @@ def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach() -> N
             ]
             assert near[i][k] == want
             assert np.flatnonzero(tables[i][list(opts).index(k)]).tolist() == want
+
+
+def test_the_options_blocked_in_one_terrain_call_are_the_ones_the_clearance_sentences_name() -> None:
+    """The hold search's batched check (`_blocked`) against `_clearance` option by option, over the paper's
+    hills and wind zones, with a ceiling, a launch area, and holds beyond a raster's window: every way an
+    option is blocked occurs, and the two agree on each of them."""
+    import dataclasses
+
+    from mission.hold import RUN_IN_MULTIPLES, Stacking, _blocked, _clearance, _hold
+    from planner.world.scenario import ScenarioError
+    from tests.mission.plans import paper
+
+    s = paper()
+    prof = dataclasses.replace(PROFILE, ceiling_m=900.0, min_clearance_m=60.0)
+    zones = s.wind_zones
+    assert zones
+    space = (0.0, s.space.x_max_m, 0.0, s.space.y_max_m)
+    rng = np.random.default_rng(5)
+    seen = {"clear": 0, "blocked": 0}
+    for trial in range(60):
+        start = [rng.uniform(0.0, s.space.x_max_m), rng.uniform(0.0, s.space.y_max_m), rng.uniform(150.0, 950.0)]
+        req = _req("A", start, rng.uniform(0.0, 360.0), rng.uniform(300.0, 900.0))
+        req = dataclasses.replace(req, profile=prof)
+        st = Stacking(
+            swing_m=float(rng.choice([0.0, 700.0])),
+            zones=zones,
+            zone_margin_m=float(rng.uniform(0.0, 300.0)),
+            areas=(space, (-6000.0, 0.0, 0.0, s.space.y_max_m)) if trial % 3 == 0 else (),
+            climb_deg=11.0,
+        )
+        keys = [(m, d, lv) for m in RUN_IN_MULTIPLES for d in ("cw", "ccw") for lv in (0, 1)]
+        holds = [_hold(req, 1500.0 * m, d, lv * 150.0) for m, d, lv in keys]
+        want = [bool(_clearance(req, h, h.circle.samples_m(), s.terrain, st)) for h in holds]
+        assert _blocked(req, holds, s.terrain, st) == want
+        seen["clear"] += want.count(False)
+        seen["blocked"] += want.count(True)
+    assert min(seen.values()) > 100, seen
+
+    class Window:  # a raster whose window ends at x = 0: the holds behind x = 0 are outside the terrain data
+        def height_m(self, x_m, y_m):
+            x = np.asarray(x_m, dtype=float)
+            if (x < 0.0).any():
+                raise ScenarioError("outside the raster")
+            return np.full(x.shape, 100.0)
+
+    raster = dataclasses.replace(s.terrain, dem=Window(), z0_m=0.0, peaks=())
+    req = dataclasses.replace(_req("A", [2500.0, 5000.0, 400.0], 90.0), profile=prof)
+    holds = [_hold(req, 1500.0 * m, d) for m in RUN_IN_MULTIPLES for d in ("cw", "ccw")]
+    want = [bool(_clearance(req, h, h.circle.samples_m(), raster, Stacking())) for h in holds]
+    assert True in want and False in want
+    assert _blocked(req, holds, raster, Stacking()) == want
