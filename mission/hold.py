@@ -270,6 +270,11 @@ def place_holds(
             got = gaps.measure(i, j, [index[k] for k in a], [index[k] for k in b])
             dist.update(zip(missing, got.tolist(), strict=True))
 
+    def distances(wanted: list[tuple]) -> np.ndarray:
+        """The distances of the pairs (i, j, a, b) (i < j), in order, measuring the ones not measured yet."""
+        fill(wanted)
+        return np.array([dist[w] for w in wanted])
+
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
         if key not in dist:
@@ -408,9 +413,7 @@ def place_holds(
                 if col is None:  # pair(i, j, a, combo[j]) < need for every choice a within reach of j
                     col = np.zeros(len(keys), dtype=int)
                     at_j = in_choices[close[i][in_choices, j]]
-                    fill(oriented(i, j, keys[a], combo[j]) for a in at_j)
-                    for a in at_j:
-                        col[a] = pair(i, j, keys[a], combo[j]) < need
+                    col[at_j] = distances([oriented(i, j, keys[a], combo[j]) for a in at_j]) < need
                     columns[(i, j, combo[j])] = col
                 total += col[at]
             return total

@@ -62,10 +62,11 @@ class HoldGaps:
         dz = np.abs(hi[:, 2] - hj[:, 2])
         apart = np.hypot(hi[:, 0] - hj[:, 0], hi[:, 1] - hj[:, 1])
         ring = np.maximum(np.maximum(apart - ri - rj, np.abs(ri - rj) - apart), 0.0)  # circles.ring_gap_m
-        cheap = np.minimum(
-            np.minimum(self.separation(ring, dz), self._entry(i, a, j, b)),
-            self._entry(j, b, i, a),
+        m = len(i)
+        both = self._entry(
+            np.concatenate([i, j]), np.concatenate([a, b]), np.concatenate([j, i]), np.concatenate([b, a])
         )
+        cheap = np.minimum(np.minimum(self.separation(ring, dz), both[:m]), both[m:])  # i's entry, then j's
         out[todo] = cheap
         exact = np.flatnonzero(cheap >= self.need_m) if self.prune else np.arange(len(i))
         if exact.size:
