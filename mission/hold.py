@@ -24,6 +24,7 @@ the wind zones and the other holds matter there.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -33,8 +34,8 @@ import numpy as np
 
 from mission.circles import (
     DIRECTIONS,
+    SAMPLE_STEP_M,
     Circle,
-    below_bound,
     clearance_problem,
     segment_samples_m,
     tangent_circle,
@@ -43,7 +44,7 @@ from mission.circles import (
 from mission.hold_gaps import HoldGaps
 from mission.timing import turn_radius_m
 from planner.world.scenario import Profile, ScenarioError, Terrain
-from planner.world.terrain import terrain_height_m
+from planner.world.terrain import height_bound_m, terrain_height_m
 
 
 @dataclass(frozen=True)
@@ -622,22 +623,34 @@ def _blocked(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking
 
 
 def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking) -> list[bool]:
-    prof = req.profile
-    out, looked, owner = [], [], []
+    prof, start = req.profile, np.asarray(req.start_m, dtype=float)
+    out = [False] * len(holds)
+    looked, owner = [], []
     for m, hold in enumerate(holds):
         gate = np.array(hold.gate_m)
-        circle, run_in = hold.circle.samples_m(), segment_samples_m(gate, req.start_m)
-        out.append(
-            bool(zone_problem(hold.circle, st.zones, st.zone_margin_m, st.swing_m))
+        # The boxes and tops of the circle's and the run-in's samples, from their extreme points: a sum
+        # rounds monotonically, so the samples' min and max are the extreme terms' sums (`_circle_box_m`);
+        # the run-in's samples run linearly from the gate to gate + (S - gate).
+        end = gate + (start - gate)
+        c_lo, c_hi = _circle_box_m(hold.circle)
+        r_lo, r_hi = np.minimum(gate, end), np.maximum(gate, end)
+        out[m] = (
+            max(hold.circle.centre_m[2], float(r_hi[2])) > prof.ceiling_m + 1e-6
+            or bool(zone_problem(hold.circle, st.zones, st.zone_margin_m, st.swing_m))
             or bool(_segment_zone_problem(gate, req.start_m, st))
-            or any(float(p[:, 2].max()) > prof.ceiling_m + 1e-6 for p in (circle, run_in))
-            or (bool(st.areas) and bool(_area_problems(req, hold, run_in, terrain, st)))
         )
-        if not out[-1]:
-            for p in (circle, run_in):
-                if below_bound(p, terrain, prof):
-                    looked.append(p)
-                    owner.append(m)
+        if st.areas and not out[m]:
+            out[m] = bool(_area_problems(req, hold, segment_samples_m(gate, req.start_m), terrain, st))
+        if out[m]:
+            continue
+        for lo, hi, z_m, points in (
+            (c_lo, c_hi, hold.circle.centre_m[2], hold.circle.samples_m),
+            (r_lo, r_hi, float(r_lo[2]), lambda g=gate: segment_samples_m(g, req.start_m)),
+        ):
+            bound = height_bound_m(terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+            if z_m - prof.min_clearance_m < bound:  # as circles.below_bound decides on the samples
+                looked.append(points())
+                owner.append(m)
     if looked:
         every = np.concatenate(looked)
         margin = every[:, 2] - terrain_height_m(terrain, every[:, 0], every[:, 1]) - prof.min_clearance_m
@@ -645,6 +658,22 @@ def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: S
         for m, low in zip(owner, np.minimum.reduceat(margin, starts).tolist(), strict=True):
             out[m] = out[m] or low < 0.0
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _ring_extent_m(radius_m: float, step_m: float = SAMPLE_STEP_M) -> tuple[float, float, float, float]:
+    """min and max of radius·cos and radius·sin over Circle.samples_m's angles."""
+    n = max(8, math.ceil(2.0 * math.pi * radius_m / step_m))
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    c, s = radius_m * np.cos(a), radius_m * np.sin(a)
+    return float(c.min()), float(c.max()), float(s.min()), float(s.max())
+
+
+def _circle_box_m(circle: Circle) -> tuple[np.ndarray, np.ndarray]:
+    """The (x, y) box of circle.samples_m(), without the samples."""
+    cmin, cmax, smin, smax = _ring_extent_m(circle.radius_m)
+    cx, cy, _ = circle.centre_m
+    return np.array([cx + cmin, cy + smin]), np.array([cx + cmax, cy + smax])
 
 
 def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain, st: Stacking = Stacking()) -> list[str]:
