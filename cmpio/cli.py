@@ -244,7 +244,8 @@ def do_plan(
 
         from mission.export import mission_problem
 
-        as_read = json.loads(json_bytes(plan))  # the plan as `cmpio mission` reads it back
+        # the plan as `cmpio mission` reads plan.json back (compact: the same values, C-encoded, 4x faster)
+        as_read = json.loads(json.dumps(plan, allow_nan=False))
         gc.collect()
         gc.freeze()  # the planner's objects stay: the stage's many small ones are collected without them
         problem, files = mission_problem(as_read, out / "plan.json", scenario, out / "scenario.toml", alt_frame,

@@ -10,6 +10,7 @@ import json
 import os
 import tempfile
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 
@@ -20,9 +21,10 @@ def _umask_mode() -> int:
     return 0o666 & ~mask
 
 
-def _stage(path: Path, data: bytes) -> str:
-    """A complete temporary sibling of `path` holding `data` (created exclusively: never through a link).
-    An OSError names `path`, the file the user asked for, not the temporary one (which is removed)."""
+def _stage(path: Path, data: bytes, sync: bool = True) -> str:
+    """A complete temporary sibling of `path` holding `data` (created exclusively: never through a link),
+    on the disk unless `sync` is False (the caller then syncs it: `_sync_all`). An OSError names `path`,
+    the file the user asked for, not the temporary one (which is removed)."""
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as err:
@@ -31,7 +33,8 @@ def _stage(path: Path, data: bytes) -> str:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
-            os.fsync(fh.fileno())
+            if sync:
+                os.fsync(fh.fileno())
         os.chmod(tmp, _umask_mode())
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
@@ -77,7 +80,8 @@ def write_many_atomic(files: Iterable[tuple[str | Path, bytes]]) -> list[Path]:
     try:
         for path, data in files:
             path = Path(path)
-            staged.append((_stage(path, data), path))
+            staged.append((_stage(path, data, sync=False), path))
+        _sync_all(staged)
     except BaseException:
         for tmp, _ in staged:
             Path(tmp).unlink(missing_ok=True)
@@ -85,3 +89,33 @@ def write_many_atomic(files: Iterable[tuple[str | Path, bytes]]) -> list[Path]:
     for tmp, path in staged:
         os.replace(tmp, path)
     return [p for _, p in staged]
+
+
+# fsync one file after another costs a journal commit each (ext4 here: 101 files of a 24-UAV plan
+# folder, 0.36-0.41 s); issued together, the commits are shared (0.02-0.03 s with 8 at a time).
+SYNC_THREADS = 8
+
+
+def _sync_all(staged: list[tuple[str, Path]]) -> None:
+    """Every staged file on the disk before any is renamed: fsync from a few threads at once (fsync
+    leaves the interpreter free, and the file system commits concurrent syncs together). An OSError
+    names the file the user asked for."""
+
+    def sync(item: tuple[str, Path]) -> None:
+        tmp, path = item
+        try:
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, str(path)) from None
+
+    if len(staged) <= 1:
+        for item in staged:
+            sync(item)
+        return
+    with ThreadPoolExecutor(min(SYNC_THREADS, len(staged))) as pool:
+        for _ in pool.map(sync, staged):  # the first failure is raised, after every sync has ended
+            pass

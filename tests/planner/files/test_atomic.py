@@ -33,3 +33,45 @@ def test_files_get_the_ordinary_mode(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert os.stat(p).st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_many_puts_every_file_on_the_disk_before_the_first_rename(tmp_path, monkeypatch):
+    """The syncs run together (threads) but all of them end before any file is renamed into place."""
+    events = []
+    fsync, replace = os.fsync, os.replace
+
+    def synced(fd):
+        events.append(("fsync", os.readlink(f"/proc/self/fd/{fd}")))
+        fsync(fd)
+
+    def renamed(src, dst):
+        events.append(("replace", str(src)))
+        replace(src, dst)
+
+    monkeypatch.setattr(atomic.os, "fsync", synced)
+    monkeypatch.setattr(atomic.os, "replace", renamed)
+    files = [(tmp_path / f"U{k}.waypoints", f"mission {k}\n".encode()) for k in range(20)]
+    assert atomic.write_many_atomic(files) == [p for p, _ in files]
+    kinds = [kind for kind, _ in events]
+    assert kinds == ["fsync"] * 20 + ["replace"] * 20
+    assert sorted(name for _, name in events[:20]) == sorted(name for _, name in events[20:])
+    assert [p.read_bytes() for p, _ in files] == [data for _, data in files]
+
+
+def test_many_names_the_file_whose_sync_fails_and_leaves_nothing(tmp_path, monkeypatch):
+    fsync = os.fsync
+
+    def failing(fd):
+        if os.readlink(f"/proc/self/fd/{fd}").endswith(".tmp") and ".b.waypoints." in os.readlink(
+            f"/proc/self/fd/{fd}"
+        ):
+            raise OSError(5, "Input/output error")
+        fsync(fd)
+
+    monkeypatch.setattr(atomic.os, "fsync", failing)
+    (tmp_path / "b.waypoints").write_bytes(b"old")
+    with pytest.raises(OSError) as err:
+        atomic.write_many_atomic([(tmp_path / "a.waypoints", b"x"), (tmp_path / "b.waypoints", b"y")])
+    assert err.value.filename == str(tmp_path / "b.waypoints")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.waypoints"]
+    assert (tmp_path / "b.waypoints").read_bytes() == b"old"
