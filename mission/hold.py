@@ -24,6 +24,7 @@ the wind zones and the other holds matter there.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -33,6 +34,7 @@ import numpy as np
 
 from mission.circles import (
     DIRECTIONS,
+    SAMPLE_STEP_M,
     Circle,
     clearance_problem,
     segment_samples_m,
@@ -42,7 +44,7 @@ from mission.circles import (
 from mission.hold_gaps import HoldGaps
 from mission.timing import turn_radius_m
 from planner.world.scenario import Profile, ScenarioError, Terrain
-from planner.world.terrain import terrain_height_m
+from planner.world.terrain import height_bound_m, terrain_height_m
 
 
 @dataclass(frozen=True)
@@ -177,24 +179,33 @@ def _area_text(areas) -> str:
     return " or ".join(f"x in [{a[0]:g}, {a[1]:g}], y in [{a[2]:g}, {a[3]:g}]" for a in areas)
 
 
-def climb_out_end_m(req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float) -> np.ndarray:
+def climb_out_end_m(
+    req: HoldRequest, hold: Hold, terrain: Terrain, climb_deg: float, ground_m: float | None = None
+) -> np.ndarray:
     """(2,) where the takeoff hands over to the loiter: the climb-out runs straight from the launch site
     (under S) towards the hold centre (the runway points there, mission.build) until it reaches the hold
     altitude at `climb_deg`, at least to the circle; a climb-out that ends inside the circle crosses it
     and is handed over where it leaves it on the far side (docs/validation.md, ArduPlane SITL: "a takeoff that ends
-    inside the circle crosses it radially and swings out by about a turn radius")."""
+    inside the circle crosses it radially and swings out by about a turn radius"). `ground_m`: the
+    terrain height under the launch site (`launch_ground_m`), where the caller has it already."""
     a = np.asarray(req.start_m, dtype=float)[:2]
     c = np.asarray(hold.circle.centre_m, dtype=float)[:2]
     r = hold.circle.radius_m
     run = float(np.linalg.norm(c - a))
     if run < 1e-9:
         return a
-    ground = float(terrain_height_m(terrain, a[:1], a[1:2])[0])
+    ground = launch_ground_m(req, terrain) if ground_m is None else ground_m
     climb = max(hold.circle.centre_m[2] - ground, 0.0) / math.tan(math.radians(climb_deg))
     along = max(climb, run - r if run > r else 0.0)
     if abs(along - run) < r and climb_deg < 90.0:  # ends inside the circle: out through its far side
         along = run + r
     return a + (c - a) * (along / run)
+
+
+def launch_ground_m(req: HoldRequest, terrain: Terrain) -> float:
+    """The terrain height under the launch site (below the route start S)."""
+    a = np.asarray(req.start_m, dtype=float)[:2]
+    return float(terrain_height_m(terrain, a[:1], a[1:2])[0])
 
 
 def place_holds(
@@ -236,12 +247,12 @@ def place_holds(
     n = len(requests)
     options = [{k: _hold(req, _run_in_for(req, run_in_m, k, st), k[0], k[2] * st.step_m) for k in keys}
                for req in requests]  # fmt: skip
-    bad = [
-        {k: bool(_clearance(requests[i], options[i][k], options[i][k].circle.samples_m(), terrain, st)) for k in keys}
-        for i in range(n)
-    ]
+    bad = [dict(zip(keys, _blocked(requests[i], [options[i][k] for k in keys], terrain, st), strict=True))
+           for i in range(n)]  # fmt: skip
     tracks = [{k: _final_track_m(requests[i], o[k]) for k in keys} for i, o in enumerate(options)]
-    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg) for k in keys} for i, o in enumerate(options)]
+    grounds = [launch_ground_m(req, terrain) for req in requests]
+    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg, grounds[i]) for k in keys}
+            for i, o in enumerate(options)]  # fmt: skip
     dist: dict[tuple, float] = {}
 
     reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
@@ -259,6 +270,11 @@ def place_holds(
             i, j, a, b = zip(*missing, strict=True)
             got = gaps.measure(i, j, [index[k] for k in a], [index[k] for k in b])
             dist.update(zip(missing, got.tolist(), strict=True))
+
+    def distances(wanted: list[tuple]) -> np.ndarray:
+        """The distances of the pairs (i, j, a, b) (i < j), in order, measuring the ones not measured yet."""
+        fill(wanted)
+        return np.array([dist[w] for w in wanted])
 
     def d(i: int, j: int, a: tuple, b: tuple) -> float:
         key = (i, j, a, b)
@@ -398,9 +414,7 @@ def place_holds(
                 if col is None:  # pair(i, j, a, combo[j]) < need for every choice a within reach of j
                     col = np.zeros(len(keys), dtype=int)
                     at_j = in_choices[close[i][in_choices, j]]
-                    fill(oriented(i, j, keys[a], combo[j]) for a in at_j)
-                    for a in at_j:
-                        col[a] = pair(i, j, keys[a], combo[j]) < need
+                    col[at_j] = distances([oriented(i, j, keys[a], combo[j]) for a in at_j]) < need
                     columns[(i, j, combo[j])] = col
                 total += col[at]
             return total
@@ -594,6 +608,72 @@ def _final_track_m(req: HoldRequest, hold: Hold, step_s: float = 1.0) -> np.ndar
     out[~on_run, 2] = c.centre_m[2]  # on the circle at the hold's altitude, then down (or up) the run-in to S
     out[on_run, 2] = s[2] + (hold.gate_m[2] - s[2]) * back_m[on_run] / max(hold.run_in_m, 1e-9)
     return out
+
+
+def _blocked(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking) -> list[bool]:
+    """bool(_clearance(req, hold, hold.circle.samples_m(), ...)) for each of one UAV's hold options, with
+    the terrain under all their circles and run-ins looked up in one call: the same tests (wind zones, the
+    ceiling, the terrain where the points are not all above its bound, the launch area), without the
+    sentences. The hold search asks this of every option (24 UAVs: 1224 options, as many terrain calls
+    one by one). A point outside the terrain data: each option on its own, as _clearance says."""
+    try:
+        return _blocked_within(req, holds, terrain, st)
+    except ScenarioError:
+        return [bool(_clearance(req, h, h.circle.samples_m(), terrain, st)) for h in holds]
+
+
+def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: Stacking) -> list[bool]:
+    prof, start = req.profile, np.asarray(req.start_m, dtype=float)
+    out = [False] * len(holds)
+    looked, owner = [], []
+    for m, hold in enumerate(holds):
+        gate = np.array(hold.gate_m)
+        # The boxes and tops of the circle's and the run-in's samples, from their extreme points: a sum
+        # rounds monotonically, so the samples' min and max are the extreme terms' sums (`_circle_box_m`);
+        # the run-in's samples run linearly from the gate to gate + (S - gate).
+        end = gate + (start - gate)
+        c_lo, c_hi = _circle_box_m(hold.circle)
+        r_lo, r_hi = np.minimum(gate, end), np.maximum(gate, end)
+        out[m] = (
+            max(hold.circle.centre_m[2], float(r_hi[2])) > prof.ceiling_m + 1e-6
+            or bool(zone_problem(hold.circle, st.zones, st.zone_margin_m, st.swing_m))
+            or bool(_segment_zone_problem(gate, req.start_m, st))
+        )
+        if st.areas and not out[m]:
+            out[m] = bool(_area_problems(req, hold, segment_samples_m(gate, req.start_m), terrain, st))
+        if out[m]:
+            continue
+        for lo, hi, z_m, points in (
+            (c_lo, c_hi, hold.circle.centre_m[2], hold.circle.samples_m),
+            (r_lo, r_hi, float(r_lo[2]), lambda g=gate: segment_samples_m(g, req.start_m)),
+        ):
+            bound = height_bound_m(terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+            if z_m - prof.min_clearance_m < bound:  # as circles.below_bound decides on the samples
+                looked.append(points())
+                owner.append(m)
+    if looked:
+        every = np.concatenate(looked)
+        margin = every[:, 2] - terrain_height_m(terrain, every[:, 0], every[:, 1]) - prof.min_clearance_m
+        starts = np.cumsum([0] + [len(p) for p in looked[:-1]])
+        for m, low in zip(owner, np.minimum.reduceat(margin, starts).tolist(), strict=True):
+            out[m] = out[m] or low < 0.0
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _ring_extent_m(radius_m: float, step_m: float = SAMPLE_STEP_M) -> tuple[float, float, float, float]:
+    """min and max of radius·cos and radius·sin over Circle.samples_m's angles."""
+    n = max(8, math.ceil(2.0 * math.pi * radius_m / step_m))
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    c, s = radius_m * np.cos(a), radius_m * np.sin(a)
+    return float(c.min()), float(c.max()), float(s.min()), float(s.max())
+
+
+def _circle_box_m(circle: Circle) -> tuple[np.ndarray, np.ndarray]:
+    """The (x, y) box of circle.samples_m(), without the samples."""
+    cmin, cmax, smin, smax = _ring_extent_m(circle.radius_m)
+    cx, cy, _ = circle.centre_m
+    return np.array([cx + cmin, cy + smin]), np.array([cx + cmax, cy + smax])
 
 
 def _clearance(req: HoldRequest, hold: Hold, pts: np.ndarray, terrain: Terrain, st: Stacking = Stacking()) -> list[str]:
