@@ -105,6 +105,32 @@ class Keepout:
     # share it (a UAV's candidates are the same two circles at up to MAX_STACK_LEVELS levels). Filled by
     # place_end_loiters on its own copy, for one terrain.
     ground_m: dict = field(default_factory=dict, compare=False, repr=False)
+    # The highest of those heights, by the same key: all `clear` needs of them.
+    top_m: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def _ground(self, circle: Circle, terrain: Terrain, pts: np.ndarray | None = None) -> np.ndarray:
+        """The terrain heights under `circle.samples_m()` (`pts`, where the caller has them), looked at once
+        per (centre x, centre y, radius)."""
+        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
+        if key not in self.ground_m:
+            pts = circle.samples_m() if pts is None else pts
+            self.ground_m[key] = terrain_height_m(terrain, pts[:, 0], pts[:, 1])
+        return self.ground_m[key]
+
+    def clear(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> bool:
+        """`not problem(...)`, without sampling the circle again at each level or writing the sentence. The
+        circle's points all lie at its altitude z, so the clearance margin z - ground - min_clearance_m
+        is smallest under the highest ground (a subtraction is monotonic, also when rounded): one
+        comparison per level."""
+        z = circle.centre_m[2]
+        if z > profile.ceiling_m + 1e-6:
+            return False
+        if zone_problem(circle, self.zones, self.margin_m, from_z_m=from_z_m):
+            return False
+        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
+        if key not in self.top_m:
+            self.top_m[key] = float(np.max(self._ground(circle, terrain)))
+        return not (z - self.top_m[key]) - profile.min_clearance_m < 0.0
 
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
         """'' or why not; `from_z_m`: the target's altitude, from which the UAV climbs or descends to the
@@ -117,10 +143,7 @@ class Keepout:
         if why:
             return why
         pts = circle.samples_m()
-        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
-        if key not in self.ground_m:
-            self.ground_m[key] = terrain_height_m(terrain, pts[:, 0], pts[:, 1])
-        return clearance_problem(pts, terrain, profile, self.ground_m[key])
+        return clearance_problem(pts, terrain, profile, self._ground(circle, terrain, pts))
 
 
 def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
@@ -387,7 +410,7 @@ def entry_directions(
             t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
             own = direction == c.direction and k == i
             cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
-            if own or not keepout.problem(cand, req.profile, terrain, req.target_m[2]):
+            if own or keepout.clear(cand, req.profile, terrain, req.target_m[2]):
                 opts[direction, k] = (
                     cand,
                     _entry_track_m(req, cand, v),
@@ -498,7 +521,7 @@ def place_end_loiters(
                         ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in circles
                     ):
                         continue
-                    if not keepout.problem(c, req.profile, terrain, req.target_m[2]):
+                    if keepout.clear(c, req.profile, terrain, req.target_m[2]):
                         return level, c
         return None, None
 
@@ -515,12 +538,12 @@ def place_end_loiters(
                         break
                     c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
                                base.direction)  # fmt: skip
-                    why = keepout.problem(c, req.profile, terrain, req.target_m[2])
-                    if not why and lv not in taken:
+                    ok = keepout.clear(c, req.profile, terrain, req.target_m[2])
+                    if ok and lv not in taken:
                         chosen, level = c, lv
                         break
                     if base is sides[0]:
-                        if not why:
+                        if ok:
                             clear.append((lv, dz))
                         elif zone_problem(c, keepout.zones, keepout.margin_m, from_z_m=req.target_m[2]):
                             zoned.append((lv, dz))
