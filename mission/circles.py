@@ -141,3 +141,15 @@ def ring_gap_m(a: Circle, b: Circle) -> float:
     """Exact smallest horizontal distance between two circles' rings (0 where they cross)."""
     d = math.hypot(a.centre_m[0] - b.centre_m[0], a.centre_m[1] - b.centre_m[1])
     return max(d - a.radius_m - b.radius_m, abs(a.radius_m - b.radius_m) - d, 0.0)
+
+
+def signed_ring_gaps_m(
+    ax_m: np.ndarray, ay_m: np.ndarray, ar_m: np.ndarray, bx_m: np.ndarray, by_m: np.ndarray, br_m: np.ndarray
+) -> np.ndarray:
+    """Horizontal gaps between rings a and b, element by element (numpy broadcasting of centres x, y and
+    radii): the gap outside each other (d - r_a - r_b) or one inside the other (|r_a - r_b| - d), negative
+    where they cross (the less they cross, the nearer to 0). `ring_gap_m(a, b)` is max(this, 0) for one
+    pair, to within rounding: np.hypot and math.hypot may differ in the last bit, so a caller that compares
+    with a threshold looks again, with `ring_gap_m`, at values that close to it."""
+    d = np.hypot(ax_m - bx_m, ay_m - by_m)
+    return np.maximum(d - ar_m - br_m, np.abs(ar_m - br_m) - d)

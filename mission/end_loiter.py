@@ -43,7 +43,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mission.circles import Circle, clearance_problem, ring_gap_m, tangent_circle, zone_problem
+from mission.circles import (
+    Circle,
+    clearance_problem,
+    ring_gap_m,
+    signed_ring_gaps_m,
+    tangent_circle,
+    zone_problem,
+)
 from planner.world.scenario import Profile, Terrain
 from planner.world.terrain import terrain_height_m
 
@@ -61,6 +68,9 @@ JOIN_TURN_FRACTION = 0.8  # turn radius joining a pushed-out circle / its radius
 JOIN_STEP_S = 0.25  # integration step of that join
 TOLERANCE_STEP_S = 0.25  # skew_tolerance_s: resolution (15 m of track at 60 m/s) ...
 TOLERANCE_MAX_S = 3.0  # ... and the largest skew looked at (the issue's limit for the spread)
+GAP_ROUNDING_M = 1e-6  # np.hypot and math.hypot differ by 2e-12 m at most over 10 km: gaps this close to a
+# threshold are looked at again one by one, so that the vectorized checks decide as the scalar rule does
+PUSH_BLOCK_STEPS = 8  # pushed-out candidates checked against the placed circles this many steps at a time
 
 
 @dataclass(frozen=True)
@@ -155,8 +165,50 @@ def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
     out = []
     for direction in ("cw", "ccw"):
         c = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-        out.append((min((_apart_m(c, o) for o in placed), default=math.inf), c))
+        out.append((_nearest_apart_m(c, placed), c))
     return [out[1][1], out[0][1]] if out[1][0] > out[0][0] + 1e-9 else [out[0][1], out[1][1]]
+
+
+def _nearest_apart_m(c: Circle, placed: list[Circle]) -> float:
+    """min(_apart_m(c, o) for o in placed) (inf without any), every ring at once (`signed_ring_gaps_m`, which
+    `_apart_m` is for one pair); those within rounding of the smallest are looked at again one by one, so
+    the value is the scalar rule's to the bit."""
+    if not placed:
+        return math.inf
+    xy = np.array([o.centre_m[:2] for o in placed])
+    r = np.array([o.radius_m for o in placed])
+    apart = signed_ring_gaps_m(c.centre_m[0], c.centre_m[1], c.radius_m, xy[:, 0], xy[:, 1], r)
+    near = np.flatnonzero(apart <= apart.min() + 2.0 * GAP_ROUNDING_M)
+    return min(_apart_m(c, placed[k]) for k in near)
+
+
+def _gaps_below(a: tuple, b: tuple, sep_m: float, exact) -> np.ndarray:
+    """ring_gap_m(a_k, b_k) < sep_m for each pair k of rings a = (x, y, r) and b (arrays that broadcast
+    together), decided as the scalar rule decides: gaps within GAP_ROUNDING_M of sep_m are looked at again
+    with `exact(k)` (k: the pair's index into the broadcast shape, a tuple), which returns ring_gap_m."""
+    gap = np.maximum(signed_ring_gaps_m(*a, *b), 0.0)
+    below = gap < sep_m
+    for k in zip(*np.nonzero(np.abs(gap - sep_m) <= GAP_ROUNDING_M), strict=True):
+        below[k] = exact(tuple(int(v) for v in k)) < sep_m
+    return below
+
+
+def _far_from(cands: list[Circle], placed: list[Circle], sep_m: float) -> np.ndarray:
+    """(n_cands,) for each candidate: every placed circle's ring is at least sep_m away horizontally
+    (`ring_gap_m`) or its altitude sep_m away, all pairs at once, decided as the scalar rule decides."""
+    if not placed:
+        return np.ones(len(cands), dtype=bool)
+    a = np.array([c.centre_m for c in cands])
+    ar = np.array([c.radius_m for c in cands])
+    b = np.array([o.centre_m for o in placed])
+    br = np.array([o.radius_m for o in placed])
+    below = _gaps_below(
+        (a[:, :1], a[:, 1:2], ar[:, None]),
+        (b[None, :, 0], b[None, :, 1], br[None, :]),
+        sep_m,
+        lambda k: ring_gap_m(cands[k[0]], placed[k[1]]),
+    )
+    return (~below | (np.abs(a[:, 2:3] - b[None, :, 2]) >= sep_m)).all(axis=1)
 
 
 def _apart_m(a: Circle, b: Circle) -> float:
@@ -244,6 +296,19 @@ def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     return best
 
 
+def _entry_distances_m(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`_entry_distance_m` of many pairs at once: tracks a and b (m, n, 3), one pair per row; (m,) distances,
+    the same to the bit (the norms of the same differences, as rows of 3)."""
+    best = np.full(len(a), math.inf)
+    n = a.shape[1]
+    for skew in ENTRY_SKEW_S:
+        k = round(skew / ENTRY_STEP_S)
+        diff = a[:, k:] - b[:, : n - k] if k >= 0 else a[:, : n + k] - b[:, -k:]
+        norms = np.linalg.norm(diff.reshape(-1, 3), axis=1).reshape(len(a), -1)
+        best = np.minimum(best, norms.min(axis=1))
+    return best
+
+
 def _shifted_distance_m(a: np.ndarray, b: np.ndarray, k: int) -> float:
     """Smallest distance between two tracks of one time step when b arrives k steps after a."""
     pa, pb = (a[k:], b[: len(b) - k]) if k >= 0 else (a[: len(a) + k], b[-k:])
@@ -295,26 +360,18 @@ def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
     return (float(c[0]), float(c[1])), float(np.max(np.hypot(track_m[:, 0] - c[0], track_m[:, 1] - c[1])))
 
 
-def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap_options=None) -> tuple:
+def _one_at_a_time(n: int, options: list[dict], greedy: tuple, row, swap_options=None) -> tuple:
     """From the greedy choice, each UAV's other direction in turn (its own level), kept when it improves
     (minus the clashing pairs, minus the pairs that cannot keep d even arriving together, the worst pair's
     tolerated skew, the smallest distance, minus the changes), until none does; then, for each pair that
     cannot keep d even arriving together, the two UAVs' levels swapped (either direction each), kept when
     that improves, and the directions again. `swap_options(i, j)` adds those swapped circles to
     `options` (where clear of the terrain, the ceiling and the wind zones). The pairs' values are kept in
-    n x n tables: a trial changes only its UAVs' rows."""
+    n x n tables: a trial changes only its UAVs' rows, and `row(i, o, combo)` gives one: UAV i flying option
+    o against every other UAV flying its option of `combo`, (n,) tolerated skews, smallest distances and
+    static clashes (inf, inf, False at i itself)."""
     tol, near = np.full((n, n), np.inf), np.full((n, n), np.inf)
     bad = np.zeros((n, n), dtype=bool)
-
-    def row(i: int, o: tuple, combo: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
-        for j in range(n):
-            if j != i:
-                pair = (i, j, o, combo[j]) if i < j else (j, i, combo[j], o)
-                t[j], e[j] = dist(*pair)
-                b[j] = clash(*pair)
-        return t, e, b
-
     best = greedy
     for i in range(n):
         tol[i], near[i], bad[i] = row(i, best[i], best)
@@ -429,17 +486,46 @@ def entry_directions(
     # `disks`: a disk round each option's tolerance track (the longest): two tracks whose disks are sep_m apart
     # keep late_separation_m at every skew, so they tolerate TOLERANCE_MAX_S without being compared point by point.
 
+    def tolerated(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> float:
+        """The skew the pair tolerates."""
+        (ca, ra), (cb, rb) = disks[i][a], disks[j][b]
+        if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
+            return TOLERANCE_MAX_S
+        return _tolerated_skew_s(options[i][a][2], options[j][b][2], late_separation_m)
+
     def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> tuple[float, float]:
         """(the skew the pair tolerates, its smallest distance with arrivals up to 1 s apart)."""
         if (i, j, a, b) not in cache:
-            ta, tb = options[i][a][2], options[j][b][2]
-            (ca, ra), (cb, rb) = disks[i][a], disks[j][b]
-            if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
-                tolerated = TOLERANCE_MAX_S
-            else:
-                tolerated = _tolerated_skew_s(ta, tb, late_separation_m)
-            cache[i, j, a, b] = (tolerated, _entry_distance_m(options[i][a][1], options[j][b][1]))
+            cache[i, j, a, b] = (tolerated(i, j, a, b), _entry_distance_m(options[i][a][1], options[j][b][1]))
         return cache[i, j, a, b]
+
+    def row(i: int, o: tuple[str, int], combo: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """UAV i flying o against every other UAV flying its option of `combo` (for `_one_at_a_time`): `dist`
+        and `clash` of those n - 1 pairs, the entry distances not yet known in one batch
+        (`_entry_distances_m`), the clashes of all the pairs at once (`_gaps_below`)."""
+        others = [j for j in range(n) if j != i]
+        pairs = [(i, j, o, combo[j]) if i < j else (j, i, combo[j], o) for j in others]
+        todo = [p for p in pairs if p not in cache]
+        if todo:
+            ta = np.stack([options[p[0]][p[2]][1] for p in todo])
+            tb = np.stack([options[p[1]][p[3]][1] for p in todo])
+            for p, e in zip(todo, _entry_distances_m(ta, tb), strict=True):
+                cache[p] = (tolerated(*p), float(e))
+        t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
+        t[others] = [cache[p][0] for p in pairs]
+        e[others] = [cache[p][1] for p in pairs]
+        own = options[i][o][0]
+        circ = [options[j][combo[j]][0] for j in others]
+        x, y, z = np.array([c.centre_m for c in circ]).T
+        r = np.array([c.radius_m for c in circ])
+
+        def exact(k: tuple) -> float:  # in clash's order of the pair
+            a, c = (own, circ[k[0]]) if i < others[k[0]] else (circ[k[0]], own)
+            return ring_gap_m(a, c)
+
+        below = _gaps_below((own.centre_m[0], own.centre_m[1], own.radius_m), (x, y, r), sep, exact)
+        b[others] = (np.abs(own.centre_m[2] - z) < sep) & below
+        return t, e, b
 
     def clash(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> bool:
         """The two circles break the static check place_end_loiters ends with (d + margin, `_pair_problem`)."""
@@ -479,7 +565,7 @@ def entry_directions(
     if n <= MAX_DIRECTION_UAVS:
         best = max(combos(), key=score)
     else:
-        best = _one_at_a_time(n, options, greedy, dist, clash, None if permute else swap_options)
+        best = _one_at_a_time(n, options, greedy, row, None if permute else swap_options)
     return [options[i][o][0] for i, o in enumerate(best)]
 
 
@@ -512,17 +598,23 @@ def place_end_loiters(
     offsets = stack_offsets_m(stack_m, MAX_STACK_LEVELS)
 
     def pushed(req: EndRequest, levels: list[tuple[int, float]], far_from_placed: bool, k0: int):
-        for k in range(k0, MAX_SPREAD_STEPS):
-            for direction in ("cw", "ccw"):
-                t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
-                for level, dz in levels:
-                    c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
-                    if far_from_placed and not all(
-                        ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in circles
-                    ):
-                        continue
-                    if keepout.clear(c, req.profile, terrain, req.target_m[2]):
-                        return level, c
+        """The first clear candidate, pushed out k0, k0 + 1, ... steps, each step both directions, each
+        direction every level of `levels`; `far_from_placed`: only those sep from every circle placed or sep
+        apart in height, PUSH_BLOCK_STEPS steps' candidates checked against all placed circles at once."""
+        if not levels:
+            return None, None
+        for first in range(k0, MAX_SPREAD_STEPS, PUSH_BLOCK_STEPS):
+            cands = []
+            for k in range(first, min(first + PUSH_BLOCK_STEPS, MAX_SPREAD_STEPS)):
+                for direction in ("cw", "ccw"):
+                    t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
+                    for level, dz in levels:
+                        c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
+                        cands.append((level, c))
+            far = _far_from([c for _, c in cands], circles, sep) if far_from_placed else [True] * len(cands)
+            for (level, c), ok in zip(cands, far, strict=True):
+                if ok and keepout.clear(c, req.profile, terrain, req.target_m[2]):
+                    return level, c
         return None, None
 
     for req in requests:
