@@ -336,21 +336,35 @@ def skew_tolerance_s(
             return TOLERANCE_MAX_S
         return _tolerated_skew_s(tracks[i], tracks[j], late_separation_m)
 
-    return [
-        (requests[i].name, requests[j].name, tolerated(i, j), _shifted_distance_m(tracks[i], tracks[j], 0))
-        for i, j in itertools.combinations(range(len(tracks)), 2)
-    ]
+    pairs = list(itertools.combinations(range(len(tracks)), 2))
+    closest = _closest_m(np.array(tracks), pairs)
+    return [(requests[i].name, requests[j].name, tolerated(i, j), float(closest[k])) for k, (i, j) in enumerate(pairs)]
+
+
+def _closest_m(tracks_m: np.ndarray, pairs: list[tuple[int, int]], chunk: int = 1024) -> np.ndarray:
+    """`_shifted_distance_m(tracks_m[i], tracks_m[j], 0)` of each pair (i, j), tracks (n_uav, n, 3) of one
+    length: the pairs' differences in chunks of `chunk` pairs, the norms as rows of 3 (the same to the bit)."""
+    out = np.empty(len(pairs))
+    ij = np.array(pairs, dtype=int).reshape(-1, 2)
+    for lo in range(0, len(pairs), chunk):
+        i, j = ij[lo : lo + chunk, 0], ij[lo : lo + chunk, 1]
+        diff = tracks_m[i] - tracks_m[j]
+        out[lo : lo + len(i)] = np.linalg.norm(diff.reshape(-1, 3), axis=1).reshape(len(i), -1).min(axis=1)
+    return out
 
 
 def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
     """The largest s (TOLERANCE_STEP_S steps, tracks of that step) such that every skew in [-s, s] keeps
     sep_m; -1 when not even skew 0 does."""
-    tolerated = -1.0
-    for k in range(round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1):
-        if min(_shifted_distance_m(a, b, k), _shifted_distance_m(a, b, -k)) < sep_m:
-            break
-        tolerated = k * TOLERANCE_STEP_S
-    return tolerated
+    n_k, n = round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1, len(a)
+    # Every shift's differences in one array (b later by k, then earlier by k), one norm for all; the
+    # smallest of each shift's segment is `_shifted_distance_m`'s value to the bit.
+    diffs = [a[k:] - b[: n - k] for k in range(n_k)] + [a[: n - k] - b[k:] for k in range(n_k)]
+    starts = np.cumsum([0] + [len(d) for d in diffs[:-1]])
+    closest = np.minimum.reduceat(np.linalg.norm(np.concatenate(diffs), axis=1), starts)
+    broken = np.flatnonzero(np.minimum(closest[:n_k], closest[n_k:]) < sep_m)
+    k = int(broken[0]) if broken.size else n_k  # the first skew that breaks sep_m
+    return -1.0 if k == 0 else (k - 1) * TOLERANCE_STEP_S
 
 
 def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
