@@ -28,6 +28,7 @@ from mission.items import (
     MissionError,
     MissionItem,
 )
+from planner.files.json_text import dumps_indented
 from planner.files.safe_read import decode_utf8, loads_json
 
 GROUND_STATION = "cmpio"
@@ -70,7 +71,7 @@ def plan_dict(
 
 def format_plan(mission: Mission, firmware_type: int, cruise_speed_mps: float, fence: Fence | None = None) -> bytes:
     """Deterministic JSON bytes (fixed key order, 4-space indent like QGroundControl, LF)."""
-    text = json.dumps(plan_dict(mission, firmware_type, cruise_speed_mps, fence), indent=4, allow_nan=False)
+    text = dumps_indented(plan_dict(mission, firmware_type, cruise_speed_mps, fence), 4)  # json.dumps, indent=4
     return (text + "\n").encode("utf-8")
 
 
