@@ -10,6 +10,7 @@ import pytest
 
 from mission.end_loiter import EndRequest, place_end_loiters, stack_offsets_m
 from planner.world.scenario import load_scenario
+from planner.world.terrain import terrain_height_m
 from tests.mission.plans import golden_world
 
 TERRAIN, PROFILE = golden_world()  # flat ground at 50 m, ceiling 1200 m, clearance 50 m
@@ -308,3 +309,149 @@ def test_a_pair_without_room_to_swap_keeps_its_levels() -> None:
     assert [c.centre_m[2] for c in chosen] == [c.centre_m[2] for c in circles]
     ((_, _, tolerated, _),) = skew_tolerance_s(reqs[:2], chosen[:2], speeds[:2], 100.0)
     assert tolerated == -1.0
+
+
+# ---------------------------------------------------------------- the vectorized checks against the scalar rule
+
+
+def _rings_near_threshold(rng: np.random.Generator, a, n: int, sep_m: float) -> list:
+    """n circles around circle a: a third at random, the rest with their ring gap to a within a few ulps
+    to a micrometre of sep_m (outside each other, or one inside the other), at random heights near a's."""
+    from mission.circles import Circle
+
+    out = []
+    for k in range(n):
+        r = float(rng.uniform(300.0, 900.0))
+        if k % 3 == 0:
+            d = float(rng.uniform(0.0, 4000.0))
+        else:
+            delta = float(rng.choice([0.0, 1e-13, -1e-13, 1e-12, -1e-12, 1e-9, -1e-9, 1e-7, -1e-7, 1e-6, -1e-6]))
+            inside = k % 5 == 0 and abs(r - a.radius_m) > sep_m  # one inside the other: |r_a - r| - d = sep
+            d = abs(a.radius_m - r) - sep_m - delta if inside else a.radius_m + r + sep_m + delta
+            d = max(d, 0.0)
+        ang = float(rng.uniform(0.0, 2.0 * np.pi))
+        dz = float(rng.choice([0.0, sep_m, sep_m - 1e-9, rng.uniform(-2.0 * sep_m, 2.0 * sep_m)]))
+        out.append(
+            Circle((a.centre_m[0] + d * np.cos(ang), a.centre_m[1] + d * np.sin(ang), a.centre_m[2] + dz), r, "cw")
+        )
+    return out
+
+
+def test_far_from_decides_as_the_scalar_rule_near_the_threshold() -> None:
+    from mission.circles import Circle, ring_gap_m
+    from mission.end_loiter import _far_from
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        placed = [
+            Circle((float(rng.uniform(-3e4, 3e4)), float(rng.uniform(-3e4, 3e4)), 600.0), 500.0, "cw")
+            for _ in range(int(rng.integers(1, 4)))
+        ]
+        a, b, sep = _hypot_split(rng)
+        cands = [a, *_rings_near_threshold(rng, placed[0], int(rng.integers(1, 12)), sep)]
+        placed += [b, *_rings_near_threshold(rng, cands[1], int(rng.integers(0, 12)), sep)]
+        oracle = [
+            all(ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in placed) for c in cands
+        ]
+        assert _far_from(cands, placed, sep).tolist() == oracle
+        assert _far_from(cands, [], sep).all()
+
+
+def _hypot_split(rng: np.random.Generator):
+    """A circle a, a ring b and sep_m = ring_gap_m(a, b) exactly, where np.hypot and math.hypot disagree on
+    the centres' distance: the vectorized gap alone would put b on the other side of the threshold."""
+    import math
+
+    from mission.circles import Circle, ring_gap_m
+
+    while True:
+        dx, dy = float(rng.uniform(1000.0, 9000.0)), float(rng.uniform(-9000.0, 9000.0))
+        if float(np.hypot(dx, dy)) < math.hypot(dx, dy):
+            break
+    a = Circle((0.0, 0.0, 700.0), float(rng.uniform(100.0, 400.0)), "cw")
+    b = Circle((-dx, -dy, 700.0), float(rng.uniform(100.0, 400.0)), "cw")  # a.x - b.x == dx exactly
+    return a, b, ring_gap_m(a, b)
+
+
+def test_gaps_below_and_nearest_apart_are_the_scalar_values() -> None:
+    import math
+
+    from mission.circles import ring_gap_m, signed_ring_gaps_m
+    from mission.end_loiter import _apart_m, _gaps_below, _nearest_apart_m
+
+    rng = np.random.default_rng(11)
+    disagree = 0
+    for _ in range(400):
+        a, b, sep = _hypot_split(rng)
+        others = [b, *_rings_near_threshold(rng, a, int(rng.integers(0, 20)), sep)]
+        x, y, _ = np.array([o.centre_m for o in others]).T
+        r = np.array([o.radius_m for o in others])
+        below = _gaps_below((a.centre_m[0], a.centre_m[1], a.radius_m), (x, y, r), sep,
+                            lambda k, a=a, others=others: ring_gap_m(a, others[k[0]]))  # fmt: skip
+        assert below.tolist() == [ring_gap_m(a, o) < sep for o in others]
+        raw = np.maximum(signed_ring_gaps_m(a.centre_m[0], a.centre_m[1], a.radius_m, x, y, r), 0.0) < sep
+        disagree += int((raw != below).sum())
+        assert _nearest_apart_m(a, others) == min(_apart_m(a, o) for o in others)
+    assert _nearest_apart_m(a, []) == math.inf
+    assert disagree > 100  # the sets do hold pairs np.hypot alone would decide otherwise
+
+
+def test_keepout_clear_is_not_problem() -> None:
+    """Keepout.clear (the highest ground, cached per circle) against problem() (every sample's margin), over
+    the paper's hills and with wind zones, at levels within a millimetre of the clearance and the ceiling."""
+    from mission.circles import Circle
+    from mission.end_loiter import Keepout
+    from tests.mission.plans import paper
+
+    s = paper()
+    prof = dataclasses.replace(PROFILE, ceiling_m=1500.0)
+    rng = np.random.default_rng(3)
+    zones = (_zone(30000.0, 30000.0, 700.0, 1500.0), _zone(60000.0, 20000.0, 300.0, 2500.0))
+    for keep_args in (((), 0.0), (zones, 200.0)):
+        fast, slow = Keepout(*keep_args), Keepout(*keep_args)
+        for _ in range(150):
+            cx, cy, r = float(rng.uniform(0, 9e4)), float(rng.uniform(0, 9e4)), float(rng.uniform(300.0, 900.0))
+            probe = Circle((cx, cy, 0.0), r, "cw")
+            top = float(np.max(terrain_height_m(s.terrain, *probe.samples_m()[:, :2].T)))
+            edge = top + prof.min_clearance_m
+            for z in (edge, edge - 1e-9, edge + 1e-9, edge - 1e-3, edge + 1e-3, prof.ceiling_m, prof.ceiling_m + 2e-6,
+                      float(rng.uniform(0.0, 1600.0))):  # fmt: skip
+                c = Circle((cx, cy, z), r, str(rng.choice(["cw", "ccw"])))
+                from_z = None if rng.random() < 0.3 else float(rng.uniform(0.0, 1500.0))
+                assert fast.clear(c, prof, s.terrain, from_z) == (not slow.problem(c, prof, s.terrain, from_z))
+
+
+def test_batched_entry_distances_are_the_scalar_ones_to_the_bit() -> None:
+    from mission.end_loiter import (
+        TOLERANCE_MAX_S,
+        TOLERANCE_STEP_S,
+        _closest_m,
+        _entry_distance_m,
+        _entry_distances_m,
+        _shifted_distance_m,
+        _tolerated_skew_s,
+    )
+
+    def tolerated_oracle(a, b, sep_m):  # the rule as first written: shift by shift, up to the first that breaks
+        tolerated = -1.0
+        for k in range(round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1):
+            if min(_shifted_distance_m(a, b, k), _shifted_distance_m(a, b, -k)) < sep_m:
+                break
+            tolerated = k * TOLERANCE_STEP_S
+        return tolerated
+
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        m, n = int(rng.integers(1, 30)), int(rng.integers(4, 80))
+        a = rng.normal(size=(m, n, 3)).cumsum(axis=1) * rng.uniform(1.0, 300.0)
+        b = a + rng.normal(size=(m, n, 3)) * rng.uniform(1.0, 500.0)
+        assert _entry_distances_m(a, b).tolist() == [_entry_distance_m(a[k], b[k]) for k in range(m)]
+        tracks = np.concatenate([a, b])
+        pairs = [(i, j) for i in range(len(tracks)) for j in range(i + 1, len(tracks))]
+        assert _closest_m(tracks, pairs, chunk=7).tolist() == [_shifted_distance_m(tracks[i], tracks[j], 0)
+                                                               for i, j in pairs]  # fmt: skip
+        for k in range(m):
+            shifts = [_shifted_distance_m(a[k], b[k], s) for s in range(-min(n - 1, 12), min(n - 1, 12) + 1)]
+            for sep in (*shifts, min(shifts) - 1.0, max(shifts) + 1.0, float(np.median(shifts))):
+                if n > 12:  # every shift up to TOLERANCE_MAX_S / TOLERANCE_STEP_S exists
+                    assert _tolerated_skew_s(a[k], b[k], sep) == tolerated_oracle(a[k], b[k], sep)
