@@ -142,6 +142,24 @@ class Keepout:
             self.top_m[key] = float(np.max(self._ground(circle, terrain)))
         return not (z - self.top_m[key]) - profile.min_clearance_m < 0.0
 
+    def clear_levels(
+        self, base: Circle, offsets_m: list[float], profile: Profile, terrain: Terrain, from_z_m: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(len(offsets_m),) `clear(...)` and bool(zone_problem(...)) of `base` at each level base's altitude
+        + offset, all levels at once (the wind zones level by level, where there are any)."""
+        x, y, z0 = base.centre_m
+        z = z0 + np.asarray(offsets_m, dtype=float)
+        in_zone = np.zeros(len(z), dtype=bool)
+        if self.zones:
+            for k, zk in enumerate(z.tolist()):
+                c = Circle((x, y, zk), base.radius_m, base.direction)
+                in_zone[k] = bool(zone_problem(c, self.zones, self.margin_m, from_z_m=from_z_m))
+        key = (x, y, base.radius_m)
+        if key not in self.top_m:
+            self.top_m[key] = float(np.max(self._ground(base, terrain)))
+        ok = ~(z > profile.ceiling_m + 1e-6) & ~in_zone & ~((z - self.top_m[key]) - profile.min_clearance_m < 0.0)
+        return ok, in_zone
+
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
         """'' or why not; `from_z_m`: the target's altitude, from which the UAV climbs or descends to the
         circle's level on the circle (JSBSim, converging_5uav: a loiter stacked 600 m up, clear of a
@@ -638,21 +656,17 @@ def place_end_loiters(
             level = None
             zoned: list[tuple[int, float]] = []  # levels a wind zone blocks (pushing out may clear them)
             clear: list[tuple[int, float]] = []  # levels clear of all but the other circles
+            dzs = offsets[:1] if stack_m == 0.0 else offsets
             for base in sides:  # the farther side at any free level first (as before wind zones were cleared)
-                for lv, dz in enumerate(offsets):
-                    if stack_m == 0.0 and lv > 0:
-                        break
-                    c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
-                               base.direction)  # fmt: skip
-                    ok = keepout.clear(c, req.profile, terrain, req.target_m[2])
-                    if ok and lv not in taken:
-                        chosen, level = c, lv
-                        break
-                    if base is sides[0]:
-                        if ok:
-                            clear.append((lv, dz))
-                        elif zone_problem(c, keepout.zones, keepout.margin_m, from_z_m=req.target_m[2]):
-                            zoned.append((lv, dz))
+                ok, in_zone = keepout.clear_levels(base, dzs, req.profile, terrain, req.target_m[2])
+                free = np.flatnonzero(ok & np.array([lv not in taken for lv in range(len(dzs))]))
+                stop = int(free[0]) if free.size else len(dzs)  # the levels looked at before the one taken
+                if free.size:
+                    chosen, level = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dzs[stop]),
+                                           base.radius_m, base.direction), stop  # fmt: skip
+                if base is sides[0]:
+                    clear += [(lv, dzs[lv]) for lv in range(stop) if ok[lv]]
+                    zoned += [(lv, dzs[lv]) for lv in range(stop) if not ok[lv] and in_zone[lv]]
                 if chosen is not None:
                     break
             if chosen is None:  # pushed out sideways, at the lowest free levels a wind zone blocks

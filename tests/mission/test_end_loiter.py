@@ -397,9 +397,10 @@ def test_gaps_below_and_nearest_apart_are_the_scalar_values() -> None:
 
 
 def test_keepout_clear_is_not_problem() -> None:
-    """Keepout.clear (the highest ground, cached per circle) against problem() (every sample's margin), over
-    the paper's hills and with wind zones, at levels within a millimetre of the clearance and the ceiling."""
-    from mission.circles import Circle
+    """Keepout.clear and clear_levels (the highest ground, cached per circle) against problem() (every
+    sample's margin), over the paper's hills and with wind zones, at levels within a nanometre to a millimetre
+    of the clearance and the ceiling."""
+    from mission.circles import Circle, zone_problem
     from mission.end_loiter import Keepout
     from tests.mission.plans import paper
 
@@ -419,6 +420,17 @@ def test_keepout_clear_is_not_problem() -> None:
                 c = Circle((cx, cy, z), r, str(rng.choice(["cw", "ccw"])))
                 from_z = None if rng.random() < 0.3 else float(rng.uniform(0.0, 1500.0))
                 assert fast.clear(c, prof, s.terrain, from_z) == (not slow.problem(c, prof, s.terrain, from_z))
+            # all the levels of one circle at once, as the stack looks at them
+            near = (0.0, 1e-9, -1e-9, 1e-7, -1e-7, 1e-3, -1e-3, 2e-6)
+            offsets = [*(edge - 700.0 + d for d in near), *(prof.ceiling_m - 700.0 + d for d in near)]
+            offsets += rng.uniform(-800.0, 900.0, 20).tolist()
+            base = Circle((cx, cy, 700.0), r, "ccw")
+            ok, in_zone = fast.clear_levels(base, offsets, prof, s.terrain, 650.0)
+            levels = [Circle((cx, cy, 700.0 + dz), r, "ccw") for dz in offsets]
+            assert ok.tolist() == [not slow.problem(c, prof, s.terrain, 650.0) for c in levels]
+            assert in_zone.tolist() == [
+                bool(zone_problem(c, fast.zones, fast.margin_m, from_z_m=650.0)) for c in levels
+            ]
 
 
 def test_batched_entry_distances_are_the_scalar_ones_to_the_bit() -> None:
