@@ -13,6 +13,7 @@ problem is a `MissionError` with one line naming the file, the key and the allow
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -554,7 +555,7 @@ def _files(
             scenario.origin, np.asarray(hold.centre_m, dtype=float), scenario.wind.vector_mps(base + hold.centre_m[2])
         )[0]
         schedule["start"]["hold_wind_mps"] = [round(float(w[0]), 3) + 0.0, round(float(w[1]), 3) + 0.0]
-    sched_bytes = json_bytes(schedule)
+    sched_bytes = (json.dumps(schedule, indent=2, allow_nan=False) + "\n").encode("utf-8")
     files = [(wpl_path, wpl_bytes), (plan_file, plan_bytes), (out_dir / f"{uav.name}.schedule.json", sched_bytes)]
     if start.parm_file:
         parm_path = out_dir / start.parm_file

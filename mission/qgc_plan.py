@@ -28,7 +28,6 @@ from mission.items import (
     MissionError,
     MissionItem,
 )
-from planner.files.json_text import dumps_indented
 from planner.files.safe_read import decode_utf8, loads_json
 
 GROUND_STATION = "cmpio"
@@ -71,7 +70,7 @@ def plan_dict(
 
 def format_plan(mission: Mission, firmware_type: int, cruise_speed_mps: float, fence: Fence | None = None) -> bytes:
     """Deterministic JSON bytes (fixed key order, 4-space indent like QGroundControl, LF)."""
-    text = dumps_indented(plan_dict(mission, firmware_type, cruise_speed_mps, fence), 4)  # json.dumps, indent=4
+    text = json.dumps(plan_dict(mission, firmware_type, cruise_speed_mps, fence), indent=4, allow_nan=False)
     return (text + "\n").encode("utf-8")
 
 

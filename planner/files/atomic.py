@@ -6,12 +6,11 @@ replaced once its successor is complete.
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
-
-from planner.files.json_text import dumps_indented
 
 
 def _umask_mode() -> int:
@@ -62,7 +61,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 def json_bytes(obj: object) -> bytes:
     """Deterministic JSON as cmpio writes it (sorted keys are not used: key order is the writer's, which
     is fixed), indented, LF, UTF-8."""
-    return (dumps_indented(obj, 2) + "\n").encode("utf-8")  # json.dumps(obj, indent=2, allow_nan=False)
+    return (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode("utf-8")
 
 
 def write_json_atomic(path: str | Path, obj: object) -> Path:
