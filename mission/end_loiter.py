@@ -43,7 +43,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mission.circles import Circle, clearance_problem, ring_gap_m, tangent_circle, zone_problem
+from mission.circles import (
+    Circle,
+    clearance_problem,
+    ring_gap_m,
+    signed_ring_gaps_m,
+    tangent_circle,
+    zone_problem,
+)
 from planner.world.scenario import Profile, Terrain
 from planner.world.terrain import terrain_height_m
 
@@ -61,6 +68,9 @@ JOIN_TURN_FRACTION = 0.8  # turn radius joining a pushed-out circle / its radius
 JOIN_STEP_S = 0.25  # integration step of that join
 TOLERANCE_STEP_S = 0.25  # skew_tolerance_s: resolution (15 m of track at 60 m/s) ...
 TOLERANCE_MAX_S = 3.0  # ... and the largest skew looked at (the issue's limit for the spread)
+GAP_ROUNDING_M = 1e-6  # np.hypot and math.hypot differ by 2e-12 m at most over 10 km: gaps this close to a
+# threshold are looked at again one by one, so that the vectorized checks decide as the scalar rule does
+PUSH_BLOCK_STEPS = 8  # pushed-out candidates checked against the placed circles this many steps at a time
 
 
 @dataclass(frozen=True)
@@ -105,6 +115,50 @@ class Keepout:
     # share it (a UAV's candidates are the same two circles at up to MAX_STACK_LEVELS levels). Filled by
     # place_end_loiters on its own copy, for one terrain.
     ground_m: dict = field(default_factory=dict, compare=False, repr=False)
+    # The highest of those heights, by the same key: all `clear` needs of them.
+    top_m: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def _ground(self, circle: Circle, terrain: Terrain, pts: np.ndarray | None = None) -> np.ndarray:
+        """The terrain heights under `circle.samples_m()` (`pts`, where the caller has them), looked at once
+        per (centre x, centre y, radius)."""
+        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
+        if key not in self.ground_m:
+            pts = circle.samples_m() if pts is None else pts
+            self.ground_m[key] = terrain_height_m(terrain, pts[:, 0], pts[:, 1])
+        return self.ground_m[key]
+
+    def clear(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> bool:
+        """`not problem(...)`, without sampling the circle again at each level or writing the sentence. The
+        circle's points all lie at its altitude z, so the clearance margin z - ground - min_clearance_m
+        is smallest under the highest ground (a subtraction is monotonic, also when rounded): one
+        comparison per level."""
+        z = circle.centre_m[2]
+        if z > profile.ceiling_m + 1e-6:
+            return False
+        if zone_problem(circle, self.zones, self.margin_m, from_z_m=from_z_m):
+            return False
+        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
+        if key not in self.top_m:
+            self.top_m[key] = float(np.max(self._ground(circle, terrain)))
+        return not (z - self.top_m[key]) - profile.min_clearance_m < 0.0
+
+    def clear_levels(
+        self, base: Circle, offsets_m: list[float], profile: Profile, terrain: Terrain, from_z_m: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(len(offsets_m),) `clear(...)` and bool(zone_problem(...)) of `base` at each level base's altitude
+        + offset, all levels at once (the wind zones level by level, where there are any)."""
+        x, y, z0 = base.centre_m
+        z = z0 + np.asarray(offsets_m, dtype=float)
+        in_zone = np.zeros(len(z), dtype=bool)
+        if self.zones:
+            for k, zk in enumerate(z.tolist()):
+                c = Circle((x, y, zk), base.radius_m, base.direction)
+                in_zone[k] = bool(zone_problem(c, self.zones, self.margin_m, from_z_m=from_z_m))
+        key = (x, y, base.radius_m)
+        if key not in self.top_m:
+            self.top_m[key] = float(np.max(self._ground(base, terrain)))
+        ok = ~(z > profile.ceiling_m + 1e-6) & ~in_zone & ~((z - self.top_m[key]) - profile.min_clearance_m < 0.0)
+        return ok, in_zone
 
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
         """'' or why not; `from_z_m`: the target's altitude, from which the UAV climbs or descends to the
@@ -117,10 +171,7 @@ class Keepout:
         if why:
             return why
         pts = circle.samples_m()
-        key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
-        if key not in self.ground_m:
-            self.ground_m[key] = terrain_height_m(terrain, pts[:, 0], pts[:, 1])
-        return clearance_problem(pts, terrain, profile, self.ground_m[key])
+        return clearance_problem(pts, terrain, profile, self._ground(circle, terrain, pts))
 
 
 def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
@@ -132,8 +183,50 @@ def _sides(req: EndRequest, placed: list[Circle]) -> list[Circle]:
     out = []
     for direction in ("cw", "ccw"):
         c = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
-        out.append((min((_apart_m(c, o) for o in placed), default=math.inf), c))
+        out.append((_nearest_apart_m(c, placed), c))
     return [out[1][1], out[0][1]] if out[1][0] > out[0][0] + 1e-9 else [out[0][1], out[1][1]]
+
+
+def _nearest_apart_m(c: Circle, placed: list[Circle]) -> float:
+    """min(_apart_m(c, o) for o in placed) (inf without any), every ring at once (`signed_ring_gaps_m`, which
+    `_apart_m` is for one pair); those within rounding of the smallest are looked at again one by one, so
+    the value is the scalar rule's to the bit."""
+    if not placed:
+        return math.inf
+    xy = np.array([o.centre_m[:2] for o in placed])
+    r = np.array([o.radius_m for o in placed])
+    apart = signed_ring_gaps_m(c.centre_m[0], c.centre_m[1], c.radius_m, xy[:, 0], xy[:, 1], r)
+    near = np.flatnonzero(apart <= apart.min() + 2.0 * GAP_ROUNDING_M)
+    return min(_apart_m(c, placed[k]) for k in near)
+
+
+def _gaps_below(a: tuple, b: tuple, sep_m: float, exact) -> np.ndarray:
+    """ring_gap_m(a_k, b_k) < sep_m for each pair k of rings a = (x, y, r) and b (arrays that broadcast
+    together), decided as the scalar rule decides: gaps within GAP_ROUNDING_M of sep_m are looked at again
+    with `exact(k)` (k: the pair's index into the broadcast shape, a tuple), which returns ring_gap_m."""
+    gap = np.maximum(signed_ring_gaps_m(*a, *b), 0.0)
+    below = gap < sep_m
+    for k in zip(*np.nonzero(np.abs(gap - sep_m) <= GAP_ROUNDING_M), strict=True):
+        below[k] = exact(tuple(int(v) for v in k)) < sep_m
+    return below
+
+
+def _far_from(cands: list[Circle], placed: list[Circle], sep_m: float) -> np.ndarray:
+    """(n_cands,) for each candidate: every placed circle's ring is at least sep_m away horizontally
+    (`ring_gap_m`) or its altitude sep_m away, all pairs at once, decided as the scalar rule decides."""
+    if not placed:
+        return np.ones(len(cands), dtype=bool)
+    a = np.array([c.centre_m for c in cands])
+    ar = np.array([c.radius_m for c in cands])
+    b = np.array([o.centre_m for o in placed])
+    br = np.array([o.radius_m for o in placed])
+    below = _gaps_below(
+        (a[:, :1], a[:, 1:2], ar[:, None]),
+        (b[None, :, 0], b[None, :, 1], br[None, :]),
+        sep_m,
+        lambda k: ring_gap_m(cands[k[0]], placed[k[1]]),
+    )
+    return (~below | (np.abs(a[:, 2:3] - b[None, :, 2]) >= sep_m)).all(axis=1)
 
 
 def _apart_m(a: Circle, b: Circle) -> float:
@@ -221,6 +314,19 @@ def _entry_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     return best
 
 
+def _entry_distances_m(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """`_entry_distance_m` of many pairs at once: tracks a and b (m, n, 3), one pair per row; (m,) distances,
+    the same to the bit (the norms of the same differences, as rows of 3)."""
+    best = np.full(len(a), math.inf)
+    n = a.shape[1]
+    for skew in ENTRY_SKEW_S:
+        k = round(skew / ENTRY_STEP_S)
+        diff = a[:, k:] - b[:, : n - k] if k >= 0 else a[:, : n + k] - b[:, -k:]
+        norms = np.linalg.norm(diff.reshape(-1, 3), axis=1).reshape(len(a), -1)
+        best = np.minimum(best, norms.min(axis=1))
+    return best
+
+
 def _shifted_distance_m(a: np.ndarray, b: np.ndarray, k: int) -> float:
     """Smallest distance between two tracks of one time step when b arrives k steps after a."""
     pa, pb = (a[k:], b[: len(b) - k]) if k >= 0 else (a[: len(a) + k], b[-k:])
@@ -248,21 +354,35 @@ def skew_tolerance_s(
             return TOLERANCE_MAX_S
         return _tolerated_skew_s(tracks[i], tracks[j], late_separation_m)
 
-    return [
-        (requests[i].name, requests[j].name, tolerated(i, j), _shifted_distance_m(tracks[i], tracks[j], 0))
-        for i, j in itertools.combinations(range(len(tracks)), 2)
-    ]
+    pairs = list(itertools.combinations(range(len(tracks)), 2))
+    closest = _closest_m(np.array(tracks), pairs)
+    return [(requests[i].name, requests[j].name, tolerated(i, j), float(closest[k])) for k, (i, j) in enumerate(pairs)]
+
+
+def _closest_m(tracks_m: np.ndarray, pairs: list[tuple[int, int]], chunk: int = 1024) -> np.ndarray:
+    """`_shifted_distance_m(tracks_m[i], tracks_m[j], 0)` of each pair (i, j), tracks (n_uav, n, 3) of one
+    length: the pairs' differences in chunks of `chunk` pairs, the norms as rows of 3 (the same to the bit)."""
+    out = np.empty(len(pairs))
+    ij = np.array(pairs, dtype=int).reshape(-1, 2)
+    for lo in range(0, len(pairs), chunk):
+        i, j = ij[lo : lo + chunk, 0], ij[lo : lo + chunk, 1]
+        diff = tracks_m[i] - tracks_m[j]
+        out[lo : lo + len(i)] = np.linalg.norm(diff.reshape(-1, 3), axis=1).reshape(len(i), -1).min(axis=1)
+    return out
 
 
 def _tolerated_skew_s(a: np.ndarray, b: np.ndarray, sep_m: float) -> float:
     """The largest s (TOLERANCE_STEP_S steps, tracks of that step) such that every skew in [-s, s] keeps
     sep_m; -1 when not even skew 0 does."""
-    tolerated = -1.0
-    for k in range(round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1):
-        if min(_shifted_distance_m(a, b, k), _shifted_distance_m(a, b, -k)) < sep_m:
-            break
-        tolerated = k * TOLERANCE_STEP_S
-    return tolerated
+    n_k, n = round(TOLERANCE_MAX_S / TOLERANCE_STEP_S) + 1, len(a)
+    # Every shift's differences in one array (b later by k, then earlier by k), one norm for all; the
+    # smallest of each shift's segment is `_shifted_distance_m`'s value to the bit.
+    diffs = [a[k:] - b[: n - k] for k in range(n_k)] + [a[: n - k] - b[k:] for k in range(n_k)]
+    starts = np.cumsum([0] + [len(d) for d in diffs[:-1]])
+    closest = np.minimum.reduceat(np.linalg.norm(np.concatenate(diffs), axis=1), starts)
+    broken = np.flatnonzero(np.minimum(closest[:n_k], closest[n_k:]) < sep_m)
+    k = int(broken[0]) if broken.size else n_k  # the first skew that breaks sep_m
+    return -1.0 if k == 0 else (k - 1) * TOLERANCE_STEP_S
 
 
 def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
@@ -272,26 +392,18 @@ def _bounding_disk_m(track_m: np.ndarray) -> tuple[tuple[float, float], float]:
     return (float(c[0]), float(c[1])), float(np.max(np.hypot(track_m[:, 0] - c[0], track_m[:, 1] - c[1])))
 
 
-def _one_at_a_time(n: int, options: list[dict], greedy: tuple, dist, clash, swap_options=None) -> tuple:
+def _one_at_a_time(n: int, options: list[dict], greedy: tuple, row, swap_options=None) -> tuple:
     """From the greedy choice, each UAV's other direction in turn (its own level), kept when it improves
     (minus the clashing pairs, minus the pairs that cannot keep d even arriving together, the worst pair's
     tolerated skew, the smallest distance, minus the changes), until none does; then, for each pair that
     cannot keep d even arriving together, the two UAVs' levels swapped (either direction each), kept when
     that improves, and the directions again. `swap_options(i, j)` adds those swapped circles to
     `options` (where clear of the terrain, the ceiling and the wind zones). The pairs' values are kept in
-    n x n tables: a trial changes only its UAVs' rows."""
+    n x n tables: a trial changes only its UAVs' rows, and `row(i, o, combo)` gives one: UAV i flying option
+    o against every other UAV flying its option of `combo`, (n,) tolerated skews, smallest distances and
+    static clashes (inf, inf, False at i itself)."""
     tol, near = np.full((n, n), np.inf), np.full((n, n), np.inf)
     bad = np.zeros((n, n), dtype=bool)
-
-    def row(i: int, o: tuple, combo: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
-        for j in range(n):
-            if j != i:
-                pair = (i, j, o, combo[j]) if i < j else (j, i, combo[j], o)
-                t[j], e[j] = dist(*pair)
-                b[j] = clash(*pair)
-        return t, e, b
-
     best = greedy
     for i in range(n):
         tol[i], near[i], bad[i] = row(i, best[i], best)
@@ -387,7 +499,7 @@ def entry_directions(
             t = tangent_circle(req.target_m, req.heading, req.radius_m, direction)
             own = direction == c.direction and k == i
             cand = c if own else Circle((t.centre_m[0], t.centre_m[1], levels[k]), c.radius_m, direction)
-            if own or not keepout.problem(cand, req.profile, terrain, req.target_m[2]):
+            if own or keepout.clear(cand, req.profile, terrain, req.target_m[2]):
                 opts[direction, k] = (
                     cand,
                     _entry_track_m(req, cand, v),
@@ -406,17 +518,46 @@ def entry_directions(
     # `disks`: a disk round each option's tolerance track (the longest): two tracks whose disks are sep_m apart
     # keep late_separation_m at every skew, so they tolerate TOLERANCE_MAX_S without being compared point by point.
 
+    def tolerated(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> float:
+        """The skew the pair tolerates."""
+        (ca, ra), (cb, rb) = disks[i][a], disks[j][b]
+        if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
+            return TOLERANCE_MAX_S
+        return _tolerated_skew_s(options[i][a][2], options[j][b][2], late_separation_m)
+
     def dist(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> tuple[float, float]:
         """(the skew the pair tolerates, its smallest distance with arrivals up to 1 s apart)."""
         if (i, j, a, b) not in cache:
-            ta, tb = options[i][a][2], options[j][b][2]
-            (ca, ra), (cb, rb) = disks[i][a], disks[j][b]
-            if math.dist(ca, cb) - ra - rb >= late_separation_m + 1e-6:
-                tolerated = TOLERANCE_MAX_S
-            else:
-                tolerated = _tolerated_skew_s(ta, tb, late_separation_m)
-            cache[i, j, a, b] = (tolerated, _entry_distance_m(options[i][a][1], options[j][b][1]))
+            cache[i, j, a, b] = (tolerated(i, j, a, b), _entry_distance_m(options[i][a][1], options[j][b][1]))
         return cache[i, j, a, b]
+
+    def row(i: int, o: tuple[str, int], combo: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """UAV i flying o against every other UAV flying its option of `combo` (for `_one_at_a_time`): `dist`
+        and `clash` of those n - 1 pairs, the entry distances not yet known in one batch
+        (`_entry_distances_m`), the clashes of all the pairs at once (`_gaps_below`)."""
+        others = [j for j in range(n) if j != i]
+        pairs = [(i, j, o, combo[j]) if i < j else (j, i, combo[j], o) for j in others]
+        todo = [p for p in pairs if p not in cache]
+        if todo:
+            ta = np.stack([options[p[0]][p[2]][1] for p in todo])
+            tb = np.stack([options[p[1]][p[3]][1] for p in todo])
+            for p, e in zip(todo, _entry_distances_m(ta, tb), strict=True):
+                cache[p] = (tolerated(*p), float(e))
+        t, e, b = np.full(n, np.inf), np.full(n, np.inf), np.zeros(n, dtype=bool)
+        t[others] = [cache[p][0] for p in pairs]
+        e[others] = [cache[p][1] for p in pairs]
+        own = options[i][o][0]
+        circ = [options[j][combo[j]][0] for j in others]
+        x, y, z = np.array([c.centre_m for c in circ]).T
+        r = np.array([c.radius_m for c in circ])
+
+        def exact(k: tuple) -> float:  # in clash's order of the pair
+            a, c = (own, circ[k[0]]) if i < others[k[0]] else (circ[k[0]], own)
+            return ring_gap_m(a, c)
+
+        below = _gaps_below((own.centre_m[0], own.centre_m[1], own.radius_m), (x, y, r), sep, exact)
+        b[others] = (np.abs(own.centre_m[2] - z) < sep) & below
+        return t, e, b
 
     def clash(i: int, j: int, a: tuple[str, int], b: tuple[str, int]) -> bool:
         """The two circles break the static check place_end_loiters ends with (d + margin, `_pair_problem`)."""
@@ -456,7 +597,7 @@ def entry_directions(
     if n <= MAX_DIRECTION_UAVS:
         best = max(combos(), key=score)
     else:
-        best = _one_at_a_time(n, options, greedy, dist, clash, None if permute else swap_options)
+        best = _one_at_a_time(n, options, greedy, row, None if permute else swap_options)
     return [options[i][o][0] for i, o in enumerate(best)]
 
 
@@ -489,17 +630,23 @@ def place_end_loiters(
     offsets = stack_offsets_m(stack_m, MAX_STACK_LEVELS)
 
     def pushed(req: EndRequest, levels: list[tuple[int, float]], far_from_placed: bool, k0: int):
-        for k in range(k0, MAX_SPREAD_STEPS):
-            for direction in ("cw", "ccw"):
-                t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
-                for level, dz in levels:
-                    c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
-                    if far_from_placed and not all(
-                        ring_gap_m(c, o) >= sep or abs(c.centre_m[2] - o.centre_m[2]) >= sep for o in circles
-                    ):
-                        continue
-                    if not keepout.problem(c, req.profile, terrain, req.target_m[2]):
-                        return level, c
+        """The first clear candidate, pushed out k0, k0 + 1, ... steps, each step both directions, each
+        direction every level of `levels`; `far_from_placed`: only those sep from every circle placed or sep
+        apart in height, PUSH_BLOCK_STEPS steps' candidates checked against all placed circles at once."""
+        if not levels:
+            return None, None
+        for first in range(k0, MAX_SPREAD_STEPS, PUSH_BLOCK_STEPS):
+            cands = []
+            for k in range(first, min(first + PUSH_BLOCK_STEPS, MAX_SPREAD_STEPS)):
+                for direction in ("cw", "ccw"):
+                    t = tangent_circle(req.target_m, req.heading, req.radius_m, direction, k * SPREAD_STEP_M)
+                    for level, dz in levels:
+                        c = Circle((t.centre_m[0], t.centre_m[1], t.centre_m[2] + dz), t.radius_m, direction)
+                        cands.append((level, c))
+            far = _far_from([c for _, c in cands], circles, sep) if far_from_placed else [True] * len(cands)
+            for (level, c), ok in zip(cands, far, strict=True):
+                if ok and keepout.clear(c, req.profile, terrain, req.target_m[2]):
+                    return level, c
         return None, None
 
     for req in requests:
@@ -509,21 +656,17 @@ def place_end_loiters(
             level = None
             zoned: list[tuple[int, float]] = []  # levels a wind zone blocks (pushing out may clear them)
             clear: list[tuple[int, float]] = []  # levels clear of all but the other circles
+            dzs = offsets[:1] if stack_m == 0.0 else offsets
             for base in sides:  # the farther side at any free level first (as before wind zones were cleared)
-                for lv, dz in enumerate(offsets):
-                    if stack_m == 0.0 and lv > 0:
-                        break
-                    c = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dz), base.radius_m,
-                               base.direction)  # fmt: skip
-                    why = keepout.problem(c, req.profile, terrain, req.target_m[2])
-                    if not why and lv not in taken:
-                        chosen, level = c, lv
-                        break
-                    if base is sides[0]:
-                        if not why:
-                            clear.append((lv, dz))
-                        elif zone_problem(c, keepout.zones, keepout.margin_m, from_z_m=req.target_m[2]):
-                            zoned.append((lv, dz))
+                ok, in_zone = keepout.clear_levels(base, dzs, req.profile, terrain, req.target_m[2])
+                free = np.flatnonzero(ok & np.array([lv not in taken for lv in range(len(dzs))]))
+                stop = int(free[0]) if free.size else len(dzs)  # the levels looked at before the one taken
+                if free.size:
+                    chosen, level = Circle((base.centre_m[0], base.centre_m[1], base.centre_m[2] + dzs[stop]),
+                                           base.radius_m, base.direction), stop  # fmt: skip
+                if base is sides[0]:
+                    clear += [(lv, dzs[lv]) for lv in range(stop) if ok[lv]]
+                    zoned += [(lv, dzs[lv]) for lv in range(stop) if not ok[lv] and in_zone[lv]]
                 if chosen is not None:
                     break
             if chosen is None:  # pushed out sideways, at the lowest free levels a wind zone blocks
