@@ -52,11 +52,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.rounded_root import bisection_root
 from mission.vertical_profile import ClimbLimits, flown_profile
 from planner.world.wind_triangle import climbing_ground_speed_mps
 
 G_MPS2 = 9.80665
 MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading
+# arrival(V) is monotone beyond this (its floating-point noise is ~1e-12 s, ~1e-13 m/s of V).
+_MONOTONE_MARGIN_MPS = 1e-8
 ARC_NODES = 16  # midpoint-rule nodes per half arc for the time of a turn in wind (error < 1e-5 relative)
 
 
@@ -239,7 +242,8 @@ def solve_common_airspeed(
 
     arrival(V) = flown_length(V) / V decreases with V: the flown length changes by metres per m/s (wider
     turns cut more; capped turns get later), the time by flown_length / V² (about 12 s per m/s for a
-    30 km path at 50 m/s); bisection on [min, max] finds the root. V is rounded to `decimals` (the
+    30 km path at 50 m/s); bisection on [min, max] finds the root (mission.rounded_root: the same rounded
+    answer from a handful of evaluations instead of ~50). V is rounded to `decimals` (the
     precision written to the mission files) so the schedule predicts the flight of the file. In wind
     (`leg_wind_mps`, n_leg x 2) the ground speed rises with V on every piece, so the arrival still falls
     with V; a path the wind does not let the aircraft fly even at `max_mps` arrives at +inf."""
@@ -272,14 +276,6 @@ def solve_common_airspeed(
             f"arrival at {arrival_s:.1f} s needs more than max_mps ({max_mps:g} m/s arrives at {fastest:.1f} s, "
             f"{fastest - arrival_s:.1f} s late)",
         )
-    lo, hi = min_mps, max_mps
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid in (lo, hi):
-            break
-        if arrival(mid) > arrival_s:
-            lo = mid
-        else:
-            hi = mid
-    speed = min(max(round(0.5 * (lo + hi), decimals), min_mps), max_mps)
+    root = bisection_root(arrival, arrival_s, min_mps, max_mps, slowest, fastest, decimals, _MONOTONE_MARGIN_MPS)
+    speed = min(max(root, min_mps), max_mps)
     return SpeedSolution(speed, True, "")

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.timing import G_MPS2, fly_by_path, solve_common_airspeed, turn_radius_m
+from mission.vertical_profile import ClimbLimits
 
 
 def test_turn_radius() -> None:
@@ -113,3 +114,60 @@ def test_solver_reports_infeasible_and_clamps() -> None:
     assert not too_soon.feasible and too_soon.speed_mps == 60.0 and "max_mps" in too_soon.reason
     too_late = solve_common_airspeed(wp, 1000.0, 40.0, 60.0, 30.0, 20.0)
     assert not too_late.feasible and too_late.speed_mps == 40.0 and "min_mps" in too_late.reason
+
+
+def _bisection_oracle(wp, arrival_s, lo, hi, bank, radius, cap, wind, limits) -> tuple[float, bool]:
+    """solve_common_airspeed as it was before mission.rounded_root: bisection on [lo, hi] to adjacent
+    floats, rounded to 6 decimals."""
+
+    def arrival(v: float) -> float:
+        return fly_by_path(wp, np.array([v]), bank, radius, cap, wind, limits).arrival_s
+
+    min_mps, max_mps = lo, hi
+    slowest, fastest = arrival(lo), arrival(hi)
+    if not math.isfinite(fastest) or arrival_s < fastest:
+        return max_mps, False
+    if arrival_s > slowest:
+        return min_mps, False
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if arrival(mid) > arrival_s:
+            lo = mid
+        else:
+            hi = mid
+    return min(max(round(0.5 * (lo + hi), 6), min_mps), max_mps), True
+
+
+@pytest.mark.parametrize("seed", range(36))
+def test_solver_equals_a_plain_bisection(seed) -> None:
+    """Random planner-like paths (turns up to 60 deg), capped or not, in still air, a wind, or one the
+    aircraft cannot fly at its slowest (or any) speed, with or without climb limits; arrival times inside
+    the feasible range, at its ends and outside it (too early, too late)."""
+    rng = np.random.default_rng(seed)
+    n_leg = int(rng.integers(1, 9))
+    heading = rng.uniform(-math.pi, math.pi)
+    pts = [np.array([0.0, 0.0, rng.uniform(0.0, 1200.0)])]
+    for k in range(n_leg):
+        if k:
+            heading += math.radians(rng.uniform(-60.0, 60.0))
+        length = rng.uniform(800.0, 8000.0)
+        pts.append(pts[-1] + [length * math.sin(heading), length * math.cos(heading), rng.uniform(-400, 400)])
+    wp = np.array(pts)
+    cap = [math.inf, 255.0][seed % 2]
+    if seed % 3 == 0:
+        wind = None
+    elif seed % 3 == 1:
+        wind = rng.uniform(-15.0, 15.0, (n_leg, 2))
+    else:  # 40-75 m/s: too strong to fly at the slowest speeds, at times even at the fastest
+        wind = np.tile(rng.uniform(40.0, 75.0) * np.array([math.sin(heading), math.cos(heading)]), (n_leg, 1))
+    limits = None if seed % 4 < 2 else ClimbLimits(rng.uniform(2.0, 10.0), rng.uniform(2.0, 10.0))
+    lo, hi = rng.uniform(25.0, 45.0), rng.uniform(50.0, 70.0)
+    slowest = fly_by_path(wp, np.array([lo]), 30.0, 20.0, cap, wind, limits).arrival_s
+    fastest = fly_by_path(wp, np.array([hi]), 30.0, 20.0, cap, wind, limits).arrival_s
+    targets = [fastest - 5.0, fastest, slowest, slowest + 5.0, 0.5 * (fastest + slowest), 1000.0]
+    targets += list(fastest + rng.uniform(0.0, 1.0, 8) * (min(slowest, 10 * fastest) - fastest))
+    for target in filter(math.isfinite, targets):
+        sol = solve_common_airspeed(wp, target, lo, hi, 30.0, 20.0, cap, leg_wind_mps=wind, climb_limits=limits)
+        assert (sol.speed_mps, sol.feasible) == _bisection_oracle(wp, target, lo, hi, 30.0, 20.0, cap, wind, limits)
