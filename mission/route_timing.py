@@ -22,7 +22,8 @@ whole-metre acceptance radii, and the fly-by timing of all that.
   SITL (both apply the wind in true directions at the aircraft).
 - `solve_route_speed` solves for one common TAS V (`solve_common_airspeed`) and then moves V within a
   few tenths of a m/s so that the arrival predicted from the *rounded* EAS items and the written
-  radii is as close to T as the 0.01 m/s steps allow.
+  radii is as close to T as the 0.01 m/s steps allow. The legs' altitudes, eas2tas ratios and winds
+  are worked out once for all candidate speeds, and each set of rounded items is timed once.
 """
 
 from __future__ import annotations
@@ -83,7 +84,11 @@ def eas_for_tas_mps(
 ) -> np.ndarray:
     """EAS items (0.01 m/s) for a TAS at the given altitudes; a rounding that would take the flown TAS
     outside [min, max] is moved one step inwards (only possible at a limit)."""
-    ratio = eas2tas(alt_amsl_m, temperature_offset_k)
+    return _eas_items_mps(tas_mps, eas2tas(alt_amsl_m, temperature_offset_k), min_tas_mps, max_tas_mps)
+
+
+def _eas_items_mps(tas_mps: float, ratio: np.ndarray, min_tas_mps: float, max_tas_mps: float) -> np.ndarray:
+    """`eas_for_tas_mps` from the legs' eas2tas ratios (n_leg,)."""
     eas = np.round(tas_mps / ratio, EAS_DECIMALS)
     step = 10.0**-EAS_DECIMALS
     eas = np.where(eas * ratio > max_tas_mps, eas - step, eas)
@@ -107,15 +112,27 @@ def route_timing(
 ) -> RouteTiming:
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
-    eas = np.asarray(eas_mps, dtype=float)
-    tas = eas * eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
+    ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
+    wind = leg_wind_mps(p, origin, forecast)
+    return _route_timing(p, np.asarray(eas_mps, dtype=float), ratio, max_bank_deg, wind, climb_limits)
+
+
+def _route_timing(
+    p: np.ndarray,
+    eas: np.ndarray,
+    ratio: np.ndarray,
+    max_bank_deg: float,
+    wind: np.ndarray | None,
+    climb_limits: ClimbLimits | None,
+) -> RouteTiming:
+    """`route_timing` from what does not depend on the items: waypoints p (n_wp, 3), the legs' eas2tas
+    ratios (n_leg,) and winds (n_leg, 2) or None."""
+    tas = eas * ratio
     # The radii are geometry (the still-air fly-by distance at the TAS); only the times feel the wind.
     ideal = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
-    path = fly_by_path(
-        p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, leg_wind_mps(p, origin, forecast), climb_limits
-    )
+    path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, wind, climb_limits)
     return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
@@ -149,21 +166,30 @@ def solve_route_speed(
 ) -> tuple[SpeedSolution, RouteTiming]:
     """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
     items fly."""
+    p = np.asarray(waypoints_m, dtype=float)
+    # What every candidate speed shares: the legs' altitudes, eas2tas ratios and winds.
+    ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
+    wind = leg_wind_mps(p, origin, forecast)
     sol = solve_common_airspeed(
-        waypoints_m,
+        p,
         arrival_s,
         min_mps,
         max_mps,
         max_bank_deg,
         TARGET_ACCEPTANCE_RADIUS_M,
         ARDUPLANE_MAX_RADIUS_M,
-        leg_wind_mps=leg_wind_mps(waypoints_m, origin, forecast),
+        leg_wind_mps=wind,
         climb_limits=climb_limits,
     )
+    # Nearby speeds often round to the same items (0.01 m/s EAS steps): time each set of items once.
+    timed: dict[bytes, RouteTiming] = {}
 
     def route(v: float) -> RouteTiming:
-        return route_for_tas(waypoints_m, v, min_mps, max_mps, max_bank_deg, origin, temperature_offset_k,
-                             forecast, climb_limits)  # fmt: skip
+        eas = _eas_items_mps(v, ratio, min_mps, max_mps)
+        key = eas.tobytes()
+        if key not in timed:
+            timed[key] = _route_timing(p, eas, ratio, max_bank_deg, wind, climb_limits)
+        return timed[key]
 
     best = route(sol.speed_mps)
     if not sol.feasible:
