@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.items import ARDUPLANE_MAX_RADIUS_M
+from mission.polyline_geometry import PolylineGeometry, polyline_geometry
 from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
 from mission.vertical_profile import ClimbLimits
 from planner.world.atmosphere import eas2tas
@@ -114,26 +115,27 @@ def route_timing(
     p = np.asarray(waypoints_m, dtype=float)
     ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
     wind = leg_wind_mps(p, origin, forecast)
-    return _route_timing(p, np.asarray(eas_mps, dtype=float), ratio, max_bank_deg, wind, climb_limits)
+    return _route_timing(polyline_geometry(p), np.asarray(eas_mps, dtype=float), ratio, max_bank_deg, wind,
+                         climb_limits)  # fmt: skip
 
 
 def _route_timing(
-    p: np.ndarray,
+    geo: PolylineGeometry,
     eas: np.ndarray,
     ratio: np.ndarray,
     max_bank_deg: float,
     wind: np.ndarray | None,
     climb_limits: ClimbLimits | None,
 ) -> RouteTiming:
-    """`route_timing` from what does not depend on the items: waypoints p (n_wp, 3), the legs' eas2tas
+    """`route_timing` from what does not depend on the items: the polyline's geometry, the legs' eas2tas
     ratios (n_leg,) and winds (n_leg, 2) or None."""
     tas = eas * ratio
     # The radii are geometry (the still-air fly-by distance at the TAS); only the times feel the wind.
-    ideal = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
+    ideal = fly_by_path(geo, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
     written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
-    path = fly_by_path(p, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, wind, climb_limits)
-    return RouteTiming(waypoints_m=p, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
+    path = fly_by_path(geo, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, wind, climb_limits)
+    return RouteTiming(waypoints_m=geo.waypoints_m, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)
 
 
 def route_for_tas(
@@ -167,11 +169,12 @@ def solve_route_speed(
     """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
     items fly."""
     p = np.asarray(waypoints_m, dtype=float)
-    # What every candidate speed shares: the legs' altitudes, eas2tas ratios and winds.
+    # What every candidate speed shares: the geometry, the legs' altitudes, eas2tas ratios and winds.
     ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
     wind = leg_wind_mps(p, origin, forecast)
+    geo = polyline_geometry(p)
     sol = solve_common_airspeed(
-        p,
+        geo,
         arrival_s,
         min_mps,
         max_mps,
@@ -188,7 +191,7 @@ def solve_route_speed(
         eas = _eas_items_mps(v, ratio, min_mps, max_mps)
         key = eas.tobytes()
         if key not in timed:
-            timed[key] = _route_timing(p, eas, ratio, max_bank_deg, wind, climb_limits)
+            timed[key] = _route_timing(geo, eas, ratio, max_bank_deg, wind, climb_limits)
         return timed[key]
 
     best = route(sol.speed_mps)

@@ -52,15 +52,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.polyline_geometry import ARC_NODES, PolylineGeometry, polyline_geometry
 from mission.rounded_root import bisection_root
 from mission.vertical_profile import ClimbLimits, flown_profile
 from planner.world.wind_triangle import climbing_ground_speed_mps
 
 G_MPS2 = 9.80665
-MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading
 # arrival(V) is monotone beyond this (its floating-point noise is ~1e-12 s, ~1e-13 m/s of V).
 _MONOTONE_MARGIN_MPS = 1e-8
-ARC_NODES = 16  # midpoint-rule nodes per half arc for the time of a turn in wind (error < 1e-5 relative)
 
 
 def turn_radius_m(speed_mps: np.ndarray | float, max_bank_deg: float) -> np.ndarray:
@@ -96,7 +95,7 @@ class FlownPath:
 
 
 def fly_by_path(
-    waypoints_m: np.ndarray,
+    waypoints_m: np.ndarray | PolylineGeometry,
     speeds_mps: np.ndarray,
     max_bank_deg: float,
     target_radius_m: float,
@@ -109,24 +108,19 @@ def fly_by_path(
     waypoint (n_wp,): the acceptance radii written. `leg_wind_mps` (n_leg, 2): the wind each leg is flown
     in (None: still air). `climb_limits`: the autopilot's climb and sink rates; a leg steeper than they
     allow is timed along the rate-limited profile it is flown on (mission.vertical_profile; None: every
-    leg is flown along its planned grade)."""
-    p = np.asarray(waypoints_m, dtype=float)
-    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
-    d = np.diff(p, axis=0)  # (n_leg, 3)
-    h = np.hypot(d[:, 0], d[:, 1])  # horizontal leg lengths
-    if np.any(h < MIN_HORIZONTAL_LEG_M):
-        k = int(np.argmax(h < MIN_HORIZONTAL_LEG_M))
-        raise ValueError(
-            f"leg {k} (waypoint {k} to {k + 1}) is {h[k]:.3g} m long horizontally; "
-            f"a fixed wing needs at least {MIN_HORIZONTAL_LEG_M:g} m"
-        )
-    geometric_slope = np.sqrt(1.0 + (d[:, 2] / h) ** 2)  # 3D length per horizontal metre, per leg
+    leg is flown along its planned grade). `waypoints_m` may also be the polyline's geometry
+    (mission.polyline_geometry), for callers that time one route at many speeds."""
+    if isinstance(waypoints_m, PolylineGeometry):
+        geo = waypoints_m
+        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
+    else:
+        p = np.asarray(waypoints_m, dtype=float)
+        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
+        geo = polyline_geometry(p)
+    p, h, turn = geo.waypoints_m, geo.horizontal_m, geo.turn_rad
     # The slope the legs are flown on: the planned grade, or the rate-limited profile's.
-    slope = geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
-    heading = np.arctan2(d[:, 0], d[:, 1])
+    slope = geo.geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
     n_wp = len(p)
-    turn = np.zeros(n_wp)
-    turn[1:-1] = np.abs((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)
     radius = np.zeros(n_wp)
     radius[1:-1] = turn_radius_m(v[1:], max_bank_deg)  # the arc at k is flown at leg k's speed
     ideal = radius * np.tan(turn / 2.0)
@@ -165,7 +159,7 @@ def fly_by_path(
     arc_3d = np.zeros(n_wp)
     arc_3d[1:-1] = half_arc[1:-1] * (slope[:-1] + slope[1:])
     leg_flown = arc_3d[:-1] + (s_turn[:-1] + straight) * slope
-    track = np.stack([np.sin(heading), np.cos(heading)], axis=-1)  # (n_leg, 2) east, north
+    track = geo.track  # (n_leg, 2) east, north
     wind = np.zeros((len(v), 2)) if leg_wind_mps is None else np.asarray(leg_wind_mps, dtype=float).reshape(-1, 2)
     if not wind.any():
         eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
@@ -174,7 +168,7 @@ def fly_by_path(
         grade = np.sqrt(np.maximum(slope * slope - 1.0, 0.0))  # |dz| per horizontal metre, as flown
         ground = climbing_ground_speed_mps(v, grade, track, wind)
         straight_s = (s_turn[:-1] + straight) / ground
-        arc_s = _arc_times_s(heading, flown_radius, turn, v, grade, wind)
+        arc_s = _arc_times_s(geo, flown_radius, v, grade, wind)
         leg_s = np.where(np.isnan(ground), np.inf, arc_s[:-1] + straight_s)
         eta = np.concatenate([[0.0], np.cumsum(leg_s)])
     return FlownPath(
@@ -187,29 +181,26 @@ def fly_by_path(
         bank_required_deg=bank,
         leg_flown_m=leg_flown,
         eta_s=eta,
-        polyline_length_m=float(np.sum(h * geometric_slope)),
+        polyline_length_m=geo.polyline_length_m,
         ground_speed_mps=np.where(np.isnan(ground), 0.0, ground),
         wind_mps=wind,
     )
 
 
 def _arc_times_s(
-    heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, grade: np.ndarray, wind: np.ndarray
+    geo: PolylineGeometry, radius: np.ndarray, v: np.ndarray, grade: np.ndarray, wind: np.ndarray
 ) -> np.ndarray:
     """Time (n_wp,) of the arc at every interior waypoint k in wind: ∫ r dχ / g(χ) over each half, the
     first half (track from leg k-1's heading to the middle) on leg k-1's grade and wind, the second on
-    leg k's, both at leg k's TAS; +inf where the track cannot be held. heading (n_leg,), radius and turn
-    (n_wp,), v and grade (n_leg,), wind (n_leg, 2)."""
+    leg k's, both at leg k's TAS; +inf where the track cannot be held. radius (n_wp,), v and grade
+    (n_leg,), wind (n_leg, 2); the turns and the tracks along the arcs from the geometry."""
+    turn = geo.turn_rad
     n_wp = len(radius)
     out = np.zeros(n_wp)
     if n_wp < 3:
         return out
-    signed = (np.diff(heading) + math.pi) % (2 * math.pi) - math.pi  # (n_wp - 2,) at waypoints 1..n-2
-    frac = (np.arange(ARC_NODES) + 0.5) / ARC_NODES  # midpoints
     total = np.zeros(n_wp - 2)
-    for half, leg in ((0, np.arange(n_wp - 2)), (1, np.arange(1, n_wp - 1))):
-        chi = heading[:-1, None] + signed[:, None] * 0.5 * (half + frac[None, :])  # (n_wp - 2, nodes)
-        track = np.stack([np.sin(chi), np.cos(chi)], axis=-1)
+    for track, leg in zip(geo.arc_tracks, (np.arange(n_wp - 2), np.arange(1, n_wp - 1)), strict=True):
         g = climbing_ground_speed_mps(v[1:, None], grade[leg][:, None], track, wind[leg][:, None, :])  # leg k's TAS
         ds = (radius[1:-1] * turn[1:-1] * 0.5 / ARC_NODES)[:, None]  # horizontal length per node
         with np.errstate(invalid="ignore"):
@@ -227,7 +218,7 @@ class SpeedSolution:
 
 
 def solve_common_airspeed(
-    waypoints_m: np.ndarray,
+    waypoints_m: np.ndarray | PolylineGeometry,
     arrival_s: float,
     min_mps: float,
     max_mps: float,
@@ -248,9 +239,11 @@ def solve_common_airspeed(
     (`leg_wind_mps`, n_leg x 2) the ground speed rises with V on every piece, so the arrival still falls
     with V; a path the wind does not let the aircraft fly even at `max_mps` arrives at +inf."""
 
+    geo = polyline_geometry(waypoints_m)  # the same at every speed
+
     def arrival(speed: float) -> float:
         path = fly_by_path(
-            waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m, leg_wind_mps, climb_limits
+            geo, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m, leg_wind_mps, climb_limits
         )
         return path.arrival_s
 
