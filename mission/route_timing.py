@@ -35,7 +35,7 @@ import numpy as np
 
 from mission.items import ARDUPLANE_MAX_RADIUS_M
 from mission.polyline_geometry import PolylineGeometry, polyline_geometry
-from mission.timing import FlownPath, SpeedSolution, fly_by_path, solve_common_airspeed
+from mission.timing import FlownPath, SpeedSolution, fly_by_path, fly_by_switch_m, solve_common_airspeed
 from mission.vertical_profile import ClimbLimits
 from planner.world.atmosphere import eas2tas
 from planner.world.geodesy import true_to_local_en
@@ -131,8 +131,8 @@ def _route_timing(
     ratios (n_leg,) and winds (n_leg, 2) or None."""
     tas = eas * ratio
     # The radii are geometry (the still-air fly-by distance at the TAS); only the times feel the wind.
-    ideal = fly_by_path(geo, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, ARDUPLANE_MAX_RADIUS_M)
-    written = np.array([acceptance_radius_m(d) for d in ideal.fly_by_switch_m])
+    ideal = fly_by_switch_m(geo, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M)
+    written = np.array([acceptance_radius_m(d) for d in ideal])
     written[0] = written[-1] = TARGET_ACCEPTANCE_RADIUS_M
     path = fly_by_path(geo, tas, max_bank_deg, TARGET_ACCEPTANCE_RADIUS_M, written, wind, climb_limits)
     return RouteTiming(waypoints_m=geo.waypoints_m, eas_mps=eas, tas_mps=tas, acceptance_m=written, path=path)

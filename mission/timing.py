@@ -121,16 +121,7 @@ def fly_by_path(
     # The slope the legs are flown on: the planned grade, or the rate-limited profile's.
     slope = geo.geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
     n_wp = len(p)
-    radius = np.zeros(n_wp)
-    radius[1:-1] = turn_radius_m(v[1:], max_bank_deg)  # the arc at k is flown at leg k's speed
-    ideal = radius * np.tan(turn / 2.0)
-    ideal[-1] = target_radius_m
-    # Fit the switch distances on each leg: scale both ends of a leg that is too short for them.
-    fit = np.minimum(1.0, h / np.maximum(ideal[:-1] + ideal[1:], 1e-300))  # (n_leg,)
-    scale = np.ones(n_wp)
-    scale[1:-1] = np.minimum(fit[:-1], fit[1:])
-    scale[-1] = fit[-1]
-    fly_by = ideal * scale
+    fly_by = _fly_by_m(geo, v, max_bank_deg, target_radius_m)
     flown_radius = np.where(turn > 0, fly_by / np.tan(np.maximum(turn, 1e-300) / 2.0), 0.0)
     flown_radius[[0, -1]] = 0.0
     bank = np.zeros(n_wp)
@@ -185,6 +176,34 @@ def fly_by_path(
         ground_speed_mps=np.where(np.isnan(ground), 0.0, ground),
         wind_mps=wind,
     )
+
+
+def fly_by_switch_m(
+    waypoints_m: np.ndarray | PolylineGeometry, speeds_mps: np.ndarray, max_bank_deg: float, target_radius_m: float
+) -> np.ndarray:
+    """`fly_by_path(...).fly_by_switch_m` (n_wp,) alone: where an ideal fly-by starts turning before each
+    waypoint at per-leg TAS `speeds_mps` (n_leg,), fitted on short legs; the target: `target_radius_m`.
+    It depends neither on the switch cap nor on the wind (the written radii are geometry)."""
+    geo = polyline_geometry(waypoints_m)
+    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
+    return _fly_by_m(geo, v, max_bank_deg, target_radius_m)
+
+
+def _fly_by_m(geo: PolylineGeometry, v: np.ndarray, max_bank_deg: float, target_radius_m: float) -> np.ndarray:
+    """The fly-by distances (n_wp,) at TAS v (n_leg,): r·tan(Δχ/2), both ends of a leg too short for
+    them scaled down together."""
+    h, turn = geo.horizontal_m, geo.turn_rad
+    n_wp = len(turn)
+    radius = np.zeros(n_wp)
+    radius[1:-1] = turn_radius_m(v[1:], max_bank_deg)  # the arc at k is flown at leg k's speed
+    ideal = radius * np.tan(turn / 2.0)
+    ideal[-1] = target_radius_m
+    # Fit the switch distances on each leg: scale both ends of a leg that is too short for them.
+    fit = np.minimum(1.0, h / np.maximum(ideal[:-1] + ideal[1:], 1e-300))  # (n_leg,)
+    scale = np.ones(n_wp)
+    scale[1:-1] = np.minimum(fit[:-1], fit[1:])
+    scale[-1] = fit[-1]
+    return ideal * scale
 
 
 def _arc_times_s(

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mission.timing import G_MPS2, fly_by_path, solve_common_airspeed, turn_radius_m
+from mission.timing import G_MPS2, fly_by_path, fly_by_switch_m, solve_common_airspeed, turn_radius_m
 from mission.vertical_profile import ClimbLimits
 
 
@@ -171,3 +171,19 @@ def test_solver_equals_a_plain_bisection(seed) -> None:
     for target in filter(math.isfinite, targets):
         sol = solve_common_airspeed(wp, target, lo, hi, 30.0, 20.0, cap, leg_wind_mps=wind, climb_limits=limits)
         assert (sol.speed_mps, sol.feasible) == _bisection_oracle(wp, target, lo, hi, 30.0, 20.0, cap, wind, limits)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_fly_by_switch_alone_equals_the_whole_path(seed) -> None:
+    rng = np.random.default_rng(seed)
+    n_leg = int(rng.integers(1, 10))
+    heading = rng.uniform(-math.pi, math.pi)
+    pts = [np.array([0.0, 0.0, 500.0])]
+    for k in range(n_leg):
+        if k:
+            heading += math.radians(rng.uniform(-150.0, 150.0))
+        length = rng.uniform(30.0, 8000.0)
+        pts.append(pts[-1] + [length * math.sin(heading), length * math.cos(heading), rng.uniform(-300, 300)])
+    wp, v = np.array(pts), rng.uniform(30.0, 70.0, n_leg)
+    whole = fly_by_path(wp, v, 30.0, 20.0, 255.0, rng.uniform(-9.0, 9.0, (n_leg, 2)), ClimbLimits(5.0, 5.0))
+    assert fly_by_switch_m(wp, v, 30.0, 20.0).tobytes() == whole.fly_by_switch_m.tobytes()
