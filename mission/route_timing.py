@@ -22,8 +22,9 @@ whole-metre acceptance radii, and the fly-by timing of all that.
   SITL (both apply the wind in true directions at the aircraft).
 - `solve_route_speed` solves for one common TAS V (`solve_common_airspeed`) and then moves V within a
   few tenths of a m/s so that the arrival predicted from the *rounded* EAS items and the written
-  radii is as close to T as the 0.01 m/s steps allow. The legs' altitudes, eas2tas ratios and winds
-  are worked out once for all candidate speeds, and each set of rounded items is timed once.
+  radii is as close to T as the 0.01 m/s steps allow. The route's geometry and the legs' altitudes,
+  eas2tas ratios and winds are worked out once for all candidate speeds, and each set of rounded items
+  is timed once.
 """
 
 from __future__ import annotations
@@ -113,10 +114,10 @@ def route_timing(
 ) -> RouteTiming:
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
+    eas = np.asarray(eas_mps, dtype=float)
     ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
     wind = leg_wind_mps(p, origin, forecast)
-    return _route_timing(polyline_geometry(p), np.asarray(eas_mps, dtype=float), ratio, max_bank_deg, wind,
-                         climb_limits)  # fmt: skip
+    return _route_timing(polyline_geometry(p), eas, ratio, max_bank_deg, wind, climb_limits)
 
 
 def _route_timing(
