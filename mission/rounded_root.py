@@ -14,10 +14,11 @@ mission files depends on it, to the last decimal):
     return round(0.5 * (lo + hi), decimals)
 
 It needs ~53 evaluations from a 20 m/s bracket down to adjacent floats. `bisection_root` returns the
-same number after about six:
+same number after three or so beyond the two ends (grid_24uav: 121 for 24 UAVs instead of 1281):
 
 1. Illinois (regula falsi that halves the stale end's value) shrinks a bracket [a, b] with
-   f(a) > target >= f(b) around the crossing; f ≈ L/x is smooth and convex, so it converges fast.
+   f(a) > target >= f(b) around the crossing. f ≈ L/x (a time over a speed) is close to linear in 1/x,
+   so the secant is taken in 1/x and lands within micrometres per second in two or three steps.
 2. f does not increase, so the bisection's decision at any mid <= a - margin is `lo = mid` and at any
    mid >= b + margin is `hi = mid`: `margin` only has to exceed the floating-point noise of f (which can
    break monotonicity by an ulp or so). The bisection is replayed with those decisions inferred and f
@@ -87,8 +88,8 @@ def bisection_root(
         # f ≈ c / x (a time over a speed): the secant through both ends in 1/x lands close to the root.
         u = 1.0 / b - fb * (1.0 / b - 1.0 / a) / (fb - fa) if math.isfinite(fa) and fb != fa else math.nan
         x = 1.0 / u if u > 0.0 else math.nan
-        if not a < x < b:  # NaN, an end, or outside: fall back to the middle
-            x = 0.5 * (a + b)
+        # At least `margin` inside: a secant that lands on an end (whose value is ~0) then brackets the root.
+        x = 0.5 * (a + b) if math.isnan(x) or b - a <= 2.0 * margin else min(max(x, a + margin), b - margin)
         fx = value(x) - target
         if fx > 0.0:
             a, fa = x, fx

@@ -73,7 +73,7 @@ def test_a_handful_of_evaluations_for_a_time_over_a_speed() -> None:
         g, calls = counted(f)
         assert bisection_root(g, target, 40.0, 60.0, f(40.0), f(60.0), 6, MARGIN) == reference(f, target, 40.0, 60.0, 6)
         n_calls.append(len(calls))
-    assert np.median(n_calls) <= 8 and max(n_calls) <= 30  # the plain bisection: ~50 each
+    assert np.median(n_calls) <= 6 and max(n_calls) <= 20  # the plain bisection: ~50 each
 
 
 def test_a_function_that_rises_falls_back_to_the_plain_bisection() -> None:
