@@ -52,12 +52,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mission.polyline_geometry import ARC_NODES, PolylineGeometry, polyline_geometry
+from mission.rounded_root import bisection_root
 from mission.vertical_profile import ClimbLimits, flown_profile
 from planner.world.wind_triangle import climbing_ground_speed_mps
 
 G_MPS2 = 9.80665
-MIN_HORIZONTAL_LEG_M = 1.0  # shorter legs have no defined heading
-ARC_NODES = 16  # midpoint-rule nodes per half arc for the time of a turn in wind (error < 1e-5 relative)
+# arrival(V) is monotone beyond this (its floating-point noise is ~1e-12 s, ~1e-13 m/s of V).
+_MONOTONE_MARGIN_MPS = 1e-8
 
 
 def turn_radius_m(speed_mps: np.ndarray | float, max_bank_deg: float) -> np.ndarray:
@@ -93,7 +95,7 @@ class FlownPath:
 
 
 def fly_by_path(
-    waypoints_m: np.ndarray,
+    waypoints_m: np.ndarray | PolylineGeometry,
     speeds_mps: np.ndarray,
     max_bank_deg: float,
     target_radius_m: float,
@@ -106,34 +108,20 @@ def fly_by_path(
     waypoint (n_wp,): the acceptance radii written. `leg_wind_mps` (n_leg, 2): the wind each leg is flown
     in (None: still air). `climb_limits`: the autopilot's climb and sink rates; a leg steeper than they
     allow is timed along the rate-limited profile it is flown on (mission.vertical_profile; None: every
-    leg is flown along its planned grade)."""
-    p = np.asarray(waypoints_m, dtype=float)
-    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
-    d = np.diff(p, axis=0)  # (n_leg, 3)
-    h = np.hypot(d[:, 0], d[:, 1])  # horizontal leg lengths
-    if np.any(h < MIN_HORIZONTAL_LEG_M):
-        k = int(np.argmax(h < MIN_HORIZONTAL_LEG_M))
-        raise ValueError(
-            f"leg {k} (waypoint {k} to {k + 1}) is {h[k]:.3g} m long horizontally; "
-            f"a fixed wing needs at least {MIN_HORIZONTAL_LEG_M:g} m"
-        )
-    geometric_slope = np.sqrt(1.0 + (d[:, 2] / h) ** 2)  # 3D length per horizontal metre, per leg
+    leg is flown along its planned grade). `waypoints_m` may also be the polyline's geometry
+    (mission.polyline_geometry), for callers that time one route at many speeds."""
+    if isinstance(waypoints_m, PolylineGeometry):
+        geo = waypoints_m
+        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
+    else:
+        p = np.asarray(waypoints_m, dtype=float)
+        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
+        geo = polyline_geometry(p)
+    p, h, turn = geo.waypoints_m, geo.horizontal_m, geo.turn_rad
     # The slope the legs are flown on: the planned grade, or the rate-limited profile's.
-    slope = geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
-    heading = np.arctan2(d[:, 0], d[:, 1])
+    slope = geo.geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
     n_wp = len(p)
-    turn = np.zeros(n_wp)
-    turn[1:-1] = np.abs((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)
-    radius = np.zeros(n_wp)
-    radius[1:-1] = turn_radius_m(v[1:], max_bank_deg)  # the arc at k is flown at leg k's speed
-    ideal = radius * np.tan(turn / 2.0)
-    ideal[-1] = target_radius_m
-    # Fit the switch distances on each leg: scale both ends of a leg that is too short for them.
-    fit = np.minimum(1.0, h / np.maximum(ideal[:-1] + ideal[1:], 1e-300))  # (n_leg,)
-    scale = np.ones(n_wp)
-    scale[1:-1] = np.minimum(fit[:-1], fit[1:])
-    scale[-1] = fit[-1]
-    fly_by = ideal * scale
+    fly_by = _fly_by_m(geo, v, max_bank_deg, target_radius_m)
     flown_radius = np.where(turn > 0, fly_by / np.tan(np.maximum(turn, 1e-300) / 2.0), 0.0)
     flown_radius[[0, -1]] = 0.0
     bank = np.zeros(n_wp)
@@ -162,7 +150,7 @@ def fly_by_path(
     arc_3d = np.zeros(n_wp)
     arc_3d[1:-1] = half_arc[1:-1] * (slope[:-1] + slope[1:])
     leg_flown = arc_3d[:-1] + (s_turn[:-1] + straight) * slope
-    track = np.stack([np.sin(heading), np.cos(heading)], axis=-1)  # (n_leg, 2) east, north
+    track = geo.track  # (n_leg, 2) east, north
     wind = np.zeros((len(v), 2)) if leg_wind_mps is None else np.asarray(leg_wind_mps, dtype=float).reshape(-1, 2)
     if not wind.any():
         eta = np.concatenate([[0.0], np.cumsum(leg_flown / v)])
@@ -171,7 +159,7 @@ def fly_by_path(
         grade = np.sqrt(np.maximum(slope * slope - 1.0, 0.0))  # |dz| per horizontal metre, as flown
         ground = climbing_ground_speed_mps(v, grade, track, wind)
         straight_s = (s_turn[:-1] + straight) / ground
-        arc_s = _arc_times_s(heading, flown_radius, turn, v, grade, wind)
+        arc_s = _arc_times_s(geo, flown_radius, v, grade, wind)
         leg_s = np.where(np.isnan(ground), np.inf, arc_s[:-1] + straight_s)
         eta = np.concatenate([[0.0], np.cumsum(leg_s)])
     return FlownPath(
@@ -184,29 +172,54 @@ def fly_by_path(
         bank_required_deg=bank,
         leg_flown_m=leg_flown,
         eta_s=eta,
-        polyline_length_m=float(np.sum(h * geometric_slope)),
+        polyline_length_m=geo.polyline_length_m,
         ground_speed_mps=np.where(np.isnan(ground), 0.0, ground),
         wind_mps=wind,
     )
 
 
+def fly_by_switch_m(
+    waypoints_m: np.ndarray | PolylineGeometry, speeds_mps: np.ndarray, max_bank_deg: float, target_radius_m: float
+) -> np.ndarray:
+    """`fly_by_path(...).fly_by_switch_m` (n_wp,) alone: where an ideal fly-by starts turning before each
+    waypoint at per-leg TAS `speeds_mps` (n_leg,), fitted on short legs; the target: `target_radius_m`.
+    It depends neither on the switch cap nor on the wind (the written radii are geometry)."""
+    geo = polyline_geometry(waypoints_m)
+    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
+    return _fly_by_m(geo, v, max_bank_deg, target_radius_m)
+
+
+def _fly_by_m(geo: PolylineGeometry, v: np.ndarray, max_bank_deg: float, target_radius_m: float) -> np.ndarray:
+    """The fly-by distances (n_wp,) at TAS v (n_leg,): r·tan(Δχ/2), both ends of a leg too short for
+    them scaled down together."""
+    h, turn = geo.horizontal_m, geo.turn_rad
+    n_wp = len(turn)
+    radius = np.zeros(n_wp)
+    radius[1:-1] = turn_radius_m(v[1:], max_bank_deg)  # the arc at k is flown at leg k's speed
+    ideal = radius * np.tan(turn / 2.0)
+    ideal[-1] = target_radius_m
+    # Fit the switch distances on each leg: scale both ends of a leg that is too short for them.
+    fit = np.minimum(1.0, h / np.maximum(ideal[:-1] + ideal[1:], 1e-300))  # (n_leg,)
+    scale = np.ones(n_wp)
+    scale[1:-1] = np.minimum(fit[:-1], fit[1:])
+    scale[-1] = fit[-1]
+    return ideal * scale
+
+
 def _arc_times_s(
-    heading: np.ndarray, radius: np.ndarray, turn: np.ndarray, v: np.ndarray, grade: np.ndarray, wind: np.ndarray
+    geo: PolylineGeometry, radius: np.ndarray, v: np.ndarray, grade: np.ndarray, wind: np.ndarray
 ) -> np.ndarray:
     """Time (n_wp,) of the arc at every interior waypoint k in wind: ∫ r dχ / g(χ) over each half, the
     first half (track from leg k-1's heading to the middle) on leg k-1's grade and wind, the second on
-    leg k's, both at leg k's TAS; +inf where the track cannot be held. heading (n_leg,), radius and turn
-    (n_wp,), v and grade (n_leg,), wind (n_leg, 2)."""
+    leg k's, both at leg k's TAS; +inf where the track cannot be held. radius (n_wp,), v and grade
+    (n_leg,), wind (n_leg, 2); the turns and the tracks along the arcs from the geometry."""
+    turn = geo.turn_rad
     n_wp = len(radius)
     out = np.zeros(n_wp)
     if n_wp < 3:
         return out
-    signed = (np.diff(heading) + math.pi) % (2 * math.pi) - math.pi  # (n_wp - 2,) at waypoints 1..n-2
-    frac = (np.arange(ARC_NODES) + 0.5) / ARC_NODES  # midpoints
     total = np.zeros(n_wp - 2)
-    for half, leg in ((0, np.arange(n_wp - 2)), (1, np.arange(1, n_wp - 1))):
-        chi = heading[:-1, None] + signed[:, None] * 0.5 * (half + frac[None, :])  # (n_wp - 2, nodes)
-        track = np.stack([np.sin(chi), np.cos(chi)], axis=-1)
+    for track, leg in zip(geo.arc_tracks, (np.arange(n_wp - 2), np.arange(1, n_wp - 1)), strict=True):
         g = climbing_ground_speed_mps(v[1:, None], grade[leg][:, None], track, wind[leg][:, None, :])  # leg k's TAS
         ds = (radius[1:-1] * turn[1:-1] * 0.5 / ARC_NODES)[:, None]  # horizontal length per node
         with np.errstate(invalid="ignore"):
@@ -224,7 +237,7 @@ class SpeedSolution:
 
 
 def solve_common_airspeed(
-    waypoints_m: np.ndarray,
+    waypoints_m: np.ndarray | PolylineGeometry,
     arrival_s: float,
     min_mps: float,
     max_mps: float,
@@ -239,14 +252,17 @@ def solve_common_airspeed(
 
     arrival(V) = flown_length(V) / V decreases with V: the flown length changes by metres per m/s (wider
     turns cut more; capped turns get later), the time by flown_length / V² (about 12 s per m/s for a
-    30 km path at 50 m/s); bisection on [min, max] finds the root. V is rounded to `decimals` (the
+    30 km path at 50 m/s); bisection on [min, max] finds the root (mission.rounded_root: the same rounded
+    answer from a handful of evaluations instead of ~50). V is rounded to `decimals` (the
     precision written to the mission files) so the schedule predicts the flight of the file. In wind
     (`leg_wind_mps`, n_leg x 2) the ground speed rises with V on every piece, so the arrival still falls
     with V; a path the wind does not let the aircraft fly even at `max_mps` arrives at +inf."""
 
+    geo = polyline_geometry(waypoints_m)  # the same at every speed
+
     def arrival(speed: float) -> float:
         path = fly_by_path(
-            waypoints_m, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m, leg_wind_mps, climb_limits
+            geo, np.array([speed]), max_bank_deg, target_radius_m, max_switch_m, leg_wind_mps, climb_limits
         )
         return path.arrival_s
 
@@ -272,14 +288,6 @@ def solve_common_airspeed(
             f"arrival at {arrival_s:.1f} s needs more than max_mps ({max_mps:g} m/s arrives at {fastest:.1f} s, "
             f"{fastest - arrival_s:.1f} s late)",
         )
-    lo, hi = min_mps, max_mps
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid in (lo, hi):
-            break
-        if arrival(mid) > arrival_s:
-            lo = mid
-        else:
-            hi = mid
-    speed = min(max(round(0.5 * (lo + hi), decimals), min_mps), max_mps)
+    root = bisection_root(arrival, arrival_s, min_mps, max_mps, slowest, fastest, decimals, _MONOTONE_MARGIN_MPS)
+    speed = min(max(root, min_mps), max_mps)
     return SpeedSolution(speed, True, "")
