@@ -341,10 +341,35 @@ def place_holds(
                 out[a, b] = out[b, a] = d(a, b, combo[a], combo[b])
         return out
 
-    def replaced(combo: list[tuple], i: int, pairs: np.ndarray) -> Callable[[tuple], tuple]:
+    def far_nearest(i: int, combo: list[tuple], choices: list[tuple]) -> dict[tuple, float]:
+        """For each k of choices, the smallest distance of UAV i with option k to the others with their
+        options in combo that are out of its reach (not in near[i][k]): one pass over them all, the
+        values `pair` gives without keeping them (96 UAVs: 50 options x ~90 others per UAV and descent)."""
+        k_at = np.array([index[k] for k in choices], dtype=np.intp)
+        far = ~close[i][k_at]  # (choices, n)
+        far[:, i] = False
+        rows, j = np.nonzero(far)
+        out = dict.fromkeys(choices, math.inf)
+        if not j.size:
+            return out
+        a, b = k_at[rows], np.array([index[combo[o]] for o in range(n)], dtype=np.intp)[j]
+        first = j > i  # stored the way `oriented` says: the lower UAV first
+        got = gaps.measure(np.where(first, i, j), np.where(first, j, i), np.where(first, a, b), np.where(first, b, a))
+        if np.isnan(got).any():  # min's order would matter: the pairs one by one
+            for r, o in zip(rows.tolist(), j.tolist(), strict=True):
+                out[choices[r]] = min(out[choices[r]], pair(i, o, choices[r], combo[o]))
+            return out
+        smallest = np.full(len(choices), np.inf)
+        np.minimum.at(smallest, rows, got)
+        return dict(zip(choices, smallest.tolist(), strict=True))
+
+    def replaced(
+        combo: list[tuple], i: int, pairs: np.ndarray, to_others: dict[tuple, float]
+    ) -> Callable[[tuple], tuple]:
         """k -> score of combo with UAV i's option replaced by k, in O(n) per k (only i's pairs change);
-        `pairs`: table(combo). The UAVs out of reach of k are need apart: they count only for the smallest
-        distance, and not even there when a pair closer than need is left."""
+        `pairs`: table(combo), `to_others`: far_nearest(i, combo, ...). The UAVs out of reach of k are need
+        apart: they count only for the smallest distance, and not even there when a pair closer than need
+        is left."""
         keep = np.ones(n, dtype=bool)
         keep[i] = False
         rest = pairs[np.ix_(keep, keep)]
@@ -361,7 +386,7 @@ def place_holds(
             row = [pair(i, j, k, combo[j]) for j in near[i][k]]
             smallest = min(base[4], min(row, default=math.inf))
             if smallest >= need:  # the far pairs may hold the smallest distance
-                smallest = min(smallest, min((pair(i, j, k, combo[j]) for j in others), default=math.inf))
+                smallest = min(smallest, to_others[k])  # the near ones are in `row`
             return (
                 base[0] - bad[i][k],
                 base[1] - sum(p < need for p in row),
@@ -379,8 +404,9 @@ def place_holds(
             before = score(tuple(combo))
             pairs = table(combo)
             for i in range(n):
-                fill(oriented(i, j, k, combo[j]) for k in choices for j in range(n) if j != i)
-                combo[i] = max(choices, key=replaced(combo, i, pairs))
+                fill(oriented(i, j, k, combo[j]) for k in choices for j in near[i][k])
+                combo[i] = max(choices, key=replaced(combo, i, pairs, far_nearest(i, combo, choices)))
+                fill(oriented(i, j, combo[i], combo[j]) for j in range(n) if j != i)
                 for j in range(n):
                     if j != i:
                         pairs[i, j] = pairs[j, i] = pair(i, j, combo[i], combo[j])
@@ -517,14 +543,19 @@ def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list
     keys = [list(opts) for opts in reach]
     centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
     radius = [np.array([reach[i][k][1] for k in keys[i]]) for i in range(n)]
-    owner = np.concatenate([np.full(len(keys[i]), i) for i in range(n)]) if n else np.zeros(0, dtype=int)
-    all_c, all_r = (np.vstack(centre), np.concatenate(radius)) if n else (np.zeros((0, 2)), np.zeros(0))
+    # A disk round each UAV's option disks: two UAVs whose disks are need_m + 1 m apart (a metre for the
+    # rounding) have no pair of options within need_m + 1e-6 m, and their options are not compared.
+    hub = [c.mean(axis=0) if len(c) else np.zeros(2) for c in centre]
+    hub_r = np.array([float(np.max(np.hypot(*(c - h).T) + r)) if len(c) else 0.0
+                      for c, h, r in zip(centre, hub, radius, strict=True)])  # fmt: skip
+    hubs = np.array(hub).reshape(n, 2)
     out, tables = [], []
     for i in range(n):
-        gap = np.hypot(*(centre[i][:, None, :] - all_c[None, :, :]).transpose(2, 0, 1)) - radius[i][:, None] - all_r
         close = np.zeros((len(keys[i]), n), dtype=bool)
-        np.logical_or.at(close, (slice(None), owner), gap < need_m + 1e-6)
-        close[:, i] = False
+        maybe = np.flatnonzero(np.hypot(*(hubs - hubs[i]).T) - hub_r - hub_r[i] < need_m + 1.0)
+        for j in maybe[maybe != i]:
+            gap = np.hypot(*(centre[i][:, None, :] - centre[j][None, :, :]).transpose(2, 0, 1)) - radius[i][:, None]
+            close[:, j] = (gap - radius[j][None, :] < need_m + 1e-6).any(axis=1)
         out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
         tables.append(close)
     return out, tables
