@@ -240,17 +240,22 @@ def test_outside_m_is_the_farthest_point_from_the_nearest_box() -> None:
     assert outside_m(np.array([[-3.0, -4.0], [5.0, 5.0]]), boxes) == 5.0
 
 
-def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach() -> None:
+@pytest.mark.parametrize(("uavs", "side_m", "spread_m"), [(12, 20000.0, 20000.0), (60, 120000.0, 4000.0)])
+def test_neighbours_are_the_uavs_some_pair_of_options_brings_within_reach(uavs, side_m, spread_m) -> None:
+    """Against every pair of options compared; the second case spreads 60 UAVs' options round their own
+    points 120 km apart, where most UAVs are left out by the disk round all their options."""
     from mission.hold import _neighbours
 
     rng = np.random.default_rng(3)
     keys = [("cw", 1, 0), ("ccw", 1, 0), ("cw", 2, 1)]
-    reach = [
-        {k: ((float(x), float(y)), float(r)) for k, x, y, r in zip(keys, *rng.uniform(0, 20000, (2, 3)),
-                                                                      rng.uniform(300, 3000, 3), strict=True)}
-        for _ in range(12)
-    ]  # fmt: skip
+    reach = []
+    for _ in range(uavs):
+        at = rng.uniform(0, side_m, (2, 1))
+        xy = np.clip(at + rng.uniform(-0.5, 0.5, (2, 3)) * spread_m, 0.0, side_m)
+        reach.append({k: ((float(x), float(y)), float(r))
+                      for k, x, y, r in zip(keys, *xy, rng.uniform(300, 3000, 3), strict=True)})  # fmt: skip
     near, tables = _neighbours(reach, 550.0)
+    assert sum(map(len, near[0].values())) < 3 * (uavs - 1)  # some are left out
     for i, opts in enumerate(reach):
         for k, (ci, ri) in opts.items():
             want = [
