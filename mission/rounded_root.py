@@ -3,8 +3,8 @@
 The reference is the bisection `solve_common_airspeed` has always run, `plain_bisection_root` below
 (the answer written to the mission files depends on it, to the last decimal): halve [lo, hi] to adjacent
 floats, f(mid) > target moving lo, and round the midpoint. It needs ~53 evaluations from a 20 m/s
-bracket down to adjacent floats. `bisection_root` returns the
-same number after three or so beyond the two ends (grid_24uav: 121 for 24 UAVs instead of 1281):
+bracket down to adjacent floats. `bisection_root` returns the same number after three or so beyond
+the two ends (grid_24uav: 121 for 24 UAVs instead of 1281):
 
 1. Illinois (regula falsi that halves the stale end's value) shrinks a bracket [a, b] with
    f(a) > target >= f(b) around the crossing. f ≈ L/x (a time over a speed) is close to linear in 1/x,
