@@ -344,7 +344,8 @@ def place_holds(
     def far_nearest(i: int, combo: list[tuple], choices: list[tuple]) -> dict[tuple, float]:
         """For each k of choices, the smallest distance of UAV i with option k to the others with their
         options in combo that are out of its reach (not in near[i][k]): one pass over them all, the
-        values `pair` gives without keeping them (96 UAVs: 50 options x ~90 others per UAV and descent)."""
+        values `pair` gives without keeping them (96 UAVs: 50 options x ~90 others per UAV and descent).
+        The distances are finite or inf, never NaN, so the smallest does not depend on their order."""
         k_at = np.array([index[k] for k in choices], dtype=np.intp)
         far = ~close[i][k_at]  # (choices, n)
         far[:, i] = False
@@ -355,10 +356,6 @@ def place_holds(
         a, b = k_at[rows], np.array([index[combo[o]] for o in range(n)], dtype=np.intp)[j]
         first = j > i  # stored the way `oriented` says: the lower UAV first
         got = gaps.measure(np.where(first, i, j), np.where(first, j, i), np.where(first, a, b), np.where(first, b, a))
-        if np.isnan(got).any():  # min's order would matter: the pairs one by one
-            for r, o in zip(rows.tolist(), j.tolist(), strict=True):
-                out[choices[r]] = min(out[choices[r]], pair(i, o, choices[r], combo[o]))
-            return out
         smallest = np.full(len(choices), np.inf)
         np.minimum.at(smallest, rows, got)
         return dict(zip(choices, smallest.tolist(), strict=True))
