@@ -28,10 +28,16 @@ class Circle:
 
     def samples_m(self, step_m: float = SAMPLE_STEP_M) -> np.ndarray:
         """(n, 3) points on the circle at most `step_m` apart along it."""
-        n = max(8, math.ceil(2.0 * math.pi * self.radius_m / step_m))
-        a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+        a = sample_angles_rad(self.radius_m, step_m)
+        n = len(a)
         cx, cy, cz = self.centre_m
         return np.column_stack([cx + self.radius_m * np.cos(a), cy + self.radius_m * np.sin(a), np.full(n, cz)])
+
+
+def sample_angles_rad(radius_m: float, step_m: float = SAMPLE_STEP_M) -> np.ndarray:
+    """The angles of Circle.samples_m: at least 8, at most `step_m` apart along a ring of `radius_m`."""
+    n = max(8, math.ceil(2.0 * math.pi * radius_m / step_m))
+    return np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
 
 
 def right_of(u: np.ndarray) -> np.ndarray:
@@ -61,7 +67,8 @@ def clearance_problem(
     """'' if every point keeps min_clearance_m above the terrain and stays under the ceiling, else why not.
     `ground_m`: the terrain heights under the points, where the caller has them already; without them,
     points all above the terrain's bound over their box (`height_bound_m`) are not looked at one by one."""
-    if ground_m is not None or below_bound(points_m, terrain, profile):
+    lo, hi = points_m[:, :2].min(axis=0), points_m[:, :2].max(axis=0)
+    if ground_m is not None or below_bound(float(points_m[:, 2].min()), lo, hi, terrain, profile):
         ground = terrain_height_m(terrain, points_m[:, 0], points_m[:, 1]) if ground_m is None else ground_m
         margin = points_m[:, 2] - ground - profile.min_clearance_m
         k = int(np.argmin(margin))
@@ -76,12 +83,12 @@ def clearance_problem(
     return ""
 
 
-def below_bound(points_m: np.ndarray, terrain: Terrain, profile: Profile) -> bool:
-    """Whether some of the points lie lower than min_clearance_m above the terrain's bound over their box
-    (`height_bound_m`): only then does a clearance check look at the terrain under them one by one."""
-    lo, hi = points_m[:, :2].min(axis=0), points_m[:, :2].max(axis=0)
-    return float(points_m[:, 2].min()) - profile.min_clearance_m < height_bound_m(
-        terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+def below_bound(z_min_m: float, lo_m: np.ndarray, hi_m: np.ndarray, terrain: Terrain, profile: Profile) -> bool:
+    """Whether points whose lowest is at z_min_m, within the (x, y) box lo_m ... hi_m, come lower than
+    min_clearance_m above the terrain's bound over the box (`height_bound_m`): only then does a
+    clearance check look at the terrain under them one by one."""
+    return z_min_m - profile.min_clearance_m < height_bound_m(
+        terrain, float(lo_m[0]), float(hi_m[0]), float(lo_m[1]), float(hi_m[1])
     )
 
 

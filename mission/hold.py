@@ -34,9 +34,10 @@ import numpy as np
 
 from mission.circles import (
     DIRECTIONS,
-    SAMPLE_STEP_M,
     Circle,
+    below_bound,
     clearance_problem,
+    sample_angles_rad,
     segment_samples_m,
     tangent_circle,
     zone_problem,
@@ -44,7 +45,7 @@ from mission.circles import (
 from mission.hold_gaps import HoldGaps
 from mission.timing import turn_radius_m
 from planner.world.scenario import Profile, ScenarioError, Terrain
-from planner.world.terrain import height_bound_m, terrain_height_m
+from planner.world.terrain import terrain_height_m
 
 
 @dataclass(frozen=True)
@@ -675,8 +676,7 @@ def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: S
             (c_lo, c_hi, hold.circle.centre_m[2], hold.circle.samples_m),
             (r_lo, r_hi, float(r_lo[2]), lambda g=gate: segment_samples_m(g, req.start_m)),
         ):
-            bound = height_bound_m(terrain, float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
-            if z_m - prof.min_clearance_m < bound:  # as circles.below_bound decides on the samples
+            if below_bound(z_m, lo, hi, terrain, prof):  # the samples' lowest point and box
                 looked.append(points())
                 owner.append(m)
     if looked:
@@ -689,10 +689,9 @@ def _blocked_within(req: HoldRequest, holds: list[Hold], terrain: Terrain, st: S
 
 
 @functools.lru_cache(maxsize=64)
-def _ring_extent_m(radius_m: float, step_m: float = SAMPLE_STEP_M) -> tuple[float, float, float, float]:
+def _ring_extent_m(radius_m: float) -> tuple[float, float, float, float]:
     """min and max of radius·cos and radius·sin over Circle.samples_m's angles."""
-    n = max(8, math.ceil(2.0 * math.pi * radius_m / step_m))
-    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    a = sample_angles_rad(radius_m)
     c, s = radius_m * np.cos(a), radius_m * np.sin(a)
     return float(c.min()), float(c.max()), float(s.min()), float(s.max())
 

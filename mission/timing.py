@@ -110,13 +110,8 @@ def fly_by_path(
     allow is timed along the rate-limited profile it is flown on (mission.vertical_profile; None: every
     leg is flown along its planned grade). `waypoints_m` may also be the polyline's geometry
     (mission.polyline_geometry), for callers that time one route at many speeds."""
-    if isinstance(waypoints_m, PolylineGeometry):
-        geo = waypoints_m
-        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
-    else:
-        p = np.asarray(waypoints_m, dtype=float)
-        v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(p) - 1,)).copy()
-        geo = polyline_geometry(p)
+    geo = polyline_geometry(waypoints_m)  # a geometry passes through as it is
+    v = np.broadcast_to(np.asarray(speeds_mps, dtype=float), (len(geo.waypoints_m) - 1,)).copy()
     p, h, turn = geo.waypoints_m, geo.horizontal_m, geo.turn_rad
     # The slope the legs are flown on: the planned grade, or the rate-limited profile's.
     slope = geo.geometric_slope if climb_limits is None else flown_profile(p, v, climb_limits).slope
