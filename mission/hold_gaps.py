@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mission.circles import signed_ring_gaps_m
+
 
 class HoldGaps:
     def __init__(self, requests, options, tracks, ends, reach, keys, need_m, step_m, swing_m, prune):
@@ -60,8 +62,7 @@ class HoldGaps:
         hi, hj = self.centre_m[i, a], self.centre_m[j, b]
         ri, rj = self.radius_m[i, a], self.radius_m[j, b]
         dz = np.abs(hi[:, 2] - hj[:, 2])
-        apart = np.hypot(hi[:, 0] - hj[:, 0], hi[:, 1] - hj[:, 1])
-        ring = np.maximum(np.maximum(apart - ri - rj, np.abs(ri - rj) - apart), 0.0)  # circles.ring_gap_m
+        ring = np.maximum(signed_ring_gaps_m(hi[:, 0], hi[:, 1], ri, hj[:, 0], hj[:, 1], rj), 0.0)  # ring_gap_m
         m = len(i)
         both = self._entry(
             np.concatenate([i, j]), np.concatenate([a, b]), np.concatenate([j, i]), np.concatenate([b, a])
