@@ -536,7 +536,8 @@ def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list
     """For each UAV and each of its options, the other UAVs that may come closer than need_m with some option of
     theirs, compared in one go per UAV (every distance place_holds measures is at least the gap between the two
     options' reach disks, so the UAVs left out are need_m apart whatever they choose): as lists per option,
-    and as one (options x UAVs) boolean table per UAV, options in `reach`'s order."""
+    and as one (options x UAVs) boolean table per UAV, options in `reach`'s order. Every UAV has the same
+    options (as place_holds makes them)."""
     n = len(reach)
     keys = [list(opts) for opts in reach]
     centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
@@ -547,13 +548,21 @@ def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list
     hub_r = np.array([float(np.max(np.hypot(*(c - h).T) + r)) if len(c) else 0.0
                       for c, h, r in zip(centre, hub, radius, strict=True)])  # fmt: skip
     hubs = np.array(hub).reshape(n, 2)
+    centres, radii = np.array(centre).reshape(n, -1, 2), np.array(radius).reshape(n, -1)  # the same options each
     out, tables = [], []
     for i in range(n):
         close = np.zeros((len(keys[i]), n), dtype=bool)
         maybe = np.flatnonzero(np.hypot(*(hubs - hubs[i]).T) - hub_r - hub_r[i] < need_m + 1.0)
-        for j in maybe[maybe != i]:
-            gap = np.hypot(*(centre[i][:, None, :] - centre[j][None, :, :]).transpose(2, 0, 1)) - radius[i][:, None]
-            close[:, j] = (gap - radius[j][None, :] < need_m + 1e-6).any(axis=1)
+        maybe = maybe[maybe != i]
+        # An option a of i and a UAV j are compared only when a's disk comes within need_m + 1 m of j's hub
+        # disk (which holds all of j's option disks: the gap of a and any option of j is at least that).
+        hd = centre[i][:, None, :] - hubs[maybe][None, :, :]
+        lower = np.hypot(hd[..., 0], hd[..., 1]) - hub_r[maybe][None, :] - radius[i][:, None]
+        rows, at = np.nonzero(lower < need_m + 1.0)
+        j = maybe[at]
+        d = centre[i][rows][:, None, :] - centres[j]  # (pairs, options of j, 2)
+        gap = np.hypot(d[..., 0], d[..., 1]) - radius[i][rows][:, None]
+        close[rows, j] = (gap - radii[j] < need_m + 1e-6).any(axis=1)
         out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
         tables.append(close)
     return out, tables
