@@ -17,9 +17,19 @@ spent most of its time there; same holds for every bundled scenario and the 96-U
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from mission.circles import signed_ring_gaps_m
+from planner import compiled
+
+
+def compiled_wanted() -> bool:
+    """Whether `measure` runs mission/compiled_gaps.py: when the planner's compiled kernels are loaded in
+    this process already (numba's import and start are paid), or with CMPIO_KERNELS=always; never with
+    CMPIO_KERNELS=0 or without numba. Both ways give the same bits."""
+    return compiled.ENABLED and (compiled.ALWAYS or "planner.kernels" in sys.modules)
 
 
 class HoldGaps:
@@ -49,9 +59,19 @@ class HoldGaps:
     def separation(self, horizontal_m: np.ndarray, vertical_m: np.ndarray) -> np.ndarray:
         return separation_equivalent_m(horizontal_m, vertical_m, self.need_m, self.step_m)
 
-    def measure(self, i: np.ndarray, j: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """The distances of UAV i[m] with option a[m] and UAV j[m] with option b[m], m = 0 .. len - 1."""
+    def measure(
+        self, i: np.ndarray, j: np.ndarray, a: np.ndarray, b: np.ndarray, use_compiled: bool | None = None
+    ) -> np.ndarray:
+        """The distances of UAV i[m] with option a[m] and UAV j[m] with option b[m], m = 0 .. len - 1;
+        compiled when `use_compiled` (default: `compiled_wanted()`)."""
         i, j, a, b = (np.asarray(v, dtype=np.intp) for v in (i, j, a, b))
+        if compiled_wanted() if use_compiled is None else use_compiled:
+            from mission.compiled_gaps import pair_gaps
+
+            return pair_gaps(
+                i, j, a, b, self.start_m, self.end_m, self.centre_m, self.radius_m, self.reach_centre_m,
+                self.reach_m, self.track_m, self.need_m, self.step_m, self.swing_m, self.prune,
+            )  # fmt: skip
         ci, cj = self.reach_centre_m[i, a], self.reach_centre_m[j, b]
         gap = np.hypot(ci[:, 0] - cj[:, 0], ci[:, 1] - cj[:, 1]) - self.reach_m[i, a] - self.reach_m[j, b]
         out = gap.copy()
