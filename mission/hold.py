@@ -189,18 +189,30 @@ def climb_out_end_m(
     and is handed over where it leaves it on the far side (docs/validation.md, ArduPlane SITL: "a takeoff that ends
     inside the circle crosses it radially and swings out by about a turn radius"). `ground_m`: the
     terrain height under the launch site (`launch_ground_m`), where the caller has it already."""
+    return climb_out_ends_m(req, [hold], terrain, climb_deg, ground_m)[0]
+
+
+def climb_out_ends_m(
+    req: HoldRequest, holds: list[Hold], terrain: Terrain, climb_deg: float, ground_m: float | None = None
+) -> np.ndarray:
+    """(m, 2) climb_out_end_m of each of one UAV's options, in one array pass. The distance from the launch
+    site to a centre is np.linalg.norm's of one vector, x.dot(x): a stacked matmul of row by column
+    computes it with the same dot for each option."""
     a = np.asarray(req.start_m, dtype=float)[:2]
-    c = np.asarray(hold.circle.centre_m, dtype=float)[:2]
-    r = hold.circle.radius_m
-    run = float(np.linalg.norm(c - a))
-    if run < 1e-9:
-        return a
+    c = np.array([h.circle.centre_m[:2] for h in holds], dtype=float).reshape(-1, 2)
+    r = np.array([h.circle.radius_m for h in holds], dtype=float)
+    d = c - a
+    run = np.sqrt(d[:, None, :] @ d[:, :, None])[:, 0, 0]
+    moved = run >= 1e-9  # else the launch site itself
+    if not moved.any():
+        return np.tile(a, (len(holds), 1))
     ground = launch_ground_m(req, terrain) if ground_m is None else ground_m
-    climb = max(hold.circle.centre_m[2] - ground, 0.0) / math.tan(math.radians(climb_deg))
-    along = max(climb, run - r if run > r else 0.0)
-    if abs(along - run) < r and climb_deg < 90.0:  # ends inside the circle: out through its far side
-        along = run + r
-    return a + (c - a) * (along / run)
+    z = np.array([h.circle.centre_m[2] for h in holds], dtype=float)
+    climb = np.maximum(z - ground, 0.0) / math.tan(math.radians(climb_deg))
+    along = np.maximum(climb, np.where(run > r, run - r, 0.0))
+    if climb_deg < 90.0:  # ends inside the circle: out through its far side
+        along = np.where(np.abs(along - run) < r, run + r, along)
+    return np.where(moved[:, None], a + d * (along / np.where(moved, run, 1.0))[:, None], a)
 
 
 def launch_ground_m(req: HoldRequest, terrain: Terrain) -> float:
@@ -250,14 +262,16 @@ def place_holds(
                for req in requests]  # fmt: skip
     bad = [dict(zip(keys, _blocked(requests[i], [options[i][k] for k in keys], terrain, st), strict=True))
            for i in range(n)]  # fmt: skip
-    tracks = [{k: _final_track_m(requests[i], o[k]) for k in keys} for i, o in enumerate(options)]
-    grounds = [launch_ground_m(req, terrain) for req in requests]
-    ends = [{k: climb_out_end_m(requests[i], o[k], terrain, st.climb_deg, grounds[i]) for k in keys}
-            for i, o in enumerate(options)]  # fmt: skip
+    # One array pass per UAV over all its options (the same values as the one-option functions).
+    tracks, ends, reach = [], [], []
+    for req, o in zip(requests, options, strict=True):
+        holds_i = [o[k] for k in keys]
+        track_i = _final_tracks_m(req, holds_i)
+        end_i = climb_out_ends_m(req, holds_i, terrain, st.climb_deg, launch_ground_m(req, terrain))
+        tracks.append(dict(zip(keys, track_i, strict=True)))
+        ends.append(dict(zip(keys, end_i, strict=True)))
+        reach.append(dict(zip(keys, _reaches_m(req, holds_i, end_i, track_i, st.swing_m), strict=True)))
     dist: dict[tuple, float] = {}
-
-    reach = [{k: _reach_m(requests[i], o[k], ends[i][k], tracks[i][k], st.swing_m) for k in keys}
-             for i, o in enumerate(options)]  # fmt: skip
     prune = n > EXACT_UAVS
     near, close = _neighbours(reach, need)
     index = {k: a for a, k in enumerate(keys)}
@@ -524,12 +538,27 @@ def _reach_m(
 ) -> tuple[tuple[float, float], float]:
     """A disk (centre, radius) holding an option's whole footprint: circle, run-in, final track, climb-out
     and swing (for the spatial pruning of place_holds)."""
-    c = np.asarray(hold.circle.centre_m[:2], dtype=float)
-    pts = np.vstack([track_m[:, :2], np.asarray(req.start_m, dtype=float)[None, :2], end_m[None, :]])
-    r = max(
-        hold.circle.radius_m, float(np.max(np.linalg.norm(pts - c, axis=1))), float(np.linalg.norm(end_m - c)) + swing_m
-    )
-    return (float(c[0]), float(c[1])), r
+    return _reaches_m(req, [hold], np.asarray(end_m, dtype=float)[None, :], np.asarray(track_m)[None], swing_m)[0]
+
+
+def _reaches_m(
+    req: HoldRequest, holds: list[Hold], ends_m: np.ndarray, tracks_m: np.ndarray, swing_m: float
+) -> list[tuple[tuple[float, float], float]]:
+    """_reach_m of each of one UAV's options: `ends_m` (m, 2), `tracks_m` (m, n, 3), in one array pass. The
+    distances to the points are np.linalg.norm's over the last axis (the same sum of two squares); the one
+    to the climb-out's end is np.linalg.norm's of one vector, x.dot(x), which a stacked matmul of row by
+    column computes with the same dot for each option."""
+    c = np.array([h.circle.centre_m[:2] for h in holds], dtype=float).reshape(-1, 2)
+    ends_m = np.asarray(ends_m, dtype=float).reshape(-1, 2)
+    start = np.broadcast_to(np.asarray(req.start_m, dtype=float)[:2], (len(holds), 1, 2))
+    pts = np.concatenate([np.asarray(tracks_m)[:, :, :2], start, ends_m[:, None, :]], axis=1)
+    far = np.max(np.linalg.norm(pts - c[:, None, :], axis=2), axis=1)
+    e = ends_m - c
+    to_end = np.sqrt(e[:, None, :] @ e[:, :, None])[:, 0, 0]
+    return [
+        ((float(x), float(y)), max(h.circle.radius_m, float(f), float(t) + swing_m))
+        for h, (x, y), f, t in zip(holds, c.tolist(), far, to_end, strict=True)
+    ]
 
 
 def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list[int]]], list[np.ndarray]]:
@@ -630,21 +659,35 @@ FINAL_S = 90.0
 def _final_track_m(req: HoldRequest, hold: Hold, step_s: float = 1.0) -> np.ndarray:
     """(n, 3) positions at t = -FINAL_S ... 0 s (route start at t = 0): the run-in back from S, and
     before the gate the hold circle flown backwards at the same speed."""
+    return _final_tracks_m(req, [hold], step_s)[0]
+
+
+def _final_tracks_m(req: HoldRequest, holds: list[Hold], step_s: float = 1.0) -> np.ndarray:
+    """(m, n, 3): _final_track_m of each of one UAV's options, in one array pass (the same operations in the
+    same order on each element; the gate's bearing with math.atan2 per option, as before)."""
     t = np.arange(-FINAL_S, 0.0 + 1e-9, step_s)
     back_m = -t * req.speed_mps  # distance still to fly to S
     u = np.asarray(req.heading, dtype=float)
     s = np.asarray(req.start_m, dtype=float)
-    out = np.empty((t.size, 3))
-    on_run = back_m <= hold.run_in_m
-    out[on_run, :2] = s[:2] - back_m[on_run, None] * u
-    c = hold.circle
-    g_bearing = math.atan2(hold.gate_m[0] - c.centre_m[0], hold.gate_m[1] - c.centre_m[1])
-    sign = 1.0 if c.direction == "cw" else -1.0  # cw: the bearing grows along the flight
-    b = g_bearing - sign * (back_m[~on_run] - hold.run_in_m) / c.radius_m
-    out[~on_run, 0] = c.centre_m[0] + c.radius_m * np.sin(b)
-    out[~on_run, 1] = c.centre_m[1] + c.radius_m * np.cos(b)
-    out[~on_run, 2] = c.centre_m[2]  # on the circle at the hold's altitude, then down (or up) the run-in to S
-    out[on_run, 2] = s[2] + (hold.gate_m[2] - s[2]) * back_m[on_run] / max(hold.run_in_m, 1e-9)
+
+    def column(values) -> np.ndarray:
+        return np.array(values, dtype=float).reshape(-1, 1)
+
+    run_in = column([h.run_in_m for h in holds])
+    cx, cy, cz = (column([h.circle.centre_m[j] for h in holds]) for j in range(3))
+    radius = column([h.circle.radius_m for h in holds])
+    g_bearing = column([math.atan2(h.gate_m[0] - h.circle.centre_m[0], h.gate_m[1] - h.circle.centre_m[1])
+                        for h in holds])  # fmt: skip
+    sign = column([1.0 if h.circle.direction == "cw" else -1.0 for h in holds])  # cw: the bearing grows
+    gate_z = column([h.gate_m[2] for h in holds])
+    on_run = back_m <= run_in  # (m, n)
+    run_xy = s[:2] - back_m[:, None] * u  # (n, 2) on the run-in, whatever its length
+    b = g_bearing - sign * (back_m - run_in) / radius
+    out = np.empty((len(holds), t.size, 3))
+    out[..., 0] = np.where(on_run, run_xy[:, 0], cx + radius * np.sin(b))
+    out[..., 1] = np.where(on_run, run_xy[:, 1], cy + radius * np.cos(b))
+    # on the circle at the hold's altitude, then down (or up) the run-in to S
+    out[..., 2] = np.where(on_run, s[2] + (gate_z - s[2]) * back_m / np.maximum(run_in, 1e-9), cz)
     return out
 
 

@@ -316,3 +316,102 @@ def test_the_options_blocked_in_one_terrain_call_are_the_ones_the_clearance_sent
     want = [bool(_clearance(req, h, h.circle.samples_m(), raster, Stacking())) for h in holds]
     assert True in want and False in want
     assert _blocked(req, holds, raster, Stacking()) == want
+
+
+def _final_track_one_by_one_m(req: HoldRequest, hold, step_s: float = 1.0) -> np.ndarray:
+    """hold._final_track_m as it was before the batched version (one option, boolean indexing)."""
+    from mission.hold import FINAL_S
+
+    t = np.arange(-FINAL_S, 0.0 + 1e-9, step_s)
+    back_m = -t * req.speed_mps
+    u, s = np.asarray(req.heading, dtype=float), np.asarray(req.start_m, dtype=float)
+    out = np.empty((t.size, 3))
+    on_run = back_m <= hold.run_in_m
+    out[on_run, :2] = s[:2] - back_m[on_run, None] * u
+    c = hold.circle
+    g_bearing = math.atan2(hold.gate_m[0] - c.centre_m[0], hold.gate_m[1] - c.centre_m[1])
+    sign = 1.0 if c.direction == "cw" else -1.0
+    b = g_bearing - sign * (back_m[~on_run] - hold.run_in_m) / c.radius_m
+    out[~on_run, 0] = c.centre_m[0] + c.radius_m * np.sin(b)
+    out[~on_run, 1] = c.centre_m[1] + c.radius_m * np.cos(b)
+    out[~on_run, 2] = c.centre_m[2]
+    out[on_run, 2] = s[2] + (hold.gate_m[2] - s[2]) * back_m[on_run] / max(hold.run_in_m, 1e-9)
+    return out
+
+
+def _climb_out_end_one_by_one_m(req: HoldRequest, hold, ground_m: float, climb_deg: float) -> np.ndarray:
+    """hold.climb_out_end_m as it was before the batched version."""
+    a = np.asarray(req.start_m, dtype=float)[:2]
+    c = np.asarray(hold.circle.centre_m, dtype=float)[:2]
+    r = hold.circle.radius_m
+    run = float(np.linalg.norm(c - a))
+    if run < 1e-9:
+        return a
+    climb = max(hold.circle.centre_m[2] - ground_m, 0.0) / math.tan(math.radians(climb_deg))
+    along = max(climb, run - r if run > r else 0.0)
+    if abs(along - run) < r and climb_deg < 90.0:
+        along = run + r
+    return a + (c - a) * (along / run)
+
+
+def _reach_one_by_one_m(req: HoldRequest, hold, end_m: np.ndarray, track_m: np.ndarray, swing_m: float):
+    """hold._reach_m as it was before the batched version."""
+    c = np.asarray(hold.circle.centre_m[:2], dtype=float)
+    pts = np.vstack([track_m[:, :2], np.asarray(req.start_m, dtype=float)[None, :2], end_m[None, :]])
+    r = max(
+        hold.circle.radius_m, float(np.max(np.linalg.norm(pts - c, axis=1))), float(np.linalg.norm(end_m - c)) + swing_m
+    )
+    return (float(c[0]), float(c[1])), r
+
+
+def test_the_options_final_tracks_climb_outs_and_reach_in_one_pass_are_the_one_by_one_values_bit_for_bit() -> None:
+    """place_holds works out every option's final track, climb-out end and reach disk in one array pass per
+    UAV: the same bits as the formulas option by option (both directions, raised levels, run-ins shorter and
+    longer than FINAL_S of flight, climb-outs that end inside, on or beyond the circle, a centre over the
+    launch site)."""
+    import dataclasses
+
+    from mission.circles import Circle
+    from mission.hold import (
+        Hold,
+        _final_track_m,
+        _final_tracks_m,
+        _hold,
+        _reach_m,
+        _reaches_m,
+        climb_out_end_m,
+        climb_out_ends_m,
+        launch_ground_m,
+    )
+
+    rng = np.random.default_rng(11)
+    on_run = far_side = 0
+    for _ in range(12):
+        start = [rng.uniform(-5e4, 5e4), rng.uniform(-5e4, 5e4), rng.uniform(150.0, 950.0)]
+        req = _req("A", start, rng.uniform(0.0, 360.0), rng.uniform(300.0, 1100.0))
+        req = dataclasses.replace(req, speed_mps=float(rng.uniform(22.0, 65.0)))
+        # 90 s at 22-65 m/s is 2-6 km: the run-ins below take from part of the time to all of it
+        holds = [_hold(req, float(run_in), d, lv * 150.0)
+                 for run_in in rng.uniform(50.0, 9000.0, 6) for d in ("cw", "ccw") for lv in (0, 1, 3)]  # fmt: skip
+        s = req.start_m
+        holds.append(Hold(Circle((s[0], s[1], s[2] + 150.0), 500.0, "cw"), (s[0], s[1] - 500.0, s[2]), 0.0))
+        ground = launch_ground_m(req, TERRAIN)
+        for climb_deg in (11.0, 90.0):
+            tracks = _final_tracks_m(req, holds)
+            ends = climb_out_ends_m(req, holds, TERRAIN, climb_deg, ground)
+            swing = float(rng.choice([0.0, 700.0]))
+            reach = _reaches_m(req, holds, ends, tracks, swing)
+            assert tracks.shape == (len(holds), 91, 3) and ends.shape == (len(holds), 2)
+            for m, h in enumerate(holds):
+                want_track = _final_track_one_by_one_m(req, h)
+                want_end = _climb_out_end_one_by_one_m(req, h, ground, climb_deg)
+                assert np.array_equal(tracks[m], want_track) and np.array_equal(_final_track_m(req, h), want_track)
+                assert np.array_equal(ends[m], want_end)
+                assert np.array_equal(climb_out_end_m(req, h, TERRAIN, climb_deg), want_end)
+                want_reach = _reach_one_by_one_m(req, h, want_end, want_track, swing)
+                assert reach[m] == want_reach == _reach_m(req, h, want_end, want_track, swing)
+                on_run += int(np.count_nonzero(-np.arange(-90.0, 1e-9) * req.speed_mps <= h.run_in_m))
+                run = math.dist(h.circle.centre_m[:2], s[:2])
+                far_side += climb_deg < 90.0 and math.isclose(math.dist(want_end, s[:2]), run + h.circle.radius_m)
+    assert 0 < on_run < 12 * 2 * 37 * 91  # some of the track on the run-ins, some on the circles
+    assert far_side > 0  # some climb-outs end inside their circle
