@@ -253,9 +253,11 @@ def main() -> None:
     print(f"{'':<21} {'in-process, warm (wall / cpu)':>29}   {'cmpio plan process':>36}")
     print(f"{'scenario':<16} {'UAVs':>4} {'planning s':>14} {'phases s':>14}   {'planning s':>10} {'phases s':>8} "
           f"{'whole s':>8} {'ratio':>6} {'/in-proc':>8} {'feasible':>8} {'missions':>8}")  # fmt: skip
+    from benchmarks.bytecode import cache_bytecode
     from planner.plan import plan_scenario
     from planner.world.scenario import load_scenario
 
+    print(cache_bytecode(ROOT), flush=True)  # the timed `cmpio plan` reads it, as a user's does
     plan_scenario(load_scenario(ROOT / "scenarios" / "plateau_3uav.toml"), seed=args.seed)  # warm: the modules
     for name in args.scenarios:
         r = timing_row(name, args.seed)

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
 REFERENCE = [sys.executable, "-c", "import numpy, scipy.spatial"]
 
 
@@ -50,6 +51,9 @@ def main() -> None:
     ap.add_argument("-n", type=int, default=7, help="counted pairs")
     args = ap.parse_args()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    from benchmarks.bytecode import cache_bytecode
+
+    print(cache_bytecode(REPO), flush=True)  # the timed `cmpio plan` reads it, as a user's does
     with tempfile.TemporaryDirectory(prefix="cmpio-startup-") as tmp:
         out = Path(tmp) / "p"
 
