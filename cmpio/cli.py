@@ -246,8 +246,9 @@ def do_plan(
 
         # the plan as `cmpio mission` reads plan.json back (compact: the same values, C-encoded, 4x faster)
         as_read = json.loads(json.dumps(plan, allow_nan=False))
-        gc.collect()
-        gc.freeze()  # the planner's objects stay: the stage's many small ones are collected without them
+        # The planner's objects (and numba's) stay to the end: the stage's collections skip them. No
+        # gc.collect() first: after a plan it found nothing to free (24 and 96 UAVs) and took 56-75 ms.
+        gc.freeze()
         problem, files = mission_problem(as_read, out / "plan.json", scenario, out / "scenario.toml", alt_frame,
                                          firmware, start_time)  # fmt: skip
         if problem:
