@@ -42,7 +42,7 @@ from mission.circles import (
     tangent_circle,
     zone_problem,
 )
-from mission.hold_gaps import HoldGaps
+from mission.hold_gaps import HoldGaps, reach_arrays
 from mission.timing import turn_radius_m
 from planner.world.scenario import Profile, ScenarioError, Terrain
 from planner.world.terrain import terrain_height_m
@@ -568,19 +568,17 @@ def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list
     and as one (options x UAVs) boolean table per UAV, options in `reach`'s order. Every UAV has the same
     options (as place_holds makes them)."""
     n = len(reach)
-    keys = [list(opts) for opts in reach]
-    centre = [np.array([reach[i][k][0] for k in keys[i]]) for i in range(n)]
-    radius = [np.array([reach[i][k][1] for k in keys[i]]) for i in range(n)]
+    keys = list(reach[0]) if n else []
+    centre, radius = reach_arrays(reach, keys)  # (n, options, 2), (n, options)
     # A disk round each UAV's option disks: two UAVs whose disks are need_m + 1 m apart (a metre for the
     # rounding) have no pair of options within need_m + 1e-6 m, and their options are not compared.
     hub = [c.mean(axis=0) if len(c) else np.zeros(2) for c in centre]
     hub_r = np.array([float(np.max(np.hypot(*(c - h).T) + r)) if len(c) else 0.0
                       for c, h, r in zip(centre, hub, radius, strict=True)])  # fmt: skip
     hubs = np.array(hub).reshape(n, 2)
-    centres, radii = np.array(centre).reshape(n, -1, 2), np.array(radius).reshape(n, -1)  # the same options each
     out, tables = [], []
     for i in range(n):
-        close = np.zeros((len(keys[i]), n), dtype=bool)
+        close = np.zeros((len(keys), n), dtype=bool)
         maybe = np.flatnonzero(np.hypot(*(hubs - hubs[i]).T) - hub_r - hub_r[i] < need_m + 1.0)
         maybe = maybe[maybe != i]
         # An option a of i and a UAV j are compared only when a's disk comes within need_m + 1 m of j's hub
@@ -589,10 +587,10 @@ def _neighbours(reach: list[dict], need_m: float) -> tuple[list[dict[tuple, list
         lower = np.hypot(hd[..., 0], hd[..., 1]) - hub_r[maybe][None, :] - radius[i][:, None]
         rows, at = np.nonzero(lower < need_m + 1.0)
         j = maybe[at]
-        d = centre[i][rows][:, None, :] - centres[j]  # (pairs, options of j, 2)
+        d = centre[i][rows][:, None, :] - centre[j]  # (pairs, options of j, 2)
         gap = np.hypot(d[..., 0], d[..., 1]) - radius[i][rows][:, None]
-        close[rows, j] = (gap - radii[j] < need_m + 1e-6).any(axis=1)
-        out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys[i])})
+        close[rows, j] = (gap - radius[j] < need_m + 1e-6).any(axis=1)
+        out.append({k: np.flatnonzero(close[a]).tolist() for a, k in enumerate(keys)})
         tables.append(close)
     return out, tables
 

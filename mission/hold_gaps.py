@@ -32,6 +32,13 @@ def compiled_wanted() -> bool:
     return compiled.ENABLED and (compiled.ALWAYS or "planner.kernels" in sys.modules)
 
 
+def reach_arrays(reach: list[dict], keys: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
+    """The reach disks (hold._reach_m) of every UAV's options in `keys` order: centres (n, K, 2), radii (n, K)."""
+    n, m = len(reach), len(keys)
+    centres = np.array([[reach[i][k][0] for k in keys] for i in range(n)], dtype=float).reshape(n, m, 2)
+    return centres, np.array([[reach[i][k][1] for k in keys] for i in range(n)], dtype=float).reshape(n, m)
+
+
 class HoldGaps:
     def __init__(self, requests, options, tracks, ends, reach, keys, need_m, step_m, swing_m, prune):
         self.keys = list(keys)
@@ -41,8 +48,7 @@ class HoldGaps:
         self.centre_m = np.zeros((n, len(self.keys), 3))
         self.radius_m = np.zeros((n, len(self.keys)))
         self.end_m = np.zeros((n, len(self.keys), 2))
-        self.reach_centre_m = np.array([[reach[i][k][0] for k in self.keys] for i in range(n)]).reshape(n, -1, 2)
-        self.reach_m = np.array([[reach[i][k][1] for k in self.keys] for i in range(n)]).reshape(n, -1)
+        self.reach_centre_m, self.reach_m = reach_arrays(reach, self.keys)
         width = next((len(tracks[i][k]) for i in range(n) for k in self.keys), 0)
         self.track_m = np.zeros((n, len(self.keys), width, 3))
         for i in range(n):
