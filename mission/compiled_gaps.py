@@ -1,10 +1,11 @@
 """The hold search's pair distances as one compiled loop (numba, cached on disk): what
 `hold_gaps.HoldGaps.measure` computes with numpy, the same operations in the same order for each pair,
-so the two give the same bits (tests/mission/test_compiled_gaps.py compares them on every pair the
-bundled grids measure). numpy needs about 25 array passes per call and a (pairs, 91, 3) temporary for
-the final tracks; here one pass over the pairs, each pair's tracks read in place.
+so the two give the same bits (tests/mission/test_compiled_gaps.py compares them on every pair of
+random 8-UAV worlds; every call the 24- and 96-UAV grids make was replayed both ways when this was
+written). numpy needs about 25 array passes per call and a (pairs, 91, 3) temporary for the final
+tracks; here one pass over the pairs, each pair's tracks read in place.
 
-Used only when the planner's kernels are loaded in the process already (`hold_gaps.compiled_wanted`):
+Used only when the planner's kernels are loaded in the process already (`planner.compiled.loaded`):
 importing numba costs more than the hold search of a small plan, and a plan that used the kernels has
 paid for it (24 UAVs: 47.7 k pairs, 0.17 s in numpy, 0.03 s here).
 """

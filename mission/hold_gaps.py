@@ -17,19 +17,10 @@ spent most of its time there; same holds for every bundled scenario and the 96-U
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from mission.circles import signed_ring_gaps_m
 from planner import compiled
-
-
-def compiled_wanted() -> bool:
-    """Whether `measure` runs mission/compiled_gaps.py: when the planner's compiled kernels are loaded in
-    this process already (numba's import and start are paid), or with CMPIO_KERNELS=always; never with
-    CMPIO_KERNELS=0 or without numba. Both ways give the same bits."""
-    return compiled.ENABLED and (compiled.ALWAYS or "planner.kernels" in sys.modules)
 
 
 def reach_arrays(reach: list[dict], keys: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
@@ -69,9 +60,9 @@ class HoldGaps:
         self, i: np.ndarray, j: np.ndarray, a: np.ndarray, b: np.ndarray, use_compiled: bool | None = None
     ) -> np.ndarray:
         """The distances of UAV i[m] with option a[m] and UAV j[m] with option b[m], m = 0 .. len - 1;
-        compiled when `use_compiled` (default: `compiled_wanted()`)."""
+        compiled when `use_compiled` (default: when the planner's kernels are loaded, `compiled.loaded()`)."""
         i, j, a, b = (np.asarray(v, dtype=np.intp) for v in (i, j, a, b))
-        if compiled_wanted() if use_compiled is None else use_compiled:
+        if compiled.loaded() if use_compiled is None else use_compiled:
             from mission.compiled_gaps import pair_gaps
 
             return pair_gaps(

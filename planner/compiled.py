@@ -23,6 +23,7 @@ import contextlib
 import contextvars
 import importlib.util
 import os
+import sys
 from collections.abc import Iterator
 from types import ModuleType
 
@@ -63,6 +64,13 @@ def wanted(use_compiled: bool | None) -> bool:
         return use_compiled
     chosen = _CHOSEN.get()
     return ENABLED if chosen is None else chosen
+
+
+def loaded() -> bool:
+    """Whether the kernels are loaded in this process already (a plan used them: numba's import and start
+    are paid), or forced with CMPIO_KERNELS=always; never with CMPIO_KERNELS=0 or without numba. For
+    compiled code elsewhere that pays only once numba is in (mission/compiled_gaps.py)."""
+    return ENABLED and (ALWAYS or "planner.kernels" in sys.modules)
 
 
 def kernels() -> ModuleType:

@@ -10,7 +10,6 @@ import sys
 import numpy as np
 import pytest
 
-from mission import hold_gaps
 from mission.hold_gaps import HoldGaps
 from planner import compiled
 from tests.mission.test_hold_gaps import KEYS, NEED_M, _world
@@ -40,8 +39,8 @@ def test_measure_compiles_only_where_the_planner_kernels_are_loaded(monkeypatch)
     monkeypatch.setattr(compiled, "ENABLED", True)
     monkeypatch.setattr(compiled, "ALWAYS", False)
     monkeypatch.delitem(sys.modules, "planner.kernels", raising=False)
-    assert not hold_gaps.compiled_wanted()
+    assert not compiled.loaded()
     monkeypatch.setitem(sys.modules, "planner.kernels", object())
-    assert hold_gaps.compiled_wanted()
+    assert compiled.loaded()
     monkeypatch.setattr(compiled, "ENABLED", False)  # CMPIO_KERNELS=0 or no numba
-    assert not hold_gaps.compiled_wanted()
+    assert not compiled.loaded()
