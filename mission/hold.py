@@ -533,21 +533,14 @@ def place_holds(
     return holds, problems
 
 
-def _reach_m(
-    req: HoldRequest, hold: Hold, end_m: np.ndarray, track_m: np.ndarray, swing_m: float
-) -> tuple[tuple[float, float], float]:
-    """A disk (centre, radius) holding an option's whole footprint: circle, run-in, final track, climb-out
-    and swing (for the spatial pruning of place_holds)."""
-    return _reaches_m(req, [hold], np.asarray(end_m, dtype=float)[None, :], np.asarray(track_m)[None], swing_m)[0]
-
-
 def _reaches_m(
     req: HoldRequest, holds: list[Hold], ends_m: np.ndarray, tracks_m: np.ndarray, swing_m: float
 ) -> list[tuple[tuple[float, float], float]]:
-    """_reach_m of each of one UAV's options: `ends_m` (m, 2), `tracks_m` (m, n, 3), in one array pass. The
-    distances to the points are np.linalg.norm's over the last axis (the same sum of two squares); the one
-    to the climb-out's end is np.linalg.norm's of one vector, x.dot(x), which a stacked matmul of row by
-    column computes with the same dot for each option."""
+    """For each of one UAV's options, a disk (centre, radius) holding its whole footprint: circle, run-in,
+    final track, climb-out and swing (for the spatial pruning of place_holds); `ends_m` (m, 2), `tracks_m`
+    (m, n, 3), in one array pass. The distances to the points are np.linalg.norm's over the last axis
+    (the same sum of two squares); the one to the climb-out's end is np.linalg.norm's of one vector,
+    x.dot(x), which a stacked matmul of row by column computes with the same dot for each option."""
     c = np.array([h.circle.centre_m[:2] for h in holds], dtype=float).reshape(-1, 2)
     ends_m = np.asarray(ends_m, dtype=float).reshape(-1, 2)
     start = np.broadcast_to(np.asarray(req.start_m, dtype=float)[:2], (len(holds), 1, 2))

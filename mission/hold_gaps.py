@@ -24,7 +24,7 @@ from planner import compiled
 
 
 def reach_arrays(reach: list[dict], keys: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
-    """The reach disks (hold._reach_m) of every UAV's options in `keys` order: centres (n, K, 2), radii (n, K)."""
+    """The reach disks (hold._reaches_m) of every UAV's options in `keys` order: centres (n, K, 2), radii (n, K)."""
     n, m = len(reach), len(keys)
     centres = np.array([[reach[i][k][0] for k in keys] for i in range(n)], dtype=float).reshape(n, m, 2)
     return centres, np.array([[reach[i][k][1] for k in keys] for i in range(n)], dtype=float).reshape(n, m)

@@ -355,7 +355,7 @@ def _climb_out_end_one_by_one_m(req: HoldRequest, hold, ground_m: float, climb_d
 
 
 def _reach_one_by_one_m(req: HoldRequest, hold, end_m: np.ndarray, track_m: np.ndarray, swing_m: float):
-    """hold._reach_m as it was before the batched version."""
+    """hold._reach_m (one option) as it was before the batched version."""
     c = np.asarray(hold.circle.centre_m[:2], dtype=float)
     pts = np.vstack([track_m[:, :2], np.asarray(req.start_m, dtype=float)[None, :2], end_m[None, :]])
     r = max(
@@ -377,7 +377,6 @@ def test_the_options_final_tracks_climb_outs_and_reach_in_one_pass_are_the_one_b
         _final_track_m,
         _final_tracks_m,
         _hold,
-        _reach_m,
         _reaches_m,
         climb_out_end_m,
         climb_out_ends_m,
@@ -409,7 +408,7 @@ def test_the_options_final_tracks_climb_outs_and_reach_in_one_pass_are_the_one_b
                 assert np.array_equal(ends[m], want_end)
                 assert np.array_equal(climb_out_end_m(req, h, TERRAIN, climb_deg), want_end)
                 want_reach = _reach_one_by_one_m(req, h, want_end, want_track, swing)
-                assert reach[m] == want_reach == _reach_m(req, h, want_end, want_track, swing)
+                assert reach[m] == want_reach
                 on_run += int(np.count_nonzero(-np.arange(-90.0, 1e-9) * req.speed_mps <= h.run_in_m))
                 run = math.dist(h.circle.centre_m[:2], s[:2])
                 far_side += climb_deg < 90.0 and math.isclose(math.dist(want_end, s[:2]), run + h.circle.radius_m)
