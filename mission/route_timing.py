@@ -115,9 +115,17 @@ def route_timing(
     """The timing of a route flown with the given EAS items (see the module docstring)."""
     p = np.asarray(waypoints_m, dtype=float)
     eas = np.asarray(eas_mps, dtype=float)
-    ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
-    wind = leg_wind_mps(p, origin, forecast)
+    ratio, wind = _leg_conditions(p, origin, temperature_offset_k, forecast)
     return _route_timing(polyline_geometry(p), eas, ratio, max_bank_deg, wind, climb_limits)
+
+
+def _leg_conditions(
+    p: np.ndarray, origin: Origin, temperature_offset_k: float, forecast: WindForecast | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The legs' eas2tas ratios at their mean altitudes (n_leg,) and forecast winds (n_leg, 2) or None:
+    what the timing of a route needs besides its geometry and items, the same for every airspeed."""
+    ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
+    return ratio, leg_wind_mps(p, origin, forecast)
 
 
 def _route_timing(
@@ -170,9 +178,8 @@ def solve_route_speed(
     """The common TAS for arrival at `arrival_s` in the forecast wind and the route its rounded EAS
     items fly."""
     p = np.asarray(waypoints_m, dtype=float)
-    # What every candidate speed shares: the geometry, the legs' altitudes, eas2tas ratios and winds.
-    ratio = eas2tas(leg_mean_alt_amsl_m(p, origin.base_altitude_msl_m), temperature_offset_k)
-    wind = leg_wind_mps(p, origin, forecast)
+    # What every candidate speed shares: the geometry, the legs' eas2tas ratios and winds.
+    ratio, wind = _leg_conditions(p, origin, temperature_offset_k, forecast)
     geo = polyline_geometry(p)
     sol = solve_common_airspeed(
         geo,
