@@ -137,10 +137,14 @@ class Keepout:
             return False
         if zone_problem(circle, self.zones, self.margin_m, from_z_m=from_z_m):
             return False
+        return not (z - self._top(circle, terrain)) - profile.min_clearance_m < 0.0
+
+    def _top(self, circle: Circle, terrain: Terrain) -> float:
+        """The highest terrain under `circle.samples_m()`, looked at once per (centre x, centre y, radius)."""
         key = (circle.centre_m[0], circle.centre_m[1], circle.radius_m)
         if key not in self.top_m:
             self.top_m[key] = float(np.max(self._ground(circle, terrain)))
-        return not (z - self.top_m[key]) - profile.min_clearance_m < 0.0
+        return self.top_m[key]
 
     def clear_levels(
         self, base: Circle, offsets_m: list[float], profile: Profile, terrain: Terrain, from_z_m: float | None = None
@@ -154,10 +158,8 @@ class Keepout:
             for k, zk in enumerate(z.tolist()):
                 c = Circle((x, y, zk), base.radius_m, base.direction)
                 in_zone[k] = bool(zone_problem(c, self.zones, self.margin_m, from_z_m=from_z_m))
-        key = (x, y, base.radius_m)
-        if key not in self.top_m:
-            self.top_m[key] = float(np.max(self._ground(base, terrain)))
-        ok = ~(z > profile.ceiling_m + 1e-6) & ~in_zone & ~((z - self.top_m[key]) - profile.min_clearance_m < 0.0)
+        top = self._top(base, terrain)
+        ok = ~(z > profile.ceiling_m + 1e-6) & ~in_zone & ~((z - top) - profile.min_clearance_m < 0.0)
         return ok, in_zone
 
     def problem(self, circle: Circle, profile: Profile, terrain: Terrain, from_z_m: float | None = None) -> str:
